@@ -1,0 +1,280 @@
+//! The control-rate state machine.
+
+use ckmfly_shared::fixed::{Q12_ONE, clamp_i32, norm2};
+use ckmfly_shared::observation::{self, ObservationInputs};
+use ckmfly_shared::schema::UavPlan;
+
+use super::limits::{Fence, LimitFlags, apply_limits, clamp_norm};
+use super::sensors::Sensors;
+use crate::ckm::CkmMap;
+use crate::mlp::QuantisedActor;
+use crate::package::FlightPackage;
+
+/// Tunables that are the aircraft's, not the mission's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ControllerConfig {
+    /// A fix older than this is stale → hold (µs).
+    pub sensor_timeout_us: u32,
+    /// No progress toward the goal for this long → fallback for the rest of the leg (µs).
+    pub progress_timeout_us: u32,
+    /// Distance gain that counts as progress (mm).
+    pub progress_min_mm: i32,
+    /// Distance kept from the geofence edges (mm).
+    pub geofence_margin_mm: i32,
+    /// Below this speed at the depot the mission is done (mm/s).
+    pub stop_speed_mm_s: i32,
+    /// Fallback outer loop: desired velocity per metre of error (1/s, Q12).
+    pub position_gain_q12: i32,
+    /// Fallback inner loop and braking: acceleration per velocity error (1/s, Q12).
+    pub velocity_gain_q12: i32,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            sensor_timeout_us: 300_000,
+            progress_timeout_us: 8_000_000,
+            progress_min_mm: 2_000,
+            geofence_margin_mm: 2_000,
+            stop_speed_mm_s: 150,
+            // 0.5 /s and 2 /s: a critically damped cascade (inner four times the outer).
+            position_gain_q12: Q12_ONE / 2,
+            velocity_gain_q12: 2 * Q12_ONE,
+        }
+    }
+}
+
+/// Mission phase.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// Flying to waypoint `target`.
+    Transit,
+    /// All waypoints captured: flying back to the depot.
+    Return,
+    /// At the depot, braking to zero velocity.
+    Braking,
+    /// Stopped at the depot; holding.
+    Done,
+}
+
+/// Which law produced the command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// The quantised SAC actor.
+    Actor,
+    /// Proportional fallback (no actor, or the progress watchdog fired).
+    Fallback,
+    /// Sensors invalid or stale: braking on the dead-reckoned velocity.
+    Hold,
+    /// Position hold at the depot.
+    Brake,
+}
+
+/// Output of one control step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Command {
+    /// Horizontal acceleration command (mm/s²), ‖a‖ ≤ a_max.
+    pub accel_mm_s2: [i32; 2],
+    /// Law that produced it.
+    pub mode: Mode,
+    /// Phase after this step.
+    pub phase: Phase,
+    /// Current waypoint index (= waypoint count once returning).
+    pub target: u16,
+    /// Limits that shaped the command.
+    pub limits: LimitFlags,
+}
+
+/// One UAV's controller over a validated package.
+#[derive(Debug, Clone)]
+pub struct Controller<'a> {
+    plan: UavPlan<'a>,
+    map: CkmMap<'a>,
+    actor: Option<QuantisedActor<'a>>,
+    config: ControllerConfig,
+    fence: Fence,
+    phase: Phase,
+    target: u16,
+    velocity_estimate_mm_s: [i32; 2],
+    best_distance_mm: i64,
+    best_distance_time_us: u64,
+    leg_started: bool,
+    leg_fallback: bool,
+}
+
+fn scale_q12(value: i64, gain_q12: i32) -> i64 {
+    value * gain_q12 as i64 / Q12_ONE as i64
+}
+
+impl<'a> Controller<'a> {
+    /// Controller for UAV `uav` of the package, or `None` when the package has no such UAV.
+    pub fn new(package: &FlightPackage<'a>, uav: usize, config: ControllerConfig) -> Option<Self> {
+        let plan = *package.payload.mission.uavs.get(uav)?;
+        let grid = package.payload.ckm.grid;
+        let phase = if plan.waypoint_count() == 0 { Phase::Return } else { Phase::Transit };
+        Some(Controller {
+            plan,
+            map: CkmMap::new(package.payload.ckm),
+            actor: package.payload.actor.clone().map(QuantisedActor::new),
+            config,
+            fence: Fence {
+                min_mm: [grid.x_min_mm, grid.y_min_mm],
+                max_mm: [grid.x_end_mm(), grid.y_end_mm()],
+                margin_mm: config.geofence_margin_mm,
+            },
+            phase,
+            target: 0,
+            velocity_estimate_mm_s: [0, 0],
+            best_distance_mm: i64::MAX,
+            best_distance_time_us: 0,
+            leg_started: false,
+            leg_fallback: false,
+        })
+    }
+
+    /// Current phase.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// Waypoints captured so far.
+    pub fn captured(&self) -> u16 {
+        self.target
+    }
+
+    /// True when the package carries an actor.
+    pub fn has_actor(&self) -> bool {
+        self.actor.is_some()
+    }
+
+    fn goal_mm(&self) -> [i32; 2] {
+        match self.phase {
+            Phase::Transit => self.plan.waypoint_mm(self.target as usize).unwrap_or(self.plan.depot_mm),
+            _ => self.plan.depot_mm,
+        }
+    }
+
+    fn start_leg(&mut self) {
+        self.leg_started = false;
+        self.leg_fallback = false;
+    }
+
+    /// Cascaded P law toward `goal`: speed ≤ ξ_max and ≤ √(2·a_max·d) so it arrives without
+    /// overshoot; then acceleration from the velocity error.
+    fn fallback_accel(&self, position_mm: [i32; 2], velocity_mm_s: [i32; 2], goal_mm: [i32; 2]) -> [i32; 2] {
+        let error = [
+            clamp_i32(goal_mm[0] as i64 - position_mm[0] as i64),
+            clamp_i32(goal_mm[1] as i64 - position_mm[1] as i64),
+        ];
+        let distance = norm2(error);
+        let arrival_speed = (2 * self.plan.accel_max_mm_s2.max(0) as i64 * distance).isqrt();
+        let speed_cap = arrival_speed.min(self.plan.speed_max_mm_s as i64) as i32;
+        let desired = clamp_norm(
+            [
+                clamp_i32(scale_q12(error[0] as i64, self.config.position_gain_q12)),
+                clamp_i32(scale_q12(error[1] as i64, self.config.position_gain_q12)),
+            ],
+            speed_cap,
+        )
+        .0;
+        [0, 1].map(|axis| {
+            let dv = desired[axis] as i64 - velocity_mm_s[axis] as i64;
+            clamp_i32(scale_q12(dv, self.config.velocity_gain_q12))
+        })
+    }
+
+    fn brake_accel(&self, velocity_mm_s: [i32; 2]) -> [i32; 2] {
+        velocity_mm_s.map(|v| clamp_i32(scale_q12(-(v as i64), self.config.velocity_gain_q12)))
+    }
+
+    fn actor_accel(&self, actor: &QuantisedActor<'_>, position_mm: [i32; 2], velocity_mm_s: [i32; 2], goal_mm: [i32; 2]) -> [i32; 2] {
+        let obs = observation::build(
+            &ObservationInputs {
+                position_mm,
+                velocity_mm_s,
+                goal_mm,
+                speed_max_mm_s: self.plan.speed_max_mm_s,
+            },
+            &self.map,
+        );
+        let action_q15 = actor.infer(&obs);
+        action_q15.map(|a| ((a as i64 * self.plan.accel_max_mm_s2 as i64) >> 15) as i32)
+    }
+
+    /// One control step. Call once per control period.
+    pub fn step(&mut self, sensors: &Sensors) -> Command {
+        let period_us = self.plan.control_period_us;
+        let Some(fix) = sensors.validated(self.config.sensor_timeout_us) else {
+            return self.hold(sensors.now_us, period_us);
+        };
+        let (p, v) = (fix.position_mm, fix.velocity_mm_s);
+        self.velocity_estimate_mm_s = v;
+        let distance = |goal: [i32; 2]| {
+            norm2([
+                clamp_i32(goal[0] as i64 - p[0] as i64),
+                clamp_i32(goal[1] as i64 - p[1] as i64),
+            ])
+        };
+        let radius = self.plan.capture_radius_mm as i64;
+        // Capture and phase changes (one per tick: bounded work).
+        match self.phase {
+            Phase::Transit if distance(self.goal_mm()) <= radius => {
+                self.target = self.target.saturating_add(1);
+                if self.target as usize >= self.plan.waypoint_count() {
+                    self.phase = Phase::Return;
+                }
+                self.start_leg();
+            }
+            Phase::Return if distance(self.plan.depot_mm) <= radius => self.phase = Phase::Braking,
+            Phase::Braking if norm2(v) <= self.config.stop_speed_mm_s as i64 => self.phase = Phase::Done,
+            _ => {}
+        }
+        let goal = self.goal_mm();
+        // Progress watchdog for the current leg.
+        let d = distance(goal);
+        if !self.leg_started {
+            self.leg_started = true;
+            self.best_distance_mm = d;
+            self.best_distance_time_us = sensors.now_us;
+        } else if d + (self.config.progress_min_mm as i64) <= self.best_distance_mm {
+            self.best_distance_mm = d;
+            self.best_distance_time_us = sensors.now_us;
+        } else if sensors.now_us.saturating_sub(self.best_distance_time_us) > self.config.progress_timeout_us as u64 {
+            self.leg_fallback = true;
+        }
+        let (raw, mode) = match (self.phase, &self.actor) {
+            (Phase::Transit | Phase::Return, Some(actor)) if !self.leg_fallback => {
+                (self.actor_accel(actor, p, v, goal), Mode::Actor)
+            }
+            (Phase::Transit | Phase::Return, _) => (self.fallback_accel(p, v, goal), Mode::Fallback),
+            (Phase::Braking | Phase::Done, _) => (self.fallback_accel(p, v, goal), Mode::Brake),
+        };
+        let (accel, limits) = apply_limits(
+            raw,
+            p,
+            v,
+            &self.fence,
+            self.plan.speed_max_mm_s,
+            self.plan.accel_max_mm_s2,
+            period_us,
+        );
+        Command { accel_mm_s2: accel, mode, phase: self.phase, target: self.target, limits }
+    }
+
+    /// Safe hold: brake on the last good velocity, propagated with the commands sent since.
+    fn hold(&mut self, now_us: u64, period_us: u32) -> Command {
+        let (accel, clamped) = clamp_norm(self.brake_accel(self.velocity_estimate_mm_s), self.plan.accel_max_mm_s2);
+        for (v, a) in self.velocity_estimate_mm_s.iter_mut().zip(accel) {
+            *v = clamp_i32(*v as i64 + a as i64 * period_us as i64 / 1_000_000);
+        }
+        // Time spent holding is not a lack of progress.
+        self.best_distance_time_us = now_us;
+        Command {
+            accel_mm_s2: accel,
+            mode: Mode::Hold,
+            phase: self.phase,
+            target: self.target,
+            limits: LimitFlags(if clamped { LimitFlags::ACCEL } else { 0 }),
+        }
+    }
+}

@@ -1,0 +1,138 @@
+//! Envelope protection: acceleration norm, speed limit, geofence. Integer, total.
+
+use ckmfly_shared::fixed::{clamp_i32, norm2};
+
+/// Which limits changed the command (bit set).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LimitFlags(pub u8);
+
+impl LimitFlags {
+    /// ‖a‖ was clamped to a_max.
+    pub const ACCEL: u8 = 1;
+    /// The command was reshaped so the predicted speed stays ≤ ξ_max.
+    pub const SPEED: u8 = 2;
+    /// The geofence overrode an axis (braking before the edge, or pushing back inside).
+    pub const GEOFENCE: u8 = 4;
+}
+
+/// Scales `v` so that its norm is at most `limit` (limit ≥ 0).
+pub fn clamp_norm(v: [i32; 2], limit: i32) -> ([i32; 2], bool) {
+    let n = norm2(v);
+    if n <= limit as i64 || n == 0 {
+        return (v, false);
+    }
+    let scale = |c: i32| (c as i64 * limit as i64 / n) as i32;
+    ([scale(v[0]), scale(v[1])], true)
+}
+
+/// Area the UAV must stay in, with the margin it keeps from the edges (mm).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Fence {
+    /// Low corner (mm).
+    pub min_mm: [i32; 2],
+    /// High corner, exclusive (mm).
+    pub max_mm: [i32; 2],
+    /// Distance kept from the edges (mm).
+    pub margin_mm: i32,
+}
+
+/// Applies, in order: geofence braking, speed limit on the predicted velocity, ‖a‖ ≤ a_max.
+/// Units: mm, mm/s, mm/s², period in µs.
+pub fn apply_limits(
+    accel_mm_s2: [i32; 2],
+    position_mm: [i32; 2],
+    velocity_mm_s: [i32; 2],
+    fence: &Fence,
+    speed_max_mm_s: i32,
+    accel_max_mm_s2: i32,
+    period_us: u32,
+) -> ([i32; 2], LimitFlags) {
+    let mut flags = 0u8;
+    let mut a = accel_mm_s2;
+    let a_max = accel_max_mm_s2.max(1) as i64;
+    // Geofence, per axis: brake at a_max once the stopping distance reaches the inner edge.
+    for axis in 0..2 {
+        let (p, v) = (position_mm[axis] as i64, velocity_mm_s[axis] as i64);
+        let lo = fence.min_mm[axis] as i64 + fence.margin_mm as i64;
+        let hi = fence.max_mm[axis] as i64 - fence.margin_mm as i64;
+        let stopping_mm = v * v / (2 * a_max);
+        let override_accel = if p < lo {
+            Some(a_max) // outside low edge: push back in
+        } else if p > hi {
+            Some(-a_max)
+        } else if v > 0 && p + stopping_mm >= hi {
+            Some(-a_max)
+        } else if v < 0 && p - stopping_mm <= lo {
+            Some(a_max)
+        } else {
+            None
+        };
+        if let (Some(value), Some(slot)) = (override_accel, a.get_mut(axis)) {
+            *slot = value as i32;
+            flags |= LimitFlags::GEOFENCE;
+        }
+    }
+    // Speed: if v + a·dt would exceed ξ_max, aim at the velocity of norm ξ_max instead.
+    let dt_us = period_us.max(1) as i64;
+    let predicted = [
+        clamp_i32(velocity_mm_s[0] as i64 + a[0] as i64 * dt_us / 1_000_000),
+        clamp_i32(velocity_mm_s[1] as i64 + a[1] as i64 * dt_us / 1_000_000),
+    ];
+    let (allowed, limited) = clamp_norm(predicted, speed_max_mm_s.max(0));
+    if limited {
+        a = [
+            clamp_i32((allowed[0] as i64 - velocity_mm_s[0] as i64) * 1_000_000 / dt_us),
+            clamp_i32((allowed[1] as i64 - velocity_mm_s[1] as i64) * 1_000_000 / dt_us),
+        ];
+        flags |= LimitFlags::SPEED;
+    }
+    let (a, clamped) = clamp_norm(a, a_max as i32);
+    if clamped {
+        flags |= LimitFlags::ACCEL;
+    }
+    (a, LimitFlags(flags))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const FENCE: Fence = Fence { min_mm: [0, 0], max_mm: [100_000, 100_000], margin_mm: 5_000 };
+
+    #[test]
+    fn clamps_acceleration_norm() {
+        let (a, f) = apply_limits([3_000, 4_000], [50_000; 2], [0; 2], &FENCE, 10_000, 2_500, 50_000);
+        assert_eq!(a, [1_500, 2_000]);
+        assert_eq!(f.0, LimitFlags::ACCEL);
+    }
+
+    #[test]
+    fn speed_limit_reshapes_command() {
+        // At 10 m/s already, pushing further: the command must not increase speed.
+        let (a, f) = apply_limits([2_000, 0], [50_000; 2], [10_000, 0], &FENCE, 10_000, 3_000, 100_000);
+        assert_eq!(a, [0, 0]);
+        assert_ne!(f.0 & LimitFlags::SPEED, 0);
+    }
+
+    #[test]
+    fn geofence_brakes_before_the_edge() {
+        // 8 m/s east, 10 m from the inner edge; stopping distance at 2 m/s² = 16 m → brake.
+        let (a, f) = apply_limits([1_000, 0], [85_000, 50_000], [8_000, 0], &FENCE, 10_000, 2_000, 50_000);
+        assert_eq!(a, [-2_000, 0]);
+        assert_ne!(f.0 & LimitFlags::GEOFENCE, 0);
+    }
+
+    #[test]
+    fn geofence_pushes_back_inside() {
+        let (a, _) = apply_limits([0, 0], [-1_000, 50_000], [0, 0], &FENCE, 10_000, 2_000, 50_000);
+        assert_eq!(a, [2_000, 0]);
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn output_always_within_a_max(a: [i32; 2], p: [i32; 2], v in proptest::array::uniform2(-200_000i32..200_000), vmax in 1i32..100_000, amax in 1i32..100_000, period in 1_000u32..1_000_000) {
+            let (out, _) = apply_limits(a, p, v, &FENCE, vmax, amax, period);
+            proptest::prop_assert!(norm2(out) <= amax as i64);
+        }
+    }
+}

@@ -1,0 +1,9 @@
+//! Waypoint controller: sensors → observation → actor (or fallback) → limits → capture.
+
+mod controller;
+mod limits;
+mod sensors;
+
+pub use controller::{Command, Controller, ControllerConfig, Mode, Phase};
+pub use limits::{LimitFlags, apply_limits};
+pub use sensors::{Fix, Sensors};

@@ -1,0 +1,163 @@
+//! Known-answer actor inference and controller behaviour.
+
+mod common;
+
+use ckmfly_firmware::mlp::QuantisedActor;
+use ckmfly_firmware::{Controller, ControllerConfig, Mode, Sensors, control::Phase, parse};
+use ckmfly_shared::schema::WeightFormat;
+
+#[test]
+fn pd_actor_known_answer() {
+    let bytes = common::package(Some(common::pd_actor(WeightFormat::I8))).to_bytes().unwrap();
+    let package = parse(&bytes).unwrap();
+    let actor = QuantisedActor::new(package.payload.actor.clone().unwrap());
+    let mut obs = [0i16; 12];
+    obs[0] = 1024; // p̃x = 0.25
+    obs[2] = 2048; // ξ̃x = 0.5
+    obs[4] = 3481; // g̃x = 0.85
+    // Inputs: 1024/32 = 32; 2048/32 = 64; 3481/32 = 108.78 → 109.
+    assert_eq!(actor.quantise_input(&obs)[..5], [32, 0, 64, 0, 109]);
+    // Row 0: 64·109 − 64·32 − 3·64 = 4736 → /64 = 74; output 64·74·4/64 = 296 → 127.
+    assert_eq!(actor.infer_pre_tanh(&obs), [127, 0]);
+    // tanh(127/32) · 32768 = 32744.6 → 32745.
+    assert_eq!(actor.infer(&obs), [32745, 0]);
+    // Closer to the goal: gx = p + 1 unit → row 0: 64 − 192 < 0 → ReLU 0; row 1: 192−64=128 → 2.
+    obs[4] = 33 * 32;
+    assert_eq!(actor.infer_pre_tanh(&obs), [-8, 0]);
+}
+
+#[test]
+fn i8_and_i16_weight_storage_give_the_same_bits() {
+    let b8 = common::package(Some(common::pd_actor(WeightFormat::I8))).to_bytes().unwrap();
+    let b16 = common::package(Some(common::pd_actor(WeightFormat::I16))).to_bytes().unwrap();
+    let (p8, p16) = (parse(&b8).unwrap(), parse(&b16).unwrap());
+    let a8 = QuantisedActor::new(p8.payload.actor.clone().unwrap());
+    let a16 = QuantisedActor::new(p16.payload.actor.clone().unwrap());
+    let mut state = 12345u32;
+    for _ in 0..2000 {
+        let mut obs = [0i16; 12];
+        for f in obs.iter_mut() {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            *f = (state >> 16) as i16 / 4;
+        }
+        assert_eq!(a8.infer(&obs), a16.infer(&obs));
+    }
+}
+
+fn sensors(now_us: u64, p_m: [f32; 2], v_m_s: [f32; 2]) -> Sensors {
+    Sensors { now_us, fix_time_us: now_us, fix_valid: true, position_m: p_m, velocity_m_s: v_m_s }
+}
+
+/// Double integrator at the control period; returns (final phase, ticks, captured).
+fn fly(bytes: &[u8], max_ticks: u32) -> (Phase, u32, u16, Vec<Mode>) {
+    let package = parse(bytes).unwrap();
+    let mut controller = Controller::new(&package, 0, ControllerConfig::default()).unwrap();
+    let (mut p, mut v) = ([20.0f32, 20.0], [0.0f32, 0.0]);
+    let dt = 0.05f32;
+    let mut modes = Vec::new();
+    for tick in 0..max_ticks {
+        let cmd = controller.step(&sensors(tick as u64 * 50_000, p, v));
+        modes.push(cmd.mode);
+        let a = [cmd.accel_mm_s2[0] as f32 / 1000.0, cmd.accel_mm_s2[1] as f32 / 1000.0];
+        for k in 0..2 {
+            p[k] += v[k] * dt + 0.5 * a[k] * dt * dt;
+            v[k] += a[k] * dt;
+        }
+        assert!((v[0] * v[0] + v[1] * v[1]).sqrt() <= 10.0 + 0.01, "speed limit at tick {tick}");
+        if cmd.phase == Phase::Done {
+            return (cmd.phase, tick, controller.captured(), modes);
+        }
+    }
+    (controller.phase(), max_ticks, controller.captured(), modes)
+}
+
+#[test]
+fn fallback_completes_the_mission_without_an_actor() {
+    let bytes = common::package(None).to_bytes().unwrap();
+    let (phase, ticks, captured, modes) = fly(&bytes, 6_000);
+    assert_eq!(phase, Phase::Done);
+    assert_eq!(captured, 3);
+    assert!(modes.iter().all(|m| matches!(m, Mode::Fallback | Mode::Brake)));
+    // ≈ 1.3 km at ≤ 10 m/s: at least 130 s = 2600 ticks, and well under 300 s.
+    assert!((2_600..6_000).contains(&ticks), "{ticks} ticks");
+}
+
+#[test]
+fn known_actor_flies_the_mission() {
+    let bytes = common::package(Some(common::pd_actor(WeightFormat::I16))).to_bytes().unwrap();
+    let (phase, _ticks, captured, modes) = fly(&bytes, 8_000);
+    assert_eq!(phase, Phase::Done);
+    assert_eq!(captured, 3);
+    let actor_ticks = modes.iter().filter(|m| **m == Mode::Actor).count();
+    assert!(actor_ticks > modes.len() / 2, "actor flew {actor_ticks} of {} ticks", modes.len());
+}
+
+#[test]
+fn watchdog_falls_back_when_the_actor_makes_no_progress() {
+    let mut actor = common::pd_actor(WeightFormat::I8);
+    for layer in &mut actor.layers {
+        layer.weights.iter_mut().for_each(|w| *w = 0);
+    }
+    let bytes = common::package(Some(actor)).to_bytes().unwrap();
+    let (phase, _, captured, modes) = fly(&bytes, 12_000);
+    assert_eq!(modes[0], Mode::Actor);
+    // Progress timeout is 8 s = 160 ticks: the fallback takes over and finishes.
+    assert_eq!(modes[200], Mode::Fallback);
+    assert_eq!((phase, captured), (Phase::Done, 3));
+}
+
+#[test]
+fn invalid_sensors_hold_and_brake() {
+    let bytes = common::package(None).to_bytes().unwrap();
+    let package = parse(&bytes).unwrap();
+    let mut controller = Controller::new(&package, 0, ControllerConfig::default()).unwrap();
+    let good = controller.step(&sensors(0, [50.0, 50.0], [4.0, 0.0]));
+    assert_eq!(good.mode, Mode::Fallback);
+    let mut nan = sensors(50_000, [f32::NAN, 50.0], [4.0, 0.0]);
+    let held = controller.step(&nan);
+    assert_eq!(held.mode, Mode::Hold);
+    assert!(held.accel_mm_s2[0] < 0, "brakes against the last velocity");
+    nan.position_m[0] = 50.0;
+    nan.fix_time_us = 0; // now stale: 400 ms > 300 ms timeout
+    nan.now_us = 400_000;
+    assert_eq!(controller.step(&nan).mode, Mode::Hold);
+    // The dead-reckoned velocity decays: repeated holds brake less and less.
+    let mut last = i32::MIN;
+    for tick in 0..80u64 {
+        nan.now_us = 450_000 + tick * 50_000;
+        let a = controller.step(&nan).accel_mm_s2[0];
+        assert!(a >= last);
+        last = a;
+    }
+    // Clamped at a_max for ~1.2 s, then exponential at 2 /s: below 0.05 m/s² after 4 s.
+    assert!(last > -50, "{last}");
+}
+
+#[test]
+fn capture_advances_and_no_such_uav_is_none() {
+    let bytes = common::package(None).to_bytes().unwrap();
+    let package = parse(&bytes).unwrap();
+    assert!(Controller::new(&package, 1, ControllerConfig::default()).is_none());
+    let mut controller = Controller::new(&package, 0, ControllerConfig::default()).unwrap();
+    let cmd = controller.step(&sensors(0, [395.0, 97.0], [0.0, 0.0]));
+    assert_eq!(cmd.target, 1);
+    assert_eq!(cmd.phase, Phase::Transit);
+}
+
+proptest::proptest! {
+    #[test]
+    fn controller_never_panics_and_respects_a_max(
+        ticks in proptest::collection::vec((proptest::num::f32::ANY, proptest::num::f32::ANY, -30.0f32..30.0, -30.0f32..30.0, proptest::bool::ANY, 0u64..1_000_000), 1..60)
+    ) {
+        let bytes = common::package(Some(common::pd_actor(WeightFormat::I8))).to_bytes().unwrap();
+        let package = parse(&bytes).unwrap();
+        let mut controller = Controller::new(&package, 0, ControllerConfig::default()).unwrap();
+        for (i, (x, y, vx, vy, valid, age)) in ticks.into_iter().enumerate() {
+            let now = 1_000_000 + i as u64 * 50_000;
+            let s = Sensors { now_us: now, fix_time_us: now - age, fix_valid: valid, position_m: [x, y], velocity_m_s: [vx, vy] };
+            let cmd = controller.step(&s);
+            let n = ckmfly_shared::fixed::norm2(cmd.accel_mm_s2);
+            proptest::prop_assert!(n <= 3_000, "‖a‖ = {}", n);
+        }
+    }
+}

@@ -1,0 +1,28 @@
+//! Everything the host and the aircraft must agree on, bit for bit.
+//!
+//! - [`header`]: the fixed 28-byte flight-package header (outside postcard) and its CRCs.
+//! - [`schema`]: the postcard payload types; every bulk array is borrowed `&[u8]` so the
+//!   aircraft parses in place.
+//! - [`encode`]: writes a package into a caller buffer (no alloc: usable on host and target).
+//! - [`grid`]: the paper's grid mapping g_x / g_y on integer millimetres.
+//! - [`fixed`]: fixed-point primitives (TFLite / gemmlowp requantisation, Q formats).
+//! - [`observation`]: the actor's input layout, built by the same code in training and flight.
+//!
+//! `docs/flight-package.md` is the byte-level specification.
+#![no_std]
+#![deny(missing_docs)]
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing)]
+
+#[cfg(test)]
+extern crate std;
+#[cfg(feature = "alloc")]
+extern crate alloc;
+
+pub mod encode;
+pub mod fixed;
+pub mod grid;
+pub mod header;
+pub mod observation;
+#[cfg(feature = "alloc")]
+pub mod owned;
+pub mod schema;
