@@ -1,6 +1,6 @@
 //! Onboard CKM lookup on the quantised tiles.
 
-use ckmfly_shared::fixed::Q12_ONE;
+use ckmfly_shared::fixed::{Q12_ONE, div_i64};
 use ckmfly_shared::grid::GridSpec;
 use ckmfly_shared::observation::QualityMap;
 use ckmfly_shared::schema::{CkmTiles, NO_FLY_CODE};
@@ -70,7 +70,7 @@ impl QualityMap for CkmMap<'_> {
             Cell::RssCdb(rss) => {
                 let floor = self.tiles.quality_floor_cdb as i64;
                 let span = (self.tiles.quality_ceil_cdb as i64 - floor).max(1);
-                ((rss as i64 - floor) * Q12_ONE as i64 / span).clamp(0, Q12_ONE as i64) as i16
+                div_i64((rss as i64 - floor) * Q12_ONE as i64, span).clamp(0, Q12_ONE as i64) as i16
             }
         }
     }

@@ -5,14 +5,18 @@
 //! clamped to [0, 127] (ReLU) or [−128, 127] (output layer). The output layer's int8 values go
 //! through the package's 256-entry tanh table to Q15. Inputs: each Q12 observation feature is
 //! requantised to int8 with its own multiplier and shift. Integer arithmetic only, so every target
-//! gives the same bits; the optional `dsp` feature computes the same dot products with SMLAD.
+//! gives the same bits. With the `dsp` feature on a Cortex-M4/M7, row-pair layers run an
+//! SMLAD kernel that produces the same bits as the portable one (checked under QEMU in CI).
 
 use ckmfly_shared::fixed::multiply_by_quantized_multiplier;
 use ckmfly_shared::observation::OBS_LEN;
 use ckmfly_shared::schema::{Activation, Actor, Layer, MAX_LAYER_WIDTH, WeightFormat};
 
-/// Activations between layers: int8 values held in i16 lanes (SMLAD-ready).
-type Activations = [i16; MAX_LAYER_WIDTH];
+/// Activations between layers: int8 values held in i16 lanes, 8-byte aligned so the DSP
+/// kernel can load four at a time with LDRD.
+#[derive(Clone, Copy)]
+#[repr(C, align(8))]
+struct Activations([i16; MAX_LAYER_WIDTH]);
 
 /// A validated actor, borrowed from the package.
 #[derive(Debug, Clone)]
@@ -29,54 +33,229 @@ fn i32_le(bytes: &[u8], index: usize) -> i32 {
     }
 }
 
-/// Dot product of one weight row with the input (i32, wrapping as the hardware does;
-/// validation bounds it far from overflow).
 #[inline]
-fn dot(format: WeightFormat, row: &[u8], input: &[i16]) -> i32 {
-    match format {
-        WeightFormat::I8 => row
-            .iter()
-            .zip(input)
-            .fold(0i32, |acc, (&w, &x)| acc.wrapping_add((w as i8 as i32) * x as i32)),
-        WeightFormat::I16 => dot_i16(row, input),
+fn i16_le(pair: &[u8]) -> i32 {
+    match pair {
+        &[lo, hi] => i16::from_le_bytes([lo, hi]) as i32,
+        _ => 0,
     }
 }
 
-#[cfg(not(all(feature = "dsp", target_arch = "arm", target_feature = "dsp")))]
+/// Σ w·x over one contiguous row (i32, wrapping as the hardware does; validation bounds it
+/// far from overflow).
 #[inline]
-fn dot_i16(row: &[u8], input: &[i16]) -> i32 {
-    row.chunks_exact(2).zip(input).fold(0i32, |acc, (w, &x)| {
-        let w = match w {
-            &[lo, hi] => i16::from_le_bytes([lo, hi]),
-            _ => 0,
-        };
-        acc.wrapping_add(w as i32 * x as i32)
-    })
+fn dot_row(format: WeightFormat, row: &[u8], input: &[i16]) -> i32 {
+    match format {
+        WeightFormat::I8 => row.iter().zip(input).fold(0i32, |acc, (&w, &x)| {
+            acc.wrapping_add((w as i8 as i32) * x as i32)
+        }),
+        _ => row
+            .chunks_exact(2)
+            .zip(input)
+            .fold(0i32, |acc, (w, &x)| acc.wrapping_add(i16_le(w) * x as i32)),
+    }
 }
 
-#[cfg(all(feature = "dsp", target_arch = "arm", target_feature = "dsp"))]
+/// Σ w·x for the two rows of a row pair in [`WeightFormat::I16RowPairs`] layout (portable).
 #[inline]
-fn dot_i16(row: &[u8], input: &[i16]) -> i32 {
-    crate::mlp::dsp::dot_i16(row, input)
+fn dot_row_pair_portable(blocks: &[u8], input: &[i16], acc: [i32; 2]) -> [i32; 2] {
+    blocks
+        .chunks_exact(16)
+        .zip(input.chunks_exact(4))
+        .fold(acc, |[a0, a1], (block, x)| {
+            let (r0, r1) = block.split_at(8);
+            let dot4 = |row: &[u8]| {
+                row.chunks_exact(2)
+                    .zip(x)
+                    .fold(0i32, |s, (w, &x)| s.wrapping_add(i16_le(w) * x as i32))
+            };
+            [a0.wrapping_add(dot4(r0)), a1.wrapping_add(dot4(r1))]
+        })
 }
 
-#[cfg(all(feature = "dsp", target_arch = "arm", target_feature = "dsp"))]
-mod dsp;
+#[cfg(all(feature = "dsp", target_arch = "arm"))]
+#[inline]
+fn dot_row_pair(blocks: &[u8], input: &[i16], acc: [i32; 2]) -> [i32; 2] {
+    let count = blocks.len() / 16;
+    let aligned = blocks.as_ptr() as usize % 4 == 0 && input.as_ptr() as usize % 4 == 0;
+    if aligned && count > 0 && input.len() >= 4 * count {
+        // Safety: `blocks` holds `count` 16-byte blocks and `input` at least `4 · count` i16,
+        // both 4-byte aligned (checked above), as `dsp::dot_row_pair` requires.
+        unsafe { dsp::dot_row_pair(blocks.as_ptr(), input.as_ptr(), count, acc) }
+    } else {
+        dot_row_pair_portable(blocks, input, acc)
+    }
+}
+
+#[cfg(not(all(feature = "dsp", target_arch = "arm")))]
+#[inline]
+fn dot_row_pair(blocks: &[u8], input: &[i16], acc: [i32; 2]) -> [i32; 2] {
+    dot_row_pair_portable(blocks, input, acc)
+}
+
+#[cfg(all(feature = "dsp", target_arch = "arm"))]
+mod dsp {
+    /// Two-row SMLAD dot product over [`ckmfly_shared::schema::WeightFormat::I16RowPairs`]
+    /// blocks: per block, one LDRD (4 inputs), one LDM (4 weight pairs), four SMLAD.
+    /// Wraps on overflow exactly like the portable kernel (SMLAD only sets the Q flag).
+    ///
+    /// # Safety
+    /// `weights` must point to `blocks ≥ 1` readable 16-byte blocks and `input` to
+    /// `4 · blocks` readable i16; both must be 4-byte aligned (LDM / LDRD fault otherwise).
+    #[inline]
+    pub unsafe fn dot_row_pair(
+        weights: *const u8,
+        input: *const i16,
+        blocks: usize,
+        acc: [i32; 2],
+    ) -> [i32; 2] {
+        let [mut a0, mut a1] = acc;
+        // Safety: the caller guarantees the pointers cover `blocks` blocks and are aligned;
+        // the loop reads exactly that much and writes only registers.
+        unsafe {
+            core::arch::asm!(
+                // Odd block first, then pairs of blocks.
+                "tst {n}, #1",
+                "beq 3f",
+                "ldrd {x0}, {x1}, [{px}], #8",
+                "ldm {pw}!, {{r2, r3, r4, r5}}",
+                "smlad {a0}, r2, {x0}, {a0}",
+                "smlad {a0}, r3, {x1}, {a0}",
+                "smlad {a1}, r4, {x0}, {a1}",
+                "smlad {a1}, r5, {x1}, {a1}",
+                "3:",
+                "lsrs {n}, {n}, #1",
+                "beq 4f",
+                "2:",
+                "ldrd {x0}, {x1}, [{px}], #8",
+                "ldm {pw}!, {{r2, r3, r4, r5}}",
+                "smlad {a0}, r2, {x0}, {a0}",
+                "smlad {a0}, r3, {x1}, {a0}",
+                "smlad {a1}, r4, {x0}, {a1}",
+                "smlad {a1}, r5, {x1}, {a1}",
+                "ldrd {x0}, {x1}, [{px}], #8",
+                "ldm {pw}!, {{r2, r3, r4, r5}}",
+                "smlad {a0}, r2, {x0}, {a0}",
+                "smlad {a0}, r3, {x1}, {a0}",
+                "smlad {a1}, r4, {x0}, {a1}",
+                "smlad {a1}, r5, {x1}, {a1}",
+                "subs {n}, {n}, #1",
+                "bne 2b",
+                "4:",
+                n = inout(reg) blocks => _,
+                px = inout(reg) input => _,
+                pw = inout(reg) weights => _,
+                a0 = inout(reg) a0,
+                a1 = inout(reg) a1,
+                x0 = out(reg) _,
+                x1 = out(reg) _,
+                out("r2") _,
+                out("r3") _,
+                out("r4") _,
+                out("r5") _,
+                options(pure, readonly, nostack),
+            );
+        }
+        [a0, a1]
+    }
+}
+
+/// Little-endian i32 from a 4-byte chunk (0 for a short chunk, which validation rules out).
+#[inline(always)]
+fn le32(chunk: &[u8]) -> i32 {
+    match chunk {
+        &[a, b, c, d] => i32::from_le_bytes([a, b, c, d]),
+        _ => 0,
+    }
+}
+
+/// `MultiplyByQuantizedMultiplier` for parameters the parser validated (multiplier 0 or in
+/// [2^30, 2^31), shift in [−31, 30]): without the reference's range clamps and its
+/// `i32::MIN · i32::MIN` case, which cannot occur there. Equal to
+/// [`multiply_by_quantized_multiplier`] on that domain (property test below).
+#[inline(always)]
+pub fn requantise_validated(acc: i32, multiplier_q31: i32, shift: i32) -> i32 {
+    let (x, right) = if shift > 0 {
+        (acc.wrapping_shl(shift as u32), 0u32)
+    } else {
+        (acc, shift.unsigned_abs())
+    };
+    let ab = x as i64 * multiplier_q31 as i64;
+    // Round half up (ab ≥ 0) / toward zero on exact negative halves, as gemmlowp's nudge does.
+    let high = if ab >= 0 {
+        ((ab + (1 << 30)) >> 31) as i32
+    } else {
+        -((((1i64 << 30) - 1 - ab) >> 31) as i32)
+    };
+    let mask = ((1u64 << right) - 1) as i32;
+    let remainder = high & mask;
+    let threshold = (mask >> 1) + i32::from(high < 0);
+    (high >> right) + i32::from(remainder > threshold)
+}
+
+/// Requantises and clamps: ReLU layers to [0, 127], the linear output layer to [−128, 127].
+#[inline(always)]
+fn requantise<const RELU: bool>(acc: i32, multiplier: &[u8], shift: u8) -> i16 {
+    let y = requantise_validated(acc, le32(multiplier), shift as i8 as i32);
+    if RELU {
+        y.clamp(0, 127) as i16
+    } else {
+        y.clamp(-128, 127) as i16
+    }
+}
+
+/// Row-pair layer: one SMLAD (or portable) pass per pair of output channels.
+#[inline(always)]
+fn run_row_pairs<const RELU: bool>(layer: &Layer<'_>, input: &[i16], output: &mut [i16]) {
+    let pair_bytes = (4 * input.len()).max(1);
+    let channels = layer
+        .weights
+        .chunks_exact(pair_bytes)
+        .zip(layer.biases.chunks_exact(8))
+        .zip(layer.multipliers.chunks_exact(8))
+        .zip(layer.shifts.chunks_exact(2))
+        .zip(output.chunks_exact_mut(2));
+    for ((((blocks, bias), multiplier), shift), out) in channels {
+        let (b0, b1) = bias.split_at(4);
+        let (m0, m1) = multiplier.split_at(4);
+        let acc = dot_row_pair(blocks, input, [le32(b0), le32(b1)]);
+        if let ([o0, o1], [s0, s1]) = (out, shift) {
+            *o0 = requantise::<RELU>(acc[0], m0, *s0);
+            *o1 = requantise::<RELU>(acc[1], m1, *s1);
+        }
+    }
+}
+
+/// Row-major layer (I8 or I16): one dot product per output channel.
+#[inline(always)]
+fn run_rows<const RELU: bool>(layer: &Layer<'_>, input: &[i16], output: &mut [i16]) {
+    let format = layer.weight_format;
+    let row_bytes = (input.len() * format.bytes()).max(1);
+    let channels = layer
+        .weights
+        .chunks_exact(row_bytes)
+        .zip(layer.biases.chunks_exact(4))
+        .zip(layer.multipliers.chunks_exact(4))
+        .zip(layer.shifts)
+        .zip(output.iter_mut());
+    for ((((row, bias), multiplier), &shift), out) in channels {
+        let acc = le32(bias).wrapping_add(dot_row(format, row, input));
+        *out = requantise::<RELU>(acc, multiplier, shift);
+    }
+}
 
 fn run_layer(layer: &Layer<'_>, input: &Activations, output: &mut Activations) {
-    let inputs = layer.inputs as usize;
-    let row_bytes = inputs * layer.weight_format.bytes();
-    let (lo, hi) = match layer.activation {
-        Activation::Relu => (0, 127),
-        Activation::Linear => (-128, 127),
-    };
-    let input = input.get(..inputs).unwrap_or(&[]);
-    let rows = layer.weights.chunks_exact(row_bytes.max(1));
-    for (channel, (row, out)) in rows.zip(output.iter_mut()).enumerate().take(layer.outputs as usize) {
-        let acc = i32_le(layer.biases, channel).wrapping_add(dot(layer.weight_format, row, input));
-        let shift = layer.shifts.get(channel).copied().unwrap_or(0) as i8 as i32;
-        let scaled = multiply_by_quantized_multiplier(acc, i32_le(layer.multipliers, channel), shift);
-        *out = scaled.clamp(lo, hi) as i16;
+    let input = input.0.get(..layer.inputs as usize).unwrap_or(&[]);
+    let output = &mut output.0;
+    match (layer.weight_format, layer.activation) {
+        (WeightFormat::I16RowPairs, Activation::Relu) => {
+            run_row_pairs::<true>(layer, input, output)
+        }
+        (WeightFormat::I16RowPairs, Activation::Linear) => {
+            run_row_pairs::<false>(layer, input, output)
+        }
+        (_, Activation::Relu) => run_rows::<true>(layer, input, output),
+        (_, Activation::Linear) => run_rows::<false>(layer, input, output),
     }
 }
 
@@ -99,16 +278,18 @@ impl<'a> QuantisedActor<'a> {
 
     /// Output layer's int8 values (pre-tanh) for an observation.
     pub fn infer_pre_tanh(&self, obs_q12: &[i16; OBS_LEN]) -> [i8; 2] {
-        let mut a: Activations = [0; MAX_LAYER_WIDTH];
-        let mut b: Activations = [0; MAX_LAYER_WIDTH];
-        for (slot, &q) in a.iter_mut().zip(self.quantise_input(obs_q12).iter()) {
+        let mut buffers = [Activations([0; MAX_LAYER_WIDTH]); 2];
+        let [a, b] = &mut buffers;
+        for (slot, &q) in a.0.iter_mut().zip(self.quantise_input(obs_q12).iter()) {
             *slot = q as i16;
         }
+        // Ping-pong between the two buffers by reference: no 256-byte copies per layer.
+        let (mut src, mut dst) = (a, b);
         for layer in self.actor.layers.iter() {
-            run_layer(layer, &a, &mut b);
-            core::mem::swap(&mut a, &mut b);
+            run_layer(layer, src, dst);
+            core::mem::swap(&mut src, &mut dst);
         }
-        [a[0] as i8, a[1] as i8]
+        [src.0[0] as i8, src.0[1] as i8]
     }
 
     /// Action in Q15, each component in [−1, 1): tanh of the output layer through the table.
@@ -121,5 +302,28 @@ impl<'a> QuantisedActor<'a> {
                 _ => 0,
             }
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(20_000))]
+        #[test]
+        fn validated_requantisation_equals_the_reference(acc: i32, m in (1i32 << 30)..=i32::MAX, shift in -31i32..=30) {
+            proptest::prop_assert_eq!(requantise_validated(acc, m, shift), multiply_by_quantized_multiplier(acc, m, shift));
+        }
+
+        #[test]
+        fn validated_requantisation_equals_the_reference_near_halves(high in -100_000i32..100_000, right in 0i32..=31) {
+            // Accumulators whose product lands on exact halves: the rounding edge cases.
+            let m = 1i32 << 30;
+            for acc in [2 * high, 2 * high + 1, 2 * high - 1] {
+                proptest::prop_assert_eq!(requantise_validated(acc, m, -right), multiply_by_quantized_multiplier(acc, m, -right));
+            }
+            proptest::prop_assert_eq!(requantise_validated(high, 0, -right), 0);
+        }
     }
 }

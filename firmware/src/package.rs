@@ -47,7 +47,10 @@ pub fn parse_slot(slot: &[u8]) -> Result<FlightPackage<'_>, PackageError> {
     let needed = HEADER_LEN + header.payload_len as usize;
     let body = slot
         .get(HEADER_LEN..needed)
-        .ok_or(PackageError::Truncated { needed, got: slot.len() })?;
+        .ok_or(PackageError::Truncated {
+            needed,
+            got: slot.len(),
+        })?;
     if CRC32.checksum(body) != header.payload_crc {
         return Err(PackageError::PayloadCrcMismatch);
     }
@@ -99,7 +102,7 @@ fn inside(ckm: &CkmTiles<'_>, point_mm: [i32; 2]) -> bool {
 fn validate_plan(plan: &UavPlan<'_>, ckm: &CkmTiles<'_>, uav: u8) -> Result<(), PackageError> {
     let bad = PackageError::BadUavPlan { uav };
     let (period_min, period_max) = CONTROL_PERIOD_RANGE_US;
-    if plan.waypoints_mm.len() % WAYPOINT_BYTES != 0
+    if !plan.waypoints_mm.len().is_multiple_of(WAYPOINT_BYTES)
         || plan.waypoint_count() > u16::MAX as usize
         || plan.capture_radius_mm <= 0
         || plan.speed_max_mm_s <= 0
@@ -138,6 +141,12 @@ fn validate_layer(layer: &Layer<'_>, index: u8) -> Result<(), PackageError> {
     if inputs == 0 || outputs == 0 || inputs > MAX_LAYER_WIDTH || outputs > MAX_LAYER_WIDTH {
         return Err(mismatch);
     }
+    if layer.pad.len() > 3 || layer.pad.iter().any(|&b| b != 0) {
+        return Err(mismatch);
+    }
+    if layer.weight_format == WeightFormat::I16RowPairs && (outputs % 2 != 0 || inputs % 4 != 0) {
+        return Err(mismatch);
+    }
     if layer.weights.len() != inputs * outputs * layer.weight_format.bytes()
         || layer.biases.len() != 4 * outputs
         || layer.multipliers.len() != 4 * outputs
@@ -153,7 +162,7 @@ fn validate_layer(layer: &Layer<'_>, index: u8) -> Result<(), PackageError> {
             return Err(bad);
         }
     }
-    if layer.weight_format == WeightFormat::I16 {
+    if layer.weight_format != WeightFormat::I8 {
         let in_i8_range = layer
             .weights
             .chunks_exact(2)
@@ -170,8 +179,12 @@ fn validate_actor(actor: &Actor<'_>) -> Result<(), PackageError> {
         return Err(PackageError::ActorInputMismatch);
     }
     for feature in 0..OBS_LEN {
-        let multiplier = i32_at(actor.input_multipliers, feature).ok_or(PackageError::ActorInputMismatch)?;
-        let shift = *actor.input_shifts.get(feature).ok_or(PackageError::ActorInputMismatch)? as i8;
+        let multiplier =
+            i32_at(actor.input_multipliers, feature).ok_or(PackageError::ActorInputMismatch)?;
+        let shift = *actor
+            .input_shifts
+            .get(feature)
+            .ok_or(PackageError::ActorInputMismatch)? as i8;
         if !valid_requant(multiplier, shift) {
             return Err(PackageError::ActorInputMismatch);
         }

@@ -8,7 +8,9 @@ use ckmfly_shared::schema::WeightFormat;
 
 #[test]
 fn pd_actor_known_answer() {
-    let bytes = common::package(Some(common::pd_actor(WeightFormat::I8))).to_bytes().unwrap();
+    let bytes = common::package(Some(common::pd_actor(WeightFormat::I8)))
+        .to_bytes()
+        .unwrap();
     let package = parse(&bytes).unwrap();
     let actor = QuantisedActor::new(package.payload.actor.clone().unwrap());
     let mut obs = [0i16; 12];
@@ -27,12 +29,31 @@ fn pd_actor_known_answer() {
 }
 
 #[test]
-fn i8_and_i16_weight_storage_give_the_same_bits() {
-    let b8 = common::package(Some(common::pd_actor(WeightFormat::I8))).to_bytes().unwrap();
-    let b16 = common::package(Some(common::pd_actor(WeightFormat::I16))).to_bytes().unwrap();
-    let (p8, p16) = (parse(&b8).unwrap(), parse(&b16).unwrap());
+fn every_weight_storage_gives_the_same_bits() {
+    let b8 = common::package(Some(common::pd_actor(WeightFormat::I8)))
+        .to_bytes()
+        .unwrap();
+    let b16 = common::package(Some(common::pd_actor(WeightFormat::I16)))
+        .to_bytes()
+        .unwrap();
+    let bp = common::package(Some(common::pd_actor(WeightFormat::I16RowPairs)))
+        .to_bytes()
+        .unwrap();
+    let (p8, p16, pp) = (
+        parse(&b8).unwrap(),
+        parse(&b16).unwrap(),
+        parse(&bp).unwrap(),
+    );
     let a8 = QuantisedActor::new(p8.payload.actor.clone().unwrap());
     let a16 = QuantisedActor::new(p16.payload.actor.clone().unwrap());
+    let ap = QuantisedActor::new(pp.payload.actor.clone().unwrap());
+    // The writer 4-aligns every layer's weights relative to the package start.
+    for layer in &pp.payload.actor.as_ref().unwrap().layers {
+        assert_eq!(
+            (layer.weights.as_ptr() as usize - bp.as_ptr() as usize) % 4,
+            0
+        );
+    }
     let mut state = 12345u32;
     for _ in 0..2000 {
         let mut obs = [0i16; 12];
@@ -41,11 +62,18 @@ fn i8_and_i16_weight_storage_give_the_same_bits() {
             *f = (state >> 16) as i16 / 4;
         }
         assert_eq!(a8.infer(&obs), a16.infer(&obs));
+        assert_eq!(a8.infer(&obs), ap.infer(&obs));
     }
 }
 
 fn sensors(now_us: u64, p_m: [f32; 2], v_m_s: [f32; 2]) -> Sensors {
-    Sensors { now_us, fix_time_us: now_us, fix_valid: true, position_m: p_m, velocity_m_s: v_m_s }
+    Sensors {
+        now_us,
+        fix_time_us: now_us,
+        fix_valid: true,
+        position_m: p_m,
+        velocity_m_s: v_m_s,
+    }
 }
 
 /// Double integrator at the control period; returns (final phase, ticks, captured).
@@ -58,12 +86,18 @@ fn fly(bytes: &[u8], max_ticks: u32) -> (Phase, u32, u16, Vec<Mode>) {
     for tick in 0..max_ticks {
         let cmd = controller.step(&sensors(tick as u64 * 50_000, p, v));
         modes.push(cmd.mode);
-        let a = [cmd.accel_mm_s2[0] as f32 / 1000.0, cmd.accel_mm_s2[1] as f32 / 1000.0];
+        let a = [
+            cmd.accel_mm_s2[0] as f32 / 1000.0,
+            cmd.accel_mm_s2[1] as f32 / 1000.0,
+        ];
         for k in 0..2 {
             p[k] += v[k] * dt + 0.5 * a[k] * dt * dt;
             v[k] += a[k] * dt;
         }
-        assert!((v[0] * v[0] + v[1] * v[1]).sqrt() <= 10.0 + 0.01, "speed limit at tick {tick}");
+        assert!(
+            (v[0] * v[0] + v[1] * v[1]).sqrt() <= 10.0 + 0.01,
+            "speed limit at tick {tick}"
+        );
         if cmd.phase == Phase::Done {
             return (cmd.phase, tick, controller.captured(), modes);
         }
@@ -77,19 +111,29 @@ fn fallback_completes_the_mission_without_an_actor() {
     let (phase, ticks, captured, modes) = fly(&bytes, 6_000);
     assert_eq!(phase, Phase::Done);
     assert_eq!(captured, 3);
-    assert!(modes.iter().all(|m| matches!(m, Mode::Fallback | Mode::Brake)));
+    assert!(
+        modes
+            .iter()
+            .all(|m| matches!(m, Mode::Fallback | Mode::Brake))
+    );
     // ≈ 1.3 km at ≤ 10 m/s: at least 130 s = 2600 ticks, and well under 300 s.
     assert!((2_600..6_000).contains(&ticks), "{ticks} ticks");
 }
 
 #[test]
 fn known_actor_flies_the_mission() {
-    let bytes = common::package(Some(common::pd_actor(WeightFormat::I16))).to_bytes().unwrap();
+    let bytes = common::package(Some(common::pd_actor(WeightFormat::I16)))
+        .to_bytes()
+        .unwrap();
     let (phase, _ticks, captured, modes) = fly(&bytes, 8_000);
     assert_eq!(phase, Phase::Done);
     assert_eq!(captured, 3);
     let actor_ticks = modes.iter().filter(|m| **m == Mode::Actor).count();
-    assert!(actor_ticks > modes.len() / 2, "actor flew {actor_ticks} of {} ticks", modes.len());
+    assert!(
+        actor_ticks > modes.len() / 2,
+        "actor flew {actor_ticks} of {} ticks",
+        modes.len()
+    );
 }
 
 #[test]

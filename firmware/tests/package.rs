@@ -7,7 +7,9 @@ use ckmfly_shared::header::{HEADER_LEN, HeaderError, SCHEMA_HASH};
 use ckmfly_shared::schema::WeightFormat;
 
 fn valid_bytes() -> Vec<u8> {
-    common::package(Some(common::pd_actor(WeightFormat::I8))).to_bytes().unwrap()
+    common::package(Some(common::pd_actor(WeightFormat::I8)))
+        .to_bytes()
+        .unwrap()
 }
 
 #[test]
@@ -34,7 +36,10 @@ fn round_trip_borrows_from_the_input() {
 fn header_bytes_of_a_package_are_exact() {
     let bytes = valid_bytes();
     let payload_len = (bytes.len() - HEADER_LEN) as u32;
-    assert_eq!(&bytes[..12], &[b'C', b'K', b'M', b'F', 28, 0, 1, 0, 0, 0, 0, 0]);
+    assert_eq!(
+        &bytes[..12],
+        &[b'C', b'K', b'M', b'F', 28, 0, 1, 0, 0, 0, 0, 0]
+    );
     assert_eq!(&bytes[12..16], &SCHEMA_HASH.to_le_bytes());
     assert_eq!(&bytes[16..20], &payload_len.to_le_bytes());
     // Payload starts with the UAV count (1), then depot x = 20 000 as a zigzag varint (40 000).
@@ -49,7 +54,10 @@ fn every_single_bit_flip_is_rejected() {
     for byte in 0..bytes.len() {
         for bit in 0..8 {
             flipped[byte] ^= 1 << bit;
-            assert!(parse(&flipped).is_err(), "flip of byte {byte} bit {bit} accepted");
+            assert!(
+                parse(&flipped).is_err(),
+                "flip of byte {byte} bit {bit} accepted"
+            );
             flipped[byte] ^= 1 << bit;
         }
     }
@@ -63,7 +71,13 @@ fn every_truncation_is_rejected() {
         if len < HEADER_LEN {
             assert_eq!(err, PackageError::Header(HeaderError::Truncated));
         } else {
-            assert_eq!(err, PackageError::Truncated { needed: bytes.len(), got: len });
+            assert_eq!(
+                err,
+                PackageError::Truncated {
+                    needed: bytes.len(),
+                    got: len
+                }
+            );
         }
     }
 }
@@ -81,7 +95,10 @@ fn trailing_bytes_are_rejected_but_a_slot_may_be_larger() {
 fn bad_magic_and_unknown_major_and_schema() {
     let mut bytes = valid_bytes();
     bytes[0] = b'X';
-    assert_eq!(parse(&bytes).unwrap_err(), PackageError::Header(HeaderError::BadMagic));
+    assert_eq!(
+        parse(&bytes).unwrap_err(),
+        PackageError::Header(HeaderError::BadMagic)
+    );
     let reheader = |patch: &dyn Fn(&mut ckmfly_shared::header::Header)| {
         let bytes = valid_bytes();
         let mut header = ckmfly_shared::header::Header::decode(&bytes).unwrap();
@@ -90,12 +107,18 @@ fn bad_magic_and_unknown_major_and_schema() {
         out.extend_from_slice(&bytes[HEADER_LEN..]);
         parse(&out).unwrap_err()
     };
-    assert_eq!(reheader(&|h| h.major = 9), PackageError::Header(HeaderError::UnsupportedMajor(9)));
+    assert_eq!(
+        reheader(&|h| h.major = 9),
+        PackageError::Header(HeaderError::UnsupportedMajor(9))
+    );
     assert_eq!(
         reheader(&|h| h.schema_hash = 1),
         PackageError::Header(HeaderError::SchemaMismatch(1))
     );
-    assert_eq!(reheader(&|h| h.payload_crc ^= 4), PackageError::PayloadCrcMismatch);
+    assert_eq!(
+        reheader(&|h| h.payload_crc ^= 4),
+        PackageError::PayloadCrcMismatch
+    );
     assert_eq!(
         reheader(&|h| h.payload_len = 10_000_000),
         PackageError::Header(HeaderError::PayloadTooLarge(10_000_000))
@@ -107,7 +130,9 @@ fn payload_with_trailing_bytes_inside_is_rejected() {
     let bytes = valid_bytes();
     let mut payload = bytes[HEADER_LEN..].to_vec();
     payload.push(0);
-    let mut out = ckmfly_shared::header::Header::for_payload(&payload).to_bytes().to_vec();
+    let mut out = ckmfly_shared::header::Header::for_payload(&payload)
+        .to_bytes()
+        .to_vec();
     out.extend_from_slice(&payload);
     assert_eq!(parse(&out).unwrap_err(), PackageError::PayloadTrailingBytes);
 }
@@ -118,21 +143,65 @@ fn inconsistent_dimensions_get_typed_errors() {
     type Patch = fn(&mut ckmfly_shared::owned::OwnedPackage);
     let cases: Vec<(Patch, PackageError)> = vec![
         (|p| p.uavs.clear(), PackageError::NoUavs),
-        (|p| p.uavs[0].waypoints_mm.push([-5, 0]), PackageError::BadUavPlan { uav: 0 }),
-        (|p| p.uavs[0].depot_mm = [0, 600_000], PackageError::BadUavPlan { uav: 0 }),
-        (|p| p.uavs[0].control_period_us = 10, PackageError::BadUavPlan { uav: 0 }),
-        (|p| p.uavs[0].speed_max_mm_s = 0, PackageError::BadUavPlan { uav: 0 }),
+        (
+            |p| p.uavs[0].waypoints_mm.push([-5, 0]),
+            PackageError::BadUavPlan { uav: 0 },
+        ),
+        (
+            |p| p.uavs[0].depot_mm = [0, 600_000],
+            PackageError::BadUavPlan { uav: 0 },
+        ),
+        (
+            |p| p.uavs[0].control_period_us = 10,
+            PackageError::BadUavPlan { uav: 0 },
+        ),
+        (
+            |p| p.uavs[0].speed_max_mm_s = 0,
+            PackageError::BadUavPlan { uav: 0 },
+        ),
         (|p| p.ckm.grid.rows = 1, PackageError::BadGrid),
         (|p| p.ckm.tile_rows = 7, PackageError::BadTiles),
-        (|p| { p.ckm.codes_row_major.pop(); }, PackageError::CellCountMismatch),
+        (
+            |p| {
+                p.ckm.codes_row_major.pop();
+            },
+            PackageError::CellCountMismatch,
+        ),
         (|p| p.ckm.dbm_step_cdb = 0, PackageError::BadQuantisation),
-        (|p| { p.actor.as_mut().unwrap().input_shifts.pop(); }, PackageError::ActorInputMismatch),
-        (|p| { p.actor.as_mut().unwrap().layers[0].weights.pop(); }, PackageError::ActorLayerMismatch { layer: 0 }),
-        (|p| p.actor.as_mut().unwrap().layers[1].inputs = 5, PackageError::ActorLayerMismatch { layer: 1 }),
-        (|p| p.actor.as_mut().unwrap().layers[0].multipliers[2] = 5, PackageError::BadRequantisation { layer: 0 }),
-        (|p| p.actor.as_mut().unwrap().layers[1].biases[0] = i32::MAX, PackageError::BadRequantisation { layer: 1 }),
-        (|p| p.actor.as_mut().unwrap().layers[1].activation = Activation::Relu, PackageError::ActorOutputMismatch),
-        (|p| { p.actor.as_mut().unwrap().tanh_lut_q15.pop(); }, PackageError::BadTanhTable),
+        (
+            |p| {
+                p.actor.as_mut().unwrap().input_shifts.pop();
+            },
+            PackageError::ActorInputMismatch,
+        ),
+        (
+            |p| {
+                p.actor.as_mut().unwrap().layers[0].weights.pop();
+            },
+            PackageError::ActorLayerMismatch { layer: 0 },
+        ),
+        (
+            |p| p.actor.as_mut().unwrap().layers[1].inputs = 5,
+            PackageError::ActorLayerMismatch { layer: 1 },
+        ),
+        (
+            |p| p.actor.as_mut().unwrap().layers[0].multipliers[2] = 5,
+            PackageError::BadRequantisation { layer: 0 },
+        ),
+        (
+            |p| p.actor.as_mut().unwrap().layers[1].biases[0] = i32::MAX,
+            PackageError::BadRequantisation { layer: 1 },
+        ),
+        (
+            |p| p.actor.as_mut().unwrap().layers[1].activation = Activation::Relu,
+            PackageError::ActorOutputMismatch,
+        ),
+        (
+            |p| {
+                p.actor.as_mut().unwrap().tanh_lut_q15.pop();
+            },
+            PackageError::BadTanhTable,
+        ),
     ];
     for (i, (patch, expected)) in cases.into_iter().enumerate() {
         let mut owned = common::package(Some(common::pd_actor(WeightFormat::I8)));
@@ -152,9 +221,14 @@ fn i16_weights_outside_i8_range_are_rejected() {
     let offset = w.as_ptr() as usize - bytes.as_ptr() as usize;
     let mut payload = bytes[HEADER_LEN..].to_vec();
     payload[offset - HEADER_LEN + 1] = 0x01; // first weight becomes 256 + low byte
-    let mut out = ckmfly_shared::header::Header::for_payload(&payload).to_bytes().to_vec();
+    let mut out = ckmfly_shared::header::Header::for_payload(&payload)
+        .to_bytes()
+        .to_vec();
     out.extend_from_slice(&payload);
-    assert_eq!(parse(&out).unwrap_err(), PackageError::BadRequantisation { layer: 0 });
+    assert_eq!(
+        parse(&out).unwrap_err(),
+        PackageError::BadRequantisation { layer: 0 }
+    );
 }
 
 proptest::proptest! {

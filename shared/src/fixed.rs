@@ -51,11 +51,53 @@ pub fn clamp_i32(value: i64) -> i32 {
     value.clamp(i32::MIN as i64, i32::MAX as i64) as i32
 }
 
+/// `n / d` truncated toward zero, exactly as i64 division, 0 when `d == 0`. Takes the 32-bit
+/// path when both fit: one SDIV on a Cortex-M4 instead of a ~100-instruction libcall.
+#[inline]
+pub fn div_i64(n: i64, d: i64) -> i64 {
+    if d == 0 {
+        return 0;
+    }
+    match (i32::try_from(n), i32::try_from(d)) {
+        (Ok(n32), Ok(d32)) if !(n32 == i32::MIN && d32 == -1) => (n32 / d32) as i64,
+        _ => n.wrapping_div(d),
+    }
+}
+
+/// ⌊√x⌋ exactly. An f32 estimate (bit-hack seed, three Newton steps; IEEE single operations
+/// only, so the same bits everywhere) is corrected to the exact floor in a few integer steps;
+/// values beyond the estimate's reach fall back to the bitwise `u64::isqrt`.
+#[inline]
+pub fn isqrt_u64(x: u64) -> u64 {
+    if x < 2 {
+        return x;
+    }
+    let xf = x as f32;
+    let mut s = f32::from_bits((xf.to_bits() >> 1) + 0x1fbd_1df5);
+    for _ in 0..3 {
+        s = 0.5 * (s + xf / s);
+    }
+    let mut r = s as u64;
+    for _ in 0..8 {
+        let too_big = r.checked_mul(r).is_none_or(|sq| sq > x);
+        let too_small = r
+            .checked_add(1)
+            .and_then(|n| n.checked_mul(n))
+            .is_some_and(|sq| sq <= x);
+        match (too_big, too_small) {
+            (true, _) => r -= 1,
+            (false, true) => r += 1,
+            (false, false) => return r,
+        }
+    }
+    x.isqrt()
+}
+
 /// Euclidean norm of an integer 2-vector, floor of the exact root (any unit).
 #[inline]
 pub fn norm2(v: [i32; 2]) -> i64 {
     let squared = (v[0] as i64).unsigned_abs().pow(2) + (v[1] as i64).unsigned_abs().pow(2);
-    squared.isqrt() as i64
+    isqrt_u64(squared) as i64
 }
 
 #[cfg(test)]
@@ -64,9 +106,15 @@ mod tests {
 
     #[test]
     fn high_mul_matches_gemmlowp_known_answers() {
-        assert_eq!(saturating_rounding_doubling_high_mul(i32::MIN, i32::MIN), i32::MAX);
+        assert_eq!(
+            saturating_rounding_doubling_high_mul(i32::MIN, i32::MIN),
+            i32::MAX
+        );
         // 0.5 (Q31) · 0.5 (Q31) = 0.25 (Q31).
-        assert_eq!(saturating_rounding_doubling_high_mul(1 << 30, 1 << 30), 1 << 29);
+        assert_eq!(
+            saturating_rounding_doubling_high_mul(1 << 30, 1 << 30),
+            1 << 29
+        );
         // 100 · 0.75: 75 exactly.
         assert_eq!(saturating_rounding_doubling_high_mul(100, 3 << 29), 75);
         // Exact halves: +1.5 → 2 but −1.5 → −1 (the reference's nudge is 1 − 2^30 below zero).
@@ -102,7 +150,51 @@ mod tests {
         assert_eq!(norm2([i32::MIN, i32::MIN]), 3_037_000_499);
     }
 
+    #[test]
+    fn isqrt_is_exact_at_edges() {
+        for x in [
+            0u64,
+            1,
+            2,
+            3,
+            4,
+            15,
+            16,
+            17,
+            u32::MAX as u64,
+            1 << 40,
+            (1 << 40) - 1,
+            u64::MAX,
+            u64::MAX - 1,
+            (1u64 << 62) + 12345,
+        ] {
+            assert_eq!(isqrt_u64(x), x.isqrt(), "x = {x}");
+        }
+        for r in [1u64, 1000, 65_535, 1 << 20, 1 << 31, 3_037_000_499] {
+            for x in [r * r - 1, r * r, r * r + 1, (r + 1) * (r + 1) - 1] {
+                assert_eq!(isqrt_u64(x), x.isqrt(), "x = {x}");
+            }
+        }
+    }
+
     proptest::proptest! {
+        #[test]
+        fn isqrt_matches_core(x: u64) {
+            proptest::prop_assert_eq!(isqrt_u64(x), x.isqrt());
+        }
+
+        #[test]
+        fn div_matches_i64(n: i64, d: i64) {
+            proptest::prop_assume!(d != 0 && !(n == i64::MIN && d == -1));
+            proptest::prop_assert_eq!(div_i64(n, d), n / d);
+        }
+
+        #[test]
+        fn small_div_matches_i64(n in -5_000_000_000i64..5_000_000_000, d in -100_000i64..100_000) {
+            proptest::prop_assume!(d != 0);
+            proptest::prop_assert_eq!(div_i64(n, d), n / d);
+        }
+
         #[test]
         fn requantisation_never_panics(x: i32, m: i32, s in -40i32..40) {
             let _ = multiply_by_quantized_multiplier(x, m, s);

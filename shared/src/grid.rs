@@ -34,8 +34,15 @@ pub fn grid_index(c_mm: i32, min_mm: i32, max_mm: i32, count: u16) -> u16 {
     if count < 2 || span <= 0 {
         return 0;
     }
-    let scaled = (c_mm as i64 - min_mm as i64) * (count as i64 - 1);
-    scaled.div_euclid(span).clamp(0, count as i64 - 1) as u16
+    let offset = c_mm as i64 - min_mm as i64;
+    // Clip first (eq. 2's clip), so the division sees 0 < offset < span: floor = truncation.
+    if offset <= 0 {
+        return 0;
+    }
+    if offset >= span {
+        return count - 1;
+    }
+    crate::fixed::div_i64(offset * (count as i64 - 1), span).clamp(0, count as i64 - 1) as u16
 }
 
 impl GridSpec {
@@ -53,7 +60,10 @@ impl GridSpec {
 
     /// True when both axes have ≥ 2 cells and positive spans.
     pub fn is_valid(&self) -> bool {
-        self.rows >= 2 && self.cols >= 2 && self.x_max_mm > self.x_min_mm && self.y_max_mm > self.y_min_mm
+        self.rows >= 2
+            && self.cols >= 2
+            && self.x_max_mm > self.x_min_mm
+            && self.y_max_mm > self.y_min_mm
     }
 
     /// g_x: column of x (mm).
@@ -70,12 +80,18 @@ impl GridSpec {
 
     /// Cell width along x (mm), floor.
     pub fn cell_x_mm(&self) -> i32 {
-        ((self.x_max_mm as i64 - self.x_min_mm as i64) / (self.cols.max(2) as i64 - 1)) as i32
+        crate::fixed::div_i64(
+            self.x_max_mm as i64 - self.x_min_mm as i64,
+            self.cols.max(2) as i64 - 1,
+        ) as i32
     }
 
     /// Cell height along y (mm), floor.
     pub fn cell_y_mm(&self) -> i32 {
-        ((self.y_max_mm as i64 - self.y_min_mm as i64) / (self.rows.max(2) as i64 - 1)) as i32
+        crate::fixed::div_i64(
+            self.y_max_mm as i64 - self.y_min_mm as i64,
+            self.rows.max(2) as i64 - 1,
+        ) as i32
     }
 
     /// Exclusive upper x edge of the flyable area (mm): X_max plus one cell.
@@ -93,8 +109,12 @@ impl GridSpec {
         let cx = self.cell_x_mm();
         let cy = self.cell_y_mm();
         [
-            self.x_min_mm.saturating_add(cx.saturating_mul(col as i32)).saturating_add(cx / 2),
-            self.y_min_mm.saturating_add(cy.saturating_mul(row as i32)).saturating_add(cy / 2),
+            self.x_min_mm
+                .saturating_add(cx.saturating_mul(col as i32))
+                .saturating_add(cx / 2),
+            self.y_min_mm
+                .saturating_add(cy.saturating_mul(row as i32))
+                .saturating_add(cy / 2),
         ]
     }
 }

@@ -13,7 +13,7 @@
 //! L = [`LOOKAHEAD_CELLS`] cells of the map. The same function builds it in training and in
 //! flight, on integer millimetres, so both see the same bits.
 
-use crate::fixed::{Q12_ONE, norm2};
+use crate::fixed::{Q12_ONE, div_i64, norm2};
 use crate::grid::GridSpec;
 
 /// Number of observation features.
@@ -46,7 +46,7 @@ fn ratio_q12(numerator: i64, denominator: i64, lo: i64, hi: i64) -> i16 {
     if denominator <= 0 {
         return 0;
     }
-    (numerator * Q12_ONE as i64 / denominator).clamp(lo, hi) as i16
+    div_i64(numerator * Q12_ONE as i64, denominator).clamp(lo, hi) as i16
 }
 
 /// Builds the Q12 observation vector.
@@ -71,7 +71,10 @@ pub fn build<M: QualityMap>(inputs: &ObservationInputs, map: &M) -> [i16; OBS_LE
     ]);
     // Unit vector to the goal in Q12 (zero at the goal).
     let unit_q12 = if distance_mm > 0 {
-        [to_goal[0] as i64 * one / distance_mm, to_goal[1] as i64 * one / distance_mm]
+        [
+            div_i64(to_goal[0] as i64 * one, distance_mm),
+            div_i64(to_goal[1] as i64 * one, distance_mm),
+        ]
     } else {
         [0, 0]
     };
@@ -80,8 +83,9 @@ pub fn build<M: QualityMap>(inputs: &ObservationInputs, map: &M) -> [i16; OBS_LE
         LOOKAHEAD_CELLS as i64 * grid.cell_y_mm() as i64,
     ];
     let sample = |ux: i64, uy: i64, cells: i64| -> i16 {
-        let x = px as i64 + ux * step_mm[0] * cells / one;
-        let y = py as i64 + uy * step_mm[1] * cells / one;
+        // Q12 unit × mm: an arithmetic shift is floor division by 4096 (same bits everywhere).
+        let x = px as i64 + ((ux * step_mm[0] * cells) >> 12);
+        let y = py as i64 + ((uy * step_mm[1] * cells) >> 12);
         map.quality_q12(
             x.clamp(i32::MIN as i64, i32::MAX as i64) as i32,
             y.clamp(i32::MIN as i64, i32::MAX as i64) as i32,

@@ -107,6 +107,46 @@ pub struct OwnedPackage {
     pub created_unix_s: u64,
 }
 
+/// Byte offsets (from the package start) of each layer's weights in an encoded package.
+fn weight_offsets(bytes: &[u8]) -> Vec<usize> {
+    let Some(body) = bytes.get(HEADER_LEN..) else {
+        return Vec::new();
+    };
+    match postcard::take_from_bytes::<Payload<'_>>(body) {
+        Ok((payload, _)) => payload
+            .actor
+            .map(|a| {
+                a.layers
+                    .iter()
+                    .map(|l| l.weights.as_ptr() as usize - bytes.as_ptr() as usize)
+                    .collect()
+            })
+            .unwrap_or_default(),
+        Err(_) => Vec::new(),
+    }
+}
+
+/// Weights of a row-major i8 layer laid out as [`WeightFormat::I16RowPairs`]. Rows or inputs
+/// that do not fit the blocking are left to the parser to reject (written row-major).
+fn row_pairs(layer: &OwnedLayer) -> Vec<u8> {
+    let (inputs, outputs) = (layer.inputs as usize, layer.outputs as usize);
+    let mut out = vec![0u8; 2 * inputs * outputs];
+    for o in 0..outputs {
+        for i in 0..inputs {
+            let w = layer.weights.get(o * inputs + i).copied().unwrap_or(0) as i16;
+            let at = if outputs % 2 == 0 && inputs % 4 == 0 {
+                WeightFormat::I16RowPairs.offset(inputs, o, i)
+            } else {
+                WeightFormat::I16.offset(inputs, o, i)
+            };
+            if let Some(dst) = out.get_mut(at..at + 2) {
+                dst.copy_from_slice(&w.to_le_bytes());
+            }
+        }
+    }
+    out
+}
+
 fn le_i32(values: &[i32]) -> Vec<u8> {
     values.iter().flat_map(|v| v.to_le_bytes()).collect()
 }
@@ -131,7 +171,12 @@ impl OwnedCkm {
     pub fn tile_major(&self) -> Vec<u8> {
         let (rows, cols) = (self.grid.rows as usize, self.grid.cols as usize);
         let (tr, tc) = (self.tile_rows as usize, self.tile_cols as usize);
-        if tr == 0 || tc == 0 || rows % tr != 0 || cols % tc != 0 || self.codes_row_major.len() != rows * cols {
+        if tr == 0
+            || tc == 0
+            || rows % tr != 0
+            || cols % tc != 0
+            || self.codes_row_major.len() != rows * cols
+        {
             return self.codes_row_major.clone();
         }
         let mut out = Vec::with_capacity(rows * cols);
@@ -139,7 +184,9 @@ impl OwnedCkm {
             for tile_col in 0..cols / tc {
                 for r in 0..tr {
                     let start = (tile_row * tr + r) * cols + tile_col * tc;
-                    out.extend_from_slice(self.codes_row_major.get(start..start + tc).unwrap_or(&[]));
+                    out.extend_from_slice(
+                        self.codes_row_major.get(start..start + tc).unwrap_or(&[]),
+                    );
                 }
             }
         }
@@ -165,19 +212,56 @@ impl OwnedPackage {
                     .map(|l| {
                         let weights = match l.weight_format {
                             WeightFormat::I8 => l.weights.iter().map(|&w| w as u8).collect(),
-                            WeightFormat::I16 => l.weights.iter().flat_map(|&w| (w as i16).to_le_bytes()).collect(),
+                            WeightFormat::I16 => l
+                                .weights
+                                .iter()
+                                .flat_map(|&w| (w as i16).to_le_bytes())
+                                .collect(),
+                            WeightFormat::I16RowPairs => row_pairs(l),
                         };
-                        [weights, le_i32(&l.biases), le_i32(&l.multipliers), l.shifts.iter().map(|&s| s as u8).collect()]
+                        [
+                            weights,
+                            le_i32(&l.biases),
+                            le_i32(&l.multipliers),
+                            l.shifts.iter().map(|&s| s as u8).collect(),
+                        ]
                     })
                     .collect(),
-                lut: a.tanh_lut_q15.iter().flat_map(|v| v.to_le_bytes()).collect(),
+                lut: a
+                    .tanh_lut_q15
+                    .iter()
+                    .flat_map(|v| v.to_le_bytes())
+                    .collect(),
             }),
         }
     }
 
-    /// Encodes header + payload. Fails when there are more UAVs or layers than the format holds.
+    /// Encodes header + payload, with each layer's weights 4-byte aligned relative to the
+    /// package start. Fails when there are more UAVs or layers than the format holds.
     pub fn to_bytes(&self) -> Result<Vec<u8>, EncodeError> {
         let buffers = self.buffers();
+        let layers = self.actor.as_ref().map_or(0, |a| a.layers.len());
+        let mut pads = vec![0usize; layers];
+        // Each pass aligns at least the first misaligned layer; pads stay 1-byte varints.
+        for _ in 0..=layers + 4 {
+            let bytes = self.encode_with_pads(&buffers, &pads)?;
+            let misaligned =
+                weight_offsets(&bytes)
+                    .iter()
+                    .zip(pads.iter_mut())
+                    .find_map(|(offset, pad)| {
+                        let skew = offset % 4;
+                        (skew != 0).then(|| *pad = (*pad + 4 - skew) % 4)
+                    });
+            if misaligned.is_none() {
+                return Ok(bytes);
+            }
+        }
+        Err(EncodeError::Serialize)
+    }
+
+    fn encode_with_pads(&self, buffers: &Buffers, pads: &[usize]) -> Result<Vec<u8>, EncodeError> {
+        const ZEROS: [u8; 3] = [0; 3];
         let mut uavs = heapless::Vec::<UavPlan<'_>, MAX_UAVS>::new();
         for (plan, waypoints) in self.uavs.iter().zip(&buffers.waypoints) {
             uavs.push(UavPlan {
@@ -194,12 +278,14 @@ impl OwnedPackage {
         let actor = match (&self.actor, &buffers.actor) {
             (Some(actor), Some(bufs)) => {
                 let mut layers = heapless::Vec::<Layer<'_>, MAX_LAYERS>::new();
-                for (layer, [w, b, m, s]) in actor.layers.iter().zip(&bufs.layers) {
+                for ((layer, [w, b, m, s]), &pad) in actor.layers.iter().zip(&bufs.layers).zip(pads)
+                {
                     layers
                         .push(Layer {
                             inputs: layer.inputs,
                             outputs: layer.outputs,
                             weight_format: layer.weight_format,
+                            pad: ZEROS.get(..pad.min(3)).unwrap_or(&[]),
                             weights: w,
                             biases: b,
                             multipliers: m,

@@ -110,10 +110,15 @@ pub struct CkmTiles<'a> {
 /// Storage of one layer's weights.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum WeightFormat {
-    /// One i8 per weight.
+    /// One i8 per weight, row-major (`outputs × inputs`).
     I8,
-    /// One i16 LE per weight, values within i8 range (pre-widened for SMLAD).
+    /// One i16 LE per weight, row-major, values within i8 range.
     I16,
+    /// One i16 LE per weight (values within i8 range) in SMLAD order: output rows in pairs,
+    /// inputs in blocks of 4; for row pair p, block b: rows 2p then 2p+1, 4 weights each
+    /// (16 bytes). Needs `outputs` even and `inputs % 4 == 0`; the writer 4-aligns the data so
+    /// the Cortex-M4 kernel loads a block with one LDM.
+    I16RowPairs,
 }
 
 impl WeightFormat {
@@ -121,7 +126,18 @@ impl WeightFormat {
     pub const fn bytes(self) -> usize {
         match self {
             WeightFormat::I8 => 1,
-            WeightFormat::I16 => 2,
+            WeightFormat::I16 | WeightFormat::I16RowPairs => 2,
+        }
+    }
+
+    /// Byte offset of weight (output `o`, input `i`) in a layer with `inputs` inputs.
+    pub const fn offset(self, inputs: usize, o: usize, i: usize) -> usize {
+        match self {
+            WeightFormat::I8 => o * inputs + i,
+            WeightFormat::I16 => 2 * (o * inputs + i),
+            WeightFormat::I16RowPairs => {
+                2 * (((o / 2) * (inputs / 4) + i / 4) * 8 + (o % 2) * 4 + i % 4)
+            }
         }
     }
 }
@@ -144,7 +160,10 @@ pub struct Layer<'a> {
     pub outputs: u16,
     /// Weight storage.
     pub weight_format: WeightFormat,
-    /// `outputs × inputs` weights, row-major (one row per output channel).
+    /// 0–3 zero bytes the writer inserts so that `weights` starts 4-byte aligned relative to
+    /// the package start.
+    pub pad: &'a [u8],
+    /// `outputs × inputs` weights in `weight_format` layout.
     pub weights: &'a [u8],
     /// i32 LE bias per output, in units of input_scale · weight_scale.
     pub biases: &'a [u8],

@@ -1,6 +1,6 @@
 //! The control-rate state machine.
 
-use ckmfly_shared::fixed::{Q12_ONE, clamp_i32, norm2};
+use ckmfly_shared::fixed::{Q12_ONE, clamp_i32, div_i64, norm2};
 use ckmfly_shared::observation::{self, ObservationInputs};
 use ckmfly_shared::schema::UavPlan;
 
@@ -111,7 +111,11 @@ impl<'a> Controller<'a> {
     pub fn new(package: &FlightPackage<'a>, uav: usize, config: ControllerConfig) -> Option<Self> {
         let plan = *package.payload.mission.uavs.get(uav)?;
         let grid = package.payload.ckm.grid;
-        let phase = if plan.waypoint_count() == 0 { Phase::Return } else { Phase::Transit };
+        let phase = if plan.waypoint_count() == 0 {
+            Phase::Return
+        } else {
+            Phase::Transit
+        };
         Some(Controller {
             plan,
             map: CkmMap::new(package.payload.ckm),
@@ -149,7 +153,10 @@ impl<'a> Controller<'a> {
 
     fn goal_mm(&self) -> [i32; 2] {
         match self.phase {
-            Phase::Transit => self.plan.waypoint_mm(self.target as usize).unwrap_or(self.plan.depot_mm),
+            Phase::Transit => self
+                .plan
+                .waypoint_mm(self.target as usize)
+                .unwrap_or(self.plan.depot_mm),
             _ => self.plan.depot_mm,
         }
     }
@@ -161,7 +168,12 @@ impl<'a> Controller<'a> {
 
     /// Cascaded P law toward `goal`: speed ≤ ξ_max and ≤ √(2·a_max·d) so it arrives without
     /// overshoot; then acceleration from the velocity error.
-    fn fallback_accel(&self, position_mm: [i32; 2], velocity_mm_s: [i32; 2], goal_mm: [i32; 2]) -> [i32; 2] {
+    fn fallback_accel(
+        &self,
+        position_mm: [i32; 2],
+        velocity_mm_s: [i32; 2],
+        goal_mm: [i32; 2],
+    ) -> [i32; 2] {
         let error = [
             clamp_i32(goal_mm[0] as i64 - position_mm[0] as i64),
             clamp_i32(goal_mm[1] as i64 - position_mm[1] as i64),
@@ -177,17 +189,29 @@ impl<'a> Controller<'a> {
             speed_cap,
         )
         .0;
-        [0, 1].map(|axis| {
-            let dv = desired[axis] as i64 - velocity_mm_s[axis] as i64;
-            clamp_i32(scale_q12(dv, self.config.velocity_gain_q12))
-        })
+        let axis = |d: i32, v: i32| {
+            clamp_i32(scale_q12(
+                d as i64 - v as i64,
+                self.config.velocity_gain_q12,
+            ))
+        };
+        [
+            axis(desired[0], velocity_mm_s[0]),
+            axis(desired[1], velocity_mm_s[1]),
+        ]
     }
 
     fn brake_accel(&self, velocity_mm_s: [i32; 2]) -> [i32; 2] {
         velocity_mm_s.map(|v| clamp_i32(scale_q12(-(v as i64), self.config.velocity_gain_q12)))
     }
 
-    fn actor_accel(&self, actor: &QuantisedActor<'_>, position_mm: [i32; 2], velocity_mm_s: [i32; 2], goal_mm: [i32; 2]) -> [i32; 2] {
+    fn actor_accel(
+        &self,
+        actor: &QuantisedActor<'_>,
+        position_mm: [i32; 2],
+        velocity_mm_s: [i32; 2],
+        goal_mm: [i32; 2],
+    ) -> [i32; 2] {
         let obs = observation::build(
             &ObservationInputs {
                 position_mm,
@@ -226,7 +250,9 @@ impl<'a> Controller<'a> {
                 self.start_leg();
             }
             Phase::Return if distance(self.plan.depot_mm) <= radius => self.phase = Phase::Braking,
-            Phase::Braking if norm2(v) <= self.config.stop_speed_mm_s as i64 => self.phase = Phase::Done,
+            Phase::Braking if norm2(v) <= self.config.stop_speed_mm_s as i64 => {
+                self.phase = Phase::Done
+            }
             _ => {}
         }
         let goal = self.goal_mm();
@@ -239,14 +265,18 @@ impl<'a> Controller<'a> {
         } else if d + (self.config.progress_min_mm as i64) <= self.best_distance_mm {
             self.best_distance_mm = d;
             self.best_distance_time_us = sensors.now_us;
-        } else if sensors.now_us.saturating_sub(self.best_distance_time_us) > self.config.progress_timeout_us as u64 {
+        } else if sensors.now_us.saturating_sub(self.best_distance_time_us)
+            > self.config.progress_timeout_us as u64
+        {
             self.leg_fallback = true;
         }
         let (raw, mode) = match (self.phase, &self.actor) {
             (Phase::Transit | Phase::Return, Some(actor)) if !self.leg_fallback => {
                 (self.actor_accel(actor, p, v, goal), Mode::Actor)
             }
-            (Phase::Transit | Phase::Return, _) => (self.fallback_accel(p, v, goal), Mode::Fallback),
+            (Phase::Transit | Phase::Return, _) => {
+                (self.fallback_accel(p, v, goal), Mode::Fallback)
+            }
             (Phase::Braking | Phase::Done, _) => (self.fallback_accel(p, v, goal), Mode::Brake),
         };
         let (accel, limits) = apply_limits(
@@ -258,14 +288,23 @@ impl<'a> Controller<'a> {
             self.plan.accel_max_mm_s2,
             period_us,
         );
-        Command { accel_mm_s2: accel, mode, phase: self.phase, target: self.target, limits }
+        Command {
+            accel_mm_s2: accel,
+            mode,
+            phase: self.phase,
+            target: self.target,
+            limits,
+        }
     }
 
     /// Safe hold: brake on the last good velocity, propagated with the commands sent since.
     fn hold(&mut self, now_us: u64, period_us: u32) -> Command {
-        let (accel, clamped) = clamp_norm(self.brake_accel(self.velocity_estimate_mm_s), self.plan.accel_max_mm_s2);
+        let (accel, clamped) = clamp_norm(
+            self.brake_accel(self.velocity_estimate_mm_s),
+            self.plan.accel_max_mm_s2,
+        );
         for (v, a) in self.velocity_estimate_mm_s.iter_mut().zip(accel) {
-            *v = clamp_i32(*v as i64 + a as i64 * period_us as i64 / 1_000_000);
+            *v = clamp_i32(*v as i64 + div_i64(a as i64 * period_us as i64, 1_000_000));
         }
         // Time spent holding is not a lack of progress.
         self.best_distance_time_us = now_us;

@@ -1,6 +1,6 @@
 //! Envelope protection: acceleration norm, speed limit, geofence. Integer, total.
 
-use ckmfly_shared::fixed::{clamp_i32, norm2};
+use ckmfly_shared::fixed::{clamp_i32, div_i64, norm2};
 
 /// Which limits changed the command (bit set).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -21,7 +21,7 @@ pub fn clamp_norm(v: [i32; 2], limit: i32) -> ([i32; 2], bool) {
     if n <= limit as i64 || n == 0 {
         return (v, false);
     }
-    let scale = |c: i32| (c as i64 * limit as i64 / n) as i32;
+    let scale = |c: i32| div_i64(c as i64 * limit as i64, n) as i32;
     ([scale(v[0]), scale(v[1])], true)
 }
 
@@ -51,23 +51,25 @@ pub fn apply_limits(
     let mut a = accel_mm_s2;
     let a_max = accel_max_mm_s2.max(1) as i64;
     // Geofence, per axis: brake at a_max once the stopping distance reaches the inner edge.
-    for axis in 0..2 {
-        let (p, v) = (position_mm[axis] as i64, velocity_mm_s[axis] as i64);
-        let lo = fence.min_mm[axis] as i64 + fence.margin_mm as i64;
-        let hi = fence.max_mm[axis] as i64 - fence.margin_mm as i64;
-        let stopping_mm = v * v / (2 * a_max);
-        let override_accel = if p < lo {
-            Some(a_max) // outside low edge: push back in
-        } else if p > hi {
+    let axes = position_mm
+        .iter()
+        .zip(&velocity_mm_s)
+        .zip(fence.min_mm.iter().zip(&fence.max_mm))
+        .zip(a.iter_mut());
+    for (((&p, &v), (&min, &max)), slot) in axes {
+        let (p, v) = (p as i64, v as i64);
+        let lo = min as i64 + fence.margin_mm as i64;
+        let hi = max as i64 - fence.margin_mm as i64;
+        // Stopping distance v²/(2·a_max) reaches the edge ⇔ v² ≥ 2·a_max·room: no division.
+        let reaches = |room: i64| v * v >= 2 * a_max * room;
+        let override_accel = if p < lo || (v < 0 && reaches(p - lo)) {
+            Some(a_max) // outside the low edge, or about to cross it: push back in / brake
+        } else if p > hi || (v > 0 && reaches(hi - p)) {
             Some(-a_max)
-        } else if v > 0 && p + stopping_mm >= hi {
-            Some(-a_max)
-        } else if v < 0 && p - stopping_mm <= lo {
-            Some(a_max)
         } else {
             None
         };
-        if let (Some(value), Some(slot)) = (override_accel, a.get_mut(axis)) {
+        if let Some(value) = override_accel {
             *slot = value as i32;
             flags |= LimitFlags::GEOFENCE;
         }
@@ -75,14 +77,20 @@ pub fn apply_limits(
     // Speed: if v + a·dt would exceed ξ_max, aim at the velocity of norm ξ_max instead.
     let dt_us = period_us.max(1) as i64;
     let predicted = [
-        clamp_i32(velocity_mm_s[0] as i64 + a[0] as i64 * dt_us / 1_000_000),
-        clamp_i32(velocity_mm_s[1] as i64 + a[1] as i64 * dt_us / 1_000_000),
+        clamp_i32(velocity_mm_s[0] as i64 + div_i64(a[0] as i64 * dt_us, 1_000_000)),
+        clamp_i32(velocity_mm_s[1] as i64 + div_i64(a[1] as i64 * dt_us, 1_000_000)),
     ];
     let (allowed, limited) = clamp_norm(predicted, speed_max_mm_s.max(0));
     if limited {
         a = [
-            clamp_i32((allowed[0] as i64 - velocity_mm_s[0] as i64) * 1_000_000 / dt_us),
-            clamp_i32((allowed[1] as i64 - velocity_mm_s[1] as i64) * 1_000_000 / dt_us),
+            clamp_i32(div_i64(
+                (allowed[0] as i64 - velocity_mm_s[0] as i64) * 1_000_000,
+                dt_us,
+            )),
+            clamp_i32(div_i64(
+                (allowed[1] as i64 - velocity_mm_s[1] as i64) * 1_000_000,
+                dt_us,
+            )),
         ];
         flags |= LimitFlags::SPEED;
     }
@@ -97,11 +105,23 @@ pub fn apply_limits(
 mod tests {
     use super::*;
 
-    const FENCE: Fence = Fence { min_mm: [0, 0], max_mm: [100_000, 100_000], margin_mm: 5_000 };
+    const FENCE: Fence = Fence {
+        min_mm: [0, 0],
+        max_mm: [100_000, 100_000],
+        margin_mm: 5_000,
+    };
 
     #[test]
     fn clamps_acceleration_norm() {
-        let (a, f) = apply_limits([3_000, 4_000], [50_000; 2], [0; 2], &FENCE, 10_000, 2_500, 50_000);
+        let (a, f) = apply_limits(
+            [3_000, 4_000],
+            [50_000; 2],
+            [0; 2],
+            &FENCE,
+            10_000,
+            2_500,
+            50_000,
+        );
         assert_eq!(a, [1_500, 2_000]);
         assert_eq!(f.0, LimitFlags::ACCEL);
     }
@@ -109,7 +129,15 @@ mod tests {
     #[test]
     fn speed_limit_reshapes_command() {
         // At 10 m/s already, pushing further: the command must not increase speed.
-        let (a, f) = apply_limits([2_000, 0], [50_000; 2], [10_000, 0], &FENCE, 10_000, 3_000, 100_000);
+        let (a, f) = apply_limits(
+            [2_000, 0],
+            [50_000; 2],
+            [10_000, 0],
+            &FENCE,
+            10_000,
+            3_000,
+            100_000,
+        );
         assert_eq!(a, [0, 0]);
         assert_ne!(f.0 & LimitFlags::SPEED, 0);
     }
@@ -117,14 +145,30 @@ mod tests {
     #[test]
     fn geofence_brakes_before_the_edge() {
         // 8 m/s east, 10 m from the inner edge; stopping distance at 2 m/s² = 16 m → brake.
-        let (a, f) = apply_limits([1_000, 0], [85_000, 50_000], [8_000, 0], &FENCE, 10_000, 2_000, 50_000);
+        let (a, f) = apply_limits(
+            [1_000, 0],
+            [85_000, 50_000],
+            [8_000, 0],
+            &FENCE,
+            10_000,
+            2_000,
+            50_000,
+        );
         assert_eq!(a, [-2_000, 0]);
         assert_ne!(f.0 & LimitFlags::GEOFENCE, 0);
     }
 
     #[test]
     fn geofence_pushes_back_inside() {
-        let (a, _) = apply_limits([0, 0], [-1_000, 50_000], [0, 0], &FENCE, 10_000, 2_000, 50_000);
+        let (a, _) = apply_limits(
+            [0, 0],
+            [-1_000, 50_000],
+            [0, 0],
+            &FENCE,
+            10_000,
+            2_000,
+            50_000,
+        );
         assert_eq!(a, [2_000, 0]);
     }
 

@@ -36,7 +36,11 @@ fn to_fixed(value: f32, scale: f32, limit: f32) -> Option<i32> {
     }
     let scaled = value * scale;
     // IEEE f32 multiply and `as` are the same on every target; round half away from zero.
-    Some(if scaled >= 0.0 { (scaled + 0.5) as i32 } else { (scaled - 0.5) as i32 })
+    Some(if scaled >= 0.0 {
+        (scaled + 0.5) as i32
+    } else {
+        (scaled - 0.5) as i32
+    })
 }
 
 impl Sensors {

@@ -19,7 +19,9 @@ pub fn pd_actor(format: WeightFormat) -> OwnedActor {
     let lut = (0..256)
         .map(|i| {
             let q = i as f64 - 128.0;
-            ((q / 32.0).tanh() * 32768.0).round().clamp(-32768.0, 32767.0) as i16
+            ((q / 32.0).tanh() * 32768.0)
+                .round()
+                .clamp(-32768.0, 32767.0) as i16
         })
         .collect();
     OwnedActor {
@@ -87,7 +89,11 @@ pub fn package(actor: Option<OwnedActor>) -> OwnedPackage {
             codes_row_major: codes,
         },
         actor,
-        origin: GeoOrigin { lat_e7: 488_566_000, lon_e7: 23_522_000, alt_mm: 35_000 },
+        origin: GeoOrigin {
+            lat_e7: 488_566_000,
+            lon_e7: 23_522_000,
+            alt_mm: 35_000,
+        },
         producer: "firmware-tests".into(),
         notes: "known content".into(),
         seed: 7,

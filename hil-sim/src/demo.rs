@@ -1,0 +1,16 @@
+//! The shipped demo scenario: a procedural city planned by the host trainer
+//! (`cargo run --release -p ckmfly-trainer -- export-demo`), stored in `hil-sim/assets/`.
+
+use crate::truth::TruthMap;
+
+/// Flight package of the demo mission.
+pub const DEMO_PACKAGE: &[u8] = include_bytes!("../assets/demo.ckmf");
+/// True RSS map (float32 `.npy`, dBm) of the demo city.
+pub const DEMO_TRUTH_NPY: &[u8] = include_bytes!("../assets/demo_truth.npy");
+
+/// The demo truth map on the demo package's grid.
+pub fn demo_truth() -> anyhow::Result<TruthMap> {
+    let package = ckmfly_firmware::parse(DEMO_PACKAGE)
+        .map_err(|e| anyhow::anyhow!("demo package rejected: {e:?}"))?;
+    TruthMap::from_npy_bytes(DEMO_TRUTH_NPY, package.payload.ckm.grid)
+}

@@ -1,0 +1,19 @@
+//! Host HIL harness: the firmware's controller, unchanged, in a closed loop with a simulated
+//! vehicle, wind, GNSS faults and actuator latency, scored on the true f32 CKM.
+//!
+//! - [`truth`]: the true RSS map (f32 dBm, no-fly as non-finite), loaded from `.npy`.
+//! - [`plant`]: second-order point mass with actuator lag and wind drag.
+//! - [`disturbance`]: wind (mean + first-order Gauss–Markov turbulence), GNSS noise and dropouts.
+//! - [`runner`]: one seeded closed-loop run → [`runner::RunScore`] and the recorded trace.
+//! - [`campaign`]: Monte-Carlo over seeds and disturbance levels.
+//! - [`trace`]: the binary sensor/command trace replayed on the Cortex-M4 image.
+//! - [`demo`]: the shipped demo scenario.
+
+pub mod campaign;
+pub mod demo;
+pub mod disturbance;
+pub mod plant;
+pub mod qemu;
+pub mod runner;
+pub mod trace;
+pub mod truth;

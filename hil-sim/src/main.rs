@@ -1,0 +1,216 @@
+//! `ckmfly-hil`: Monte-Carlo campaigns, scenario recording and the QEMU target check.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, bail};
+use ckmfly_hil::campaign::{CampaignConfig, run_campaign, table};
+use ckmfly_hil::disturbance::Disturbances;
+use ckmfly_hil::runner::{RunConfig, run};
+use ckmfly_hil::truth::TruthMap;
+use ckmfly_hil::{demo, qemu, trace};
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    version,
+    about = "ckmfly HIL harness: fly the firmware controller in closed loop"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(clap::Args, Clone)]
+struct Scenario {
+    /// Flight package (default: the shipped demo mission).
+    #[arg(long)]
+    package: Option<PathBuf>,
+    /// True RSS map, float32 .npy on the package grid (default: the demo city's).
+    #[arg(long)]
+    truth: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Monte-Carlo campaign: prints a table, writes JSON.
+    Campaign {
+        #[command(flatten)]
+        scenario: Scenario,
+        /// Runs per level and UAV.
+        #[arg(long, default_value_t = 10)]
+        runs: u32,
+        /// First seed (run k uses seed + k).
+        #[arg(long, default_value_t = 1000)]
+        seed: u64,
+        /// Disturbance levels, multiples of the nominal profile.
+        #[arg(long, value_delimiter = ',', default_value = "0,0.5,1,2")]
+        levels: Vec<f64>,
+        /// Outage threshold (dBm).
+        #[arg(long, default_value_t = -100.0)]
+        outage_dbm: f32,
+        /// Time limit per run (s).
+        #[arg(long, default_value_t = 900.0)]
+        max_time_s: f64,
+        /// JSON report path.
+        #[arg(long, default_value = "out/campaign.json")]
+        json: PathBuf,
+    },
+    /// Flies one run and writes the scenario the Cortex-M4 image replays.
+    Record {
+        #[command(flatten)]
+        scenario: Scenario,
+        /// Output folder (package.bin, inputs.bin, commands.bin).
+        #[arg(long)]
+        out: PathBuf,
+        /// Seed.
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
+        /// Disturbance level.
+        #[arg(long, default_value_t = 1.0)]
+        level: f64,
+        /// UAV.
+        #[arg(long, default_value_t = 0)]
+        uav: usize,
+        /// Time limit (s): bounds the trace length.
+        #[arg(long, default_value_t = 900.0)]
+        max_time_s: f64,
+    },
+    /// Runs the Cortex-M4 image under QEMU and checks bit-exactness, sizes and instruction budgets.
+    Qemu {
+        /// Replay ELF image built from target-m4/.
+        #[arg(long)]
+        image: PathBuf,
+        /// Minimal flight ELF image (target-m4 with `--features size-probe`), for the size budget.
+        #[arg(long)]
+        flight_image: PathBuf,
+        /// Scenario folder the image embeds (from `record`).
+        #[arg(long)]
+        scenario: PathBuf,
+        /// Budgets JSON.
+        #[arg(long, default_value = "ci/budgets.json")]
+        budgets: PathBuf,
+        /// Seconds before QEMU is stopped.
+        #[arg(long, default_value_t = 600)]
+        timeout_s: u64,
+    },
+}
+
+fn load_scenario(s: &Scenario) -> anyhow::Result<(Vec<u8>, TruthMap)> {
+    let package = match &s.package {
+        Some(path) => {
+            std::fs::read(path).with_context(|| format!("reading package {}", path.display()))?
+        }
+        None => demo::DEMO_PACKAGE.to_vec(),
+    };
+    let grid = ckmfly_firmware::parse(&package)
+        .map_err(|e| anyhow::anyhow!("flight package rejected: {e:?}"))?
+        .payload
+        .ckm
+        .grid;
+    let truth = match &s.truth {
+        Some(path) => TruthMap::load_npy(path, grid)?,
+        None => TruthMap::from_npy_bytes(demo::DEMO_TRUTH_NPY, grid).context("demo truth map")?,
+    };
+    Ok((package, truth))
+}
+
+fn write_file(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    // Write beside, then rename: a crash never leaves a half-written file in place.
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
+}
+
+fn main_inner(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Cmd::Campaign {
+            scenario,
+            runs,
+            seed,
+            levels,
+            outage_dbm,
+            max_time_s,
+            json,
+        } => {
+            if runs == 0 || levels.is_empty() || levels.iter().any(|l| !l.is_finite() || *l < 0.0) {
+                bail!("--runs must be ≥ 1 and --levels finite and ≥ 0");
+            }
+            let (package, truth) = load_scenario(&scenario)?;
+            let config = CampaignConfig {
+                runs,
+                seed,
+                levels,
+                run: RunConfig {
+                    outage_threshold_dbm: outage_dbm,
+                    max_time_s,
+                    ..RunConfig::default()
+                },
+            };
+            let report = run_campaign(&package, &truth, &config)?;
+            print!("{}", table(&report));
+            write_file(&json, serde_json::to_string_pretty(&report)?.as_bytes())?;
+            println!("wrote {}", json.display());
+        }
+        Cmd::Record {
+            scenario,
+            out,
+            seed,
+            level,
+            uav,
+            max_time_s,
+        } => {
+            let (package, truth) = load_scenario(&scenario)?;
+            let config = RunConfig {
+                uav,
+                seed,
+                max_time_s,
+                disturbances: Disturbances::at_level(level),
+                ..RunConfig::default()
+            };
+            let output = run(&package, &truth, &config)?;
+            write_file(&out.join("package.bin"), &package)?;
+            write_file(&out.join("inputs.bin"), &trace::inputs_bytes(&output.trace))?;
+            write_file(
+                &out.join("commands.bin"),
+                &trace::commands_bytes(&output.trace),
+            )?;
+            let uav_bytes = (uav as u32).to_le_bytes();
+            write_file(&out.join("uav.bin"), &uav_bytes)?;
+            println!(
+                "recorded {} ticks (completed: {}, actor ticks: {}) into {}",
+                output.trace.len(),
+                output.score.completed,
+                output.score.actor_ticks,
+                out.display()
+            );
+        }
+        Cmd::Qemu {
+            image,
+            flight_image,
+            scenario,
+            budgets,
+            timeout_s,
+        } => {
+            let report = qemu::check(&image, &flight_image, &scenario, &budgets, timeout_s)?;
+            println!("{report}");
+            if !report.passed() {
+                bail!("target check failed");
+            }
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match main_inner(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("error: {error:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,50 @@
+//! The true CKM the runs are scored on.
+
+use std::path::Path;
+
+use anyhow::{Context, bail};
+use ckmfly_shared::grid::GridSpec;
+
+/// True RSS in dBm on a grid, row-major (row = y); non-finite = no-fly / unknown.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TruthMap {
+    /// Grid the cells lie on.
+    pub grid: GridSpec,
+    /// `rows · cols` RSS values (dBm).
+    pub rss_dbm: Vec<f32>,
+}
+
+impl TruthMap {
+    /// RSS at (x, y) mm through g_x / g_y; `None` for no-fly / unknown cells.
+    pub fn rss_at_mm(&self, x_mm: i32, y_mm: i32) -> Option<f32> {
+        let index = self.grid.row_of(y_mm) as usize * self.grid.cols as usize
+            + self.grid.col_of(x_mm) as usize;
+        self.rss_dbm.get(index).copied().filter(|v| v.is_finite())
+    }
+
+    /// Loads a `(rows, cols)` float32 `.npy` (C order) onto `grid`.
+    pub fn load_npy(path: &Path, grid: GridSpec) -> anyhow::Result<Self> {
+        let bytes =
+            std::fs::read(path).with_context(|| format!("reading truth map {}", path.display()))?;
+        Self::from_npy_bytes(&bytes, grid).with_context(|| format!("truth map {}", path.display()))
+    }
+
+    /// Parses `.npy` bytes (float32, 2-D, C order) onto `grid`.
+    pub fn from_npy_bytes(bytes: &[u8], grid: GridSpec) -> anyhow::Result<Self> {
+        let npy = npyz::NpyFile::new(bytes).context("not an .npy file")?;
+        let shape = npy.shape().to_vec();
+        if shape != [grid.rows as u64, grid.cols as u64] {
+            bail!(
+                "shape {:?} does not match the package grid {}×{}",
+                shape,
+                grid.rows,
+                grid.cols
+            );
+        }
+        if npy.order() != npyz::Order::C {
+            bail!("Fortran-order arrays are not supported; save with C order");
+        }
+        let rss_dbm: Vec<f32> = npy.into_vec().context("expected float32 values")?;
+        Ok(TruthMap { grid, rss_dbm })
+    }
+}

@@ -1,0 +1,5 @@
+//! From host models to the flight package.
+
+pub mod demo;
+pub mod package;
+pub mod quantise;

@@ -1,0 +1,77 @@
+//! `ckmfly`: the host trainer's command line.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Context;
+use ckmfly_trainer::export::demo;
+use ckmfly_trainer::radio::npy::save_rss_npy;
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    version,
+    about = "ckmfly host trainer: CKM, routing, quantisation, flight packages"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Writes the demo mission (package, true map, bench package) for the HIL harness.
+    ExportDemo {
+        /// Output folder.
+        #[arg(long, default_value = "hil-sim/assets")]
+        out: PathBuf,
+    },
+}
+
+fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    std::fs::create_dir_all(path.parent().unwrap_or(Path::new(".")))
+        .with_context(|| format!("creating folder of {}", path.display()))?;
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Cmd::ExportDemo { out } => {
+            let d = demo::build()?;
+            let package = d
+                .package
+                .to_bytes()
+                .map_err(|e| anyhow::anyhow!("encoding package: {e:?}"))?;
+            let bench = d
+                .bench_package
+                .to_bytes()
+                .map_err(|e| anyhow::anyhow!("encoding bench package: {e:?}"))?;
+            write_atomic(&out.join("demo.ckmf"), &package)?;
+            write_atomic(&out.join("bench_actor.ckmf"), &bench)?;
+            save_rss_npy(&out.join("demo_truth.npy"), &d.truth)?;
+            let free = d.truth.rss_dbm.iter().filter(|v| v.is_finite()).count();
+            println!(
+                "demo: {} UAVs, {} waypoints, {free} free cells of {}; package {} B, bench package {} B → {}",
+                d.routes.len(),
+                d.routes.iter().map(|r| r.waypoints_m.len()).sum::<usize>(),
+                d.truth.rss_dbm.len(),
+                package.len(),
+                bench.len(),
+                out.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,251 @@
+//! Replays a recorded HIL scenario through the firmware on a Cortex-M4 and reports, over
+//! semihosting, whether every command equals the host's, plus instruction counts from SysTick.
+//!
+//! Output lines: `CKMFLY key=value ...`. No `core::fmt`: numbers are printed by hand so the
+//! image's `.text` is the runtime's, not a formatter's.
+#![no_std]
+#![no_main]
+#![cfg_attr(feature = "size-probe", allow(unused_imports, dead_code))]
+
+use core::panic::PanicInfo;
+
+use ckmfly_firmware::control::COMMAND_RECORD_LEN;
+use ckmfly_firmware::control::SENSOR_RECORD_LEN;
+use ckmfly_firmware::mlp::QuantisedActor;
+use ckmfly_firmware::{Controller, ControllerConfig, Mode, Sensors, parse};
+use cortex_m::peripheral::SYST;
+use cortex_m::peripheral::syst::SystClkSource;
+use cortex_m_rt::entry;
+use cortex_m_semihosting::{debug, hio};
+
+/// Flash placement with the alignment a real package slot has (the DSP kernel's LDM needs it).
+#[repr(C, align(8))]
+struct Aligned<T: ?Sized>(T);
+
+static PACKAGE_SLOT: &Aligned<[u8]> = &Aligned(*include_bytes!("../scenario/package.bin"));
+static BENCH_SLOT: &Aligned<[u8]> = &Aligned(*include_bytes!("../scenario/bench_actor.ckmf"));
+static PACKAGE: &[u8] = &PACKAGE_SLOT.0;
+static INPUTS: &[u8] = include_bytes!("../scenario/inputs.bin");
+static COMMANDS: &[u8] = include_bytes!("../scenario/commands.bin");
+static UAV: &[u8] = include_bytes!("../scenario/uav.bin");
+static BENCH_PACKAGE: &[u8] = &BENCH_SLOT.0;
+
+const CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+const SYST_MASK: u32 = 0x00FF_FFFF;
+
+struct Out(Option<hio::HostStream>);
+
+impl Out {
+    fn bytes(&mut self, b: &[u8]) {
+        if let Some(s) = self.0.as_mut() {
+            let _ = s.write_all(b);
+        }
+    }
+    fn dec(&mut self, mut v: u64) {
+        let mut buf = [0u8; 20];
+        let mut i = buf.len();
+        loop {
+            i -= 1;
+            buf[i] = b'0' + (v % 10) as u8;
+            v /= 10;
+            if v == 0 {
+                break;
+            }
+        }
+        self.bytes(&buf[i..]);
+    }
+    fn hex32(&mut self, v: u32) {
+        let mut buf = [0u8; 8];
+        for (k, b) in buf.iter_mut().enumerate() {
+            let nibble = (v >> (28 - 4 * k)) & 0xF;
+            *b = if nibble < 10 {
+                b'0' + nibble as u8
+            } else {
+                b'a' + nibble as u8 - 10
+            };
+        }
+        self.bytes(&buf);
+    }
+    fn kv(&mut self, key: &[u8], v: u64) {
+        self.bytes(b" ");
+        self.bytes(key);
+        self.bytes(b"=");
+        self.dec(v);
+    }
+}
+
+/// SysTick ticks elapsed between two reads of the down-counter (24 bit).
+fn elapsed(start: u32, end: u32) -> u32 {
+    start.wrapping_sub(end) & SYST_MASK
+}
+
+/// Instructions per SysTick tick (× 1000), from a loop of known length: `subs` + `bne` per pass.
+fn calibrate() -> u64 {
+    let passes: u32 = 20_000;
+    let start = SYST::get_current();
+    // Safety: a register-only countdown loop; touches no memory.
+    unsafe {
+        core::arch::asm!("2:", "subs {n}, #1", "bne 2b", n = inout(reg) passes => _, options(nomem, nostack));
+    }
+    let ticks = elapsed(start, SYST::get_current()).max(1) as u64;
+    2 * passes as u64 * 1000 / ticks
+}
+
+fn fail(out: &mut Out, what: &[u8]) -> ! {
+    out.bytes(b"CKMFLY error=");
+    out.bytes(what);
+    out.bytes(b"\n");
+    debug::exit(debug::EXIT_FAILURE);
+    loop {
+        cortex_m::asm::nop();
+    }
+}
+
+/// Sensor record the estimator writes each tick (size probe).
+#[cfg(feature = "size-probe")]
+static mut SENSOR_MAILBOX: [u8; SENSOR_RECORD_LEN] = [0; SENSOR_RECORD_LEN];
+/// Command record the controller writes each tick (size probe).
+#[cfg(feature = "size-probe")]
+static mut COMMAND_MAILBOX: [u8; COMMAND_RECORD_LEN] = [0; COMMAND_RECORD_LEN];
+
+#[cfg(feature = "size-probe")]
+#[entry]
+fn main() -> ! {
+    let Ok(package) = parse(PACKAGE) else {
+        loop {
+            cortex_m::asm::wfi()
+        }
+    };
+    let Some(mut controller) = Controller::new(&package, 0, ControllerConfig::default()) else {
+        loop {
+            cortex_m::asm::wfi()
+        }
+    };
+    loop {
+        // Safety: single-threaded image, no interrupts touch the mailboxes; volatile so the
+        // loop is kept as a real flight loop would be.
+        let record = unsafe { core::ptr::read_volatile(&raw const SENSOR_MAILBOX) };
+        let command = controller.step(&Sensors::from_record(&record));
+        unsafe { core::ptr::write_volatile(&raw mut COMMAND_MAILBOX, command.to_record()) };
+        cortex_m::asm::wfi();
+    }
+}
+
+#[cfg(not(feature = "size-probe"))]
+#[entry]
+fn main() -> ! {
+    let mut out = Out(hio::hstdout().ok());
+    let Some(mut peripherals) = cortex_m::Peripherals::take() else {
+        fail(&mut out, b"peripherals")
+    };
+    let syst = &mut peripherals.SYST;
+    syst.set_clock_source(SystClkSource::Core);
+    syst.set_reload(SYST_MASK);
+    syst.clear_current();
+    syst.enable_counter();
+    let milli_instr_per_tick = calibrate();
+    let to_instr = |ticks: u64| ticks * milli_instr_per_tick / 1000;
+
+    #[cfg(feature = "profile-inference")]
+    {
+        let Ok(bench) = parse(BENCH_PACKAGE) else {
+            fail(&mut out, b"bench")
+        };
+        let Some(actor) = bench.payload.actor.clone().map(QuantisedActor::new) else {
+            fail(&mut out, b"actor")
+        };
+        core::hint::black_box(actor.infer(core::hint::black_box(&[100i16; 12])));
+        debug::exit(debug::EXIT_SUCCESS);
+    }
+    let Ok(package) = parse(PACKAGE) else {
+        fail(&mut out, b"package")
+    };
+    let uav = u32::from_le_bytes([UAV[0], UAV[1], UAV[2], UAV[3]]) as usize;
+    let Some(mut controller) = Controller::new(&package, uav, ControllerConfig::default()) else {
+        fail(&mut out, b"uav")
+    };
+    let mut digest = CRC32.digest();
+    let (mut ticks, mut mismatches, mut first_mismatch) = (0u64, 0u64, u64::MAX);
+    let (mut step_max, mut step_sum, mut actor_max, mut actor_sum, mut actor_steps) =
+        (0u32, 0u64, 0u32, 0u64, 0u64);
+    for (input, expected) in INPUTS
+        .chunks_exact(SENSOR_RECORD_LEN)
+        .zip(COMMANDS.chunks_exact(COMMAND_RECORD_LEN))
+    {
+        let sensors = Sensors::from_record(input);
+        let start = SYST::get_current();
+        let command = controller.step(&sensors);
+        let spent = elapsed(start, SYST::get_current());
+        let record = command.to_record();
+        digest.update(&record);
+        if record[..] != expected[..] {
+            mismatches += 1;
+            first_mismatch = first_mismatch.min(ticks);
+        }
+        step_max = step_max.max(spent);
+        step_sum += spent as u64;
+        if command.mode == Mode::Actor {
+            actor_max = actor_max.max(spent);
+            actor_sum += spent as u64;
+            actor_steps += 1;
+        }
+        ticks += 1;
+    }
+    // One 12-64-64-2 inference, on the bench actor, repeated to average out the tick quantum.
+    let Ok(bench) = parse(BENCH_PACKAGE) else {
+        fail(&mut out, b"bench package")
+    };
+    let Some(actor) = bench.payload.actor.clone().map(QuantisedActor::new) else {
+        fail(&mut out, b"bench actor")
+    };
+    let mut obs = [0i16; 12];
+    for (k, f) in obs.iter_mut().enumerate() {
+        *f = (k as i16 * 997) % 4096 - 1024;
+    }
+    const REPEATS: u32 = 64;
+    let mut check = 0i32;
+    let start = SYST::get_current();
+    for _ in 0..REPEATS {
+        let a = actor.infer(core::hint::black_box(&obs));
+        check = check.wrapping_add(a[0] as i32 ^ a[1] as i32);
+    }
+    let inference_ticks = elapsed(start, SYST::get_current()) as u64;
+
+    out.bytes(b"CKMFLY");
+    out.kv(b"ticks", ticks);
+    out.kv(b"mismatches", mismatches);
+    if first_mismatch != u64::MAX {
+        out.kv(b"first_mismatch", first_mismatch);
+    }
+    out.bytes(b" crc32=");
+    out.hex32(digest.finalize());
+    out.bytes(b"\nCKMFLY");
+    out.kv(b"milli_instr_per_systick", milli_instr_per_tick);
+    out.kv(b"step_instr_max", to_instr(step_max as u64));
+    out.kv(b"step_instr_mean", to_instr(step_sum / ticks.max(1)));
+    out.kv(b"actor_steps", actor_steps);
+    out.kv(b"actor_step_instr_max", to_instr(actor_max as u64));
+    out.kv(
+        b"actor_step_instr_mean",
+        to_instr(actor_sum / actor_steps.max(1)),
+    );
+    out.kv(
+        b"inference_instr",
+        to_instr(inference_ticks) / REPEATS as u64,
+    );
+    out.kv(b"inference_check", check as u32 as u64);
+    out.bytes(b"\nCKMFLY done=1\n");
+    debug::exit(debug::EXIT_SUCCESS);
+    loop {
+        cortex_m::asm::nop();
+    }
+}
+
+#[panic_handler]
+fn panic(_: &PanicInfo) -> ! {
+    // The firmware is written not to panic; if it ever does, the check fails loudly.
+    debug::exit(debug::EXIT_FAILURE);
+    loop {
+        cortex_m::asm::nop();
+    }
+}
