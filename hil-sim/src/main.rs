@@ -125,6 +125,12 @@ fn write_file(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
 }
 
+/// Prints a line to stdout; a closed pipe (`| head`) is not an error worth a panic.
+fn say(text: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stdout(), "{text}");
+}
+
 fn main_inner(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Cmd::Campaign {
@@ -151,9 +157,8 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
                 },
             };
             let report = run_campaign(&package, &truth, &config)?;
-            print!("{}", table(&report));
             write_file(&json, serde_json::to_string_pretty(&report)?.as_bytes())?;
-            println!("wrote {}", json.display());
+            say(&format!("{}wrote {}", table(&report), json.display()));
         }
         Cmd::Record {
             scenario,
@@ -180,13 +185,13 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
             )?;
             let uav_bytes = (uav as u32).to_le_bytes();
             write_file(&out.join("uav.bin"), &uav_bytes)?;
-            println!(
+            say(&format!(
                 "recorded {} ticks (completed: {}, actor ticks: {}) into {}",
                 output.trace.len(),
                 output.score.completed,
                 output.score.actor_ticks,
                 out.display()
-            );
+            ));
         }
         Cmd::Qemu {
             image,
@@ -196,7 +201,7 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
             timeout_s,
         } => {
             let report = qemu::check(&image, &flight_image, &scenario, &budgets, timeout_s)?;
-            println!("{report}");
+            say(&report.to_string());
             if !report.passed() {
                 bail!("target check failed");
             }

@@ -6,7 +6,10 @@ use ckmfly_shared::schema::UavPlan;
 
 use super::limits::{Fence, LimitFlags, apply_limits, clamp_norm};
 use super::sensors::Sensors;
-use crate::ckm::CkmMap;
+use crate::ckm::{Cell, CkmMap};
+
+/// Points checked along the velocity by the no-fly guard.
+const NO_FLY_SAMPLES: i64 = 8;
 use crate::mlp::QuantisedActor;
 use crate::package::FlightPackage;
 
@@ -19,8 +22,14 @@ pub struct ControllerConfig {
     pub progress_timeout_us: u32,
     /// Distance gain that counts as progress (mm).
     pub progress_min_mm: i32,
+    /// A leg may take at most twice its straight-line time at ξ_max plus this slack before the
+    /// fallback takes over (µs): catches a policy that dithers while making some progress.
+    pub leg_slack_us: u32,
     /// Distance kept from the geofence edges (mm).
     pub geofence_margin_mm: i32,
+    /// Command-to-effect time the braking distance must cover: one control period plus
+    /// actuator lag and latency, with margin (µs).
+    pub reaction_us: u32,
     /// Below this speed at the depot the mission is done (mm/s).
     pub stop_speed_mm_s: i32,
     /// Fallback outer loop: desired velocity per metre of error (1/s, Q12).
@@ -35,7 +44,9 @@ impl Default for ControllerConfig {
             sensor_timeout_us: 300_000,
             progress_timeout_us: 8_000_000,
             progress_min_mm: 2_000,
-            geofence_margin_mm: 2_000,
+            leg_slack_us: 20_000_000,
+            geofence_margin_mm: 3_000,
+            reaction_us: 400_000,
             stop_speed_mm_s: 150,
             // 0.5 /s and 2 /s: a critically damped cascade (inner four times the outer).
             position_gain_q12: Q12_ONE / 2,
@@ -98,6 +109,7 @@ pub struct Controller<'a> {
     velocity_estimate_mm_s: [i32; 2],
     best_distance_mm: i64,
     best_distance_time_us: u64,
+    leg_deadline_us: u64,
     leg_started: bool,
     leg_fallback: bool,
 }
@@ -125,12 +137,14 @@ impl<'a> Controller<'a> {
                 min_mm: [grid.x_min_mm, grid.y_min_mm],
                 max_mm: [grid.x_end_mm(), grid.y_end_mm()],
                 margin_mm: config.geofence_margin_mm,
+                reaction_us: config.reaction_us,
             },
             phase,
             target: 0,
             velocity_estimate_mm_s: [0, 0],
             best_distance_mm: i64::MAX,
             best_distance_time_us: 0,
+            leg_deadline_us: 0,
             leg_started: false,
             leg_fallback: false,
         })
@@ -201,6 +215,47 @@ impl<'a> Controller<'a> {
         ]
     }
 
+    /// Braking command when a no-fly cell lies ahead within the stopping distance. "Ahead" is
+    /// along the velocity the command would reach after the reaction time (v + a·t_react), so
+    /// a command that turns toward a building is caught before it acts; reach =
+    /// |u|·t_react + |u|²/(2·a_max) + one cell, sampled at [`NO_FLY_SAMPLES`] points.
+    /// The brake is a velocity hold at zero (it also cancels wind drift), at full a_max.
+    fn no_fly_guard(
+        &self,
+        position_mm: [i32; 2],
+        velocity_mm_s: [i32; 2],
+        command_mm_s2: [i32; 2],
+    ) -> Option<[i32; 2]> {
+        let reaction_us = self.config.reaction_us as i64;
+        let predicted = [
+            clamp_i32(
+                velocity_mm_s[0] as i64 + div_i64(command_mm_s2[0] as i64 * reaction_us, 1_000_000),
+            ),
+            clamp_i32(
+                velocity_mm_s[1] as i64 + div_i64(command_mm_s2[1] as i64 * reaction_us, 1_000_000),
+            ),
+        ];
+        let speed = norm2(predicted);
+        if speed == 0 {
+            return None;
+        }
+        let a_max = self.plan.accel_max_mm_s2.max(1);
+        let grid = self.map.grid();
+        let cell = grid.cell_x_mm().max(grid.cell_y_mm()) as i64;
+        let reach = div_i64(speed * reaction_us, 1_000_000)
+            + div_i64(speed * speed, 2 * a_max as i64)
+            + cell;
+        let blocked = (1..=NO_FLY_SAMPLES).any(|k| {
+            let along = div_i64(reach * k, NO_FLY_SAMPLES);
+            let x = position_mm[0] as i64 + div_i64(predicted[0] as i64 * along, speed);
+            let y = position_mm[1] as i64 + div_i64(predicted[1] as i64 * along, speed);
+            self.map.cell_at(clamp_i32(x), clamp_i32(y)) == Cell::NoFly
+        });
+        // Velocity hold with a high gain, so it saturates at a_max when moving.
+        let hold = velocity_mm_s.map(|v| clamp_i32(-(v as i64) * 8));
+        blocked.then(|| clamp_norm(hold, a_max).0)
+    }
+
     fn brake_accel(&self, velocity_mm_s: [i32; 2]) -> [i32; 2] {
         velocity_mm_s.map(|v| clamp_i32(scale_q12(-(v as i64), self.config.velocity_gain_q12)))
     }
@@ -262,6 +317,14 @@ impl<'a> Controller<'a> {
             self.leg_started = true;
             self.best_distance_mm = d;
             self.best_distance_time_us = sensors.now_us;
+            let straight_us =
+                div_i64(2 * d * 1_000_000, self.plan.speed_max_mm_s.max(1) as i64).max(0) as u64;
+            self.leg_deadline_us = sensors
+                .now_us
+                .saturating_add(straight_us)
+                .saturating_add(self.config.leg_slack_us as u64);
+        } else if sensors.now_us > self.leg_deadline_us {
+            self.leg_fallback = true;
         } else if d + (self.config.progress_min_mm as i64) <= self.best_distance_mm {
             self.best_distance_mm = d;
             self.best_distance_time_us = sensors.now_us;
@@ -279,7 +342,13 @@ impl<'a> Controller<'a> {
             }
             (Phase::Braking | Phase::Done, _) => (self.fallback_accel(p, v, goal), Mode::Brake),
         };
-        let (accel, limits) = apply_limits(
+        // Last line of defence: whatever the law, never fly into a no-fly cell.
+        let guard = match self.phase {
+            Phase::Transit | Phase::Return => self.no_fly_guard(p, v, raw),
+            Phase::Braking | Phase::Done => None,
+        };
+        let raw = guard.unwrap_or(raw);
+        let (accel, mut limits) = apply_limits(
             raw,
             p,
             v,
@@ -288,6 +357,9 @@ impl<'a> Controller<'a> {
             self.plan.accel_max_mm_s2,
             period_us,
         );
+        if guard.is_some() {
+            limits.0 |= LimitFlags::NO_FLY;
+        }
         Command {
             accel_mm_s2: accel,
             mode,

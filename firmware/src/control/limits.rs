@@ -13,6 +13,8 @@ impl LimitFlags {
     pub const SPEED: u8 = 2;
     /// The geofence overrode an axis (braking before the edge, or pushing back inside).
     pub const GEOFENCE: u8 = 4;
+    /// A no-fly cell lay within the stopping distance ahead: braking along −v.
+    pub const NO_FLY: u8 = 8;
 }
 
 /// Scales `v` so that its norm is at most `limit` (limit ≥ 0).
@@ -34,6 +36,9 @@ pub struct Fence {
     pub max_mm: [i32; 2],
     /// Distance kept from the edges (mm).
     pub margin_mm: i32,
+    /// Time from command to effect (control period + actuator lag + latency) the braking
+    /// distance must cover at the current speed (µs).
+    pub reaction_us: u32,
 }
 
 /// Applies, in order: geofence braking, speed limit on the predicted velocity, ‖a‖ ≤ a_max.
@@ -56,12 +61,15 @@ pub fn apply_limits(
         .zip(&velocity_mm_s)
         .zip(fence.min_mm.iter().zip(&fence.max_mm))
         .zip(a.iter_mut());
-    for (((&p, &v), (&min, &max)), slot) in axes {
+    let mut overridden = 0u8;
+    for (axis, (((&p, &v), (&min, &max)), slot)) in axes.enumerate() {
         let (p, v) = (p as i64, v as i64);
         let lo = min as i64 + fence.margin_mm as i64;
         let hi = max as i64 - fence.margin_mm as i64;
-        // Stopping distance v²/(2·a_max) reaches the edge ⇔ v² ≥ 2·a_max·room: no division.
-        let reaches = |room: i64| v * v >= 2 * a_max * room;
+        // Stopping distance |v|·t_react + v²/(2·a_max) reaches the edge
+        // ⇔ v² ≥ 2·a_max·(room − |v|·t_react).
+        let reaction_mm = div_i64(v.abs() * fence.reaction_us as i64, 1_000_000);
+        let reaches = |room: i64| v * v >= 2 * a_max * (room - reaction_mm);
         let override_accel = if p < lo || (v < 0 && reaches(p - lo)) {
             Some(a_max) // outside the low edge, or about to cross it: push back in / brake
         } else if p > hi || (v > 0 && reaches(hi - p)) {
@@ -72,7 +80,15 @@ pub fn apply_limits(
         if let Some(value) = override_accel {
             *slot = value as i32;
             flags |= LimitFlags::GEOFENCE;
+            overridden |= 1 << axis;
         }
+    }
+    // A fence brake is at full a_max on its axis: the other axis yields, so the final norm
+    // clamp cannot weaken the brake.
+    match overridden {
+        0b01 => a[1] = 0,
+        0b10 => a[0] = 0,
+        _ => {}
     }
     // Speed: if v + a·dt would exceed ξ_max, aim at the velocity of norm ξ_max instead.
     let dt_us = period_us.max(1) as i64;
@@ -109,6 +125,7 @@ mod tests {
         min_mm: [0, 0],
         max_mm: [100_000, 100_000],
         margin_mm: 5_000,
+        reaction_us: 0,
     };
 
     #[test]
@@ -143,6 +160,21 @@ mod tests {
     }
 
     #[test]
+    fn geofence_brake_keeps_full_authority() {
+        // Braking east at the edge while the law asks for 3 m/s² north: the brake stays 2 m/s².
+        let (a, _) = apply_limits(
+            [0, 3_000],
+            [85_000, 50_000],
+            [8_000, 0],
+            &FENCE,
+            10_000,
+            2_000,
+            50_000,
+        );
+        assert_eq!(a, [-2_000, 0]);
+    }
+
+    #[test]
     fn geofence_brakes_before_the_edge() {
         // 8 m/s east, 10 m from the inner edge; stopping distance at 2 m/s² = 16 m → brake.
         let (a, f) = apply_limits(
@@ -150,6 +182,37 @@ mod tests {
             [85_000, 50_000],
             [8_000, 0],
             &FENCE,
+            10_000,
+            2_000,
+            50_000,
+        );
+        assert_eq!(a, [-2_000, 0]);
+        assert_ne!(f.0 & LimitFlags::GEOFENCE, 0);
+    }
+
+    #[test]
+    fn geofence_counts_the_reaction_distance() {
+        // 8 m/s east, 20 m from the inner edge: v²/2a = 16 m alone is clear, but 0.6 s of
+        // reaction adds 4.8 m → brake.
+        let late = Fence {
+            reaction_us: 600_000,
+            ..FENCE
+        };
+        let (a, _) = apply_limits(
+            [1_000, 0],
+            [75_000, 50_000],
+            [8_000, 0],
+            &FENCE,
+            10_000,
+            2_000,
+            50_000,
+        );
+        assert_eq!(a, [1_000, 0]);
+        let (a, f) = apply_limits(
+            [1_000, 0],
+            [75_000, 50_000],
+            [8_000, 0],
+            &late,
             10_000,
             2_000,
             50_000,

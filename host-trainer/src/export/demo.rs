@@ -14,6 +14,7 @@ use crate::export::package::{FlightLimits, QualityRange, Route, build_package};
 use crate::export::quantise::{FloatMlp, quantise_actor};
 use crate::radio::city::{City, CityConfig};
 use crate::radio::map::{RadioConfig, RadioMap};
+use crate::route::astar::FlyGrid;
 use crate::route::{kmeans, tsp};
 
 /// Seed of the demo city (never used for training or evaluation).
@@ -120,6 +121,26 @@ pub fn calibration_observations(
         .collect())
 }
 
+/// Expands a closed tour into the waypoints the aircraft flies: A* via-points on every leg
+/// (depot → targets → depot), the final depot left out (the controller returns there itself).
+pub fn expand_with_via_points(grid: &FlyGrid, route: &Route) -> anyhow::Result<Route> {
+    let mut stops = vec![route.depot_m];
+    stops.extend(route.waypoints_m.iter().copied());
+    stops.push(route.depot_m);
+    let mut waypoints = Vec::new();
+    for leg in stops.windows(2) {
+        let via = grid
+            .plan(leg[0], leg[1])
+            .with_context(|| format!("no clear path from {:?} to {:?}", leg[0], leg[1]))?;
+        waypoints.extend(via);
+    }
+    waypoints.pop();
+    Ok(Route {
+        depot_m: route.depot_m,
+        waypoints_m: waypoints,
+    })
+}
+
 /// Builds the demo (deterministic: the same bytes every time).
 pub fn build() -> anyhow::Result<Demo> {
     let city = City::generate(&CityConfig::default(), DEMO_CITY_SEED);
@@ -148,10 +169,15 @@ pub fn build() -> anyhow::Result<Demo> {
             }
         })
         .collect();
+    let fly = FlyGrid::with_clearance(&truth.free_mask(), truth.rows(), truth.cols(), city.cell_m);
+    let routes = routes
+        .iter()
+        .map(|r| expand_with_via_points(&fly, r))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let limits = FlightLimits::default();
     let quality = QualityRange::default();
     let notes = format!(
-        "demo: procedural city seed {DEMO_CITY_SEED}, {DEMO_TARGETS} targets, distance-only TSP order"
+        "demo: procedural city seed {DEMO_CITY_SEED}, {DEMO_TARGETS} targets, distance-only TSP order, A* via-points"
     );
     let package = build_package(
         &truth,

@@ -1,0 +1,108 @@
+//! The firmware flies the shipped demo mission in the HIL harness, and fails safe.
+
+use ckmfly_hil::campaign::{CampaignConfig, run_campaign, table};
+use ckmfly_hil::demo::{DEMO_PACKAGE, demo_truth};
+use ckmfly_hil::disturbance::Disturbances;
+use ckmfly_hil::runner::{RunConfig, run};
+
+const BENCH_PACKAGE: &[u8] = include_bytes!("../../hil-sim/assets/bench_actor.ckmf");
+
+#[test]
+fn demo_mission_completes_under_nominal_disturbances() {
+    let truth = demo_truth().unwrap();
+    for uav in 0..2 {
+        let config = RunConfig {
+            uav,
+            seed: 5,
+            disturbances: Disturbances::at_level(1.0),
+            ..RunConfig::default()
+        };
+        let out = run(DEMO_PACKAGE, &truth, &config).unwrap();
+        let s = out.score;
+        assert!(s.completed, "UAV {uav}: {s:?}");
+        assert_eq!(s.waypoints_captured, s.waypoints_planned);
+        assert_eq!(
+            (s.accel_violations, s.geofence_exits, s.no_fly_entries),
+            (0, 0, 0),
+            "{s:?}"
+        );
+        assert!(s.max_command_accel_m_s2 <= 3.0 + 1e-9);
+        // Dropouts happen at level 1 and the controller holds through them.
+        assert!(s.hold_ticks > 0, "{s:?}");
+        assert!(s.path_length_m > 300.0 && s.mission_time_s < 300.0, "{s:?}");
+    }
+}
+
+#[test]
+fn same_seed_same_run_other_seed_other_run() {
+    let truth = demo_truth().unwrap();
+    let config = RunConfig {
+        seed: 11,
+        disturbances: Disturbances::at_level(1.0),
+        ..RunConfig::default()
+    };
+    let a = run(DEMO_PACKAGE, &truth, &config).unwrap();
+    let b = run(DEMO_PACKAGE, &truth, &config).unwrap();
+    assert_eq!(a.trace, b.trace);
+    let c = run(DEMO_PACKAGE, &truth, &RunConfig { seed: 12, ..config }).unwrap();
+    assert_ne!(a.trace, c.trace);
+}
+
+#[test]
+fn campaign_aggregates_every_run() {
+    let truth = demo_truth().unwrap();
+    let config = CampaignConfig {
+        runs: 2,
+        seed: 100,
+        levels: vec![0.0, 1.0],
+        run: RunConfig::default(),
+    };
+    let report = run_campaign(DEMO_PACKAGE, &truth, &config).unwrap();
+    assert_eq!(report.runs.len(), 2 * 2 * 2);
+    assert_eq!(report.levels.len(), 2);
+    assert!(
+        report
+            .levels
+            .iter()
+            .all(|l| l.completion_rate == 1.0 && l.runs == 4)
+    );
+    let text = table(&report);
+    assert!(text.lines().count() == 3 && text.contains("done%"));
+    // Level 0 is disturbance-free: no holds.
+    assert_eq!(report.levels[0].hold_fraction, 0.0);
+}
+
+#[test]
+fn untrained_actor_is_caught_by_the_watchdog_and_the_mission_still_completes() {
+    let truth = demo_truth().unwrap();
+    let out = run(
+        BENCH_PACKAGE,
+        &truth,
+        &RunConfig {
+            seed: 3,
+            ..RunConfig::default()
+        },
+    )
+    .unwrap();
+    let s = out.score;
+    assert!(s.actor_ticks > 0 && s.fallback_ticks > 0, "{s:?}");
+    assert!(
+        s.completed && s.accel_violations == 0 && s.geofence_exits == 0,
+        "{s:?}"
+    );
+}
+
+#[test]
+fn mismatched_truth_map_is_refused_with_a_reason() {
+    let mut truth = demo_truth().unwrap();
+    truth.grid.rows = 32;
+    let err = run(DEMO_PACKAGE, &truth, &RunConfig::default()).unwrap_err();
+    assert!(err.to_string().contains("grid differs"), "{err}");
+    let err = run(
+        &DEMO_PACKAGE[..100],
+        &demo_truth().unwrap(),
+        &RunConfig::default(),
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("rejected"), "{err}");
+}
