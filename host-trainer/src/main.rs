@@ -1,10 +1,10 @@
 //! `ckmfly`: the host trainer's command line.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Context;
 use ckmfly_trainer::export::demo;
+use ckmfly_trainer::export::files::write_atomic;
 use ckmfly_trainer::radio::npy::save_rss_npy;
 use clap::{Parser, Subcommand};
 
@@ -26,14 +26,6 @@ enum Cmd {
         #[arg(long, default_value = "hil-sim/assets")]
         out: PathBuf,
     },
-}
-
-fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    std::fs::create_dir_all(path.parent().unwrap_or(Path::new(".")))
-        .with_context(|| format!("creating folder of {}", path.display()))?;
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {

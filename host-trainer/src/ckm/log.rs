@@ -84,16 +84,14 @@ pub fn parse_log<R: std::io::Read>(
 
 /// Writes a log atomically (temp file, then rename).
 pub fn write_log(path: &Path, measurements: &[Measurement]) -> anyhow::Result<()> {
-    let tmp = path.with_extension("csv.tmp");
-    {
-        let mut csv =
-            csv::Writer::from_path(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        for m in measurements {
-            csv.serialize(m)?;
-        }
-        csv.flush()?;
+    let mut csv = csv::Writer::from_writer(Vec::new());
+    for m in measurements {
+        csv.serialize(m)?;
     }
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
+    let bytes = csv
+        .into_inner()
+        .map_err(|e| anyhow::anyhow!("encoding the log: {e}"))?;
+    crate::export::files::write_atomic(path, &bytes)
 }
 
 #[cfg(test)]

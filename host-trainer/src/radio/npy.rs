@@ -59,10 +59,5 @@ pub fn save_rss_npy(path: &Path, map: &RadioMap) -> anyhow::Result<()> {
             .context("npy data")?;
         writer.finish().context("npy finish")?;
     }
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    let tmp = path.with_extension("npy.tmp");
-    std::fs::write(&tmp, &bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
+    crate::export::files::write_atomic(path, &bytes)
 }
