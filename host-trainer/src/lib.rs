@@ -5,8 +5,10 @@
 //! - [`ckm`]: measurement logs, time accumulation, completion baselines.
 //! - [`route`]: K-means clustering and visiting orders.
 //! - [`export`]: quantisation (CKM → u8 tiles, actor → int8) and flight packages.
+//! - [`report`], figures.
 
 pub mod ckm;
 pub mod export;
 pub mod radio;
+pub mod report;
 pub mod route;

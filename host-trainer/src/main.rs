@@ -18,8 +18,73 @@ struct Cli {
     command: Cmd,
 }
 
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ObjectiveArg {
+    /// DDPM denoiser (ε-prediction), sampled with DDIM.
+    Diffusion,
+    /// The same UNet trained by plain regression.
+    Regression,
+}
+
 #[derive(Subcommand)]
 enum Cmd {
+    /// Evaluates CKM completion (baselines and trained networks) on maps training never saw.
+    EvalCkm {
+        /// Diffusion model folder (skipped when missing).
+        #[arg(long, default_value = "models/ckm-diffusion")]
+        diffusion: PathBuf,
+        /// Regression UNet folder (skipped when missing).
+        #[arg(long, default_value = "models/ckm-regression")]
+        regression: PathBuf,
+        /// Held-out procedural cities (seeds from 1,000,000).
+        #[arg(long, default_value_t = 6)]
+        test_maps: usize,
+        /// Folder of ray-traced `.npy` maps (8 m cells).
+        #[arg(long, default_value = "host-trainer/tests/fixtures/raytraced")]
+        fixtures: PathBuf,
+        /// Observed fractions of the free cells.
+        #[arg(long, value_delimiter = ',', default_value = "0.01,0.05,0.1")]
+        coverages: Vec<f64>,
+        /// Diffusion samples averaged per map.
+        #[arg(long, default_value_t = 4)]
+        samples: usize,
+        /// Maps for the DDIM-20 vs DDPM-1000 comparison (5 % random cells).
+        #[arg(long, default_value_t = 2)]
+        ddpm_maps: usize,
+        /// Report folder (ckm_eval.json, ckm_eval.md, ckm_figure.png).
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+    },
+    /// Trains the CKM completion UNet on procedural cities (seeded, resumable).
+    TrainCkm {
+        /// What to learn.
+        #[arg(long, value_enum)]
+        objective: ObjectiveArg,
+        /// Artifact folder (config.json, model.safetensors, training.json).
+        #[arg(long)]
+        out: PathBuf,
+        /// Total optimiser steps.
+        #[arg(long, default_value_t = 3000)]
+        steps: usize,
+        /// Maps per step.
+        #[arg(long, default_value_t = 8)]
+        batch: usize,
+        /// Learning rate.
+        #[arg(long, default_value_t = 1e-3)]
+        lr: f64,
+        /// Seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// UNet width at full resolution.
+        #[arg(long, default_value_t = 16)]
+        width: usize,
+        /// Procedural training cities.
+        #[arg(long, default_value_t = 256)]
+        train_maps: usize,
+        /// Continue from the checkpoint in --out.
+        #[arg(long)]
+        resume: bool,
+    },
     /// Writes the demo mission (package, true map, bench package) for the HIL harness.
     ExportDemo {
         /// Output folder.
@@ -30,6 +95,78 @@ enum Cmd {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Cmd::EvalCkm {
+            diffusion,
+            regression,
+            test_maps,
+            fixtures,
+            coverages,
+            samples,
+            ddpm_maps,
+            out,
+        } => {
+            eval_ckm(
+                &diffusion,
+                &regression,
+                test_maps,
+                &fixtures,
+                &coverages,
+                samples,
+                ddpm_maps,
+                &out,
+            )?;
+        }
+        Cmd::TrainCkm {
+            objective,
+            out,
+            steps,
+            batch,
+            lr,
+            seed,
+            width,
+            train_maps,
+            resume,
+        } => {
+            use ckmfly_trainer::ckm::diffusion::model::UnetConfig;
+            use ckmfly_trainer::ckm::diffusion::training::{Objective, TrainingConfig, train};
+            anyhow::ensure!(
+                steps > 0 && batch > 0 && train_maps > 0 && width >= 4,
+                "--steps, --batch, --train-maps must be ≥ 1 and --width ≥ 4"
+            );
+            anyhow::ensure!(lr.is_finite() && lr > 0.0, "--lr must be a positive number");
+            let objective = match objective {
+                ObjectiveArg::Diffusion => Objective::Diffusion,
+                ObjectiveArg::Regression => Objective::Regression,
+            };
+            let config =
+                TrainingConfig::new(objective, UnetConfig::new().with_base_channels(width))
+                    .with_steps(steps)
+                    .with_batch(batch)
+                    .with_learning_rate(lr)
+                    .with_seed(seed)
+                    .with_train_maps(train_maps);
+            let bar = indicatif::ProgressBar::new(steps as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:40}] {pos}/{len} loss {msg} ({eta} left)",
+                )
+                .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
+            );
+            let mut smoothed = None::<f64>;
+            let log = train(&config, &out, resume, |step, loss| {
+                let s = smoothed.map_or(loss, |s| 0.98 * s + 0.02 * loss);
+                smoothed = Some(s);
+                bar.set_position(step as u64);
+                bar.set_message(format!("{s:.4}"));
+            })?;
+            bar.finish();
+            println!(
+                "trained {} steps in {:.0} s → {}",
+                log.step,
+                log.elapsed_s,
+                out.display()
+            );
+        }
         Cmd::ExportDemo { out } => {
             let d = demo::build()?;
             let package = d
@@ -55,6 +192,233 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             );
         }
     }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn eval_ckm(
+    diffusion: &std::path::Path,
+    regression: &std::path::Path,
+    test_maps: usize,
+    fixtures: &std::path::Path,
+    coverages: &[f64],
+    samples: usize,
+    ddpm_maps: usize,
+    out: &std::path::Path,
+) -> anyhow::Result<()> {
+    use ckmfly_trainer::ckm::complete::{
+        Completion, InverseDistance, NearestNeighbour, OrdinaryKriging, Sparse, rmse_unobserved,
+    };
+    use ckmfly_trainer::ckm::diffusion::data::{MaskKind, draw_mask};
+    use ckmfly_trainer::ckm::diffusion::inference::{CkmNet, LearnedCompletion, Sampler};
+    use ckmfly_trainer::ckm::evaluate::{cases, evaluate, table};
+    use ckmfly_trainer::report::figure::{Panel, draw};
+    use rand::SeedableRng;
+    anyhow::ensure!(
+        coverages.iter().all(|c| *c > 0.0 && *c < 1.0),
+        "--coverages must lie in (0, 1)"
+    );
+    let cases = cases(test_maps, fixtures.exists().then_some(fixtures))?;
+    let mut methods: Vec<Box<dyn Completion>> = vec![
+        Box::new(NearestNeighbour),
+        Box::new(InverseDistance { power: 2.0 }),
+        Box::new(OrdinaryKriging { max_points: 600 }),
+    ];
+    let mut notes = Vec::new();
+    match CkmNet::load(regression) {
+        Ok(net) => methods.push(Box::new(LearnedCompletion {
+            net,
+            sampler: Sampler::Ddim(1),
+            samples: 1,
+            label: "unet-regression",
+        })),
+        Err(e) => notes.push(format!("regression UNet skipped: {e:#}")),
+    }
+    match CkmNet::load(diffusion) {
+        Ok(net) => methods.push(Box::new(LearnedCompletion {
+            net,
+            sampler: Sampler::Ddim(20),
+            samples,
+            label: "diffusion-ddim20",
+        })),
+        Err(e) => notes.push(format!("diffusion skipped: {e:#}")),
+    }
+    for n in &notes {
+        eprintln!("note: {n}");
+    }
+    let refs: Vec<&dyn Completion> = methods.iter().map(|m| m.as_ref()).collect();
+    let rows = evaluate(
+        &cases,
+        &refs,
+        coverages,
+        &[MaskKind::Random, MaskKind::Path],
+        2026,
+    );
+    let mut report = table(&rows);
+    // DDIM-20 against DDPM-1000, one sample each, on the first procedural maps at 5 % random.
+    if let Ok(net) = CkmNet::load(diffusion) {
+        let mut lines = vec![
+            "| sampler | maps | RMSE dB | s/map |".to_string(),
+            "| --- | --- | --- | --- |".to_string(),
+        ];
+        for (label, sampler) in [("DDIM-20", Sampler::Ddim(20)), ("DDPM-1000", Sampler::Ddpm)] {
+            let (mut rmse, mut secs, mut n) = (0.0, 0.0, 0);
+            for case in cases
+                .iter()
+                .filter(|c| c.source == "procedural")
+                .take(ddpm_maps)
+            {
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+                let mask = draw_mask(&case.map, 0.05, MaskKind::Random, &mut rng);
+                let observed: Vec<f32> = case
+                    .map
+                    .rss_dbm
+                    .iter()
+                    .zip(&mask)
+                    .map(|(&v, &o)| if o { v } else { f32::NAN })
+                    .collect();
+                let free = case.map.free_mask();
+                let sparse = Sparse {
+                    rows: case.map.rows(),
+                    cols: case.map.cols(),
+                    observed_dbm: &observed,
+                    fill: &free,
+                };
+                let start = std::time::Instant::now();
+                let done = net.complete(&sparse, sampler, 1, 5)?;
+                secs += start.elapsed().as_secs_f64();
+                rmse += rmse_unobserved(&done.mean_dbm, &case.map, &sparse);
+                n += 1;
+            }
+            if n > 0 {
+                lines.push(format!(
+                    "| {label} | {n} | {:.2} | {:.2} |",
+                    rmse / n as f64,
+                    secs / n as f64
+                ));
+            }
+        }
+        report.push('\n');
+        report.push_str(&lines.join("\n"));
+        report.push('\n');
+        // The figure, on the first procedural map at 5 % random cells.
+        if let Some(case) = cases.iter().find(|c| c.source == "procedural") {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+            let mask = draw_mask(&case.map, 0.05, MaskKind::Random, &mut rng);
+            let observed: Vec<f32> = case
+                .map
+                .rss_dbm
+                .iter()
+                .zip(&mask)
+                .map(|(&v, &o)| if o { v } else { f32::NAN })
+                .collect();
+            let free = case.map.free_mask();
+            let sparse = Sparse {
+                rows: case.map.rows(),
+                cols: case.map.cols(),
+                observed_dbm: &observed,
+                fill: &free,
+            };
+            let done = net.complete(&sparse, Sampler::Ddim(20), samples.max(2), 9)?;
+            let finite: Vec<f32> = case
+                .map
+                .rss_dbm
+                .iter()
+                .copied()
+                .filter(|v| v.is_finite())
+                .collect();
+            let (lo, hi) = finite
+                .iter()
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
+                    (a.min(v), b.max(v))
+                });
+            let mask_img: Vec<f32> = mask
+                .iter()
+                .zip(&free)
+                .map(|(&m, &f)| {
+                    if !f {
+                        f32::NAN
+                    } else if m {
+                        1.0
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            let error: Vec<f32> = done
+                .mean_dbm
+                .iter()
+                .zip(&case.map.rss_dbm)
+                .map(|(e, t)| (e - t).abs())
+                .collect();
+            let spread: Vec<f32> = done
+                .std_db
+                .iter()
+                .zip(&free)
+                .map(|(&s, &f)| if f { s } else { f32::NAN })
+                .collect();
+            let max_spread = spread
+                .iter()
+                .copied()
+                .filter(|v| v.is_finite())
+                .fold(0.0f32, f32::max);
+            let figure = out.join("ckm_figure.png");
+            draw(
+                &figure,
+                case.map.rows(),
+                case.map.cols(),
+                &[
+                    Panel {
+                        title: "(a) measurements dBm",
+                        values: &observed,
+                        lo,
+                        hi,
+                    },
+                    Panel {
+                        title: "(b) mask",
+                        values: &mask_img,
+                        lo: 0.0,
+                        hi: 1.0,
+                    },
+                    Panel {
+                        title: "(c) DDIM-20 mean dBm",
+                        values: &done.mean_dbm,
+                        lo,
+                        hi,
+                    },
+                    Panel {
+                        title: "(d) ground truth dBm",
+                        values: &case.map.rss_dbm,
+                        lo,
+                        hi,
+                    },
+                    Panel {
+                        title: "(e) |error| dB",
+                        values: &error,
+                        lo: 0.0,
+                        hi: 15.0,
+                    },
+                    Panel {
+                        title: "(f) spread dB",
+                        values: &spread,
+                        lo: 0.0,
+                        hi: max_spread.max(0.1),
+                    },
+                ],
+            )?;
+            println!("wrote {}", figure.display());
+        }
+    }
+    for n in &notes {
+        report.push_str(&format!("\nnote: {n}\n"));
+    }
+    print!("{report}");
+    write_atomic(&out.join("ckm_eval.md"), report.as_bytes())?;
+    write_atomic(
+        &out.join("ckm_eval.json"),
+        serde_json::to_string_pretty(&rows)?.as_bytes(),
+    )?;
+    println!("wrote {}", out.join("ckm_eval.json").display());
     Ok(())
 }
 

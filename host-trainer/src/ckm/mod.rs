@@ -2,6 +2,8 @@
 
 pub mod accumulate;
 pub mod complete;
+pub mod diffusion;
+pub mod evaluate;
 pub mod log;
 pub mod survey;
 

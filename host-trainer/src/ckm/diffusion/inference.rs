@@ -1,0 +1,216 @@
+//! Loading a trained CKM network and completing maps with it.
+//!
+//! Diffusion sampling re-imposes the measured cells at every step at the current noise level,
+//! x_t ← M⊙(√ᾱ_t·K_sparse + √(1−ᾱ_t)·ε) + (1−M)⊙x_t, and the clean values at the end. Several
+//! samples run as one batch and give a per-cell mean and spread.
+
+use std::path::Path;
+
+use anyhow::Context;
+use burn::config::Config;
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use super::data::{condition, denormalise};
+use super::model::Unet;
+use super::schedule::Schedule;
+use super::training::{Objective, TrainingConfig, load_weights};
+use crate::ckm::complete::{Completion, Sparse};
+
+/// How to sample a diffusion model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sampler {
+    /// Deterministic DDIM (η = 0) with this many steps.
+    Ddim(usize),
+    /// Ancestral DDPM over all T steps.
+    Ddpm,
+}
+
+/// A trained network ready for inference (CPU, no autodiff).
+pub struct CkmNet {
+    net: Unet,
+    /// What it was trained for.
+    pub objective: Objective,
+    schedule: Schedule,
+    device: Device,
+}
+
+/// Dense map with its per-cell spread (dB; zero for deterministic methods and observed cells).
+pub struct Completed {
+    /// Mean RSS (dBm), NaN on no-fly cells.
+    pub mean_dbm: Vec<f32>,
+    /// Standard deviation across samples (dB).
+    pub std_db: Vec<f32>,
+}
+
+impl CkmNet {
+    /// Loads `config.json` and `model.safetensors` from a training folder.
+    pub fn load(dir: &Path) -> anyhow::Result<Self> {
+        let config = TrainingConfig::load(dir.join("config.json")).map_err(|e| {
+            anyhow::anyhow!(
+                "reading {}: {e} (train with `ckmfly train-ckm`)",
+                dir.join("config.json").display()
+            )
+        })?;
+        let device = Device::flex();
+        let net = load_weights(&config.model, &dir.join("model.safetensors"), &device)
+            .with_context(|| format!("model in {}", dir.display()))?;
+        Ok(CkmNet {
+            net,
+            objective: config.objective,
+            schedule: Schedule::default(),
+            device,
+        })
+    }
+
+    fn tensor(&self, values: Vec<f32>, shape: [usize; 4]) -> Tensor<4> {
+        Tensor::from_data(TensorData::new(values, shape), &self.device)
+    }
+
+    /// Completes one map. Regression ignores `sampler`, `samples` and `seed`.
+    pub fn complete(
+        &self,
+        sparse: &Sparse<'_>,
+        sampler: Sampler,
+        samples: usize,
+        seed: u64,
+    ) -> anyhow::Result<Completed> {
+        let (h, w) = (sparse.rows, sparse.cols);
+        anyhow::ensure!(
+            h % 8 == 0 && w % 8 == 0,
+            "grid {h}×{w}: both sides must be multiples of 8"
+        );
+        let observed: Vec<bool> = sparse.observed_dbm.iter().map(|v| v.is_finite()).collect();
+        let cond = condition(sparse.observed_dbm, &observed, sparse.fill);
+        let b = match self.objective {
+            Objective::Regression => 1,
+            Objective::Diffusion => samples.max(1),
+        };
+        let cond_t = self.tensor(cond.repeat(b), [b, 3, h, w]);
+        let x = match self.objective {
+            Objective::Regression => {
+                let zeros = Tensor::zeros([1, 1, h, w], &self.device);
+                self.net.forward(
+                    Tensor::cat(vec![zeros, cond_t], 1),
+                    Tensor::zeros([1], &self.device),
+                )
+            }
+            Objective::Diffusion => {
+                self.sample(cond_t, &cond[..h * w], &observed, b, h, w, sampler, seed)
+            }
+        };
+        let values: Vec<f32> = x
+            .into_data()
+            .try_to_vec::<f32>()
+            .map_err(|e| anyhow::anyhow!("reading the output: {e:?}"))?;
+        let n = h * w;
+        let mut mean = vec![f32::NAN; n];
+        let mut std = vec![0.0f32; n];
+        for i in 0..n {
+            if observed[i] {
+                mean[i] = sparse.observed_dbm[i];
+            } else if sparse.fill[i] {
+                let cells: Vec<f32> = (0..b).map(|k| denormalise(values[k * n + i])).collect();
+                let m = cells.iter().sum::<f32>() / b as f32;
+                mean[i] = m;
+                std[i] = (cells.iter().map(|v| (v - m).powi(2)).sum::<f32>() / b as f32).sqrt();
+            }
+        }
+        Ok(Completed {
+            mean_dbm: mean,
+            std_db: std,
+        })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn sample(
+        &self,
+        cond: Tensor<4>,
+        sparse_norm: &[f32],
+        observed: &[bool],
+        b: usize,
+        h: usize,
+        w: usize,
+        sampler: Sampler,
+        seed: u64,
+    ) -> Tensor<4> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let noise = |rng: &mut ChaCha8Rng| -> Tensor<4> {
+            let v: Vec<f32> = (0..b * h * w).map(|_| StandardNormal.sample(rng)).collect();
+            self.tensor(v, [b, 1, h, w])
+        };
+        let mask = self.tensor(
+            observed
+                .iter()
+                .map(|&o| f32::from(u8::from(o)))
+                .collect::<Vec<_>>()
+                .repeat(b),
+            [b, 1, h, w],
+        );
+        let known = self.tensor(sparse_norm.to_vec().repeat(b), [b, 1, h, w]);
+        let ab = &self.schedule.alpha_bar;
+        let steps: Vec<usize> = match sampler {
+            Sampler::Ddim(n) => self.schedule.ddim_timesteps(n),
+            Sampler::Ddpm => (0..ab.len()).rev().collect(),
+        };
+        let mut x = noise(&mut rng);
+        for (i, &t) in steps.iter().enumerate() {
+            let (sa, sb) = (ab[t].sqrt() as f32, (1.0 - ab[t]).sqrt() as f32);
+            // Re-impose the measurements at the current noise level.
+            let noisy_known = known.clone() * sa + noise(&mut rng) * sb;
+            x = noisy_known * mask.clone() + x * (mask.clone().neg() + 1.0);
+            let t_in = Tensor::<1>::from_floats(vec![t as f32; b].as_slice(), &self.device);
+            let eps = self
+                .net
+                .forward(Tensor::cat(vec![x.clone(), cond.clone()], 1), t_in);
+            let x0 = ((x.clone() - eps.clone() * sb) / sa).clamp(-4.0, 4.0);
+            x = match sampler {
+                Sampler::Ddim(_) => {
+                    let prev = steps.get(i + 1).map_or(1.0, |&p| ab[p]);
+                    x0 * (prev.sqrt() as f32) + eps * ((1.0 - prev).sqrt() as f32)
+                }
+                Sampler::Ddpm => {
+                    let beta = self.schedule.beta[t];
+                    let prev = if t > 0 { ab[t - 1] } else { 1.0 };
+                    // Posterior mean of q(x_{t−1} | x_t, x̂_0) and its variance β̃_t.
+                    let c0 = (prev.sqrt() * beta / (1.0 - ab[t])) as f32;
+                    let ct = ((1.0 - beta).sqrt() * (1.0 - prev) / (1.0 - ab[t])) as f32;
+                    let var = (beta * (1.0 - prev) / (1.0 - ab[t])).max(0.0);
+                    let mean = x0 * c0 + x * ct;
+                    if t > 0 {
+                        mean + noise(&mut rng) * (var.sqrt() as f32)
+                    } else {
+                        mean
+                    }
+                }
+            };
+        }
+        known * mask.clone() + x * (mask.neg() + 1.0)
+    }
+}
+
+/// A trained network as a [`Completion`] (mean of `samples` draws for diffusion).
+pub struct LearnedCompletion {
+    /// Network.
+    pub net: CkmNet,
+    /// Sampler (diffusion only).
+    pub sampler: Sampler,
+    /// Samples averaged (diffusion only).
+    pub samples: usize,
+    /// Table name.
+    pub label: &'static str,
+}
+
+impl Completion for LearnedCompletion {
+    fn name(&self) -> &'static str {
+        self.label
+    }
+    fn complete(&self, sparse: &Sparse<'_>) -> Vec<f32> {
+        match self.net.complete(sparse, self.sampler, self.samples, 7) {
+            Ok(done) => done.mean_dbm,
+            Err(_) => vec![f32::NAN; sparse.rows * sparse.cols],
+        }
+    }
+}

@@ -1,0 +1,174 @@
+//! Conditional UNet denoiser: 64 → 32 → 16 → 8 with skip connections, GroupNorm + SiLU residual
+//! blocks, sinusoidal time embedding added in every block.
+
+use burn::config::Config;
+use burn::module::Module;
+use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::{GroupNorm, GroupNormConfig, Linear, LinearConfig, PaddingConfig2d};
+use burn::tensor::activation::silu;
+use burn::tensor::module::interpolate;
+use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
+use burn::tensor::{Device, Tensor};
+
+/// Input channels: x_t (noisy map, zeros for regression), sparse map, observed mask, free mask.
+pub const IN_CHANNELS: usize = 4;
+
+/// Network size.
+#[derive(Config, Debug)]
+pub struct UnetConfig {
+    /// Channels at full resolution; ×2 at 1/2, ×4 at 1/4 and 1/8.
+    #[config(default = 16)]
+    pub base_channels: usize,
+    /// Width of the sinusoidal time features.
+    #[config(default = 32)]
+    pub time_features: usize,
+}
+
+/// Residual block: GN → SiLU → conv3 → +time → GN → SiLU → conv3, plus a 1×1 skip if widths differ.
+#[derive(Module, Debug)]
+pub struct ResBlock {
+    norm1: GroupNorm,
+    conv1: Conv2d,
+    time: Linear,
+    norm2: GroupNorm,
+    conv2: Conv2d,
+    skip: Option<Conv2d>,
+}
+
+fn groups(channels: usize) -> usize {
+    [8, 4, 2, 1]
+        .into_iter()
+        .find(|g| channels.is_multiple_of(*g))
+        .unwrap_or(1)
+}
+
+fn conv3(cin: usize, cout: usize, device: &Device) -> Conv2d {
+    Conv2dConfig::new([cin, cout], [3, 3])
+        .with_padding(PaddingConfig2d::Same)
+        .init(device)
+}
+
+impl ResBlock {
+    fn new(cin: usize, cout: usize, time_width: usize, device: &Device) -> Self {
+        ResBlock {
+            norm1: GroupNormConfig::new(groups(cin), cin).init(device),
+            conv1: conv3(cin, cout, device),
+            time: LinearConfig::new(time_width, cout).init(device),
+            norm2: GroupNormConfig::new(groups(cout), cout).init(device),
+            conv2: conv3(cout, cout, device),
+            skip: (cin != cout).then(|| Conv2dConfig::new([cin, cout], [1, 1]).init(device)),
+        }
+    }
+
+    /// # Shapes
+    /// `x: [batch, cin, h, w]`, `temb: [batch, time_width]` → `[batch, cout, h, w]`.
+    fn forward(&self, x: Tensor<4>, temb: Tensor<2>) -> Tensor<4> {
+        let h = self.conv1.forward(silu(self.norm1.forward(x.clone())));
+        let [b, c, _, _] = h.dims();
+        let h = h + self.time.forward(temb).reshape([b, c, 1, 1]);
+        let h = self.conv2.forward(silu(self.norm2.forward(h)));
+        let skip = match &self.skip {
+            Some(conv) => conv.forward(x),
+            None => x,
+        };
+        h + skip
+    }
+}
+
+/// The denoiser.
+#[derive(Module, Debug)]
+pub struct Unet {
+    time_mlp: Linear,
+    enc1: ResBlock,
+    down1: Conv2d,
+    enc2: ResBlock,
+    down2: Conv2d,
+    enc3: ResBlock,
+    down3: Conv2d,
+    mid: ResBlock,
+    dec3: ResBlock,
+    dec2: ResBlock,
+    dec1: ResBlock,
+    out: Conv2d,
+    time_features: usize,
+}
+
+fn down(cin: usize, cout: usize, device: &Device) -> Conv2d {
+    Conv2dConfig::new([cin, cout], [3, 3])
+        .with_stride([2, 2])
+        .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+        .init(device)
+}
+
+fn up2(x: Tensor<4>) -> Tensor<4> {
+    interpolate(
+        x,
+        InterpolateOptions::new(InterpolateMode::Nearest).with_scale_factor([2.0, 2.0]),
+    )
+}
+
+/// Sinusoidal features of the timesteps `t` (floats, one per batch element).
+/// # Shapes
+/// `t: [batch]` → `[batch, width]`.
+pub fn time_features(t: Tensor<1>, width: usize) -> Tensor<2> {
+    let half = width / 2;
+    let device = t.device();
+    let freqs: Vec<f32> = (0..half)
+        .map(|i| (-(10_000f32.ln()) * i as f32 / half as f32).exp())
+        .collect();
+    let freqs = Tensor::<1>::from_floats(freqs.as_slice(), &device).reshape([1, half]);
+    let [b] = t.dims();
+    let angles = t.reshape([b, 1]) * freqs;
+    Tensor::cat(vec![angles.clone().sin(), angles.cos()], 1)
+}
+
+impl UnetConfig {
+    /// Builds the network on `device`.
+    pub fn init(&self, device: &Device) -> Unet {
+        let c = self.base_channels;
+        let tw = 4 * c;
+        Unet {
+            time_mlp: LinearConfig::new(self.time_features, tw).init(device),
+            enc1: ResBlock::new(IN_CHANNELS, c, tw, device),
+            down1: down(c, 2 * c, device),
+            enc2: ResBlock::new(2 * c, 2 * c, tw, device),
+            down2: down(2 * c, 4 * c, device),
+            enc3: ResBlock::new(4 * c, 4 * c, tw, device),
+            down3: down(4 * c, 4 * c, device),
+            mid: ResBlock::new(4 * c, 4 * c, tw, device),
+            dec3: ResBlock::new(8 * c, 4 * c, tw, device),
+            dec2: ResBlock::new(6 * c, 2 * c, tw, device),
+            dec1: ResBlock::new(3 * c, c, tw, device),
+            out: Conv2dConfig::new([c, 1], [1, 1]).init(device),
+            time_features: self.time_features,
+        }
+    }
+}
+
+impl Unet {
+    /// ε̂ (diffusion) or the map (regression).
+    /// # Shapes
+    /// `x: [batch, 4, h, w]` with h, w divisible by 8; `t: [batch]` (timesteps as floats)
+    /// → `[batch, 1, h, w]`.
+    pub fn forward(&self, x: Tensor<4>, t: Tensor<1>) -> Tensor<4> {
+        let temb = silu(self.time_mlp.forward(time_features(t, self.time_features)));
+        let e1 = self.enc1.forward(x, temb.clone());
+        let e2 = self
+            .enc2
+            .forward(self.down1.forward(e1.clone()), temb.clone());
+        let e3 = self
+            .enc3
+            .forward(self.down2.forward(e2.clone()), temb.clone());
+        let m = self
+            .mid
+            .forward(self.down3.forward(e3.clone()), temb.clone());
+        let d3 = self
+            .dec3
+            .forward(Tensor::cat(vec![up2(m), e3], 1), temb.clone());
+        let d2 = self
+            .dec2
+            .forward(Tensor::cat(vec![up2(d3), e2], 1), temb.clone());
+        let d1 = self.dec1.forward(Tensor::cat(vec![up2(d2), e1], 1), temb);
+        self.out.forward(silu(d1))
+    }
+}

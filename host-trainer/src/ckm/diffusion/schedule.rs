@@ -1,0 +1,66 @@
+//! DDPM noise schedule (Ho et al. 2020): linear β from 1e-4 to 0.02 over T = 1000 steps.
+
+/// Diffusion steps.
+pub const T: usize = 1000;
+
+/// β_t, α_t = 1 − β_t and ᾱ_t = Π α_s, for t = 0..T.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Schedule {
+    /// β_t.
+    pub beta: Vec<f64>,
+    /// ᾱ_t.
+    pub alpha_bar: Vec<f64>,
+}
+
+impl Default for Schedule {
+    fn default() -> Self {
+        Self::linear(1e-4, 0.02, T)
+    }
+}
+
+impl Schedule {
+    /// Linear β schedule.
+    pub fn linear(beta_start: f64, beta_end: f64, steps: usize) -> Self {
+        let beta: Vec<f64> = (0..steps)
+            .map(|t| beta_start + (beta_end - beta_start) * t as f64 / (steps.max(2) - 1) as f64)
+            .collect();
+        let mut acc = 1.0;
+        let alpha_bar = beta
+            .iter()
+            .map(|b| {
+                acc *= 1.0 - b;
+                acc
+            })
+            .collect();
+        Schedule { beta, alpha_bar }
+    }
+
+    /// `count` DDIM timesteps, descending, evenly spaced from T−1 to 0.
+    pub fn ddim_timesteps(&self, count: usize) -> Vec<usize> {
+        let steps = self.beta.len();
+        let count = count.clamp(1, steps);
+        (0..count)
+            .rev()
+            .map(|i| i * (steps - 1) / (count - 1).max(1))
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn schedule_by_hand() {
+        let s = Schedule::default();
+        assert_eq!(s.beta.len(), 1000);
+        assert!((s.beta[0] - 1e-4).abs() < 1e-15 && (s.beta[999] - 0.02).abs() < 1e-15);
+        assert!((s.alpha_bar[0] - (1.0 - 1e-4)).abs() < 1e-15);
+        assert!((s.alpha_bar[1] - (1.0 - 1e-4) * (1.0 - (1e-4 + 0.0199 / 999.0))).abs() < 1e-15);
+        // ᾱ_T ≈ 4e-5: the last step is almost pure noise.
+        assert!(s.alpha_bar[999] < 1e-4 && s.alpha_bar[999] > 1e-5);
+        let ts = s.ddim_timesteps(20);
+        assert_eq!((ts.len(), ts[0], ts[19]), (20, 999, 0));
+        assert!(ts.windows(2).all(|w| w[0] > w[1]));
+    }
+}

@@ -1,0 +1,262 @@
+//! Completion quality on maps training never saw: held-out procedural seeds (≥ 1,000,000) and
+//! the ray-traced fixtures. Metrics on unobserved free cells: RMSE (dB); NMSE = Σ(ŷ − y)² /
+//! Σ(y − ȳ)² (fraction of the map's variance left unexplained); SSIM on 7×7 windows lying wholly
+//! on free cells, with L = the true map's dynamic range.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::Context;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::ckm::complete::{Completion, Sparse, rmse_unobserved};
+use crate::ckm::diffusion::data::{EVAL_SEED_BASE, MaskKind, draw_mask, procedural_map};
+use crate::radio::map::RadioMap;
+use crate::radio::npy::load_rss_npy;
+
+/// One map to evaluate on.
+pub struct Case {
+    /// Name (seed or file).
+    pub name: String,
+    /// "procedural" or "raytraced".
+    pub source: &'static str,
+    /// True map.
+    pub map: RadioMap,
+}
+
+/// Held-out procedural maps and every `.npy` in `fixtures` (8 m cells).
+pub fn cases(procedural: usize, fixtures: Option<&Path>) -> anyhow::Result<Vec<Case>> {
+    let mut out: Vec<Case> = (0..procedural as u64)
+        .map(|k| Case {
+            name: format!("seed {}", EVAL_SEED_BASE + k),
+            source: "procedural",
+            map: procedural_map(EVAL_SEED_BASE + k),
+        })
+        .collect();
+    if let Some(dir) = fixtures {
+        let mut files: Vec<_> = std::fs::read_dir(dir)
+            .with_context(|| format!("reading {}", dir.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "npy"))
+            .collect();
+        files.sort();
+        for path in files {
+            let map = load_rss_npy(&path, 8.0)?;
+            out.push(Case {
+                name: path
+                    .file_name()
+                    .map(|f| f.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+                source: "raytraced",
+                map,
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// Fraction of variance unexplained on unobserved free cells.
+pub fn nmse_unobserved(estimate: &[f32], truth: &RadioMap, observed: &[f32]) -> f64 {
+    let cells: Vec<(f64, f64)> = estimate
+        .iter()
+        .zip(&truth.rss_dbm)
+        .zip(observed)
+        .filter(|((_, t), o)| t.is_finite() && !o.is_finite())
+        .map(|((&e, &t), _)| (e as f64, t as f64))
+        .collect();
+    let mean = cells.iter().map(|c| c.1).sum::<f64>() / cells.len().max(1) as f64;
+    let err: f64 = cells.iter().map(|(e, t)| (e - t).powi(2)).sum();
+    let var: f64 = cells.iter().map(|(_, t)| (t - mean).powi(2)).sum();
+    if var > 0.0 { err / var } else { f64::NAN }
+}
+
+/// Mean SSIM over 7×7 windows wholly on free cells.
+pub fn ssim(estimate: &[f32], truth: &RadioMap) -> f64 {
+    let (rows, cols) = (truth.rows(), truth.cols());
+    let finite: Vec<f32> = truth
+        .rss_dbm
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .collect();
+    let range = finite.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b))
+        - finite.iter().fold(f32::INFINITY, |a, &b| a.min(b));
+    let (c1, c2) = ((0.01 * range as f64).powi(2), (0.03 * range as f64).powi(2));
+    let (mut total, mut windows) = (0.0, 0usize);
+    for r0 in 0..rows.saturating_sub(6) {
+        for c0 in 0..cols.saturating_sub(6) {
+            let idx: Vec<usize> = (0..49).map(|k| (r0 + k / 7) * cols + c0 + k % 7).collect();
+            if idx
+                .iter()
+                .any(|&i| !truth.rss_dbm[i].is_finite() || !estimate[i].is_finite())
+            {
+                continue;
+            }
+            let (x, y): (Vec<f64>, Vec<f64>) = idx
+                .iter()
+                .map(|&i| (estimate[i] as f64, truth.rss_dbm[i] as f64))
+                .unzip();
+            let (mx, my) = (x.iter().sum::<f64>() / 49.0, y.iter().sum::<f64>() / 49.0);
+            let vx = x.iter().map(|v| (v - mx).powi(2)).sum::<f64>() / 48.0;
+            let vy = y.iter().map(|v| (v - my).powi(2)).sum::<f64>() / 48.0;
+            let cov = x
+                .iter()
+                .zip(&y)
+                .map(|(a, b)| (a - mx) * (b - my))
+                .sum::<f64>()
+                / 48.0;
+            total += ((2.0 * mx * my + c1) * (2.0 * cov + c2))
+                / ((mx * mx + my * my + c1) * (vx + vy + c2));
+            windows += 1;
+        }
+    }
+    if windows == 0 {
+        f64::NAN
+    } else {
+        total / windows as f64
+    }
+}
+
+/// Averages of one method on one setting.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    /// Method.
+    pub method: String,
+    /// "procedural" or "raytraced".
+    pub source: String,
+    /// Fraction of free cells observed.
+    pub coverage: f64,
+    /// Mask kind.
+    pub mask: MaskKind,
+    /// Maps averaged.
+    pub maps: usize,
+    /// RMSE on unobserved free cells (dB).
+    pub rmse_db: f64,
+    /// NMSE (variance unexplained).
+    pub nmse: f64,
+    /// SSIM.
+    pub ssim: f64,
+    /// Completion time per map (ms).
+    pub time_ms: f64,
+}
+
+/// Runs every method on every case, coverage and mask (masks seeded per case and setting, the
+/// same for every method).
+pub fn evaluate(
+    cases: &[Case],
+    methods: &[&dyn Completion],
+    coverages: &[f64],
+    masks: &[MaskKind],
+    seed: u64,
+) -> Vec<Row> {
+    let mut rows = Vec::new();
+    for source in ["procedural", "raytraced"] {
+        let subset: Vec<&Case> = cases.iter().filter(|c| c.source == source).collect();
+        if subset.is_empty() {
+            continue;
+        }
+        for &coverage in coverages {
+            for &mask in masks {
+                let mut acc = vec![(0.0, 0.0, 0.0, 0.0); methods.len()];
+                for (k, case) in subset.iter().enumerate() {
+                    let mut rng = ChaCha8Rng::seed_from_u64(
+                        seed ^ (k as u64 * 7919) ^ (coverage * 1e4) as u64 ^ (mask as u64) << 40,
+                    );
+                    let observed_mask = draw_mask(&case.map, coverage, mask, &mut rng);
+                    let observed: Vec<f32> = case
+                        .map
+                        .rss_dbm
+                        .iter()
+                        .zip(&observed_mask)
+                        .map(|(&v, &o)| if o { v } else { f32::NAN })
+                        .collect();
+                    let free = case.map.free_mask();
+                    let sparse = Sparse {
+                        rows: case.map.rows(),
+                        cols: case.map.cols(),
+                        observed_dbm: &observed,
+                        fill: &free,
+                    };
+                    for (m, method) in methods.iter().enumerate() {
+                        let start = Instant::now();
+                        let estimate = method.complete(&sparse);
+                        let ms = start.elapsed().as_secs_f64() * 1e3;
+                        let a = &mut acc[m];
+                        a.0 += rmse_unobserved(&estimate, &case.map, &sparse);
+                        a.1 += nmse_unobserved(&estimate, &case.map, &observed);
+                        a.2 += ssim(&estimate, &case.map);
+                        a.3 += ms;
+                    }
+                }
+                let n = subset.len() as f64;
+                for (method, a) in methods.iter().zip(&acc) {
+                    rows.push(Row {
+                        method: method.name().into(),
+                        source: source.into(),
+                        coverage,
+                        mask,
+                        maps: subset.len(),
+                        rmse_db: a.0 / n,
+                        nmse: a.1 / n,
+                        ssim: a.2 / n,
+                        time_ms: a.3 / n,
+                    });
+                }
+            }
+        }
+    }
+    rows
+}
+
+/// Markdown table of the rows.
+pub fn table(rows: &[Row]) -> String {
+    let mut out = String::from(
+        "| maps | coverage | mask | method | RMSE dB | NMSE | SSIM | ms/map |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    for r in rows {
+        out.push_str(&format!(
+            "| {} ×{} | {:.0} % | {:?} | {} | {:.2} | {:.3} | {:.3} | {:.1} |\n",
+            r.source,
+            r.maps,
+            100.0 * r.coverage,
+            r.mask,
+            r.method,
+            r.rmse_db,
+            r.nmse,
+            r.ssim,
+            r.time_ms
+        ));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ckmfly_shared::grid::GridSpec;
+
+    #[test]
+    fn metrics_of_a_perfect_and_a_biased_estimate() {
+        let rss: Vec<f32> = (0..256)
+            .map(|i| -60.0 - (i % 16) as f32 - (i / 16) as f32 * 0.5)
+            .collect();
+        let truth = RadioMap {
+            grid: GridSpec::square_cells(0, 0, 16, 16, 1000),
+            rss_dbm: rss.clone(),
+        };
+        let observed = vec![f32::NAN; 256];
+        assert!((ssim(&rss, &truth) - 1.0).abs() < 1e-12);
+        assert_eq!(nmse_unobserved(&rss, &truth, &observed), 0.0);
+        let biased: Vec<f32> = rss.iter().map(|v| v + 3.0).collect();
+        let sparse = Sparse {
+            rows: 16,
+            cols: 16,
+            observed_dbm: &observed,
+            fill: &[true; 256],
+        };
+        assert!((rmse_unobserved(&biased, &truth, &sparse) - 3.0).abs() < 1e-6);
+        assert!(ssim(&biased, &truth) < 1.0);
+    }
+}

@@ -1,0 +1,70 @@
+//! The CKM figure: (a) measurement points, (b) mask, (c) reconstruction, (d) ground truth,
+//! (e) absolute error, (f) per-cell spread. PNG via plotters; NaN (no-fly / unknown) is grey.
+
+use std::path::Path;
+
+use plotters::prelude::*;
+
+/// Viridis-like colour for t in [0, 1] (five stops, linear between them).
+fn colour(t: f64) -> RGBColor {
+    const STOPS: [(u8, u8, u8); 5] = [
+        (68, 1, 84),
+        (59, 82, 139),
+        (33, 145, 140),
+        (94, 201, 98),
+        (253, 231, 37),
+    ];
+    let t = t.clamp(0.0, 1.0) * 4.0;
+    let (i, f) = ((t.floor() as usize).min(3), t - t.floor().min(3.0));
+    let (a, b) = (STOPS[i], STOPS[i + 1]);
+    let mix = |x: u8, y: u8| (x as f64 + (y as f64 - x as f64) * f) as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+/// One panel's data: values row-major (row 0 drawn at the bottom: y north), colour range.
+pub struct Panel<'a> {
+    /// Title.
+    pub title: &'a str,
+    /// Values (NaN = grey).
+    pub values: &'a [f32],
+    /// Value mapped to the lowest colour.
+    pub lo: f32,
+    /// Value mapped to the highest colour.
+    pub hi: f32,
+}
+
+/// Draws panels in a 3 × 2 grid into `path` (PNG).
+pub fn draw(path: &Path, rows: usize, cols: usize, panels: &[Panel<'_>]) -> anyhow::Result<()> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let root = BitMapBackend::new(path, (1200, 820)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let areas = root.split_evenly((2, 3));
+    for (area, panel) in areas.iter().zip(panels) {
+        let mut chart = ChartBuilder::on(area)
+            .caption(
+                format!("{} [{:.0}, {:.0}]", panel.title, panel.lo, panel.hi),
+                ("sans-serif", 18),
+            )
+            .margin(8)
+            .build_cartesian_2d(0..cols as i32, 0..rows as i32)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let span = (panel.hi - panel.lo).max(1e-6) as f64;
+        chart
+            .draw_series((0..rows * cols).map(|i| {
+                let (r, c) = ((i / cols) as i32, (i % cols) as i32);
+                let v = panel.values[i];
+                let fill = if v.is_finite() {
+                    colour((v - panel.lo) as f64 / span)
+                } else {
+                    RGBColor(150, 150, 150)
+                };
+                Rectangle::new([(c, r), (c + 1, r + 1)], fill.filled())
+            }))
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+    }
+    root.present()
+        .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
+    Ok(())
+}
