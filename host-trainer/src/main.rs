@@ -363,7 +363,7 @@ fn eval_ckm(
                 .filter(|v| v.is_finite())
                 .fold(0.0f32, f32::max);
             let figure = out.join("ckm_figure.png");
-            draw(
+            let legend = draw(
                 &figure,
                 case.map.rows(),
                 case.map.cols(),
@@ -406,7 +406,10 @@ fn eval_ckm(
                     },
                 ],
             )?;
-            println!("wrote {}", figure.display());
+            println!("wrote {} (viridis, low = dark):", figure.display());
+            for line in &legend {
+                println!("  {line}");
+            }
         }
     }
     for n in &notes {

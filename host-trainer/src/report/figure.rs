@@ -33,8 +33,13 @@ pub struct Panel<'a> {
     pub hi: f32,
 }
 
-/// Draws panels in a 3 × 2 grid into `path` (PNG).
-pub fn draw(path: &Path, rows: usize, cols: usize, panels: &[Panel<'_>]) -> anyhow::Result<()> {
+/// Draws panels in a 3 × 2 grid into `path` (PNG); returns one legend line per panel.
+pub fn draw(
+    path: &Path,
+    rows: usize,
+    cols: usize,
+    panels: &[Panel<'_>],
+) -> anyhow::Result<Vec<String>> {
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir)?;
     }
@@ -42,11 +47,9 @@ pub fn draw(path: &Path, rows: usize, cols: usize, panels: &[Panel<'_>]) -> anyh
     root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
     let areas = root.split_evenly((2, 3));
     for (area, panel) in areas.iter().zip(panels) {
+        // No text: plotters is built without a font backend (no system fonts needed); the
+        // panel order is fixed (a–f, row by row) and the caller prints titles and ranges.
         let mut chart = ChartBuilder::on(area)
-            .caption(
-                format!("{} [{:.0}, {:.0}]", panel.title, panel.lo, panel.hi),
-                ("sans-serif", 18),
-            )
             .margin(8)
             .build_cartesian_2d(0..cols as i32, 0..rows as i32)
             .map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -66,5 +69,13 @@ pub fn draw(path: &Path, rows: usize, cols: usize, panels: &[Panel<'_>]) -> anyh
     }
     root.present()
         .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
-    Ok(())
+    Ok(panels
+        .iter()
+        .map(|p| {
+            format!(
+                "{}: colour range [{:.1}, {:.1}], grey = no-fly / unknown",
+                p.title, p.lo, p.hi
+            )
+        })
+        .collect())
 }
