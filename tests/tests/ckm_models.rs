@@ -9,7 +9,9 @@ use ckmfly_trainer::ckm::diffusion::training::Objective;
 use rand::SeedableRng;
 
 fn model(name: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../models").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../models")
+        .join(name)
 }
 
 #[test]
@@ -17,10 +19,23 @@ fn shipped_models_complete_a_held_out_map() {
     let map = procedural_map(EVAL_SEED_BASE + 42);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     let mask = draw_mask(&map, 0.05, MaskKind::Random, &mut rng);
-    let observed: Vec<f32> = map.rss_dbm.iter().zip(&mask).map(|(&v, &o)| if o { v } else { f32::NAN }).collect();
+    let observed: Vec<f32> = map
+        .rss_dbm
+        .iter()
+        .zip(&mask)
+        .map(|(&v, &o)| if o { v } else { f32::NAN })
+        .collect();
     let free = map.free_mask();
-    let sparse = Sparse { rows: 64, cols: 64, observed_dbm: &observed, fill: &free };
-    for (name, objective) in [("ckm-regression", Objective::Regression), ("ckm-diffusion", Objective::Diffusion)] {
+    let sparse = Sparse {
+        rows: 64,
+        cols: 64,
+        observed_dbm: &observed,
+        fill: &free,
+    };
+    for (name, objective) in [
+        ("ckm-regression", Objective::Regression),
+        ("ckm-diffusion", Objective::Diffusion),
+    ] {
         let net = CkmNet::load(&model(name)).unwrap();
         assert_eq!(net.objective, objective);
         let done = net.complete(&sparse, Sampler::Ddim(5), 2, 3).unwrap();
@@ -28,11 +43,18 @@ fn shipped_models_complete_a_held_out_map() {
             match (free[i], mask[i]) {
                 (false, _) => assert!(done.mean_dbm[i].is_nan()),
                 (true, true) => assert_eq!(done.mean_dbm[i], observed[i]),
-                (true, false) => assert!((-200.0..0.0).contains(&done.mean_dbm[i]), "{name}: {}", done.mean_dbm[i]),
+                (true, false) => assert!(
+                    (-200.0..0.0).contains(&done.mean_dbm[i]),
+                    "{name}: {}",
+                    done.mean_dbm[i]
+                ),
             }
         }
         if objective == Objective::Diffusion {
-            assert!(done.std_db.iter().any(|&s| s > 0.0), "two samples should differ somewhere");
+            assert!(
+                done.std_db.iter().any(|&s| s > 0.0),
+                "two samples should differ somewhere"
+            );
         }
     }
 }
