@@ -207,11 +207,11 @@ fn eval_ckm(
     out: &std::path::Path,
 ) -> anyhow::Result<()> {
     use ckmfly_trainer::ckm::complete::{
-        Completion, InverseDistance, NearestNeighbour, OrdinaryKriging, Sparse, rmse_unobserved,
+        Completion, InverseDistance, NearestNeighbour, OrdinaryKriging, rmse_unobserved,
     };
-    use ckmfly_trainer::ckm::diffusion::data::{MaskKind, draw_mask};
+    use ckmfly_trainer::ckm::diffusion::data::MaskKind;
     use ckmfly_trainer::ckm::diffusion::inference::{CkmNet, LearnedCompletion, Sampler};
-    use ckmfly_trainer::ckm::evaluate::{cases, evaluate, table};
+    use ckmfly_trainer::ckm::evaluate::{Observation, cases, evaluate, table};
     use ckmfly_trainer::report::figure::{Panel, draw};
     use rand::SeedableRng;
     anyhow::ensure!(
@@ -269,21 +269,8 @@ fn eval_ckm(
                 .take(ddpm_maps)
             {
                 let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-                let mask = draw_mask(&case.map, 0.05, MaskKind::Random, &mut rng);
-                let observed: Vec<f32> = case
-                    .map
-                    .rss_dbm
-                    .iter()
-                    .zip(&mask)
-                    .map(|(&v, &o)| if o { v } else { f32::NAN })
-                    .collect();
-                let free = case.map.free_mask();
-                let sparse = Sparse {
-                    rows: case.map.rows(),
-                    cols: case.map.cols(),
-                    observed_dbm: &observed,
-                    fill: &free,
-                };
+                let obs = Observation::draw(&case.map, 0.05, MaskKind::Random, &mut rng);
+                let sparse = obs.sparse();
                 let start = std::time::Instant::now();
                 let done = net.complete(&sparse, sampler, 1, 5)?;
                 secs += start.elapsed().as_secs_f64();
@@ -304,21 +291,13 @@ fn eval_ckm(
         // The figure, on the first procedural map at 5 % random cells.
         if let Some(case) = cases.iter().find(|c| c.source == "procedural") {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-            let mask = draw_mask(&case.map, 0.05, MaskKind::Random, &mut rng);
-            let observed: Vec<f32> = case
-                .map
-                .rss_dbm
-                .iter()
-                .zip(&mask)
-                .map(|(&v, &o)| if o { v } else { f32::NAN })
-                .collect();
-            let free = case.map.free_mask();
-            let sparse = Sparse {
-                rows: case.map.rows(),
-                cols: case.map.cols(),
-                observed_dbm: &observed,
-                fill: &free,
-            };
+            let obs = Observation::draw(&case.map, 0.05, MaskKind::Random, &mut rng);
+            let (mask, observed, free) = (
+                obs.mask.as_slice(),
+                obs.observed_dbm.as_slice(),
+                obs.free.as_slice(),
+            );
+            let sparse = obs.sparse();
             let done = net.complete(&sparse, Sampler::Ddim(20), samples.max(2), 9)?;
             let finite: Vec<f32> = case
                 .map
@@ -334,7 +313,7 @@ fn eval_ckm(
                 });
             let mask_img: Vec<f32> = mask
                 .iter()
-                .zip(&free)
+                .zip(free)
                 .map(|(&m, &f)| {
                     if !f {
                         f32::NAN
@@ -354,7 +333,7 @@ fn eval_ckm(
             let spread: Vec<f32> = done
                 .std_db
                 .iter()
-                .zip(&free)
+                .zip(free)
                 .map(|(&s, &f)| if f { s } else { f32::NAN })
                 .collect();
             let max_spread = spread
@@ -370,7 +349,7 @@ fn eval_ckm(
                 &[
                     Panel {
                         title: "(a) measurements dBm",
-                        values: &observed,
+                        values: observed,
                         lo,
                         hi,
                     },

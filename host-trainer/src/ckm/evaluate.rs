@@ -57,6 +57,48 @@ pub fn cases(procedural: usize, fixtures: Option<&Path>) -> anyhow::Result<Vec<C
     Ok(out)
 }
 
+/// A map with some cells observed: the mask, K_raw (NaN where unobserved) and the free cells.
+pub struct Observation {
+    /// Observed cells.
+    pub mask: Vec<bool>,
+    /// Observed RSS (dBm), NaN elsewhere.
+    pub observed_dbm: Vec<f32>,
+    /// Free (flyable, known) cells of the true map.
+    pub free: Vec<bool>,
+    rows: usize,
+    cols: usize,
+}
+
+impl Observation {
+    /// Draws the observed cells of `map` with [`draw_mask`].
+    pub fn draw(map: &RadioMap, coverage: f64, kind: MaskKind, rng: &mut impl rand::Rng) -> Self {
+        let mask = draw_mask(map, coverage, kind, rng);
+        let observed_dbm = map
+            .rss_dbm
+            .iter()
+            .zip(&mask)
+            .map(|(&v, &o)| if o { v } else { f32::NAN })
+            .collect();
+        Observation {
+            mask,
+            observed_dbm,
+            free: map.free_mask(),
+            rows: map.rows(),
+            cols: map.cols(),
+        }
+    }
+
+    /// The sparse input the completion methods take.
+    pub fn sparse(&self) -> Sparse<'_> {
+        Sparse {
+            rows: self.rows,
+            cols: self.cols,
+            observed_dbm: &self.observed_dbm,
+            fill: &self.free,
+        }
+    }
+}
+
 /// Fraction of variance unexplained on unobserved free cells.
 pub fn nmse_unobserved(estimate: &[f32], truth: &RadioMap, observed: &[f32]) -> f64 {
     let cells: Vec<(f64, f64)> = estimate
@@ -164,28 +206,15 @@ pub fn evaluate(
                     let mut rng = ChaCha8Rng::seed_from_u64(
                         seed ^ (k as u64 * 7919) ^ (coverage * 1e4) as u64 ^ (mask as u64) << 40,
                     );
-                    let observed_mask = draw_mask(&case.map, coverage, mask, &mut rng);
-                    let observed: Vec<f32> = case
-                        .map
-                        .rss_dbm
-                        .iter()
-                        .zip(&observed_mask)
-                        .map(|(&v, &o)| if o { v } else { f32::NAN })
-                        .collect();
-                    let free = case.map.free_mask();
-                    let sparse = Sparse {
-                        rows: case.map.rows(),
-                        cols: case.map.cols(),
-                        observed_dbm: &observed,
-                        fill: &free,
-                    };
+                    let obs = Observation::draw(&case.map, coverage, mask, &mut rng);
+                    let (observed, sparse) = (&obs.observed_dbm, obs.sparse());
                     for (m, method) in methods.iter().enumerate() {
                         let start = Instant::now();
                         let estimate = method.complete(&sparse);
                         let ms = start.elapsed().as_secs_f64() * 1e3;
                         let a = &mut acc[m];
                         a.0 += rmse_unobserved(&estimate, &case.map, &sparse);
-                        a.1 += nmse_unobserved(&estimate, &case.map, &observed);
+                        a.1 += nmse_unobserved(&estimate, &case.map, observed);
                         a.2 += ssim(&estimate, &case.map);
                         a.3 += ms;
                     }
