@@ -24,6 +24,8 @@ enum ObjectiveArg {
     Diffusion,
     /// The same UNet trained by plain regression.
     Regression,
+    /// DDPM denoiser with v-prediction, sampled with DDIM.
+    VDiffusion,
 }
 
 #[derive(Subcommand)]
@@ -84,6 +86,13 @@ enum Cmd {
         /// Continue from the checkpoint in --out.
         #[arg(long)]
         resume: bool,
+        /// Start from the weights of this training folder (same width); a regression model
+        /// starting a v-diffusion run gets its output layer negated.
+        #[arg(long, conflicts_with = "resume")]
+        init_from: Option<PathBuf>,
+        /// Learning rate at the last step as a fraction of --lr (cosine decay in between).
+        #[arg(long, default_value_t = 1.0)]
+        final_lr_fraction: f64,
     },
     /// Writes the demo mission (package, true map, bench package) for the HIL harness.
     ExportDemo {
@@ -126,6 +135,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             width,
             train_maps,
             resume,
+            init_from,
+            final_lr_fraction,
         } => {
             use ckmfly_trainer::ckm::diffusion::model::UnetConfig;
             use ckmfly_trainer::ckm::diffusion::training::{Objective, TrainingConfig, train};
@@ -134,9 +145,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 "--steps, --batch, --train-maps must be ≥ 1 and --width ≥ 4"
             );
             anyhow::ensure!(lr.is_finite() && lr > 0.0, "--lr must be a positive number");
+            anyhow::ensure!(
+                (0.0..=1.0).contains(&final_lr_fraction),
+                "--final-lr-fraction must lie in [0, 1]"
+            );
             let objective = match objective {
                 ObjectiveArg::Diffusion => Objective::Diffusion,
                 ObjectiveArg::Regression => Objective::Regression,
+                ObjectiveArg::VDiffusion => Objective::VDiffusion,
             };
             let config =
                 TrainingConfig::new(objective, UnetConfig::new().with_base_channels(width))
@@ -144,7 +160,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     .with_batch(batch)
                     .with_learning_rate(lr)
                     .with_seed(seed)
-                    .with_train_maps(train_maps);
+                    .with_train_maps(train_maps)
+                    .with_final_lr_fraction(final_lr_fraction)
+                    .with_init_from(init_from.map(|p| p.display().to_string()));
             let bar = indicatif::ProgressBar::new(steps as u64);
             bar.set_style(
                 indicatif::ProgressStyle::with_template(
@@ -211,7 +229,7 @@ fn eval_ckm(
     };
     use ckmfly_trainer::ckm::diffusion::data::MaskKind;
     use ckmfly_trainer::ckm::diffusion::inference::{CkmNet, LearnedCompletion, Sampler};
-    use ckmfly_trainer::ckm::evaluate::{Observation, cases, evaluate, table};
+    use ckmfly_trainer::ckm::evaluate::{Observation, calibration, cases, evaluate, table};
     use ckmfly_trainer::report::figure::{Panel, draw};
     use rand::SeedableRng;
     anyhow::ensure!(
@@ -286,6 +304,51 @@ fn eval_ckm(
             }
         }
         report.push('\n');
+        report.push_str(&lines.join("\n"));
+        report.push('\n');
+        // Is the spread worth a lower confidence bound? 5 % random cells, every test map.
+        let z = 1.645;
+        let mut lines = vec![
+            format!(
+                "\n| maps | samples | RMSE dB | RMS spread dB | truth ≥ mean − {z}·spread | corr(abs error, spread) |"
+            ),
+            "| --- | --- | --- | --- | --- | --- |".to_string(),
+        ];
+        for source in ["procedural", "raytraced"] {
+            let subset: Vec<_> = cases.iter().filter(|c| c.source == source).collect();
+            let mut sums = [0.0f64; 4];
+            for (k, case) in subset.iter().enumerate() {
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17 + k as u64);
+                let obs = Observation::draw(&case.map, 0.05, MaskKind::Random, &mut rng);
+                let done = net.complete(&obs.sparse(), Sampler::Ddim(20), samples.max(2), 5)?;
+                let c = calibration(
+                    &done.mean_dbm,
+                    &done.std_db,
+                    &case.map,
+                    &obs.observed_dbm,
+                    z,
+                );
+                for (s, v) in sums.iter_mut().zip([
+                    c.rmse_db,
+                    c.rms_spread_db,
+                    c.lower_bound_coverage,
+                    c.error_spread_correlation,
+                ]) {
+                    *s += v / subset.len() as f64;
+                }
+            }
+            if !subset.is_empty() {
+                lines.push(format!(
+                    "| {source} ×{} | {} | {:.2} | {:.2} | {:.1} % | {:.2} |",
+                    subset.len(),
+                    samples.max(2),
+                    sums[0],
+                    sums[1],
+                    100.0 * sums[2],
+                    sums[3]
+                ));
+            }
+        }
         report.push_str(&lines.join("\n"));
         report.push('\n');
         // The figure, on the first procedural map at 5 % random cells.

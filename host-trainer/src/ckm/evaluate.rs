@@ -114,6 +114,61 @@ pub fn nmse_unobserved(estimate: &[f32], truth: &RadioMap, observed: &[f32]) -> 
     if var > 0.0 { err / var } else { f64::NAN }
 }
 
+/// How well a method's per-cell spread describes its own error, on unobserved free cells.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Calibration {
+    /// Cells scored.
+    pub cells: usize,
+    /// RMSE of the mean (dB).
+    pub rmse_db: f64,
+    /// Root-mean-square predicted spread (dB); equal to `rmse_db` when calibrated.
+    pub rms_spread_db: f64,
+    /// Fraction of cells whose true RSS is at or above the lower bound mean − z·spread.
+    pub lower_bound_coverage: f64,
+    /// Pearson correlation between |error| and spread (does the spread find the bad cells?).
+    pub error_spread_correlation: f64,
+}
+
+/// Scores `mean_dbm` ± `std_db` against `truth` with the bound mean − `z`·spread.
+pub fn calibration(
+    mean_dbm: &[f32],
+    std_db: &[f32],
+    truth: &RadioMap,
+    observed: &[f32],
+    z: f64,
+) -> Calibration {
+    let cells: Vec<(f64, f64)> = mean_dbm
+        .iter()
+        .zip(std_db)
+        .zip(&truth.rss_dbm)
+        .zip(observed)
+        .filter(|(((m, _), t), o)| t.is_finite() && m.is_finite() && !o.is_finite())
+        .map(|(((&m, &s), &t), _)| (m as f64 - t as f64, s as f64))
+        .collect();
+    let n = cells.len().max(1) as f64;
+    let abs_err: Vec<f64> = cells.iter().map(|c| c.0.abs()).collect();
+    let mean_abs = abs_err.iter().sum::<f64>() / n;
+    let mean_spread = cells.iter().map(|c| c.1).sum::<f64>() / n;
+    let (mut cov, mut var_e, mut var_s) = (0.0, 0.0, 0.0);
+    for (e, (_, s)) in abs_err.iter().zip(&cells) {
+        cov += (e - mean_abs) * (s - mean_spread);
+        var_e += (e - mean_abs).powi(2);
+        var_s += (s - mean_spread).powi(2);
+    }
+    Calibration {
+        cells: cells.len(),
+        rmse_db: (cells.iter().map(|c| c.0 * c.0).sum::<f64>() / n).sqrt(),
+        rms_spread_db: (cells.iter().map(|c| c.1 * c.1).sum::<f64>() / n).sqrt(),
+        // error = mean − truth, so truth ≥ mean − z·s ⇔ error ≤ z·s.
+        lower_bound_coverage: cells.iter().filter(|(e, s)| *e <= z * s).count() as f64 / n,
+        error_spread_correlation: if var_e > 0.0 && var_s > 0.0 {
+            cov / (var_e * var_s).sqrt()
+        } else {
+            f64::NAN
+        },
+    }
+}
+
 /// Mean SSIM over 7×7 windows wholly on free cells.
 pub fn ssim(estimate: &[f32], truth: &RadioMap) -> f64 {
     let (rows, cols) = (truth.rows(), truth.cols());
@@ -287,5 +342,27 @@ mod tests {
         };
         assert!((rmse_unobserved(&biased, &truth, &sparse) - 3.0).abs() < 1e-6);
         assert!(ssim(&biased, &truth) < 1.0);
+    }
+
+    #[test]
+    fn calibration_by_hand() {
+        let truth = RadioMap {
+            grid: GridSpec::square_cells(0, 0, 1, 4, 1000),
+            rss_dbm: vec![-70.0, -70.0, -70.0, -70.0],
+        };
+        // Cell 0 observed (ignored); errors +1, −3, +4 with spreads 1, 1, 2.
+        let observed = [-70.0, f32::NAN, f32::NAN, f32::NAN];
+        let mean = [-70.0, -69.0, -73.0, -66.0];
+        let std = [0.0, 1.0, 1.0, 2.0];
+        let c = calibration(&mean, &std, &truth, &observed, 1.0);
+        assert_eq!(c.cells, 3);
+        assert!((c.rmse_db - (26.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        assert!((c.rms_spread_db - 2.0f64.sqrt()).abs() < 1e-12);
+        // Bound holds where error ≤ spread: +1 ≤ 1 and −3 ≤ 1, not +4 ≤ 2.
+        assert!((c.lower_bound_coverage - 2.0 / 3.0).abs() < 1e-12);
+        // |error| 1, 3, 4 against spread 1, 1, 2: Σ products of deviations 4/3, Σ squares 14/3
+        // and 2/3.
+        let r = (4.0 / 3.0) / ((14.0f64 / 3.0) * (2.0 / 3.0)).sqrt();
+        assert!((c.error_spread_correlation - r).abs() < 1e-12);
     }
 }

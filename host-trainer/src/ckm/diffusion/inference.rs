@@ -45,6 +45,17 @@ pub struct Completed {
     pub std_db: Vec<f32>,
 }
 
+impl Completed {
+    /// Lower confidence bound mean − `z`·spread (dBm), what a cautious planner should assume.
+    pub fn lower_bound_dbm(&self, z: f32) -> Vec<f32> {
+        self.mean_dbm
+            .iter()
+            .zip(&self.std_db)
+            .map(|(m, s)| m - z * s)
+            .collect()
+    }
+}
+
 impl CkmNet {
     /// Loads `config.json` and `model.safetensors` from a training folder.
     pub fn load(dir: &Path) -> anyhow::Result<Self> {
@@ -86,7 +97,7 @@ impl CkmNet {
         let cond = condition(sparse.observed_dbm, &observed, sparse.fill);
         let b = match self.objective {
             Objective::Regression => 1,
-            Objective::Diffusion => samples.max(1),
+            Objective::Diffusion | Objective::VDiffusion => samples.max(1),
         };
         let cond_t = self.tensor(cond.repeat(b), [b, 3, h, w]);
         let x = match self.objective {
@@ -97,7 +108,7 @@ impl CkmNet {
                     Tensor::zeros([1], &self.device),
                 )
             }
-            Objective::Diffusion => {
+            Objective::Diffusion | Objective::VDiffusion => {
                 self.sample(cond_t, &cond[..h * w], &observed, b, h, w, sampler, seed)
             }
         };
@@ -162,10 +173,16 @@ impl CkmNet {
             let noisy_known = known.clone() * sa + noise(&mut rng) * sb;
             x = noisy_known * mask.clone() + x * (mask.clone().neg() + 1.0);
             let t_in = Tensor::<1>::from_floats(vec![t as f32; b].as_slice(), &self.device);
-            let eps = self
+            let pred = self
                 .net
                 .forward(Tensor::cat(vec![x.clone(), cond.clone()], 1), t_in);
-            let x0 = ((x.clone() - eps.clone() * sb) / sa).clamp(-4.0, 4.0);
+            let x0 = match self.objective {
+                Objective::VDiffusion => x.clone() * sa - pred * sb,
+                _ => (x.clone() - pred * sb) / sa,
+            }
+            .clamp(-4.0, 4.0);
+            // ε consistent with the clamped x̂₀, so both samplers move towards it.
+            let eps = (x.clone() - x0.clone() * sa) / sb;
             x = match sampler {
                 Sampler::Ddim(_) => {
                     let prev = steps.get(i + 1).map_or(1.0, |&p| ab[p]);

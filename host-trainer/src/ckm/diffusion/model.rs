@@ -75,6 +75,18 @@ impl ResBlock {
     }
 }
 
+/// −x as a fresh leaf (tracked for gradients if x was): a plain `neg` would be a graph node
+/// that every training step backs into, and burn consumes the tape on the first.
+fn negated_leaf<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    let tracked = x.is_require_grad();
+    let negated = x.neg().detach();
+    if tracked {
+        negated.require_grad()
+    } else {
+        negated
+    }
+}
+
 /// The denoiser.
 #[derive(Module, Debug)]
 pub struct Unet {
@@ -146,6 +158,13 @@ impl UnetConfig {
 }
 
 impl Unet {
+    /// The same network with its output negated (weights and bias of the last 1×1 conv).
+    pub fn with_negated_output(mut self) -> Self {
+        self.out.weight = self.out.weight.map(negated_leaf);
+        self.out.bias = self.out.bias.map(|b| b.map(negated_leaf));
+        self
+    }
+
     /// ε̂ (diffusion) or the map (regression).
     /// # Shapes
     /// `x: [batch, 4, h, w]` with h, w divisible by 8; `t: [batch]` (timesteps as floats)

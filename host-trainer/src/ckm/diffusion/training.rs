@@ -25,8 +25,12 @@ use crate::radio::map::RadioMap;
 /// What the network learns.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Objective {
-    /// ε-prediction (DDPM).
+    /// ε-prediction (DDPM, Ho et al. 2020).
     Diffusion,
+    /// v-prediction (Salimans & Ho 2022): v = √ᾱ_t·ε − √(1−ᾱ_t)·x₀. At high noise the target is
+    /// −x₀, so the network learns the regression map there instead of amplifying ε errors by
+    /// 1/√ᾱ_t as ε-prediction does.
+    VDiffusion,
     /// The clean map from the condition alone (t = 0, x_t channel zero).
     Regression,
 }
@@ -54,6 +58,12 @@ pub struct TrainingConfig {
     /// Steps between checkpoints.
     #[config(default = 200)]
     pub checkpoint_every: usize,
+    /// Learning rate at the last step as a fraction of `learning_rate` (cosine decay in between).
+    #[config(default = 1.0)]
+    pub final_lr_fraction: f64,
+    /// Training folder whose weights initialised this run (None: random initialisation).
+    #[config(default = "None")]
+    pub init_from: Option<String>,
     /// Network.
     pub model: UnetConfig,
 }
@@ -90,7 +100,7 @@ pub fn batch_loss(
     let free = tensor4(batch.free.clone(), [b, 1, side, side], device);
     let free_total = free.clone().sum();
     match objective {
-        Objective::Diffusion => {
+        Objective::Diffusion | Objective::VDiffusion => {
             let t: Vec<usize> = (0..b).map(|_| rng.random_range(0..T)).collect();
             let sa: Vec<f32> = t
                 .iter()
@@ -106,13 +116,17 @@ pub fn batch_loss(
             let eps = tensor4(noise, [b, 1, side, side], device);
             let sa = tensor4(sa, [b, 1, 1, 1], device);
             let sb = tensor4(sb, [b, 1, 1, 1], device);
-            let x_t = x0 * sa + eps.clone() * sb;
+            let x_t = x0.clone() * sa.clone() + eps.clone() * sb.clone();
+            let target = match objective {
+                Objective::VDiffusion => eps * sa - x0 * sb,
+                _ => eps,
+            };
             let t_f: Vec<f32> = t.iter().map(|&t| t as f32).collect();
             let pred = net.forward(
                 Tensor::cat(vec![x_t, cond], 1),
                 Tensor::from_floats(t_f.as_slice(), device),
             );
-            ((pred - eps).powf_scalar(2.0) * free).sum() / free_total
+            ((pred - target).powf_scalar(2.0) * free).sum() / free_total
         }
         Objective::Regression => {
             let zeros = Tensor::zeros([b, 1, side, side], device);
@@ -150,6 +164,46 @@ pub fn load_weights(config: &UnetConfig, path: &Path, device: &Device) -> anyhow
     Ok(net)
 }
 
+/// Cosine decay from `learning_rate` at step 0 to `learning_rate·final_lr_fraction` at `steps`.
+pub fn learning_rate_at(config: &TrainingConfig, step: usize) -> f64 {
+    let progress = (step as f64 / config.steps.max(1) as f64).min(1.0);
+    let fraction = config.final_lr_fraction
+        + (1.0 - config.final_lr_fraction) * 0.5 * (1.0 + (std::f64::consts::PI * progress).cos());
+    config.learning_rate * fraction
+}
+
+/// Random weights, or those of `config.init_from` (same width). Starting a v-prediction model from
+/// a regression model negates the output layer: at high noise v ≈ −x₀, so the regressor's
+/// features carry over with the sign the new target needs.
+fn initial_network(config: &TrainingConfig, device: &Device) -> anyhow::Result<Unet> {
+    let Some(source) = &config.init_from else {
+        return Ok(config.model.init(device));
+    };
+    let source = Path::new(source);
+    let saved = TrainingConfig::load(source.join("config.json"))
+        .map_err(|e| anyhow::anyhow!("reading {}: {e}", source.join("config.json").display()))?;
+    if saved.model.base_channels != config.model.base_channels
+        || saved.model.time_features != config.model.time_features
+    {
+        bail!(
+            "--init-from {}: width {} / time features {}, this run wants {} / {}",
+            source.display(),
+            saved.model.base_channels,
+            saved.model.time_features,
+            config.model.base_channels,
+            config.model.time_features
+        );
+    }
+    let net = load_weights(&config.model, &source.join("model.safetensors"), device)?;
+    Ok(
+        if saved.objective == Objective::Regression && config.objective == Objective::VDiffusion {
+            net.with_negated_output()
+        } else {
+            net
+        },
+    )
+}
+
 /// The training cities.
 pub fn training_maps(count: usize) -> Vec<RadioMap> {
     (0..count as u64).map(procedural_map).collect()
@@ -166,6 +220,8 @@ pub fn train(
     let device = Device::flex().autodiff();
     let weights = out.join("model.safetensors");
     let log_path = out.join("training.json");
+    // A resumed run keeps the provenance of its first session.
+    let mut recorded = config.clone();
     let (mut net, mut log) = if resume && weights.exists() {
         let saved: TrainingConfig = TrainingConfig::load(out.join("config.json"))
             .map_err(|e| anyhow::anyhow!("reading config.json: {e}"))?;
@@ -179,13 +235,14 @@ pub fn train(
                 saved.model.base_channels
             );
         }
+        recorded.init_from = recorded.init_from.or(saved.init_from);
         let log: TrainingLog =
             serde_json::from_slice(&std::fs::read(&log_path).context("reading training.json")?)
                 .context("parsing training.json")?;
         (load_weights(&config.model, &weights, &device)?, log)
     } else {
         (
-            config.model.init(&device),
+            initial_network(config, &device)?,
             TrainingLog {
                 step: 0,
                 loss_curve: Vec::new(),
@@ -193,7 +250,7 @@ pub fn train(
             },
         )
     };
-    write_atomic(&out.join("config.json"), config.to_string().as_bytes())?;
+    write_atomic(&out.join("config.json"), recorded.to_string().as_bytes())?;
     let maps = training_maps(config.train_maps);
     let schedule = Schedule::default();
     // Seeded per step, so a resumed run draws what an uninterrupted one would have.
@@ -212,7 +269,7 @@ pub fn train(
         let loss = batch_loss(&net, &batch, config.objective, &schedule, &mut rng, &device);
         let value = loss.clone().into_scalar::<f32>() as f64;
         let grads = GradientsParams::from_grads(loss.backward(), &net);
-        net = optimizer.step(config.learning_rate, net, grads);
+        net = optimizer.step(learning_rate_at(config, log.step), net, grads);
         log.step += 1;
         interval_sum += value;
         interval_n += 1;
@@ -259,6 +316,86 @@ mod tests {
         };
         let log = train(&more, &dir, true, |_, _| {}).unwrap();
         assert_eq!((log.step, log.loss_curve.len()), (36, 3));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn cosine_learning_rate_by_hand() {
+        let config = TrainingConfig::new(Objective::Regression, UnetConfig::new())
+            .with_steps(100)
+            .with_learning_rate(1e-3)
+            .with_final_lr_fraction(0.1);
+        let close = |a: f64, b: f64| assert!((a - b).abs() < 1e-15, "{a} vs {b}");
+        close(learning_rate_at(&config, 0), 1e-3);
+        close(learning_rate_at(&config, 50), 1e-3 * (0.1 + 0.9 * 0.5));
+        close(learning_rate_at(&config, 100), 1e-4);
+        close(learning_rate_at(&config, 500), 1e-4);
+        let constant = config.with_final_lr_fraction(1.0);
+        close(learning_rate_at(&constant, 37), 1e-3);
+    }
+
+    #[test]
+    fn a_v_model_started_from_a_regressor_predicts_minus_its_map() {
+        let dir = std::env::temp_dir().join(format!("ckmfly-init-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let model = UnetConfig::new().with_base_channels(4);
+        let source = TrainingConfig::new(Objective::Regression, model.clone())
+            .with_steps(2)
+            .with_batch(1)
+            .with_train_maps(1);
+        train(&source, &dir, false, |_, _| {}).unwrap();
+        let device = Device::flex();
+        let regressor = load_weights(&model, &dir.join("model.safetensors"), &device).unwrap();
+        let v_config = TrainingConfig::new(Objective::VDiffusion, model.clone())
+            .with_init_from(Some(dir.display().to_string()));
+        let v_model = initial_network(&v_config, &device).unwrap();
+        let input = Tensor::<4>::random(
+            [1, 4, 16, 16],
+            burn::tensor::Distribution::Normal(0.0, 1.0),
+            &device,
+        );
+        let t = Tensor::<1>::from_floats([500.0], &device);
+        let a: Vec<f32> = regressor
+            .forward(input.clone(), t.clone())
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        let b: Vec<f32> = v_model
+            .forward(input, t)
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        assert!(a.iter().any(|v| v.abs() > 1e-3));
+        assert!(a.iter().zip(&b).all(|(x, y)| (x + y).abs() < 1e-5));
+        // A different width is refused with both widths named.
+        let wider = TrainingConfig::new(
+            Objective::VDiffusion,
+            UnetConfig::new().with_base_channels(8),
+        )
+        .with_init_from(Some(dir.display().to_string()));
+        let err = initial_network(&wider, &device).err().unwrap().to_string();
+        assert!(err.contains("width 4") && err.contains("wants 8"), "{err}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn tiny_v_diffusion_training_lowers_the_loss() {
+        let dir = std::env::temp_dir().join(format!("ckmfly-vddpm-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let config = TrainingConfig::new(
+            Objective::VDiffusion,
+            UnetConfig::new().with_base_channels(8),
+        )
+        .with_steps(40)
+        .with_batch(2)
+        .with_train_maps(4)
+        .with_checkpoint_every(40)
+        .with_learning_rate(3e-3);
+        let mut losses = Vec::new();
+        train(&config, &dir, false, |_, l| losses.push(l)).unwrap();
+        let first: f64 = losses[..10].iter().sum::<f64>() / 10.0;
+        let last: f64 = losses[30..].iter().sum::<f64>() / 10.0;
+        assert!(last < 0.8 * first, "loss {first} → {last}");
         let _ = std::fs::remove_dir_all(&dir);
     }
 
