@@ -1,3 +1,4 @@
-//! Figures for people.
+//! Reports and figures for people.
 
+pub mod ckm_eval;
 pub mod figure;

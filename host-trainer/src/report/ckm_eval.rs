@@ -1,0 +1,300 @@
+//! The `eval-ckm` report: every completion method on held-out procedural cities and the
+//! ray-traced fixtures (ckm_eval.md / .json), DDIM-20 against DDPM-1000, the calibration of the
+//! diffusion spread, and the CKM figure.
+
+use std::path::{Path, PathBuf};
+
+use rand::SeedableRng;
+
+use crate::ckm::complete::{
+    Completion, InverseDistance, NearestNeighbour, OrdinaryKriging, rmse_unobserved,
+};
+use crate::ckm::diffusion::data::MaskKind;
+use crate::ckm::diffusion::inference::{CkmNet, LearnedCompletion, Sampler};
+use crate::ckm::evaluate::{Case, Observation, calibration, cases, evaluate, table};
+use crate::export::files::write_atomic;
+use crate::report::figure::{Panel, draw};
+
+/// What `eval-ckm` evaluates and where it writes.
+#[derive(Debug, Clone)]
+pub struct CkmEvalSettings {
+    /// Diffusion training folder.
+    pub diffusion: PathBuf,
+    /// Regression training folder.
+    pub regression: PathBuf,
+    /// Held-out procedural cities.
+    pub test_maps: usize,
+    /// Folder of ray-traced `.npy` maps (skipped if absent).
+    pub fixtures: PathBuf,
+    /// Observed fractions of the free cells.
+    pub coverages: Vec<f64>,
+    /// Diffusion samples averaged per map.
+    pub samples: usize,
+    /// Maps for the DDIM-20 vs DDPM-1000 comparison.
+    pub ddpm_maps: usize,
+    /// Report folder.
+    pub out: PathBuf,
+}
+
+/// Runs the evaluation, prints the report and writes ckm_eval.{md,json} and ckm_figure.png.
+pub fn run(settings: &CkmEvalSettings) -> anyhow::Result<()> {
+    let CkmEvalSettings {
+        diffusion,
+        regression,
+        test_maps,
+        fixtures,
+        coverages,
+        samples,
+        ddpm_maps,
+        out,
+    } = settings;
+    let (test_maps, samples, ddpm_maps) = (*test_maps, *samples, *ddpm_maps);
+    anyhow::ensure!(
+        coverages.iter().all(|c| *c > 0.0 && *c < 1.0),
+        "--coverages must lie in (0, 1)"
+    );
+    let cases = cases(test_maps, fixtures.exists().then_some(fixtures))?;
+    let mut methods: Vec<Box<dyn Completion>> = vec![
+        Box::new(NearestNeighbour),
+        Box::new(InverseDistance { power: 2.0 }),
+        Box::new(OrdinaryKriging { max_points: 600 }),
+    ];
+    let mut notes = Vec::new();
+    match CkmNet::load(regression) {
+        Ok(net) => methods.push(Box::new(LearnedCompletion {
+            net,
+            sampler: Sampler::Ddim(1),
+            samples: 1,
+            label: "unet-regression",
+        })),
+        Err(e) => notes.push(format!("regression UNet skipped: {e:#}")),
+    }
+    match CkmNet::load(diffusion) {
+        Ok(net) => methods.push(Box::new(LearnedCompletion {
+            net,
+            sampler: Sampler::Ddim(20),
+            samples,
+            label: "diffusion-ddim20",
+        })),
+        Err(e) => notes.push(format!("diffusion skipped: {e:#}")),
+    }
+    for n in &notes {
+        eprintln!("note: {n}");
+    }
+    let refs: Vec<&dyn Completion> = methods.iter().map(|m| m.as_ref()).collect();
+    let rows = evaluate(
+        &cases,
+        &refs,
+        coverages,
+        &[MaskKind::Random, MaskKind::Path],
+        2026,
+    );
+    let mut report = table(&rows);
+    if let Ok(net) = CkmNet::load(diffusion) {
+        report.push('\n');
+        report.push_str(&sampler_comparison(&net, &cases, ddpm_maps)?);
+        report.push_str(&spread_calibration(&net, &cases, samples)?);
+        if let Some(case) = cases.iter().find(|c| c.source == "procedural") {
+            write_figure(&net, case, samples, out)?;
+        }
+    }
+    for n in &notes {
+        report.push_str(&format!("\nnote: {n}\n"));
+    }
+    print!("{report}");
+    write_atomic(&out.join("ckm_eval.md"), report.as_bytes())?;
+    write_atomic(
+        &out.join("ckm_eval.json"),
+        serde_json::to_string_pretty(&rows)?.as_bytes(),
+    )?;
+    println!("wrote {}", out.join("ckm_eval.json").display());
+    Ok(())
+}
+
+/// DDIM-20 against DDPM-1000, one sample each, on the first `ddpm_maps` procedural maps at 5 %
+/// random cells: a Markdown table of RMSE and seconds per map.
+fn sampler_comparison(net: &CkmNet, cases: &[Case], ddpm_maps: usize) -> anyhow::Result<String> {
+    let mut lines = vec![
+        "| sampler | maps | RMSE dB | s/map |".to_string(),
+        "| --- | --- | --- | --- |".to_string(),
+    ];
+    for (label, sampler) in [("DDIM-20", Sampler::Ddim(20)), ("DDPM-1000", Sampler::Ddpm)] {
+        let (mut rmse, mut secs, mut n) = (0.0, 0.0, 0);
+        for case in cases
+            .iter()
+            .filter(|c| c.source == "procedural")
+            .take(ddpm_maps)
+        {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+            let obs = Observation::draw(&case.map, 0.05, MaskKind::Random, &mut rng);
+            let sparse = obs.sparse();
+            let start = std::time::Instant::now();
+            let done = net.complete(&sparse, sampler, 1, 5)?;
+            secs += start.elapsed().as_secs_f64();
+            rmse += rmse_unobserved(&done.mean_dbm, &case.map, &sparse);
+            n += 1;
+        }
+        if n > 0 {
+            lines.push(format!(
+                "| {label} | {n} | {:.2} | {:.2} |",
+                rmse / n as f64,
+                secs / n as f64
+            ));
+        }
+    }
+    Ok(lines.join("\n") + "\n")
+}
+
+/// Is the spread worth a lower confidence bound? At 5 % random cells on every test map: RMSE
+/// against RMS spread, how often the truth clears mean − 1.645·spread, and whether large spread
+/// marks large error.
+fn spread_calibration(net: &CkmNet, cases: &[Case], samples: usize) -> anyhow::Result<String> {
+    let z = 1.645;
+    let mut lines = vec![
+        format!(
+            "\n| maps | samples | RMSE dB | RMS spread dB | truth ≥ mean − {z}·spread | corr(abs error, spread) |"
+        ),
+        "| --- | --- | --- | --- | --- | --- |".to_string(),
+    ];
+    for source in ["procedural", "raytraced"] {
+        let subset: Vec<_> = cases.iter().filter(|c| c.source == source).collect();
+        let mut sums = [0.0f64; 4];
+        for (k, case) in subset.iter().enumerate() {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17 + k as u64);
+            let obs = Observation::draw(&case.map, 0.05, MaskKind::Random, &mut rng);
+            let done = net.complete(&obs.sparse(), Sampler::Ddim(20), samples.max(2), 5)?;
+            let c = calibration(
+                &done.mean_dbm,
+                &done.std_db,
+                &case.map,
+                &obs.observed_dbm,
+                z,
+            );
+            for (s, v) in sums.iter_mut().zip([
+                c.rmse_db,
+                c.rms_spread_db,
+                c.lower_bound_coverage,
+                c.error_spread_correlation,
+            ]) {
+                *s += v / subset.len() as f64;
+            }
+        }
+        if !subset.is_empty() {
+            lines.push(format!(
+                "| {source} ×{} | {} | {:.2} | {:.2} | {:.1} % | {:.2} |",
+                subset.len(),
+                samples.max(2),
+                sums[0],
+                sums[1],
+                100.0 * sums[2],
+                sums[3]
+            ));
+        }
+    }
+    Ok(lines.join("\n") + "\n")
+}
+
+/// The CKM figure on `case` at 5 % random cells: (a) measurements, (b) mask, (c) DDIM-20 mean,
+/// (d) truth, (e) |error|, (f) spread, as out/ckm_figure.png.
+fn write_figure(net: &CkmNet, case: &Case, samples: usize, out: &Path) -> anyhow::Result<()> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let obs = Observation::draw(&case.map, 0.05, MaskKind::Random, &mut rng);
+    let (mask, observed, free) = (
+        obs.mask.as_slice(),
+        obs.observed_dbm.as_slice(),
+        obs.free.as_slice(),
+    );
+    let sparse = obs.sparse();
+    let done = net.complete(&sparse, Sampler::Ddim(20), samples.max(2), 9)?;
+    let finite: Vec<f32> = case
+        .map
+        .rss_dbm
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .collect();
+    let (lo, hi) = finite
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    let mask_img: Vec<f32> = mask
+        .iter()
+        .zip(free)
+        .map(|(&m, &f)| {
+            if !f {
+                f32::NAN
+            } else if m {
+                1.0
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let error: Vec<f32> = done
+        .mean_dbm
+        .iter()
+        .zip(&case.map.rss_dbm)
+        .map(|(e, t)| (e - t).abs())
+        .collect();
+    let spread: Vec<f32> = done
+        .std_db
+        .iter()
+        .zip(free)
+        .map(|(&s, &f)| if f { s } else { f32::NAN })
+        .collect();
+    let max_spread = spread
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .fold(0.0f32, f32::max);
+    let figure = out.join("ckm_figure.png");
+    let legend = draw(
+        &figure,
+        case.map.rows(),
+        case.map.cols(),
+        &[
+            Panel {
+                title: "(a) measurements dBm",
+                values: observed,
+                lo,
+                hi,
+            },
+            Panel {
+                title: "(b) mask",
+                values: &mask_img,
+                lo: 0.0,
+                hi: 1.0,
+            },
+            Panel {
+                title: "(c) DDIM-20 mean dBm",
+                values: &done.mean_dbm,
+                lo,
+                hi,
+            },
+            Panel {
+                title: "(d) ground truth dBm",
+                values: &case.map.rss_dbm,
+                lo,
+                hi,
+            },
+            Panel {
+                title: "(e) |error| dB",
+                values: &error,
+                lo: 0.0,
+                hi: 15.0,
+            },
+            Panel {
+                title: "(f) spread dB",
+                values: &spread,
+                lo: 0.0,
+                hi: max_spread.max(0.1),
+            },
+        ],
+    )?;
+    println!("wrote {} (viridis, low = dark):", figure.display());
+    for line in &legend {
+        println!("  {line}");
+    }
+    Ok(())
+}
