@@ -29,6 +29,20 @@ enum ObjectiveArg {
     VDiffusion,
 }
 
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum MethodArg {
+    /// Nearest observed cell.
+    Nearest,
+    /// Inverse-distance weighting (power 2).
+    Idw,
+    /// Ordinary kriging.
+    Kriging,
+    /// Regression UNet.
+    Regression,
+    /// Conditional diffusion, DDIM-20.
+    Diffusion,
+}
+
 #[derive(Subcommand)]
 enum Cmd {
     /// Evaluates CKM completion (baselines and trained networks) on maps training never saw.
@@ -94,6 +108,85 @@ enum Cmd {
         /// Learning rate at the last step as a fraction of --lr (cosine decay in between).
         #[arg(long, default_value_t = 1.0)]
         final_lr_fraction: f64,
+    },
+    /// Folds measurement logs into a time-accumulated CKM (state kept between runs) and
+    /// completes it: writes k_raw, mean, std and lower-bound grids as float32 `.npy` (NaN =
+    /// unobserved / no-fly).
+    BuildCkm {
+        /// Measurement logs (CSV `time_s,receiver,x_m,y_m,rss_dbm`) to fold in.
+        #[arg(long = "log")]
+        logs: Vec<PathBuf>,
+        /// Output folder (k_raw.npy, mean.npy, std.npy, lower.npy).
+        #[arg(long, default_value = "out/ckm")]
+        out: PathBuf,
+        /// Accumulator state: read if present, updated with --log files [default: OUT/state.json].
+        #[arg(long)]
+        state: Option<PathBuf>,
+        /// A grid whose finite cells are flyable (sets rows and columns); all cells otherwise.
+        #[arg(long)]
+        free_from: Option<PathBuf>,
+        /// Grid rows (ignored with --free-from).
+        #[arg(long, default_value_t = 64)]
+        rows: u16,
+        /// Grid columns (ignored with --free-from).
+        #[arg(long, default_value_t = 64)]
+        cols: u16,
+        /// Cell size (m).
+        #[arg(long, default_value_t = 8.0)]
+        cell_m: f64,
+        /// Low x edge of the grid in the log's frame (m).
+        #[arg(long, default_value_t = 0.0)]
+        origin_x_m: f64,
+        /// Low y edge of the grid in the log's frame (m).
+        #[arg(long, default_value_t = 0.0)]
+        origin_y_m: f64,
+        /// Completion method.
+        #[arg(long, value_enum, default_value_t = MethodArg::Diffusion)]
+        method: MethodArg,
+        /// Training folder of the learned methods [default: models/ckm-diffusion or
+        /// models/ckm-regression].
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Diffusion samples (their mean and spread are written).
+        #[arg(long, default_value_t = 8)]
+        samples: usize,
+        /// Seed of the diffusion samples.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Lower bound = mean − z·spread.
+        #[arg(long, default_value_t = 1.645)]
+        z: f32,
+    },
+    /// Simulates survey flights over a map and writes their measurement log (CSV), the input
+    /// `build-ckm` folds in.
+    SimulateSurvey {
+        /// Procedural city seed (evaluation seeds start at 1,000,000).
+        #[arg(long, default_value_t = 1_000_042, conflicts_with = "truth")]
+        city_seed: u64,
+        /// Sample this `.npy` map (8 m cells) instead of a procedural city.
+        #[arg(long)]
+        truth: Option<PathBuf>,
+        /// Receivers (UAVs) flying at once.
+        #[arg(long, default_value_t = 2)]
+        receivers: u32,
+        /// Straight legs per receiver, between random points.
+        #[arg(long, default_value_t = 6)]
+        legs: usize,
+        /// Measurement noise (dB, Gaussian).
+        #[arg(long, default_value_t = 1.0)]
+        noise_db: f64,
+        /// Start time of the log (s).
+        #[arg(long, default_value_t = 0.0)]
+        t0_s: f64,
+        /// Seed of the waypoints and the noise.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Log to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Also write the sampled map here (`.npy`, NaN = no-fly), e.g. for `build-ckm --free-from`.
+        #[arg(long)]
+        truth_out: Option<PathBuf>,
     },
     /// Writes the demo mission (package, true map, bench package) for the HIL harness.
     ExportDemo {
@@ -186,6 +279,95 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 out.display()
             );
         }
+        Cmd::BuildCkm {
+            logs,
+            out,
+            state,
+            free_from,
+            rows,
+            cols,
+            cell_m,
+            origin_x_m,
+            origin_y_m,
+            method,
+            model,
+            samples,
+            seed,
+            z,
+        } => build_ckm(BuildCkmArgs {
+            logs,
+            out,
+            state,
+            free_from,
+            rows,
+            cols,
+            cell_m,
+            origin_m: [origin_x_m, origin_y_m],
+            method,
+            model,
+            samples,
+            seed,
+            z,
+        })?,
+        Cmd::SimulateSurvey {
+            city_seed,
+            truth,
+            receivers,
+            legs,
+            noise_db,
+            t0_s,
+            seed,
+            out,
+            truth_out,
+        } => {
+            use ckmfly_trainer::ckm::log::write_log;
+            use ckmfly_trainer::ckm::survey::{SurveyConfig, fly_survey};
+            use rand::{Rng, SeedableRng};
+            anyhow::ensure!(
+                receivers >= 1 && legs >= 1,
+                "--receivers and --legs must be ≥ 1"
+            );
+            anyhow::ensure!(
+                noise_db.is_finite() && noise_db >= 0.0 && t0_s.is_finite(),
+                "--noise-db must be ≥ 0 and --t0-s finite"
+            );
+            let map = match &truth {
+                Some(path) => ckmfly_trainer::radio::npy::load_rss_npy(path, 8.0)?,
+                None => ckmfly_trainer::ckm::diffusion::data::procedural_map(city_seed),
+            };
+            let size_m = [
+                map.cols() as f64 * map.grid.cell_x_mm() as f64 / 1000.0,
+                map.rows() as f64 * map.grid.cell_y_mm() as f64 / 1000.0,
+            ];
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let mut samples = Vec::new();
+            for receiver in 0..receivers {
+                let path: Vec<[f64; 2]> = (0..=legs)
+                    .map(|_| {
+                        [
+                            rng.random_range(0.0..size_m[0]),
+                            rng.random_range(0.0..size_m[1]),
+                        ]
+                    })
+                    .collect();
+                let config = SurveyConfig {
+                    noise_db,
+                    receiver,
+                    ..SurveyConfig::default()
+                };
+                samples.extend(fly_survey(&map, &path, &config, t0_s, rng.random()));
+            }
+            samples.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
+            write_log(&out, &samples)?;
+            if let Some(path) = &truth_out {
+                save_rss_npy(path, &map)?;
+            }
+            println!(
+                "{} samples from {receivers} receivers → {}",
+                samples.len(),
+                out.display()
+            );
+        }
         Cmd::ExportDemo { out } => {
             let d = demo::build()?;
             let package = d
@@ -211,6 +393,138 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             );
         }
     }
+    Ok(())
+}
+
+struct BuildCkmArgs {
+    logs: Vec<PathBuf>,
+    out: PathBuf,
+    state: Option<PathBuf>,
+    free_from: Option<PathBuf>,
+    rows: u16,
+    cols: u16,
+    cell_m: f64,
+    origin_m: [f64; 2],
+    method: MethodArg,
+    model: Option<PathBuf>,
+    samples: usize,
+    seed: u64,
+    z: f32,
+}
+
+fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
+    use ckmfly_shared::grid::GridSpec;
+    use ckmfly_trainer::ckm::build::{CkmState, Completer};
+    use ckmfly_trainer::ckm::complete::{
+        InverseDistance, NearestNeighbour, OrdinaryKriging, Sparse,
+    };
+    use ckmfly_trainer::ckm::diffusion::inference::{CkmNet, Sampler};
+    use ckmfly_trainer::radio::map::RadioMap;
+    use ckmfly_trainer::radio::npy::load_rss_npy;
+    anyhow::ensure!(
+        args.cell_m.is_finite() && args.cell_m >= 0.01,
+        "--cell-m must be at least 0.01 m"
+    );
+    anyhow::ensure!(
+        args.origin_m
+            .iter()
+            .all(|v| v.is_finite() && v.abs() < 2.0e6),
+        "--origin-x-m / --origin-y-m must be finite and within ±2,000 km"
+    );
+    anyhow::ensure!(args.z.is_finite() && args.z >= 0.0, "--z must be ≥ 0");
+    let free = match &args.free_from {
+        Some(path) => Some(load_rss_npy(path, args.cell_m)?),
+        None => None,
+    };
+    let (rows, cols) = free
+        .as_ref()
+        .map_or((args.rows, args.cols), |m| (m.grid.rows, m.grid.cols));
+    anyhow::ensure!(rows >= 2 && cols >= 2, "the grid needs at least 2×2 cells");
+    let to_mm = |v: f64| (v * 1000.0).round() as i32;
+    let grid = GridSpec::square_cells(
+        to_mm(args.origin_m[0]),
+        to_mm(args.origin_m[1]),
+        rows,
+        cols,
+        to_mm(args.cell_m),
+    );
+    anyhow::ensure!(
+        grid.is_valid(),
+        "grid {rows}×{cols} of {} m cells does not fit in ±2,147 km",
+        args.cell_m
+    );
+    let state_path = args
+        .state
+        .clone()
+        .unwrap_or_else(|| args.out.join("state.json"));
+    let mut state = CkmState::open(&state_path, grid)?;
+    anyhow::ensure!(
+        !args.logs.is_empty() || !state.logs.is_empty(),
+        "no --log given and {} holds none: nothing to build from",
+        state_path.display()
+    );
+    for log in &args.logs {
+        let n = state.add_log(log)?;
+        println!("{}: {n} samples", log.display());
+    }
+    let k_raw = state.accumulator.k_raw();
+    let fill: Vec<bool> = match &free {
+        Some(map) => map.free_mask(),
+        None => vec![true; k_raw.len()],
+    };
+    let completer = match args.method {
+        MethodArg::Nearest => Completer::Classical(Box::new(NearestNeighbour)),
+        MethodArg::Idw => Completer::Classical(Box::new(InverseDistance { power: 2.0 })),
+        MethodArg::Kriging => Completer::Classical(Box::new(OrdinaryKriging { max_points: 600 })),
+        MethodArg::Regression | MethodArg::Diffusion => {
+            let default = if args.method == MethodArg::Diffusion {
+                "models/ckm-diffusion"
+            } else {
+                "models/ckm-regression"
+            };
+            Completer::Learned {
+                net: CkmNet::load(&args.model.clone().unwrap_or_else(|| default.into()))?,
+                sampler: Sampler::Ddim(20),
+                samples: args.samples.max(1),
+                seed: args.seed,
+            }
+        }
+    };
+    let done = completer.complete(&Sparse {
+        rows: rows as usize,
+        cols: cols as usize,
+        observed_dbm: &k_raw,
+        fill: &fill,
+    })?;
+    let lower = done.lower_bound_dbm(args.z);
+    let spread: Vec<f32> = done
+        .std_db
+        .iter()
+        .zip(&done.mean_dbm)
+        .map(|(&s, m)| if m.is_finite() { s } else { f32::NAN })
+        .collect();
+    // Every grid is written before the state, so a failed run leaves the old state to retry.
+    for (name, values) in [
+        ("k_raw.npy", &k_raw),
+        ("mean.npy", &done.mean_dbm),
+        ("std.npy", &spread),
+        ("lower.npy", &lower),
+    ] {
+        let map = RadioMap {
+            grid,
+            rss_dbm: values.clone(),
+        };
+        save_rss_npy(&args.out.join(name), &map)?;
+    }
+    state.save(&state_path)?;
+    println!(
+        "{} logs, {:.1} % of cells observed → {} (k_raw, mean, std, lower = mean − {}·std), state {}",
+        state.logs.len(),
+        100.0 * state.accumulator.coverage(),
+        args.out.display(),
+        args.z,
+        state_path.display()
+    );
     Ok(())
 }
 

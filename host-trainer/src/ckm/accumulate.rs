@@ -8,7 +8,7 @@ use ckmfly_shared::grid::GridSpec;
 use crate::ckm::log::Measurement;
 
 /// Running sums of a time-accumulated CKM.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Accumulator {
     /// Grid.
     pub grid: GridSpec,

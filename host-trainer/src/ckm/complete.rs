@@ -1,5 +1,5 @@
-//! CKM completion from sparse observations: one interface, classical baselines.
-//! (The conditional-diffusion model and the regression UNet are not built yet.)
+//! CKM completion from sparse observations: one interface, classical baselines. The learned
+//! methods (regression UNet, conditional diffusion) implement it in `diffusion::inference`.
 
 use crate::radio::map::RadioMap;
 

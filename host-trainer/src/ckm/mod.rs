@@ -1,6 +1,7 @@
-//! Channel knowledge maps: measurement logs and time accumulation.
+//! Channel knowledge maps: measurement logs, time accumulation, completion and its evaluation.
 
 pub mod accumulate;
+pub mod build;
 pub mod complete;
 pub mod diffusion;
 pub mod evaluate;

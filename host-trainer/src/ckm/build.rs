@@ -1,0 +1,210 @@
+//! Building a dense CKM from measurement logs, incrementally: a state file keeps S, C and the
+//! logs already folded in (by CRC-64), so a new log updates the map without re-reading old ones,
+//! and the same log is never counted twice.
+
+use std::path::Path;
+
+use anyhow::{Context, bail};
+use ckmfly_shared::grid::GridSpec;
+use crc::{CRC_64_ECMA_182, Crc};
+use serde::{Deserialize, Serialize};
+
+use crate::ckm::accumulate::Accumulator;
+use crate::ckm::complete::{Completion, Sparse};
+use crate::ckm::diffusion::inference::{CkmNet, Completed, Sampler};
+use crate::ckm::log::parse_log;
+use crate::export::files::write_atomic;
+
+const LOG_CRC: Crc<u64> = Crc::<u64>::new(&CRC_64_ECMA_182);
+
+/// One log folded into the state.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FoldedLog {
+    /// File name as given.
+    pub path: String,
+    /// CRC-64/ECMA-182 of its bytes.
+    pub crc64: u64,
+    /// Samples it held.
+    pub samples: usize,
+}
+
+/// Everything accumulated so far (saved as JSON).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CkmState {
+    /// S, C and the grid.
+    pub accumulator: Accumulator,
+    /// Logs folded in, oldest first.
+    pub logs: Vec<FoldedLog>,
+}
+
+impl CkmState {
+    /// Empty state on `grid`.
+    pub fn new(grid: GridSpec) -> Self {
+        CkmState {
+            accumulator: Accumulator::new(grid),
+            logs: Vec::new(),
+        }
+    }
+
+    /// Loads a state file, or starts empty on `grid` if there is none. A file on another grid
+    /// is refused.
+    pub fn open(path: &Path, grid: GridSpec) -> anyhow::Result<Self> {
+        if !path.exists() {
+            return Ok(Self::new(grid));
+        }
+        let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+        let state: CkmState = serde_json::from_slice(&bytes)
+            .with_context(|| format!("{} is not a CKM state file", path.display()))?;
+        let n = grid.rows as usize * grid.cols as usize;
+        if state.accumulator.grid != grid
+            || state.accumulator.sum_dbm.len() != n
+            || state.accumulator.count.len() != n
+        {
+            bail!(
+                "{} holds a {}×{} grid at ({}, {}) mm, this run asks for {}×{} at ({}, {}) mm",
+                path.display(),
+                state.accumulator.grid.rows,
+                state.accumulator.grid.cols,
+                state.accumulator.grid.x_min_mm,
+                state.accumulator.grid.y_min_mm,
+                grid.rows,
+                grid.cols,
+                grid.x_min_mm,
+                grid.y_min_mm
+            );
+        }
+        Ok(state)
+    }
+
+    /// Folds in the log at `path` (rows outside the grid are errors naming the line). A log whose
+    /// bytes were folded in before is refused, so nothing is counted twice.
+    pub fn add_log(&mut self, path: &Path) -> anyhow::Result<usize> {
+        let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+        let crc64 = LOG_CRC.checksum(&bytes);
+        if let Some(earlier) = self.logs.iter().find(|l| l.crc64 == crc64) {
+            bail!(
+                "{} was already folded in (as {}); remove it from the list",
+                path.display(),
+                earlier.path
+            );
+        }
+        let samples = parse_log(bytes.as_slice(), Some(&self.accumulator.grid))
+            .with_context(|| format!("in {}", path.display()))?;
+        self.accumulator.add(&samples);
+        self.logs.push(FoldedLog {
+            path: path.display().to_string(),
+            crc64,
+            samples: samples.len(),
+        });
+        Ok(samples.len())
+    }
+
+    /// Writes the state atomically.
+    pub fn save(&self, path: &Path) -> anyhow::Result<()> {
+        write_atomic(path, serde_json::to_string(self)?.as_bytes())
+    }
+}
+
+/// A completion method with or without a spread.
+pub enum Completer {
+    /// Deterministic method (spread 0).
+    Classical(Box<dyn Completion>),
+    /// A trained UNet; diffusion models average `samples` draws and report their spread.
+    Learned {
+        /// Network.
+        net: CkmNet,
+        /// Sampler (diffusion only).
+        sampler: Sampler,
+        /// Samples (diffusion only).
+        samples: usize,
+        /// Seed of the samples.
+        seed: u64,
+    },
+}
+
+impl Completer {
+    /// Completes `sparse`.
+    pub fn complete(&self, sparse: &Sparse<'_>) -> anyhow::Result<Completed> {
+        match self {
+            Completer::Classical(method) => {
+                let mean_dbm = method.complete(sparse);
+                Ok(Completed {
+                    std_db: vec![0.0; mean_dbm.len()],
+                    mean_dbm,
+                })
+            }
+            Completer::Learned {
+                net,
+                sampler,
+                samples,
+                seed,
+            } => net.complete(sparse, *sampler, *samples, *seed),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ckm::complete::InverseDistance;
+    use crate::ckm::log::{Measurement, write_log};
+
+    fn sample(x_m: f64, y_m: f64, rss_dbm: f64) -> Measurement {
+        Measurement {
+            time_s: 0.0,
+            receiver: 1,
+            x_m,
+            y_m,
+            rss_dbm,
+        }
+    }
+
+    #[test]
+    fn logs_fold_in_once_and_the_state_survives_a_reload() {
+        let dir = std::env::temp_dir().join(format!("ckmfly-build-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let grid = GridSpec::square_cells(0, 0, 4, 4, 10_000);
+        let (first, second) = (dir.join("a.csv"), dir.join("b.csv"));
+        write_log(&first, &[sample(5.0, 5.0, -60.0), sample(6.0, 4.0, -70.0)]).unwrap();
+        write_log(
+            &second,
+            &[sample(5.0, 5.0, -80.0), sample(35.0, 35.0, -90.0)],
+        )
+        .unwrap();
+        let state_path = dir.join("state.json");
+        let mut state = CkmState::open(&state_path, grid).unwrap();
+        assert_eq!(state.add_log(&first).unwrap(), 2);
+        state.save(&state_path).unwrap();
+        // A later session adds only the new log.
+        let mut state = CkmState::open(&state_path, grid).unwrap();
+        assert_eq!(state.add_log(&second).unwrap(), 2);
+        let again = state.add_log(&first).unwrap_err().to_string();
+        assert!(again.contains("already folded in"), "{again}");
+        let k = state.accumulator.k_raw();
+        assert_eq!((k[0], k[15]), (-70.0, -90.0)); // (−60 − 70 − 80) / 3 and −90
+        assert_eq!(state.accumulator.count[0], 3);
+        // The state belongs to its grid.
+        let other = GridSpec::square_cells(0, 0, 8, 8, 10_000);
+        state.save(&state_path).unwrap();
+        let err = CkmState::open(&state_path, other).unwrap_err().to_string();
+        assert!(err.contains("4×4") && err.contains("8×8"), "{err}");
+        // A row off the grid is named by line and nothing is folded in.
+        let off = dir.join("off.csv");
+        write_log(&off, &[sample(5.0, 5.0, -60.0), sample(500.0, 5.0, -60.0)]).unwrap();
+        let err = format!("{:#}", state.add_log(&off).unwrap_err());
+        assert!(err.contains("off.csv") && err.contains("line 3"), "{err}");
+        assert_eq!((state.logs.len(), state.accumulator.count[0]), (2, 3));
+        let done = Completer::Classical(Box::new(InverseDistance { power: 2.0 }))
+            .complete(&Sparse {
+                rows: 4,
+                cols: 4,
+                observed_dbm: &k,
+                fill: &[true; 16],
+            })
+            .unwrap();
+        assert!(done.mean_dbm.iter().all(|v| (-90.0..=-70.0).contains(v)));
+        assert!(done.std_db.iter().all(|&s| s == 0.0));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
