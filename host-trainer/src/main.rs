@@ -483,7 +483,9 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
                 "models/ckm-regression"
             };
             Completer::Learned {
-                net: CkmNet::load(&args.model.clone().unwrap_or_else(|| default.into()))?,
+                net: Box::new(CkmNet::load(
+                    &args.model.clone().unwrap_or_else(|| default.into()),
+                )?),
                 sampler: Sampler::Ddim(20),
                 samples: args.samples.max(1),
                 seed: args.seed,

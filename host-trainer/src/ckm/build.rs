@@ -111,8 +111,8 @@ pub enum Completer {
     Classical(Box<dyn Completion>),
     /// A trained UNet; diffusion models average `samples` draws and report their spread.
     Learned {
-        /// Network.
-        net: CkmNet,
+        /// Network (boxed: it is large beside a trait object).
+        net: Box<CkmNet>,
         /// Sampler (diffusion only).
         sampler: Sampler,
         /// Samples (diffusion only).
