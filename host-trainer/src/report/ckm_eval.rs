@@ -10,7 +10,7 @@ use crate::ckm::complete::{
     Completion, InverseDistance, NearestNeighbour, OrdinaryKriging, rmse_unobserved,
 };
 use crate::ckm::diffusion::data::MaskKind;
-use crate::ckm::diffusion::inference::{CkmNet, LearnedCompletion, Sampler};
+use crate::ckm::diffusion::inference::{CkmNet, LearnedCompletion, ResidualKriging, Sampler};
 use crate::ckm::evaluate::{Case, Observation, calibration, cases, evaluate, table};
 use crate::export::files::write_atomic;
 use crate::report::figure::{Panel, draw};
@@ -68,6 +68,12 @@ pub fn run(settings: &CkmEvalSettings) -> anyhow::Result<()> {
             label: "unet-regression",
         })),
         Err(e) => notes.push(format!("regression UNet skipped: {e:#}")),
+    }
+    if let Ok(net) = CkmNet::load(regression) {
+        methods.push(Box::new(ResidualKriging {
+            net,
+            kriging: OrdinaryKriging { max_points: 600 },
+        }));
     }
     match CkmNet::load(diffusion) {
         Ok(net) => methods.push(Box::new(LearnedCompletion {

@@ -17,7 +17,7 @@ use super::data::{condition, denormalise};
 use super::model::Unet;
 use super::schedule::Schedule;
 use super::training::{Objective, TrainingConfig, load_weights};
-use crate::ckm::complete::{Completion, Sparse};
+use crate::ckm::complete::{Completion, OrdinaryKriging, Sparse};
 
 /// How to sample a diffusion model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -78,6 +78,35 @@ impl CkmNet {
 
     fn tensor(&self, values: Vec<f32>, shape: [usize; 4]) -> Tensor<4> {
         Tensor::from_data(TensorData::new(values, shape), &self.device)
+    }
+
+    /// The regression network's own estimate on every cell (dBm), measured cells not re-imposed.
+    pub fn regression_output_dbm(&self, sparse: &Sparse<'_>) -> anyhow::Result<Vec<f32>> {
+        let (h, w) = (sparse.rows, sparse.cols);
+        anyhow::ensure!(
+            self.objective == Objective::Regression,
+            "regression_output_dbm needs a regression model, this is {:?}",
+            self.objective
+        );
+        anyhow::ensure!(
+            h % 8 == 0 && w % 8 == 0,
+            "grid {h}×{w}: both sides must be multiples of 8"
+        );
+        let observed: Vec<bool> = sparse.observed_dbm.iter().map(|v| v.is_finite()).collect();
+        let cond = self.tensor(
+            condition(sparse.observed_dbm, &observed, sparse.fill),
+            [1, 3, h, w],
+        );
+        let zeros = Tensor::zeros([1, 1, h, w], &self.device);
+        let out = self.net.forward(
+            Tensor::cat(vec![zeros, cond], 1),
+            Tensor::zeros([1], &self.device),
+        );
+        let values: Vec<f32> = out
+            .into_data()
+            .try_to_vec::<f32>()
+            .map_err(|e| anyhow::anyhow!("reading the output: {e:?}"))?;
+        Ok(values.into_iter().map(denormalise).collect())
     }
 
     /// Completes one map. Regression ignores `sampler`, `samples` and `seed`.
@@ -205,6 +234,50 @@ impl CkmNet {
             };
         }
         known * mask.clone() + x * (mask.neg() + 1.0)
+    }
+}
+
+/// Regression kriging: the regression UNet gives the trend, ordinary kriging interpolates its
+/// residuals at the measured cells (measurement − network output) and adds them back. Where the
+/// network already fits the measurements this is the network; where it is biased (a city unlike
+/// the training ones) the residuals carry the correction.
+pub struct ResidualKriging {
+    /// A regression model.
+    pub net: CkmNet,
+    /// Kriging of the residuals.
+    pub kriging: OrdinaryKriging,
+}
+
+impl Completion for ResidualKriging {
+    fn name(&self) -> &'static str {
+        "unet+kriging"
+    }
+    fn complete(&self, sparse: &Sparse<'_>) -> Vec<f32> {
+        let Ok(trend) = self.net.regression_output_dbm(sparse) else {
+            return vec![f32::NAN; sparse.rows * sparse.cols];
+        };
+        let residual: Vec<f32> = sparse
+            .observed_dbm
+            .iter()
+            .zip(&trend)
+            .map(|(&y, &t)| if y.is_finite() { y - t } else { f32::NAN })
+            .collect();
+        let correction = self.kriging.complete(&Sparse {
+            observed_dbm: &residual,
+            ..sparse.clone()
+        });
+        (0..trend.len())
+            .map(|i| {
+                let y = sparse.observed_dbm[i];
+                if y.is_finite() {
+                    y
+                } else if sparse.fill[i] {
+                    trend[i] + correction[i]
+                } else {
+                    f32::NAN
+                }
+            })
+            .collect()
     }
 }
 
