@@ -63,7 +63,7 @@ enum Cmd {
         #[arg(long, value_delimiter = ',', default_value = "0.01,0.05,0.1")]
         coverages: Vec<f64>,
         /// Diffusion samples averaged per map.
-        #[arg(long, default_value_t = 4)]
+        #[arg(long, default_value_t = 8)]
         samples: usize,
         /// Maps for the DDIM-20 vs DDPM-1000 comparison (5 % random cells).
         #[arg(long, default_value_t = 4)]
@@ -156,6 +156,22 @@ enum Cmd {
         /// Lower bound = mean − z·spread.
         #[arg(long, default_value_t = 1.645)]
         z: f32,
+    },
+    /// Fits the diffusion model's spread scale on validation cities (seeds from 500,000) and
+    /// writes it to calibration.json beside the weights.
+    CalibrateCkm {
+        /// Diffusion training folder.
+        #[arg(long, default_value = "models/ckm-diffusion")]
+        model: PathBuf,
+        /// Validation cities.
+        #[arg(long, default_value_t = 8)]
+        maps: usize,
+        /// Samples per map (as the evaluation uses).
+        #[arg(long, default_value_t = 8)]
+        samples: usize,
+        /// Observed fractions pooled (random and path masks at each).
+        #[arg(long, value_delimiter = ',', default_value = "0.01,0.05,0.1")]
+        coverages: Vec<f64>,
     },
     /// Simulates survey flights over a map and writes their measurement log (CSV), the input
     /// `build-ckm` folds in.
@@ -309,6 +325,37 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             seed,
             z,
         })?,
+        Cmd::CalibrateCkm {
+            model,
+            maps,
+            samples,
+            coverages,
+        } => {
+            use ckmfly_trainer::ckm::diffusion::inference::{CALIBRATION_FILE, CkmNet};
+            use ckmfly_trainer::ckm::evaluate::fit_spread_scale;
+            anyhow::ensure!(
+                maps >= 1 && samples >= 2,
+                "--maps must be ≥ 1 and --samples ≥ 2"
+            );
+            anyhow::ensure!(
+                coverages.iter().all(|c| *c > 0.0 && *c < 1.0),
+                "--coverages must lie in (0, 1)"
+            );
+            let net = CkmNet::load(&model)?;
+            let fit = fit_spread_scale(&net, maps, samples, &coverages)?;
+            write_atomic(
+                &model.join(CALIBRATION_FILE),
+                serde_json::to_string_pretty(&fit)?.as_bytes(),
+            )?;
+            println!(
+                "{} cells: RMSE {:.2} dB, raw RMS spread {:.2} dB → spread scale {:.3} in {}",
+                fit.cells,
+                fit.rmse_db,
+                fit.rms_spread_db,
+                fit.spread_scale,
+                model.join(CALIBRATION_FILE).display()
+            );
+        }
         Cmd::SimulateSurvey {
             city_seed,
             truth,

@@ -2,9 +2,12 @@
 
 use std::path::Path;
 
-use ckmfly_trainer::ckm::complete::Sparse;
+use ckmfly_trainer::ckm::complete::{Completion, OrdinaryKriging, Sparse};
 use ckmfly_trainer::ckm::diffusion::data::{EVAL_SEED_BASE, MaskKind, draw_mask, procedural_map};
-use ckmfly_trainer::ckm::diffusion::inference::{CkmNet, Sampler};
+use ckmfly_trainer::ckm::diffusion::inference::{
+    CALIBRATION_FILE, CkmNet, ResidualKriging, Sampler, SpreadCalibration,
+};
+use ckmfly_trainer::ckm::evaluate::fit_spread_scale;
 use ckmfly_trainer::ckm::diffusion::training::Objective;
 use rand::SeedableRng;
 
@@ -34,7 +37,7 @@ fn shipped_models_complete_a_held_out_map() {
     };
     for (name, objective) in [
         ("ckm-regression", Objective::Regression),
-        ("ckm-diffusion", Objective::Diffusion),
+        ("ckm-diffusion", Objective::VDiffusion),
     ] {
         let net = CkmNet::load(&model(name)).unwrap();
         assert_eq!(net.objective, objective);
@@ -50,13 +53,76 @@ fn shipped_models_complete_a_held_out_map() {
                 ),
             }
         }
-        if objective == Objective::Diffusion {
+        if objective != Objective::Regression {
             assert!(
                 done.std_db.iter().any(|&s| s > 0.0),
                 "two samples should differ somewhere"
             );
+            let bound = done.lower_bound_dbm(1.645);
+            for i in (0..64 * 64).filter(|&i| free[i]) {
+                let expected = done.mean_dbm[i] - 1.645 * done.std_db[i];
+                assert!(bound[i] == expected && bound[i] <= done.mean_dbm[i]);
+            }
         }
     }
+}
+
+#[test]
+fn regression_kriging_keeps_measurements_and_fills_free_cells() {
+    let map = procedural_map(EVAL_SEED_BASE + 7);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+    let mask = draw_mask(&map, 0.05, MaskKind::Random, &mut rng);
+    let observed: Vec<f32> = map
+        .rss_dbm
+        .iter()
+        .zip(&mask)
+        .map(|(&v, &o)| if o { v } else { f32::NAN })
+        .collect();
+    let free = map.free_mask();
+    let sparse = Sparse {
+        rows: 64,
+        cols: 64,
+        observed_dbm: &observed,
+        fill: &free,
+    };
+    let method = ResidualKriging {
+        net: CkmNet::load(&model("ckm-regression")).unwrap(),
+        kriging: OrdinaryKriging { max_points: 300 },
+    };
+    let out = method.complete(&sparse);
+    for i in 0..64 * 64 {
+        match (free[i], mask[i]) {
+            (false, _) => assert!(out[i].is_nan()),
+            (true, true) => assert_eq!(out[i], observed[i]),
+            (true, false) => assert!((-200.0..0.0).contains(&out[i]), "{}", out[i]),
+        }
+    }
+    // The residual correction is bounded by the residuals themselves (kriging weights sum to 1).
+    let raw = method.net.regression_output_dbm(&sparse).unwrap();
+    let worst_residual = (0..64 * 64)
+        .filter(|&i| mask[i])
+        .map(|i| (observed[i] - raw[i]).abs())
+        .fold(0.0f32, f32::max);
+    assert!(
+        (0..64 * 64)
+            .filter(|&i| free[i] && !mask[i])
+            .all(|i| (out[i] - raw[i]).abs() <= 3.0 * worst_residual + 1e-3)
+    );
+}
+
+#[test]
+fn spread_scale_fit_matches_its_definition_and_is_applied() {
+    let net = CkmNet::load(&model("ckm-diffusion")).unwrap();
+    let fit = fit_spread_scale(&net, 1, 2, &[0.05]).unwrap();
+    assert!(fit.cells > 1000 && fit.spread_scale.is_finite() && fit.spread_scale > 0.0);
+    let ratio = (fit.rmse_db / fit.rms_spread_db) as f32;
+    assert!((fit.spread_scale - ratio).abs() < 1e-4 * ratio, "{fit:?}");
+    // The shipped calibration file is what the loader applied.
+    let shipped: SpreadCalibration = serde_json::from_slice(
+        &std::fs::read(model("ckm-diffusion").join(CALIBRATION_FILE)).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(net.spread_scale, shipped.spread_scale);
 }
 
 #[test]

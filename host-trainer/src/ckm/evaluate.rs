@@ -12,7 +12,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::ckm::complete::{Completion, Sparse, rmse_unobserved};
-use crate::ckm::diffusion::data::{EVAL_SEED_BASE, MaskKind, draw_mask, procedural_map};
+use crate::ckm::diffusion::data::{
+    EVAL_SEED_BASE, MaskKind, VALIDATION_SEED_BASE, draw_mask, procedural_map,
+};
+use crate::ckm::diffusion::inference::{CkmNet, Sampler, SpreadCalibration};
 use crate::radio::map::RadioMap;
 use crate::radio::npy::load_rss_npy;
 
@@ -167,6 +170,51 @@ pub fn calibration(
             f64::NAN
         },
     }
+}
+
+/// Fits the factor that makes a diffusion model's spread match its error, on `maps` validation
+/// cities (never trained or evaluated on), random and path masks at each coverage, pooling the
+/// unobserved free cells. `net.spread_scale` is ignored (the fit is of the raw spread).
+pub fn fit_spread_scale(
+    net: &CkmNet,
+    maps: usize,
+    samples: usize,
+    coverages: &[f64],
+) -> anyhow::Result<SpreadCalibration> {
+    let seeds: Vec<u64> = (0..maps as u64).map(|k| VALIDATION_SEED_BASE + k).collect();
+    let (mut err2, mut spread2, mut cells) = (0.0f64, 0.0f64, 0usize);
+    for &seed in &seeds {
+        let map = procedural_map(seed);
+        for (c, &coverage) in coverages.iter().enumerate() {
+            for mask in [MaskKind::Random, MaskKind::Path] {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (c as u64) << 32 ^ mask as u64);
+                let obs = Observation::draw(&map, coverage, mask, &mut rng);
+                let done = net.complete(&obs.sparse(), Sampler::Ddim(20), samples, seed)?;
+                for i in 0..map.rss_dbm.len() {
+                    let (t, m) = (map.rss_dbm[i], done.mean_dbm[i]);
+                    if t.is_finite() && m.is_finite() && !obs.mask[i] {
+                        err2 += (m as f64 - t as f64).powi(2);
+                        let raw = done.std_db[i] as f64 / net.spread_scale as f64;
+                        spread2 += raw * raw;
+                        cells += 1;
+                    }
+                }
+            }
+        }
+    }
+    anyhow::ensure!(
+        cells > 0 && spread2 > 0.0,
+        "no spread to calibrate (regression model, or a single sample?)"
+    );
+    Ok(SpreadCalibration {
+        spread_scale: (err2 / spread2).sqrt() as f32,
+        seeds,
+        coverages: coverages.to_vec(),
+        samples,
+        rmse_db: (err2 / cells as f64).sqrt(),
+        rms_spread_db: (spread2 / cells as f64).sqrt(),
+        cells,
+    })
 }
 
 /// Mean SSIM over 7×7 windows wholly on free cells.

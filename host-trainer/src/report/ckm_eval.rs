@@ -158,7 +158,11 @@ fn spread_calibration(net: &CkmNet, cases: &[Case], samples: usize) -> anyhow::R
     let z = 1.645;
     let mut lines = vec![
         format!(
-            "\n| maps | samples | RMSE dB | RMS spread dB | truth ≥ mean − {z}·spread | corr(abs error, spread) |"
+            "\nSpread scaled by {:.3} (calibration.json, fitted on validation cities; 1 = raw).\n",
+            net.spread_scale
+        ),
+        format!(
+            "| maps | samples | RMSE dB | RMS spread dB | truth ≥ mean − {z}·spread | corr(abs error, spread) |"
         ),
         "| --- | --- | --- | --- | --- | --- |".to_string(),
     ];

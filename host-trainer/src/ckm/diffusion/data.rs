@@ -15,6 +15,9 @@ pub const RSS_CENTRE_DBM: f32 = -85.0;
 pub const RSS_SCALE_DB: f32 = 25.0;
 /// First seed of the evaluation cities; training uses seeds below it.
 pub const EVAL_SEED_BASE: u64 = 1_000_000;
+/// First seed of the validation cities (spread calibration): above any training seed, below
+/// the evaluation ones.
+pub const VALIDATION_SEED_BASE: u64 = 500_000;
 
 /// dBm → network units.
 pub fn normalise(dbm: f32) -> f32 {

@@ -28,11 +28,35 @@ pub enum Sampler {
     Ddpm,
 }
 
+/// File beside the weights holding the spread calibration.
+pub const CALIBRATION_FILE: &str = "calibration.json";
+
+/// How the sample spread was scaled to match the error on validation cities.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SpreadCalibration {
+    /// √(Σ error² / Σ spread²) over the unobserved free cells of the validation maps.
+    pub spread_scale: f32,
+    /// Validation city seeds (disjoint from training and evaluation seeds).
+    pub seeds: Vec<u64>,
+    /// Observed fractions and mask kinds pooled.
+    pub coverages: Vec<f64>,
+    /// Samples per map.
+    pub samples: usize,
+    /// RMSE of the sample mean (dB) and RMS spread before scaling (dB), pooled.
+    pub rmse_db: f64,
+    /// RMS spread before scaling (dB).
+    pub rms_spread_db: f64,
+    /// Cells pooled.
+    pub cells: usize,
+}
+
 /// A trained network ready for inference (CPU, no autodiff).
 pub struct CkmNet {
     net: Unet,
     /// What it was trained for.
     pub objective: Objective,
+    /// Factor on the sample spread, from `calibration.json` beside the weights (1 without).
+    pub spread_scale: f32,
     schedule: Schedule,
     device: Device,
 }
@@ -68,9 +92,26 @@ impl CkmNet {
         let device = Device::flex();
         let net = load_weights(&config.model, &dir.join("model.safetensors"), &device)
             .with_context(|| format!("model in {}", dir.display()))?;
+        let calibration_path = dir.join(CALIBRATION_FILE);
+        let spread_scale = if calibration_path.exists() {
+            let calibration: SpreadCalibration = serde_json::from_slice(
+                &std::fs::read(&calibration_path)
+                    .with_context(|| format!("reading {}", calibration_path.display()))?,
+            )
+            .with_context(|| format!("parsing {}", calibration_path.display()))?;
+            anyhow::ensure!(
+                calibration.spread_scale.is_finite() && calibration.spread_scale > 0.0,
+                "{}: spread_scale must be a positive number",
+                calibration_path.display()
+            );
+            calibration.spread_scale
+        } else {
+            1.0
+        };
         Ok(CkmNet {
             net,
             objective: config.objective,
+            spread_scale,
             schedule: Schedule::default(),
             device,
         })
@@ -155,7 +196,10 @@ impl CkmNet {
                 let cells: Vec<f32> = (0..b).map(|k| denormalise(values[k * n + i])).collect();
                 let m = cells.iter().sum::<f32>() / b as f32;
                 mean[i] = m;
-                std[i] = (cells.iter().map(|v| (v - m).powi(2)).sum::<f32>() / b as f32).sqrt();
+                // Unbiased sample variance: with a handful of samples, ÷b understates it.
+                let dof = b.saturating_sub(1).max(1) as f32;
+                std[i] = self.spread_scale
+                    * (cells.iter().map(|v| (v - m).powi(2)).sum::<f32>() / dof).sqrt();
             }
         }
         Ok(Completed {

@@ -16,7 +16,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::data::{Batch, draw_batch, procedural_map};
+use super::data::{Batch, VALIDATION_SEED_BASE, draw_batch, procedural_map};
 use super::model::{Unet, UnetConfig};
 use super::schedule::{Schedule, T};
 use crate::export::files::write_atomic;
@@ -216,6 +216,12 @@ pub fn train(
     resume: bool,
     mut on_step: impl FnMut(usize, f64),
 ) -> anyhow::Result<TrainingLog> {
+    if config.train_maps as u64 > VALIDATION_SEED_BASE {
+        bail!(
+            "train_maps {} would reach the validation cities (seeds from {VALIDATION_SEED_BASE})",
+            config.train_maps
+        );
+    }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let device = Device::flex().autodiff();
     let weights = out.join("model.safetensors");
