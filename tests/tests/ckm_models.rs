@@ -7,8 +7,8 @@ use ckmfly_trainer::ckm::diffusion::data::{EVAL_SEED_BASE, MaskKind, draw_mask, 
 use ckmfly_trainer::ckm::diffusion::inference::{
     CALIBRATION_FILE, CkmNet, ResidualKriging, Sampler, SpreadCalibration,
 };
-use ckmfly_trainer::ckm::evaluate::fit_spread_scale;
 use ckmfly_trainer::ckm::diffusion::training::Objective;
+use ckmfly_trainer::ckm::evaluate::fit_spread_scale;
 use rand::SeedableRng;
 
 fn model(name: &str) -> std::path::PathBuf {
