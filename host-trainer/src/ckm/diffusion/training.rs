@@ -248,7 +248,11 @@ pub fn train(
         (load_weights(&config.model, &weights, &device)?, log)
     } else {
         (
-            initial_network(config, &device)?,
+            {
+                // Seeds burn's initialiser (globally, on some backends).
+                device.seed(config.seed);
+                initial_network(config, &device)?
+            },
             TrainingLog {
                 step: 0,
                 loss_curve: Vec::new(),
@@ -397,11 +401,35 @@ mod tests {
         .with_train_maps(4)
         .with_checkpoint_every(40)
         .with_learning_rate(3e-3);
-        let mut losses = Vec::new();
-        train(&config, &dir, false, |_, l| losses.push(l)).unwrap();
-        let first: f64 = losses[..10].iter().sum::<f64>() / 10.0;
-        let last: f64 = losses[30..].iter().sum::<f64>() / 10.0;
-        assert!(last < 0.8 * first, "loss {first} → {last}");
+        train(&config, &dir, false, |_, _| {}).unwrap();
+        // Per-step losses swing with the random t; score both networks on the same fixed
+        // batches, timesteps and noise instead.
+        let device = Device::flex();
+        let trained = load_weights(&config.model, &dir.join("model.safetensors"), &device).unwrap();
+        let fresh = config.model.init(&device);
+        let maps = training_maps(4);
+        let schedule = Schedule::default();
+        let held_loss = |net: &Unet| -> f64 {
+            let mut rng = ChaCha8Rng::seed_from_u64(99);
+            (0..8)
+                .map(|_| {
+                    let batch = draw_batch(&maps, 4, &mut rng);
+                    let loss = batch_loss(
+                        net,
+                        &batch,
+                        Objective::VDiffusion,
+                        &schedule,
+                        &mut rng,
+                        &device,
+                    );
+                    loss.into_scalar::<f32>() as f64
+                })
+                .sum::<f64>()
+                / 8.0
+        };
+        let (before, after) = (held_loss(&fresh), held_loss(&trained));
+        eprintln!("fixed-batch v loss {before:.4} → {after:.4}");
+        assert!(after < 0.8 * before, "loss {before} → {after}");
         let _ = std::fs::remove_dir_all(&dir);
     }
 
