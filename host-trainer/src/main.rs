@@ -46,32 +46,7 @@ enum MethodArg {
 #[derive(Subcommand)]
 enum Cmd {
     /// Evaluates CKM completion (baselines and trained networks) on maps training never saw.
-    EvalCkm {
-        /// Diffusion model folder (skipped when missing).
-        #[arg(long, default_value = "models/ckm-diffusion")]
-        diffusion: PathBuf,
-        /// Regression UNet folder (skipped when missing).
-        #[arg(long, default_value = "models/ckm-regression")]
-        regression: PathBuf,
-        /// Held-out procedural cities (seeds from 1,000,000).
-        #[arg(long, default_value_t = 6)]
-        test_maps: usize,
-        /// Folder of ray-traced `.npy` maps (8 m cells).
-        #[arg(long, default_value = "host-trainer/tests/fixtures/raytraced")]
-        fixtures: PathBuf,
-        /// Observed fractions of the free cells.
-        #[arg(long, value_delimiter = ',', default_value = "0.01,0.05,0.1")]
-        coverages: Vec<f64>,
-        /// Diffusion samples averaged per map.
-        #[arg(long, default_value_t = 8)]
-        samples: usize,
-        /// Maps for the DDIM-20 vs DDPM-1000 comparison (5 % random cells).
-        #[arg(long, default_value_t = 4)]
-        ddpm_maps: usize,
-        /// Report folder (ckm_eval.json, ckm_eval.md, ckm_figure.png).
-        #[arg(long, default_value = "out")]
-        out: PathBuf,
-    },
+    EvalCkm(CkmEvalSettings),
     /// Trains the CKM completion UNet on procedural cities (seeded, resumable).
     TrainCkm {
         /// What to learn.
@@ -112,51 +87,7 @@ enum Cmd {
     /// Folds measurement logs into a time-accumulated CKM (state kept between runs) and
     /// completes it: writes k_raw, mean, std and lower-bound grids as float32 `.npy` (NaN =
     /// unobserved / no-fly).
-    BuildCkm {
-        /// Measurement logs (CSV `time_s,receiver,x_m,y_m,rss_dbm`) to fold in.
-        #[arg(long = "log")]
-        logs: Vec<PathBuf>,
-        /// Output folder (k_raw.npy, mean.npy, std.npy, lower.npy).
-        #[arg(long, default_value = "out/ckm")]
-        out: PathBuf,
-        /// Accumulator state: read if present, updated with --log files [default: OUT/state.json].
-        #[arg(long)]
-        state: Option<PathBuf>,
-        /// A grid whose finite cells are flyable (sets rows and columns); all cells otherwise.
-        #[arg(long)]
-        free_from: Option<PathBuf>,
-        /// Grid rows (ignored with --free-from).
-        #[arg(long, default_value_t = 64)]
-        rows: u16,
-        /// Grid columns (ignored with --free-from).
-        #[arg(long, default_value_t = 64)]
-        cols: u16,
-        /// Cell size (m).
-        #[arg(long, default_value_t = 8.0)]
-        cell_m: f64,
-        /// Low x edge of the grid in the log's frame (m).
-        #[arg(long, default_value_t = 0.0)]
-        origin_x_m: f64,
-        /// Low y edge of the grid in the log's frame (m).
-        #[arg(long, default_value_t = 0.0)]
-        origin_y_m: f64,
-        /// Completion method.
-        #[arg(long, value_enum, default_value_t = MethodArg::Diffusion)]
-        method: MethodArg,
-        /// Training folder of the learned methods [default: models/ckm-diffusion or
-        /// models/ckm-regression].
-        #[arg(long)]
-        model: Option<PathBuf>,
-        /// Diffusion samples (their mean and spread are written).
-        #[arg(long, default_value_t = 8)]
-        samples: usize,
-        /// Seed of the diffusion samples.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Lower bound = mean − z·spread.
-        #[arg(long, default_value_t = 1.645)]
-        z: f32,
-    },
+    BuildCkm(BuildCkmArgs),
     /// Fits the diffusion model's spread scale on validation cities (seeds from 500,000) and
     /// writes it to calibration.json beside the weights.
     CalibrateCkm {
@@ -214,27 +145,7 @@ enum Cmd {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Cmd::EvalCkm {
-            diffusion,
-            regression,
-            test_maps,
-            fixtures,
-            coverages,
-            samples,
-            ddpm_maps,
-            out,
-        } => {
-            ckm_eval::run(&CkmEvalSettings {
-                diffusion,
-                regression,
-                test_maps,
-                fixtures,
-                coverages,
-                samples,
-                ddpm_maps,
-                out,
-            })?;
-        }
+        Cmd::EvalCkm(settings) => ckm_eval::run(&settings)?,
         Cmd::TrainCkm {
             objective,
             out,
@@ -295,36 +206,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 out.display()
             );
         }
-        Cmd::BuildCkm {
-            logs,
-            out,
-            state,
-            free_from,
-            rows,
-            cols,
-            cell_m,
-            origin_x_m,
-            origin_y_m,
-            method,
-            model,
-            samples,
-            seed,
-            z,
-        } => build_ckm(BuildCkmArgs {
-            logs,
-            out,
-            state,
-            free_from,
-            rows,
-            cols,
-            cell_m,
-            origin_m: [origin_x_m, origin_y_m],
-            method,
-            model,
-            samples,
-            seed,
-            z,
-        })?,
+        Cmd::BuildCkm(args) => build_ckm(args)?,
         Cmd::CalibrateCkm {
             model,
             maps,
@@ -443,19 +325,50 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     Ok(())
 }
 
+#[derive(clap::Args)]
 struct BuildCkmArgs {
+    /// Measurement logs (CSV `time_s,receiver,x_m,y_m,rss_dbm`) to fold in.
+    #[arg(long = "log")]
     logs: Vec<PathBuf>,
+    /// Output folder (k_raw.npy, mean.npy, std.npy, lower.npy).
+    #[arg(long, default_value = "out/ckm")]
     out: PathBuf,
+    /// Accumulator state: read if present, updated with --log files [default: OUT/state.json].
+    #[arg(long)]
     state: Option<PathBuf>,
+    /// A grid whose finite cells are flyable (sets rows and columns); all cells otherwise.
+    #[arg(long)]
     free_from: Option<PathBuf>,
+    /// Grid rows (ignored with --free-from).
+    #[arg(long, default_value_t = 64)]
     rows: u16,
+    /// Grid columns (ignored with --free-from).
+    #[arg(long, default_value_t = 64)]
     cols: u16,
+    /// Cell size (m).
+    #[arg(long, default_value_t = 8.0)]
     cell_m: f64,
-    origin_m: [f64; 2],
+    /// Low x edge of the grid in the log's frame (m).
+    #[arg(long, default_value_t = 0.0)]
+    origin_x_m: f64,
+    /// Low y edge of the grid in the log's frame (m).
+    #[arg(long, default_value_t = 0.0)]
+    origin_y_m: f64,
+    /// Completion method.
+    #[arg(long, value_enum, default_value_t = MethodArg::Diffusion)]
     method: MethodArg,
+    /// Training folder of the learned methods [default: models/ckm-diffusion or
+    /// models/ckm-regression].
+    #[arg(long)]
     model: Option<PathBuf>,
+    /// Diffusion samples (their mean and spread are written).
+    #[arg(long, default_value_t = 8)]
     samples: usize,
+    /// Seed of the diffusion samples.
+    #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Lower bound = mean − z·spread.
+    #[arg(long, default_value_t = 1.645)]
     z: f32,
 }
 
@@ -473,7 +386,7 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
         "--cell-m must be at least 0.01 m"
     );
     anyhow::ensure!(
-        args.origin_m
+        [args.origin_x_m, args.origin_y_m]
             .iter()
             .all(|v| v.is_finite() && v.abs() < 2.0e6),
         "--origin-x-m / --origin-y-m must be finite and within ±2,000 km"
@@ -489,8 +402,8 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
     anyhow::ensure!(rows >= 2 && cols >= 2, "the grid needs at least 2×2 cells");
     let to_mm = |v: f64| (v * 1000.0).round() as i32;
     let grid = GridSpec::square_cells(
-        to_mm(args.origin_m[0]),
-        to_mm(args.origin_m[1]),
+        to_mm(args.origin_x_m),
+        to_mm(args.origin_y_m),
         rows,
         cols,
         to_mm(args.cell_m),

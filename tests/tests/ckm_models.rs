@@ -2,13 +2,13 @@
 
 use std::path::Path;
 
-use ckmfly_trainer::ckm::complete::{Completion, OrdinaryKriging, Sparse};
-use ckmfly_trainer::ckm::diffusion::data::{EVAL_SEED_BASE, MaskKind, draw_mask, procedural_map};
+use ckmfly_trainer::ckm::complete::{Completion, OrdinaryKriging};
+use ckmfly_trainer::ckm::diffusion::data::{EVAL_SEED_BASE, MaskKind, procedural_map};
 use ckmfly_trainer::ckm::diffusion::inference::{
     CALIBRATION_FILE, CkmNet, ResidualKriging, Sampler, SpreadCalibration,
 };
 use ckmfly_trainer::ckm::diffusion::training::Objective;
-use ckmfly_trainer::ckm::evaluate::fit_spread_scale;
+use ckmfly_trainer::ckm::evaluate::{Observation, fit_spread_scale};
 use rand::SeedableRng;
 
 fn model(name: &str) -> std::path::PathBuf {
@@ -21,20 +21,8 @@ fn model(name: &str) -> std::path::PathBuf {
 fn shipped_models_complete_a_held_out_map() {
     let map = procedural_map(EVAL_SEED_BASE + 42);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-    let mask = draw_mask(&map, 0.05, MaskKind::Random, &mut rng);
-    let observed: Vec<f32> = map
-        .rss_dbm
-        .iter()
-        .zip(&mask)
-        .map(|(&v, &o)| if o { v } else { f32::NAN })
-        .collect();
-    let free = map.free_mask();
-    let sparse = Sparse {
-        rows: 64,
-        cols: 64,
-        observed_dbm: &observed,
-        fill: &free,
-    };
+    let obs = Observation::draw(&map, 0.05, MaskKind::Random, &mut rng);
+    let (mask, observed, free, sparse) = (&obs.mask, &obs.observed_dbm, &obs.free, obs.sparse());
     for (name, objective) in [
         ("ckm-regression", Objective::Regression),
         ("ckm-diffusion", Objective::VDiffusion),
@@ -71,20 +59,8 @@ fn shipped_models_complete_a_held_out_map() {
 fn regression_kriging_keeps_measurements_and_fills_free_cells() {
     let map = procedural_map(EVAL_SEED_BASE + 7);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
-    let mask = draw_mask(&map, 0.05, MaskKind::Random, &mut rng);
-    let observed: Vec<f32> = map
-        .rss_dbm
-        .iter()
-        .zip(&mask)
-        .map(|(&v, &o)| if o { v } else { f32::NAN })
-        .collect();
-    let free = map.free_mask();
-    let sparse = Sparse {
-        rows: 64,
-        cols: 64,
-        observed_dbm: &observed,
-        fill: &free,
-    };
+    let obs = Observation::draw(&map, 0.05, MaskKind::Random, &mut rng);
+    let (mask, observed, free, sparse) = (&obs.mask, &obs.observed_dbm, &obs.free, obs.sparse());
     let method = ResidualKriging {
         net: CkmNet::load(&model("ckm-regression")).unwrap(),
         kriging: OrdinaryKriging { max_points: 300 },

@@ -190,15 +190,11 @@ pub fn fit_spread_scale(
                 let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (c as u64) << 32 ^ mask as u64);
                 let obs = Observation::draw(&map, coverage, mask, &mut rng);
                 let done = net.complete(&obs.sparse(), Sampler::Ddim(20), samples, seed)?;
-                for i in 0..map.rss_dbm.len() {
-                    let (t, m) = (map.rss_dbm[i], done.mean_dbm[i]);
-                    if t.is_finite() && m.is_finite() && !obs.mask[i] {
-                        err2 += (m as f64 - t as f64).powi(2);
-                        let raw = done.std_db[i] as f64 / net.spread_scale as f64;
-                        spread2 += raw * raw;
-                        cells += 1;
-                    }
-                }
+                let c = calibration(&done.mean_dbm, &done.std_db, &map, &obs.observed_dbm, 0.0);
+                let raw_spread_db = c.rms_spread_db / net.spread_scale as f64;
+                err2 += c.rmse_db.powi(2) * c.cells as f64;
+                spread2 += raw_spread_db.powi(2) * c.cells as f64;
+                cells += c.cells;
             }
         }
     }

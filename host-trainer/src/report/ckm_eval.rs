@@ -16,23 +16,31 @@ use crate::export::files::write_atomic;
 use crate::report::figure::{Panel, draw};
 
 /// What `eval-ckm` evaluates and where it writes.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, clap::Args)]
 pub struct CkmEvalSettings {
-    /// Diffusion training folder.
+    /// Diffusion model folder (skipped when missing).
+    #[arg(long, default_value = "models/ckm-diffusion")]
     pub diffusion: PathBuf,
-    /// Regression training folder.
+    /// Regression UNet folder (skipped when missing).
+    #[arg(long, default_value = "models/ckm-regression")]
     pub regression: PathBuf,
-    /// Held-out procedural cities.
+    /// Held-out procedural cities (seeds from 1,000,000).
+    #[arg(long, default_value_t = 6)]
     pub test_maps: usize,
-    /// Folder of ray-traced `.npy` maps (skipped if absent).
+    /// Folder of ray-traced `.npy` maps (8 m cells).
+    #[arg(long, default_value = "host-trainer/tests/fixtures/raytraced")]
     pub fixtures: PathBuf,
     /// Observed fractions of the free cells.
+    #[arg(long, value_delimiter = ',', default_value = "0.01,0.05,0.1")]
     pub coverages: Vec<f64>,
     /// Diffusion samples averaged per map.
+    #[arg(long, default_value_t = 8)]
     pub samples: usize,
-    /// Maps for the DDIM-20 vs DDPM-1000 comparison.
+    /// Maps for the DDIM-20 vs DDPM-1000 comparison (5 % random cells).
+    #[arg(long, default_value_t = 4)]
     pub ddpm_maps: usize,
-    /// Report folder.
+    /// Report folder (ckm_eval.json, ckm_eval.md, ckm_figure.png).
+    #[arg(long, default_value = "out")]
     pub out: PathBuf,
 }
 

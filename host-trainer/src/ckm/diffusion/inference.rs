@@ -121,33 +121,43 @@ impl CkmNet {
         Tensor::from_data(TensorData::new(values, shape), &self.device)
     }
 
+    /// Grid side check shared by both entry points: the UNet halves the grid three times.
+    fn grid_of(sparse: &Sparse<'_>) -> anyhow::Result<(usize, usize)> {
+        let (h, w) = (sparse.rows, sparse.cols);
+        anyhow::ensure!(
+            h % 8 == 0 && w % 8 == 0,
+            "grid {h}×{w}: both sides must be multiples of 8"
+        );
+        Ok((h, w))
+    }
+
+    /// A network output tensor as dBm values.
+    fn to_dbm(x: Tensor<4>) -> anyhow::Result<Vec<f32>> {
+        let values: Vec<f32> = x
+            .into_data()
+            .try_to_vec::<f32>()
+            .map_err(|e| anyhow::anyhow!("reading the output: {e:?}"))?;
+        Ok(values.into_iter().map(denormalise).collect())
+    }
+
     /// The regression network's own estimate on every cell (dBm), measured cells not re-imposed.
     pub fn regression_output_dbm(&self, sparse: &Sparse<'_>) -> anyhow::Result<Vec<f32>> {
-        let (h, w) = (sparse.rows, sparse.cols);
         anyhow::ensure!(
             self.objective == Objective::Regression,
             "regression_output_dbm needs a regression model, this is {:?}",
             self.objective
         );
-        anyhow::ensure!(
-            h % 8 == 0 && w % 8 == 0,
-            "grid {h}×{w}: both sides must be multiples of 8"
-        );
+        let (h, w) = Self::grid_of(sparse)?;
         let observed: Vec<bool> = sparse.observed_dbm.iter().map(|v| v.is_finite()).collect();
         let cond = self.tensor(
             condition(sparse.observed_dbm, &observed, sparse.fill),
             [1, 3, h, w],
         );
         let zeros = Tensor::zeros([1, 1, h, w], &self.device);
-        let out = self.net.forward(
+        Self::to_dbm(self.net.forward(
             Tensor::cat(vec![zeros, cond], 1),
             Tensor::zeros([1], &self.device),
-        );
-        let values: Vec<f32> = out
-            .into_data()
-            .try_to_vec::<f32>()
-            .map_err(|e| anyhow::anyhow!("reading the output: {e:?}"))?;
-        Ok(values.into_iter().map(denormalise).collect())
+        ))
     }
 
     /// Completes one map. Regression ignores `sampler`, `samples` and `seed`.
@@ -158,34 +168,19 @@ impl CkmNet {
         samples: usize,
         seed: u64,
     ) -> anyhow::Result<Completed> {
-        let (h, w) = (sparse.rows, sparse.cols);
-        anyhow::ensure!(
-            h % 8 == 0 && w % 8 == 0,
-            "grid {h}×{w}: both sides must be multiples of 8"
-        );
+        let (h, w) = Self::grid_of(sparse)?;
         let observed: Vec<bool> = sparse.observed_dbm.iter().map(|v| v.is_finite()).collect();
-        let cond = condition(sparse.observed_dbm, &observed, sparse.fill);
-        let b = match self.objective {
-            Objective::Regression => 1,
-            Objective::Diffusion | Objective::VDiffusion => samples.max(1),
-        };
-        let cond_t = self.tensor(cond.repeat(b), [b, 3, h, w]);
-        let x = match self.objective {
-            Objective::Regression => {
-                let zeros = Tensor::zeros([1, 1, h, w], &self.device);
-                self.net.forward(
-                    Tensor::cat(vec![zeros, cond_t], 1),
-                    Tensor::zeros([1], &self.device),
-                )
-            }
+        // `b` draws of every cell, draw-major, in dBm.
+        let (draws_dbm, b) = match self.objective {
+            Objective::Regression => (self.regression_output_dbm(sparse)?, 1),
             Objective::Diffusion | Objective::VDiffusion => {
-                self.sample(cond_t, &cond[..h * w], &observed, b, h, w, sampler, seed)
+                let b = samples.max(1);
+                let cond = condition(sparse.observed_dbm, &observed, sparse.fill);
+                let cond_t = self.tensor(cond.repeat(b), [b, 3, h, w]);
+                let x = self.sample(cond_t, &cond[..h * w], &observed, b, h, w, sampler, seed);
+                (Self::to_dbm(x)?, b)
             }
         };
-        let values: Vec<f32> = x
-            .into_data()
-            .try_to_vec::<f32>()
-            .map_err(|e| anyhow::anyhow!("reading the output: {e:?}"))?;
         let n = h * w;
         let mut mean = vec![f32::NAN; n];
         let mut std = vec![0.0f32; n];
@@ -193,7 +188,7 @@ impl CkmNet {
             if observed[i] {
                 mean[i] = sparse.observed_dbm[i];
             } else if sparse.fill[i] {
-                let cells: Vec<f32> = (0..b).map(|k| denormalise(values[k * n + i])).collect();
+                let cells: Vec<f32> = (0..b).map(|k| draws_dbm[k * n + i]).collect();
                 let m = cells.iter().sum::<f32>() / b as f32;
                 mean[i] = m;
                 // Unbiased sample variance: with a handful of samples, ÷b understates it.

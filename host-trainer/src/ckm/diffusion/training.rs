@@ -300,19 +300,29 @@ pub fn train(
 mod tests {
     use super::*;
 
+    /// An empty scratch folder unique to this process and `name`.
+    fn scratch_dir(name: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("ckmfly-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        dir
+    }
+
+    /// 40 steps of batch 2 on 4 cities, width 8, lr 3e-3, one checkpoint at the end.
+    fn tiny_config(objective: Objective) -> TrainingConfig {
+        TrainingConfig::new(objective, UnetConfig::new().with_base_channels(8))
+            .with_steps(40)
+            .with_batch(2)
+            .with_train_maps(4)
+            .with_checkpoint_every(40)
+            .with_learning_rate(3e-3)
+    }
+
     #[test]
     fn tiny_training_lowers_the_loss_and_resumes() {
-        let dir = std::env::temp_dir().join(format!("ckmfly-train-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let config = TrainingConfig::new(
-            Objective::Regression,
-            UnetConfig::new().with_base_channels(8),
-        )
-        .with_steps(30)
-        .with_batch(2)
-        .with_train_maps(4)
-        .with_checkpoint_every(15)
-        .with_learning_rate(3e-3);
+        let dir = scratch_dir("train");
+        let config = tiny_config(Objective::Regression)
+            .with_steps(30)
+            .with_checkpoint_every(15);
         let mut losses = Vec::new();
         let log = train(&config, &dir, false, |_, l| losses.push(l)).unwrap();
         assert_eq!(log.step, 30);
@@ -346,8 +356,7 @@ mod tests {
 
     #[test]
     fn a_v_model_started_from_a_regressor_predicts_minus_its_map() {
-        let dir = std::env::temp_dir().join(format!("ckmfly-init-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
+        let dir = scratch_dir("init");
         let model = UnetConfig::new().with_base_channels(4);
         let source = TrainingConfig::new(Objective::Regression, model.clone())
             .with_steps(2)
@@ -390,17 +399,8 @@ mod tests {
 
     #[test]
     fn tiny_v_diffusion_training_lowers_the_loss() {
-        let dir = std::env::temp_dir().join(format!("ckmfly-vddpm-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let config = TrainingConfig::new(
-            Objective::VDiffusion,
-            UnetConfig::new().with_base_channels(8),
-        )
-        .with_steps(40)
-        .with_batch(2)
-        .with_train_maps(4)
-        .with_checkpoint_every(40)
-        .with_learning_rate(3e-3);
+        let dir = scratch_dir("vddpm");
+        let config = tiny_config(Objective::VDiffusion);
         train(&config, &dir, false, |_, _| {}).unwrap();
         // Per-step losses swing with the random t; score both networks on the same fixed
         // batches, timesteps and noise instead.
@@ -435,17 +435,8 @@ mod tests {
 
     #[test]
     fn tiny_diffusion_training_lowers_the_loss() {
-        let dir = std::env::temp_dir().join(format!("ckmfly-ddpm-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let config = TrainingConfig::new(
-            Objective::Diffusion,
-            UnetConfig::new().with_base_channels(8),
-        )
-        .with_steps(40)
-        .with_batch(2)
-        .with_train_maps(4)
-        .with_checkpoint_every(40)
-        .with_learning_rate(3e-3);
+        let dir = scratch_dir("ddpm");
+        let config = tiny_config(Objective::Diffusion);
         let mut losses = Vec::new();
         train(&config, &dir, false, |_, l| losses.push(l)).unwrap();
         // ε-prediction starts near 1 (predicting 0 gives E[ε²] = 1) and must fall below it.
