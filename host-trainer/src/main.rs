@@ -9,6 +9,8 @@ use ckmfly_trainer::radio::npy::save_rss_npy;
 use ckmfly_trainer::report::ckm_eval::{self, CkmEvalSettings};
 use clap::{Parser, Subcommand};
 
+mod route_cli;
+
 #[derive(Parser)]
 #[command(
     version,
@@ -135,6 +137,15 @@ enum Cmd {
         #[arg(long)]
         truth_out: Option<PathBuf>,
     },
+    /// Trains the routing GAT (REINFORCE, greedy-rollout baseline) on instances over procedural
+    /// cities (seeded, resumable).
+    TrainRoute(route_cli::TrainRouteArgs),
+    /// Orders targets: a TSPLIB instance into a `.tour` file, or a mission (CKM + targets + UAV
+    /// starts) into each UAV's ordered route as JSON.
+    Route(route_cli::RouteArgs),
+    /// Evaluates the routing methods (gaps to Held-Karp and to long ILS runs, the
+    /// communication-aware objective over CKMs, TSPLIB, partitions); writes out/route_eval.*.
+    EvalRoute(ckmfly_trainer::report::route_eval::RouteEvalSettings),
     /// Writes the demo mission (package, true map, bench package) for the HIL harness.
     ExportDemo {
         /// Output folder.
@@ -207,6 +218,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             );
         }
         Cmd::BuildCkm(args) => build_ckm(args)?,
+        Cmd::TrainRoute(args) => route_cli::train_route(args)?,
+        Cmd::Route(args) => route_cli::route(args)?,
+        Cmd::EvalRoute(settings) => ckmfly_trainer::report::route_eval::run(&settings)?,
         Cmd::CalibrateCkm {
             model,
             maps,

@@ -1,0 +1,6 @@
+//! placeholder, replaced below
+#[derive(clap::Args)]
+pub struct RouteEvalSettings {}
+pub fn run(_s: &RouteEvalSettings) -> anyhow::Result<()> {
+    anyhow::bail!("todo")
+}
