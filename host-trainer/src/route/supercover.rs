@@ -120,4 +120,45 @@ mod tests {
             assert_eq!(a.0.abs_diff(b.0) + a.1.abs_diff(b.1), 1, "{cells:?}");
         }
     }
+
+    #[test]
+    fn anti_diagonal_takes_its_corner_neighbours_too() {
+        // Down-left from (2.5, 0.5) to (0.5, 2.5) through the corners (2, 1) and (1, 2).
+        let cells = supercover([2.5, 0.5], [0.5, 2.5], 3, 3);
+        for cell in [(0, 2), (0, 1), (1, 2), (1, 1), (1, 0), (2, 1), (2, 0)] {
+            assert!(cells.contains(&cell), "{cell:?} missing from {cells:?}");
+        }
+        assert!(
+            !cells.contains(&(0, 0)) && !cells.contains(&(2, 2)),
+            "{cells:?}"
+        );
+        // Reversed, the same set.
+        let mut back = supercover([0.5, 2.5], [2.5, 0.5], 3, 3);
+        let mut forward = cells.clone();
+        back.sort_unstable();
+        forward.sort_unstable();
+        assert_eq!(back, forward);
+    }
+
+    #[test]
+    fn segment_starting_and_ending_on_corners() {
+        // From the corner (1, 1) to the corner (3, 3): the cells the line passes through,
+        // (1, 1) and (2, 2), and the cells beside the interior corner (2, 2).
+        let cells = supercover([1.0, 1.0], [3.0, 3.0], 4, 4);
+        for cell in [(1, 1), (1, 2), (2, 1), (2, 2)] {
+            assert!(cells.contains(&cell), "{cell:?} missing from {cells:?}");
+        }
+        assert!(cells.iter().all(|&(r, c)| r >= 1 && c >= 1), "{cells:?}");
+        // A slope-2 line crossing a corner exactly at (1, 2): (0.5, 1.0) → (1.5, 3.0).
+        let cells = supercover([0.5, 1.0], [1.5, 3.0], 4, 4);
+        for cell in [(1, 0), (2, 0), (1, 1), (2, 1)] {
+            assert!(cells.contains(&cell), "{cell:?} missing from {cells:?}");
+        }
+    }
+
+    #[test]
+    fn cells_outside_the_grid_are_left_out() {
+        let cells = supercover([-1.5, 0.5], [1.5, 0.5], 2, 2);
+        assert_eq!(cells, vec![(0, 0), (0, 1)]);
+    }
 }

@@ -51,7 +51,9 @@ pub fn parse_csv(text: &str) -> anyhow::Result<Vec<[f64; 2]>> {
     let mut out = Vec::new();
     for record in reader.records() {
         let record = record.context("malformed CSV")?;
-        let line = record.position().map_or(0, |p| p.line());
+        let line = record
+            .position()
+            .map_or(0, |p| file_line(text, p.byte() as usize));
         let field = |k: usize, name: &str| -> anyhow::Result<f64> {
             let raw = record
                 .get(k)
@@ -64,6 +66,26 @@ pub fn parse_csv(text: &str) -> anyhow::Result<Vec<[f64; 2]>> {
         out.push([field(x, "x_m")?, field(y, "y_m")?]);
     }
     Ok(out)
+}
+
+/// 1-based line of the record the csv reader says starts at `byte`: its position counts from
+/// the end of the previous record, so the blank and comment lines it skipped come first.
+fn file_line(text: &str, byte: usize) -> usize {
+    let bytes = text.as_bytes();
+    let mut at = byte.min(bytes.len());
+    loop {
+        while at < bytes.len() && (bytes[at] == b'\n' || bytes[at] == b'\r') {
+            at += 1;
+        }
+        if at < bytes.len() && bytes[at] == b'#' {
+            while at < bytes.len() && bytes[at] != b'\n' {
+                at += 1;
+            }
+        } else {
+            break;
+        }
+    }
+    bytes[..at].iter().filter(|b| **b == b'\n').count() + 1
 }
 
 /// Parses JSON targets.
@@ -112,6 +134,19 @@ mod tests {
     #[test]
     fn errors_name_line_and_field() {
         let err = format!("{:#}", parse_csv("x_m,y_m\n1,2\n\n3,abc\n").unwrap_err());
+        assert!(
+            err.contains("line 4") && err.contains("y_m") && err.contains("abc"),
+            "{err}"
+        );
+        let err = format!(
+            "{:#}",
+            parse_csv("x_m,y_m\n# note\n\n1,2\n# more\n3,abc\n").unwrap_err()
+        );
+        assert!(err.contains("line 6"), "{err}");
+        let err = format!(
+            "{:#}",
+            parse_csv("x_m,y_m\r\n1,2\r\n\r\n3,abc\r\n").unwrap_err()
+        );
         assert!(
             err.contains("line 4") && err.contains("y_m") && err.contains("abc"),
             "{err}"

@@ -278,7 +278,7 @@ mod tests {
         // The same graph at 1 m and at 100 m gives the same features.
         let small = MissionGraph::euclidean(vec![[0.0, 0.0], [1.0, 0.0], [1.0, 0.5]]);
         let mut big = MissionGraph::euclidean(vec![[0.0, 0.0], [100.0, 0.0], [100.0, 50.0]]);
-        for v in &mut big.link_dbm {
+        for v in big.link_dbm.iter_mut().chain(&mut big.node_rss_dbm) {
             *v -= 70.0;
         }
         let o = |g: &MissionGraph| Objective::Bottleneck {
