@@ -241,9 +241,7 @@ fn long_ils_values(
 }
 
 fn markdown(rows: &[MethodRow], reference: &str) -> String {
-    let mut out = format!(
-        "| set | method | gap mean % | gap worst % | optimal % | length | ms/instance |\n| --- | --- | --- | --- | --- | --- | --- |\n"
-    );
+    let mut out = "| set | method | gap mean % | gap worst % | optimal % | length | ms/instance |\n| --- | --- | --- | --- | --- | --- | --- |\n".to_string();
     for r in rows {
         out.push_str(&format!(
             "| {} | {} | {:.3} | {:.2} | {:.0} | {:.4} | {:.2} |\n",
@@ -371,7 +369,7 @@ pub fn run(settings: &RouteEvalSettings) -> anyhow::Result<()> {
         )?);
         eprintln!("uniform N={n} done");
     }
-    report.push_str("\n");
+    report.push('\n');
     report.push_str(&markdown(
         &rows,
         "the best of a long ILS run (a negative gap: the method beat it); N counts all nodes",
@@ -442,7 +440,7 @@ pub fn run(settings: &RouteEvalSettings) -> anyhow::Result<()> {
                 .comment
                 .split_whitespace()
                 .filter_map(|w| w.parse().ok())
-                .last()
+                .next_back()
                 .with_context(|| format!("{}: no optimal length in COMMENT", path.display()))?;
             let graph = instance.graph()?;
             let mut methods: Vec<(String, Method, SolveOptions<'_>)> = vec![
@@ -496,7 +494,7 @@ pub fn run(settings: &RouteEvalSettings) -> anyhow::Result<()> {
 
     // 4. Partitions.
     report.push_str(
-        "\n## Partition: plain against balanced K-means (3 UAVs, 30 targets, P0 λ=10, ILS)\n\n",
+        "\n## Partition: plain, balanced (sizes ±1) and makespan-aware K-means (3 UAVs, 30 targets, P0 λ=10, ILS)\n\n",
     );
     let (partition_md, partition_json) = partitions(&maps, settings)?;
     report.push_str(&partition_md);
@@ -527,7 +525,10 @@ pub fn run(settings: &RouteEvalSettings) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn mission_targets(map: &RadioMap, seed: u64) -> anyhow::Result<(Vec<[f64; 2]>, Vec<[f64; 2]>)> {
+/// Start positions and targets (m) of a 3-UAV mission.
+type Mission = (Vec<[f64; 2]>, Vec<[f64; 2]>);
+
+fn mission_targets(map: &RadioMap, seed: u64) -> anyhow::Result<Mission> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let points = draw_points(map, 33, 24.0, &mut rng);
     anyhow::ensure!(points.len() == 33, "no room for 33 points");
@@ -560,7 +561,7 @@ fn partitions(
         ..SolveOptions::default()
     };
     let mut stats = Vec::new();
-    for partition in [Partition::Kmeans, Partition::Balanced] {
+    for partition in [Partition::Kmeans, Partition::Balanced, Partition::Makespan] {
         let (mut makespan, mut total, mut largest, mut worst) = (vec![], vec![], vec![], vec![]);
         for (k, case) in maps.iter().filter(|c| c.source == "procedural").enumerate() {
             let (starts, targets) = mission_targets(&case.map, 0xBA + k as u64)?;

@@ -27,8 +27,6 @@ pub struct MissionGraph {
     pub dist_m: Vec<f64>,
     /// Worst RSS along the flown path between nodes (dBm), row-major n × n; 0 without a CKM.
     pub link_dbm: Vec<f64>,
-    /// Edge length of the square the features are normalised by (m): the map's larger side.
-    pub scale_m: f64,
 }
 
 impl MissionGraph {
@@ -65,13 +63,11 @@ impl MissionGraph {
         if let Some(bad) = dist_m.iter().position(|d| !d.is_finite() || *d < 0.0) {
             bail!("distance {} → {} is {}", bad / n, bad % n, dist_m[bad]);
         }
-        let scale_m = bounding_side(&points_m).max(dist_m.iter().copied().fold(0.0, f64::max));
         Ok(MissionGraph {
             node_rss_dbm: vec![0.0; n],
             link_dbm: vec![0.0; n * n],
             points_m,
             dist_m,
-            scale_m: scale_m.max(f64::MIN_POSITIVE),
         })
     }
 
@@ -81,13 +77,11 @@ impl MissionGraph {
         let dist_m = (0..n * n)
             .map(|k| distance(points_m[k / n], points_m[k % n]))
             .collect();
-        let scale_m = bounding_side(&points_m).max(f64::MIN_POSITIVE);
         MissionGraph {
             node_rss_dbm: vec![0.0; n],
             link_dbm: vec![0.0; n * n],
             points_m,
             dist_m,
-            scale_m,
         }
     }
 
@@ -112,15 +106,24 @@ impl MissionGraph {
     ) -> anyhow::Result<Self> {
         let mut points_m = vec![depot_m];
         points_m.extend_from_slice(targets_m);
-        let n = points_m.len();
-        let cell_m = fly.cell_m;
-        let name = |i: usize| {
+        Self::over_ckm_nodes(map, fly, points_m, |i| {
             if i == 0 {
                 "the depot".to_string()
             } else {
                 format!("target {i}")
             }
-        };
+        })
+    }
+
+    /// The graph of `points_m` over `map`; errors call node i `name(i)`.
+    pub fn over_ckm_nodes(
+        map: &RadioMap,
+        fly: &FlyGrid,
+        points_m: Vec<[f64; 2]>,
+        name: impl Fn(usize) -> String,
+    ) -> anyhow::Result<Self> {
+        let n = points_m.len();
+        let cell_m = fly.cell_m;
         let mut node_rss_dbm = Vec::with_capacity(n);
         for (i, p) in points_m.iter().enumerate() {
             let (r, c) = ((p[1] / cell_m).floor(), (p[0] / cell_m).floor());
@@ -161,13 +164,11 @@ impl MissionGraph {
                 link_dbm[j * n + i] = worst;
             }
         }
-        let scale_m = (map.rows().max(map.cols()) as f64) * cell_m;
         Ok(MissionGraph {
             points_m,
             node_rss_dbm,
             dist_m,
             link_dbm,
-            scale_m,
         })
     }
 
@@ -185,7 +186,6 @@ impl MissionGraph {
             node_rss_dbm: nodes.iter().map(|&i| self.node_rss_dbm[i]).collect(),
             dist_m: pick(&self.dist_m),
             link_dbm: pick(&self.link_dbm),
-            scale_m: self.scale_m,
         }
     }
 }
@@ -235,7 +235,8 @@ pub fn distance(a: [f64; 2], b: [f64; 2]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
 }
 
-fn bounding_side(points: &[[f64; 2]]) -> f64 {
+/// Larger side of the points' bounding box (0 for fewer than two distinct points).
+pub fn bounding_side(points: &[[f64; 2]]) -> f64 {
     let span = |k: usize| {
         let (lo, hi) = points
             .iter()

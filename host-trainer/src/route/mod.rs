@@ -9,6 +9,7 @@ pub mod gat;
 pub mod graph;
 pub mod ils;
 pub mod kmeans;
+pub mod makespan;
 pub mod objective;
 pub mod plan;
 pub mod supercover;

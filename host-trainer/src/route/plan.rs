@@ -14,9 +14,9 @@ use crate::route::exact::{self, MAX_EXACT_NODES};
 use crate::route::gat::inference::GatSolver;
 use crate::route::graph::{MissionGraph, fly_grid};
 use crate::route::ils::{Budget, iterated_local_search};
-use crate::route::kmeans;
 use crate::route::objective::{Objective, TourCost, TourScore, rotate_to};
 use crate::route::three_opt::{improve, nearest_neighbour, neighbour_lists};
+use crate::route::{kmeans, makespan};
 
 /// Ordering methods.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -157,6 +157,8 @@ pub enum Partition {
     Kmeans,
     /// K-means with cluster sizes within ±1.
     Balanced,
+    /// K-means, then targets moved out of the longest tour while that shortens it.
+    Makespan,
 }
 
 /// One UAV's ordered route.
@@ -200,27 +202,41 @@ pub fn route_mission(
     if starts_m.is_empty() {
         bail!("no UAV start given");
     }
-    let assignment = match partition {
-        Partition::Kmeans => kmeans::cluster(targets_m, starts_m),
+    let mut assignment = match partition {
+        Partition::Kmeans | Partition::Makespan => kmeans::cluster(targets_m, starts_m),
         Partition::Balanced => kmeans::cluster_balanced(targets_m, starts_m),
     };
+    // One graph over every depot and target, computed once; each UAV routes a sub-graph.
     let fly = fly_grid(map);
-    let mut uavs = Vec::with_capacity(starts_m.len());
+    let uav_count = starts_m.len();
+    let mut points = starts_m.to_vec();
+    points.extend_from_slice(targets_m);
+    let full = MissionGraph::over_ckm_nodes(map, &fly, points, |i| {
+        if i < uav_count {
+            format!("UAV {}'s start", i + 1)
+        } else {
+            format!("target {} (input order)", i - uav_count + 1)
+        }
+    })?;
+    if partition == Partition::Makespan {
+        makespan::rebalance(&full, uav_count, objective, &mut assignment);
+    }
+    let mut uavs = Vec::with_capacity(uav_count);
     for (k, &depot) in starts_m.iter().enumerate() {
         let indices: Vec<usize> = (0..targets_m.len())
             .filter(|&i| assignment[i] == k)
             .collect();
-        let mine: Vec<[f64; 2]> = indices.iter().map(|&i| targets_m[i]).collect();
-        let graph = MissionGraph::over_ckm_with(map, &fly, depot, &mine)
-            .with_context(|| format!("UAV {} (start {:.1}, {:.1} m)", k + 1, depot[0], depot[1]))?;
+        let mut nodes = vec![k];
+        nodes.extend(indices.iter().map(|&i| uav_count + i));
+        let graph = full.subgraph(&nodes);
         let tour = solve(&graph, objective, method, options)
-            .with_context(|| format!("ordering UAV {}'s {} targets", k + 1, mine.len()))?;
+            .with_context(|| format!("ordering UAV {}'s {} targets", k + 1, indices.len()))?;
         let score = TourCost::new(&graph, objective).score(&tour);
-        let order: Vec<usize> = tour[1..].iter().map(|&v| v - 1).collect();
+        let order: Vec<usize> = tour[1..].iter().map(|&v| indices[v - 1]).collect();
         uavs.push(UavRoute {
             depot_m: depot,
-            targets_m: order.iter().map(|&i| mine[i]).collect(),
-            target_indices: order.iter().map(|&i| indices[i]).collect(),
+            targets_m: order.iter().map(|&i| targets_m[i]).collect(),
+            target_indices: order,
             score,
         });
     }
@@ -279,7 +295,7 @@ mod tests {
         let points = draw_points(&map, 17, 16.0, &mut rng);
         let starts = [points[0], points[1], points[2]];
         let targets = &points[3..];
-        for partition in [Partition::Kmeans, Partition::Balanced] {
+        for partition in [Partition::Kmeans, Partition::Balanced, Partition::Makespan] {
             let plan = route_mission(
                 &map,
                 &starts,

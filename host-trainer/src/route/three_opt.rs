@@ -11,15 +11,14 @@ use crate::route::objective::TourCost;
 /// Improvements smaller than this (m) are not taken, so the search always ends.
 const EPS: f64 = 1e-7;
 
-/// The `k` best neighbours of every node for `cost`: by w_ij, or by w_ij − λ_b·k_ij when the
-/// bottleneck term is active (an edge's link counted as if it were the tour's worst).
+/// The `k` nearest neighbours of every node by the additive weight w_ij (with the bottleneck
+/// term too: the gain criterion below prunes by w, so the lists must be sorted by it).
 pub fn neighbour_lists(cost: &TourCost, k: usize) -> Vec<Vec<usize>> {
     let n = cost.n;
-    let key = |i: usize, j: usize| cost.w(i, j) - cost.lambda_bottleneck * cost.k(i, j);
     (0..n)
         .map(|i| {
             let mut others: Vec<usize> = (0..n).filter(|&j| j != i).collect();
-            others.sort_by(|&a, &b| key(i, a).total_cmp(&key(i, b)).then(a.cmp(&b)));
+            others.sort_by(|&a, &b| cost.w(i, a).total_cmp(&cost.w(i, b)).then(a.cmp(&b)));
             others.truncate(k);
             others
         })
@@ -134,6 +133,13 @@ impl Links {
     }
 }
 
+/// See [`Search::no_gain`].
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum NoGain {
+    Stop,
+    Evaluate,
+}
+
 /// The search state over one tour.
 struct Search<'a> {
     cost: &'a TourCost,
@@ -176,9 +182,24 @@ impl Search<'_> {
         self.wake(touched);
     }
 
-    /// Additive pruning is exact only without the bottleneck term.
-    fn prune(&self) -> bool {
-        !self.cost.has_bottleneck()
+    /// What to do with a candidate that fails the additive gain criterion, searching from
+    /// the nodes `from`: the lists are sorted by w, so every later candidate fails it too.
+    /// Without the bottleneck term the search stops there. With it, a move can only raise the
+    /// tour's worst link by removing an edge at that link, so the search stops too unless it
+    /// starts on such an edge; then every candidate is evaluated.
+    fn no_gain(&self, from: &[usize]) -> NoGain {
+        if !self.cost.has_bottleneck() {
+            return NoGain::Stop;
+        }
+        let worst = self.links.min();
+        let on_worst = |v: usize| {
+            self.cost.k(v, self.tour.succ(v)) <= worst || self.cost.k(self.tour.pred(v), v) <= worst
+        };
+        if from.iter().any(|&v| on_worst(v)) {
+            NoGain::Evaluate
+        } else {
+            NoGain::Stop
+        }
     }
 
     /// 2-opt moves with `a` as t1, both tour directions.
@@ -191,8 +212,11 @@ impl Search<'_> {
             };
             let wab = self.cost.w(a, b);
             for &c in &self.neighbours[a] {
-                if self.prune() && self.cost.w(a, c) >= wab {
-                    break;
+                if self.cost.w(a, c) >= wab {
+                    match self.no_gain(&[a]) {
+                        NoGain::Stop => break,
+                        NoGain::Evaluate => {}
+                    }
                 }
                 let d = if forward {
                     self.tour.succ(c)
@@ -231,8 +255,11 @@ impl Search<'_> {
             let removed_gain = self.cost.w(p, first) + self.cost.w(last, q) - self.cost.w(p, q);
             for &end in &[first, last] {
                 for &c in &self.neighbours[end] {
-                    if self.prune() && self.cost.w(end, c) >= removed_gain {
-                        break;
+                    if self.cost.w(end, c) >= removed_gain {
+                        match self.no_gain(&[first, last]) {
+                            NoGain::Stop => break,
+                            NoGain::Evaluate => {}
+                        }
                     }
                     // c and its successor must both lie outside the segment and not be p → first.
                     if self.tour.offset(first, c) < len || c == p {
@@ -279,8 +306,11 @@ impl Search<'_> {
         let t2 = self.tour.succ(a);
         let w12 = self.cost.w(a, t2);
         for &t4 in &self.neighbours[a] {
-            if self.prune() && self.cost.w(a, t4) >= w12 {
-                break;
+            if self.cost.w(a, t4) >= w12 {
+                match self.no_gain(&[a]) {
+                    NoGain::Stop => break,
+                    NoGain::Evaluate => {}
+                }
             }
             let off4 = self.tour.offset(a, t4);
             if off4 < 2 {
@@ -289,8 +319,11 @@ impl Search<'_> {
             let t3 = self.tour.pred(t4);
             let g1 = w12 - self.cost.w(a, t4) + self.cost.w(t3, t4);
             for &t5 in &self.neighbours[t2] {
-                if self.prune() && self.cost.w(t5, t2) >= g1 {
-                    break;
+                if self.cost.w(t5, t2) >= g1 {
+                    match self.no_gain(&[a]) {
+                        NoGain::Stop => break,
+                        NoGain::Evaluate => {}
+                    }
                 }
                 if self.tour.offset(a, t5) < off4 || t5 == a {
                     continue;

@@ -24,7 +24,7 @@ use super::model::{EDGE_FEATURES, FeatureBatch, NODE_FEATURES};
 use crate::ckm::diffusion::data::procedural_map;
 use crate::radio::map::RadioMap;
 use crate::route::astar::FlyGrid;
-use crate::route::graph::{MissionGraph, fly_grid};
+use crate::route::graph::{MissionGraph, bounding_side, fly_grid};
 use crate::route::objective::Objective;
 
 /// dB per unit of k̃.
@@ -48,16 +48,7 @@ pub fn normalised_lambda(objective: Objective, side_m: f64) -> f64 {
 
 /// Larger side of the nodes' bounding box (m), at least 1e-9.
 pub fn node_side_m(graph: &MissionGraph) -> f64 {
-    let span = |k: usize| {
-        let (lo, hi) = graph
-            .points_m
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-                (lo.min(p[k]), hi.max(p[k]))
-            });
-        hi - lo
-    };
-    span(0).max(span(1)).max(1e-9)
+    bounding_side(&graph.points_m).max(1e-9)
 }
 
 /// Appends the features of `graph` under `objective` to `batch` (which must hold graphs of the
