@@ -3,7 +3,8 @@
 //! - [`radio`]: procedural cities, 3GPP path loss, LoS marching, diffraction, shadowing, and
 //!   real ray-traced grids from `.npy`.
 //! - [`ckm`]: measurement logs, time accumulation, completion baselines.
-//! - [`route`]: K-means clustering and visiting orders.
+//! - [`route`]: splitting targets between UAVs (K-means, balanced, makespan-aware) and ordering
+//!   them over a CKM (P0 and mean-link objectives; Or-3opt, ILS, Held-Karp, the GAT), TSPLIB.
 //! - [`export`]: quantisation (CKM → u8 tiles, actor → int8) and flight packages.
 //! - [`report`], figures.
 
@@ -12,3 +13,4 @@ pub mod export;
 pub mod radio;
 pub mod report;
 pub mod route;
+pub mod weights;

@@ -32,13 +32,18 @@ fn shipped_gat_is_within_a_few_percent_of_the_optimum() {
     let shipped = GatSolver::load(&dir).unwrap();
     let trained = mean_greedy_gap(&shipped);
     let device = burn::tensor::Device::flex();
+    device.seed(7);
     let fresh = GatSolver::from_network(
         shipped.config.model.init(&device),
         GatTrainingConfig::new(GatConfig::new()),
     );
     let untrained = mean_greedy_gap(&fresh);
     eprintln!("greedy gap to Held-Karp at N = 10: shipped {trained:.4}, fresh {untrained:.4}");
-    // eval-route measured 1.5 % on its own 100 instances; fresh weights land near random order.
+    // eval-route measured 1.5 % on its own 100 instances; fresh weights measured 13–119 %
+    // depending on the draw.
     assert!(trained < 0.04, "shipped GAT gap {trained}");
-    assert!(untrained > 0.15, "fresh GAT gap {untrained}");
+    assert!(
+        untrained > 2.0 * trained,
+        "fresh GAT gap {untrained} vs shipped {trained}"
+    );
 }

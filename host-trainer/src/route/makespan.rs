@@ -95,25 +95,20 @@ mod tests {
         points.extend((0..10).map(|i| [10.0 + 8.0 * i as f64, 20.0]));
         let graph = MissionGraph::euclidean(points);
         let mut assignment = vec![0, 0, 0, 0, 0, 0, 0, 0, 0, 1];
-        let before: f64 = (0..2)
-            .map(|k| {
-                let m: Vec<usize> = (0..10)
-                    .filter(|&t| assignment[t] == k)
-                    .map(|t| 2 + t)
-                    .collect();
-                tour_length(&graph, Objective::Distance, k, &m)
-            })
-            .fold(0.0, f64::max);
+        let longest = |assignment: &[usize]| -> f64 {
+            (0..2)
+                .map(|k| {
+                    let m: Vec<usize> = (0..10)
+                        .filter(|&t| assignment[t] == k)
+                        .map(|t| 2 + t)
+                        .collect();
+                    tour_length(&graph, Objective::Distance, k, &m)
+                })
+                .fold(0.0, f64::max)
+        };
+        let before = longest(&assignment);
         rebalance(&graph, 2, Objective::Distance, &mut assignment);
-        let after: f64 = (0..2)
-            .map(|k| {
-                let m: Vec<usize> = (0..10)
-                    .filter(|&t| assignment[t] == k)
-                    .map(|t| 2 + t)
-                    .collect();
-                tour_length(&graph, Objective::Distance, k, &m)
-            })
-            .fold(0.0, f64::max);
+        let after = longest(&assignment);
         assert!(after < before - 10.0, "makespan {before} → {after}");
         // The split is contiguous along the line: depot 0 keeps a prefix.
         let first_one = assignment.iter().position(|&a| a == 1).unwrap();

@@ -10,7 +10,6 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use burn::config::Config;
 use burn::optim::{AdamConfig, GradientsParams};
-use burn::store::{ModuleSnapshot, SafetensorsStore};
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -21,6 +20,7 @@ use super::model::{Unet, UnetConfig};
 use super::schedule::{Schedule, T};
 use crate::export::files::write_atomic;
 use crate::radio::map::RadioMap;
+use crate::weights::{load_safetensors, save_safetensors};
 
 /// What the network learns.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -141,27 +141,12 @@ pub fn batch_loss(
 
 /// Saves weights atomically.
 pub fn save_weights(net: &Unet, path: &Path) -> anyhow::Result<()> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let mut store = SafetensorsStore::from_file(Path::new(&tmp));
-    net.save_into(&mut store)
-        .map_err(|e| anyhow::anyhow!("saving weights: {e:?}"))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
+    save_safetensors(net, path)
 }
 
 /// Loads weights saved by [`save_weights`] into a fresh network of `config` on `device`.
 pub fn load_weights(config: &UnetConfig, path: &Path, device: &Device) -> anyhow::Result<Unet> {
-    if !path.exists() {
-        bail!(
-            "no weights at {} (train with `ckmfly train-ckm`)",
-            path.display()
-        );
-    }
-    let mut net = config.init(device);
-    let mut store = SafetensorsStore::from_file(path);
-    net.load_from(&mut store)
-        .map_err(|e| anyhow::anyhow!("loading {}: {e:?}", path.display()))?;
-    Ok(net)
+    load_safetensors(config.init(device), path, "ckmfly train-ckm")
 }
 
 /// Cosine decay from `learning_rate` at step 0 to `learning_rate·final_lr_fraction` at `steps`.

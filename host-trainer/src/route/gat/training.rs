@@ -22,7 +22,6 @@ use burn::config::Config;
 use burn::module::Module;
 use burn::optim::grad_clipping::GradientClippingConfig;
 use burn::optim::{AdamConfig, GradientsParams};
-use burn::store::{ModuleSnapshot, SafetensorsStore};
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -35,6 +34,7 @@ use super::model::{Decode, Gat, GatConfig};
 use crate::export::files::write_atomic;
 use crate::route::graph::MissionGraph;
 use crate::route::objective::{Objective, TourCost};
+use crate::weights::{load_safetensors, save_safetensors};
 
 /// Training settings; every field is saved with the weights.
 #[derive(Config, Debug)]
@@ -106,27 +106,12 @@ pub struct GatTrainingLog {
 
 /// Saves weights atomically.
 pub fn save_weights(net: &Gat, path: &Path) -> anyhow::Result<()> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let mut store = SafetensorsStore::from_file(Path::new(&tmp));
-    net.save_into(&mut store)
-        .map_err(|e| anyhow::anyhow!("saving weights: {e:?}"))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
+    save_safetensors(net, path)
 }
 
 /// Loads weights saved by [`save_weights`] into a fresh network of `config` on `device`.
 pub fn load_weights(config: &GatConfig, path: &Path, device: &Device) -> anyhow::Result<Gat> {
-    if !path.exists() {
-        bail!(
-            "no weights at {} (train with `ckmfly train-route`)",
-            path.display()
-        );
-    }
-    let mut net = config.init(device);
-    let mut store = SafetensorsStore::from_file(path);
-    net.load_from(&mut store)
-        .map_err(|e| anyhow::anyhow!("loading {}: {e:?}", path.display()))?;
-    Ok(net)
+    load_safetensors(config.init(device), path, "ckmfly train-route")
 }
 
 /// Normalised cost of each tour (objective / instance side).
