@@ -22,10 +22,8 @@ use crate::route::exact;
 use crate::route::gat::data::{draw_points, uniform_instance};
 use crate::route::gat::inference::GatSolver;
 use crate::route::graph::{MissionGraph, fly_grid};
-use crate::route::ils::{Budget, iterated_local_search};
 use crate::route::objective::{Objective, TourCost};
 use crate::route::plan::{Method, Partition, SolveOptions, route_mission, solve};
-use crate::route::three_opt::{nearest_neighbour, neighbour_lists};
 use crate::route::tsplib::read_tsp;
 
 /// What `eval-route` evaluates and where it writes.
@@ -214,30 +212,27 @@ fn long_ils_values(
     instances: &[MissionGraph],
     objective: Objective,
     kicks_per_node: usize,
-) -> (Vec<f64>, f64) {
+) -> anyhow::Result<(Vec<f64>, f64)> {
     let started = Instant::now();
     let values = instances
         .iter()
         .enumerate()
         .map(|(k, g)| {
-            let cost = TourCost::new(g, objective);
-            let lists = neighbour_lists(&cost, (g.len() - 1).min(12));
-            // Its own seed stream, apart from the default ILS it is the reference for.
-            let seed = 0xDEF0_0000 + k as u64;
-            iterated_local_search(
-                &cost,
-                &lists,
-                nearest_neighbour(&cost, 0),
-                Budget::kicks(kicks_per_node * g.len()),
-                seed,
-            )
-            .0
+            // The default ILS with a longer budget and its own seed stream.
+            let options = SolveOptions {
+                time_limit: None,
+                kicks_per_node,
+                seed: 0xDEF0_0000 + k as u64,
+                ..SolveOptions::default()
+            };
+            let tour = solve(g, objective, Method::Ils, &options)?;
+            Ok(TourCost::new(g, objective).value(&tour))
         })
-        .collect();
-    (
+        .collect::<anyhow::Result<Vec<f64>>>()?;
+    Ok((
         values,
         started.elapsed().as_secs_f64() * 1e3 / instances.len().max(1) as f64,
-    )
+    ))
 }
 
 fn markdown(rows: &[MethodRow], reference: &str) -> String {
@@ -356,7 +351,7 @@ pub fn run(settings: &RouteEvalSettings) -> anyhow::Result<()> {
             &instances,
             Objective::Distance,
             settings.reference_kicks_per_node,
-        );
+        )?;
         rows.extend(compare(
             &format!(
                 "N={n} (ILS {}·N kicks, {ms:.0} ms)",
