@@ -37,6 +37,8 @@ pub mod mlp;
 pub mod package;
 
 pub use ckmfly_shared as shared;
-pub use control::{Command, Controller, ControllerConfig, Mode, Sensors};
+pub use control::{
+    ActionRequest, Command, Controller, ControllerConfig, Mode, Sensors, StepRequest,
+};
 pub use error::PackageError;
 pub use package::{FlightPackage, parse, parse_slot};

@@ -4,6 +4,7 @@
 //! - [`truth`]: the true RSS map (f32 dBm, no-fly as non-finite), loaded from `.npy`.
 //! - [`plant`]: second-order point mass with actuator lag and wind drag.
 //! - [`disturbance`]: wind (mean + first-order Gauss–Markov turbulence), GNSS noise and dropouts.
+//! - [`flight`]: one closed-loop flight, tick by tick (also driven by the SAC trainer).
 //! - [`runner`]: one seeded closed-loop run → [`runner::RunScore`] and the recorded trace.
 //! - [`campaign`]: Monte-Carlo over seeds and disturbance levels.
 //! - [`trace`]: the binary sensor/command trace replayed on the Cortex-M4 image.
@@ -12,6 +13,7 @@
 pub mod campaign;
 pub mod demo;
 pub mod disturbance;
+pub mod flight;
 pub mod plant;
 pub mod qemu;
 pub mod runner;

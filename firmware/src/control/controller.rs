@@ -1,7 +1,7 @@
 //! The control-rate state machine.
 
 use ckmfly_shared::fixed::{Q12_ONE, clamp_i32, div_i64, norm2};
-use ckmfly_shared::observation::{self, ObservationInputs};
+use ckmfly_shared::observation::{self, OBS_LEN, ObservationInputs};
 use ckmfly_shared::schema::UavPlan;
 
 use super::limits::{Fence, LimitFlags, apply_limits, clamp_norm};
@@ -81,6 +81,25 @@ pub enum Mode {
     Brake,
 }
 
+/// What a step needs from the actor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ActionRequest {
+    /// The actor's input, built over the package's CKM (Q12).
+    pub observation_q12: [i16; OBS_LEN],
+    position_mm: [i32; 2],
+    velocity_mm_s: [i32; 2],
+    goal_mm: [i32; 2],
+}
+
+/// Result of [`Controller::begin_step`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StepRequest {
+    /// No actor decision this tick (hold, fallback, braking): the command.
+    Ready(Command),
+    /// The actor flies this tick: pass its action to [`Controller::finish_step`].
+    Action(ActionRequest),
+}
+
 /// Output of one control step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Command {
@@ -112,6 +131,7 @@ pub struct Controller<'a> {
     leg_deadline_us: u64,
     leg_started: bool,
     leg_fallback: bool,
+    external_actor: bool,
 }
 
 fn scale_q12(value: i64, gain_q12: i32) -> i64 {
@@ -147,6 +167,7 @@ impl<'a> Controller<'a> {
             leg_deadline_us: 0,
             leg_started: false,
             leg_fallback: false,
+            external_actor: false,
         })
     }
 
@@ -260,31 +281,40 @@ impl<'a> Controller<'a> {
         velocity_mm_s.map(|v| clamp_i32(scale_q12(-(v as i64), self.config.velocity_gain_q12)))
     }
 
-    fn actor_accel(
-        &self,
-        actor: &QuantisedActor<'_>,
-        position_mm: [i32; 2],
-        velocity_mm_s: [i32; 2],
-        goal_mm: [i32; 2],
-    ) -> [i32; 2] {
-        let obs = observation::build(
-            &ObservationInputs {
-                position_mm,
-                velocity_mm_s,
-                goal_mm,
-                speed_max_mm_s: self.plan.speed_max_mm_s,
-            },
-            &self.map,
-        );
-        let action_q15 = actor.infer(&obs);
-        action_q15.map(|a| ((a as i64 * self.plan.accel_max_mm_s2 as i64) >> 15) as i32)
-    }
-
     /// One control step. Call once per control period.
     pub fn step(&mut self, sensors: &Sensors) -> Command {
+        match self.begin_step(sensors) {
+            StepRequest::Ready(command) => command,
+            StepRequest::Action(request) => {
+                let action_q15 = self
+                    .actor
+                    .as_ref()
+                    .map(|a| a.infer(&request.observation_q12));
+                self.finish_step(&request, action_q15)
+            }
+        }
+    }
+
+    /// A controller whose actor runs outside it (host training, parity checks): every tick the
+    /// actor would fly, [`Self::begin_step`] returns the observation and [`Self::finish_step`]
+    /// takes the action. Same capture, watchdogs, guard and limits as flight.
+    pub fn with_external_actor(
+        package: &FlightPackage<'a>,
+        uav: usize,
+        config: ControllerConfig,
+    ) -> Option<Self> {
+        let mut controller = Self::new(package, uav, config)?;
+        controller.actor = None;
+        controller.external_actor = true;
+        Some(controller)
+    }
+
+    /// First half of a step: sensors, capture, phase and watchdogs. Returns the command when no
+    /// actor decision is needed, or the actor's observation otherwise.
+    pub fn begin_step(&mut self, sensors: &Sensors) -> StepRequest {
         let period_us = self.plan.control_period_us;
         let Some(fix) = sensors.validated(self.config.sensor_timeout_us) else {
-            return self.hold(sensors.now_us, period_us);
+            return StepRequest::Ready(self.hold(sensors.now_us, period_us));
         };
         let (p, v) = (fix.position_mm, fix.velocity_mm_s);
         self.velocity_estimate_mm_s = v;
@@ -333,10 +363,47 @@ impl<'a> Controller<'a> {
         {
             self.leg_fallback = true;
         }
-        let (raw, mode) = match (self.phase, &self.actor) {
-            (Phase::Transit | Phase::Return, Some(actor)) if !self.leg_fallback => {
-                (self.actor_accel(actor, p, v, goal), Mode::Actor)
-            }
+        let request = ActionRequest {
+            observation_q12: [0; OBS_LEN],
+            position_mm: p,
+            velocity_mm_s: v,
+            goal_mm: goal,
+        };
+        let flying = matches!(self.phase, Phase::Transit | Phase::Return);
+        let has_actor = self.actor.is_some() || self.external_actor;
+        if flying && has_actor && !self.leg_fallback {
+            let observation_q12 = observation::build(
+                &ObservationInputs {
+                    position_mm: p,
+                    velocity_mm_s: v,
+                    goal_mm: goal,
+                    speed_max_mm_s: self.plan.speed_max_mm_s,
+                },
+                &self.map,
+            );
+            StepRequest::Action(ActionRequest {
+                observation_q12,
+                ..request
+            })
+        } else {
+            StepRequest::Ready(self.finish_step(&request, None))
+        }
+    }
+
+    /// Second half of a step: the actor's action (Q15, [−1, 1] of a_max per axis), or `None`
+    /// for the proportional law, through the no-fly guard and the envelope.
+    pub fn finish_step(
+        &mut self,
+        request: &ActionRequest,
+        action_q15: Option<[i16; 2]>,
+    ) -> Command {
+        let (p, v, goal) = (request.position_mm, request.velocity_mm_s, request.goal_mm);
+        let a_max = self.plan.accel_max_mm_s2 as i64;
+        let (raw, mode) = match (self.phase, action_q15) {
+            (Phase::Transit | Phase::Return, Some(action)) if !self.leg_fallback => (
+                action.map(|a| clamp_i32((a as i64 * a_max) >> 15)),
+                Mode::Actor,
+            ),
             (Phase::Transit | Phase::Return, _) => {
                 (self.fallback_accel(p, v, goal), Mode::Fallback)
             }
@@ -355,7 +422,7 @@ impl<'a> Controller<'a> {
             &self.fence,
             self.plan.speed_max_mm_s,
             self.plan.accel_max_mm_s2,
-            period_us,
+            self.plan.control_period_us,
         );
         if guard.is_some() {
             limits.0 |= LimitFlags::NO_FLY;

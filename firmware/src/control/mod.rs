@@ -5,7 +5,9 @@ mod limits;
 mod record;
 mod sensors;
 
-pub use controller::{Command, Controller, ControllerConfig, Mode, Phase};
+pub use controller::{
+    ActionRequest, Command, Controller, ControllerConfig, Mode, Phase, StepRequest,
+};
 pub use limits::{LimitFlags, apply_limits};
 pub use record::{COMMAND_RECORD_LEN, SENSOR_RECORD_LEN};
 pub use sensors::{Fix, Sensors};

@@ -1,0 +1,276 @@
+//! One closed-loop flight, tick by tick: GNSS → firmware controller → latency → plant → scores.
+//!
+//! [`crate::runner::run`] drives it with the package's onboard actor; the host trainer drives
+//! the same loop with its float actor through [`Controller::begin_step`] /
+//! [`Controller::finish_step`], so training, evaluation and HIL share one plant, one set of
+//! disturbances and one scoring.
+
+use std::collections::VecDeque;
+
+use anyhow::{Context, bail};
+use ckmfly_firmware::control::Phase;
+use ckmfly_firmware::{Command, Controller, ControllerConfig, FlightPackage, Mode, Sensors};
+use ckmfly_shared::schema::UavPlan;
+use glam::DVec2;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::disturbance::{Gnss, Wind};
+use crate::plant::Plant;
+use crate::runner::{RunConfig, RunScore};
+use crate::trace::TraceTick;
+use crate::truth::TruthMap;
+
+/// A flight in progress.
+pub struct Flight<'a> {
+    /// The firmware controller, unchanged.
+    pub controller: Controller<'a>,
+    plan: UavPlan<'a>,
+    truth: &'a TruthMap,
+    config: RunConfig,
+    rng: ChaCha8Rng,
+    wind: Wind,
+    gnss: Gnss,
+    plant: Plant,
+    latency: VecDeque<DVec2>,
+    period_s: f64,
+    dt_s: f64,
+    max_ticks: u64,
+    tick: u64,
+    score: RunScore,
+    outage_s: f64,
+    was_inside: bool,
+    was_free: bool,
+    finished: bool,
+    trace: Option<Vec<TraceTick>>,
+}
+
+impl<'a> Flight<'a> {
+    /// Flight of UAV `config.uav` of a parsed package over `truth`. With `external_actor`, the
+    /// controller asks its caller for the actor's actions (see [`Controller::with_external_actor`]).
+    pub fn new(
+        package: &FlightPackage<'a>,
+        truth: &'a TruthMap,
+        config: &RunConfig,
+        external_actor: bool,
+        record_trace: bool,
+    ) -> anyhow::Result<Self> {
+        if package.payload.ckm.grid != truth.grid {
+            bail!("truth map grid differs from the package's CKM grid");
+        }
+        let plan = *package
+            .payload
+            .mission
+            .uavs
+            .get(config.uav)
+            .with_context(|| format!("package has no UAV {}", config.uav))?;
+        let controller = if external_actor {
+            Controller::with_external_actor(package, config.uav, ControllerConfig::default())
+        } else {
+            Controller::new(package, config.uav, ControllerConfig::default())
+        }
+        .context("controller for that UAV")?;
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let d = &config.disturbances;
+        let wind = Wind::new(d, &mut rng);
+        let gnss = Gnss::new(d);
+        let depot = DVec2::new(plan.depot_mm[0] as f64, plan.depot_mm[1] as f64) / 1000.0;
+        let plant = Plant::at_rest(depot, config.plant);
+        let period_s = plan.control_period_us as f64 * 1e-6;
+        let latency = std::iter::repeat_n(DVec2::ZERO, d.latency_ticks as usize).collect();
+        let was_free = truth
+            .rss_at_mm(plan.depot_mm[0], plan.depot_mm[1])
+            .is_some();
+        Ok(Flight {
+            controller,
+            plan,
+            truth,
+            config: *config,
+            rng,
+            wind,
+            gnss,
+            plant,
+            latency,
+            period_s,
+            dt_s: period_s / config.substeps.max(1) as f64,
+            max_ticks: (config.max_time_s / period_s).ceil() as u64,
+            tick: 0,
+            score: RunScore {
+                completed: false,
+                waypoints_captured: 0,
+                waypoints_planned: plan.waypoint_count() as u16,
+                path_length_m: 0.0,
+                mission_time_s: config.max_time_s,
+                min_rss_dbm: f64::INFINITY,
+                outage_fraction: 0.0,
+                max_speed_m_s: 0.0,
+                max_command_accel_m_s2: 0.0,
+                speed_violation_ticks: 0,
+                accel_violations: 0,
+                geofence_exits: 0,
+                no_fly_entries: 0,
+                actor_ticks: 0,
+                fallback_ticks: 0,
+                hold_ticks: 0,
+            },
+            outage_s: 0.0,
+            was_inside: true,
+            was_free,
+            finished: false,
+            trace: record_trace.then(Vec::new),
+        })
+    }
+
+    /// The UAV's plan in the package.
+    pub fn plan(&self) -> &UavPlan<'a> {
+        &self.plan
+    }
+
+    /// True vehicle state.
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// True RSS at the true position (dBm); `None` in a no-fly or unknown cell.
+    pub fn true_rss_dbm(&self) -> Option<f32> {
+        let p = self.plant.position_m * 1000.0;
+        self.truth.rss_at_mm(p.x.round() as i32, p.y.round() as i32)
+    }
+
+    /// Control ticks flown.
+    pub fn ticks(&self) -> u64 {
+        self.tick
+    }
+
+    /// Seconds per control tick.
+    pub fn period_s(&self) -> f64 {
+        self.period_s
+    }
+
+    /// True once the mission is done or the time limit is reached.
+    pub fn finished(&self) -> bool {
+        self.finished
+    }
+
+    /// True when the time limit (not the mission) ended the flight.
+    pub fn timed_out(&self) -> bool {
+        self.finished && !self.score.completed
+    }
+
+    /// This tick's sensor input (samples the GNSS: call once per tick).
+    pub fn sense(&mut self) -> Sensors {
+        let now_us = self.tick * self.plan.control_period_us as u64;
+        let fix = self.gnss.sample(
+            now_us,
+            self.plant.position_m,
+            self.plant.velocity_m_s,
+            &mut self.rng,
+        );
+        Sensors {
+            now_us,
+            fix_time_us: fix.time_us,
+            fix_valid: fix.valid,
+            position_m: [fix.position_m.x as f32, fix.position_m.y as f32],
+            velocity_m_s: [fix.velocity_m_s.x as f32, fix.velocity_m_s.y as f32],
+        }
+    }
+
+    /// Applies the controller's `command` for this tick: latency, plant substeps, scores.
+    /// Returns true once the flight is finished.
+    pub fn apply(&mut self, sensors: Sensors, command: Command) -> bool {
+        if self.finished {
+            return true;
+        }
+        if let Some(trace) = &mut self.trace {
+            trace.push(TraceTick { sensors, command });
+        }
+        let score = &mut self.score;
+        match command.mode {
+            Mode::Actor => score.actor_ticks += 1,
+            Mode::Fallback => score.fallback_ticks += 1,
+            Mode::Hold => score.hold_ticks += 1,
+            Mode::Brake => {}
+        }
+        let a = command.accel_mm_s2;
+        let a_norm_mm = ckmfly_shared::fixed::norm2(a);
+        if a_norm_mm > self.plan.accel_max_mm_s2 as i64 {
+            score.accel_violations += 1;
+        }
+        score.max_command_accel_m_s2 = score.max_command_accel_m_s2.max(a_norm_mm as f64 / 1000.0);
+        self.tick += 1;
+        if command.phase == Phase::Done {
+            score.completed = true;
+            score.mission_time_s = sensors.now_us as f64 * 1e-6;
+            self.finished = true;
+            return true;
+        }
+        self.latency
+            .push_back(DVec2::new(a[0] as f64, a[1] as f64) / 1000.0);
+        let applied = self.latency.pop_front().unwrap_or(DVec2::ZERO);
+        let grid = self.truth.grid;
+        let inside = |p: DVec2| {
+            let mm = p * 1000.0;
+            mm.x >= grid.x_min_mm as f64
+                && mm.x < grid.x_end_mm() as f64
+                && mm.y >= grid.y_min_mm as f64
+                && mm.y < grid.y_end_mm() as f64
+        };
+        for _ in 0..self.config.substeps.max(1) {
+            let w = self.wind.step(self.dt_s, &mut self.rng);
+            let before = self.plant.position_m;
+            self.plant.step(applied, w, self.dt_s);
+            score.path_length_m += (self.plant.position_m - before).length();
+            score.max_speed_m_s = score.max_speed_m_s.max(self.plant.velocity_m_s.length());
+            let now_inside = inside(self.plant.position_m);
+            if self.was_inside && !now_inside {
+                score.geofence_exits += 1;
+            }
+            self.was_inside = now_inside;
+            let p = self.plant.position_m * 1000.0;
+            match self.truth.rss_at_mm(p.x.round() as i32, p.y.round() as i32) {
+                Some(rss) => {
+                    score.min_rss_dbm = score.min_rss_dbm.min(rss as f64);
+                    if rss < self.config.outage_threshold_dbm {
+                        self.outage_s += self.dt_s;
+                    }
+                    self.was_free = true;
+                }
+                None => {
+                    self.outage_s += self.dt_s;
+                    if self.was_free {
+                        score.no_fly_entries += 1;
+                    }
+                    self.was_free = false;
+                }
+            }
+        }
+        if self.plant.velocity_m_s.length() > self.plan.speed_max_mm_s as f64 / 1000.0 * 1.1 {
+            score.speed_violation_ticks += 1;
+        }
+        if self.tick >= self.max_ticks {
+            self.finished = true;
+        }
+        self.finished
+    }
+
+    /// Scores so far (final once [`Self::finished`]).
+    pub fn score(&self) -> RunScore {
+        let mut score = self.score;
+        score.waypoints_captured = self.controller.captured().min(score.waypoints_planned);
+        let flown_s = self.tick as f64 * self.period_s;
+        score.outage_fraction = if flown_s > 0.0 {
+            (self.outage_s / flown_s).min(1.0)
+        } else {
+            0.0
+        };
+        if !score.min_rss_dbm.is_finite() {
+            score.min_rss_dbm = f64::NEG_INFINITY;
+        }
+        score
+    }
+
+    /// The recorded trace (empty unless recording was asked for).
+    pub fn into_trace(self) -> Vec<TraceTick> {
+        self.trace.unwrap_or_default()
+    }
+}
