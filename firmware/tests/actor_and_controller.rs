@@ -16,16 +16,17 @@ fn pd_actor_known_answer() {
     let mut obs = [0i16; 12];
     obs[0] = 1024; // p̃x = 0.25
     obs[2] = 2048; // ξ̃x = 0.5
-    obs[4] = 3481; // g̃x = 0.85
+    obs[4] = 3481; // ûx = 0.85
     // Inputs: 1024/32 = 32; 2048/32 = 64; 3481/32 = 108.78 → 109.
     assert_eq!(actor.quantise_input(&obs)[..5], [32, 0, 64, 0, 109]);
-    // Row 0: 64·109 − 64·32 − 3·64 = 4736 → /64 = 74; output 64·74·4/64 = 296 → 127.
+    // Row 0: 64·109 − 3·64 = 6784 → /64 = 106; output 64·106/16 = 424 → 127.
     assert_eq!(actor.infer_pre_tanh(&obs), [127, 0]);
     // tanh(127/32) · 32768 = 32744.6 → 32745.
     assert_eq!(actor.infer(&obs), [32745, 0]);
-    // Closer to the goal: gx = p + 1 unit → row 0: 64 − 192 < 0 → ReLU 0; row 1: 192−64=128 → 2.
-    obs[4] = 33 * 32;
-    assert_eq!(actor.infer_pre_tanh(&obs), [-8, 0]);
+    // Goal nearly abeam (ûx = 2/128): row 0: 128 − 192 < 0 → ReLU 0; row 1: 192 − 128 = 64
+    // → 1; output −64/16 = −4: the damping wins.
+    obs[4] = 2 * 32;
+    assert_eq!(actor.infer_pre_tanh(&obs), [-4, 0]);
 }
 
 #[test]

@@ -33,7 +33,7 @@ pub const CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 const SCHEMA_TEXT: &[u8] = b"ckmfly-payload;mission(uavs<=8;wp=i32le x,y mm;depot,alt,r,xi,amax,period);\
 ckm(bounds i32 mm;rows,cols,tile u16;cdb offset i32,step u16;q floor,ceil cdb;cells u8 tile-major;nofly=255);\
 actor(in mult i32le q31,shift i8;layers<=4 width<=128;pad<=3;w i8|i16le row-major|i16le rowpairs x4;b i32le;m i32le;s i8;relu|none;tanh lut 256 i16le q15);\
-origin(lat,lon e7,alt mm);meta(str,str,u64,u64);obs=12 q12 v1";
+origin(lat,lon e7,alt mm);meta(str,str,u64,u64);obs=12 q12 v2";
 
 /// FNV-1a 32-bit hash of the schema text mixed with the layout constants.
 // Evaluated at compile time: an out-of-range index would be a build error, not a panic.

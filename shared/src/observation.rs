@@ -4,20 +4,30 @@
 //! | --- | --- | --- |
 //! | 0, 1 | p̃x, p̃y | (p − area min) / area extent, in [0, 1] |
 //! | 2, 3 | ξ̃x, ξ̃y | v / ξ_max, clamped to [−2, 2] |
-//! | 4, 5 | g̃x, g̃y | goal position, normalised like p̃ |
-//! | 6 | d̃ | ‖g − p‖ / area diagonal, clamped to [0, 2] |
+//! | 4, 5 | ûx, ûy | unit vector from p to the goal (0 at the goal) |
+//! | 6 | d̃ | ‖g − p‖ / [`GOAL_DISTANCE_SCALE_MM`], clamped to [0, 2] |
 //! | 7 | q_norm | CKM quality at p, in [0, 1] (0 for no-fly) |
 //! | 8, 9 | look-ahead | quality at p + u·L and p + u·2L, u = unit vector to the goal |
 //! | 10, 11 | look-aside | quality at p + u⊥·L (left) and p − u⊥·L (right) |
 //!
 //! L = [`LOOKAHEAD_CELLS`] cells of the map. The same function builds it in training and in
 //! flight, on integer millimetres, so both see the same bits.
+//!
+//! Layout v2 (schema text `obs=12 q12 v2`): v1 gave the goal as an absolute position
+//! normalised like p̃ and the distance over the area diagonal. The actor then had to subtract
+//! two features to find its way, and after int8 quantisation (1/127 of a 512 m area ≈ 4 m per
+//! step) it could not resolve the last metres before a 6 m capture radius. v2 gives the
+//! direction and a distance in metres that resolves 0.8 m in int8; SAC trained on v1 did not
+//! learn goal-directed flight within 40,000 transitions (see BENCHMARKS.md, "SAC").
 
 use crate::fixed::{Q12_ONE, div_i64, norm2};
 use crate::grid::GridSpec;
 
 /// Number of observation features.
 pub const OBS_LEN: usize = 12;
+/// Distance to the goal at which d̃ = 1 (mm); d̃ saturates at 2 (100 m), beyond the
+/// braking distance of any validated limits.
+pub const GOAL_DISTANCE_SCALE_MM: i64 = 50_000;
 /// Look-ahead distance in cells of the CKM.
 pub const LOOKAHEAD_CELLS: i32 = 2;
 
@@ -65,10 +75,6 @@ pub fn build<M: QualityMap>(inputs: &ObservationInputs, map: &M) -> [i16; OBS_LE
         (gy as i64 - py as i64).clamp(i32::MIN as i64, i32::MAX as i64) as i32,
     ];
     let distance_mm = norm2(to_goal);
-    let diagonal_mm = norm2([
-        extent[0].min(i32::MAX as i64) as i32,
-        extent[1].min(i32::MAX as i64) as i32,
-    ]);
     // Unit vector to the goal in Q12 (zero at the goal).
     let unit_q12 = if distance_mm > 0 {
         [
@@ -97,9 +103,9 @@ pub fn build<M: QualityMap>(inputs: &ObservationInputs, map: &M) -> [i16; OBS_LE
         ratio_q12(py as i64 - origin[1], extent[1], -one, 2 * one),
         ratio_q12(inputs.velocity_mm_s[0] as i64, v_max, -2 * one, 2 * one),
         ratio_q12(inputs.velocity_mm_s[1] as i64, v_max, -2 * one, 2 * one),
-        ratio_q12(gx as i64 - origin[0], extent[0], -one, 2 * one),
-        ratio_q12(gy as i64 - origin[1], extent[1], -one, 2 * one),
-        ratio_q12(distance_mm, diagonal_mm, 0, 2 * one),
+        unit_q12[0].clamp(-one, one) as i16,
+        unit_q12[1].clamp(-one, one) as i16,
+        ratio_q12(distance_mm, GOAL_DISTANCE_SCALE_MM, 0, 2 * one),
         map.quality_q12(px, py),
         sample(unit_q12[0], unit_q12[1], 1),
         sample(unit_q12[0], unit_q12[1], 2),
@@ -138,14 +144,29 @@ mod tests {
         assert_eq!(obs[1], 2048);
         assert_eq!(obs[2], 2048); // 0.5
         assert_eq!(obs[3], -4096);
-        assert_eq!(obs[4], 3481); // 0.85
-        assert_eq!(obs[5], 2048);
-        assert_eq!(obs[6] as i64, 60_000i64 * 4096 / 141_421); // 60 m / diagonal
+        assert_eq!(obs[4], 4096); // due east
+        assert_eq!(obs[5], 0);
+        assert_eq!(obs[6], 4915); // 60 m / 50 m = 1.2
         assert_eq!(obs[7], 200); // column 2
         assert_eq!(obs[8], 400); // 20 m east: column 4
         assert_eq!(obs[9], 600); // 40 m east: column 6
         assert_eq!(obs[10], 200); // north: same column
         assert_eq!(obs[11], 200);
+    }
+
+    #[test]
+    fn direction_and_distance_near_the_goal() {
+        let map = ColumnMap(GridSpec::square_cells(0, 0, 10, 10, 10_000));
+        let inputs = ObservationInputs {
+            position_mm: [50_000, 50_000],
+            velocity_mm_s: [0, 0],
+            goal_mm: [53_000, 46_000], // 3 m east, 4 m south: 5 m
+            speed_max_mm_s: 10_000,
+        };
+        let obs = build(&inputs, &map);
+        assert_eq!(obs[4], 2457); // 0.6 · 4096 = 2457.6, truncated
+        assert_eq!(obs[5], -3276); // −0.8 · 4096 = −3276.8, truncated toward zero
+        assert_eq!(obs[6] as i64, 5_000 * 4096 / 50_000); // 0.1
     }
 
     #[test]

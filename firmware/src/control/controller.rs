@@ -285,14 +285,17 @@ impl<'a> Controller<'a> {
     pub fn step(&mut self, sensors: &Sensors) -> Command {
         match self.begin_step(sensors) {
             StepRequest::Ready(command) => command,
-            StepRequest::Action(request) => {
-                let action_q15 = self
-                    .actor
-                    .as_ref()
-                    .map(|a| a.infer(&request.observation_q12));
-                self.finish_step(&request, action_q15)
-            }
+            StepRequest::Action(request) => self.finish_onboard(&request),
         }
+    }
+
+    /// [`Self::finish_step`] with the onboard int8 actor (the fallback when there is none).
+    pub fn finish_onboard(&mut self, request: &ActionRequest) -> Command {
+        let action_q15 = self
+            .actor
+            .as_ref()
+            .map(|a| a.infer(&request.observation_q12));
+        self.finish_step(request, action_q15)
     }
 
     /// A controller whose actor runs outside it (host training, parity checks): every tick the

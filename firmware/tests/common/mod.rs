@@ -9,10 +9,9 @@ use ckmfly_shared::schema::{Activation, GeoOrigin, WeightFormat};
 /// Observation indices: p̃ 0..2, ξ̃ 2..4, g̃ 4..6.
 pub fn pd_actor(format: WeightFormat) -> OwnedActor {
     let mut w1 = vec![0i8; 4 * 12];
-    // Rows: (gx − px)+, (px − gx)+, (gy − py)+, (py − gy)+, each with velocity damping.
+    // Rows: (ûx)+, (−ûx)+, (ûy)+, (−ûy)+ toward the goal, each with velocity damping.
     for (row, axis, sign) in [(0usize, 0usize, 1i8), (1, 0, -1), (2, 1, 1), (3, 1, -1)] {
-        w1[row * 12 + 4 + axis] = 64 * sign; // goal
-        w1[row * 12 + axis] = -64 * sign; // position
+        w1[row * 12 + 4 + axis] = 64 * sign; // direction to the goal
         w1[row * 12 + 2 + axis] = -3 * sign; // velocity
     }
     let w2 = vec![64, -64, 0, 0, 0, 0, 64, -64];

@@ -45,7 +45,8 @@ impl FlyGrid {
         }
     }
 
-    fn cell_of(&self, p_m: [f64; 2]) -> (usize, usize) {
+    /// Cell (row, column) holding a point (m), clamped to the grid.
+    pub fn cell_of(&self, p_m: [f64; 2]) -> (usize, usize) {
         let r = ((p_m[1] / self.cell_m).floor().max(0.0) as usize).min(self.rows - 1);
         let c = ((p_m[0] / self.cell_m).floor().max(0.0) as usize).min(self.cols - 1);
         (r, c)
@@ -93,6 +94,17 @@ impl FlyGrid {
     }
 
     fn astar(&self, start: (usize, usize), goal: (usize, usize)) -> Option<Vec<(usize, usize)>> {
+        self.astar_weighted(start, goal, |_| 1.0)
+    }
+
+    /// Cell path from `start` to `goal` minimising Σ step length · `multiplier(cell entered)`
+    /// (row-major index; multiplier ≥ 1 keeps the octile heuristic admissible).
+    pub fn astar_weighted(
+        &self,
+        start: (usize, usize),
+        goal: (usize, usize),
+        multiplier: impl Fn(usize) -> f64,
+    ) -> Option<Vec<(usize, usize)>> {
         #[derive(PartialEq)]
         struct Node(f64, usize);
         impl Eq for Node {}
@@ -161,7 +173,7 @@ impl FlyGrid {
                     std::f64::consts::SQRT_2
                 } else {
                     1.0
-                };
+                } * multiplier(n).max(1.0);
                 if cost[i] + step < cost[n] {
                     cost[n] = cost[i] + step;
                     parent[n] = i;
