@@ -13,4 +13,5 @@ pub mod export;
 pub mod radio;
 pub mod report;
 pub mod route;
+pub mod sac;
 pub mod weights;

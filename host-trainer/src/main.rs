@@ -10,6 +10,7 @@ use ckmfly_trainer::report::ckm_eval::{self, CkmEvalSettings};
 use clap::{Parser, Subcommand};
 
 mod route_cli;
+mod sac_cli;
 
 #[derive(Parser)]
 #[command(
@@ -140,6 +141,13 @@ enum Cmd {
     /// Trains the routing GAT (REINFORCE, greedy-rollout baseline) on instances over procedural
     /// cities (seeded, resumable).
     TrainRoute(route_cli::TrainRouteArgs),
+    /// Trains the SAC actor the aircraft flies, through the firmware controller and the HIL
+    /// plant over procedural cities (seeded, resumable).
+    TrainSac(sac_cli::TrainSacArgs),
+    /// The paper's comparison: six plan-and-fly methods and the oracle on held-out procedural
+    /// cities and ray-traced maps, flown through the firmware and the HIL plant; writes
+    /// out/eval_plan/eval_plan.{json,md} and figures.
+    EvalPlan(ckmfly_trainer::report::plan_eval::PlanEvalSettings),
     /// Orders targets: a TSPLIB instance into a `.tour` file, or a mission (CKM + targets + UAV
     /// starts) into each UAV's ordered route as JSON.
     Route(route_cli::RouteArgs),
@@ -219,6 +227,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Cmd::BuildCkm(args) => build_ckm(args)?,
         Cmd::TrainRoute(args) => route_cli::train_route(args)?,
+        Cmd::TrainSac(args) => sac_cli::train_sac(args)?,
+        Cmd::EvalPlan(settings) => {
+            let report = ckmfly_trainer::report::plan_eval::run(&settings)?;
+            println!(
+                "eval-plan: {} rows in {:.0} s → {}",
+                report.rows.len(),
+                report.elapsed_s,
+                settings.out.display()
+            );
+        }
         Cmd::Route(args) => route_cli::route(args)?,
         Cmd::EvalRoute(settings) => ckmfly_trainer::report::route_eval::run(&settings)?,
         Cmd::CalibrateCkm {

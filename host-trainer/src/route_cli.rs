@@ -52,7 +52,7 @@ pub struct TrainRouteArgs {
     resume: bool,
 }
 
-fn code_commit() -> Option<String> {
+pub fn code_commit() -> Option<String> {
     let out = std::process::Command::new("git")
         .args(["describe", "--always", "--dirty", "--abbrev=40"])
         .output()

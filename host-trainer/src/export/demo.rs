@@ -36,7 +36,8 @@ pub struct Demo {
     pub bench_package: OwnedPackage,
 }
 
-fn nearest_free(map: &RadioMap, x_m: f64, y_m: f64) -> [f64; 2] {
+/// Centre of the free cell nearest to (x, y) m.
+pub fn nearest_free(map: &RadioMap, x_m: f64, y_m: f64) -> [f64; 2] {
     let cell = map.grid.cell_x_mm() as f64 / 1000.0;
     let mut best = ([x_m, y_m], f64::INFINITY);
     for r in 0..map.rows() {

@@ -6,7 +6,7 @@ use std::path::Path;
 use plotters::prelude::*;
 
 /// Viridis-like colour for t in [0, 1] (five stops, linear between them).
-fn colour(t: f64) -> RGBColor {
+pub fn colour(t: f64) -> RGBColor {
     const STOPS: [(u8, u8, u8); 5] = [
         (68, 1, 84),
         (59, 82, 139),

@@ -3,4 +3,6 @@
 pub mod ckm_eval;
 pub mod curve;
 pub mod figure;
+pub mod plan_eval;
+pub mod plan_figure;
 pub mod route_eval;

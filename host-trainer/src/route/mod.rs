@@ -4,6 +4,7 @@
 //! [`tsplib`] files for checking against published instances.
 
 pub mod astar;
+pub mod comm_astar;
 pub mod exact;
 pub mod gat;
 pub mod graph;
@@ -11,6 +12,7 @@ pub mod ils;
 pub mod kmeans;
 pub mod makespan;
 pub mod objective;
+pub mod oracle;
 pub mod plan;
 pub mod supercover;
 pub mod targets;

@@ -1,0 +1,722 @@
+//! `ckmfly eval-plan`: the paper's comparison. Six ways to plan and fly a mission, each flown
+//! through the same firmware controller and HIL plant (nominal disturbances, the same seed per
+//! mission for every method) and scored on the true map; plus the oracle front.
+//!
+//! Every mission: a map (held-out procedural city, or a ray-traced fixture map), the planner's
+//! CKM (the true map plus 2 dB cell noise, standing in for a completed CKM), 10 targets, two
+//! UAVs starting near opposite corners, K-means partition. Methods:
+//! 1. distance-only order (nearest neighbour + Or-3opt on length), A* via-points, the
+//!    proportional (fallback) controller;
+//! 2. the same order and via-points flown by the SAC actor (int8, in the firmware);
+//! 3. the distance-only order, legs by A* on a CKM cost grid (length + link penalty, see
+//!    [`crate::route::comm_astar`]), the fallback controller;
+//! 4. a random order, A* via-points, SAC;
+//! 5. **stand-in** for the paper's joint SAC (one agent choosing among the unvisited targets
+//!    while it flies): the target choice is "nearest unvisited" made up front, flown by SAC. No
+//!    joint agent is trained; the row is there so the table has the paper's shape, and says so;
+//! 6. proposed: the communication-aware order (P0 bottleneck objective, ILS), A* via-points,
+//!    SAC.
+//!
+//! Oracle: [`crate::route::oracle`] on the same partition and the true map; reported as the
+//! best threshold reachable within method 6's flown length, and the gap to its minimum RSS.
+//! Parity: method 6 also flown by the float actor on the same seeds.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use ckmfly_hil::disturbance::Disturbances;
+use ckmfly_hil::runner::RunConfig;
+use ckmfly_shared::observation::OBS_LEN;
+use ckmfly_shared::owned::OwnedActor;
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::export::demo::{draw_targets, expand_with_via_points, nearest_free};
+use crate::export::files::write_atomic;
+use crate::export::package::{FlightLimits, QualityRange, Route, build_package};
+use crate::export::quantise::FloatMlp;
+use crate::radio::map::RadioMap;
+use crate::route::astar::FlyGrid;
+use crate::route::comm_astar::{LinkCost, expand_tour};
+use crate::route::graph::fly_grid;
+use crate::route::objective::Objective;
+use crate::route::oracle::{FrontPoint, best_threshold_within, front};
+use crate::route::plan::{Method, MissionPlan, Partition, SolveOptions, route_mission};
+use crate::sac::policy::{Pilot, fly, quantise_from_rollouts};
+use crate::sac::scenario::{CityMaps, ScenarioConfig, ScenarioPool, noisy_ckm};
+use crate::sac::{TEST_SEED_BASE, VALIDATION_SEED_BASE};
+
+/// Settings of `ckmfly eval-plan`.
+#[derive(Debug, Clone, PartialEq, clap::Args, Serialize, Deserialize)]
+pub struct PlanEvalSettings {
+    /// Missions on held-out procedural cities (one city each, seeds from 3,000,000).
+    #[arg(long, default_value_t = 50)]
+    pub missions: usize,
+    /// Folder of ray-traced `.npy` maps (64 × 64, 8 m cells); skipped when missing.
+    #[arg(long, default_value = "host-trainer/tests/fixtures/raytraced")]
+    pub fixtures: PathBuf,
+    /// Missions per fixture map.
+    #[arg(long, default_value_t = 5)]
+    pub missions_per_fixture: usize,
+    /// Targets per mission.
+    #[arg(long, default_value_t = 10)]
+    pub targets: usize,
+    /// Trained actor folder (`actor_float.json`, from `ckmfly train-sac`).
+    #[arg(long, default_value = "models/sac")]
+    pub actor: PathBuf,
+    /// Disturbance level of every flight (multiple of the nominal profile).
+    #[arg(long, default_value_t = 1.0)]
+    pub level: f64,
+    /// Outage threshold q_min (dBm).
+    #[arg(long, default_value_t = -95.0)]
+    pub q_min_dbm: f64,
+    /// Noise of the planner's CKM against the true map (dB per cell).
+    #[arg(long, default_value_t = 2.0)]
+    pub ckm_noise_db: f64,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output folder.
+    #[arg(long, default_value = "out/eval_plan")]
+    pub out: PathBuf,
+}
+
+/// The methods, in the table's order.
+pub const METHODS: [&str; 6] = [
+    "1 distance TSP + P-controller",
+    "2 distance TSP + SAC",
+    "3 TSP + CKM-cost A* + P-controller",
+    "4 random order + SAC",
+    "5 nearest-unvisited + SAC (stand-in for joint SAC)",
+    "6 comm-aware order + SAC (proposed)",
+];
+
+/// One method's flight of one mission (all UAVs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MissionResult {
+    /// Every UAV completed and captured every waypoint.
+    pub success: bool,
+    /// Total flown length (m).
+    pub distance_m: f64,
+    /// Lowest true RSS flown by any UAV (dBm).
+    pub min_rss_dbm: f64,
+    /// Time-weighted fraction of flight below q_min.
+    pub outage_fraction: f64,
+    /// Longest UAV flight (s).
+    pub mission_time_s: f64,
+    /// Geofence exits + no-fly entries.
+    pub safety_events: u32,
+}
+
+/// Mean with a normal 95 % interval half-width.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Interval {
+    /// Mean.
+    pub mean: f64,
+    /// 1.96 · s / √n.
+    pub ci95: f64,
+}
+
+fn interval(values: &[f64]) -> Interval {
+    let v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    let n = v.len() as f64;
+    if v.is_empty() {
+        return Interval {
+            mean: f64::NAN,
+            ci95: f64::NAN,
+        };
+    }
+    let mean = v.iter().sum::<f64>() / n;
+    let var = if v.len() > 1 {
+        v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)
+    } else {
+        0.0
+    };
+    Interval {
+        mean,
+        ci95: 1.96 * (var / n).sqrt(),
+    }
+}
+
+/// One row of `eval_plan.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MethodRow {
+    /// Map set.
+    pub map_set: String,
+    /// Method.
+    pub method: String,
+    /// Missions.
+    pub missions: usize,
+    /// Fraction of missions flown to completion.
+    pub success_rate: Interval,
+    /// Total distance (m).
+    pub distance_m: Interval,
+    /// Minimum true RSS (dBm).
+    pub min_rss_dbm: Interval,
+    /// Outage fraction.
+    pub outage_fraction: Interval,
+    /// Mission time (s).
+    pub mission_time_s: Interval,
+    /// Distance over method 1's, per mission.
+    pub distance_ratio_to_1: Interval,
+    /// Geofence exits + no-fly entries, all missions.
+    pub safety_events: u32,
+}
+
+/// Oracle summary of one map set.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OracleRow {
+    /// Map set.
+    pub map_set: String,
+    /// Best threshold within method 6's flown length (dBm).
+    pub threshold_at_proposed_length_dbm: Interval,
+    /// That threshold minus method 6's minimum RSS (dB; ≥ 0 up to grid effects).
+    pub gap_to_proposed_db: Interval,
+    /// Best threshold within method 1's flown length (dBm).
+    pub threshold_at_distance_length_dbm: Interval,
+}
+
+/// int8 (method 6) against the float actor on the same seeds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ParityRow {
+    /// Map set.
+    pub map_set: String,
+    /// |d_int8 − d_f32| / d_f32 per mission.
+    pub distance_rel_diff: Interval,
+    /// |minRSS_int8 − minRSS_f32| per mission (dB).
+    pub min_rss_abs_diff_db: Interval,
+    /// Float actor's success rate.
+    pub float_success_rate: Interval,
+}
+
+/// Everything `eval-plan` writes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanEvalReport {
+    /// Settings.
+    pub settings: PlanEvalSettings,
+    /// Per map set and method.
+    pub rows: Vec<MethodRow>,
+    /// Oracle per map set.
+    pub oracle: Vec<OracleRow>,
+    /// Parity per map set.
+    pub parity: Vec<ParityRow>,
+    /// Wall time (s).
+    pub elapsed_s: f64,
+}
+
+/// A map to plan missions on.
+struct EvalMap {
+    name: String,
+    truth: RadioMap,
+}
+
+fn procedural_maps(count: usize) -> Vec<EvalMap> {
+    (0..count as u64)
+        .map(|i| {
+            let city = CityMaps::generate(TEST_SEED_BASE + i);
+            EvalMap {
+                name: format!("city {}", TEST_SEED_BASE + i),
+                truth: city.truth,
+            }
+        })
+        .collect()
+}
+
+fn fixture_maps(dir: &Path) -> anyhow::Result<Vec<EvalMap>> {
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("reading {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "npy"))
+        .collect();
+    paths.sort();
+    paths
+        .into_iter()
+        .map(|p| {
+            let truth = crate::radio::npy::load_rss_npy(&p, 8.0)?;
+            anyhow::ensure!(
+                truth.rows() == 64 && truth.cols() == 64,
+                "{}: expected a 64 × 64 map, got {} × {}",
+                p.display(),
+                truth.rows(),
+                truth.cols()
+            );
+            Ok(EvalMap {
+                name: p
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+                truth,
+            })
+        })
+        .collect()
+}
+
+/// The trained float actor and its int8 export, calibrated on its own flights over
+/// validation cities (never the test maps).
+pub fn load_actor(dir: &Path, seed: u64) -> anyhow::Result<(FloatMlp, OwnedActor)> {
+    let path = dir.join("actor_float.json");
+    let mlp: FloatMlp =
+        serde_json::from_slice(&std::fs::read(&path).with_context(|| {
+            format!("reading {} (train with `ckmfly train-sac`)", path.display())
+        })?)
+        .with_context(|| format!("parsing {}", path.display()))?;
+    let pool = ScenarioPool::build(
+        VALIDATION_SEED_BASE..VALIDATION_SEED_BASE + 2,
+        &ScenarioConfig {
+            missions_per_city: 4,
+            ..ScenarioConfig::default()
+        },
+        seed,
+    )?;
+    let mut observations: Vec<[i16; OBS_LEN]> = Vec::new();
+    for (k, s) in pool.scenarios.iter().enumerate() {
+        let run = RunConfig {
+            seed: seed + k as u64,
+            disturbances: Disturbances::NOMINAL,
+            ..RunConfig::default()
+        };
+        let flown = fly(
+            &s.package,
+            &pool.truths[s.city_index],
+            &run,
+            Pilot::Float(&mlp),
+            true,
+        )?;
+        observations.extend(flown.observations_q12);
+    }
+    let actor = quantise_from_rollouts(&mlp, &observations)?;
+    Ok((mlp, actor))
+}
+
+fn routes_of(plan: &MissionPlan) -> Vec<Route> {
+    plan.uavs
+        .iter()
+        .map(|u| Route {
+            depot_m: u.depot_m,
+            waypoints_m: u.targets_m.clone(),
+        })
+        .collect()
+}
+
+fn flights(
+    package: &[u8],
+    truth: &RadioMap,
+    uavs: usize,
+    run: &RunConfig,
+    pilot: Pilot<'_>,
+    trajectories: Option<&mut Vec<Vec<[f64; 2]>>>,
+) -> anyhow::Result<MissionResult> {
+    let truth_map = ckmfly_hil::truth::TruthMap {
+        grid: truth.grid,
+        rss_dbm: truth.rss_dbm.clone(),
+    };
+    let mut result = MissionResult {
+        success: true,
+        distance_m: 0.0,
+        min_rss_dbm: f64::INFINITY,
+        outage_fraction: 0.0,
+        mission_time_s: 0.0,
+        safety_events: 0,
+    };
+    let (mut outage_s, mut total_s) = (0.0, 0.0);
+    let mut paths = Vec::new();
+    for uav in 0..uavs {
+        let flown = fly(
+            package,
+            &truth_map,
+            &RunConfig { uav, ..*run },
+            pilot,
+            false,
+        )?;
+        let s = flown.score;
+        result.success &= s.completed && s.waypoints_captured == s.waypoints_planned;
+        result.distance_m += s.path_length_m;
+        result.min_rss_dbm = result.min_rss_dbm.min(s.min_rss_dbm);
+        outage_s += s.outage_fraction * s.mission_time_s;
+        total_s += s.mission_time_s;
+        result.mission_time_s = result.mission_time_s.max(s.mission_time_s);
+        result.safety_events += s.geofence_exits + s.no_fly_entries;
+        paths.push(flown.trajectory_m);
+    }
+    result.outage_fraction = if total_s > 0.0 {
+        outage_s / total_s
+    } else {
+        0.0
+    };
+    if let Some(t) = trajectories {
+        *t = paths;
+    }
+    Ok(result)
+}
+
+/// Per-mission outcome of every method.
+struct MissionOutcome {
+    results: [MissionResult; 6],
+    float6: MissionResult,
+    oracle_at_6: f64,
+    oracle_at_1: f64,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn evaluate_mission(
+    map: &EvalMap,
+    settings: &PlanEvalSettings,
+    actor: &OwnedActor,
+    mlp: &FloatMlp,
+    mission_seed: u64,
+    figure: Option<&Path>,
+) -> anyhow::Result<MissionOutcome> {
+    let mut rng = ChaCha8Rng::seed_from_u64(mission_seed);
+    let truth = &map.truth;
+    let ckm = noisy_ckm(truth, settings.ckm_noise_db, &mut rng);
+    let size_m = truth.cols() as f64 * truth.grid.cell_x_mm() as f64 / 1000.0;
+    let depots = [
+        nearest_free(&ckm, 30.0, 30.0),
+        nearest_free(&ckm, size_m - 30.0, size_m - 30.0),
+    ];
+    let targets = draw_targets(&ckm, settings.targets, rng.random());
+    anyhow::ensure!(
+        targets.len() == settings.targets,
+        "{}: could not place {} targets",
+        map.name,
+        settings.targets
+    );
+    let options = SolveOptions {
+        time_limit: None,
+        kicks_per_node: 20,
+        seed: mission_seed,
+        ..SolveOptions::default()
+    };
+    let distance_plan = route_mission(
+        &ckm,
+        &depots,
+        &targets,
+        Partition::Kmeans,
+        Objective::Distance,
+        Method::DistanceOnly,
+        &options,
+    )?;
+    let comm_plan = route_mission(
+        &ckm,
+        &depots,
+        &targets,
+        Partition::Kmeans,
+        Objective::DEFAULT,
+        Method::Ils,
+        &options,
+    )?;
+    let fly_ckm: FlyGrid = fly_grid(&ckm);
+    let with_via = |routes: &[Route]| -> anyhow::Result<Vec<Route>> {
+        routes
+            .iter()
+            .map(|r| expand_with_via_points(&fly_ckm, r))
+            .collect()
+    };
+    let distance_routes = routes_of(&distance_plan);
+    let random_routes: Vec<Route> = distance_routes
+        .iter()
+        .map(|r| {
+            let mut w = r.waypoints_m.clone();
+            w.shuffle(&mut rng);
+            Route {
+                depot_m: r.depot_m,
+                waypoints_m: w,
+            }
+        })
+        .collect();
+    let nearest_routes: Vec<Route> = distance_routes
+        .iter()
+        .map(|r| {
+            let mut left = r.waypoints_m.clone();
+            let mut here = r.depot_m;
+            let mut order = Vec::new();
+            while !left.is_empty() {
+                let (k, _) = left
+                    .iter()
+                    .enumerate()
+                    .fold((0, f64::INFINITY), |best, (k, p)| {
+                        let d = (p[0] - here[0]).hypot(p[1] - here[1]);
+                        if d < best.1 { (k, d) } else { best }
+                    });
+                here = left.remove(k);
+                order.push(here);
+            }
+            Route {
+                depot_m: r.depot_m,
+                waypoints_m: order,
+            }
+        })
+        .collect();
+    let cost_routes: Vec<Route> = distance_routes
+        .iter()
+        .map(|r| {
+            Ok(Route {
+                depot_m: r.depot_m,
+                waypoints_m: expand_tour(
+                    &fly_ckm,
+                    &ckm,
+                    LinkCost {
+                        q_min_dbm: settings.q_min_dbm,
+                        ..LinkCost::default()
+                    },
+                    r.depot_m,
+                    &r.waypoints_m,
+                )?,
+            })
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let limits = FlightLimits::default();
+    let quality = QualityRange::default();
+    let package = |routes: &[Route], with_actor: bool| -> anyhow::Result<Vec<u8>> {
+        build_package(
+            &ckm,
+            routes,
+            &limits,
+            &quality,
+            with_actor.then(|| actor.clone()),
+            "eval-plan",
+            mission_seed,
+        )
+        .to_bytes()
+        .map_err(|e| anyhow::anyhow!("encoding package: {e:?}"))
+    };
+    let packages = [
+        package(&with_via(&distance_routes)?, false)?,
+        package(&with_via(&distance_routes)?, true)?,
+        package(&cost_routes, false)?,
+        package(&with_via(&random_routes)?, true)?,
+        package(&with_via(&nearest_routes)?, true)?,
+        package(&with_via(&routes_of(&comm_plan))?, true)?,
+    ];
+    let run = RunConfig {
+        seed: mission_seed,
+        disturbances: Disturbances::at_level(settings.level),
+        outage_threshold_dbm: settings.q_min_dbm as f32,
+        ..RunConfig::default()
+    };
+    let mut trajectories: Vec<Vec<Vec<[f64; 2]>>> = vec![Vec::new(); 6];
+    let mut results = Vec::with_capacity(6);
+    for (k, p) in packages.iter().enumerate() {
+        results.push(flights(
+            p,
+            truth,
+            depots.len(),
+            &run,
+            Pilot::Onboard,
+            Some(&mut trajectories[k]),
+        )?);
+    }
+    let float6 = flights(
+        &packages[5],
+        truth,
+        depots.len(),
+        &run,
+        Pilot::Float(mlp),
+        None,
+    )?;
+    let tours: Vec<([f64; 2], Vec<[f64; 2]>)> = comm_plan
+        .uavs
+        .iter()
+        .map(|u| (u.depot_m, u.targets_m.clone()))
+        .collect();
+    let thresholds: Vec<f64> = (0..=70).map(|k| -125.0 + k as f64).collect();
+    let oracle: Vec<FrontPoint> = front(truth, &tours, &thresholds);
+    if let Some(path) = figure {
+        crate::report::plan_figure::trajectories(path, truth, &trajectories, &targets)?;
+    }
+    let results: [MissionResult; 6] = results
+        .try_into()
+        .map_err(|_| anyhow::anyhow!("six methods"))?;
+    Ok(MissionOutcome {
+        oracle_at_6: best_threshold_within(&oracle, results[5].distance_m),
+        oracle_at_1: best_threshold_within(&oracle, results[0].distance_m),
+        results,
+        float6,
+    })
+}
+
+fn summarise(set: &str, outcomes: &[MissionOutcome]) -> (Vec<MethodRow>, OracleRow, ParityRow) {
+    let rows = (0..6)
+        .map(|m| {
+            let col = |f: &dyn Fn(&MissionResult) -> f64| -> Vec<f64> {
+                outcomes.iter().map(|o| f(&o.results[m])).collect()
+            };
+            MethodRow {
+                map_set: set.into(),
+                method: METHODS[m].into(),
+                missions: outcomes.len(),
+                success_rate: interval(&col(&|r| r.success as u8 as f64)),
+                distance_m: interval(&col(&|r| r.distance_m)),
+                min_rss_dbm: interval(&col(&|r| r.min_rss_dbm)),
+                outage_fraction: interval(&col(&|r| r.outage_fraction)),
+                mission_time_s: interval(&col(&|r| r.mission_time_s)),
+                distance_ratio_to_1: interval(
+                    &outcomes
+                        .iter()
+                        .map(|o| o.results[m].distance_m / o.results[0].distance_m)
+                        .collect::<Vec<_>>(),
+                ),
+                safety_events: outcomes.iter().map(|o| o.results[m].safety_events).sum(),
+            }
+        })
+        .collect();
+    let oracle = OracleRow {
+        map_set: set.into(),
+        threshold_at_proposed_length_dbm: interval(
+            &outcomes.iter().map(|o| o.oracle_at_6).collect::<Vec<_>>(),
+        ),
+        gap_to_proposed_db: interval(
+            &outcomes
+                .iter()
+                .map(|o| o.oracle_at_6 - o.results[5].min_rss_dbm)
+                .collect::<Vec<_>>(),
+        ),
+        threshold_at_distance_length_dbm: interval(
+            &outcomes.iter().map(|o| o.oracle_at_1).collect::<Vec<_>>(),
+        ),
+    };
+    let parity = ParityRow {
+        map_set: set.into(),
+        distance_rel_diff: interval(
+            &outcomes
+                .iter()
+                .map(|o| {
+                    (o.results[5].distance_m - o.float6.distance_m).abs() / o.float6.distance_m
+                })
+                .collect::<Vec<_>>(),
+        ),
+        min_rss_abs_diff_db: interval(
+            &outcomes
+                .iter()
+                .map(|o| (o.results[5].min_rss_dbm - o.float6.min_rss_dbm).abs())
+                .collect::<Vec<_>>(),
+        ),
+        float_success_rate: interval(
+            &outcomes
+                .iter()
+                .map(|o| o.float6.success as u8 as f64)
+                .collect::<Vec<_>>(),
+        ),
+    };
+    (rows, oracle, parity)
+}
+
+fn markdown(report: &PlanEvalReport) -> String {
+    let mut s = String::new();
+    let f = |i: &Interval, d: usize| format!("{:.*} ± {:.*}", d, i.mean, d, i.ci95);
+    s.push_str("| map set | method | missions | success | distance (m) | ratio to 1 | min RSS (dBm) | −MinRSS | outage | time (s) | safety |\n");
+    s.push_str("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    for r in &report.rows {
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {:.1} | {} | {} | {} |\n",
+            r.map_set,
+            r.method,
+            r.missions,
+            f(&r.success_rate, 2),
+            f(&r.distance_m, 0),
+            f(&r.distance_ratio_to_1, 3),
+            f(&r.min_rss_dbm, 1),
+            -r.min_rss_dbm.mean,
+            f(&r.outage_fraction, 3),
+            f(&r.mission_time_s, 0),
+            r.safety_events
+        ));
+    }
+    s.push_str("\n| map set | oracle threshold at method 6's length (dBm) | gap to method 6's min RSS (dB) | oracle threshold at method 1's length (dBm) |\n| --- | --- | --- | --- |\n");
+    for o in &report.oracle {
+        s.push_str(&format!(
+            "| {} | {} | {} | {} |\n",
+            o.map_set,
+            f(&o.threshold_at_proposed_length_dbm, 1),
+            f(&o.gap_to_proposed_db, 1),
+            f(&o.threshold_at_distance_length_dbm, 1)
+        ));
+    }
+    s.push_str("\n| map set | int8 vs f32 distance (rel.) | int8 vs f32 min RSS (dB) | f32 success |\n| --- | --- | --- | --- |\n");
+    for p in &report.parity {
+        s.push_str(&format!(
+            "| {} | {} | {} | {} |\n",
+            p.map_set,
+            f(&p.distance_rel_diff, 4),
+            f(&p.min_rss_abs_diff_db, 2),
+            f(&p.float_success_rate, 2)
+        ));
+    }
+    s
+}
+
+/// Runs the comparison and writes `eval_plan.json`, `eval_plan.md` and the figures.
+pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
+    let started = std::time::Instant::now();
+    std::fs::create_dir_all(&settings.out)
+        .with_context(|| format!("creating {}", settings.out.display()))?;
+    let (mlp, actor) = load_actor(&settings.actor, settings.seed)?;
+    let mut sets: Vec<(String, Vec<(EvalMap, u64)>)> = Vec::new();
+    let procedural = procedural_maps(settings.missions);
+    sets.push((
+        "procedural (held-out)".into(),
+        procedural
+            .into_iter()
+            .enumerate()
+            .map(|(i, m)| (m, settings.seed * 1_000_003 + i as u64))
+            .collect(),
+    ));
+    if settings.fixtures.exists() {
+        let maps = fixture_maps(&settings.fixtures)?;
+        let mut missions = Vec::new();
+        for (i, m) in maps.into_iter().enumerate() {
+            for k in 0..settings.missions_per_fixture {
+                let map = EvalMap {
+                    name: m.name.clone(),
+                    truth: m.truth.clone(),
+                };
+                missions.push((map, settings.seed * 7_000_003 + (i * 100 + k) as u64));
+            }
+        }
+        sets.push(("ray-traced fixtures".into(), missions));
+    }
+    let total: usize = sets.iter().map(|s| s.1.len()).sum();
+    let bar = indicatif::ProgressBar::new(total as u64);
+    let mut report = PlanEvalReport {
+        settings: settings.clone(),
+        rows: Vec::new(),
+        oracle: Vec::new(),
+        parity: Vec::new(),
+        elapsed_s: 0.0,
+    };
+    for (set_index, (name, missions)) in sets.iter().enumerate() {
+        let mut outcomes = Vec::new();
+        for (k, (map, seed)) in missions.iter().enumerate() {
+            let figure =
+                (k == 0).then(|| settings.out.join(format!("trajectories_{set_index}.png")));
+            outcomes.push(
+                evaluate_mission(map, settings, &actor, &mlp, *seed, figure.as_deref())
+                    .with_context(|| format!("{name}: mission {k} on {}", map.name))?,
+            );
+            bar.inc(1);
+        }
+        let (rows, oracle, parity) = summarise(name, &outcomes);
+        report.rows.extend(rows);
+        report.oracle.push(oracle);
+        report.parity.push(parity);
+    }
+    bar.finish();
+    report.elapsed_s = started.elapsed().as_secs_f64();
+    write_atomic(
+        &settings.out.join("eval_plan.json"),
+        serde_json::to_string_pretty(&report)?.as_bytes(),
+    )?;
+    write_atomic(
+        &settings.out.join("eval_plan.md"),
+        markdown(&report).as_bytes(),
+    )?;
+    crate::report::plan_figure::bars(&settings.out.join("bars.png"), &report.rows)?;
+    let curve = settings.actor.join("learning_curve.png");
+    if curve.exists() {
+        std::fs::copy(&curve, settings.out.join("learning_curve.png"))
+            .context("copying the learning curve")?;
+    }
+    Ok(report)
+}

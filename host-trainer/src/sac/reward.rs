@@ -1,0 +1,156 @@
+//! The paper's reward, per control tick:
+//! r = λ1·Δd_prog − λ2·max(0, q_min − q_t) − λ3·‖a‖ + bonus on capture,
+//! with Δd_prog the true distance gained toward the current goal (m), q_t the true RSS at the
+//! true position (dBm; a no-fly or unknown cell counts as [`NO_FLY_RSS_DBM`]) and a the
+//! normalised action the actor asked for.
+
+use serde::{Deserialize, Serialize};
+
+/// RSS charged in a no-fly or unknown cell (dBm).
+pub const NO_FLY_RSS_DBM: f64 = -150.0;
+
+/// Reward weights (the `--reward` config file).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RewardConfig {
+    /// λ1: reward per metre of progress toward the goal.
+    pub progress_per_m: f64,
+    /// λ2: penalty per dB below q_min, per tick.
+    pub link_penalty_per_db: f64,
+    /// q_min (dBm).
+    pub q_min_dbm: f64,
+    /// λ3: penalty per unit of normalised action norm, per tick.
+    pub effort_penalty: f64,
+    /// Bonus per captured waypoint (and for reaching the depot).
+    pub capture_bonus: f64,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        RewardConfig {
+            progress_per_m: 1.0,
+            link_penalty_per_db: 0.05,
+            q_min_dbm: -95.0,
+            effort_penalty: 0.02,
+            capture_bonus: 5.0,
+        }
+    }
+}
+
+/// The reward terms of one tick, kept apart for logging and tests.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RewardTerms {
+    /// λ1·Δd_prog.
+    pub progress: f64,
+    /// −λ2·max(0, q_min − q_t).
+    pub link: f64,
+    /// −λ3·‖a‖.
+    pub effort: f64,
+    /// Capture bonus.
+    pub capture: f64,
+}
+
+impl RewardTerms {
+    /// Sum of the terms.
+    pub fn total(&self) -> f64 {
+        self.progress + self.link + self.effort + self.capture
+    }
+}
+
+impl RewardConfig {
+    /// Loads a JSON reward file; unknown fields and non-finite weights are errors.
+    pub fn load(path: &std::path::Path) -> anyhow::Result<Self> {
+        use anyhow::Context;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading reward config {}", path.display()))?;
+        let config: RewardConfig = serde_json::from_str(&text)
+            .with_context(|| format!("reward config {}", path.display()))?;
+        let fields = [
+            ("progress_per_m", config.progress_per_m),
+            ("link_penalty_per_db", config.link_penalty_per_db),
+            ("q_min_dbm", config.q_min_dbm),
+            ("effort_penalty", config.effort_penalty),
+            ("capture_bonus", config.capture_bonus),
+        ];
+        for (name, value) in fields {
+            anyhow::ensure!(
+                value.is_finite(),
+                "{}: {name} is not finite",
+                path.display()
+            );
+        }
+        Ok(config)
+    }
+
+    /// Terms of one tick: `distance_before_m` / `distance_after_m` to the tick's goal,
+    /// `rss_dbm` at the true position after the tick (`None` = no-fly), `action` the actor's
+    /// normalised action, `captures` waypoints (or the depot) reached at the tick's end.
+    pub fn terms(
+        &self,
+        distance_before_m: f64,
+        distance_after_m: f64,
+        rss_dbm: Option<f64>,
+        action: [f32; 2],
+        captures: u32,
+    ) -> RewardTerms {
+        let q = rss_dbm.unwrap_or(NO_FLY_RSS_DBM);
+        let norm = ((action[0] as f64).powi(2) + (action[1] as f64).powi(2)).sqrt();
+        RewardTerms {
+            progress: self.progress_per_m * (distance_before_m - distance_after_m),
+            link: -self.link_penalty_per_db * (self.q_min_dbm - q).max(0.0),
+            effort: -self.effort_penalty * norm,
+            capture: self.capture_bonus * captures as f64,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_term_by_hand() {
+        let config = RewardConfig {
+            progress_per_m: 2.0,
+            link_penalty_per_db: 0.1,
+            q_min_dbm: -90.0,
+            effort_penalty: 0.5,
+            capture_bonus: 7.0,
+        };
+        // 0.4 m closer, 6 dB under q_min, action (0.6, 0.8) of norm 1, one capture.
+        let t = config.terms(10.0, 9.6, Some(-96.0), [0.6, 0.8], 1);
+        assert!((t.progress - 0.8).abs() < 1e-12);
+        assert!((t.link + 0.6).abs() < 1e-12);
+        assert!((t.effort + 0.5).abs() < 1e-6);
+        assert_eq!(t.capture, 7.0);
+        assert!((t.total() - (0.8 - 0.6 - 0.5 + 7.0)).abs() < 1e-6);
+        // Above q_min: no link term; moving away: negative progress; no-fly: charged at −150.
+        let t = config.terms(5.0, 5.5, Some(-80.0), [0.0, 0.0], 0);
+        assert_eq!(t.link, 0.0);
+        assert!((t.progress + 1.0).abs() < 1e-12);
+        let t = config.terms(5.0, 5.0, None, [0.0, 0.0], 0);
+        assert!((t.link + 6.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn config_file_rejects_unknown_and_non_finite() {
+        let dir = std::env::temp_dir().join(format!("ckmfly-reward-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("r.json");
+        std::fs::write(
+            &path,
+            serde_json::to_string(&RewardConfig::default()).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(RewardConfig::load(&path).unwrap(), RewardConfig::default());
+        std::fs::write(&path, r#"{"progress_per_m":1,"link_penalty_per_db":0.05,"q_min_dbm":-95,"effort_penalty":0.02,"capture_bonus":5,"extra":1}"#).unwrap();
+        assert!(
+            RewardConfig::load(&path)
+                .unwrap_err()
+                .to_string()
+                .contains("r.json")
+        );
+        std::fs::write(&path, r#"{"progress_per_m":1e999,"link_penalty_per_db":0.05,"q_min_dbm":-95,"effort_penalty":0.02,"capture_bonus":5}"#).unwrap();
+        assert!(RewardConfig::load(&path).is_err());
+    }
+}
