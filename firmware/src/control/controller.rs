@@ -36,6 +36,11 @@ pub struct ControllerConfig {
     pub position_gain_q12: i32,
     /// Fallback inner loop and braking: acceleration per velocity error (1/s, Q12).
     pub velocity_gain_q12: i32,
+    /// The actor decides every this many control ticks and its action is held in between
+    /// (guard, limits, capture and watchdogs still run every tick); a new leg decides at once.
+    /// At 20 Hz one tick changes the velocity by 0.15 m/s at most, too little for SAC's critic
+    /// to tell actions apart; four ticks (5 Hz) is what the shipped actor was trained at.
+    pub actor_period_ticks: u8,
 }
 
 impl Default for ControllerConfig {
@@ -51,6 +56,7 @@ impl Default for ControllerConfig {
             // 0.5 /s and 2 /s: a critically damped cascade (inner four times the outer).
             position_gain_q12: Q12_ONE / 2,
             velocity_gain_q12: 2 * Q12_ONE,
+            actor_period_ticks: 4,
         }
     }
 }
@@ -132,6 +138,8 @@ pub struct Controller<'a> {
     leg_started: bool,
     leg_fallback: bool,
     external_actor: bool,
+    held_action_q15: Option<[i16; 2]>,
+    ticks_since_decision: u8,
 }
 
 fn scale_q12(value: i64, gain_q12: i32) -> i64 {
@@ -168,6 +176,8 @@ impl<'a> Controller<'a> {
             leg_started: false,
             leg_fallback: false,
             external_actor: false,
+            held_action_q15: None,
+            ticks_since_decision: 0,
         })
     }
 
@@ -199,6 +209,7 @@ impl<'a> Controller<'a> {
     fn start_leg(&mut self) {
         self.leg_started = false;
         self.leg_fallback = false;
+        self.held_action_q15 = None;
     }
 
     /// Cascaded P law toward `goal`: speed ≤ ξ_max and ≤ √(2·a_max·d) so it arrives without
@@ -375,6 +386,13 @@ impl<'a> Controller<'a> {
         let flying = matches!(self.phase, Phase::Transit | Phase::Return);
         let has_actor = self.actor.is_some() || self.external_actor;
         if flying && has_actor && !self.leg_fallback {
+            // Between decisions the held action flies (through the guard and limits).
+            if let Some(held) = self.held_action_q15
+                && self.ticks_since_decision.saturating_add(1) < self.config.actor_period_ticks
+            {
+                self.ticks_since_decision = self.ticks_since_decision.saturating_add(1);
+                return StepRequest::Ready(self.command(&request, Some(held)));
+            }
             let observation_q12 = observation::build(
                 &ObservationInputs {
                     position_mm: p,
@@ -393,13 +411,22 @@ impl<'a> Controller<'a> {
         }
     }
 
-    /// Second half of a step: the actor's action (Q15, [−1, 1] of a_max per axis), or `None`
-    /// for the proportional law, through the no-fly guard and the envelope.
+    /// Second half of a step: the actor's decision (Q15, [−1, 1] of a_max per axis, held for
+    /// [`ControllerConfig::actor_period_ticks`]), or `None` for the proportional law, through
+    /// the no-fly guard and the envelope.
     pub fn finish_step(
         &mut self,
         request: &ActionRequest,
         action_q15: Option<[i16; 2]>,
     ) -> Command {
+        if action_q15.is_some() {
+            self.held_action_q15 = action_q15;
+            self.ticks_since_decision = 0;
+        }
+        self.command(request, action_q15)
+    }
+
+    fn command(&self, request: &ActionRequest, action_q15: Option<[i16; 2]>) -> Command {
         let (p, v, goal) = (request.position_mm, request.velocity_mm_s, request.goal_mm);
         let a_max = self.plan.accel_max_mm_s2 as i64;
         let (raw, mode) = match (self.phase, action_q15) {
@@ -448,8 +475,9 @@ impl<'a> Controller<'a> {
         for (v, a) in self.velocity_estimate_mm_s.iter_mut().zip(accel) {
             *v = clamp_i32(*v as i64 + div_i64(a as i64 * period_us as i64, 1_000_000));
         }
-        // Time spent holding is not a lack of progress.
+        // Time spent holding is not a lack of progress; the actor decides afresh after it.
         self.best_distance_time_us = now_us;
+        self.held_action_q15 = None;
         Command {
             accel_mm_s2: accel,
             mode: Mode::Hold,

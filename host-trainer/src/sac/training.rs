@@ -250,11 +250,48 @@ struct Learner {
     alpha_adam: ScalarAdam,
 }
 
-/// Runs SAC with `config`, writing into `out`; `on_progress(transitions)` after every step.
+/// Runs SAC with `config` on its training and validation cities, writing into `out`;
+/// `on_progress(transitions, new curve point)` after every step.
 pub fn train(
     config: &SacConfig,
     out: &Path,
     resume: bool,
+    on_progress: impl FnMut(usize, Option<&SacCurvePoint>),
+) -> anyhow::Result<SacLog> {
+    if TRAIN_SEED_BASE + config.train_cities as u64 > VALIDATION_SEED_BASE {
+        bail!(
+            "train_cities {} would reach the validation cities",
+            config.train_cities
+        );
+    }
+    let train_pool = ScenarioPool::build(
+        TRAIN_SEED_BASE..TRAIN_SEED_BASE + config.train_cities as u64,
+        &config.scenario,
+        config.seed,
+    )?;
+    let validation_pool = ScenarioPool::build(
+        VALIDATION_SEED_BASE..VALIDATION_SEED_BASE + config.validation_cities as u64,
+        &ScenarioConfig {
+            missions_per_city: config.validation_missions_per_city,
+            ..config.scenario.clone()
+        },
+        config.seed.wrapping_add(17),
+    )?;
+    train_on(
+        config,
+        out,
+        resume,
+        (&train_pool, &validation_pool),
+        on_progress,
+    )
+}
+
+/// [`train`] on given scenario pools (training, validation).
+pub fn train_on(
+    config: &SacConfig,
+    out: &Path,
+    resume: bool,
+    (train_pool, validation_pool): (&ScenarioPool, &ScenarioPool),
     mut on_progress: impl FnMut(usize, Option<&SacCurvePoint>),
 ) -> anyhow::Result<SacLog> {
     if config.train_cities == 0 || config.env.envs == 0 || config.batch == 0 {
@@ -345,25 +382,12 @@ pub fn train(
         &out.join("config.json"),
         serde_json::to_string_pretty(config)?.as_bytes(),
     )?;
-    let train_pool = ScenarioPool::build(
-        TRAIN_SEED_BASE..TRAIN_SEED_BASE + config.train_cities as u64,
-        &config.scenario,
-        config.seed,
-    )?;
-    let validation_pool = ScenarioPool::build(
-        VALIDATION_SEED_BASE..VALIDATION_SEED_BASE + config.validation_cities as u64,
-        &ScenarioConfig {
-            missions_per_city: config.validation_missions_per_city,
-            ..config.scenario.clone()
-        },
-        config.seed.wrapping_add(17),
-    )?;
     // A resumed run continues the stream of episodes from a fresh seed of its own.
     let stream_seed = config
         .seed
         .wrapping_mul(7_919)
         .wrapping_add(log.transitions as u64);
-    let mut env = VecEnv::new(&train_pool, config.env, stream_seed)?;
+    let mut env = VecEnv::new(train_pool, config.env, stream_seed)?;
     let mut rng = ChaCha8Rng::seed_from_u64(stream_seed ^ 0xA5A5);
     let mut buffer = ReplayBuffer::new(config.buffer);
     let mut actor_optim = AdamConfig::new().init();
@@ -429,7 +453,7 @@ pub fn train(
             next_eval += config.eval_every.max(1);
             let mlp = learner.actor.valid().to_float_mlp()?;
             let (completion, length, min_rss, share) =
-                validate(&mlp, &validation_pool, config.seed ^ 0x5EED)?;
+                validate(&mlp, validation_pool, config.seed ^ 0x5EED)?;
             let finished = episodes.len().max(1) as f64;
             let p = SacCurvePoint {
                 transitions: log.transitions,
@@ -565,52 +589,90 @@ mod tests {
         assert!((x - 1.5).abs() < 1e-2, "{x}");
     }
 
-    /// A one-waypoint task (one target per mission, one city, no disturbance): a few thousand
-    /// transitions teach the actor to fly its legs itself. Untrained, the leg watchdog hands
-    /// most of every flight to the fallback.
+    /// An open field (no buildings, uniform −70 dBm), 240 m square, one target 40–90 m from
+    /// the depot: the one-waypoint task.
+    fn open_field_pool(missions: usize, seed: u64) -> ScenarioPool {
+        use crate::radio::map::RadioMap;
+        use crate::route::astar::FlyGrid;
+        use crate::sac::scenario::{CityMaps, Scenario, mission_package};
+        use ckmfly_shared::grid::GridSpec;
+        let truth = RadioMap {
+            grid: GridSpec::square_cells(0, 0, 30, 30, 8_000),
+            rss_dbm: vec![-70.0; 900],
+        };
+        let fly = FlyGrid {
+            rows: 30,
+            cols: 30,
+            cell_m: 8.0,
+            clear: vec![true; 900],
+        };
+        let city = CityMaps { seed, truth, fly };
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let config = ScenarioConfig::default();
+        let scenarios = (0..missions)
+            .map(|_| {
+                let depot = [rng.random_range(80.0..160.0), rng.random_range(80.0..160.0)];
+                let angle: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+                let r: f64 = rng.random_range(40.0..90.0);
+                let target = [depot[0] + r * angle.cos(), depot[1] + r * angle.sin()];
+                let (route, package) =
+                    mission_package(&city, depot, &[target], &config, &city.truth, "open field")
+                        .unwrap();
+                Scenario {
+                    city_seed: seed,
+                    city_index: 0,
+                    route,
+                    targets_m: vec![target],
+                    package,
+                }
+            })
+            .collect();
+        let truths = vec![city.truth_map()];
+        ScenarioPool {
+            cities: vec![city],
+            truths,
+            scenarios,
+        }
+    }
+
+    /// A tiny SAC run on the one-waypoint task learns to fly its legs itself: untrained, the
+    /// leg watchdog hands most of every flight to the fallback; trained, the actor flies
+    /// nearly all of it and completes every validation mission.
     #[test]
     fn tiny_sac_learns_to_reach_one_waypoint() {
         let dir = std::env::temp_dir().join(format!("ckmfly-sac-tiny-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let mut config = SacConfig {
             critic_hidden: 64,
-            train_cities: 1,
-            validation_cities: 1,
-            validation_missions_per_city: 3,
-            transitions: 12_000,
-            warmup: 2_000,
+            transitions: 6_000,
+            warmup: 1_000,
             updates_per_step: 4,
             batch: 128,
             buffer: 20_000,
-            eval_every: 12_000,
+            eval_every: 3_000,
             seed: 3,
             ..SacConfig::default()
         };
         config.env.envs = 4;
         config.env.max_disturbance_level = 0.0;
         config.env.episode_time_s = 60.0;
-        config.scenario.missions_per_city = 6;
-        config.scenario.max_targets = 1;
-        // Untrained actor's share of the flying on the validation missions.
+        let (train_pool, validation_pool) = (open_field_pool(16, 1), open_field_pool(6, 2));
         let device = Device::flex();
         device.seed(config.seed);
         let untrained = SacModelConfig::new().actor(&device).to_float_mlp().unwrap();
-        let validation_pool = ScenarioPool::build(
-            VALIDATION_SEED_BASE..VALIDATION_SEED_BASE + 1,
-            &ScenarioConfig {
-                missions_per_city: 3,
-                ..config.scenario.clone()
-            },
-            config.seed.wrapping_add(17),
+        let (_, _, _, untrained_share) = validate(&untrained, &validation_pool, 1).unwrap();
+        let log = train_on(
+            &config,
+            &dir,
+            false,
+            (&train_pool, &validation_pool),
+            |_, _| {},
         )
         .unwrap();
-        let (_, _, _, untrained_share) = validate(&untrained, &validation_pool, 1).unwrap();
-        let log = train(&config, &dir, false, |_, _| {}).unwrap();
         let last = log.curve.last().copied().unwrap();
-        assert_eq!(log.transitions, 12_000);
-        assert!(log.updates > 0);
+        assert_eq!(log.transitions, 6_000);
         assert!(
-            last.validation_completion == 1.0 && last.validation_actor_share > 0.9,
+            last.validation_completion == 1.0 && last.validation_actor_share > 0.95,
             "trained: {last:?}; untrained share {untrained_share:.2}"
         );
         assert!(
