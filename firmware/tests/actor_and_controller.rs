@@ -206,3 +206,36 @@ proptest::proptest! {
         }
     }
 }
+
+#[test]
+fn actor_decides_every_period_and_holds_its_action_in_between() {
+    use ckmfly_firmware::StepRequest;
+    let bytes = common::package(None).to_bytes().unwrap();
+    let package = parse(&bytes).unwrap();
+    let config = ControllerConfig::default();
+    let period = config.actor_period_ticks as u64;
+    assert!(period > 1);
+    let mut controller = Controller::with_external_actor(&package, 0, config).unwrap();
+    let mut decisions = Vec::new();
+    let mut commands = Vec::new();
+    for tick in 0..3 * period {
+        let s = sensors(tick * 50_000, [50.0, 50.0], [0.0, 0.0]);
+        let command = match controller.begin_step(&s) {
+            StepRequest::Action(request) => {
+                decisions.push(tick);
+                // A different action at every decision: the held ticks must repeat it.
+                let a = (tick as i16 + 1) * 1000;
+                controller.finish_step(&request, Some([a, 0]))
+            }
+            StepRequest::Ready(command) => command,
+        };
+        assert_eq!(command.mode, Mode::Actor);
+        commands.push(command.accel_mm_s2[0]);
+    }
+    assert_eq!(decisions, vec![0, period, 2 * period]);
+    for (tick, a) in commands.iter().enumerate() {
+        let decided_at = tick as u64 / period * period;
+        assert_eq!(*a, commands[decided_at as usize], "tick {tick}");
+    }
+    assert_ne!(commands[0], commands[period as usize]);
+}

@@ -653,6 +653,20 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
     std::fs::create_dir_all(&settings.out)
         .with_context(|| format!("creating {}", settings.out.display()))?;
     let (mlp, actor) = load_actor(&settings.actor, settings.seed)?;
+    // The demo mission with the trained int8 actor, for `ckmfly-hil campaign`.
+    let demo = crate::export::demo::build()?;
+    let demo_package = build_package(
+        &demo.truth,
+        &demo.routes,
+        &FlightLimits::default(),
+        &QualityRange::default(),
+        Some(actor.clone()),
+        "demo mission with the trained SAC actor (eval-plan)",
+        crate::export::demo::DEMO_CITY_SEED,
+    )
+    .to_bytes()
+    .map_err(|e| anyhow::anyhow!("encoding the demo package: {e:?}"))?;
+    write_atomic(&settings.out.join("demo_sac.ckmf"), &demo_package)?;
     let mut sets: Vec<(String, Vec<(EvalMap, u64)>)> = Vec::new();
     let procedural = procedural_maps(settings.missions);
     sets.push((
@@ -687,6 +701,9 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
         elapsed_s: 0.0,
     };
     for (set_index, (name, missions)) in sets.iter().enumerate() {
+        if missions.is_empty() {
+            continue;
+        }
         let mut outcomes = Vec::new();
         for (k, (map, seed)) in missions.iter().enumerate() {
             let figure =
@@ -719,4 +736,68 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
             .context("copying the learning curve")?;
     }
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The whole comparison at a tiny size, with an untrained actor: every method flies, the
+    /// fallback methods stay safe, the oracle is feasible, every file is written.
+    #[test]
+    fn tiny_comparison_runs_end_to_end() {
+        let dir = std::env::temp_dir().join(format!("ckmfly-eval-plan-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("actor")).unwrap();
+        let mlp = FloatMlp::random(&[OBS_LEN, 16, 16, 2], 2);
+        std::fs::write(
+            dir.join("actor/actor_float.json"),
+            serde_json::to_string(&mlp).unwrap(),
+        )
+        .unwrap();
+        let settings = PlanEvalSettings {
+            missions: 1,
+            fixtures: dir.join("no-fixtures"),
+            missions_per_fixture: 1,
+            targets: 4,
+            actor: dir.join("actor"),
+            level: 0.5,
+            q_min_dbm: -95.0,
+            ckm_noise_db: 2.0,
+            seed: 5,
+            out: dir.join("out"),
+        };
+        let report = run(&settings).unwrap();
+        assert_eq!(report.rows.len(), 6);
+        for row in &report.rows {
+            assert_eq!(row.missions, 1);
+            assert!(row.distance_m.mean > 100.0, "{row:?}");
+        }
+        // The fallback methods (1, 3) complete the mission and never leave the safe set.
+        for k in [0, 2] {
+            assert_eq!(
+                report.rows[k].success_rate.mean, 1.0,
+                "{:?}",
+                report.rows[k]
+            );
+            assert_eq!(report.rows[k].safety_events, 0);
+        }
+        assert!((report.rows[0].distance_ratio_to_1.mean - 1.0).abs() < 1e-12);
+        assert!(
+            report.oracle[0]
+                .threshold_at_distance_length_dbm
+                .mean
+                .is_finite()
+        );
+        for file in [
+            "eval_plan.json",
+            "eval_plan.md",
+            "bars.png",
+            "trajectories_0.png",
+            "demo_sac.ckmf",
+        ] {
+            assert!(settings.out.join(file).exists(), "{file} missing");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

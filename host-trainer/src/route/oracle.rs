@@ -4,6 +4,9 @@
 //! A threshold is feasible when every depot and target cell passes it and each UAV's nodes are
 //! connected through passing cells; its total length is the sum of the UAVs' optimal tours
 //! (Held-Karp up to 14 nodes, otherwise the long ILS) on the shortest-path distances.
+//! 8-connected paths overstate straight flight by up to 8 %, so each pair's path is then
+//! shortened by line of sight (a segment is kept when every cell its supercover touches
+//! passes), from the true end points: the lengths are those of flyable any-angle paths.
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -14,6 +17,7 @@ use crate::radio::map::RadioMap;
 use crate::route::graph::MissionGraph;
 use crate::route::objective::{Objective, TourCost};
 use crate::route::plan::{Method, SolveOptions, solve};
+use crate::route::supercover::supercover;
 
 /// One point of the front.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -24,8 +28,15 @@ pub struct FrontPoint {
     pub length_m: f64,
 }
 
-/// Shortest path lengths (m) from `source` to every cell through `pass` cells.
-fn dijkstra(pass: &[bool], rows: usize, cols: usize, cell_m: f64, source: usize) -> Vec<f64> {
+/// Shortest path lengths (m) from `source` to every cell through `pass` cells, and each
+/// cell's parent on its path (`usize::MAX` for the source and unreached cells).
+fn dijkstra(
+    pass: &[bool],
+    rows: usize,
+    cols: usize,
+    cell_m: f64,
+    source: usize,
+) -> (Vec<f64>, Vec<usize>) {
     #[derive(PartialEq)]
     struct Node(f64, usize);
     impl Eq for Node {}
@@ -40,8 +51,9 @@ fn dijkstra(pass: &[bool], rows: usize, cols: usize, cell_m: f64, source: usize)
         }
     }
     let mut dist = vec![f64::INFINITY; rows * cols];
+    let mut parent = vec![usize::MAX; rows * cols];
     if !pass[source] {
-        return dist;
+        return (dist, parent);
     }
     dist[source] = 0.0;
     let mut open = BinaryHeap::from([Node(0.0, source)]);
@@ -75,12 +87,71 @@ fn dijkstra(pass: &[bool], rows: usize, cols: usize, cell_m: f64, source: usize)
                 } * cell_m;
                 if d + step < dist[n] {
                     dist[n] = d + step;
+                    parent[n] = i;
                     open.push(Node(d + step, n));
                 }
             }
         }
     }
-    dist
+    (dist, parent)
+}
+
+/// Length of the path to `target` in the tree, shortened by line of sight through `pass`
+/// cells, between the true end points `from_m` and `to_m`.
+#[allow(clippy::too_many_arguments)]
+fn shortened_length(
+    pass: &[bool],
+    rows: usize,
+    cols: usize,
+    cell_m: f64,
+    parent: &[usize],
+    target: usize,
+    from_m: [f64; 2],
+    to_m: [f64; 2],
+) -> f64 {
+    let mut cells = vec![target];
+    while let Some(&p) = parent.get(*cells.last().unwrap_or(&usize::MAX)) {
+        if p == usize::MAX {
+            break;
+        }
+        cells.push(p);
+    }
+    cells.reverse();
+    let mut points: Vec<[f64; 2]> = cells
+        .iter()
+        .map(|&i| {
+            [
+                ((i % cols) as f64 + 0.5) * cell_m,
+                ((i / cols) as f64 + 0.5) * cell_m,
+            ]
+        })
+        .collect();
+    if let Some(first) = points.first_mut() {
+        *first = from_m;
+    }
+    if let Some(last) = points.last_mut() {
+        *last = to_m;
+    }
+    let clear = |a: [f64; 2], b: [f64; 2]| {
+        supercover(
+            [a[0] / cell_m, a[1] / cell_m],
+            [b[0] / cell_m, b[1] / cell_m],
+            rows,
+            cols,
+        )
+        .into_iter()
+        .all(|(r, c)| pass[r * cols + c])
+    };
+    let (mut length, mut i) = (0.0, 0);
+    while i + 1 < points.len() {
+        let mut j = points.len() - 1;
+        while j > i + 1 && !clear(points[i], points[j]) {
+            j -= 1;
+        }
+        length += (points[j][0] - points[i][0]).hypot(points[j][1] - points[i][1]);
+        i = j;
+    }
+    length
 }
 
 fn cell_index(map: &RadioMap, p_m: [f64; 2], cell_m: f64) -> usize {
@@ -114,20 +185,26 @@ pub fn length_at(truth: &RadioMap, tours: &[([f64; 2], Vec<[f64; 2]>)], q_dbm: f
         }
         let n = points.len();
         let mut dist = vec![0.0; n * n];
+        let (rows, cols) = (truth.rows(), truth.cols());
         for i in 0..n {
-            let from = dijkstra(&pass, truth.rows(), truth.cols(), cell_m, cells[i]);
+            let (from, parent) = dijkstra(&pass, rows, cols, cell_m, cells[i]);
             for j in 0..n {
-                let d = from[cells[j]];
-                if !d.is_finite() {
+                if !from[cells[j]].is_finite() {
                     return None;
                 }
-                dist[i * n + j] = d;
+                dist[i * n + j] = if i == j {
+                    0.0
+                } else {
+                    shortened_length(
+                        &pass, rows, cols, cell_m, &parent, cells[j], points[i], points[j],
+                    )
+                };
             }
         }
-        // Symmetrise (Dijkstra is symmetric up to rounding).
+        // Symmetrise (the shortening depends on the direction it runs).
         for i in 0..n {
             for j in 0..i {
-                let d = 0.5 * (dist[i * n + j] + dist[j * n + i]);
+                let d = dist[i * n + j].min(dist[j * n + i]);
                 dist[i * n + j] = d;
                 dist[j * n + i] = d;
             }
@@ -197,12 +274,21 @@ mod tests {
         let tours = vec![([1.5, 1.5], vec![[8.5, 1.5]])];
         // q ≤ −100: straight there and back, 2 × 7 m.
         assert!((length_at(&map, &tours, -100.0).unwrap() - 14.0).abs() < 1e-9);
-        // q = −80: round the wall through (row 8, column 5), entered and left straight (no
-        // corner cutting past the wall's end): (1,1) → (8,4) is 3 diagonals + 4, then 2
-        // straight to (8,6), then (8,6) → (1,8) is 2 diagonals + 5: 5√2 + 11 per leg.
+        // q = −80: round the wall's end. The any-angle optimum bends at the corner cell
+        // (row 8, column 5) that every segment must keep clear of: its supercover may not touch
+        // row 7, column 5. The shortened path is at most the 8-connected one (5√2 + 11 per
+        // leg) and at least the two straight pieces to the corner point (5.0, 8.0).
         let around = length_at(&map, &tours, -80.0).unwrap();
-        let leg = 5.0 * std::f64::consts::SQRT_2 + 11.0;
-        assert!((around - 2.0 * leg).abs() < 1e-9, "{around}");
+        let grid_leg = 5.0 * std::f64::consts::SQRT_2 + 11.0;
+        let taut_leg = 2.0 * (3.5f64.hypot(6.5));
+        assert!(
+            around <= 2.0 * grid_leg + 1e-9 && around >= 2.0 * taut_leg - 1e-9,
+            "{around}"
+        );
+        assert!(
+            around < 2.0 * grid_leg - 1.0,
+            "line of sight shortens the grid path: {around}"
+        );
         // Above every cell: infeasible.
         assert!(length_at(&map, &tours, -50.0).is_none());
         let f = front(&map, &tours, &[-100.0, -80.0, -50.0]);

@@ -224,8 +224,7 @@ impl<'a> VecEnv<'a> {
     pub fn step(&mut self, actions: &[[f32; 2]]) -> anyhow::Result<Vec<Transition>> {
         anyhow::ensure!(actions.len() == self.slots.len(), "one action per slot");
         let mut out = Vec::with_capacity(self.slots.len());
-        for k in 0..self.slots.len() {
-            let action = actions[k];
+        for (k, &action) in actions.iter().enumerate() {
             let slot = &mut self.slots[k];
             let Some((sensors, request)) = slot.pending.take() else {
                 anyhow::bail!("slot {k} has no pending observation");
