@@ -170,8 +170,11 @@ pub struct MethodRow {
 pub struct OracleRow {
     /// Map set.
     pub map_set: String,
-    /// Best threshold within method 6's flown length (dBm).
+    /// Best threshold within method 6's flown length plus the capture slack (dBm), over the
+    /// missions where the front reaches that length.
     pub threshold_at_proposed_length_dbm: Interval,
+    /// Fraction of missions where it does.
+    pub defined_fraction: f64,
     /// That threshold minus method 6's minimum RSS (dB; ≥ 0 up to grid effects).
     pub gap_to_proposed_db: Interval,
     /// Best threshold within method 1's flown length (dBm).
@@ -351,6 +354,40 @@ fn flights(
     Ok(result)
 }
 
+/// Cells of the largest 4-connected region of clear cells.
+fn largest_region(fly: &FlyGrid) -> Vec<bool> {
+    let (rows, cols) = (fly.rows, fly.cols);
+    let mut label = vec![usize::MAX; rows * cols];
+    let mut best = (0usize, usize::MAX);
+    for start in 0..rows * cols {
+        if !fly.clear[start] || label[start] != usize::MAX {
+            continue;
+        }
+        let mut stack = vec![start];
+        label[start] = start;
+        let mut size = 0;
+        while let Some(i) = stack.pop() {
+            size += 1;
+            let (r, c) = ((i / cols) as isize, (i % cols) as isize);
+            for (dr, dc) in [(-1, 0), (1, 0), (0, -1), (0, 1)] {
+                let (nr, nc) = (r + dr, c + dc);
+                if nr < 0 || nc < 0 || nr >= rows as isize || nc >= cols as isize {
+                    continue;
+                }
+                let n = nr as usize * cols + nc as usize;
+                if fly.clear[n] && label[n] == usize::MAX {
+                    label[n] = start;
+                    stack.push(n);
+                }
+            }
+        }
+        if size > best.0 {
+            best = (size, start);
+        }
+    }
+    label.iter().map(|&l| l == best.1).collect()
+}
+
 /// Per-mission outcome of every method.
 struct MissionOutcome {
     results: [MissionResult; 6],
@@ -372,42 +409,69 @@ fn evaluate_mission(
     let truth = &map.truth;
     let ckm = noisy_ckm(truth, settings.ckm_noise_db, &mut rng);
     let size_m = truth.cols() as f64 * truth.grid.cell_x_mm() as f64 / 1000.0;
+    // Depots and targets on the largest connected region the leg planner can fly (fixture maps
+    // at 25 m have walled-in pockets).
+    let reachable = largest_region(&fly_grid(&ckm));
+    let drawable = RadioMap {
+        grid: ckm.grid,
+        rss_dbm: ckm
+            .rss_dbm
+            .iter()
+            .zip(&reachable)
+            .map(|(&v, &ok)| if ok { v } else { f32::NAN })
+            .collect(),
+    };
     let depots = [
-        nearest_free(&ckm, 30.0, 30.0),
-        nearest_free(&ckm, size_m - 30.0, size_m - 30.0),
+        nearest_free(&drawable, 30.0, 30.0),
+        nearest_free(&drawable, size_m - 30.0, size_m - 30.0),
     ];
-    let targets = draw_targets(&ckm, settings.targets, rng.random());
-    anyhow::ensure!(
-        targets.len() == settings.targets,
-        "{}: could not place {} targets",
-        map.name,
-        settings.targets
-    );
+    let fly_ckm: FlyGrid = fly_grid(&ckm);
     let options = SolveOptions {
         time_limit: None,
         kicks_per_node: 20,
         seed: mission_seed,
         ..SolveOptions::default()
     };
-    let distance_plan = route_mission(
-        &ckm,
-        &depots,
-        &targets,
-        Partition::Kmeans,
-        Objective::Distance,
-        Method::DistanceOnly,
-        &options,
-    )?;
-    let comm_plan = route_mission(
-        &ckm,
-        &depots,
-        &targets,
-        Partition::Kmeans,
-        Objective::DEFAULT,
-        Method::Ils,
-        &options,
-    )?;
-    let fly_ckm: FlyGrid = fly_grid(&ckm);
+    // A draw can put a target in a pocket a depot cannot reach: draw again (the same for
+    // every method, so the comparison stays paired).
+    let mut planned = None;
+    for _ in 0..20 {
+        let targets = draw_targets(&drawable, settings.targets, rng.random());
+        if targets.len() != settings.targets {
+            continue;
+        }
+        let plans = route_mission(
+            &ckm,
+            &depots,
+            &targets,
+            Partition::Kmeans,
+            Objective::Distance,
+            Method::DistanceOnly,
+            &options,
+        )
+        .and_then(|d| {
+            route_mission(
+                &ckm,
+                &depots,
+                &targets,
+                Partition::Kmeans,
+                Objective::DEFAULT,
+                Method::Ils,
+                &options,
+            )
+            .map(|c| (d, c))
+        });
+        if let Ok((d, c)) = plans {
+            planned = Some((targets, d, c));
+            break;
+        }
+    }
+    let (targets, distance_plan, comm_plan) = planned.with_context(|| {
+        format!(
+            "{}: no plannable set of {} targets in 20 draws",
+            map.name, settings.targets
+        )
+    })?;
     let with_via = |routes: &[Route]| -> anyhow::Result<Vec<Route>> {
         routes
             .iter()
@@ -529,9 +593,12 @@ fn evaluate_mission(
     let results: [MissionResult; 6] = results
         .try_into()
         .map_err(|_| anyhow::anyhow!("six methods"))?;
+    // The aircraft only has to come within the capture radius of each target; the oracle's
+    // tours go to the target cells. Compare at the flown length plus that slack (2r per target).
+    let slack_m = 2.0 * limits.capture_radius_m * targets.len() as f64;
     Ok(MissionOutcome {
-        oracle_at_6: best_threshold_within(&oracle, results[5].distance_m),
-        oracle_at_1: best_threshold_within(&oracle, results[0].distance_m),
+        oracle_at_6: best_threshold_within(&oracle, results[5].distance_m + slack_m),
+        oracle_at_1: best_threshold_within(&oracle, results[0].distance_m + slack_m),
         results,
         float6,
     })
@@ -567,6 +634,11 @@ fn summarise(set: &str, outcomes: &[MissionOutcome]) -> (Vec<MethodRow>, OracleR
         threshold_at_proposed_length_dbm: interval(
             &outcomes.iter().map(|o| o.oracle_at_6).collect::<Vec<_>>(),
         ),
+        defined_fraction: outcomes
+            .iter()
+            .filter(|o| o.oracle_at_6.is_finite())
+            .count() as f64
+            / outcomes.len().max(1) as f64,
         gap_to_proposed_db: interval(
             &outcomes
                 .iter()
@@ -624,12 +696,13 @@ fn markdown(report: &PlanEvalReport) -> String {
             r.safety_events
         ));
     }
-    s.push_str("\n| map set | oracle threshold at method 6's length (dBm) | gap to method 6's min RSS (dB) | oracle threshold at method 1's length (dBm) |\n| --- | --- | --- | --- |\n");
+    s.push_str("\n| map set | oracle threshold at method 6's length + 2r/target (dBm) | missions where the front reaches it | gap to method 6's min RSS (dB) | oracle threshold at method 1's length + 2r/target (dBm) |\n| --- | --- | --- | --- | --- |\n");
     for o in &report.oracle {
         s.push_str(&format!(
-            "| {} | {} | {} | {} |\n",
+            "| {} | {} | {:.2} | {} | {} |\n",
             o.map_set,
             f(&o.threshold_at_proposed_length_dbm, 1),
+            o.defined_fraction,
             f(&o.gap_to_proposed_db, 1),
             f(&o.threshold_at_distance_length_dbm, 1)
         ));
