@@ -38,7 +38,7 @@ fn header_bytes_of_a_package_are_exact() {
     let payload_len = (bytes.len() - HEADER_LEN) as u32;
     assert_eq!(
         &bytes[..12],
-        &[b'C', b'K', b'M', b'F', 28, 0, 1, 0, 0, 0, 0, 0]
+        &[b'C', b'K', b'M', b'F', 28, 0, 2, 0, 0, 0, 0, 0]
     );
     assert_eq!(&bytes[12..16], &SCHEMA_HASH.to_le_bytes());
     assert_eq!(&bytes[16..20], &payload_len.to_le_bytes());

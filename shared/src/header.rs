@@ -19,7 +19,7 @@ pub const MAGIC: [u8; 4] = *b"CKMF";
 /// Header length in bytes for this major version.
 pub const HEADER_LEN: usize = 28;
 /// Wire-format major version: bumped on any change of the payload layout.
-pub const FORMAT_MAJOR: u16 = 1;
+pub const FORMAT_MAJOR: u16 = 2;
 /// Wire-format minor version: bumped on compatible changes (none defined yet).
 pub const FORMAT_MINOR: u16 = 0;
 /// Largest payload a flight slot holds, in bytes (256 KiB of flash).
@@ -236,10 +236,13 @@ mod tests {
     #[test]
     fn decode_rejects_unknown_major() {
         let mut header = Header::for_payload(b"abc");
-        header.major = 2;
-        assert_eq!(
-            Header::decode(&header.to_bytes()),
-            Err(HeaderError::UnsupportedMajor(2))
-        );
+        // The previous major (observation v1) and the next one are both refused.
+        for major in [FORMAT_MAJOR - 1, FORMAT_MAJOR + 1] {
+            header.major = major;
+            assert_eq!(
+                Header::decode(&header.to_bytes()),
+                Err(HeaderError::UnsupportedMajor(major))
+            );
+        }
     }
 }
