@@ -26,6 +26,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use ckmfly_hil::disturbance::Disturbances;
 use ckmfly_hil::runner::RunConfig;
+use ckmfly_hil::truth::TruthMap;
 use ckmfly_shared::observation::OBS_LEN;
 use ckmfly_shared::owned::OwnedActor;
 use rand::seq::SliceRandom;
@@ -40,10 +41,12 @@ use crate::export::quantise::FloatMlp;
 use crate::radio::map::RadioMap;
 use crate::route::astar::FlyGrid;
 use crate::route::comm_astar::{LinkCost, expand_tour};
-use crate::route::graph::fly_grid;
-use crate::route::objective::Objective;
+use crate::route::gat::data::largest_clear_region;
+use crate::route::graph::{MissionGraph, fly_grid};
+use crate::route::objective::{Objective, TourCost};
 use crate::route::oracle::{FrontPoint, best_threshold_within, front};
 use crate::route::plan::{Method, MissionPlan, Partition, SolveOptions, route_mission};
+use crate::route::three_opt::nearest_neighbour;
 use crate::sac::policy::{Pilot, fly, quantise_from_rollouts};
 use crate::sac::scenario::{CityMaps, ScenarioConfig, ScenarioPool, noisy_ckm};
 use crate::sac::{TEST_SEED_BASE, VALIDATION_SEED_BASE};
@@ -209,20 +212,32 @@ pub struct PlanEvalReport {
     pub elapsed_s: f64,
 }
 
-/// A map to plan missions on.
+/// A map to plan missions on, with its HIL form for scoring flights.
 struct EvalMap {
     name: String,
     truth: RadioMap,
+    truth_hil: TruthMap,
+}
+
+impl EvalMap {
+    fn new(name: String, truth: RadioMap) -> Self {
+        let truth_hil = TruthMap {
+            grid: truth.grid,
+            rss_dbm: truth.rss_dbm.clone(),
+        };
+        EvalMap {
+            name,
+            truth,
+            truth_hil,
+        }
+    }
 }
 
 fn procedural_maps(count: usize) -> Vec<EvalMap> {
     (0..count as u64)
         .map(|i| {
             let city = CityMaps::generate(TEST_SEED_BASE + i);
-            EvalMap {
-                name: format!("city {}", TEST_SEED_BASE + i),
-                truth: city.truth,
-            }
+            EvalMap::new(format!("city {}", TEST_SEED_BASE + i), city.truth)
         })
         .collect()
 }
@@ -245,13 +260,11 @@ fn fixture_maps(dir: &Path) -> anyhow::Result<Vec<EvalMap>> {
                 truth.rows(),
                 truth.cols()
             );
-            Ok(EvalMap {
-                name: p
-                    .file_name()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
-                truth,
-            })
+            let name = p
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            Ok(EvalMap::new(name, truth))
         })
         .collect()
 }
@@ -305,16 +318,12 @@ fn routes_of(plan: &MissionPlan) -> Vec<Route> {
 
 fn flights(
     package: &[u8],
-    truth: &RadioMap,
+    truth: &TruthMap,
     uavs: usize,
     run: &RunConfig,
     pilot: Pilot<'_>,
     trajectories: Option<&mut Vec<Vec<[f64; 2]>>>,
 ) -> anyhow::Result<MissionResult> {
-    let truth_map = ckmfly_hil::truth::TruthMap {
-        grid: truth.grid,
-        rss_dbm: truth.rss_dbm.clone(),
-    };
     let mut result = MissionResult {
         success: true,
         distance_m: 0.0,
@@ -326,13 +335,7 @@ fn flights(
     let (mut outage_s, mut total_s) = (0.0, 0.0);
     let mut paths = Vec::new();
     for uav in 0..uavs {
-        let flown = fly(
-            package,
-            &truth_map,
-            &RunConfig { uav, ..*run },
-            pilot,
-            false,
-        )?;
+        let flown = fly(package, truth, &RunConfig { uav, ..*run }, pilot, false)?;
         let s = flown.score;
         result.success &= s.completed && s.waypoints_captured == s.waypoints_planned;
         result.distance_m += s.path_length_m;
@@ -352,40 +355,6 @@ fn flights(
         *t = paths;
     }
     Ok(result)
-}
-
-/// Cells of the largest 4-connected region of clear cells.
-fn largest_region(fly: &FlyGrid) -> Vec<bool> {
-    let (rows, cols) = (fly.rows, fly.cols);
-    let mut label = vec![usize::MAX; rows * cols];
-    let mut best = (0usize, usize::MAX);
-    for start in 0..rows * cols {
-        if !fly.clear[start] || label[start] != usize::MAX {
-            continue;
-        }
-        let mut stack = vec![start];
-        label[start] = start;
-        let mut size = 0;
-        while let Some(i) = stack.pop() {
-            size += 1;
-            let (r, c) = ((i / cols) as isize, (i % cols) as isize);
-            for (dr, dc) in [(-1, 0), (1, 0), (0, -1), (0, 1)] {
-                let (nr, nc) = (r + dr, c + dc);
-                if nr < 0 || nc < 0 || nr >= rows as isize || nc >= cols as isize {
-                    continue;
-                }
-                let n = nr as usize * cols + nc as usize;
-                if fly.clear[n] && label[n] == usize::MAX {
-                    label[n] = start;
-                    stack.push(n);
-                }
-            }
-        }
-        if size > best.0 {
-            best = (size, start);
-        }
-    }
-    label.iter().map(|&l| l == best.1).collect()
 }
 
 /// Per-mission outcome of every method.
@@ -411,21 +380,18 @@ fn evaluate_mission(
     let size_m = truth.cols() as f64 * truth.grid.cell_x_mm() as f64 / 1000.0;
     // Depots and targets on the largest connected region the leg planner can fly (fixture maps
     // at 25 m have walled-in pockets).
-    let reachable = largest_region(&fly_grid(&ckm));
-    let drawable = RadioMap {
+    let fly_ckm: FlyGrid = fly_grid(&ckm);
+    let mut drawable = RadioMap {
         grid: ckm.grid,
-        rss_dbm: ckm
-            .rss_dbm
-            .iter()
-            .zip(&reachable)
-            .map(|(&v, &ok)| if ok { v } else { f32::NAN })
-            .collect(),
+        rss_dbm: vec![f32::NAN; ckm.rss_dbm.len()],
     };
+    for i in largest_clear_region(&fly_ckm) {
+        drawable.rss_dbm[i] = ckm.rss_dbm[i];
+    }
     let depots = [
         nearest_free(&drawable, 30.0, 30.0),
         nearest_free(&drawable, size_m - 30.0, size_m - 30.0),
     ];
-    let fly_ckm: FlyGrid = fly_grid(&ckm);
     let options = SolveOptions {
         time_limit: None,
         kicks_per_node: 20,
@@ -493,23 +459,13 @@ fn evaluate_mission(
     let nearest_routes: Vec<Route> = distance_routes
         .iter()
         .map(|r| {
-            let mut left = r.waypoints_m.clone();
-            let mut here = r.depot_m;
-            let mut order = Vec::new();
-            while !left.is_empty() {
-                let (k, _) = left
-                    .iter()
-                    .enumerate()
-                    .fold((0, f64::INFINITY), |best, (k, p)| {
-                        let d = (p[0] - here[0]).hypot(p[1] - here[1]);
-                        if d < best.1 { (k, d) } else { best }
-                    });
-                here = left.remove(k);
-                order.push(here);
-            }
+            let mut points = vec![r.depot_m];
+            points.extend_from_slice(&r.waypoints_m);
+            let graph = MissionGraph::euclidean(points);
+            let order = nearest_neighbour(&TourCost::new(&graph, Objective::Distance), 0);
             Route {
                 depot_m: r.depot_m,
-                waypoints_m: order,
+                waypoints_m: order[1..].iter().map(|&v| r.waypoints_m[v - 1]).collect(),
             }
         })
         .collect();
@@ -546,9 +502,10 @@ fn evaluate_mission(
         .to_bytes()
         .map_err(|e| anyhow::anyhow!("encoding package: {e:?}"))
     };
+    let distance_legs = with_via(&distance_routes)?;
     let packages = [
-        package(&with_via(&distance_routes)?, false)?,
-        package(&with_via(&distance_routes)?, true)?,
+        package(&distance_legs, false)?,
+        package(&distance_legs, true)?,
         package(&cost_routes, false)?,
         package(&with_via(&random_routes)?, true)?,
         package(&with_via(&nearest_routes)?, true)?,
@@ -565,7 +522,7 @@ fn evaluate_mission(
     for (k, p) in packages.iter().enumerate() {
         results.push(flights(
             p,
-            truth,
+            &map.truth_hil,
             depots.len(),
             &run,
             Pilot::Onboard,
@@ -574,7 +531,7 @@ fn evaluate_mission(
     }
     let float6 = flights(
         &packages[5],
-        truth,
+        &map.truth_hil,
         depots.len(),
         &run,
         Pilot::Float(mlp),
@@ -740,31 +697,25 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
     .to_bytes()
     .map_err(|e| anyhow::anyhow!("encoding the demo package: {e:?}"))?;
     write_atomic(&settings.out.join("demo_sac.ckmf"), &demo_package)?;
-    let mut sets: Vec<(String, Vec<(EvalMap, u64)>)> = Vec::new();
+    // Per map set: its maps and its missions (map index, seed).
+    type MapSet = (String, Vec<EvalMap>, Vec<(usize, u64)>);
+    let mut sets: Vec<MapSet> = Vec::new();
     let procedural = procedural_maps(settings.missions);
-    sets.push((
-        "procedural (held-out)".into(),
-        procedural
-            .into_iter()
-            .enumerate()
-            .map(|(i, m)| (m, settings.seed * 1_000_003 + i as u64))
-            .collect(),
-    ));
+    let missions = (0..procedural.len())
+        .map(|i| (i, settings.seed * 1_000_003 + i as u64))
+        .collect();
+    sets.push(("procedural (held-out)".into(), procedural, missions));
     if settings.fixtures.exists() {
         let maps = fixture_maps(&settings.fixtures)?;
-        let mut missions = Vec::new();
-        for (i, m) in maps.into_iter().enumerate() {
-            for k in 0..settings.missions_per_fixture {
-                let map = EvalMap {
-                    name: m.name.clone(),
-                    truth: m.truth.clone(),
-                };
-                missions.push((map, settings.seed * 7_000_003 + (i * 100 + k) as u64));
-            }
-        }
-        sets.push(("ray-traced fixtures".into(), missions));
+        let missions = (0..maps.len())
+            .flat_map(|i| {
+                (0..settings.missions_per_fixture)
+                    .map(move |k| (i, settings.seed * 7_000_003 + (i * 100 + k) as u64))
+            })
+            .collect();
+        sets.push(("ray-traced fixtures".into(), maps, missions));
     }
-    let total: usize = sets.iter().map(|s| s.1.len()).sum();
+    let total: usize = sets.iter().map(|s| s.2.len()).sum();
     let bar = indicatif::ProgressBar::new(total as u64);
     let mut report = PlanEvalReport {
         settings: settings.clone(),
@@ -773,16 +724,17 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
         parity: Vec::new(),
         elapsed_s: 0.0,
     };
-    for (set_index, (name, missions)) in sets.iter().enumerate() {
+    for (set_index, (name, maps, missions)) in sets.iter().enumerate() {
         if missions.is_empty() {
             continue;
         }
         let mut outcomes = Vec::new();
-        for (k, (map, seed)) in missions.iter().enumerate() {
+        for (k, &(map_index, seed)) in missions.iter().enumerate() {
+            let map = &maps[map_index];
             let figure =
                 (k == 0).then(|| settings.out.join(format!("trajectories_{set_index}.png")));
             outcomes.push(
-                evaluate_mission(map, settings, &actor, &mlp, *seed, figure.as_deref())
+                evaluate_mission(map, settings, &actor, &mlp, seed, figure.as_deref())
                     .with_context(|| format!("{name}: mission {k} on {}", map.name))?,
             );
             bar.inc(1);

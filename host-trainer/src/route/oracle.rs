@@ -3,21 +3,18 @@
 //! whose *true* RSS is ≥ q, with 8-connected moves between cell centres (no corner cutting).
 //! A threshold is feasible when every depot and target cell passes it and each UAV's nodes are
 //! connected through passing cells; its total length is the sum of the UAVs' optimal tours
-//! (Held-Karp up to 14 nodes, otherwise the long ILS) on the shortest-path distances.
-//! 8-connected paths overstate straight flight by up to 8 %, so each pair's path is then
-//! shortened by line of sight (a segment is kept when every cell its supercover touches
-//! passes), from the true end points: the lengths are those of flyable any-angle paths.
-
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
+//! (Held-Karp up to 14 nodes, otherwise the long ILS) on the pairwise path lengths. The paths
+//! are the leg planner's ([`FlyGrid::plan`] on the thresholded grid): 8-connected A*, which
+//! overstates straight flight by up to 8 %, then shortened by line of sight from the true end
+//! points, so the lengths are those of flyable any-angle paths.
 
 use serde::{Deserialize, Serialize};
 
 use crate::radio::map::RadioMap;
-use crate::route::graph::MissionGraph;
+use crate::route::astar::FlyGrid;
+use crate::route::graph::{MissionGraph, distance};
 use crate::route::objective::{Objective, TourCost};
 use crate::route::plan::{Method, SolveOptions, solve};
-use crate::route::supercover::supercover;
 
 /// One point of the front.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -28,147 +25,34 @@ pub struct FrontPoint {
     pub length_m: f64,
 }
 
-/// Shortest path lengths (m) from `source` to every cell through `pass` cells, and each
-/// cell's parent on its path (`usize::MAX` for the source and unreached cells).
-fn dijkstra(
-    pass: &[bool],
-    rows: usize,
-    cols: usize,
-    cell_m: f64,
-    source: usize,
-) -> (Vec<f64>, Vec<usize>) {
-    #[derive(PartialEq)]
-    struct Node(f64, usize);
-    impl Eq for Node {}
-    impl Ord for Node {
-        fn cmp(&self, other: &Self) -> Ordering {
-            other.0.total_cmp(&self.0).then(self.1.cmp(&other.1))
-        }
-    }
-    impl PartialOrd for Node {
-        fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-            Some(self.cmp(other))
-        }
-    }
-    let mut dist = vec![f64::INFINITY; rows * cols];
-    let mut parent = vec![usize::MAX; rows * cols];
-    if !pass[source] {
-        return (dist, parent);
-    }
-    dist[source] = 0.0;
-    let mut open = BinaryHeap::from([Node(0.0, source)]);
-    while let Some(Node(d, i)) = open.pop() {
-        if d > dist[i] {
-            continue;
-        }
-        let (r, c) = ((i / cols) as isize, (i % cols) as isize);
-        for dr in -1isize..=1 {
-            for dc in -1isize..=1 {
-                if dr == 0 && dc == 0 {
-                    continue;
-                }
-                let (nr, nc) = (r + dr, c + dc);
-                if nr < 0 || nc < 0 || nr >= rows as isize || nc >= cols as isize {
-                    continue;
-                }
-                let n = nr as usize * cols + nc as usize;
-                let diagonal = dr != 0 && dc != 0;
-                if !pass[n]
-                    || diagonal
-                        && (!pass[r as usize * cols + nc as usize]
-                            || !pass[nr as usize * cols + c as usize])
-                {
-                    continue;
-                }
-                let step = if diagonal {
-                    std::f64::consts::SQRT_2
-                } else {
-                    1.0
-                } * cell_m;
-                if d + step < dist[n] {
-                    dist[n] = d + step;
-                    parent[n] = i;
-                    open.push(Node(d + step, n));
-                }
-            }
-        }
-    }
-    (dist, parent)
-}
-
-/// Length of the path to `target` in the tree, shortened by line of sight through `pass`
-/// cells, between the true end points `from_m` and `to_m`.
-#[allow(clippy::too_many_arguments)]
-fn shortened_length(
-    pass: &[bool],
-    rows: usize,
-    cols: usize,
-    cell_m: f64,
-    parent: &[usize],
-    target: usize,
-    from_m: [f64; 2],
-    to_m: [f64; 2],
-) -> f64 {
-    let mut cells = vec![target];
-    while let Some(&p) = parent.get(*cells.last().unwrap_or(&usize::MAX)) {
-        if p == usize::MAX {
-            break;
-        }
-        cells.push(p);
-    }
-    cells.reverse();
-    let mut points: Vec<[f64; 2]> = cells
-        .iter()
-        .map(|&i| {
-            [
-                ((i % cols) as f64 + 0.5) * cell_m,
-                ((i / cols) as f64 + 0.5) * cell_m,
-            ]
-        })
-        .collect();
-    if let Some(first) = points.first_mut() {
-        *first = from_m;
-    }
-    if let Some(last) = points.last_mut() {
-        *last = to_m;
-    }
-    let clear = |a: [f64; 2], b: [f64; 2]| {
-        supercover(
-            [a[0] / cell_m, a[1] / cell_m],
-            [b[0] / cell_m, b[1] / cell_m],
-            rows,
-            cols,
-        )
-        .into_iter()
-        .all(|(r, c)| pass[r * cols + c])
-    };
-    let (mut length, mut i) = (0.0, 0);
-    while i + 1 < points.len() {
-        let mut j = points.len() - 1;
-        while j > i + 1 && !clear(points[i], points[j]) {
-            j -= 1;
-        }
-        length += (points[j][0] - points[i][0]).hypot(points[j][1] - points[i][1]);
-        i = j;
-    }
-    length
-}
-
-fn cell_index(map: &RadioMap, p_m: [f64; 2], cell_m: f64) -> usize {
-    let r = ((p_m[1] / cell_m).floor().max(0.0) as usize).min(map.rows() - 1);
-    let c = ((p_m[0] / cell_m).floor().max(0.0) as usize).min(map.cols() - 1);
-    r * map.cols() + c
-}
-
 /// Total shortest-tour length under threshold `q` (None when infeasible). `tours` holds each
 /// UAV's depot and targets.
 pub fn length_at(truth: &RadioMap, tours: &[([f64; 2], Vec<[f64; 2]>)], q_dbm: f64) -> Option<f64> {
-    let cell_m = truth.grid.cell_x_mm() as f64 / 1000.0;
-    let pass: Vec<bool> = truth
-        .rss_dbm
-        .iter()
-        .map(|&v| v.is_finite() && v as f64 >= q_dbm)
-        .collect();
+    // The leg planner on the thresholded grid: 8-connected A*, then line-of-sight shortening.
+    let fly = FlyGrid {
+        rows: truth.rows(),
+        cols: truth.cols(),
+        cell_m: truth.grid.cell_x_mm() as f64 / 1000.0,
+        clear: truth
+            .rss_dbm
+            .iter()
+            .map(|&v| v.is_finite() && v as f64 >= q_dbm)
+            .collect(),
+    };
+    let passes = |p: [f64; 2]| {
+        let (r, c) = fly.cell_of(p);
+        fly.clear[r * fly.cols + c]
+    };
+    let path_length = |a: [f64; 2], b: [f64; 2]| -> Option<f64> {
+        let via = fly.plan(a, b)?;
+        Some(
+            std::iter::once(a)
+                .chain(via.iter().copied())
+                .zip(via.iter().copied())
+                .map(|(p, q)| distance(p, q))
+                .sum(),
+        )
+    };
     let mut total = 0.0;
     for (depot, targets) in tours {
         if targets.is_empty() {
@@ -176,35 +60,15 @@ pub fn length_at(truth: &RadioMap, tours: &[([f64; 2], Vec<[f64; 2]>)], q_dbm: f
         }
         let mut points = vec![*depot];
         points.extend_from_slice(targets);
-        let cells: Vec<usize> = points
-            .iter()
-            .map(|&p| cell_index(truth, p, cell_m))
-            .collect();
-        if cells.iter().any(|&c| !pass[c]) {
+        if !points.iter().all(|&p| passes(p)) {
             return None;
         }
         let n = points.len();
         let mut dist = vec![0.0; n * n];
-        let (rows, cols) = (truth.rows(), truth.cols());
-        for i in 0..n {
-            let (from, parent) = dijkstra(&pass, rows, cols, cell_m, cells[i]);
-            for j in 0..n {
-                if !from[cells[j]].is_finite() {
-                    return None;
-                }
-                dist[i * n + j] = if i == j {
-                    0.0
-                } else {
-                    shortened_length(
-                        &pass, rows, cols, cell_m, &parent, cells[j], points[i], points[j],
-                    )
-                };
-            }
-        }
-        // Symmetrise (the shortening depends on the direction it runs).
         for i in 0..n {
             for j in 0..i {
-                let d = dist[i * n + j].min(dist[j * n + i]);
+                // The shortening depends on the direction it runs: keep the shorter.
+                let d = path_length(points[i], points[j])?.min(path_length(points[j], points[i])?);
                 dist[i * n + j] = d;
                 dist[j * n + i] = d;
             }

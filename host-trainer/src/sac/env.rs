@@ -188,12 +188,9 @@ impl<'a> VecEnv<'a> {
                 tick_limit,
             };
             // Advance to the first actor tick (a dropout at t = 0 holds first).
-            if let Advance::Actor = advance(
-                &mut slot,
-                &self.config.reward,
-                &mut RewardTerms::default(),
-                [0.0; 2],
-            ) {
+            if let Advance::Actor =
+                advance(&mut slot, &self.config.reward, &mut RewardTerms::default())
+            {
                 return Ok(slot);
             }
         }
@@ -241,11 +238,10 @@ impl<'a> VecEnv<'a> {
             let ticks_before = slot.flight.ticks();
             slot.flight.apply(sensors, command);
             let mut terms = RewardTerms::default();
-            let outcome = advance(slot, &reward_config, &mut terms, action);
+            let outcome = advance(slot, &reward_config, &mut terms);
             // The effort term is paid per tick the decision was held.
             let held_ticks = slot.flight.ticks().saturating_sub(ticks_before).max(1);
-            terms.effort =
-                reward_config.terms(0.0, 0.0, Some(0.0), action, 0).effort * held_ticks as f64;
+            terms.effort = reward_config.effort_term(action) * held_ticks as f64;
             let distance_after = (slot.flight.plant().position_m - goal_before).length();
             terms.progress = reward_config.progress_per_m * (distance_before - distance_after);
             let mut captures = slot
@@ -332,16 +328,11 @@ fn current_goal_m(flight: &Flight<'_>) -> DVec2 {
 
 /// Charges the link term of the tick just flown, then runs ticks the actor does not fly
 /// (charging them too) until the actor is asked again or the episode's actor part ends.
-fn advance(
-    slot: &mut Slot<'_>,
-    reward: &RewardConfig,
-    terms: &mut RewardTerms,
-    action: [f32; 2],
-) -> Advance {
+fn advance(slot: &mut Slot<'_>, reward: &RewardConfig, terms: &mut RewardTerms) -> Advance {
     loop {
         if slot.flight.ticks() > 0 {
             let rss = slot.flight.true_rss_dbm().map(f64::from);
-            terms.link += reward.terms(0.0, 0.0, rss, action, 0).link;
+            terms.link += reward.link_term(rss);
             if let Some(r) = rss {
                 slot.stats.min_rss_dbm = slot.stats.min_rss_dbm.min(r);
             }
@@ -446,30 +437,39 @@ mod tests {
         assert_eq!(terminals, finished.len());
     }
 
-    #[test]
-    fn any_action_stays_inside_the_firmware_envelope() {
+    /// Scores of an erratic actor (large random weights: saturated commands that flip
+    /// direction) flying every mission of the small pool, disturbance-free.
+    fn erratic_flights() -> Vec<ckmfly_hil::runner::RunScore> {
         use crate::export::quantise::FloatMlp;
         use crate::sac::policy::{Pilot, fly};
         let pool = small_pool();
-        // Large random weights: saturated, erratic actions.
         let mut mlp = FloatMlp::random(&[OBS_LEN, 16, 16, 2], 3);
         for layer in &mut mlp.layers {
             layer.weights.iter_mut().for_each(|w| *w *= 4.0);
         }
-        for scenario in &pool.scenarios {
-            let run = RunConfig {
-                max_time_s: 200.0,
-                ..RunConfig::default()
-            };
-            let flown = fly(
-                &scenario.package,
-                &pool.truths[0],
-                &run,
-                Pilot::Float(&mlp),
-                false,
-            )
-            .unwrap();
-            let s = flown.score;
+        let run = RunConfig {
+            max_time_s: 200.0,
+            ..RunConfig::default()
+        };
+        pool.scenarios
+            .iter()
+            .map(|scenario| {
+                fly(
+                    &scenario.package,
+                    &pool.truths[0],
+                    &run,
+                    Pilot::Float(&mlp),
+                    false,
+                )
+                .unwrap()
+                .score
+            })
+            .collect()
+    }
+
+    #[test]
+    fn any_action_stays_inside_the_firmware_envelope() {
+        for s in erratic_flights() {
             assert_eq!(s.accel_violations, 0);
             assert!(s.max_command_accel_m_s2 <= 3.0 + 1e-3, "{s:?}");
             assert_eq!(s.speed_violation_ticks, 0, "{s:?}");
@@ -479,33 +479,14 @@ mod tests {
         }
     }
 
-    /// Known defect, for issue #10: an erratic actor (saturated commands that flip direction)
-    /// can carry the aircraft into a no-fly cell past the no-fly guard, which only looks along
-    /// the predicted velocity. Ignored until the guard is hardened; run with `--ignored`.
+    /// Known defect, for issue #10: an erratic actor can carry the aircraft into a no-fly cell
+    /// past the no-fly guard, which only looks along the predicted velocity. Ignored until the
+    /// guard is hardened; run with `--ignored`.
     #[test]
     #[ignore = "known no-fly guard gap under erratic commands (issue #10)"]
     fn erratic_actor_never_enters_no_fly() {
-        use crate::export::quantise::FloatMlp;
-        use crate::sac::policy::{Pilot, fly};
-        let pool = small_pool();
-        let mut mlp = FloatMlp::random(&[OBS_LEN, 16, 16, 2], 3);
-        for layer in &mut mlp.layers {
-            layer.weights.iter_mut().for_each(|w| *w *= 4.0);
-        }
-        for scenario in &pool.scenarios {
-            let run = RunConfig {
-                max_time_s: 200.0,
-                ..RunConfig::default()
-            };
-            let flown = fly(
-                &scenario.package,
-                &pool.truths[0],
-                &run,
-                Pilot::Float(&mlp),
-                false,
-            )
-            .unwrap();
-            assert_eq!(flown.score.no_fly_entries, 0, "{:?}", flown.score);
+        for s in erratic_flights() {
+            assert_eq!(s.no_fly_entries, 0, "{s:?}");
         }
     }
 }

@@ -93,14 +93,23 @@ impl RewardConfig {
         action: [f32; 2],
         captures: u32,
     ) -> RewardTerms {
-        let q = rss_dbm.unwrap_or(NO_FLY_RSS_DBM);
-        let norm = ((action[0] as f64).powi(2) + (action[1] as f64).powi(2)).sqrt();
         RewardTerms {
             progress: self.progress_per_m * (distance_before_m - distance_after_m),
-            link: -self.link_penalty_per_db * (self.q_min_dbm - q).max(0.0),
-            effort: -self.effort_penalty * norm,
+            link: self.link_term(rss_dbm),
+            effort: self.effort_term(action),
             capture: self.capture_bonus * captures as f64,
         }
+    }
+
+    /// −λ2·max(0, q_min − q) for one tick at RSS `rss_dbm` (`None` = no-fly).
+    pub fn link_term(&self, rss_dbm: Option<f64>) -> f64 {
+        let q = rss_dbm.unwrap_or(NO_FLY_RSS_DBM);
+        -self.link_penalty_per_db * (self.q_min_dbm - q).max(0.0)
+    }
+
+    /// −λ3·‖a‖ for one tick of normalised action `action`.
+    pub fn effort_term(&self, action: [f32; 2]) -> f64 {
+        -self.effort_penalty * ((action[0] as f64).powi(2) + (action[1] as f64).powi(2)).sqrt()
     }
 }
 

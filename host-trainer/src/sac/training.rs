@@ -258,6 +258,9 @@ pub fn train(
     resume: bool,
     on_progress: impl FnMut(usize, Option<&SacCurvePoint>),
 ) -> anyhow::Result<SacLog> {
+    if config.train_cities == 0 {
+        bail!("train_cities must be ≥ 1");
+    }
     if TRAIN_SEED_BASE + config.train_cities as u64 > VALIDATION_SEED_BASE {
         bail!(
             "train_cities {} would reach the validation cities",
@@ -294,14 +297,8 @@ pub fn train_on(
     (train_pool, validation_pool): (&ScenarioPool, &ScenarioPool),
     mut on_progress: impl FnMut(usize, Option<&SacCurvePoint>),
 ) -> anyhow::Result<SacLog> {
-    if config.train_cities == 0 || config.env.envs == 0 || config.batch == 0 {
-        bail!("train_cities, envs and batch must be ≥ 1");
-    }
-    if TRAIN_SEED_BASE + config.train_cities as u64 > VALIDATION_SEED_BASE {
-        bail!(
-            "train_cities {} would reach the validation cities",
-            config.train_cities
-        );
+    if config.env.envs == 0 || config.batch == 0 {
+        bail!("envs and batch must be ≥ 1");
     }
     std::fs::create_dir_all(out.join("last"))
         .with_context(|| format!("creating {}", out.display()))?;
