@@ -21,8 +21,8 @@ pub struct CkmMap<'a> {
 }
 
 impl<'a> CkmMap<'a> {
-    /// Wraps tiles that [`crate::parse`] validated.
-    pub fn new(tiles: CkmTiles<'a>) -> Self {
+    /// Wraps tiles that [`crate::parse`] validated (only the parser holds such tiles).
+    pub(crate) fn new(tiles: CkmTiles<'a>) -> Self {
         CkmMap { tiles }
     }
 
@@ -34,15 +34,21 @@ impl<'a> CkmMap<'a> {
     /// Raw code of cell (row, col); out-of-range indices read as no-fly.
     pub fn code(&self, row: u16, col: u16) -> u8 {
         let t = &self.tiles;
-        if t.tile_rows == 0 || t.tile_cols == 0 {
-            return NO_FLY_CODE;
-        }
         let (row, col) = (row as usize, col as usize);
         let (tile_rows, tile_cols) = (t.tile_rows as usize, t.tile_cols as usize);
-        let tiles_per_row = t.grid.cols as usize / tile_cols;
-        let tile = (row / tile_rows) * tiles_per_row + col / tile_cols;
-        let offset = tile * tile_rows * tile_cols + (row % tile_rows) * tile_cols + col % tile_cols;
-        *t.cells.get(offset).unwrap_or(&NO_FLY_CODE)
+        // Checked divisions: validated tiles are never zero, and no panic path is linked in.
+        let offset = (|| {
+            let tiles_per_row = (t.grid.cols as usize).checked_div(tile_cols)?;
+            let tile = row.checked_div(tile_rows)? * tiles_per_row + col.checked_div(tile_cols)?;
+            Some(
+                tile * tile_rows * tile_cols
+                    + row.checked_rem(tile_rows)? * tile_cols
+                    + col.checked_rem(tile_cols)?,
+            )
+        })();
+        offset
+            .and_then(|at| t.cells.get(at).copied())
+            .unwrap_or(NO_FLY_CODE)
     }
 
     /// The cell under (x, y) mm, by g_x / g_y (clipped to the grid).
@@ -56,6 +62,83 @@ impl<'a> CkmMap<'a> {
                     .saturating_add(code as i32 * self.tiles.dbm_step_cdb as i32),
             ),
         }
+    }
+}
+
+/// Most cells [`CkmMap::segment_blocked`] walks exactly; longer segments are sampled.
+pub const SEGMENT_CELLS_MAX: u32 = 64;
+
+impl CkmMap<'_> {
+    /// True when the segment from `from_mm` to `to_mm` touches a no-fly cell: every cell the
+    /// segment passes through is checked (an integer grid walk, Amanatides–Woo, both cells at an
+    /// exact corner), so a path that clips the corner of a building is caught, which point
+    /// samples along the segment can miss. Parts outside the grid are the geofence's business
+    /// and are not checked. Segments crossing more than [`SEGMENT_CELLS_MAX`] cells are checked
+    /// at that many evenly spaced points instead (bounded work per tick).
+    pub fn segment_blocked(&self, from_mm: [i32; 2], to_mm: [i32; 2]) -> bool {
+        let g = self.tiles.grid;
+        let (cx, cy) = (g.cell_x_mm().max(1) as i64, g.cell_y_mm().max(1) as i64);
+        let (x0, y0) = (from_mm[0] as i64, from_mm[1] as i64);
+        let (dx, dy) = (to_mm[0] as i64 - x0, to_mm[1] as i64 - y0);
+        // Unclipped cell indices (floor division), so cells beyond the grid are recognised.
+        // Floor division with the 32-bit SDIV when the operands fit (one instruction on the
+        // M4 instead of a 64-bit libcall); checked, so no panic path reaches the flight image.
+        let cell = |c: i64, min: i32, size: i64| {
+            let offset = c - min as i64;
+            match (i32::try_from(offset), i32::try_from(size)) {
+                (Ok(n), Ok(d)) => n.checked_div_euclid(d).unwrap_or(0) as i64,
+                _ => offset.checked_div_euclid(size).unwrap_or(0),
+            }
+        };
+        let (mut col, mut row) = (cell(x0, g.x_min_mm, cx), cell(y0, g.y_min_mm, cy));
+        let (end_col, end_row) = (cell(x0 + dx, g.x_min_mm, cx), cell(y0 + dy, g.y_min_mm, cy));
+        let in_grid = |row: i64, col: i64| {
+            (0..g.rows as i64).contains(&row) && (0..g.cols as i64).contains(&col)
+        };
+        let no_fly = |row: i64, col: i64| {
+            in_grid(row, col) && self.code(row as u16, col as u16) == NO_FLY_CODE
+        };
+        let crossings = (end_col - col).abs() + (end_row - row).abs();
+        if crossings > SEGMENT_CELLS_MAX as i64 {
+            let n = SEGMENT_CELLS_MAX as i64;
+            return (0..=n).any(|k| {
+                let x = x0 + div_i64(dx * k, n);
+                let y = y0 + div_i64(dy * k, n);
+                no_fly(cell(x, g.x_min_mm, cx), cell(y, g.y_min_mm, cy))
+            });
+        }
+        let (step_x, step_y) = (dx.signum(), dy.signum());
+        let (adx, ady) = (dx.abs(), dy.abs());
+        for _ in 0..=crossings {
+            if no_fly(row, col) {
+                return true;
+            }
+            if col == end_col && row == end_row {
+                break;
+            }
+            // Distance from the start to the next x and y cell boundaries along each axis;
+            // the nearer one in segment parameter (dist / |d|, compared cross-multiplied, both
+            // factors < 2^33) is crossed first.
+            let boundary_x = g.x_min_mm as i64 + (col + i64::from(step_x > 0)) * cx;
+            let boundary_y = g.y_min_mm as i64 + (row + i64::from(step_y > 0)) * cy;
+            let tx = (boundary_x - x0).abs() * ady;
+            let ty = (boundary_y - y0).abs() * adx;
+            match (step_x, step_y) {
+                (0, _) => row += step_y,
+                (_, 0) => col += step_x,
+                _ if tx < ty => col += step_x,
+                _ if ty < tx => row += step_y,
+                _ => {
+                    // Through a corner exactly: both side cells count.
+                    if no_fly(row, col + step_x) || no_fly(row + step_y, col) {
+                        return true;
+                    }
+                    col += step_x;
+                    row += step_y;
+                }
+            }
+        }
+        false
     }
 }
 
@@ -113,5 +196,64 @@ mod tests {
         // Clipped outside the grid, as eq. 2 does.
         assert_eq!(map.code(9, 9), NO_FLY_CODE);
         assert_eq!(map.cell_at(-50_000, -50_000), Cell::RssCdb(-12_000));
+    }
+
+    /// 16 × 16 cells of 1 m with a pseudo-random scatter of no-fly cells.
+    fn scattered() -> std::vec::Vec<u8> {
+        let mut state = 7u32;
+        (0..256)
+            .map(|_| {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                if state >> 28 == 0 { NO_FLY_CODE } else { 10 }
+            })
+            .collect()
+    }
+
+    fn scattered_map(cells: &[u8]) -> CkmMap<'_> {
+        CkmMap::new(CkmTiles {
+            grid: GridSpec::square_cells(0, 0, 16, 16, 1_000),
+            tile_rows: 16,
+            tile_cols: 16,
+            dbm_offset_cdb: -12_000,
+            dbm_step_cdb: 50,
+            quality_floor_cdb: -12_000,
+            quality_ceil_cdb: -11_000,
+            cells,
+        })
+    }
+
+    #[test]
+    fn segment_walk_catches_a_clipped_corner() {
+        let mut cells = [10u8; 256];
+        cells[5 * 16 + 5] = NO_FLY_CODE; // cell (row 5, col 5) = [5, 6) m × [5, 6) m
+        let map = scattered_map(&cells);
+        // Clips the corner (5 m, 6 m) by 0.1 m: samples 1 m apart would miss it.
+        assert!(map.segment_blocked([4_000, 6_950], [5_100, 5_850]));
+        // Passes just beside the corner.
+        assert!(!map.segment_blocked([3_900, 7_000], [4_950, 5_950]));
+        // Exactly through the corner point (5, 5): both diagonal neighbours count.
+        assert!(map.segment_blocked([4_000, 4_000], [5_000, 5_000]));
+        assert!(!map.segment_blocked([0, 0], [0, 0]));
+        // Beyond the grid is the fence's business.
+        assert!(!map.segment_blocked([-5_000, -5_000], [-1_000, -9_000]));
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(3000))]
+        /// The walk sees every cell a dense sampling of the segment sees.
+        #[test]
+        fn segment_walk_covers_dense_samples(x0 in -2_000i32..18_000, y0 in -2_000i32..18_000, x1 in -2_000i32..18_000, y1 in -2_000i32..18_000) {
+            let cells = scattered();
+            let map = scattered_map(&cells);
+            let sampled = (0..=2_000i64).any(|k| {
+                let x = x0 as i64 + (x1 as i64 - x0 as i64) * k / 2_000;
+                let y = y0 as i64 + (y1 as i64 - y0 as i64) * k / 2_000;
+                (0..16_000).contains(&x) && (0..16_000).contains(&y)
+                    && map.code((y / 1_000) as u16, (x / 1_000) as u16) == NO_FLY_CODE
+            });
+            if sampled {
+                proptest::prop_assert!(map.segment_blocked([x0, y0], [x1, y1]));
+            }
+        }
     }
 }

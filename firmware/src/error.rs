@@ -25,18 +25,20 @@ pub enum PackageError {
     PayloadTrailingBytes,
     /// The mission has no UAV.
     NoUavs,
-    /// A UAV plan is inconsistent (waypoint bytes, limits, period, or a point outside the map).
+    /// A UAV plan has a field outside its physical bounds or a point it cannot fly to.
     BadUavPlan {
         /// UAV index.
         uav: u8,
+        /// What is wrong.
+        problem: PlanProblem,
     },
     /// CKM grid bounds or size invalid.
-    BadGrid,
+    BadGrid(GridProblem),
     /// Tile size zero or not dividing the grid.
     BadTiles,
     /// CKM cell count differs from rows × cols.
     CellCountMismatch,
-    /// dBm step zero or quality ceil not above floor.
+    /// The dBm scale or the quality range of the CKM is outside its bounds.
     BadQuantisation,
     /// Actor input scales do not match the observation length.
     ActorInputMismatch,
@@ -52,8 +54,63 @@ pub enum PackageError {
     },
     /// The last layer is not a 2-output linear layer.
     ActorOutputMismatch,
-    /// The tanh table is not 256 i16 values.
+    /// The tanh table is not 256 i16 values, not monotone, or not sign-preserving.
     BadTanhTable,
+}
+
+/// What is wrong with a UAV plan ([`PackageError::BadUavPlan`]); bounds in [`crate::bounds`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum PlanProblem {
+    /// Waypoint bytes are not whole 8-byte records.
+    WaypointBytes,
+    /// More waypoints than [`crate::bounds::WAYPOINTS_MAX`].
+    TooManyWaypoints,
+    /// Capture radius outside [`crate::bounds::CAPTURE_RADIUS_MM`].
+    CaptureRadius,
+    /// ξ_max outside [`crate::bounds::SPEED_MAX_MM_S`].
+    SpeedMax,
+    /// a_max outside [`crate::bounds::ACCEL_MAX_MM_S2`].
+    AccelMax,
+    /// Altitude outside [`crate::bounds::ALTITUDE_MM`].
+    Altitude,
+    /// Control period outside [`crate::bounds::CONTROL_PERIOD_US`].
+    ControlPeriod,
+    /// The depot cannot be flown to.
+    Depot(PointProblem),
+    /// A waypoint cannot be flown to.
+    Waypoint {
+        /// Waypoint index.
+        index: u16,
+        /// Why.
+        problem: PointProblem,
+    },
+}
+
+/// Why a point of a plan cannot be flown to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PointProblem {
+    /// Outside the CKM area.
+    OutsideArea,
+    /// Inside the area but within [`crate::bounds::POINT_CLEARANCE_MM`] of its edge, where the
+    /// geofence would hold the aircraft off it.
+    InFenceMargin,
+    /// In a no-fly cell.
+    NoFly,
+}
+
+/// What is wrong with the CKM grid ([`PackageError::BadGrid`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GridProblem {
+    /// Fewer than two rows or columns.
+    TooFewCells,
+    /// A bound outside ±[`crate::bounds::COORD_ABS_MAX_MM`].
+    CoordinateRange,
+    /// A cell size (span / (count − 1)) outside [`crate::bounds::CELL_MM`], zero or negative
+    /// spans included.
+    CellSize,
+    /// The area is wider than [`crate::bounds::AREA_SPAN_MAX_MM`] on an axis.
+    AreaTooLarge,
 }
 
 impl From<HeaderError> for PackageError {

@@ -6,8 +6,17 @@
 //! - [`mlp::QuantisedActor`]: int8 MLP inference (CMSIS-NN convention), integer only.
 //! - [`control::Controller`]: `step(&Sensors) -> Command` at control rate.
 //!
-//! No heap, no panic (clippy denies unwrap/expect/panic/indexing), no unbounded loops: every
-//! loop runs over a validated, bounded dimension.
+//! No heap, no panic (clippy denies unwrap/expect/panic/indexing, and the Cortex-M4 flight
+//! image's link fails if any panic path survives), no unbounded loops: every loop runs over a
+//! validated, bounded dimension.
+//!
+//! Only the parser makes flyable data; raw payload types do not become an actor or a map:
+//!
+//! ```compile_fail
+//! fn fly(actor: ckmfly_firmware::shared::schema::Actor<'_>) {
+//!     let _ = ckmfly_firmware::mlp::QuantisedActor::new(actor);
+//! }
+//! ```
 #![no_std]
 #![deny(missing_docs)]
 #![deny(
@@ -30,15 +39,19 @@
 #[cfg(test)]
 extern crate std;
 
+pub mod bounds;
 pub mod ckm;
 pub mod control;
 pub mod error;
+#[cfg(feature = "fuzzing")]
+pub mod fuzzing;
 pub mod mlp;
 pub mod package;
 
 pub use ckmfly_shared as shared;
 pub use control::{
-    ActionRequest, Command, Controller, ControllerConfig, Mode, Sensors, StepRequest,
+    ActionRequest, Command, Controller, ControllerConfig, FailsafeFlags, Mode, Sensors, SetupError,
+    StepRequest,
 };
-pub use error::PackageError;
+pub use error::{GridProblem, PackageError, PlanProblem, PointProblem};
 pub use package::{FlightPackage, parse, parse_slot};

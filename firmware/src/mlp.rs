@@ -33,13 +33,15 @@ fn i32_le(bytes: &[u8], index: usize) -> i32 {
     }
 }
 
-#[inline]
-fn i16_le(pair: &[u8]) -> i32 {
-    match pair {
-        &[lo, hi] => i16::from_le_bytes([lo, hi]) as i32,
-        _ => 0,
-    }
+#[inline(always)]
+fn i16_le(pair: &[u8; 2]) -> i32 {
+    i16::from_le_bytes(*pair) as i32
 }
+
+// The kernels below iterate with `as_chunks::<N>()` (compile-time chunk sizes) and checked
+// `get` rather than `chunks_exact(n)` zipped: an outlined `Zip::new` over `ChunksExact` keeps a
+// division-by-zero panic path for a runtime chunk size, which the flight image's link-time
+// no-panic proof refuses.
 
 /// Σ w·x over one contiguous row (i32, wrapping as the hardware does; validation bounds it
 /// far from overflow).
@@ -50,7 +52,9 @@ fn dot_row(format: WeightFormat, row: &[u8], input: &[i16]) -> i32 {
             acc.wrapping_add((w as i8 as i32) * x as i32)
         }),
         _ => row
-            .chunks_exact(2)
+            .as_chunks::<2>()
+            .0
+            .iter()
             .zip(input)
             .fold(0i32, |acc, (w, &x)| acc.wrapping_add(i16_le(w) * x as i32)),
     }
@@ -59,17 +63,21 @@ fn dot_row(format: WeightFormat, row: &[u8], input: &[i16]) -> i32 {
 /// Σ w·x for the two rows of a row pair in [`WeightFormat::I16RowPairs`] layout (portable).
 #[inline]
 fn dot_row_pair_portable(blocks: &[u8], input: &[i16], acc: [i32; 2]) -> [i32; 2] {
+    let dot4 = |row: &[[u8; 2]], x: &[i16; 4]| {
+        row.iter()
+            .zip(x)
+            .fold(0i32, |s, (w, &x)| s.wrapping_add(i16_le(w) * x as i32))
+    };
     blocks
-        .chunks_exact(16)
-        .zip(input.chunks_exact(4))
+        .as_chunks::<2>()
+        .0
+        .as_chunks::<8>()
+        .0
+        .iter()
+        .zip(input.as_chunks::<4>().0)
         .fold(acc, |[a0, a1], (block, x)| {
-            let (r0, r1) = block.split_at(8);
-            let dot4 = |row: &[u8]| {
-                row.chunks_exact(2)
-                    .zip(x)
-                    .fold(0i32, |s, (w, &x)| s.wrapping_add(i16_le(w) * x as i32))
-            };
-            [a0.wrapping_add(dot4(r0)), a1.wrapping_add(dot4(r1))]
+            let (r0, r1) = block.split_at(4);
+            [a0.wrapping_add(dot4(r0, x)), a1.wrapping_add(dot4(r1, x))]
         })
 }
 
@@ -77,7 +85,8 @@ fn dot_row_pair_portable(blocks: &[u8], input: &[i16], acc: [i32; 2]) -> [i32; 2
 #[inline]
 fn dot_row_pair(blocks: &[u8], input: &[i16], acc: [i32; 2]) -> [i32; 2] {
     let count = blocks.len() / 16;
-    let aligned = blocks.as_ptr() as usize % 4 == 0 && input.as_ptr() as usize % 4 == 0;
+    let aligned =
+        (blocks.as_ptr() as usize).is_multiple_of(4) && (input.as_ptr() as usize).is_multiple_of(4);
     if aligned && count > 0 && input.len() >= 4 * count {
         // Safety: `blocks` holds `count` 16-byte blocks and `input` at least `4 · count` i16,
         // both 4-byte aligned (checked above), as `dsp::dot_row_pair` requires.
@@ -160,13 +169,10 @@ mod dsp {
     }
 }
 
-/// Little-endian i32 from a 4-byte chunk (0 for a short chunk, which validation rules out).
+/// Little-endian i32 from 4 bytes.
 #[inline(always)]
-fn le32(chunk: &[u8]) -> i32 {
-    match chunk {
-        &[a, b, c, d] => i32::from_le_bytes([a, b, c, d]),
-        _ => 0,
-    }
+fn le32(chunk: &[u8; 4]) -> i32 {
+    i32::from_le_bytes(*chunk)
 }
 
 /// `MultiplyByQuantizedMultiplier` for parameters the parser validated (multiplier 0 or in
@@ -195,7 +201,7 @@ pub fn requantise_validated(acc: i32, multiplier_q31: i32, shift: i32) -> i32 {
 
 /// Requantises and clamps: ReLU layers to [0, 127], the linear output layer to [−128, 127].
 #[inline(always)]
-fn requantise<const RELU: bool>(acc: i32, multiplier: &[u8], shift: u8) -> i16 {
+fn requantise<const RELU: bool>(acc: i32, multiplier: &[u8; 4], shift: u8) -> i16 {
     let y = requantise_validated(acc, le32(multiplier), shift as i8 as i32);
     if RELU {
         y.clamp(0, 127) as i16
@@ -207,22 +213,28 @@ fn requantise<const RELU: bool>(acc: i32, multiplier: &[u8], shift: u8) -> i16 {
 /// Row-pair layer: one SMLAD (or portable) pass per pair of output channels.
 #[inline(always)]
 fn run_row_pairs<const RELU: bool>(layer: &Layer<'_>, input: &[i16], output: &mut [i16]) {
-    let pair_bytes = (4 * input.len()).max(1);
+    let pair_bytes = 4 * input.len();
     let channels = layer
-        .weights
-        .chunks_exact(pair_bytes)
-        .zip(layer.biases.chunks_exact(8))
-        .zip(layer.multipliers.chunks_exact(8))
-        .zip(layer.shifts.chunks_exact(2))
-        .zip(output.chunks_exact_mut(2));
-    for ((((blocks, bias), multiplier), shift), out) in channels {
-        let (b0, b1) = bias.split_at(4);
-        let (m0, m1) = multiplier.split_at(4);
+        .biases
+        .as_chunks::<8>()
+        .0
+        .iter()
+        .zip(layer.multipliers.as_chunks::<8>().0)
+        .zip(layer.shifts.as_chunks::<2>().0)
+        .zip(output.as_chunks_mut::<2>().0)
+        .enumerate();
+    for (pair, (((bias, multiplier), shift), out)) in channels {
+        let start = pair * pair_bytes;
+        let Some(blocks) = layer.weights.get(start..start + pair_bytes) else {
+            return;
+        };
+        let ([b0, b1], [m0, m1]) = (bias.as_chunks::<4>().0, multiplier.as_chunks::<4>().0) else {
+            return;
+        };
         let acc = dot_row_pair(blocks, input, [le32(b0), le32(b1)]);
-        if let ([o0, o1], [s0, s1]) = (out, shift) {
-            *o0 = requantise::<RELU>(acc[0], m0, *s0);
-            *o1 = requantise::<RELU>(acc[1], m1, *s1);
-        }
+        let ([o0, o1], [s0, s1]) = (out, shift);
+        *o0 = requantise::<RELU>(acc[0], m0, *s0);
+        *o1 = requantise::<RELU>(acc[1], m1, *s1);
     }
 }
 
@@ -230,15 +242,21 @@ fn run_row_pairs<const RELU: bool>(layer: &Layer<'_>, input: &[i16], output: &mu
 #[inline(always)]
 fn run_rows<const RELU: bool>(layer: &Layer<'_>, input: &[i16], output: &mut [i16]) {
     let format = layer.weight_format;
-    let row_bytes = (input.len() * format.bytes()).max(1);
+    let row_bytes = input.len() * format.bytes();
     let channels = layer
-        .weights
-        .chunks_exact(row_bytes)
-        .zip(layer.biases.chunks_exact(4))
-        .zip(layer.multipliers.chunks_exact(4))
+        .biases
+        .as_chunks::<4>()
+        .0
+        .iter()
+        .zip(layer.multipliers.as_chunks::<4>().0)
         .zip(layer.shifts)
-        .zip(output.iter_mut());
-    for ((((row, bias), multiplier), &shift), out) in channels {
+        .zip(output.iter_mut())
+        .enumerate();
+    for (o, (((bias, multiplier), &shift), out)) in channels {
+        let start = o * row_bytes;
+        let Some(row) = layer.weights.get(start..start + row_bytes) else {
+            return;
+        };
         let acc = le32(bias).wrapping_add(dot_row(format, row, input));
         *out = requantise::<RELU>(acc, multiplier, shift);
     }
@@ -260,8 +278,8 @@ fn run_layer(layer: &Layer<'_>, input: &Activations, output: &mut Activations) {
 }
 
 impl<'a> QuantisedActor<'a> {
-    /// Wraps an actor that [`crate::parse`] validated.
-    pub fn new(actor: Actor<'a>) -> Self {
+    /// Wraps an actor that [`crate::parse`] validated (only the parser holds such actors).
+    pub(crate) fn new(actor: Actor<'a>) -> Self {
         QuantisedActor { actor }
     }
 

@@ -2,7 +2,6 @@
 
 mod common;
 
-use ckmfly_firmware::mlp::QuantisedActor;
 use ckmfly_firmware::{Controller, ControllerConfig, Mode, Sensors, control::Phase, parse};
 use ckmfly_shared::schema::WeightFormat;
 
@@ -12,7 +11,7 @@ fn pd_actor_known_answer() {
         .to_bytes()
         .unwrap();
     let package = parse(&bytes).unwrap();
-    let actor = QuantisedActor::new(package.payload.actor.clone().unwrap());
+    let actor = package.actor().unwrap();
     let mut obs = [0i16; 12];
     obs[0] = 1024; // p̃x = 0.25
     obs[2] = 2048; // ξ̃x = 0.5
@@ -45,11 +44,11 @@ fn every_weight_storage_gives_the_same_bits() {
         parse(&b16).unwrap(),
         parse(&bp).unwrap(),
     );
-    let a8 = QuantisedActor::new(p8.payload.actor.clone().unwrap());
-    let a16 = QuantisedActor::new(p16.payload.actor.clone().unwrap());
-    let ap = QuantisedActor::new(pp.payload.actor.clone().unwrap());
+    let a8 = p8.actor().unwrap();
+    let a16 = p16.actor().unwrap();
+    let ap = pp.actor().unwrap();
     // The writer 4-aligns every layer's weights relative to the package start.
-    for layer in &pp.payload.actor.as_ref().unwrap().layers {
+    for layer in &pp.payload().actor.as_ref().unwrap().layers {
         assert_eq!(
             (layer.weights.as_ptr() as usize - bp.as_ptr() as usize) % 4,
             0
@@ -74,6 +73,7 @@ fn sensors(now_us: u64, p_m: [f32; 2], v_m_s: [f32; 2]) -> Sensors {
         fix_valid: true,
         position_m: p_m,
         velocity_m_s: v_m_s,
+        battery_mwh: None,
     }
 }
 
@@ -182,7 +182,7 @@ fn invalid_sensors_hold_and_brake() {
 fn capture_advances_and_no_such_uav_is_none() {
     let bytes = common::package(None).to_bytes().unwrap();
     let package = parse(&bytes).unwrap();
-    assert!(Controller::new(&package, 1, ControllerConfig::default()).is_none());
+    assert!(Controller::new(&package, 1, ControllerConfig::default()).is_err());
     let mut controller = Controller::new(&package, 0, ControllerConfig::default()).unwrap();
     let cmd = controller.step(&sensors(0, [395.0, 97.0], [0.0, 0.0]));
     assert_eq!(cmd.target, 1);
@@ -199,7 +199,7 @@ proptest::proptest! {
         let mut controller = Controller::new(&package, 0, ControllerConfig::default()).unwrap();
         for (i, (x, y, vx, vy, valid, age)) in ticks.into_iter().enumerate() {
             let now = 1_000_000 + i as u64 * 50_000;
-            let s = Sensors { now_us: now, fix_time_us: now - age, fix_valid: valid, position_m: [x, y], velocity_m_s: [vx, vy] };
+            let s = Sensors { now_us: now, fix_time_us: now - age, fix_valid: valid, position_m: [x, y], velocity_m_s: [vx, vy], battery_mwh: None };
             let cmd = controller.step(&s);
             let n = ckmfly_shared::fixed::norm2(cmd.accel_mm_s2);
             proptest::prop_assert!(n <= 3_000, "‖a‖ = {}", n);

@@ -2,7 +2,7 @@
 
 mod common;
 
-use ckmfly_firmware::{PackageError, parse, parse_slot};
+use ckmfly_firmware::{GridProblem, PackageError, PlanProblem, PointProblem, parse, parse_slot};
 use ckmfly_shared::header::{HEADER_LEN, HeaderError, SCHEMA_HASH};
 use ckmfly_shared::schema::WeightFormat;
 
@@ -17,19 +17,22 @@ fn round_trip_borrows_from_the_input() {
     let owned = common::package(Some(common::pd_actor(WeightFormat::I16)));
     let bytes = owned.to_bytes().unwrap();
     let package = parse(&bytes).unwrap();
-    let plan = &package.payload.mission.uavs[0];
+    let plan = &package.payload().mission.uavs[0];
     assert_eq!(plan.waypoint_count(), 3);
     assert_eq!(plan.waypoint_mm(1), Some([300_000, 400_000]));
     assert_eq!(plan.waypoint_mm(3), None);
-    assert_eq!(package.payload.ckm.cells, owned.ckm.tile_major().as_slice());
+    assert_eq!(
+        package.payload().ckm.cells,
+        owned.ckm.tile_major().as_slice()
+    );
     let range = bytes.as_ptr_range();
     // Zero copy: cells and weights point into the input.
-    assert!(range.contains(&package.payload.ckm.cells.as_ptr()));
-    let actor = package.payload.actor.as_ref().unwrap();
+    assert!(range.contains(&package.payload().ckm.cells.as_ptr()));
+    let actor = package.payload().actor.as_ref().unwrap();
     assert!(range.contains(&actor.layers[0].weights.as_ptr()));
     assert_eq!(actor.layers[0].weights.len(), 48 * 2);
-    assert_eq!(package.payload.meta.producer, "firmware-tests");
-    assert_eq!(package.payload.origin.lat_e7, 488_566_000);
+    assert_eq!(package.payload().meta.producer, "firmware-tests");
+    assert_eq!(package.payload().origin.lat_e7, 488_566_000);
 }
 
 #[test]
@@ -141,25 +144,32 @@ fn payload_with_trailing_bytes_inside_is_rejected() {
 fn inconsistent_dimensions_get_typed_errors() {
     use ckmfly_shared::schema::Activation;
     type Patch = fn(&mut ckmfly_shared::owned::OwnedPackage);
+    let plan = |problem| PackageError::BadUavPlan { uav: 0, problem };
     let cases: Vec<(Patch, PackageError)> = vec![
         (|p| p.uavs.clear(), PackageError::NoUavs),
         (
             |p| p.uavs[0].waypoints_mm.push([-5, 0]),
-            PackageError::BadUavPlan { uav: 0 },
+            plan(PlanProblem::Waypoint {
+                index: 3,
+                problem: PointProblem::OutsideArea,
+            }),
         ),
         (
             |p| p.uavs[0].depot_mm = [0, 600_000],
-            PackageError::BadUavPlan { uav: 0 },
+            plan(PlanProblem::Depot(PointProblem::OutsideArea)),
         ),
         (
             |p| p.uavs[0].control_period_us = 10,
-            PackageError::BadUavPlan { uav: 0 },
+            plan(PlanProblem::ControlPeriod),
         ),
         (
             |p| p.uavs[0].speed_max_mm_s = 0,
-            PackageError::BadUavPlan { uav: 0 },
+            plan(PlanProblem::SpeedMax),
         ),
-        (|p| p.ckm.grid.rows = 1, PackageError::BadGrid),
+        (
+            |p| p.ckm.grid.rows = 1,
+            PackageError::BadGrid(GridProblem::TooFewCells),
+        ),
         (|p| p.ckm.tile_rows = 7, PackageError::BadTiles),
         (
             |p| {
@@ -217,7 +227,7 @@ fn i16_weights_outside_i8_range_are_rejected() {
     let owned = common::package(Some(common::pd_actor(WeightFormat::I16)));
     let bytes = owned.to_bytes().unwrap();
     let package = parse(&bytes).unwrap();
-    let w = package.payload.actor.as_ref().unwrap().layers[0].weights;
+    let w = package.payload().actor.as_ref().unwrap().layers[0].weights;
     let offset = w.as_ptr() as usize - bytes.as_ptr() as usize;
     let mut payload = bytes[HEADER_LEN..].to_vec();
     payload[offset - HEADER_LEN + 1] = 0x01; // first weight becomes 256 + low byte

@@ -1,7 +1,6 @@
 //! Host timings of the flight code (the same code the aircraft runs; instruction counts on the
 //! Cortex-M4 come from the QEMU target check). `cargo bench -p ckmfly-hil --bench control_step`.
 
-use ckmfly_firmware::mlp::QuantisedActor;
 use ckmfly_firmware::{Controller, ControllerConfig, Sensors, parse};
 use std::hint::black_box;
 
@@ -17,6 +16,7 @@ fn sensors(t: u64) -> Sensors {
         fix_valid: true,
         position_m: [120.0, 200.0],
         velocity_m_s: [3.0, -1.0],
+        battery_mwh: Some(100_000),
     }
 }
 
@@ -25,13 +25,7 @@ fn benches(c: &mut Criterion) {
         b.iter(|| parse(black_box(BENCH)).is_ok())
     });
     let bench = parse(BENCH).expect("shipped bench package parses");
-    let actor = QuantisedActor::new(
-        bench
-            .payload
-            .actor
-            .clone()
-            .expect("bench package has an actor"),
-    );
+    let actor = bench.actor().expect("bench package has an actor");
     let obs = [
         1000i16, 2000, 300, -200, 3000, 1500, 900, 2500, 2400, 2300, 2000, 1800,
     ];

@@ -127,54 +127,20 @@ fn summarise(level: f64, records: &[RunRecord]) -> LevelSummary {
     }
 }
 
-/// Runs the campaign over every UAV of the package.
-pub fn run_campaign(
-    package: &[u8],
-    truth: &TruthMap,
-    config: &CampaignConfig,
-) -> anyhow::Result<CampaignReport> {
-    let uavs = ckmfly_firmware::parse(package)
-        .map_err(|e| anyhow::anyhow!("flight package rejected: {e:?}"))?
-        .payload
-        .mission
-        .uavs
-        .len();
-    let jobs: Vec<(f64, usize, u64)> = config
-        .levels
-        .iter()
-        .flat_map(|&level| {
-            (0..uavs).flat_map(move |uav| (0..config.runs as u64).map(move |k| (level, uav, k)))
-        })
-        .map(|(level, uav, k)| (level, uav, config.seed + k))
-        .collect();
-    // Runs are independent: split across the machine's cores.
+/// `f` over `jobs`, split across the machine's cores (runs are independent), in job order.
+pub fn parallel_map<T: Sync, R: Send>(
+    jobs: &[T],
+    f: impl Fn(&T) -> anyhow::Result<R> + Sync,
+) -> anyhow::Result<Vec<R>> {
     let threads = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
         .min(jobs.len().max(1));
     let chunk = jobs.len().div_ceil(threads).max(1);
-    let results: Vec<anyhow::Result<Vec<RunRecord>>> = std::thread::scope(|scope| {
+    let f = &f;
+    let results: Vec<anyhow::Result<Vec<R>>> = std::thread::scope(|scope| {
         let handles: Vec<_> = jobs
             .chunks(chunk)
-            .map(|part| {
-                scope.spawn(move || {
-                    part.iter()
-                        .map(|&(level, uav, seed)| {
-                            let rc = RunConfig {
-                                uav,
-                                seed,
-                                disturbances: Disturbances::at_level(level),
-                                ..config.run
-                            };
-                            run(package, truth, &rc).map(|out| RunRecord {
-                                level,
-                                uav,
-                                seed,
-                                score: out.score,
-                            })
-                        })
-                        .collect()
-                })
-            })
+            .map(|part| scope.spawn(move || part.iter().map(f).collect()))
             .collect();
         handles
             .into_iter()
@@ -184,10 +150,44 @@ pub fn run_campaign(
             })
             .collect()
     });
-    let mut runs = Vec::with_capacity(jobs.len());
+    let mut out = Vec::with_capacity(jobs.len());
     for part in results {
-        runs.extend(part?);
+        out.extend(part?);
     }
+    Ok(out)
+}
+
+/// Runs the campaign over every UAV of the package.
+pub fn run_campaign(
+    package: &[u8],
+    truth: &TruthMap,
+    config: &CampaignConfig,
+) -> anyhow::Result<CampaignReport> {
+    let uavs = ckmfly_firmware::parse(package)
+        .map_err(|e| anyhow::anyhow!("flight package rejected: {e:?}"))?
+        .uav_count();
+    let jobs: Vec<(f64, usize, u64)> = config
+        .levels
+        .iter()
+        .flat_map(|&level| {
+            (0..uavs).flat_map(move |uav| (0..config.runs as u64).map(move |k| (level, uav, k)))
+        })
+        .map(|(level, uav, k)| (level, uav, config.seed + k))
+        .collect();
+    let runs = parallel_map(&jobs, |&(level, uav, seed)| {
+        let rc = RunConfig {
+            uav,
+            seed,
+            disturbances: Disturbances::at_level(level),
+            ..config.run
+        };
+        run(package, truth, &rc).map(|out| RunRecord {
+            level,
+            uav,
+            seed,
+            score: out.score,
+        })
+    })?;
     let levels = config
         .levels
         .iter()

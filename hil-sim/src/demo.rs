@@ -12,5 +12,5 @@ pub const DEMO_TRUTH_NPY: &[u8] = include_bytes!("../assets/demo_truth.npy");
 pub fn demo_truth() -> anyhow::Result<TruthMap> {
     let package = ckmfly_firmware::parse(DEMO_PACKAGE)
         .map_err(|e| anyhow::anyhow!("demo package rejected: {e:?}"))?;
-    TruthMap::from_npy_bytes(DEMO_TRUTH_NPY, package.payload.ckm.grid)
+    TruthMap::from_npy_bytes(DEMO_TRUTH_NPY, package.grid())
 }

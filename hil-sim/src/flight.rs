@@ -15,9 +15,15 @@ use glam::DVec2;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::disturbance::{Gnss, Wind};
+use crate::disturbance::{Gnss, MULTIPATH_RANGE_M, Wind};
 use crate::plant::Plant;
-use crate::runner::{RunConfig, RunScore};
+use crate::runner::{FailsafeCounts, RunConfig, RunScore};
+
+/// Horizontal speed below which a failsafe landing has stopped drifting and touches down (m/s).
+const LANDED_SPEED_M_S: f64 = 0.3;
+/// A failsafe landing touches down after this long even if wind keeps it drifting (s): the
+/// descent from flight altitude at about 1.5 m/s.
+const LANDING_TIME_S: f64 = 30.0;
 use crate::trace::TraceTick;
 use crate::truth::TruthMap;
 
@@ -42,6 +48,7 @@ pub struct Flight<'a> {
     was_inside: bool,
     was_free: bool,
     finished: bool,
+    landing_since_s: Option<f64>,
     trace: Option<Vec<TraceTick>>,
 }
 
@@ -55,25 +62,26 @@ impl<'a> Flight<'a> {
         external_actor: bool,
         record_trace: bool,
     ) -> anyhow::Result<Self> {
-        if package.payload.ckm.grid != truth.grid {
+        if package.grid() != truth.grid {
             bail!("truth map grid differs from the package's CKM grid");
         }
         let plan = *package
-            .payload
-            .mission
-            .uavs
-            .get(config.uav)
+            .plan(config.uav)
             .with_context(|| format!("package has no UAV {}", config.uav))?;
         let controller = if external_actor {
             Controller::with_external_actor(package, config.uav, ControllerConfig::default())
         } else {
             Controller::new(package, config.uav, ControllerConfig::default())
         }
-        .context("controller for that UAV")?;
+        .map_err(|e| anyhow::anyhow!("controller for UAV {}: {e:?}", config.uav))?;
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let d = &config.disturbances;
         let wind = Wind::new(d, &mut rng);
-        let gnss = Gnss::new(d);
+        let mut gnss = Gnss::new(d);
+        // Only runs that ask for a bias draw it, so every other run keeps its random stream.
+        if d.gnss_bias_sigma_m > 0.0 {
+            gnss.draw_bias(&mut rng);
+        }
         let depot = DVec2::new(plan.depot_mm[0] as f64, plan.depot_mm[1] as f64) / 1000.0;
         let plant = Plant::at_rest(depot, config.plant);
         let period_s = plan.control_period_us as f64 * 1e-6;
@@ -112,11 +120,16 @@ impl<'a> Flight<'a> {
                 actor_ticks: 0,
                 fallback_ticks: 0,
                 hold_ticks: 0,
+                waypoints_skipped: 0,
+                landed_away: false,
+                energy_used_wh: 0.0,
+                failsafes: FailsafeCounts::default(),
             },
             outage_s: 0.0,
             was_inside: true,
             was_free,
             finished: false,
+            landing_since_s: None,
             trace: record_trace.then(Vec::new),
         })
     }
@@ -157,13 +170,35 @@ impl<'a> Flight<'a> {
         self.finished && !self.score.completed
     }
 
+    /// True when a no-fly cell of the truth lies within [`MULTIPATH_RANGE_M`] of the aircraft
+    /// (sampled at the position and at half and full range in eight directions).
+    fn near_building(&self) -> bool {
+        let p = self.plant.position_m;
+        let blocked = |q: DVec2| {
+            let mm = q * 1000.0;
+            self.truth
+                .rss_at_mm(mm.x.round() as i32, mm.y.round() as i32)
+                .is_none()
+        };
+        blocked(p)
+            || (0..8).any(|k| {
+                let angle = k as f64 * std::f64::consts::FRAC_PI_4;
+                let u = DVec2::new(angle.cos(), angle.sin());
+                blocked(p + u * MULTIPATH_RANGE_M * 0.5) || blocked(p + u * MULTIPATH_RANGE_M)
+            })
+    }
+
     /// This tick's sensor input (samples the GNSS: call once per tick).
     pub fn sense(&mut self) -> Sensors {
         let now_us = self.tick * self.plan.control_period_us as u64;
+        let near_building =
+            self.config.disturbances.multipath_start_per_tick > 0.0 && self.near_building();
         let fix = self.gnss.sample(
             now_us,
             self.plant.position_m,
             self.plant.velocity_m_s,
+            near_building,
+            self.period_s,
             &mut self.rng,
         );
         Sensors {
@@ -172,6 +207,7 @@ impl<'a> Flight<'a> {
             fix_valid: fix.valid,
             position_m: [fix.position_m.x as f32, fix.position_m.y as f32],
             velocity_m_s: [fix.velocity_m_s.x as f32, fix.velocity_m_s.y as f32],
+            battery_mwh: Some((self.plant.battery_wh() * 1000.0).min(u32::MAX as f64 - 1.0) as u32),
         }
     }
 
@@ -197,12 +233,26 @@ impl<'a> Flight<'a> {
             score.accel_violations += 1;
         }
         score.max_command_accel_m_s2 = score.max_command_accel_m_s2.max(a_norm_mm as f64 / 1000.0);
+        score.failsafes.count(command.failsafe);
         self.tick += 1;
         if command.phase == Phase::Done {
-            score.completed = true;
+            // Done with every waypoint captured; a mission that skipped some is not complete.
+            score.completed = self.controller.captured() as usize >= self.plan.waypoint_count();
             score.mission_time_s = sensors.now_us as f64 * 1e-6;
             self.finished = true;
             return true;
+        }
+        if command.phase == Phase::Land {
+            let since = *self
+                .landing_since_s
+                .get_or_insert(sensors.now_us as f64 * 1e-6);
+            let descended = sensors.now_us as f64 * 1e-6 - since >= LANDING_TIME_S;
+            if self.plant.velocity_m_s.length() < LANDED_SPEED_M_S || descended {
+                score.landed_away = true;
+                score.mission_time_s = sensors.now_us as f64 * 1e-6;
+                self.finished = true;
+                return true;
+            }
         }
         self.latency
             .push_back(DVec2::new(a[0] as f64, a[1] as f64) / 1000.0);
@@ -257,6 +307,8 @@ impl<'a> Flight<'a> {
     pub fn score(&self) -> RunScore {
         let mut score = self.score;
         score.waypoints_captured = self.controller.captured().min(score.waypoints_planned);
+        score.waypoints_skipped = self.controller.skipped();
+        score.energy_used_wh = self.plant.energy_used_wh;
         let flown_s = self.tick as f64 * self.period_s;
         score.outage_fraction = if flown_s > 0.0 {
             (self.outage_s / flown_s).min(1.0)

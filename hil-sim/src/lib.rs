@@ -7,12 +7,14 @@
 //! - [`flight`]: one closed-loop flight, tick by tick (also driven by the SAC trainer).
 //! - [`runner`]: one seeded closed-loop run → [`runner::RunScore`] and the recorded trace.
 //! - [`campaign`]: Monte-Carlo over seeds and disturbance levels.
+//! - [`faults`]: the fault campaign (every fault drawn at once per run) and the failsafe drills.
 //! - [`trace`]: the binary sensor/command trace replayed on the Cortex-M4 image.
 //! - [`demo`]: the shipped demo scenario.
 
 pub mod campaign;
 pub mod demo;
 pub mod disturbance;
+pub mod faults;
 pub mod flight;
 pub mod plant;
 pub mod qemu;

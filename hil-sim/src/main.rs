@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use anyhow::{Context, bail};
 use ckmfly_hil::campaign::{CampaignConfig, run_campaign, table};
 use ckmfly_hil::disturbance::Disturbances;
+use ckmfly_hil::faults::{self, FaultRanges, run_faults};
 use ckmfly_hil::runner::{RunConfig, run};
 use ckmfly_hil::truth::TruthMap;
 use ckmfly_hil::{demo, qemu, trace};
@@ -54,6 +55,23 @@ enum Cmd {
         max_time_s: f64,
         /// JSON report path.
         #[arg(long, default_value = "out/campaign.json")]
+        json: PathBuf,
+    },
+    /// Fault campaign: every fault drawn at once per run, then one drill per failsafe.
+    Faults {
+        #[command(flatten)]
+        scenario: Scenario,
+        /// Random fault runs per UAV.
+        #[arg(long, default_value_t = 500)]
+        runs: u32,
+        /// First seed (run k uses seed + k).
+        #[arg(long, default_value_t = 50_000)]
+        seed: u64,
+        /// Time limit per run (s).
+        #[arg(long, default_value_t = 900.0)]
+        max_time_s: f64,
+        /// JSON report path.
+        #[arg(long, default_value = "out/faults.json")]
         json: PathBuf,
     },
     /// Flies one run and writes the scenario the Cortex-M4 image replays.
@@ -105,9 +123,7 @@ fn load_scenario(s: &Scenario) -> anyhow::Result<(Vec<u8>, TruthMap)> {
     };
     let grid = ckmfly_firmware::parse(&package)
         .map_err(|e| anyhow::anyhow!("flight package rejected: {e:?}"))?
-        .payload
-        .ckm
-        .grid;
+        .grid();
     let truth = match &s.truth {
         Some(path) => TruthMap::load_npy(path, grid)?,
         None => TruthMap::from_npy_bytes(demo::DEMO_TRUTH_NPY, grid).context("demo truth map")?,
@@ -159,6 +175,30 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
             let report = run_campaign(&package, &truth, &config)?;
             write_file(&json, serde_json::to_string_pretty(&report)?.as_bytes())?;
             say(&format!("{}wrote {}", table(&report), json.display()));
+        }
+        Cmd::Faults {
+            scenario,
+            runs,
+            seed,
+            max_time_s,
+            json,
+        } => {
+            if runs == 0 {
+                bail!("--runs must be ≥ 1");
+            }
+            let (package, truth) = load_scenario(&scenario)?;
+            let template = RunConfig {
+                max_time_s,
+                ..RunConfig::default()
+            };
+            let ranges = FaultRanges::default();
+            let report = run_faults(&package, &truth, runs, seed, &ranges, &template)?;
+            write_file(&json, serde_json::to_string_pretty(&report)?.as_bytes())?;
+            say(&format!(
+                "{}wrote {}",
+                faults::table(&report),
+                json.display()
+            ));
         }
         Cmd::Record {
             scenario,

@@ -30,6 +30,8 @@ pub struct Budgets {
     pub actor_step_instructions_max: u64,
     /// One 12-64-64-2 inference (instructions).
     pub inference_instructions_max: u64,
+    /// Deepest stack use of the replay run, from reset (bytes; painted-stack measurement).
+    pub stack_bytes_max: u64,
 }
 
 /// What the target run measured.
@@ -240,6 +242,13 @@ pub fn check(
         other => failures.push(format!(
             "inference instructions {other:?} > budget {}",
             budgets.inference_instructions_max
+        )),
+    }
+    match get("stack_high_water_bytes") {
+        Some(n) if n <= budgets.stack_bytes_max => {}
+        other => failures.push(format!(
+            "stack high-water mark {other:?} B > budget {} B",
+            budgets.stack_bytes_max
         )),
     }
     Ok(TargetReport {

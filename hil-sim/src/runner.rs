@@ -1,6 +1,6 @@
 //! One closed-loop run of the firmware controller.
 
-use ckmfly_firmware::parse;
+use ckmfly_firmware::{FailsafeFlags, parse};
 use serde::{Deserialize, Serialize};
 
 use crate::disturbance::Disturbances;
@@ -45,7 +45,7 @@ impl Default for RunConfig {
 /// Scores of one run, on the true map and the true trajectory.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RunScore {
-    /// Reached the depot and stopped within the time limit.
+    /// Captured every waypoint, reached the depot and stopped within the time limit.
     pub completed: bool,
     /// Waypoints captured.
     pub waypoints_captured: u16,
@@ -77,6 +77,87 @@ pub struct RunScore {
     pub fallback_ticks: u32,
     /// Control ticks in sensor hold.
     pub hold_ticks: u32,
+    /// Waypoints the controller skipped (deadline passed).
+    #[serde(default)]
+    pub waypoints_skipped: u16,
+    /// The flight ended in a failsafe landing away from the depot.
+    #[serde(default)]
+    pub landed_away: bool,
+    /// Energy drawn from the battery (Wh).
+    #[serde(default)]
+    pub energy_used_wh: f64,
+    /// Ticks on which each failsafe acted.
+    #[serde(default)]
+    pub failsafes: FailsafeCounts,
+}
+
+/// Ticks on which each failsafe of the controller acted (one count per tick and kind).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct FailsafeCounts {
+    /// Hold lasted long enough to abandon the waypoints.
+    pub hold_return: u32,
+    /// Hold lasted long enough to land.
+    pub hold_land: u32,
+    /// Waypoints skipped.
+    pub waypoint_skipped: u32,
+    /// GNSS fixes rejected by the consistency gate.
+    pub gnss_rejected: u32,
+    /// Low-battery returns.
+    pub low_battery_return: u32,
+    /// Critical-battery landings.
+    pub low_battery_land: u32,
+    /// Return leg past its deadline: landing.
+    pub return_timeout_land: u32,
+}
+
+impl FailsafeCounts {
+    /// Adds the failsafes of one command.
+    pub fn count(&mut self, flags: FailsafeFlags) {
+        let kinds = [
+            (FailsafeFlags::HOLD_RETURN, &mut self.hold_return),
+            (FailsafeFlags::HOLD_LAND, &mut self.hold_land),
+            (FailsafeFlags::WAYPOINT_SKIPPED, &mut self.waypoint_skipped),
+            (FailsafeFlags::GNSS_REJECTED, &mut self.gnss_rejected),
+            (
+                FailsafeFlags::LOW_BATTERY_RETURN,
+                &mut self.low_battery_return,
+            ),
+            (FailsafeFlags::LOW_BATTERY_LAND, &mut self.low_battery_land),
+            (
+                FailsafeFlags::RETURN_TIMEOUT_LAND,
+                &mut self.return_timeout_land,
+            ),
+        ];
+        for (bit, counter) in kinds {
+            if flags.0 & bit != 0 {
+                *counter += 1;
+            }
+        }
+    }
+
+    /// Adds another run's counts.
+    pub fn add(&mut self, other: &FailsafeCounts) {
+        self.hold_return += other.hold_return;
+        self.hold_land += other.hold_land;
+        self.waypoint_skipped += other.waypoint_skipped;
+        self.gnss_rejected += other.gnss_rejected;
+        self.low_battery_return += other.low_battery_return;
+        self.low_battery_land += other.low_battery_land;
+        self.return_timeout_land += other.return_timeout_land;
+    }
+
+    /// The counts by name, in a fixed order.
+    pub fn named(&self) -> [(&'static str, u32); 7] {
+        [
+            ("hold_return", self.hold_return),
+            ("hold_land", self.hold_land),
+            ("waypoint_skipped", self.waypoint_skipped),
+            ("gnss_rejected", self.gnss_rejected),
+            ("low_battery_return", self.low_battery_return),
+            ("low_battery_land", self.low_battery_land),
+            ("return_timeout_land", self.return_timeout_land),
+        ]
+    }
 }
 
 /// A run's score and its recorded trace (sensor input and command output each tick).

@@ -55,13 +55,15 @@ pub fn clamp_i32(value: i64) -> i32 {
 /// path when both fit: one SDIV on a Cortex-M4 instead of a ~100-instruction libcall.
 #[inline]
 pub fn div_i64(n: i64, d: i64) -> i64 {
-    if d == 0 {
-        return 0;
+    // checked_div rather than `/` behind a guard: the optimiser does not always see the guard,
+    // and a surviving overflow check is a panic path the flight image's link refuses.
+    // i64::MIN / −1 gives 0 rather than a wrap; no caller divides there.
+    if let (Ok(n32), Ok(d32)) = (i32::try_from(n), i32::try_from(d))
+        && let Some(q) = n32.checked_div(d32)
+    {
+        return q as i64;
     }
-    match (i32::try_from(n), i32::try_from(d)) {
-        (Ok(n32), Ok(d32)) if !(n32 == i32::MIN && d32 == -1) => (n32 / d32) as i64,
-        _ => n.wrapping_div(d),
-    }
+    n.checked_div(d).unwrap_or(0)
 }
 
 /// ⌊√x⌋ exactly. An f32 estimate (bit-hack seed, three Newton steps; IEEE single operations

@@ -78,20 +78,20 @@ impl GridSpec {
         grid_index(y_mm, self.y_min_mm, self.y_max_mm, self.rows)
     }
 
-    /// Cell width along x (mm), floor.
+    /// Cell width along x (mm), floor; saturates rather than wrapping for spans beyond i32.
     pub fn cell_x_mm(&self) -> i32 {
-        crate::fixed::div_i64(
+        crate::fixed::clamp_i32(crate::fixed::div_i64(
             self.x_max_mm as i64 - self.x_min_mm as i64,
             self.cols.max(2) as i64 - 1,
-        ) as i32
+        ))
     }
 
-    /// Cell height along y (mm), floor.
+    /// Cell height along y (mm), floor; saturates rather than wrapping for spans beyond i32.
     pub fn cell_y_mm(&self) -> i32 {
-        crate::fixed::div_i64(
+        crate::fixed::clamp_i32(crate::fixed::div_i64(
             self.y_max_mm as i64 - self.y_min_mm as i64,
             self.rows.max(2) as i64 - 1,
-        ) as i32
+        ))
     }
 
     /// Exclusive upper x edge of the flyable area (mm): X_max plus one cell.

@@ -11,7 +11,6 @@ use core::panic::PanicInfo;
 
 use ckmfly_firmware::control::COMMAND_RECORD_LEN;
 use ckmfly_firmware::control::SENSOR_RECORD_LEN;
-use ckmfly_firmware::mlp::QuantisedActor;
 use ckmfly_firmware::{Controller, ControllerConfig, Mode, Sensors, parse};
 use cortex_m::peripheral::SYST;
 use cortex_m::peripheral::syst::SystClkSource;
@@ -91,6 +90,43 @@ fn calibrate() -> u64 {
     2 * passes as u64 * 1000 / ticks
 }
 
+/// Bytes below the current stack pointer painted for the high-water mark.
+#[cfg(not(feature = "size-probe"))]
+const STACK_PAINT_BYTES: usize = 32 * 1024;
+#[cfg(not(feature = "size-probe"))]
+const STACK_PAINT: u32 = 0x5AFE_C0DE;
+
+/// Paints the stack below this frame; returns the painted range (addresses).
+#[cfg(not(feature = "size-probe"))]
+#[inline(never)]
+fn paint_stack() -> (usize, usize) {
+    let sp = cortex_m::register::msp::read() as usize;
+    let (low, high) = ((sp - STACK_PAINT_BYTES) & !3, sp - 64);
+    let mut at = low;
+    while at < high {
+        // Safety: RAM below the live stack (4 MiB of SRAM on mps2-an386), not yet used.
+        unsafe { core::ptr::write_volatile(at as *mut u32, STACK_PAINT) };
+        at += 4;
+    }
+    (low, high)
+}
+
+/// Deepest stack use since reset (bytes): from the top of the stack to the lowest word whose
+/// paint was overwritten.
+#[cfg(not(feature = "size-probe"))]
+fn stack_high_water((low, high): (usize, usize)) -> u64 {
+    unsafe extern "C" {
+        static _stack_start: u8;
+    }
+    let top = &raw const _stack_start as usize;
+    let mut at = low;
+    // Safety: reads the painted range only.
+    while at < high && unsafe { core::ptr::read_volatile(at as *const u32) } == STACK_PAINT {
+        at += 4;
+    }
+    (top - at) as u64
+}
+
 fn fail(out: &mut Out, what: &[u8]) -> ! {
     out.bytes(b"CKMFLY error=");
     out.bytes(what);
@@ -116,7 +152,7 @@ fn main() -> ! {
             cortex_m::asm::wfi()
         }
     };
-    let Some(mut controller) = Controller::new(&package, 0, ControllerConfig::default()) else {
+    let Ok(mut controller) = Controller::new(&package, 0, ControllerConfig::default()) else {
         loop {
             cortex_m::asm::wfi()
         }
@@ -134,6 +170,7 @@ fn main() -> ! {
 #[cfg(not(feature = "size-probe"))]
 #[entry]
 fn main() -> ! {
+    let painted = paint_stack();
     let mut out = Out(hio::hstdout().ok());
     let Some(mut peripherals) = cortex_m::Peripherals::take() else {
         fail(&mut out, b"peripherals")
@@ -151,7 +188,7 @@ fn main() -> ! {
         let Ok(bench) = parse(BENCH_PACKAGE) else {
             fail(&mut out, b"bench")
         };
-        let Some(actor) = bench.payload.actor.clone().map(QuantisedActor::new) else {
+        let Some(actor) = bench.actor() else {
             fail(&mut out, b"actor")
         };
         core::hint::black_box(actor.infer(core::hint::black_box(&[100i16; 12])));
@@ -161,7 +198,7 @@ fn main() -> ! {
         fail(&mut out, b"package")
     };
     let uav = u32::from_le_bytes([UAV[0], UAV[1], UAV[2], UAV[3]]) as usize;
-    let Some(mut controller) = Controller::new(&package, uav, ControllerConfig::default()) else {
+    let Ok(mut controller) = Controller::new(&package, uav, ControllerConfig::default()) else {
         fail(&mut out, b"uav")
     };
     let mut digest = CRC32.digest();
@@ -195,7 +232,7 @@ fn main() -> ! {
     let Ok(bench) = parse(BENCH_PACKAGE) else {
         fail(&mut out, b"bench package")
     };
-    let Some(actor) = bench.payload.actor.clone().map(QuantisedActor::new) else {
+    let Some(actor) = bench.actor() else {
         fail(&mut out, b"bench actor")
     };
     let mut obs = [0i16; 12];
@@ -234,6 +271,7 @@ fn main() -> ! {
         to_instr(inference_ticks) / REPEATS as u64,
     );
     out.kv(b"inference_check", check as u32 as u64);
+    out.kv(b"stack_high_water_bytes", stack_high_water(painted));
     out.bytes(b"\nCKMFLY done=1\n");
     debug::exit(debug::EXIT_SUCCESS);
     loop {
@@ -241,11 +279,26 @@ fn main() -> ! {
     }
 }
 
+/// Replay image: the firmware is written not to panic; if it ever does, the check fails loudly.
+/// (`panic-locate` links the flight image with this handler, to find a panic path's callers.)
+#[cfg(any(not(feature = "size-probe"), feature = "panic-locate"))]
 #[panic_handler]
 fn panic(_: &PanicInfo) -> ! {
-    // The firmware is written not to panic; if it ever does, the check fails loudly.
     debug::exit(debug::EXIT_FAILURE);
     loop {
         cortex_m::asm::nop();
     }
+}
+
+/// Flight image: a link-time proof that no panic is reachable. The handler calls a symbol
+/// that no object defines, so if any panic path survives optimisation the link fails with
+/// `undefined symbol: ckmfly_flight_image_has_a_panic_path`.
+#[cfg(all(feature = "size-probe", not(feature = "panic-locate")))]
+#[panic_handler]
+fn panic(_: &PanicInfo) -> ! {
+    unsafe extern "C" {
+        fn ckmfly_flight_image_has_a_panic_path() -> !;
+    }
+    // Safety: never called in a correct image; in an image with a panic path it does not link.
+    unsafe { ckmfly_flight_image_has_a_panic_path() }
 }

@@ -109,3 +109,62 @@ fn mismatched_truth_map_is_refused_with_a_reason() {
     .unwrap_err();
     assert!(err.to_string().contains("rejected"), "{err}");
 }
+
+#[test]
+fn fault_campaign_flies_safely_and_every_drill_raises_its_failsafe() {
+    use ckmfly_hil::faults::{FaultRanges, run_faults};
+    let truth = demo_truth().unwrap();
+    let template = RunConfig::default();
+    let report = run_faults(
+        DEMO_PACKAGE,
+        &truth,
+        8,
+        70_000,
+        &FaultRanges::default(),
+        &template,
+    )
+    .unwrap();
+    let s = &report.summary;
+    assert_eq!(s.runs, 16);
+    assert_eq!(
+        (s.geofence_exits, s.no_fly_entries, s.accel_violations),
+        (0, 0, 0),
+        "{s:?}"
+    );
+    assert!(s.completed >= 15, "{s:?}");
+    // Faults really were drawn: every run differs and multipath was rejected somewhere.
+    assert!(s.failsafes.gnss_rejected > 0, "{s:?}");
+    assert_eq!(report.drills.len(), 7);
+    for drill in report.drills.iter().filter(|d| !d.beyond_envelope) {
+        assert!(
+            drill.raised,
+            "{} did not raise {}",
+            drill.name, drill.expects
+        );
+    }
+    let by_name = |prefix: &str| {
+        report
+            .drills
+            .iter()
+            .find(|d| d.name.starts_with(prefix))
+            .unwrap()
+    };
+    // Returns and skips end at the depot; hold timeouts and a flat battery land away.
+    assert_eq!(by_name("GNSS lost for 8 s").outcome, "home, incomplete");
+    assert_eq!(by_name("GNSS lost for good").outcome, "landed away");
+    assert_eq!(by_name("battery at 12 %").outcome, "home, incomplete");
+    assert_eq!(by_name("battery at 1.5 %").outcome, "landed away");
+    let walled = by_name("middle waypoint walled in");
+    assert_eq!(walled.score.waypoints_skipped, 1);
+    assert_eq!(
+        walled.score.waypoints_captured + 1,
+        walled.score.waypoints_planned
+    );
+    for drill in report.drills.iter().filter(|d| !d.beyond_envelope) {
+        assert_eq!(
+            (drill.score.geofence_exits, drill.score.no_fly_entries),
+            (0, 0),
+            "{drill:?}"
+        );
+    }
+}

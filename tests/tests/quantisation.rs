@@ -8,7 +8,6 @@
 //! errors are mean 0.007–0.008 and max 0.04–0.08 (`cargo test --release -p ckmfly-tests --test
 //! quantisation -- --nocapture` prints them); asserted: mean < 0.02, max < 0.1.
 
-use ckmfly_firmware::mlp::QuantisedActor;
 use ckmfly_shared::observation::OBS_LEN;
 use ckmfly_shared::schema::WeightFormat;
 use ckmfly_trainer::export::demo::{build, calibration_observations};
@@ -27,7 +26,7 @@ fn quantised_actor_tracks_the_float_reference() {
         package.actor = Some(quantise_actor(&mlp, &calibration, format).unwrap());
         let bytes = package.to_bytes().unwrap();
         let parsed = ckmfly_firmware::parse(&bytes).unwrap();
-        let actor = QuantisedActor::new(parsed.payload.actor.clone().unwrap());
+        let actor = parsed.actor().unwrap();
         let (mut sum, mut max) = (0.0f64, 0.0f64);
         for obs in &held_out {
             let real: Vec<f32> = obs.iter().map(|&q| q as f32 / 4096.0).collect();

@@ -29,7 +29,7 @@ fn shipped_packages_match_a_fresh_export() {
 #[test]
 fn bench_actor_weights_are_aligned_for_the_dsp_kernel() {
     let package = ckmfly_firmware::parse(BENCH_PACKAGE).unwrap();
-    let actor = package.payload.actor.as_ref().unwrap();
+    let actor = package.payload().actor.as_ref().unwrap();
     let widths: Vec<(u16, u16)> = actor.layers.iter().map(|l| (l.inputs, l.outputs)).collect();
     assert_eq!(widths, [(12, 64), (64, 64), (64, 2)]);
     for layer in &actor.layers {

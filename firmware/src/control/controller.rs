@@ -1,17 +1,25 @@
 //! The control-rate state machine.
 
-use ckmfly_shared::fixed::{Q12_ONE, clamp_i32, div_i64, norm2};
+use ckmfly_shared::fixed::{Q12_ONE, clamp_i32, div_i64, isqrt_u64, norm2};
 use ckmfly_shared::observation::{self, OBS_LEN, ObservationInputs};
 use ckmfly_shared::schema::UavPlan;
 
 use super::limits::{Fence, LimitFlags, apply_limits, clamp_norm};
-use super::sensors::Sensors;
-use crate::ckm::{Cell, CkmMap};
-
-/// Points checked along the velocity by the no-fly guard.
-const NO_FLY_SAMPLES: i64 = 8;
+use super::sensors::{Fix, Sensors};
+use crate::bounds;
+use crate::ckm::CkmMap;
 use crate::mlp::QuantisedActor;
 use crate::package::FlightPackage;
+
+/// Largest speed any product in the guard and the limits sees (mm/s): 16 km/s, far above
+/// anything validated sensors report, so the clamp never changes a real command.
+pub(crate) const SPEED_CLAMP_MM_S: i32 = 1 << 24;
+/// Speed at which the no-fly guard backs away from a blocked direction (mm/s).
+const GUARD_RETREAT_MM_S: i64 = 500;
+/// Gain of the guard's velocity hold (1/s).
+const GUARD_GAIN_PER_S: i64 = 8;
+/// Longest gap between two GNSS fixes the consistency gate extrapolates over (ms).
+const GNSS_GATE_HORIZON_MS: i64 = 10_000;
 
 /// Tunables that are the aircraft's, not the mission's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -41,6 +49,95 @@ pub struct ControllerConfig {
     /// At 20 Hz one tick changes the velocity by 0.15 m/s at most, too little for SAC's critic
     /// to tell actions apart; four ticks (5 Hz) is what the shipped actor was trained at.
     pub actor_period_ticks: u8,
+    /// A waypoint still not captured this long after its leg deadline (when the fallback took
+    /// over) is skipped and reported; on the return leg the aircraft lands instead (µs).
+    pub skip_after_deadline_us: u32,
+    /// Sensor hold lasting this long abandons the remaining waypoints: once the fix is back
+    /// the aircraft returns to the depot (µs).
+    pub hold_return_us: u32,
+    /// Sensor hold lasting this long lands the aircraft where it is (µs).
+    pub hold_land_us: u32,
+    /// GNSS consistency gate: a fix farther than this from the position predicted by the last
+    /// accepted fix is rejected (mm), plus the distance [`Self::gnss_gate_accel_mm_s2`] and
+    /// a_max explain over the time between the fixes.
+    pub gnss_gate_mm: u32,
+    /// Acceleration beyond a_max the gate allows for (wind, gusts, drag) (mm/s²).
+    pub gnss_gate_accel_mm_s2: u32,
+    /// Fixes rejected for this long are accepted again (the estimator's reset) (µs).
+    pub gnss_reset_us: u32,
+    /// Power drawn on the way home (mW), for the low-battery return.
+    pub return_power_mw: u32,
+    /// Energy kept in reserve at the depot (mWh): the return starts when the battery holds
+    /// less than this plus the energy of the flight home at ξ_max / 2.
+    pub battery_reserve_mwh: u32,
+    /// Below this the aircraft lands where it is (mWh).
+    pub battery_land_mwh: u32,
+}
+
+/// Why a [`ControllerConfig`] was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ConfigProblem {
+    /// A timeout is zero or beyond 10 minutes.
+    Timeout,
+    /// The geofence margin exceeds the clearance every validated point keeps from the edges
+    /// ([`bounds::POINT_CLEARANCE_MM`]) or is negative.
+    GeofenceMargin,
+    /// A gain is not in (0, 16] (Q12).
+    Gain,
+    /// `actor_period_ticks` is zero.
+    ActorPeriod,
+    /// Progress, stop speed, GNSS gate or energy figures out of range.
+    Threshold,
+}
+
+/// Why a [`Controller`] could not be made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SetupError {
+    /// The package has no UAV of that index.
+    NoSuchUav,
+    /// The configuration is out of range.
+    Config(ConfigProblem),
+}
+
+impl ControllerConfig {
+    /// Checks every field against the range the controller's arithmetic is proven for.
+    pub fn validate(&self) -> Result<(), ConfigProblem> {
+        const TEN_MINUTES_US: u32 = 600_000_000;
+        let timeouts = [
+            self.sensor_timeout_us,
+            self.progress_timeout_us,
+            self.leg_slack_us,
+            self.reaction_us,
+            self.skip_after_deadline_us,
+            self.hold_return_us,
+            self.hold_land_us,
+            self.gnss_reset_us,
+        ];
+        if timeouts.iter().any(|&t| t == 0 || t > TEN_MINUTES_US) {
+            return Err(ConfigProblem::Timeout);
+        }
+        if !(0..=bounds::POINT_CLEARANCE_MM).contains(&self.geofence_margin_mm) {
+            return Err(ConfigProblem::GeofenceMargin);
+        }
+        let gain = 1..=16 * Q12_ONE;
+        if !gain.contains(&self.position_gain_q12) || !gain.contains(&self.velocity_gain_q12) {
+            return Err(ConfigProblem::Gain);
+        }
+        if self.actor_period_ticks == 0 {
+            return Err(ConfigProblem::ActorPeriod);
+        }
+        let thresholds_ok = (0..=1_000_000).contains(&self.progress_min_mm)
+            && (0..=10_000).contains(&self.stop_speed_mm_s)
+            && self.gnss_gate_mm <= 1_000_000
+            && self.gnss_gate_accel_mm_s2 <= 100_000
+            && self.return_power_mw <= 100_000_000
+            && self.battery_land_mwh <= self.battery_reserve_mwh
+            && self.battery_reserve_mwh <= 100_000_000;
+        if !thresholds_ok {
+            return Err(ConfigProblem::Threshold);
+        }
+        Ok(())
+    }
 }
 
 impl Default for ControllerConfig {
@@ -57,6 +154,19 @@ impl Default for ControllerConfig {
             position_gain_q12: Q12_ONE / 2,
             velocity_gain_q12: 2 * Q12_ONE,
             actor_period_ticks: 4,
+            skip_after_deadline_us: 30_000_000,
+            // Longer than any dropout the fault campaign injects (2 s), shorter than the time
+            // a multirotor drifts far on dead reckoning.
+            hold_return_us: 5_000_000,
+            hold_land_us: 20_000_000,
+            // 12 m covers 4σ of a 2 m receiver per axis; 6 m/s² covers gusts and drag.
+            gnss_gate_mm: 12_000,
+            gnss_gate_accel_mm_s2: 6_000,
+            gnss_reset_us: 2_000_000,
+            // A 2 kg multirotor in forward flight; 10 Wh kept at the depot.
+            return_power_mw: 250_000,
+            battery_reserve_mwh: 10_000,
+            battery_land_mwh: 3_000,
         }
     }
 }
@@ -72,6 +182,30 @@ pub enum Phase {
     Braking,
     /// Stopped at the depot; holding.
     Done,
+    /// Failsafe landing where it is (battery critical, sensor hold too long, or the way home
+    /// not found in time): horizontal brake while the autopilot descends. Terminal.
+    Land,
+}
+
+/// Failsafes that acted this tick (bit set; see the constants).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct FailsafeFlags(pub u8);
+
+impl FailsafeFlags {
+    /// Sensor hold lasted [`ControllerConfig::hold_return_us`]: the waypoints are abandoned.
+    pub const HOLD_RETURN: u8 = 1;
+    /// Sensor hold lasted [`ControllerConfig::hold_land_us`]: landing.
+    pub const HOLD_LAND: u8 = 2;
+    /// The current waypoint was skipped (deadline passed).
+    pub const WAYPOINT_SKIPPED: u8 = 4;
+    /// The GNSS fix jumped beyond what the dynamics allow and was rejected.
+    pub const GNSS_REJECTED: u8 = 8;
+    /// Battery low: returning to the depot.
+    pub const LOW_BATTERY_RETURN: u8 = 16;
+    /// Battery critical: landing.
+    pub const LOW_BATTERY_LAND: u8 = 32;
+    /// The return leg passed its deadline: landing.
+    pub const RETURN_TIMEOUT_LAND: u8 = 64;
 }
 
 /// Which law produced the command.
@@ -119,6 +253,10 @@ pub struct Command {
     pub target: u16,
     /// Limits that shaped the command.
     pub limits: LimitFlags,
+    /// Failsafes that acted this tick.
+    pub failsafe: FailsafeFlags,
+    /// Waypoints skipped so far.
+    pub skipped: u16,
 }
 
 /// One UAV's controller over a validated package.
@@ -140,6 +278,15 @@ pub struct Controller<'a> {
     external_actor: bool,
     held_action_q15: Option<[i16; 2]>,
     ticks_since_decision: u8,
+    captured: u16,
+    skipped: u16,
+    /// During an early return: the flown waypoint being retraced (none: straight to the depot).
+    retrace: Option<u16>,
+    hold_since_us: Option<u64>,
+    last_fix: Option<(u64, Fix)>,
+    rejected_since_us: Option<u64>,
+    /// Failsafes raised during this tick, reported in its command.
+    events: u8,
 }
 
 fn scale_q12(value: i64, gain_q12: i32) -> i64 {
@@ -147,19 +294,24 @@ fn scale_q12(value: i64, gain_q12: i32) -> i64 {
 }
 
 impl<'a> Controller<'a> {
-    /// Controller for UAV `uav` of the package, or `None` when the package has no such UAV.
-    pub fn new(package: &FlightPackage<'a>, uav: usize, config: ControllerConfig) -> Option<Self> {
-        let plan = *package.payload.mission.uavs.get(uav)?;
-        let grid = package.payload.ckm.grid;
+    /// Controller for UAV `uav` of a validated package.
+    pub fn new(
+        package: &FlightPackage<'a>,
+        uav: usize,
+        config: ControllerConfig,
+    ) -> Result<Self, SetupError> {
+        config.validate().map_err(SetupError::Config)?;
+        let plan = *package.plan(uav).ok_or(SetupError::NoSuchUav)?;
+        let grid = package.grid();
         let phase = if plan.waypoint_count() == 0 {
             Phase::Return
         } else {
             Phase::Transit
         };
-        Some(Controller {
+        Ok(Controller {
             plan,
-            map: CkmMap::new(package.payload.ckm),
-            actor: package.payload.actor.clone().map(QuantisedActor::new),
+            map: package.ckm(),
+            actor: package.actor(),
             config,
             fence: Fence {
                 min_mm: [grid.x_min_mm, grid.y_min_mm],
@@ -178,6 +330,13 @@ impl<'a> Controller<'a> {
             external_actor: false,
             held_action_q15: None,
             ticks_since_decision: 0,
+            captured: 0,
+            skipped: 0,
+            retrace: None,
+            hold_since_us: None,
+            last_fix: None,
+            rejected_since_us: None,
+            events: 0,
         })
     }
 
@@ -186,9 +345,14 @@ impl<'a> Controller<'a> {
         self.phase
     }
 
-    /// Waypoints captured so far.
+    /// Waypoints captured so far (skipped ones not counted).
     pub fn captured(&self) -> u16 {
-        self.target
+        self.captured
+    }
+
+    /// Waypoints skipped so far (deadline passed).
+    pub fn skipped(&self) -> u16 {
+        self.skipped
     }
 
     /// True when the package carries an actor.
@@ -201,6 +365,10 @@ impl<'a> Controller<'a> {
             Phase::Transit => self
                 .plan
                 .waypoint_mm(self.target as usize)
+                .unwrap_or(self.plan.depot_mm),
+            Phase::Return => self
+                .retrace
+                .and_then(|index| self.plan.waypoint_mm(index as usize))
                 .unwrap_or(self.plan.depot_mm),
             _ => self.plan.depot_mm,
         }
@@ -225,7 +393,9 @@ impl<'a> Controller<'a> {
             clamp_i32(goal_mm[1] as i64 - position_mm[1] as i64),
         ];
         let distance = norm2(error);
-        let arrival_speed = (2 * self.plan.accel_max_mm_s2.max(0) as i64 * distance).isqrt();
+        // Validated a_max ≤ 20 m/s² and distance ≤ 2^32 mm: the product stays below 2^48.
+        let arrival_speed =
+            isqrt_u64((2 * self.plan.accel_max_mm_s2.max(0) as i64 * distance) as u64) as i64;
         let speed_cap = arrival_speed.min(self.plan.speed_max_mm_s as i64) as i32;
         let desired = clamp_norm(
             [
@@ -248,10 +418,11 @@ impl<'a> Controller<'a> {
     }
 
     /// Braking command when a no-fly cell lies ahead within the stopping distance. "Ahead" is
-    /// along the velocity the command would reach after the reaction time (v + a·t_react), so
-    /// a command that turns toward a building is caught before it acts; reach =
-    /// |u|·t_react + |u|²/(2·a_max) + one cell, sampled at [`NO_FLY_SAMPLES`] points.
-    /// The brake is a velocity hold at zero (it also cancels wind drift), at full a_max.
+    /// along the current velocity v and along the velocity the command would reach after the
+    /// reaction time (v + a·t_react), so a command that turns toward a building is caught before
+    /// it acts; reach = |u|·t_react + |u|²/(2·a_max) + one cell, and every cell on each ray is
+    /// checked ([`CkmMap::segment_blocked`]). The brake is a velocity hold at full a_max toward
+    /// a slow retreat from the blocked direction, so wind cannot creep the aircraft in.
     fn no_fly_guard(
         &self,
         position_mm: [i32; 2],
@@ -259,33 +430,53 @@ impl<'a> Controller<'a> {
         command_mm_s2: [i32; 2],
     ) -> Option<[i32; 2]> {
         let reaction_us = self.config.reaction_us as i64;
+        // Speeds clamped to ±2^24 mm/s and the reach to 2^31 mm keep every product below 2^56.
+        let predict = |v: i32, a: i32| {
+            (v as i64 + div_i64(a as i64 * reaction_us, 1_000_000))
+                .clamp(-(SPEED_CLAMP_MM_S as i64), SPEED_CLAMP_MM_S as i64) as i32
+        };
         let predicted = [
-            clamp_i32(
-                velocity_mm_s[0] as i64 + div_i64(command_mm_s2[0] as i64 * reaction_us, 1_000_000),
-            ),
-            clamp_i32(
-                velocity_mm_s[1] as i64 + div_i64(command_mm_s2[1] as i64 * reaction_us, 1_000_000),
-            ),
+            predict(velocity_mm_s[0], command_mm_s2[0]),
+            predict(velocity_mm_s[1], command_mm_s2[1]),
         ];
-        let speed = norm2(predicted);
-        if speed == 0 {
-            return None;
-        }
-        let a_max = self.plan.accel_max_mm_s2.max(1);
+        let a_max = self.plan.accel_max_mm_s2.max(1) as i64;
         let grid = self.map.grid();
         let cell = grid.cell_x_mm().max(grid.cell_y_mm()) as i64;
-        let reach = div_i64(speed * reaction_us, 1_000_000)
-            + div_i64(speed * speed, 2 * a_max as i64)
-            + cell;
-        let blocked = (1..=NO_FLY_SAMPLES).any(|k| {
-            let along = div_i64(reach * k, NO_FLY_SAMPLES);
-            let x = position_mm[0] as i64 + div_i64(predicted[0] as i64 * along, speed);
-            let y = position_mm[1] as i64 + div_i64(predicted[1] as i64 * along, speed);
-            self.map.cell_at(clamp_i32(x), clamp_i32(y)) == Cell::NoFly
-        });
-        // Velocity hold with a high gain, so it saturates at a_max when moving.
-        let hold = velocity_mm_s.map(|v| clamp_i32(-(v as i64) * 8));
-        blocked.then(|| clamp_norm(hold, a_max).0)
+        // The path over the reaction time bends from the current velocity toward the
+        // predicted one: walk the cells along both rays, each to its own stopping reach.
+        let blocked_along = |u: [i32; 2]| {
+            let speed = norm2(u);
+            if speed == 0 {
+                return false;
+            }
+            let reach = (div_i64(speed * reaction_us, 1_000_000)
+                + div_i64(speed * speed, 2 * a_max)
+                + cell)
+                .min(i32::MAX as i64);
+            let end = [
+                clamp_i32(position_mm[0] as i64 + div_i64(u[0] as i64 * reach, speed)),
+                clamp_i32(position_mm[1] as i64 + div_i64(u[1] as i64 * reach, speed)),
+            ];
+            self.map.segment_blocked(position_mm, end)
+        };
+        let current = velocity_mm_s.map(|v| v.clamp(-SPEED_CLAMP_MM_S, SPEED_CLAMP_MM_S));
+        let away = if blocked_along(predicted) {
+            predicted
+        } else if blocked_along(current) {
+            current
+        } else {
+            return None;
+        };
+        // Velocity hold toward a slow retreat from the blocked direction, with a high gain so
+        // it saturates at a_max when moving. A hold at zero alone let wind drift the aircraft
+        // into the wall at a_drift / gain (0.1 m/s in 7 m/s wind) while it hovered there.
+        let speed = norm2(away).max(1);
+        let retreat = away.map(|u| div_i64(-(u as i64) * GUARD_RETREAT_MM_S, speed));
+        let hold = [
+            clamp_i32((retreat[0] - velocity_mm_s[0] as i64) * GUARD_GAIN_PER_S),
+            clamp_i32((retreat[1] - velocity_mm_s[1] as i64) * GUARD_GAIN_PER_S),
+        ];
+        Some(clamp_norm(hold, a_max as i32).0)
     }
 
     fn brake_accel(&self, velocity_mm_s: [i32; 2]) -> [i32; 2] {
@@ -316,22 +507,31 @@ impl<'a> Controller<'a> {
         package: &FlightPackage<'a>,
         uav: usize,
         config: ControllerConfig,
-    ) -> Option<Self> {
+    ) -> Result<Self, SetupError> {
         let mut controller = Self::new(package, uav, config)?;
         controller.actor = None;
         controller.external_actor = true;
-        Some(controller)
+        Ok(controller)
     }
 
-    /// First half of a step: sensors, capture, phase and watchdogs. Returns the command when no
-    /// actor decision is needed, or the actor's observation otherwise.
+    /// First half of a step: sensors, failsafes, capture, phase and watchdogs. Returns the
+    /// command when no actor decision is needed, or the actor's observation otherwise.
     pub fn begin_step(&mut self, sensors: &Sensors) -> StepRequest {
+        self.events = 0;
+        let now_us = sensors.now_us;
         let period_us = self.plan.control_period_us;
-        let Some(fix) = sensors.validated(self.config.sensor_timeout_us) else {
-            return StepRequest::Ready(self.hold(sensors.now_us, period_us));
+        let fix = sensors
+            .validated(self.config.sensor_timeout_us)
+            .and_then(|fix| self.gate(fix, sensors.fix_time_us, now_us));
+        let Some(fix) = fix else {
+            return StepRequest::Ready(self.hold(now_us, period_us));
         };
+        self.hold_since_us = None;
         let (p, v) = (fix.position_mm, fix.velocity_mm_s);
         self.velocity_estimate_mm_s = v;
+        if let Some(energy_mwh) = sensors.battery_mwh {
+            self.check_battery(energy_mwh, p);
+        }
         let distance = |goal: [i32; 2]| {
             norm2([
                 clamp_i32(goal[0] as i64 - p[0] as i64),
@@ -342,41 +542,59 @@ impl<'a> Controller<'a> {
         // Capture and phase changes (one per tick: bounded work).
         match self.phase {
             Phase::Transit if distance(self.goal_mm()) <= radius => {
-                self.target = self.target.saturating_add(1);
-                if self.target as usize >= self.plan.waypoint_count() {
-                    self.phase = Phase::Return;
-                }
+                self.captured = self.captured.saturating_add(1);
+                self.advance_waypoint();
+            }
+            // An early return retraces the waypoints already flown (the planned, flyable path).
+            Phase::Return if self.retrace.is_some() && distance(self.goal_mm()) <= radius => {
+                self.retrace = self.retrace.and_then(|index| index.checked_sub(1));
                 self.start_leg();
             }
-            Phase::Return if distance(self.plan.depot_mm) <= radius => self.phase = Phase::Braking,
+            Phase::Return if self.retrace.is_none() && distance(self.plan.depot_mm) <= radius => {
+                self.phase = Phase::Braking
+            }
             Phase::Braking if norm2(v) <= self.config.stop_speed_mm_s as i64 => {
                 self.phase = Phase::Done
             }
             _ => {}
         }
         let goal = self.goal_mm();
-        // Progress watchdog for the current leg.
+        // Progress watchdog for the current leg, then the skip (or land) deadline.
         let d = distance(goal);
         if !self.leg_started {
             self.leg_started = true;
             self.best_distance_mm = d;
-            self.best_distance_time_us = sensors.now_us;
+            self.best_distance_time_us = now_us;
             let straight_us =
                 div_i64(2 * d * 1_000_000, self.plan.speed_max_mm_s.max(1) as i64).max(0) as u64;
-            self.leg_deadline_us = sensors
-                .now_us
+            self.leg_deadline_us = now_us
                 .saturating_add(straight_us)
                 .saturating_add(self.config.leg_slack_us as u64);
-        } else if sensors.now_us > self.leg_deadline_us {
+        } else if now_us > self.leg_deadline_us {
             self.leg_fallback = true;
+            let give_up_us = self
+                .leg_deadline_us
+                .saturating_add(self.config.skip_after_deadline_us as u64);
+            if now_us > give_up_us {
+                match self.phase {
+                    Phase::Transit => {
+                        self.skipped = self.skipped.saturating_add(1);
+                        self.events |= FailsafeFlags::WAYPOINT_SKIPPED;
+                        self.advance_waypoint();
+                    }
+                    Phase::Return => self.land(FailsafeFlags::RETURN_TIMEOUT_LAND),
+                    _ => {}
+                }
+            }
         } else if d + (self.config.progress_min_mm as i64) <= self.best_distance_mm {
             self.best_distance_mm = d;
-            self.best_distance_time_us = sensors.now_us;
-        } else if sensors.now_us.saturating_sub(self.best_distance_time_us)
+            self.best_distance_time_us = now_us;
+        } else if now_us.saturating_sub(self.best_distance_time_us)
             > self.config.progress_timeout_us as u64
         {
             self.leg_fallback = true;
         }
+        let goal = self.goal_mm();
         let request = ActionRequest {
             observation_q12: [0; OBS_LEN],
             position_mm: p,
@@ -411,6 +629,89 @@ impl<'a> Controller<'a> {
         }
     }
 
+    /// Next waypoint (after a capture or a skip), or the return once none is left.
+    fn advance_waypoint(&mut self) {
+        self.target = self.target.saturating_add(1);
+        if self.target as usize >= self.plan.waypoint_count() {
+            self.phase = Phase::Return;
+        }
+        self.start_leg();
+    }
+
+    /// Abandons the remaining waypoints and flies home.
+    /// The way home is the planned path flown backwards: the straight line may cross buildings,
+    /// which the guard would then stop the aircraft at until it lands.
+    fn return_home(&mut self, event: u8) {
+        if self.phase == Phase::Transit {
+            self.phase = Phase::Return;
+            self.retrace = self.target.checked_sub(1);
+            self.events |= event;
+            self.start_leg();
+        }
+    }
+
+    /// Lands where it is (terminal), unless already stopped at the depot.
+    fn land(&mut self, event: u8) {
+        if !matches!(self.phase, Phase::Done | Phase::Land) {
+            self.phase = Phase::Land;
+            self.events |= event;
+        }
+    }
+
+    /// Low-battery return and landing. The flight home is costed at ξ_max / 2 from here.
+    fn check_battery(&mut self, energy_mwh: u32, position_mm: [i32; 2]) {
+        if energy_mwh < self.config.battery_land_mwh {
+            self.land(FailsafeFlags::LOW_BATTERY_LAND);
+            return;
+        }
+        let home_mm = norm2([
+            clamp_i32(self.plan.depot_mm[0] as i64 - position_mm[0] as i64),
+            clamp_i32(self.plan.depot_mm[1] as i64 - position_mm[1] as i64),
+        ]);
+        // mW · ms / 3.6e6 = mWh; home ≤ 2^32 mm at ≥ 50 mm/s is ≤ 2^27 ms; × 2^27 mW < 2^54.
+        let home_ms = div_i64(home_mm * 2_000, self.plan.speed_max_mm_s.max(1) as i64);
+        let needed_mwh = div_i64(self.config.return_power_mw as i64 * home_ms, 3_600_000)
+            + self.config.battery_reserve_mwh as i64;
+        if (energy_mwh as i64) < needed_mwh {
+            self.return_home(FailsafeFlags::LOW_BATTERY_RETURN);
+        }
+    }
+
+    /// GNSS consistency: a fix farther from the last accepted fix's prediction than the
+    /// dynamics allow is rejected (`None`), until rejections last
+    /// [`ControllerConfig::gnss_reset_us`], when the new fix is taken as the truth.
+    fn gate(&mut self, fix: Fix, fix_time_us: u64, now_us: u64) -> Option<Fix> {
+        if let Some((last_time_us, last)) = self.last_fix {
+            let dt_ms = (fix_time_us.saturating_sub(last_time_us) / 1_000)
+                .min(GNSS_GATE_HORIZON_MS as u64) as i64;
+            // |p| ≤ 1e9 mm, |v| ≤ 2e5 mm/s, dt ≤ 1e4 ms, a ≤ 1.3e5 mm/s²: all below 2^44.
+            let predicted = |p: i32, v: i32| p as i64 + div_i64(v as i64 * dt_ms, 1_000);
+            let error = [
+                clamp_i32(
+                    fix.position_mm[0] as i64
+                        - predicted(last.position_mm[0], last.velocity_mm_s[0]),
+                ),
+                clamp_i32(
+                    fix.position_mm[1] as i64
+                        - predicted(last.position_mm[1], last.velocity_mm_s[1]),
+                ),
+            ];
+            let accel = self.plan.accel_max_mm_s2 as i64 + self.config.gnss_gate_accel_mm_s2 as i64;
+            let allowed =
+                self.config.gnss_gate_mm as i64 + div_i64(accel * dt_ms * dt_ms, 2_000_000);
+            if norm2(error) > allowed {
+                let since = *self.rejected_since_us.get_or_insert(now_us);
+                if now_us.saturating_sub(since) < self.config.gnss_reset_us as u64 {
+                    self.events |= FailsafeFlags::GNSS_REJECTED;
+                    return None;
+                }
+            }
+        }
+        self.rejected_since_us = None;
+        self.last_fix = Some((fix_time_us, fix));
+        Some(fix)
+    }
+
     /// Second half of a step: the actor's decision (Q15, [−1, 1] of a_max per axis, held for
     /// [`ControllerConfig::actor_period_ticks`]), or `None` for the proportional law, through
     /// the no-fly guard and the envelope.
@@ -438,11 +739,12 @@ impl<'a> Controller<'a> {
                 (self.fallback_accel(p, v, goal), Mode::Fallback)
             }
             (Phase::Braking | Phase::Done, _) => (self.fallback_accel(p, v, goal), Mode::Brake),
+            (Phase::Land, _) => (self.brake_accel(v), Mode::Brake),
         };
         // Last line of defence: whatever the law, never fly into a no-fly cell.
         let guard = match self.phase {
             Phase::Transit | Phase::Return => self.no_fly_guard(p, v, raw),
-            Phase::Braking | Phase::Done => None,
+            Phase::Braking | Phase::Done | Phase::Land => None,
         };
         let raw = guard.unwrap_or(raw);
         let (accel, mut limits) = apply_limits(
@@ -463,11 +765,21 @@ impl<'a> Controller<'a> {
             phase: self.phase,
             target: self.target,
             limits,
+            failsafe: FailsafeFlags(self.events),
+            skipped: self.skipped,
         }
     }
 
     /// Safe hold: brake on the last good velocity, propagated with the commands sent since.
+    /// A hold that lasts abandons the waypoints, then lands.
     fn hold(&mut self, now_us: u64, period_us: u32) -> Command {
+        let since = *self.hold_since_us.get_or_insert(now_us);
+        let held_us = now_us.saturating_sub(since);
+        if held_us >= self.config.hold_land_us as u64 {
+            self.land(FailsafeFlags::HOLD_LAND);
+        } else if held_us >= self.config.hold_return_us as u64 {
+            self.return_home(FailsafeFlags::HOLD_RETURN);
+        }
         let (accel, clamped) = clamp_norm(
             self.brake_accel(self.velocity_estimate_mm_s),
             self.plan.accel_max_mm_s2,
@@ -475,8 +787,10 @@ impl<'a> Controller<'a> {
         for (v, a) in self.velocity_estimate_mm_s.iter_mut().zip(accel) {
             *v = clamp_i32(*v as i64 + div_i64(a as i64 * period_us as i64, 1_000_000));
         }
-        // Time spent holding is not a lack of progress; the actor decides afresh after it.
+        // Time spent holding is not a lack of progress, nor time lost on the leg; the actor
+        // decides afresh after it.
         self.best_distance_time_us = now_us;
+        self.leg_deadline_us = self.leg_deadline_us.saturating_add(period_us as u64);
         self.held_action_q15 = None;
         Command {
             accel_mm_s2: accel,
@@ -484,6 +798,8 @@ impl<'a> Controller<'a> {
             phase: self.phase,
             target: self.target,
             limits: LimitFlags(if clamped { LimitFlags::ACCEL } else { 0 }),
+            failsafe: FailsafeFlags(self.events),
+            skipped: self.skipped,
         }
     }
 }

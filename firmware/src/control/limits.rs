@@ -41,8 +41,15 @@ pub struct Fence {
     pub reaction_us: u32,
 }
 
+/// Largest speed and acceleration the products below see (2^24 mm/s, mm/s²) and longest
+/// reaction time (10 s): with these clamps every product stays below 2^60 for any input, and
+/// they are far beyond what validated packages and sensors give, so they never change a
+/// command in flight.
+const RATE_CLAMP: i64 = 1 << 24;
+const REACTION_CLAMP_US: i64 = 10_000_000;
+
 /// Applies, in order: geofence braking, speed limit on the predicted velocity, ‖a‖ ≤ a_max.
-/// Units: mm, mm/s, mm/s², period in µs.
+/// Units: mm, mm/s, mm/s², period in µs. Total: no overflow for any input.
 pub fn apply_limits(
     accel_mm_s2: [i32; 2],
     position_mm: [i32; 2],
@@ -54,7 +61,8 @@ pub fn apply_limits(
 ) -> ([i32; 2], LimitFlags) {
     let mut flags = 0u8;
     let mut a = accel_mm_s2;
-    let a_max = accel_max_mm_s2.max(1) as i64;
+    let a_max = (accel_max_mm_s2 as i64).clamp(1, RATE_CLAMP);
+    let reaction_us = (fence.reaction_us as i64).min(REACTION_CLAMP_US);
     // Geofence, per axis: brake at a_max once the stopping distance reaches the inner edge.
     let axes = position_mm
         .iter()
@@ -63,12 +71,12 @@ pub fn apply_limits(
         .zip(a.iter_mut());
     let mut overridden = 0u8;
     for (axis, (((&p, &v), (&min, &max)), slot)) in axes.enumerate() {
-        let (p, v) = (p as i64, v as i64);
+        let (p, v) = (p as i64, (v as i64).clamp(-RATE_CLAMP, RATE_CLAMP));
         let lo = min as i64 + fence.margin_mm as i64;
         let hi = max as i64 - fence.margin_mm as i64;
         // Stopping distance |v|·t_react + v²/(2·a_max) reaches the edge
-        // ⇔ v² ≥ 2·a_max·(room − |v|·t_react).
-        let reaction_mm = div_i64(v.abs() * fence.reaction_us as i64, 1_000_000);
+        // ⇔ v² ≥ 2·a_max·(room − |v|·t_react). |room| < 2^34, so 2·a_max·room < 2^59.
+        let reaction_mm = div_i64(v.abs() * reaction_us, 1_000_000);
         let reaches = |room: i64| v * v >= 2 * a_max * (room - reaction_mm);
         let override_accel = if p < lo || (v < 0 && reaches(p - lo)) {
             Some(a_max) // outside the low edge, or about to cross it: push back in / brake
@@ -91,7 +99,7 @@ pub fn apply_limits(
         _ => {}
     }
     // Speed: if v + a·dt would exceed ξ_max, aim at the velocity of norm ξ_max instead.
-    let dt_us = period_us.max(1) as i64;
+    let dt_us = (period_us as i64).clamp(1, REACTION_CLAMP_US);
     let predicted = [
         clamp_i32(velocity_mm_s[0] as i64 + div_i64(a[0] as i64 * dt_us, 1_000_000)),
         clamp_i32(velocity_mm_s[1] as i64 + div_i64(a[1] as i64 * dt_us, 1_000_000)),
@@ -127,6 +135,40 @@ mod tests {
         margin_mm: 5_000,
         reaction_us: 0,
     };
+
+    #[test]
+    fn extreme_corners_do_not_overflow() {
+        // Before the clamps: 2·a_max·room with a_max ≈ 2^31 and room ≈ 2^32 overflowed i64,
+        // and a wrapped product could decide the wrong way at the fence.
+        let corners = [i32::MIN, -1, 0, 1, i32::MAX];
+        let wide = Fence {
+            min_mm: [i32::MIN; 2],
+            max_mm: [i32::MAX; 2],
+            margin_mm: i32::MIN,
+            reaction_us: u32::MAX,
+        };
+        for &x in &corners {
+            for &y in &corners {
+                for &amax in &[1, i32::MAX] {
+                    let (out, _) =
+                        apply_limits([x, y], [x, y], [y, x], &wide, i32::MAX, amax, u32::MAX);
+                    assert!(norm2(out) <= amax as i64);
+                }
+            }
+        }
+        // Near the high edge at 16 km/s the fence still brakes.
+        let (out, flags) = apply_limits(
+            [0, 0],
+            [99_000, 50_000],
+            [i32::MAX, 0],
+            &FENCE,
+            i32::MAX,
+            i32::MAX,
+            50_000,
+        );
+        assert!(out[0] < 0);
+        assert_ne!(flags.0 & LimitFlags::GEOFENCE, 0);
+    }
 
     #[test]
     fn clamps_acceleration_norm() {
@@ -240,6 +282,15 @@ mod tests {
         fn output_always_within_a_max(a: [i32; 2], p: [i32; 2], v in proptest::array::uniform2(-200_000i32..200_000), vmax in 1i32..100_000, amax in 1i32..100_000, period in 1_000u32..1_000_000) {
             let (out, _) = apply_limits(a, p, v, &FENCE, vmax, amax, period);
             proptest::prop_assert!(norm2(out) <= amax as i64);
+        }
+
+        /// Any input at all, corners included: no overflow (tests run with overflow checks),
+        /// and the output within a_max whenever a_max is positive.
+        #[test]
+        fn total_for_any_input(a: [i32; 2], p: [i32; 2], v: [i32; 2], min: [i32; 2], max: [i32; 2], margin: i32, reaction: u32, vmax: i32, amax: i32, period: u32) {
+            let fence = Fence { min_mm: min, max_mm: max, margin_mm: margin, reaction_us: reaction };
+            let (out, _) = apply_limits(a, p, v, &fence, vmax, amax, period);
+            proptest::prop_assert!(norm2(out) <= (amax as i64).max(1));
         }
     }
 }

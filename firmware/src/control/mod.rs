@@ -6,7 +6,8 @@ mod record;
 mod sensors;
 
 pub use controller::{
-    ActionRequest, Command, Controller, ControllerConfig, Mode, Phase, StepRequest,
+    ActionRequest, Command, ConfigProblem, Controller, ControllerConfig, FailsafeFlags, Mode,
+    Phase, SetupError, StepRequest,
 };
 pub use limits::{LimitFlags, apply_limits};
 pub use record::{COMMAND_RECORD_LEN, SENSOR_RECORD_LEN};

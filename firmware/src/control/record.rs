@@ -1,15 +1,15 @@
 //! Fixed little-endian records of controller input and output, for replay on the target and
 //! bit-for-bit comparison with the host.
 //!
-//! Sensor record (41 bytes): now_us u64, fix_time_us u64, fix_valid u8, position_m 2×f32,
-//! velocity_m_s 2×f32. Command record (16 bytes): accel_mm_s2 2×i32, mode u8, phase u8,
-//! target u16, limits u8, 3 zero bytes.
+//! Sensor record (45 bytes): now_us u64, fix_time_us u64, fix_valid u8, position_m 2×f32,
+//! velocity_m_s 2×f32, battery_mwh u32 (u32::MAX: no gauge). Command record (16 bytes):
+//! accel_mm_s2 2×i32, mode u8, phase u8, target u16, limits u8, failsafe u8, skipped u16.
 
 use super::controller::{Command, Mode, Phase};
 use super::sensors::Sensors;
 
 /// Bytes of one sensor record.
-pub const SENSOR_RECORD_LEN: usize = 41;
+pub const SENSOR_RECORD_LEN: usize = 45;
 /// Bytes of one command record.
 pub const COMMAND_RECORD_LEN: usize = 16;
 
@@ -43,6 +43,11 @@ impl Sensors {
         for (i, v) in values.iter().enumerate() {
             put(&mut out, 17 + 4 * i, &v.to_le_bytes());
         }
+        put(
+            &mut out,
+            33,
+            &self.battery_mwh.unwrap_or(u32::MAX).to_le_bytes(),
+        );
         out
     }
 
@@ -55,6 +60,10 @@ impl Sensors {
             fix_valid: take::<1>(record, 16) != [0],
             position_m: [f(17), f(21)],
             velocity_m_s: [f(25), f(29)],
+            battery_mwh: match u32::from_le_bytes(take::<4>(record, 33)) {
+                u32::MAX => None,
+                mwh => Some(mwh),
+            },
         }
     }
 }
@@ -76,10 +85,12 @@ impl Command {
             Phase::Return => 1,
             Phase::Braking => 2,
             Phase::Done => 3,
+            Phase::Land => 4,
         };
         put(&mut out, 8, &[mode, phase]);
         put(&mut out, 10, &self.target.to_le_bytes());
-        put(&mut out, 12, &[self.limits.0]);
+        put(&mut out, 12, &[self.limits.0, self.failsafe.0]);
+        put(&mut out, 14, &self.skipped.to_le_bytes());
         out
     }
 }
@@ -96,12 +107,23 @@ mod tests {
             fix_valid: true,
             position_m: [1.5, f32::NAN],
             velocity_m_s: [-0.0, 3.25],
+            battery_mwh: Some(81_234),
         };
         let r = s.to_record();
         assert_eq!(&r[0..8], &[8, 7, 6, 5, 4, 3, 2, 1]);
         assert_eq!(r[16], 1);
         assert_eq!(&r[17..21], &1.5f32.to_le_bytes());
+        assert_eq!(&r[33..37], &81_234u32.to_le_bytes());
         let back = Sensors::from_record(&r);
         assert_eq!(back.to_record(), r);
+        assert_eq!(back.battery_mwh, Some(81_234));
+        let no_gauge = Sensors::from_record(
+            &Sensors {
+                battery_mwh: None,
+                ..s
+            }
+            .to_record(),
+        );
+        assert_eq!(no_gauge.battery_mwh, None);
     }
 }

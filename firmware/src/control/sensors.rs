@@ -13,6 +13,8 @@ pub struct Sensors {
     pub position_m: [f32; 2],
     /// Velocity (m/s).
     pub velocity_m_s: [f32; 2],
+    /// Energy left in the battery (mWh), from the power module; `None` without a gauge.
+    pub battery_mwh: Option<u32>,
 }
 
 /// A fix that passed validation, in integer units.
@@ -73,6 +75,7 @@ mod tests {
             fix_valid: true,
             position_m: [12.3456, -7.0004],
             velocity_m_s: [1.0, -0.0005],
+            battery_mwh: None,
         }
     }
 

@@ -3,7 +3,6 @@
 //! `hil-sim/assets/`; the HIL harness flies them by default.
 
 use anyhow::Context;
-use ckmfly_firmware::ckm::CkmMap;
 use ckmfly_shared::observation::{self, OBS_LEN, ObservationInputs};
 use ckmfly_shared::owned::OwnedPackage;
 use ckmfly_shared::schema::WeightFormat;
@@ -89,14 +88,9 @@ pub fn calibration_observations(
 ) -> anyhow::Result<Vec<[i16; OBS_LEN]>> {
     let package = ckmfly_firmware::parse(package_bytes)
         .map_err(|e| anyhow::anyhow!("package rejected: {e:?}"))?;
-    let map = CkmMap::new(package.payload.ckm);
-    let g = package.payload.ckm.grid;
-    let plan = package
-        .payload
-        .mission
-        .uavs
-        .first()
-        .context("package has no UAV")?;
+    let map = package.ckm();
+    let g = package.grid();
+    let plan = package.plan(0).context("package has no UAV")?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     Ok((0..count)
         .map(|_| {

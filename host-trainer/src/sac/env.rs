@@ -479,11 +479,10 @@ mod tests {
         }
     }
 
-    /// Known defect, for issue #10: an erratic actor can carry the aircraft into a no-fly cell
-    /// past the no-fly guard, which only looks along the predicted velocity. Ignored until the
-    /// guard is hardened; run with `--ignored`.
+    /// Issue #10: an erratic actor carried the aircraft into a no-fly cell past the guard,
+    /// which then looked only along the predicted velocity at eight points. The guard now
+    /// walks every cell along both the current and the predicted velocity.
     #[test]
-    #[ignore = "known no-fly guard gap under erratic commands (issue #10)"]
     fn erratic_actor_never_enters_no_fly() {
         for s in erratic_flights() {
             assert_eq!(s.no_fly_entries, 0, "{s:?}");
