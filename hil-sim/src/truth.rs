@@ -24,6 +24,19 @@ impl TruthMap {
 
     /// Loads a `(rows, cols)` float32 `.npy` (C order) onto `grid`.
     pub fn load_npy(path: &Path, grid: GridSpec) -> anyhow::Result<Self> {
+        // The grid is known: a file much larger than it would be is refused before reading.
+        let expected = grid.rows as u64 * grid.cols as u64 * 4 + 4096;
+        let size = std::fs::metadata(path)
+            .with_context(|| format!("reading truth map {}", path.display()))?
+            .len();
+        if size > expected {
+            bail!(
+                "truth map {} is {size} bytes, more than a {}×{} float32 grid ({expected})",
+                path.display(),
+                grid.rows,
+                grid.cols
+            );
+        }
         let bytes =
             std::fs::read(path).with_context(|| format!("reading truth map {}", path.display()))?;
         Self::from_npy_bytes(&bytes, grid).with_context(|| format!("truth map {}", path.display()))
@@ -44,7 +57,20 @@ impl TruthMap {
         if npy.order() != npyz::Order::C {
             bail!("Fortran-order arrays are not supported; save with C order");
         }
+        match npy.dtype() {
+            npyz::DType::Plain(ty)
+                if ty.type_char() == npyz::TypeChar::Float && ty.size_field() == 4 => {}
+            other => bail!(
+                "expected float32 values (dtype '<f4'), found dtype {}",
+                other.descr()
+            ),
+        }
         let rss_dbm: Vec<f32> = npy.into_vec().context("expected float32 values")?;
+        if let Some(at) = rss_dbm.iter().position(|v| *v == f32::INFINITY) {
+            bail!(
+                "cell {at} (row-major) is +inf: no-fly cells are -inf or NaN; +inf is not an RSS"
+            );
+        }
         Ok(TruthMap { grid, rss_dbm })
     }
 }

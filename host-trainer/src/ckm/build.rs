@@ -28,9 +28,14 @@ pub struct FoldedLog {
     pub samples: usize,
 }
 
+/// Version of the state file layout; a file of another version is refused, not misread.
+pub const STATE_VERSION: u32 = 1;
+
 /// Everything accumulated so far (saved as JSON).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CkmState {
+    /// [`STATE_VERSION`] of the writer (files before versioning have none and are refused).
+    pub version: u32,
     /// S, C and the grid.
     pub accumulator: Accumulator,
     /// Logs folded in, oldest first.
@@ -41,6 +46,7 @@ impl CkmState {
     /// Empty state on `grid`.
     pub fn new(grid: GridSpec) -> Self {
         CkmState {
+            version: STATE_VERSION,
             accumulator: Accumulator::new(grid),
             logs: Vec::new(),
         }
@@ -53,6 +59,21 @@ impl CkmState {
             return Ok(Self::new(grid));
         }
         let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+        #[derive(Deserialize)]
+        struct Versioned {
+            version: Option<u32>,
+        }
+        let version = serde_json::from_slice::<Versioned>(&bytes)
+            .with_context(|| format!("{} is not a CKM state file", path.display()))?
+            .version;
+        if version != Some(STATE_VERSION) {
+            bail!(
+                "{} is a CKM state file of version {}, this build reads version {STATE_VERSION}; \
+                 rebuild it from its logs",
+                path.display(),
+                version.map_or("none (before versioning)".to_string(), |v| v.to_string())
+            );
+        }
         let state: CkmState = serde_json::from_slice(&bytes)
             .with_context(|| format!("{} is not a CKM state file", path.display()))?;
         let n = grid.rows as usize * grid.cols as usize;
