@@ -170,6 +170,31 @@ mod tests {
     use crate::ckm::complete::InverseDistance;
     use crate::ckm::log::{Measurement, write_log};
 
+    #[test]
+    fn a_state_file_of_another_version_is_refused() {
+        let dir = std::env::temp_dir().join(format!("ckmfly-state-v-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("state.json");
+        let grid = GridSpec::square_cells(0, 0, 4, 4, 8_000);
+        CkmState::new(grid).save(&path).unwrap();
+        assert!(CkmState::open(&path, grid).is_ok());
+        // A file from before versioning: the same JSON without the field.
+        let mut value: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+        value.as_object_mut().unwrap().remove("version");
+        std::fs::write(&path, serde_json::to_vec(&value).unwrap()).unwrap();
+        let err = format!("{:#}", CkmState::open(&path, grid).unwrap_err());
+        assert!(err.contains("version none"), "{err}");
+        value["version"] = serde_json::json!(STATE_VERSION + 1);
+        std::fs::write(&path, serde_json::to_vec(&value).unwrap()).unwrap();
+        let err = format!("{:#}", CkmState::open(&path, grid).unwrap_err());
+        assert!(
+            err.contains(&format!("version {}", STATE_VERSION + 1)),
+            "{err}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     fn sample(x_m: f64, y_m: f64, rss_dbm: f64) -> Measurement {
         Measurement {
             time_s: 0.0,
