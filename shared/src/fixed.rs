@@ -66,33 +66,65 @@ pub fn div_i64(n: i64, d: i64) -> i64 {
     n.checked_div(d).unwrap_or(0)
 }
 
-/// ⌊√x⌋ exactly. An f32 estimate (bit-hack seed, three Newton steps; IEEE single operations
-/// only, so the same bits everywhere) is corrected to the exact floor in a few integer steps;
-/// values beyond the estimate's reach fall back to the bitwise `u64::isqrt`.
+/// ⌊√x⌋ exactly. An f32 estimate is corrected to the exact floor in a few integer steps, so
+/// the result is the same bits on every target whatever the estimate; values beyond the
+/// estimate's reach (x ≳ 2^50, where f32 is off by more than 8) fall back to the bitwise
+/// `u64::isqrt`. The estimate is the hardware `VSQRT` with feature `vsqrt` on a Cortex-M4F, a
+/// bit-hack seed and three Newton steps elsewhere; x reaches f32 through its two 32-bit halves
+/// and the root leaves through u32, so no 64-bit float conversion libcall is needed.
 #[inline]
 pub fn isqrt_u64(x: u64) -> u64 {
     if x < 2 {
         return x;
     }
-    let xf = x as f32;
-    let mut s = f32::from_bits((xf.to_bits() >> 1) + 0x1fbd_1df5);
-    for _ in 0..3 {
-        s = 0.5 * (s + xf / s);
-    }
-    let mut r = s as u64;
+    let xf = (x >> 32) as u32 as f32 * 4_294_967_296.0 + x as u32 as f32;
+    // √x < 2^32 for any u64 x: the saturating cast keeps r in u32, so r² cannot overflow.
+    let mut r = sqrt_estimate(xf) as u32 as u64;
     for _ in 0..8 {
-        let too_big = r.checked_mul(r).is_none_or(|sq| sq > x);
-        let too_small = r
-            .checked_add(1)
-            .and_then(|n| n.checked_mul(n))
-            .is_some_and(|sq| sq <= x);
-        match (too_big, too_small) {
-            (true, _) => r -= 1,
-            (false, true) => r += 1,
-            (false, false) => return r,
+        if r.wrapping_mul(r) > x {
+            r -= 1;
+            continue;
+        }
+        match (r + 1).checked_mul(r + 1) {
+            Some(next) if next <= x => r += 1,
+            _ => return r,
         }
     }
     x.isqrt()
+}
+
+/// `VSQRT.F32` on the bits of `x`. rustc does not treat the eabihf target's FPU as a target
+/// feature (and enabling `vfp2` is unstable), so float registers cannot be asm operands: the
+/// value travels through a core register, and s15 is saved and restored around its use.
+#[cfg(all(feature = "vsqrt", target_arch = "arm"))]
+#[inline(always)]
+fn sqrt_estimate(x: f32) -> f32 {
+    let root: u32;
+    // Safety: touches only s15, which it restores, and its own stack slot; the `vsqrt`
+    // feature is for Cortex-M4F/M7 images, whose FPU cortex-m-rt enables.
+    unsafe {
+        core::arch::asm!(
+            "vpush {{s15}}",
+            "vmov s15, {x}",
+            "vsqrt.f32 s15, s15",
+            "vmov {r}, s15",
+            "vpop {{s15}}",
+            x = in(reg) x.to_bits(),
+            r = lateout(reg) root,
+            options(pure, nomem, preserves_flags)
+        );
+    }
+    f32::from_bits(root)
+}
+
+#[cfg(not(all(feature = "vsqrt", target_arch = "arm")))]
+#[inline(always)]
+fn sqrt_estimate(x: f32) -> f32 {
+    let mut s = f32::from_bits((x.to_bits() >> 1) + 0x1fbd_1df5);
+    for _ in 0..3 {
+        s = 0.5 * (s + x / s);
+    }
+    s
 }
 
 /// Euclidean norm of an integer 2-vector, floor of the exact root (any unit).

@@ -287,6 +287,8 @@ pub struct Controller<'a> {
     rejected_since_us: Option<u64>,
     /// Failsafes raised during this tick, reported in its command.
     events: u8,
+    /// Energy of the flight home per mm at ξ_max / 2 and `return_power_mw` (Q16 mWh).
+    home_energy_q16_mwh_per_mm: i64,
 }
 
 fn scale_q12(value: i64, gain_q12: i32) -> i64 {
@@ -337,6 +339,11 @@ impl<'a> Controller<'a> {
             last_fix: None,
             rejected_since_us: None,
             events: 0,
+            // mW · (2 / ξ_max) s/mm / 3600 s/h = mWh per mm; × 2^16.
+            home_energy_q16_mwh_per_mm: div_i64(
+                config.return_power_mw as i64 * 2 * 65_536,
+                plan.speed_max_mm_s.max(1) as i64 * 3_600,
+            ),
         })
     }
 
@@ -449,7 +456,8 @@ impl<'a> Controller<'a> {
             if speed == 0 {
                 return false;
             }
-            let reach = (div_i64(speed * reaction_us, 1_000_000)
+            // Reaction in whole milliseconds: the product fits 32 bits (one SDIV, no libcall).
+            let reach = (div_i64(speed * (reaction_us / 1_000), 1_000)
                 + div_i64(speed * speed, 2 * a_max)
                 + cell)
                 .min(i32::MAX as i64);
@@ -668,9 +676,9 @@ impl<'a> Controller<'a> {
             clamp_i32(self.plan.depot_mm[0] as i64 - position_mm[0] as i64),
             clamp_i32(self.plan.depot_mm[1] as i64 - position_mm[1] as i64),
         ]);
-        // mW · ms / 3.6e6 = mWh; home ≤ 2^32 mm at ≥ 50 mm/s is ≤ 2^27 ms; × 2^27 mW < 2^54.
-        let home_ms = div_i64(home_mm * 2_000, self.plan.speed_max_mm_s.max(1) as i64);
-        let needed_mwh = div_i64(self.config.return_power_mw as i64 * home_ms, 3_600_000)
+        // Energy per mm home, precomputed (Q16 mWh/mm): no 64-bit division per tick; the
+        // product saturates only far outside the bounds.
+        let needed_mwh = (home_mm.saturating_mul(self.home_energy_q16_mwh_per_mm) >> 16)
             + self.config.battery_reserve_mwh as i64;
         if (energy_mwh as i64) < needed_mwh {
             self.return_home(FailsafeFlags::LOW_BATTERY_RETURN);

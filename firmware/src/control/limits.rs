@@ -76,7 +76,8 @@ pub fn apply_limits(
         let hi = max as i64 - fence.margin_mm as i64;
         // Stopping distance |v|·t_react + v²/(2·a_max) reaches the edge
         // ⇔ v² ≥ 2·a_max·(room − |v|·t_react). |room| < 2^34, so 2·a_max·room < 2^59.
-        let reaction_mm = div_i64(v.abs() * reaction_us, 1_000_000);
+        // In whole milliseconds: the product then fits 32 bits and the division is one SDIV.
+        let reaction_mm = div_i64(v.abs() * (reaction_us / 1_000), 1_000);
         let reaches = |room: i64| v * v >= 2 * a_max * (room - reaction_mm);
         let override_accel = if p < lo || (v < 0 && reaches(p - lo)) {
             Some(a_max) // outside the low edge, or about to cross it: push back in / brake
@@ -106,15 +107,18 @@ pub fn apply_limits(
     ];
     let (allowed, limited) = clamp_norm(predicted, speed_max_mm_s.max(0));
     if limited {
+        // Δv / dt; a multiply when the period divides a second (20 Hz, 50 Hz, ...), so the
+        // common case needs no 64-bit division.
+        let per_second = |dv: i64| {
+            if 1_000_000 % dt_us == 0 {
+                clamp_i32(dv * (1_000_000 / dt_us))
+            } else {
+                clamp_i32(div_i64(dv * 1_000_000, dt_us))
+            }
+        };
         a = [
-            clamp_i32(div_i64(
-                (allowed[0] as i64 - velocity_mm_s[0] as i64) * 1_000_000,
-                dt_us,
-            )),
-            clamp_i32(div_i64(
-                (allowed[1] as i64 - velocity_mm_s[1] as i64) * 1_000_000,
-                dt_us,
-            )),
+            per_second(allowed[0] as i64 - velocity_mm_s[0] as i64),
+            per_second(allowed[1] as i64 - velocity_mm_s[1] as i64),
         ];
         flags |= LimitFlags::SPEED;
     }
