@@ -81,15 +81,31 @@ fn dot_row_pair_portable(blocks: &[u8], input: &[i16], acc: [i32; 2]) -> [i32; 2
         })
 }
 
+/// True when the SMLAD kernel may run every row pair of a layer: inputs a whole number of
+/// 4-lane blocks, and weights and inputs 4-byte aligned. Checked once per layer: each row
+/// pair's weights then start `4 · inputs` bytes (a multiple of 4) after the layer's.
 #[cfg(all(feature = "dsp", target_arch = "arm"))]
 #[inline]
-fn dot_row_pair(blocks: &[u8], input: &[i16], acc: [i32; 2]) -> [i32; 2] {
-    let count = blocks.len() / 16;
-    let aligned =
-        (blocks.as_ptr() as usize).is_multiple_of(4) && (input.as_ptr() as usize).is_multiple_of(4);
-    if aligned && count > 0 && input.len() >= 4 * count {
-        // Safety: `blocks` holds `count` 16-byte blocks and `input` at least `4 · count` i16,
-        // both 4-byte aligned (checked above), as `dsp::dot_row_pair` requires.
+fn kernel_ready(weights: &[u8], input: &[i16]) -> bool {
+    !input.is_empty()
+        && input.len().is_multiple_of(4)
+        && (weights.as_ptr() as usize).is_multiple_of(4)
+        && (input.as_ptr() as usize).is_multiple_of(4)
+}
+
+#[cfg(not(all(feature = "dsp", target_arch = "arm")))]
+#[inline]
+fn kernel_ready(_weights: &[u8], _input: &[i16]) -> bool {
+    false
+}
+
+#[cfg(all(feature = "dsp", target_arch = "arm"))]
+#[inline]
+fn dot_row_pair(blocks: &[u8], input: &[i16], acc: [i32; 2], kernel: bool) -> [i32; 2] {
+    let count = input.len() / 4;
+    if kernel && blocks.len() == 16 * count {
+        // Safety: `blocks` holds `count` 16-byte blocks and `input` `4 · count` i16, both
+        // 4-byte aligned (`kernel_ready` on the layer), as `dsp::dot_row_pair` requires.
         unsafe { dsp::dot_row_pair(blocks.as_ptr(), input.as_ptr(), count, acc) }
     } else {
         dot_row_pair_portable(blocks, input, acc)
@@ -98,7 +114,7 @@ fn dot_row_pair(blocks: &[u8], input: &[i16], acc: [i32; 2]) -> [i32; 2] {
 
 #[cfg(not(all(feature = "dsp", target_arch = "arm")))]
 #[inline]
-fn dot_row_pair(blocks: &[u8], input: &[i16], acc: [i32; 2]) -> [i32; 2] {
+fn dot_row_pair(blocks: &[u8], input: &[i16], acc: [i32; 2], _kernel: bool) -> [i32; 2] {
     dot_row_pair_portable(blocks, input, acc)
 }
 
@@ -187,13 +203,13 @@ pub fn requantise_validated(acc: i32, multiplier_q31: i32, shift: i32) -> i32 {
         (acc, shift.unsigned_abs())
     };
     let ab = x as i64 * multiplier_q31 as i64;
-    // Round half up (ab ≥ 0) / toward zero on exact negative halves, as gemmlowp's nudge does.
-    let high = if ab >= 0 {
-        ((ab + (1 << 30)) >> 31) as i32
-    } else {
-        -((((1i64 << 30) - 1 - ab) >> 31) as i32)
-    };
-    let mask = ((1u64 << right) - 1) as i32;
+    // gemmlowp: (ab + nudge) / 2^31 truncated toward zero, nudge = 2^30 (ab ≥ 0) or 1 − 2^30.
+    // For ab < 0 that truncation is ⌈(ab + 1 − 2^30) / 2^31⌉ = ⌊(ab + 2^30) / 2^31⌋, the same
+    // floor as for ab ≥ 0: one branch-free arithmetic shift (the product cannot reach the
+    // reference's i32::MIN · i32::MIN case on the validated domain).
+    let high = ((ab + (1 << 30)) >> 31) as i32;
+    // 32-bit mask: 1 << 31 wraps to i32::MIN, and MIN − 1 is the 31-bit mask.
+    let mask = (1u32 << right).wrapping_sub(1) as i32;
     let remainder = high & mask;
     let threshold = (mask >> 1) + i32::from(high < 0);
     (high >> right) + i32::from(remainder > threshold)
@@ -214,6 +230,7 @@ fn requantise<const RELU: bool>(acc: i32, multiplier: &[u8; 4], shift: u8) -> i1
 #[inline(always)]
 fn run_row_pairs<const RELU: bool>(layer: &Layer<'_>, input: &[i16], output: &mut [i16]) {
     let pair_bytes = 4 * input.len();
+    let kernel = kernel_ready(layer.weights, input);
     let channels = layer
         .biases
         .as_chunks::<8>()
@@ -231,7 +248,7 @@ fn run_row_pairs<const RELU: bool>(layer: &Layer<'_>, input: &[i16], output: &mu
         let ([b0, b1], [m0, m1]) = (bias.as_chunks::<4>().0, multiplier.as_chunks::<4>().0) else {
             return;
         };
-        let acc = dot_row_pair(blocks, input, [le32(b0), le32(b1)]);
+        let acc = dot_row_pair(blocks, input, [le32(b0), le32(b1)], kernel);
         let ([o0, o1], [s0, s1]) = (out, shift);
         *o0 = requantise::<RELU>(acc[0], m0, *s0);
         *o1 = requantise::<RELU>(acc[1], m1, *s1);
