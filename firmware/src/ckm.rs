@@ -240,15 +240,18 @@ mod tests {
 
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(3000))]
-        /// The walk sees every cell a dense sampling of the segment sees.
+        /// The walk sees every cell a dense sampling of the segment sees. Samples are rounded
+        /// to whole mm, so only those ≥ 2 mm inside a cell count (a sample rounded across a
+        /// boundary the segment itself never crosses is not a miss).
         #[test]
         fn segment_walk_covers_dense_samples(x0 in -2_000i32..18_000, y0 in -2_000i32..18_000, x1 in -2_000i32..18_000, y1 in -2_000i32..18_000) {
             let cells = scattered();
             let map = scattered_map(&cells);
+            let inside = |c: i64| (0..16_000).contains(&c) && (2..=998).contains(&(c % 1_000));
             let sampled = (0..=2_000i64).any(|k| {
                 let x = x0 as i64 + (x1 as i64 - x0 as i64) * k / 2_000;
                 let y = y0 as i64 + (y1 as i64 - y0 as i64) * k / 2_000;
-                (0..16_000).contains(&x) && (0..16_000).contains(&y)
+                inside(x) && inside(y)
                     && map.code((y / 1_000) as u16, (x / 1_000) as u16) == NO_FLY_CODE
             });
             if sampled {
