@@ -154,12 +154,36 @@ enum Cmd {
     /// Evaluates the routing methods (gaps to Held-Karp and to long ILS runs, the
     /// communication-aware objective over CKMs, TSPLIB, partitions); writes out/route_eval.*.
     EvalRoute(ckmfly_trainer::report::route_eval::RouteEvalSettings),
+    /// Operator files and flash images of a package: package.bin, package.hex (Intel HEX at
+    /// --flash-address), and per UAV uav{k}.plan (QGroundControl) and uav{k}.waypoints
+    /// (ArduPilot), in WGS84 through the package's origin. The package is validated by the
+    /// firmware's parser first.
+    Export {
+        /// Flight package.
+        #[arg(long)]
+        package: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "out/export")]
+        out: PathBuf,
+        /// Flash address of the package slot (decimal or 0x hex).
+        #[arg(long, default_value = "0x08080000", value_parser = parse_address)]
+        flash_address: u32,
+    },
     /// Writes the demo mission (package, true map, bench package) for the HIL harness.
     ExportDemo {
         /// Output folder.
         #[arg(long, default_value = "hil-sim/assets")]
         out: PathBuf,
     },
+}
+
+/// A 32-bit address, decimal or `0x` hexadecimal.
+fn parse_address(text: &str) -> Result<u32, String> {
+    let parsed = match text.strip_prefix("0x").or_else(|| text.strip_prefix("0X")) {
+        Some(hex) => u32::from_str_radix(&hex.replace('_', ""), 16),
+        None => text.replace('_', "").parse(),
+    };
+    parsed.map_err(|e| format!("`{text}` is not a 32-bit address: {e}"))
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -328,6 +352,19 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 samples.len(),
                 out.display()
             );
+        }
+        Cmd::Export {
+            package,
+            out,
+            flash_address,
+        } => {
+            let bytes = std::fs::read(&package)
+                .map_err(|e| anyhow::anyhow!("reading {}: {e}", package.display()))?;
+            let files = ckmfly_trainer::export::operator::export_all(&bytes, &out, flash_address)
+                .map_err(|e| anyhow::anyhow!("exporting {}: {e:#}", package.display()))?;
+            for file in files {
+                println!("wrote {}", file.display());
+            }
         }
         Cmd::ExportDemo { out } => {
             let d = demo::build()?;

@@ -2,5 +2,6 @@
 
 pub mod demo;
 pub mod files;
+pub mod operator;
 pub mod package;
 pub mod quantise;
