@@ -6,13 +6,7 @@ fn main() {
     std::fs::copy("memory.x", out.join("memory.x")).expect("copy memory.x");
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rerun-if-changed=memory.x");
-    for file in [
-        "package.bin",
-        "inputs.bin",
-        "commands.bin",
-        "uav.bin",
-        "bench_actor.ckmf",
-    ] {
+    for file in ["inputs.bin", "commands.bin", "uav.bin", "bench_actor.ckmf"] {
         println!("cargo:rerun-if-changed=scenario/{file}");
     }
 }

@@ -105,6 +105,10 @@ enum Cmd {
         /// Scenario folder the image embeds (from `record`).
         #[arg(long)]
         scenario: PathBuf,
+        /// Package file flashed into the slot before the run (`ckmfly export`'s `package.hex`,
+        /// or a raw `.bin`, loaded at the slot address); default: the scenario's package.bin.
+        #[arg(long)]
+        package_file: Option<PathBuf>,
         /// Budgets JSON.
         #[arg(long, default_value = "ci/budgets.json")]
         budgets: PathBuf,
@@ -237,10 +241,23 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
             image,
             flight_image,
             scenario,
+            package_file,
             budgets,
             timeout_s,
         } => {
-            let report = qemu::check(&image, &flight_image, &scenario, &budgets, timeout_s)?;
+            let package = package_file.unwrap_or_else(|| scenario.join("package.bin"));
+            let report = qemu::check(
+                &image,
+                &flight_image,
+                &scenario,
+                &package,
+                &budgets,
+                timeout_s,
+            )?;
+            say(&format!(
+                "flashed {} into the package slot",
+                package.display()
+            ));
             say(&report.to_string());
             if !report.passed() {
                 bail!("target check failed");

@@ -101,7 +101,26 @@ pub fn section_sizes(elf: &[u8]) -> anyhow::Result<BTreeMap<String, u64>> {
     Ok(out)
 }
 
-fn run_qemu(image: &Path, timeout: Duration) -> anyhow::Result<String> {
+/// Flash address of the package slot in `target-m4/memory.x` (region PACKAGE).
+pub const PACKAGE_SLOT_ADDRESS: u32 = 0x0030_0000;
+
+/// QEMU's generic-loader argument that flashes `package` into the slot, as a flashing tool
+/// would: an Intel HEX file carries its own addresses, a raw `.bin` goes to the slot address.
+fn loader_arg(package: &Path) -> String {
+    let is_hex = package
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("hex"));
+    if is_hex {
+        format!("loader,file={}", package.display())
+    } else {
+        format!(
+            "loader,file={},addr={PACKAGE_SLOT_ADDRESS:#x},force-raw=on",
+            package.display()
+        )
+    }
+}
+
+fn run_qemu(image: &Path, package: &Path, timeout: Duration) -> anyhow::Result<String> {
     let mut child = Command::new("qemu-system-arm")
         .args([
             "-machine",
@@ -120,6 +139,8 @@ fn run_qemu(image: &Path, timeout: Duration) -> anyhow::Result<String> {
             "-kernel",
         ])
         .arg(image)
+        .arg("-device")
+        .arg(loader_arg(package))
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -170,6 +191,7 @@ pub fn check(
     image: &Path,
     flight_image: &Path,
     scenario: &Path,
+    package: &Path,
     budgets_path: &Path,
     timeout_s: u64,
 ) -> anyhow::Result<TargetReport> {
@@ -187,7 +209,7 @@ pub fn check(
         std::fs::read(scenario.join("commands.bin")).context("reading scenario commands.bin")?;
     let host_crc32 = commands_crc32(&commands);
     let host_ticks = commands.len() / ckmfly_firmware::control::COMMAND_RECORD_LEN;
-    let output = run_qemu(image, Duration::from_secs(timeout_s))?;
+    let output = run_qemu(image, package, Duration::from_secs(timeout_s))?;
     let values = parse_values(&output);
     let mut failures = Vec::new();
     let get = |key: &str| values.get(key).and_then(|v| v.parse::<u64>().ok());

@@ -1,5 +1,6 @@
 //! Replays a recorded HIL scenario through the firmware on a Cortex-M4 and reports, over
 //! semihosting, whether every command equals the host's, plus instruction counts from SysTick.
+//! Both images read the flight package from its flash slot (`memory.x`), not from the image.
 //!
 //! Output lines: `CKMFLY key=value ...`. No `core::fmt`: numbers are printed by hand so the
 //! image's `.text` is the runtime's, not a formatter's.
@@ -11,7 +12,7 @@ use core::panic::PanicInfo;
 
 use ckmfly_firmware::control::COMMAND_RECORD_LEN;
 use ckmfly_firmware::control::SENSOR_RECORD_LEN;
-use ckmfly_firmware::{Controller, ControllerConfig, Mode, Sensors, parse};
+use ckmfly_firmware::{Controller, ControllerConfig, Mode, Sensors, parse, parse_slot};
 use cortex_m::peripheral::SYST;
 use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::entry;
@@ -21,13 +22,25 @@ use cortex_m_semihosting::{debug, hio};
 #[repr(C, align(8))]
 struct Aligned<T: ?Sized>(T);
 
-static PACKAGE_SLOT: &Aligned<[u8]> = &Aligned(*include_bytes!("../scenario/package.bin"));
 static BENCH_SLOT: &Aligned<[u8]> = &Aligned(*include_bytes!("../scenario/bench_actor.ckmf"));
-static PACKAGE: &[u8] = &PACKAGE_SLOT.0;
 static INPUTS: &[u8] = include_bytes!("../scenario/inputs.bin");
 static COMMANDS: &[u8] = include_bytes!("../scenario/commands.bin");
 static UAV: &[u8] = include_bytes!("../scenario/uav.bin");
 static BENCH_PACKAGE: &[u8] = &BENCH_SLOT.0;
+
+/// The flight-package slot the linker script reserves (`memory.x`, region PACKAGE): the package
+/// is flashed there apart from the image, and parsed in place.
+fn flashed_slot() -> &'static [u8] {
+    unsafe extern "C" {
+        static __package_slot_start: u8;
+        static __package_slot_end: u8;
+    }
+    let start = &raw const __package_slot_start;
+    let end = &raw const __package_slot_end as usize;
+    // Safety: the linker script defines both symbols around a region of code memory that the
+    // program never writes and that lives for the whole run; flash reads as bytes.
+    unsafe { core::slice::from_raw_parts(start, end.saturating_sub(start as usize)) }
+}
 
 const CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 const SYST_MASK: u32 = 0x00FF_FFFF;
@@ -147,7 +160,7 @@ static mut COMMAND_MAILBOX: [u8; COMMAND_RECORD_LEN] = [0; COMMAND_RECORD_LEN];
 #[cfg(feature = "size-probe")]
 #[entry]
 fn main() -> ! {
-    let Ok(package) = parse(PACKAGE) else {
+    let Ok(package) = parse_slot(flashed_slot()) else {
         loop {
             cortex_m::asm::wfi()
         }
@@ -194,7 +207,7 @@ fn main() -> ! {
         core::hint::black_box(actor.infer(core::hint::black_box(&[100i16; 12])));
         debug::exit(debug::EXIT_SUCCESS);
     }
-    let Ok(package) = parse(PACKAGE) else {
+    let Ok(package) = parse_slot(flashed_slot()) else {
         fail(&mut out, b"package")
     };
     let uav = u32::from_le_bytes([UAV[0], UAV[1], UAV[2], UAV[3]]) as usize;
