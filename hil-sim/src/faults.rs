@@ -57,7 +57,10 @@ impl Default for FaultRanges {
 }
 
 impl FaultRanges {
-    /// One run's faults.
+    /// One run's faults: each range drawn uniformly, plus fixed rates — dropout starts up to
+    /// 0.4 % per tick (mean 10 ticks, capped at `dropout_max_s`), multipath episodes starting
+    /// with 1 % per tick near buildings (mean 4 ticks), one gust per 20 s (3 s long), velocity
+    /// noise a tenth of the position noise, bias correlation time 60 s.
     pub fn draw(&self, period_s: f64, rng: &mut ChaCha8Rng) -> Disturbances {
         let angle = rng.random_range(0.0..std::f64::consts::TAU);
         let wind = rng.random_range(0.0..=self.wind_max_m_s);
