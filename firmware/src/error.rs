@@ -66,6 +66,8 @@ pub enum PlanProblem {
     WaypointBytes,
     /// More waypoints than [`crate::bounds::WAYPOINTS_MAX`].
     TooManyWaypoints,
+    /// Not one kind per waypoint, or an unknown kind code.
+    WaypointKinds,
     /// Capture radius outside [`crate::bounds::CAPTURE_RADIUS_MM`].
     CaptureRadius,
     /// ξ_max outside [`crate::bounds::SPEED_MAX_MM_S`].

@@ -189,6 +189,11 @@ fn validate_plan(plan: &UavPlan<'_>, ckm: &CkmTiles<'_>) -> Result<(), PlanProbl
     if plan.waypoint_count() > bounds::WAYPOINTS_MAX {
         return Err(PlanProblem::TooManyWaypoints);
     }
+    if plan.waypoint_kinds.len() != plan.waypoint_count()
+        || (0..plan.waypoint_count()).any(|i| plan.waypoint_kind(i).is_none())
+    {
+        return Err(PlanProblem::WaypointKinds);
+    }
     let checks = [
         (
             within(plan.capture_radius_mm, bounds::CAPTURE_RADIUS_MM),

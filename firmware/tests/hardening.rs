@@ -14,7 +14,7 @@ use ckmfly_shared::fixed::norm2;
 use ckmfly_shared::grid::GridSpec;
 use ckmfly_shared::header::{HEADER_LEN, Header};
 use ckmfly_shared::owned::OwnedPackage;
-use ckmfly_shared::schema::{NO_FLY_CODE, WeightFormat};
+use ckmfly_shared::schema::{NO_FLY_CODE, WaypointKind, WeightFormat};
 
 fn rejects(patch: impl Fn(&mut OwnedPackage)) -> PackageError {
     let mut owned = common::package(Some(common::pd_actor(WeightFormat::I8)));
@@ -278,6 +278,7 @@ fn the_no_fly_guard_stops_an_actor_that_pushes_into_a_building() {
             (500.0 - start[0] * 0.9) as i32 * 1000,
             (500.0 - start[1] * 0.9) as i32 * 1000,
         ]];
+        owned.uavs[0].waypoint_kinds = vec![WaypointKind::Target];
         let bytes = owned.to_bytes().unwrap();
         let package = parse(&bytes).unwrap();
         let mut controller = Controller::new(&package, 0, ControllerConfig::default()).unwrap();
@@ -415,6 +416,7 @@ fn an_unreachable_waypoint_is_skipped_and_reported() {
     }
     owned.ckm.codes_row_major[11 * cols + 42] = 120;
     owned.uavs[0].waypoints_mm = vec![[42 * 8_000 + 4_000, 11 * 8_000 + 4_000], [300_000, 400_000]];
+    owned.uavs[0].waypoint_kinds = vec![WaypointKind::Target; 2];
     let commands = fly_with(&owned, 20_000, |_, s| s);
     let skip = raised(&commands, FailsafeFlags::WAYPOINT_SKIPPED).expect("skip raised");
     assert_eq!(commands[skip].target, 1);
@@ -429,6 +431,7 @@ fn a_return_leg_that_cannot_be_flown_in_time_lands() {
     // the way home crawls past its deadline and the aircraft lands instead of hovering.
     let mut owned = common::package(None);
     owned.uavs[0].waypoints_mm = vec![[20_000, 220_000]];
+    owned.uavs[0].waypoint_kinds = vec![WaypointKind::Target];
     let bytes = owned.to_bytes().unwrap();
     let package = parse(&bytes).unwrap();
     let mut controller = Controller::new(&package, 0, ControllerConfig::default()).unwrap();
@@ -510,6 +513,11 @@ fn corner_package() -> OwnedPackage {
     let plan = &mut owned.uavs[0];
     plan.depot_mm = at(2, 2);
     plan.waypoints_mm = vec![at(50, 12), at(12, 50), at(60, 60)];
+    plan.waypoint_kinds = vec![
+        WaypointKind::Target,
+        WaypointKind::Via,
+        WaypointKind::Target,
+    ];
     plan.accel_max_mm_s2 = bounds::ACCEL_MAX_MM_S2.1;
     plan.speed_max_mm_s = bounds::SPEED_MAX_MM_S.1;
     plan.capture_radius_mm = bounds::CAPTURE_RADIUS_MM.1;
@@ -587,4 +595,38 @@ proptest::proptest! {
             }
         }
     }
+}
+
+#[test]
+fn via_points_are_flown_but_only_targets_count() {
+    let mut owned = common::package(None);
+    owned.uavs[0].waypoint_kinds = vec![
+        WaypointKind::Target,
+        WaypointKind::Via,
+        WaypointKind::Target,
+    ];
+    let bytes = owned.to_bytes().unwrap();
+    let package = parse(&bytes).unwrap();
+    assert_eq!(package.plan(0).unwrap().target_count(), 2);
+    let mut controller = Controller::new(&package, 0, ControllerConfig::default()).unwrap();
+    let mut sim = Sim::at([20.0, 20.0]);
+    for _ in 0..8_000 {
+        let command = controller.step(&sim.sensors());
+        sim.apply(&command, 50_000);
+        if command.phase == Phase::Done {
+            break;
+        }
+    }
+    assert_eq!(controller.phase(), Phase::Done);
+    assert_eq!(
+        (controller.captured(), controller.targets_captured()),
+        (3, 2)
+    );
+    // A waypoint without a kind is refused by the parser.
+    let mut payload_edit = owned.clone();
+    payload_edit.uavs[0].waypoint_kinds.pop();
+    assert_eq!(
+        parse(&payload_edit.to_bytes().unwrap()).unwrap_err(),
+        plan(PlanProblem::WaypointKinds)
+    );
 }

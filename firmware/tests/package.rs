@@ -41,7 +41,7 @@ fn header_bytes_of_a_package_are_exact() {
     let payload_len = (bytes.len() - HEADER_LEN) as u32;
     assert_eq!(
         &bytes[..12],
-        &[b'C', b'K', b'M', b'F', 28, 0, 2, 0, 0, 0, 0, 0]
+        &[b'C', b'K', b'M', b'F', 28, 0, 3, 0, 0, 0, 0, 0]
     );
     assert_eq!(&bytes[12..16], &SCHEMA_HASH.to_le_bytes());
     assert_eq!(&bytes[16..20], &payload_len.to_le_bytes());
@@ -148,7 +148,12 @@ fn inconsistent_dimensions_get_typed_errors() {
     let cases: Vec<(Patch, PackageError)> = vec![
         (|p| p.uavs.clear(), PackageError::NoUavs),
         (
-            |p| p.uavs[0].waypoints_mm.push([-5, 0]),
+            |p| {
+                p.uavs[0].waypoints_mm.push([-5, 0]);
+                p.uavs[0]
+                    .waypoint_kinds
+                    .push(ckmfly_shared::schema::WaypointKind::Target);
+            },
             plan(PlanProblem::Waypoint {
                 index: 3,
                 problem: PointProblem::OutsideArea,

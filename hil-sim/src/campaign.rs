@@ -41,7 +41,7 @@ pub struct LevelSummary {
     pub runs: usize,
     /// Fraction of runs completed.
     pub completion_rate: f64,
-    /// Mean fraction of waypoints captured.
+    /// Mean fraction of inspection targets captured.
     pub capture_rate: f64,
     /// Mean mission time of completed runs (s).
     pub mean_mission_time_s: f64,
@@ -98,7 +98,7 @@ fn summarise(level: f64, records: &[RunRecord]) -> LevelSummary {
         capture_rate: mean(
             scores
                 .iter()
-                .map(|s| s.waypoints_captured as f64 / s.waypoints_planned.max(1) as f64),
+                .map(|s| s.targets_captured as f64 / s.targets_planned.max(1) as f64),
         ),
         mean_mission_time_s: mean(
             scores

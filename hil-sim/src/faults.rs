@@ -161,7 +161,7 @@ pub struct FaultSummary {
     pub completion_ci95_lo: f64,
     /// Upper end of the interval.
     pub completion_ci95_hi: f64,
-    /// Mean fraction of waypoints captured.
+    /// Mean fraction of inspection targets captured.
     pub capture_rate: f64,
     /// Geofence exits, all runs.
     pub geofence_exits: u32,
@@ -292,7 +292,11 @@ fn drills(package: &[u8], truth: &TruthMap, run: &RunConfig) -> anyhow::Result<V
     let calm = Disturbances::NONE;
     // Package, name, failsafe it must raise, faults, plant.
     type Drill<'p> = (&'p [u8], &'static str, u8, Disturbances, PlantParams);
-    let walled = with_walled_waypoint(package, plan.waypoint_count() / 2)?;
+    let targets: Vec<usize> = (0..plan.waypoint_count())
+        .filter(|&i| plan.waypoint_kind(i) == Some(ckmfly_shared::schema::WaypointKind::Target))
+        .collect();
+    let middle_target = targets.get(targets.len() / 2).copied().unwrap_or(0);
+    let walled = with_walled_waypoint(package, middle_target)?;
     let plant = run.plant;
     let cases: Vec<Drill> = vec![
         (
@@ -351,7 +355,7 @@ fn drills(package: &[u8], truth: &TruthMap, run: &RunConfig) -> anyhow::Result<V
         ),
         (
             &walled,
-            "middle waypoint walled in by no-fly cells",
+            "middle target walled in by no-fly cells",
             FailsafeFlags::WAYPOINT_SKIPPED,
             calm,
             plant,
@@ -453,7 +457,7 @@ pub fn run_faults(
         completion_ci95_hi: hi,
         capture_rate: records
             .iter()
-            .map(|r| r.score.waypoints_captured as f64 / r.score.waypoints_planned.max(1) as f64)
+            .map(|r| r.score.targets_captured as f64 / r.score.targets_planned.max(1) as f64)
             .sum::<f64>()
             / n,
         geofence_exits: records.iter().map(|r| r.score.geofence_exits).sum(),
@@ -506,8 +510,8 @@ pub fn table(report: &FaultReport) -> String {
                 (false, false) => "NO",
             },
             d.outcome,
-            d.score.waypoints_captured,
-            d.score.waypoints_planned,
+            d.score.targets_captured,
+            d.score.targets_planned,
             d.score.geofence_exits,
             d.score.no_fly_entries,
         ));

@@ -107,6 +107,8 @@ impl<'a> Flight<'a> {
                 completed: false,
                 waypoints_captured: 0,
                 waypoints_planned: plan.waypoint_count() as u16,
+                targets_captured: 0,
+                targets_planned: plan.target_count() as u16,
                 path_length_m: 0.0,
                 mission_time_s: config.max_time_s,
                 min_rss_dbm: f64::INFINITY,
@@ -236,8 +238,10 @@ impl<'a> Flight<'a> {
         score.failsafes.count(command.failsafe);
         self.tick += 1;
         if command.phase == Phase::Done {
-            // Done with every waypoint captured; a mission that skipped some is not complete.
-            score.completed = self.controller.captured() as usize >= self.plan.waypoint_count();
+            // Done with every inspection target captured: a skipped via-point does not matter,
+            // a skipped target does.
+            score.completed =
+                self.controller.targets_captured() as usize >= self.plan.target_count();
             score.mission_time_s = sensors.now_us as f64 * 1e-6;
             self.finished = true;
             return true;
@@ -307,6 +311,10 @@ impl<'a> Flight<'a> {
     pub fn score(&self) -> RunScore {
         let mut score = self.score;
         score.waypoints_captured = self.controller.captured().min(score.waypoints_planned);
+        score.targets_captured = self
+            .controller
+            .targets_captured()
+            .min(score.targets_planned);
         score.waypoints_skipped = self.controller.skipped();
         score.energy_used_wh = self.plant.energy_used_wh;
         let flown_s = self.tick as f64 * self.period_s;

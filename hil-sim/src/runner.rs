@@ -45,12 +45,18 @@ impl Default for RunConfig {
 /// Scores of one run, on the true map and the true trajectory.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RunScore {
-    /// Captured every waypoint, reached the depot and stopped within the time limit.
+    /// Captured every inspection target, reached the depot and stopped within the time limit.
     pub completed: bool,
     /// Waypoints captured.
     pub waypoints_captured: u16,
     /// Waypoints planned.
     pub waypoints_planned: u16,
+    /// Inspection targets captured (via-points not counted).
+    #[serde(default)]
+    pub targets_captured: u16,
+    /// Inspection targets planned.
+    #[serde(default)]
+    pub targets_planned: u16,
     /// Flown path length (m).
     pub path_length_m: f64,
     /// Time to completion, or the time limit (s).

@@ -19,7 +19,7 @@ pub const MAGIC: [u8; 4] = *b"CKMF";
 /// Header length in bytes for this major version.
 pub const HEADER_LEN: usize = 28;
 /// Wire-format major version: bumped on any change of the payload layout.
-pub const FORMAT_MAJOR: u16 = 2;
+pub const FORMAT_MAJOR: u16 = 3;
 /// Wire-format minor version: bumped on compatible changes (none defined yet).
 pub const FORMAT_MINOR: u16 = 0;
 /// Largest payload a flight slot holds, in bytes (256 KiB of flash).
@@ -30,7 +30,7 @@ pub const CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 
 /// Text that pins dimensions and quantisation layout; its FNV-1a hash is [`SCHEMA_HASH`].
 /// Any change to capacities, observation layout or fixed-point formats must change it.
-const SCHEMA_TEXT: &[u8] = b"ckmfly-payload;mission(uavs<=8;wp=i32le x,y mm;depot,alt,r,xi,amax,period);\
+const SCHEMA_TEXT: &[u8] = b"ckmfly-payload;mission(uavs<=8;wp=i32le x,y mm;kind u8 target=0 via=1;depot,alt,r,xi,amax,period);\
 ckm(bounds i32 mm;rows,cols,tile u16;cdb offset i32,step u16;q floor,ceil cdb;cells u8 tile-major;nofly=255);\
 actor(in mult i32le q31,shift i8;layers<=4 width<=128;pad<=3;w i8|i16le row-major|i16le rowpairs x4;b i32le;m i32le;s i8;relu|none;tanh lut 256 i16le q15);\
 origin(lat,lon e7,alt mm);meta(str,str,u64,u64);obs=12 q12 v2";

@@ -9,7 +9,7 @@ use crate::grid::GridSpec;
 use crate::header::{HEADER_LEN, MAX_PAYLOAD_LEN};
 use crate::schema::{
     Activation, Actor, CkmTiles, GeoOrigin, Layer, MAX_LAYERS, MAX_UAVS, Metadata, Mission,
-    Payload, UavPlan, WeightFormat,
+    Payload, UavPlan, WaypointKind, WeightFormat,
 };
 
 /// One UAV's plan with owned waypoints (mm).
@@ -19,6 +19,8 @@ pub struct OwnedUavPlan {
     pub depot_mm: [i32; 2],
     /// Ordered waypoints (mm).
     pub waypoints_mm: Vec<[i32; 2]>,
+    /// Kind of each waypoint (same length as `waypoints_mm`).
+    pub waypoint_kinds: Vec<WaypointKind>,
     /// Altitude (mm).
     pub altitude_mm: i32,
     /// Capture radius (mm).
@@ -154,6 +156,7 @@ fn le_i32(values: &[i32]) -> Vec<u8> {
 /// Byte arrays the borrowed payload points into.
 struct Buffers {
     waypoints: Vec<Vec<u8>>,
+    kinds: Vec<Vec<u8>>,
     cells: Vec<u8>,
     actor: Option<ActorBuffers>,
 }
@@ -201,6 +204,11 @@ impl OwnedPackage {
                 .uavs
                 .iter()
                 .map(|u| u.waypoints_mm.iter().flat_map(|w| le_i32(w)).collect())
+                .collect(),
+            kinds: self
+                .uavs
+                .iter()
+                .map(|u| u.waypoint_kinds.iter().map(|k| k.code()).collect())
                 .collect(),
             cells: self.ckm.tile_major(),
             actor: self.actor.as_ref().map(|a| ActorBuffers {
@@ -263,10 +271,13 @@ impl OwnedPackage {
     fn encode_with_pads(&self, buffers: &Buffers, pads: &[usize]) -> Result<Vec<u8>, EncodeError> {
         const ZEROS: [u8; 3] = [0; 3];
         let mut uavs = heapless::Vec::<UavPlan<'_>, MAX_UAVS>::new();
-        for (plan, waypoints) in self.uavs.iter().zip(&buffers.waypoints) {
+        for ((plan, waypoints), kinds) in
+            self.uavs.iter().zip(&buffers.waypoints).zip(&buffers.kinds)
+        {
             uavs.push(UavPlan {
                 depot_mm: plan.depot_mm,
                 waypoints_mm: waypoints,
+                waypoint_kinds: kinds,
                 altitude_mm: plan.altitude_mm,
                 capture_radius_mm: plan.capture_radius_mm,
                 speed_max_mm_s: plan.speed_max_mm_s,

@@ -21,6 +21,34 @@ pub const NO_FLY_CODE: u8 = 255;
 /// Bytes per waypoint in [`UavPlan::waypoints_mm`]: x then y, i32 little endian.
 pub const WAYPOINT_BYTES: usize = 8;
 
+/// What a waypoint is for ([`UavPlan::waypoint_kinds`], one byte each).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WaypointKind {
+    /// An inspection target: the mission is complete only when every one is captured.
+    Target,
+    /// A via-point of the planned path around buildings: flown through, not counted.
+    Via,
+}
+
+impl WaypointKind {
+    /// Wire code: 0 target, 1 via-point.
+    pub const fn code(self) -> u8 {
+        match self {
+            WaypointKind::Target => 0,
+            WaypointKind::Via => 1,
+        }
+    }
+
+    /// Kind of a wire code, `None` for an unknown one.
+    pub const fn from_code(code: u8) -> Option<Self> {
+        match code {
+            0 => Some(WaypointKind::Target),
+            1 => Some(WaypointKind::Via),
+            _ => None,
+        }
+    }
+}
+
 /// The whole payload.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Payload<'a> {
@@ -55,6 +83,8 @@ pub struct UavPlan<'a> {
     pub depot_mm: [i32; 2],
     /// Ordered waypoints: [`WAYPOINT_BYTES`] per waypoint, (x, y) i32 LE in mm.
     pub waypoints_mm: &'a [u8],
+    /// One [`WaypointKind`] code per waypoint (0 target, 1 via-point).
+    pub waypoint_kinds: &'a [u8],
     /// Flight altitude above the local origin (mm).
     pub altitude_mm: i32,
     /// Capture radius r (mm): a waypoint counts as visited within it.
@@ -71,6 +101,21 @@ impl UavPlan<'_> {
     /// Number of waypoints (whole records only).
     pub fn waypoint_count(&self) -> usize {
         self.waypoints_mm.len() / WAYPOINT_BYTES
+    }
+
+    /// Kind of waypoint `index`, or `None` past the end or for an unknown code.
+    pub fn waypoint_kind(&self, index: usize) -> Option<WaypointKind> {
+        self.waypoint_kinds
+            .get(index)
+            .and_then(|&code| WaypointKind::from_code(code))
+    }
+
+    /// Number of inspection targets among the waypoints.
+    pub fn target_count(&self) -> usize {
+        self.waypoint_kinds
+            .iter()
+            .filter(|&&code| code == WaypointKind::Target.code())
+            .count()
     }
 
     /// Waypoint `index` (mm), or `None` past the end.

@@ -21,6 +21,8 @@ fn demo_mission_completes_under_nominal_disturbances() {
         let s = out.score;
         assert!(s.completed, "UAV {uav}: {s:?}");
         assert_eq!(s.waypoints_captured, s.waypoints_planned);
+        assert_eq!(s.targets_captured, s.targets_planned);
+        assert!(s.targets_planned > 0 && s.targets_planned < s.waypoints_planned);
         assert_eq!(
             (s.accel_violations, s.geofence_exits, s.no_fly_entries),
             (0, 0, 0),
@@ -154,11 +156,11 @@ fn fault_campaign_flies_safely_and_every_drill_raises_its_failsafe() {
     assert_eq!(by_name("GNSS lost for good").outcome, "landed away");
     assert_eq!(by_name("battery at 12 %").outcome, "home, incomplete");
     assert_eq!(by_name("battery at 1.5 %").outcome, "landed away");
-    let walled = by_name("middle waypoint walled in");
+    let walled = by_name("middle target walled in");
     assert_eq!(walled.score.waypoints_skipped, 1);
     assert_eq!(
-        walled.score.waypoints_captured + 1,
-        walled.score.waypoints_planned
+        walled.score.targets_captured + 1,
+        walled.score.targets_planned
     );
     for drill in report.drills.iter().filter(|d| !d.beyond_envelope) {
         assert_eq!(

@@ -2,7 +2,7 @@
 
 use ckmfly_shared::fixed::{Q12_ONE, clamp_i32, div_i64, isqrt_u64, norm2};
 use ckmfly_shared::observation::{self, OBS_LEN, ObservationInputs};
-use ckmfly_shared::schema::UavPlan;
+use ckmfly_shared::schema::{UavPlan, WaypointKind};
 
 use super::limits::{Fence, LimitFlags, apply_limits, clamp_norm};
 use super::sensors::{Fix, Sensors};
@@ -279,6 +279,7 @@ pub struct Controller<'a> {
     held_action_q15: Option<[i16; 2]>,
     ticks_since_decision: u8,
     captured: u16,
+    targets_captured: u16,
     skipped: u16,
     /// During an early return: the flown waypoint being retraced (none: straight to the depot).
     retrace: Option<u16>,
@@ -333,6 +334,7 @@ impl<'a> Controller<'a> {
             held_action_q15: None,
             ticks_since_decision: 0,
             captured: 0,
+            targets_captured: 0,
             skipped: 0,
             retrace: None,
             hold_since_us: None,
@@ -355,6 +357,11 @@ impl<'a> Controller<'a> {
     /// Waypoints captured so far (skipped ones not counted).
     pub fn captured(&self) -> u16 {
         self.captured
+    }
+
+    /// Inspection targets captured so far (via-points not counted).
+    pub fn targets_captured(&self) -> u16 {
+        self.targets_captured
     }
 
     /// Waypoints skipped so far (deadline passed).
@@ -551,6 +558,9 @@ impl<'a> Controller<'a> {
         match self.phase {
             Phase::Transit if distance(self.goal_mm()) <= radius => {
                 self.captured = self.captured.saturating_add(1);
+                if self.plan.waypoint_kind(self.target as usize) == Some(WaypointKind::Target) {
+                    self.targets_captured = self.targets_captured.saturating_add(1);
+                }
                 self.advance_waypoint();
             }
             // An early return retraces the waypoints already flown (the planned, flyable path).

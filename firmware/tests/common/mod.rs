@@ -3,7 +3,7 @@
 
 use ckmfly_shared::grid::GridSpec;
 use ckmfly_shared::owned::{OwnedActor, OwnedCkm, OwnedLayer, OwnedPackage, OwnedUavPlan};
-use ckmfly_shared::schema::{Activation, GeoOrigin, WeightFormat};
+use ckmfly_shared::schema::{Activation, GeoOrigin, WaypointKind, WeightFormat};
 
 /// A hand-built PD actor: a = tanh(4·((g − p)_units − v_units/21) / 32) per axis, in int8 units.
 /// Observation indices: p̃ 0..2, ξ̃ 2..4, g̃ 4..6.
@@ -71,6 +71,7 @@ pub fn package(actor: Option<OwnedActor>) -> OwnedPackage {
         uavs: vec![OwnedUavPlan {
             depot_mm: [20_000, 20_000],
             waypoints_mm: vec![[400_000, 100_000], [300_000, 400_000], [100_000, 300_000]],
+            waypoint_kinds: vec![WaypointKind::Target; 3],
             altitude_mm: 40_000,
             capture_radius_mm: 6_000,
             speed_max_mm_s: 10_000,

@@ -123,16 +123,21 @@ pub fn expand_with_via_points(grid: &FlyGrid, route: &Route) -> anyhow::Result<R
     stops.extend(route.waypoints_m.iter().copied());
     stops.push(route.depot_m);
     let mut waypoints = Vec::new();
+    let mut is_target = Vec::new();
     for leg in stops.windows(2) {
         let via = grid
             .plan(leg[0], leg[1])
             .with_context(|| format!("no clear path from {:?} to {:?}", leg[0], leg[1]))?;
+        // Every leg ends at its stop: the last point is the target, the rest via-points.
+        is_target.extend((0..via.len()).map(|k| k + 1 == via.len()));
         waypoints.extend(via);
     }
     waypoints.pop();
+    is_target.pop();
     Ok(Route {
         depot_m: route.depot_m,
         waypoints_m: waypoints,
+        is_target,
     })
 }
 
@@ -158,10 +163,7 @@ pub fn build() -> anyhow::Result<Demo> {
                 .map(|(t, _)| *t)
                 .collect();
             let order = tsp::order(depot, &mine);
-            Route {
-                depot_m: depot,
-                waypoints_m: order.iter().map(|&i| mine[i]).collect(),
-            }
+            Route::through_targets(depot, order.iter().map(|&i| mine[i]).collect())
         })
         .collect();
     let fly = FlyGrid::with_clearance(&truth.free_mask(), truth.rows(), truth.cols(), city.cell_m);

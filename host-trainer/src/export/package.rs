@@ -1,7 +1,7 @@
 //! Builds flight packages from a map, per-UAV plans and an optional quantised actor.
 
 use ckmfly_shared::owned::{OwnedActor, OwnedCkm, OwnedPackage, OwnedUavPlan};
-use ckmfly_shared::schema::GeoOrigin;
+use ckmfly_shared::schema::{GeoOrigin, WaypointKind};
 use serde::{Deserialize, Serialize};
 
 use crate::export::quantise::CkmCoding;
@@ -41,6 +41,30 @@ pub struct Route {
     pub depot_m: [f64; 2],
     /// Waypoints in visiting order (m).
     pub waypoints_m: Vec<[f64; 2]>,
+    /// Which waypoints are inspection targets (the rest are via-points); same length.
+    pub is_target: Vec<bool>,
+}
+
+impl Route {
+    /// A route through inspection targets only (no via-points yet).
+    pub fn through_targets(depot_m: [f64; 2], targets_m: Vec<[f64; 2]>) -> Self {
+        let is_target = vec![true; targets_m.len()];
+        Route {
+            depot_m,
+            waypoints_m: targets_m,
+            is_target,
+        }
+    }
+
+    /// The inspection targets, in order.
+    pub fn targets_m(&self) -> Vec<[f64; 2]> {
+        self.waypoints_m
+            .iter()
+            .zip(&self.is_target)
+            .filter(|(_, t)| **t)
+            .map(|(w, _)| *w)
+            .collect()
+    }
 }
 
 /// Quality mapping of the onboard CKM (dBm): quality 0 at `floor`, 1 at `ceil`.
@@ -90,6 +114,13 @@ pub fn build_package(
             .map(|r| OwnedUavPlan {
                 depot_mm: [mm(r.depot_m[0]), mm(r.depot_m[1])],
                 waypoints_mm: r.waypoints_m.iter().map(|w| [mm(w[0]), mm(w[1])]).collect(),
+                // A waypoint without a kind is a target: it is then required, never dropped.
+                waypoint_kinds: (0..r.waypoints_m.len())
+                    .map(|i| match r.is_target.get(i) {
+                        Some(false) => WaypointKind::Via,
+                        _ => WaypointKind::Target,
+                    })
+                    .collect(),
                 altitude_mm: mm(limits.altitude_m),
                 capture_radius_mm: mm(limits.capture_radius_m),
                 speed_max_mm_s: mm(limits.speed_max_m_s),

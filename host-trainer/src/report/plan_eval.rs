@@ -309,10 +309,7 @@ pub fn load_actor(dir: &Path, seed: u64) -> anyhow::Result<(FloatMlp, OwnedActor
 fn routes_of(plan: &MissionPlan) -> Vec<Route> {
     plan.uavs
         .iter()
-        .map(|u| Route {
-            depot_m: u.depot_m,
-            waypoints_m: u.targets_m.clone(),
-        })
+        .map(|u| Route::through_targets(u.depot_m, u.targets_m.clone()))
         .collect()
 }
 
@@ -337,7 +334,7 @@ fn flights(
     for uav in 0..uavs {
         let flown = fly(package, truth, &RunConfig { uav, ..*run }, pilot, false)?;
         let s = flown.score;
-        result.success &= s.completed && s.waypoints_captured == s.waypoints_planned;
+        result.success &= s.completed && s.targets_captured == s.targets_planned;
         result.distance_m += s.path_length_m;
         result.min_rss_dbm = result.min_rss_dbm.min(s.min_rss_dbm);
         outage_s += s.outage_fraction * s.mission_time_s;
@@ -450,10 +447,7 @@ fn evaluate_mission(
         .map(|r| {
             let mut w = r.waypoints_m.clone();
             w.shuffle(&mut rng);
-            Route {
-                depot_m: r.depot_m,
-                waypoints_m: w,
-            }
+            Route::through_targets(r.depot_m, w)
         })
         .collect();
     let nearest_routes: Vec<Route> = distance_routes
@@ -463,27 +457,29 @@ fn evaluate_mission(
             points.extend_from_slice(&r.waypoints_m);
             let graph = MissionGraph::euclidean(points);
             let order = nearest_neighbour(&TourCost::new(&graph, Objective::Distance), 0);
-            Route {
-                depot_m: r.depot_m,
-                waypoints_m: order[1..].iter().map(|&v| r.waypoints_m[v - 1]).collect(),
-            }
+            Route::through_targets(
+                r.depot_m,
+                order[1..].iter().map(|&v| r.waypoints_m[v - 1]).collect(),
+            )
         })
         .collect();
     let cost_routes: Vec<Route> = distance_routes
         .iter()
         .map(|r| {
+            let (waypoints_m, is_target) = expand_tour(
+                &fly_ckm,
+                &ckm,
+                LinkCost {
+                    q_min_dbm: settings.q_min_dbm,
+                    ..LinkCost::default()
+                },
+                r.depot_m,
+                &r.waypoints_m,
+            )?;
             Ok(Route {
                 depot_m: r.depot_m,
-                waypoints_m: expand_tour(
-                    &fly_ckm,
-                    &ckm,
-                    LinkCost {
-                        q_min_dbm: settings.q_min_dbm,
-                        ..LinkCost::default()
-                    },
-                    r.depot_m,
-                    &r.waypoints_m,
-                )?,
+                waypoints_m,
+                is_target,
             })
         })
         .collect::<anyhow::Result<_>>()?;

@@ -66,18 +66,22 @@ pub fn expand_tour(
     cost: LinkCost,
     depot_m: [f64; 2],
     targets_m: &[[f64; 2]],
-) -> anyhow::Result<Vec<[f64; 2]>> {
+) -> anyhow::Result<(Vec<[f64; 2]>, Vec<bool>)> {
     let mut stops = vec![depot_m];
     stops.extend_from_slice(targets_m);
     stops.push(depot_m);
     let mut waypoints = Vec::new();
+    let mut is_target = Vec::new();
     for leg in stops.windows(2) {
         let via = plan_leg(fly, ckm, cost, leg[0], leg[1])
             .ok_or_else(|| anyhow::anyhow!("no clear path from {:?} to {:?}", leg[0], leg[1]))?;
+        // Each leg ends at its stop (the target); the points before it are via-points.
+        is_target.extend((0..via.len()).map(|k| k + 1 == via.len()));
         waypoints.extend(via);
     }
     waypoints.pop();
-    Ok(waypoints)
+    is_target.pop();
+    Ok((waypoints, is_target))
 }
 
 #[cfg(test)]

@@ -134,10 +134,7 @@ pub fn mission_package(
 ) -> anyhow::Result<(Route, Vec<u8>)> {
     let route = expand_with_via_points(
         &city.fly,
-        &Route {
-            depot_m,
-            waypoints_m: targets_m.to_vec(),
-        },
+        &Route::through_targets(depot_m, targets_m.to_vec()),
     )?;
     let package = build_package(
         ckm,
