@@ -33,21 +33,9 @@ impl<'a> CkmMap<'a> {
 
     /// Raw code of cell (row, col); out-of-range indices read as no-fly.
     pub fn code(&self, row: u16, col: u16) -> u8 {
-        let t = &self.tiles;
-        let (row, col) = (row as usize, col as usize);
-        let (tile_rows, tile_cols) = (t.tile_rows as usize, t.tile_cols as usize);
-        // Checked divisions: validated tiles are never zero, and no panic path is linked in.
-        let offset = (|| {
-            let tiles_per_row = (t.grid.cols as usize).checked_div(tile_cols)?;
-            let tile = row.checked_div(tile_rows)? * tiles_per_row + col.checked_div(tile_cols)?;
-            Some(
-                tile * tile_rows * tile_cols
-                    + row.checked_rem(tile_rows)? * tile_cols
-                    + col.checked_rem(tile_cols)?,
-            )
-        })();
-        offset
-            .and_then(|at| t.cells.get(at).copied())
+        self.tiles
+            .cell_offset(row as usize, col as usize)
+            .and_then(|at| self.tiles.cells.get(at).copied())
             .unwrap_or(NO_FLY_CODE)
     }
 

@@ -55,14 +55,11 @@ fn sensors_from(chunk: &[u8], now_us: u64, origin_m: [f32; 2]) -> Sensors {
     }
 }
 
-/// Applies the edits at the start of `data` to `base`'s payload, re-signs, parses, and flies
-/// every accepted package. Input layout: edit count (low 4 bits), then per edit a u16 LE
-/// offset (modulo the payload length) and a value; the rest are sensor records.
-pub fn fly_mutated(base: &[u8], data: &[u8]) -> Result<(), Finding> {
-    let Some(body) = base.get(HEADER_LEN..) else {
-        return Ok(());
-    };
-    let mut payload: Vec<u8> = body.to_vec();
+/// Applies the edits at the start of `data` to `base`'s payload and re-signs it. Input layout:
+/// edit count (low 4 bits), then per edit a u16 LE offset (modulo the payload length) and a
+/// value. Returns the mutated package and the rest of `data` (the sensor records).
+pub fn mutated_package<'d>(base: &[u8], data: &'d [u8]) -> (Vec<u8>, &'d [u8]) {
+    let mut payload: Vec<u8> = base.get(HEADER_LEN..).unwrap_or(&[]).to_vec();
     let edits = data.first().map_or(0, |b| (b & 0x0F) as usize);
     let mut rest = data.get(1..).unwrap_or(&[]);
     for _ in 0..edits {
@@ -79,11 +76,19 @@ pub fn fly_mutated(base: &[u8], data: &[u8]) -> Result<(), Finding> {
     }
     let mut bytes = Header::for_payload(&payload).to_bytes().to_vec();
     bytes.extend_from_slice(&payload);
+    (bytes, rest)
+}
+
+/// Mutates `base` by [`mutated_package`], parses it, and flies every accepted package with the
+/// rest of `data` as sensor records.
+pub fn fly_mutated(base: &[u8], data: &[u8]) -> Result<(), Finding> {
+    let (bytes, rest) = mutated_package(base, data);
     let Ok(package) = parse(&bytes) else {
         return Ok(());
     };
     let grid = package.grid();
     let origin_m = [grid.x_min_mm as f32 / 1000.0, grid.y_min_mm as f32 / 1000.0];
+    let records: Vec<&[u8]> = rest.chunks(SENSOR_BYTES).collect();
     for uav in 0..package.uav_count() {
         let Some(plan) = package.plan(uav) else {
             continue;
@@ -93,7 +98,6 @@ pub fn fly_mutated(base: &[u8], data: &[u8]) -> Result<(), Finding> {
         let Ok(mut controller) = Controller::new(&package, uav, ControllerConfig::default()) else {
             continue;
         };
-        let records: Vec<&[u8]> = rest.chunks(SENSOR_BYTES).collect();
         for tick in 0..TICKS {
             let chunk = records
                 .get(tick % records.len().max(1))

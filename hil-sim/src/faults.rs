@@ -94,23 +94,35 @@ impl FaultRanges {
     }
 }
 
+fn parse_package(package: &[u8]) -> anyhow::Result<ckmfly_firmware::FlightPackage<'_>> {
+    ckmfly_firmware::parse(package).map_err(|e| anyhow::anyhow!("flight package rejected: {e:?}"))
+}
+
+/// Encodes an edited payload (CRCs recomputed) and checks the firmware still accepts it.
+fn reencode(
+    payload: &ckmfly_shared::schema::Payload<'_>,
+    capacity: usize,
+    what: &str,
+) -> anyhow::Result<Vec<u8>> {
+    let mut slot = vec![0u8; capacity + 64];
+    let len = ckmfly_shared::encode::encode(payload, &mut slot)
+        .map_err(|e| anyhow::anyhow!("re-encoding the {what} package: {e:?}"))?;
+    slot.truncate(len);
+    ckmfly_firmware::parse(&slot).map_err(|e| anyhow::anyhow!("{what} package rejected: {e:?}"))?;
+    Ok(slot)
+}
+
 /// The package with its CKM reading `bias_db` high (re-encoded, CRCs recomputed), as a CKM
 /// that is systematically off would be. The bias is clamped to the format's dBm bounds.
 pub fn with_ckm_bias(package: &[u8], bias_db: f64) -> anyhow::Result<Vec<u8>> {
-    let parsed = ckmfly_firmware::parse(package)
-        .map_err(|e| anyhow::anyhow!("flight package rejected: {e:?}"))?;
+    let parsed = parse_package(package)?;
     let mut payload = parsed.payload().clone();
     let bias_cdb = (bias_db * 100.0).round() as i64;
     let (lo, hi) = ckmfly_firmware::bounds::DBM_CDB;
     let top = (ckmfly_shared::schema::NO_FLY_CODE as i64 - 1) * payload.ckm.dbm_step_cdb as i64;
     payload.ckm.dbm_offset_cdb =
         (payload.ckm.dbm_offset_cdb as i64 + bias_cdb).clamp(lo as i64, hi as i64 - top) as i32;
-    let mut slot = vec![0u8; package.len() + 64];
-    let len = ckmfly_shared::encode::encode(&payload, &mut slot)
-        .map_err(|e| anyhow::anyhow!("re-encoding the biased package: {e:?}"))?;
-    slot.truncate(len);
-    ckmfly_firmware::parse(&slot).map_err(|e| anyhow::anyhow!("biased package rejected: {e:?}"))?;
-    Ok(slot)
+    reencode(&payload, package.len(), "biased")
 }
 
 /// Wind of the return-timeout drill (m/s): the plant's drag (0.12 /s) then takes 2.8 of the
@@ -218,8 +230,7 @@ fn outcome(score: &RunScore, max_time_s: f64) -> &'static str {
 /// The package with waypoint `index` of UAV 0 walled in: its eight neighbour cells marked
 /// no-fly in the CKM, so the guard keeps the aircraft from ever capturing it.
 pub fn with_walled_waypoint(package: &[u8], index: usize) -> anyhow::Result<Vec<u8>> {
-    let parsed = ckmfly_firmware::parse(package)
-        .map_err(|e| anyhow::anyhow!("flight package rejected: {e:?}"))?;
+    let parsed = parse_package(package)?;
     let payload = parsed.payload();
     let plan = parsed
         .plan(0)
@@ -230,7 +241,6 @@ pub fn with_walled_waypoint(package: &[u8], index: usize) -> anyhow::Result<Vec<
     let ckm = payload.ckm;
     let g = ckm.grid;
     let (row, col) = (g.row_of(point[1]) as i64, g.col_of(point[0]) as i64);
-    let (tr, tc) = (ckm.tile_rows as usize, ckm.tile_cols as usize);
     let mut cells = ckm.cells.to_vec();
     for (dr, dc) in [
         (-1, -1),
@@ -246,28 +256,20 @@ pub fn with_walled_waypoint(package: &[u8], index: usize) -> anyhow::Result<Vec<
         if !(0..g.rows as i64).contains(&r) || !(0..g.cols as i64).contains(&c) {
             continue;
         }
-        let (r, c) = (r as usize, c as usize);
-        let tile = (r / tr) * (g.cols as usize / tc) + c / tc;
-        let at = tile * tr * tc + (r % tr) * tc + c % tc;
-        if let Some(code) = cells.get_mut(at) {
+        let at = ckm.cell_offset(r as usize, c as usize);
+        if let Some(code) = at.and_then(|at| cells.get_mut(at)) {
             *code = ckmfly_shared::schema::NO_FLY_CODE;
         }
     }
     // A new payload borrowing the edited cells (covariant: it lives as long as `cells`).
     let mut walled: ckmfly_shared::schema::Payload<'_> = payload.clone();
     walled.ckm.cells = &cells;
-    let mut slot = vec![0u8; package.len() + 64];
-    let len = ckmfly_shared::encode::encode(&walled, &mut slot)
-        .map_err(|e| anyhow::anyhow!("re-encoding the walled package: {e:?}"))?;
-    slot.truncate(len);
-    ckmfly_firmware::parse(&slot).map_err(|e| anyhow::anyhow!("walled package rejected: {e:?}"))?;
-    Ok(slot)
+    reencode(&walled, package.len(), "walled")
 }
 
 /// The drills: each pushes one failsafe past its threshold on UAV 0 of the package.
 fn drills(package: &[u8], truth: &TruthMap, run: &RunConfig) -> anyhow::Result<Vec<DrillResult>> {
-    let parsed = ckmfly_firmware::parse(package)
-        .map_err(|e| anyhow::anyhow!("flight package rejected: {e:?}"))?;
+    let parsed = parse_package(package)?;
     let plan = parsed
         .plan(0)
         .ok_or_else(|| anyhow::anyhow!("package has no UAV 0"))?;
@@ -380,19 +382,8 @@ fn drills(package: &[u8], truth: &TruthMap, run: &RunConfig) -> anyhow::Result<V
             ..*run
         };
         let score = crate::runner::run(package, truth, &config)?.score;
-        let mut probe = FailsafeCounts::default();
-        probe.count(FailsafeFlags(*flag));
-        let raised = probe
-            .named()
-            .iter()
-            .zip(score.failsafes.named())
-            .any(|((_, want), (_, got))| *want > 0 && got > 0);
-        let expects = probe
-            .named()
-            .iter()
-            .find(|(_, c)| *c > 0)
-            .map_or("", |(n, _)| n)
-            .to_string();
+        let raised = score.failsafes.ticks_of(*flag) > 0;
+        let expects = FailsafeCounts::name_of(*flag).to_string();
         let beyond_envelope = disturbances.wind_mean_m_s != [0.0, 0.0];
         Ok(DrillResult {
             name: name.to_string(),
@@ -415,8 +406,7 @@ pub fn run_faults(
     ranges: &FaultRanges,
     template: &RunConfig,
 ) -> anyhow::Result<FaultReport> {
-    let parsed = ckmfly_firmware::parse(package)
-        .map_err(|e| anyhow::anyhow!("flight package rejected: {e:?}"))?;
+    let parsed = parse_package(package)?;
     let uavs = parsed.uav_count();
     let period_s = parsed
         .plan(0)

@@ -116,25 +116,46 @@ pub struct FailsafeCounts {
     pub return_timeout_land: u32,
 }
 
+/// Every failsafe flag with its name, in report order: the one table the counts use.
+const FAILSAFE_KINDS: [(u8, &str); 7] = [
+    (FailsafeFlags::HOLD_RETURN, "hold_return"),
+    (FailsafeFlags::HOLD_LAND, "hold_land"),
+    (FailsafeFlags::WAYPOINT_SKIPPED, "waypoint_skipped"),
+    (FailsafeFlags::GNSS_REJECTED, "gnss_rejected"),
+    (FailsafeFlags::LOW_BATTERY_RETURN, "low_battery_return"),
+    (FailsafeFlags::LOW_BATTERY_LAND, "low_battery_land"),
+    (FailsafeFlags::RETURN_TIMEOUT_LAND, "return_timeout_land"),
+];
+
 impl FailsafeCounts {
+    /// The counters in the order of [`FAILSAFE_KINDS`].
+    fn counters_mut(&mut self) -> [&mut u32; 7] {
+        [
+            &mut self.hold_return,
+            &mut self.hold_land,
+            &mut self.waypoint_skipped,
+            &mut self.gnss_rejected,
+            &mut self.low_battery_return,
+            &mut self.low_battery_land,
+            &mut self.return_timeout_land,
+        ]
+    }
+
+    fn counters(&self) -> [u32; 7] {
+        [
+            self.hold_return,
+            self.hold_land,
+            self.waypoint_skipped,
+            self.gnss_rejected,
+            self.low_battery_return,
+            self.low_battery_land,
+            self.return_timeout_land,
+        ]
+    }
+
     /// Adds the failsafes of one command.
     pub fn count(&mut self, flags: FailsafeFlags) {
-        let kinds = [
-            (FailsafeFlags::HOLD_RETURN, &mut self.hold_return),
-            (FailsafeFlags::HOLD_LAND, &mut self.hold_land),
-            (FailsafeFlags::WAYPOINT_SKIPPED, &mut self.waypoint_skipped),
-            (FailsafeFlags::GNSS_REJECTED, &mut self.gnss_rejected),
-            (
-                FailsafeFlags::LOW_BATTERY_RETURN,
-                &mut self.low_battery_return,
-            ),
-            (FailsafeFlags::LOW_BATTERY_LAND, &mut self.low_battery_land),
-            (
-                FailsafeFlags::RETURN_TIMEOUT_LAND,
-                &mut self.return_timeout_land,
-            ),
-        ];
-        for (bit, counter) in kinds {
+        for ((bit, _), counter) in FAILSAFE_KINDS.iter().zip(self.counters_mut()) {
             if flags.0 & bit != 0 {
                 *counter += 1;
             }
@@ -143,26 +164,32 @@ impl FailsafeCounts {
 
     /// Adds another run's counts.
     pub fn add(&mut self, other: &FailsafeCounts) {
-        self.hold_return += other.hold_return;
-        self.hold_land += other.hold_land;
-        self.waypoint_skipped += other.waypoint_skipped;
-        self.gnss_rejected += other.gnss_rejected;
-        self.low_battery_return += other.low_battery_return;
-        self.low_battery_land += other.low_battery_land;
-        self.return_timeout_land += other.return_timeout_land;
+        for (counter, more) in self.counters_mut().into_iter().zip(other.counters()) {
+            *counter += more;
+        }
+    }
+
+    /// Ticks on which the failsafe `flag` (one [`FailsafeFlags`] bit) acted.
+    pub fn ticks_of(&self, flag: u8) -> u32 {
+        FAILSAFE_KINDS
+            .iter()
+            .zip(self.counters())
+            .find(|((bit, _), _)| *bit == flag)
+            .map_or(0, |(_, count)| count)
+    }
+
+    /// Report name of the failsafe `flag` ("" for a value that is not one flag).
+    pub fn name_of(flag: u8) -> &'static str {
+        FAILSAFE_KINDS
+            .iter()
+            .find(|(bit, _)| *bit == flag)
+            .map_or("", |(_, name)| name)
     }
 
     /// The counts by name, in a fixed order.
     pub fn named(&self) -> [(&'static str, u32); 7] {
-        [
-            ("hold_return", self.hold_return),
-            ("hold_land", self.hold_land),
-            ("waypoint_skipped", self.waypoint_skipped),
-            ("gnss_rejected", self.gnss_rejected),
-            ("low_battery_return", self.low_battery_return),
-            ("low_battery_land", self.low_battery_land),
-            ("return_timeout_land", self.return_timeout_land),
-        ]
+        let counts = self.counters();
+        std::array::from_fn(|k| (FAILSAFE_KINDS[k].1, counts[k]))
     }
 }
 

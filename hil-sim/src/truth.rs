@@ -5,6 +5,21 @@ use std::path::Path;
 use anyhow::{Context, bail};
 use ckmfly_shared::grid::GridSpec;
 
+/// Refuses an array that is not float32, naming the dtype found (shared with the host's loader).
+pub fn require_f32(npy: &npyz::NpyFile<&[u8]>) -> anyhow::Result<()> {
+    match npy.dtype() {
+        npyz::DType::Plain(ty)
+            if ty.type_char() == npyz::TypeChar::Float && ty.size_field() == 4 =>
+        {
+            Ok(())
+        }
+        other => bail!(
+            "expected float32 values (dtype '<f4'), found dtype {}",
+            other.descr()
+        ),
+    }
+}
+
 /// True RSS in dBm on a grid, row-major (row = y); non-finite = no-fly / unknown.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TruthMap {
@@ -57,14 +72,7 @@ impl TruthMap {
         if npy.order() != npyz::Order::C {
             bail!("Fortran-order arrays are not supported; save with C order");
         }
-        match npy.dtype() {
-            npyz::DType::Plain(ty)
-                if ty.type_char() == npyz::TypeChar::Float && ty.size_field() == 4 => {}
-            other => bail!(
-                "expected float32 values (dtype '<f4'), found dtype {}",
-                other.descr()
-            ),
-        }
+        require_f32(&npy)?;
         let rss_dbm: Vec<f32> = npy.into_vec().context("expected float32 values")?;
         if let Some(at) = rss_dbm.iter().position(|v| *v == f32::INFINITY) {
             bail!(

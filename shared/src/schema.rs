@@ -152,6 +152,22 @@ pub struct CkmTiles<'a> {
     pub cells: &'a [u8],
 }
 
+impl CkmTiles<'_> {
+    /// Index into [`CkmTiles::cells`] of cell (row, col) in the tile-major layout, or `None`
+    /// for zero tile sizes. Checked arithmetic: the flight image links no panic path.
+    #[inline]
+    pub fn cell_offset(&self, row: usize, col: usize) -> Option<usize> {
+        let (tile_rows, tile_cols) = (self.tile_rows as usize, self.tile_cols as usize);
+        let tiles_per_row = (self.grid.cols as usize).checked_div(tile_cols)?;
+        let tile = row.checked_div(tile_rows)? * tiles_per_row + col.checked_div(tile_cols)?;
+        Some(
+            tile * tile_rows * tile_cols
+                + row.checked_rem(tile_rows)? * tile_cols
+                + col.checked_rem(tile_cols)?,
+        )
+    }
+}
+
 /// Storage of one layer's weights.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum WeightFormat {

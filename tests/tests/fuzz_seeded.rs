@@ -21,18 +21,7 @@ fn seeded_mutations_parse_and_fly_within_the_envelope() {
             Ok(()),
             "{data:?}"
         );
-        let edits = data[0] as usize;
-        let mut payload = BASE[28..].to_vec();
-        for e in 0..edits {
-            if let Some(&[lo, hi, v]) = data.get(1 + 3 * e..4 + 3 * e) {
-                let at = u16::from_le_bytes([lo, hi]) as usize % payload.len();
-                payload[at] = v;
-            }
-        }
-        let mut bytes = ckmfly_shared::header::Header::for_payload(&payload)
-            .to_bytes()
-            .to_vec();
-        bytes.extend_from_slice(&payload);
+        let (bytes, _) = ckmfly_firmware::fuzzing::mutated_package(BASE, &data);
         accepted += usize::from(ckmfly_firmware::parse(&bytes).is_ok());
     }
     // The pass must fly packages, not only refuse them.

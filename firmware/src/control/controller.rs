@@ -292,6 +292,14 @@ pub struct Controller<'a> {
     home_energy_q16_mwh_per_mm: i64,
 }
 
+/// ‖b − a‖ (mm), the difference saturated into i32 per axis.
+fn distance_mm(a: [i32; 2], b: [i32; 2]) -> i64 {
+    norm2([
+        clamp_i32(b[0] as i64 - a[0] as i64),
+        clamp_i32(b[1] as i64 - a[1] as i64),
+    ])
+}
+
 fn scale_q12(value: i64, gain_q12: i32) -> i64 {
     value * gain_q12 as i64 / Q12_ONE as i64
 }
@@ -547,12 +555,7 @@ impl<'a> Controller<'a> {
         if let Some(energy_mwh) = sensors.battery_mwh {
             self.check_battery(energy_mwh, p);
         }
-        let distance = |goal: [i32; 2]| {
-            norm2([
-                clamp_i32(goal[0] as i64 - p[0] as i64),
-                clamp_i32(goal[1] as i64 - p[1] as i64),
-            ])
-        };
+        let distance = |goal: [i32; 2]| distance_mm(p, goal);
         let radius = self.plan.capture_radius_mm as i64;
         // Capture and phase changes (one per tick: bounded work).
         match self.phase {
@@ -682,10 +685,7 @@ impl<'a> Controller<'a> {
             self.land(FailsafeFlags::LOW_BATTERY_LAND);
             return;
         }
-        let home_mm = norm2([
-            clamp_i32(self.plan.depot_mm[0] as i64 - position_mm[0] as i64),
-            clamp_i32(self.plan.depot_mm[1] as i64 - position_mm[1] as i64),
-        ]);
+        let home_mm = distance_mm(position_mm, self.plan.depot_mm);
         // Energy per mm home, precomputed (Q16 mWh/mm): no 64-bit division per tick; the
         // product saturates only far outside the bounds.
         let needed_mwh = (home_mm.saturating_mul(self.home_energy_q16_mwh_per_mm) >> 16)

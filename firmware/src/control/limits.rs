@@ -109,8 +109,9 @@ pub fn apply_limits(
     if limited {
         // Δv / dt; a multiply when the period divides a second (20 Hz, 50 Hz, ...), so the
         // common case needs no 64-bit division.
+        let whole_hz = 1_000_000 % dt_us == 0;
         let per_second = |dv: i64| {
-            if 1_000_000 % dt_us == 0 {
+            if whole_hz {
                 clamp_i32(dv * (1_000_000 / dt_us))
             } else {
                 clamp_i32(div_i64(dv * 1_000_000, dt_us))

@@ -31,21 +31,6 @@ fn read_capped_at(path: &Path, cap: u64) -> anyhow::Result<Vec<u8>> {
     std::fs::read(path).with_context(|| format!("reading {}", path.display()))
 }
 
-/// Checks the array is float32 and returns a readable error naming the dtype found otherwise.
-pub fn require_f32(npy: &npyz::NpyFile<&[u8]>) -> anyhow::Result<()> {
-    match npy.dtype() {
-        npyz::DType::Plain(ty)
-            if ty.type_char() == npyz::TypeChar::Float && ty.size_field() == 4 =>
-        {
-            Ok(())
-        }
-        other => bail!(
-            "expected float32 values (dtype '<f4'), found dtype {}",
-            other.descr()
-        ),
-    }
-}
-
 /// Loads a `(rows, cols)` float32 C-order grid with square cells of `cell_m`; −∞ and NaN → NaN
 /// (no-fly), +∞ refused.
 pub fn load_rss_npy(path: &Path, cell_m: f64) -> anyhow::Result<RadioMap> {
@@ -66,7 +51,7 @@ pub fn rss_from_npy_bytes(bytes: &[u8], cell_m: f64) -> anyhow::Result<RadioMap>
     if npy.order() != npyz::Order::C {
         bail!("Fortran-order arrays are not supported");
     }
-    require_f32(&npy)?;
+    ckmfly_hil::truth::require_f32(&npy)?;
     let values: Vec<f32> = npy.into_vec().context("expected float32 values")?;
     if let Some(at) = values.iter().position(|v| *v == f32::INFINITY) {
         bail!(
