@@ -47,6 +47,7 @@ pub mod error;
 pub mod fuzzing;
 pub mod mlp;
 pub mod package;
+pub mod rsslog;
 
 pub use ckmfly_shared as shared;
 pub use control::{

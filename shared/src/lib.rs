@@ -7,6 +7,7 @@
 //! - [`grid`]: the paper's grid mapping g_x / g_y on integer millimetres.
 //! - [`fixed`]: fixed-point primitives (TFLite / gemmlowp requantisation, Q formats).
 //! - [`observation`]: the actor's input layout, built by the same code in training and flight.
+//! - [`rsslog`]: the flight RSS log the aircraft writes and the host folds into the next CKM.
 //!
 //! `docs/flight-package.md` is the byte-level specification.
 #![no_std]
@@ -40,4 +41,5 @@ pub mod header;
 pub mod observation;
 #[cfg(feature = "alloc")]
 pub mod owned;
+pub mod rsslog;
 pub mod schema;
