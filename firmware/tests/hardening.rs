@@ -630,3 +630,48 @@ fn via_points_are_flown_but_only_targets_count() {
         plan(PlanProblem::WaypointKinds)
     );
 }
+
+/// Flies depot (150, 100) → W0 (150, 150) → W1 (350, 150) m past the test package's building
+/// (224–272 m on both axes); once W0 is captured the aircraft is displaced to (180, 300), where
+/// the straight line to W1 crosses the building (a strayed actor, or a gust). Returns the
+/// controller's captured targets and skips, and whether it ever entered the building.
+fn fly_displaced(config: ControllerConfig) -> (u16, u16, bool) {
+    let mut owned = common::package(None);
+    owned.uavs[0].depot_mm = [150_000, 100_000];
+    owned.uavs[0].waypoints_mm = vec![[150_000, 150_000], [350_000, 150_000]];
+    owned.uavs[0].waypoint_kinds = vec![WaypointKind::Target; 2];
+    let bytes = owned.to_bytes().unwrap();
+    let package = parse(&bytes).unwrap();
+    let mut controller = Controller::new(&package, 0, config).unwrap();
+    let mut sim = Sim::at([150.0, 100.0]);
+    let (mut displaced, mut entered) = (false, false);
+    for _ in 0..12_000 {
+        let command = controller.step(&sim.sensors());
+        sim.apply(&command, 50_000);
+        if !displaced && controller.captured() == 1 {
+            displaced = true;
+            sim.p_m = [180.0, 300.0];
+            sim.v_m_s = [0.0; 2];
+        }
+        entered |= no_fly_at(&owned, sim.p_m);
+        if matches!(command.phase, Phase::Done | Phase::Land) {
+            break;
+        }
+    }
+    (controller.targets_captured(), controller.skipped(), entered)
+}
+
+#[test]
+fn an_aircraft_held_at_a_building_rejoins_its_leg_instead_of_waiting_for_the_skip() {
+    // Without the rejoin (its timeout beyond the flight), the guard holds the aircraft at the
+    // building's face until the leg deadline skips the target.
+    let never = ControllerConfig {
+        rejoin_after_guard_us: 600_000_000,
+        ..ControllerConfig::default()
+    };
+    let (captured, skipped, entered) = fly_displaced(never);
+    assert_eq!((captured, skipped, entered), (1, 1, false));
+    // With it, the aircraft flies back to W0 and the planned leg from there to W1.
+    let (captured, skipped, entered) = fly_displaced(ControllerConfig::default());
+    assert_eq!((captured, skipped, entered), (2, 0, false));
+}

@@ -18,6 +18,9 @@ pub(crate) const SPEED_CLAMP_MM_S: i32 = 1 << 24;
 const GUARD_RETREAT_MM_S: i64 = 500;
 /// Gain of the guard's velocity hold (1/s).
 const GUARD_GAIN_PER_S: i64 = 8;
+/// The guard counts as holding the aircraft back when it fired within this long (µs): it
+/// alternates with the law pushing toward the building, so it does not fire every tick.
+const GUARD_RECENT_US: u64 = 1_000_000;
 /// Longest gap between two GNSS fixes the consistency gate extrapolates over (ms).
 const GNSS_GATE_HORIZON_MS: i64 = 10_000;
 
@@ -72,6 +75,11 @@ pub struct ControllerConfig {
     pub battery_reserve_mwh: u32,
     /// Below this the aircraft lands where it is (mWh).
     pub battery_land_mwh: u32,
+    /// No progress toward the goal for this long while the no-fly guard keeps firing means the
+    /// straight line to the goal crosses a building (the aircraft strayed from its planned
+    /// leg): it flies back to the leg's start, whose line to the goal was planned clear, and
+    /// flies the leg again on the proportional law, once per leg (µs).
+    pub rejoin_after_guard_us: u32,
 }
 
 /// Why a [`ControllerConfig`] was refused.
@@ -112,6 +120,7 @@ impl ControllerConfig {
             self.hold_return_us,
             self.hold_land_us,
             self.gnss_reset_us,
+            self.rejoin_after_guard_us,
         ];
         if timeouts.iter().any(|&t| t == 0 || t > TEN_MINUTES_US) {
             return Err(ConfigProblem::Timeout);
@@ -167,6 +176,7 @@ impl Default for ControllerConfig {
             return_power_mw: 250_000,
             battery_reserve_mwh: 10_000,
             battery_land_mwh: 3_000,
+            rejoin_after_guard_us: 3_000_000,
         }
     }
 }
@@ -290,6 +300,14 @@ pub struct Controller<'a> {
     events: u8,
     /// Energy of the flight home per mm at ξ_max / 2 and `return_power_mw` (Q16 mWh).
     home_energy_q16_mwh_per_mm: i64,
+    /// Clock of the current tick (µs).
+    now_us: u64,
+    /// When the no-fly guard last shaped a command during this leg.
+    last_guard_us: Option<u64>,
+    /// Flying back to the current leg's start (see [`ControllerConfig::rejoin_after_guard_us`]).
+    rejoin_mm: Option<[i32; 2]>,
+    /// The current leg was rejoined once already.
+    rejoined_this_leg: bool,
 }
 
 /// ‖b − a‖ (mm), the difference saturated into i32 per axis.
@@ -349,6 +367,10 @@ impl<'a> Controller<'a> {
             last_fix: None,
             rejected_since_us: None,
             events: 0,
+            now_us: 0,
+            last_guard_us: None,
+            rejoin_mm: None,
+            rejoined_this_leg: false,
             // mW · (2 / ξ_max) s/mm / 3600 s/h = mWh per mm; × 2^16.
             home_energy_q16_mwh_per_mm: div_i64(
                 config.return_power_mw as i64 * 2 * 65_536,
@@ -383,6 +405,9 @@ impl<'a> Controller<'a> {
     }
 
     fn goal_mm(&self) -> [i32; 2] {
+        if let Some(start) = self.rejoin_mm {
+            return start;
+        }
         match self.phase {
             Phase::Transit => self
                 .plan
@@ -400,6 +425,57 @@ impl<'a> Controller<'a> {
         self.leg_started = false;
         self.leg_fallback = false;
         self.held_action_q15 = None;
+        self.last_guard_us = None;
+        self.rejoin_mm = None;
+        self.rejoined_this_leg = false;
+    }
+
+    /// Where the current leg starts on the planned path: the waypoint flown before (the depot
+    /// for the first), or the last waypoint on the way home. `None` on an early return, whose
+    /// legs retrace the path already.
+    fn leg_start_mm(&self) -> Option<[i32; 2]> {
+        match (self.phase, self.retrace) {
+            (Phase::Transit, _) => match self.target.checked_sub(1) {
+                Some(previous) => self.plan.waypoint_mm(previous as usize),
+                None => Some(self.plan.depot_mm),
+            },
+            (Phase::Return, None) if self.target as usize >= self.plan.waypoint_count() => self
+                .plan
+                .waypoint_count()
+                .checked_sub(1)
+                .and_then(|last| self.plan.waypoint_mm(last)),
+            _ => None,
+        }
+    }
+
+    /// Bookkeeping after a command: when the guard fired.
+    fn track_guard(&mut self, command: Command) -> Command {
+        if command.limits.0 & LimitFlags::NO_FLY != 0 {
+            self.last_guard_us = Some(self.now_us);
+        }
+        command
+    }
+
+    /// Stuck at a building: no progress for [`ControllerConfig::rejoin_after_guard_us`] with the
+    /// guard firing within the last second → back to the leg's start (once per leg).
+    fn check_rejoin(&mut self, now_us: u64) {
+        let window_us = self.config.rejoin_after_guard_us as u64;
+        let guard_recent = self
+            .last_guard_us
+            .is_some_and(|t| now_us.saturating_sub(t) <= GUARD_RECENT_US);
+        let stalled = now_us.saturating_sub(self.best_distance_time_us) >= window_us;
+        if guard_recent
+            && stalled
+            && self.rejoin_mm.is_none()
+            && !self.rejoined_this_leg
+            && let Some(start) = self.leg_start_mm()
+        {
+            self.rejoin_mm = Some(start);
+            self.rejoined_this_leg = true;
+            // The way back gets its own deadline and progress watchdog.
+            self.leg_started = false;
+            self.held_action_q15 = None;
+        }
     }
 
     /// Cascaded P law toward `goal`: speed ≤ ξ_max and ≤ √(2·a_max·d) so it arrives without
@@ -542,6 +618,7 @@ impl<'a> Controller<'a> {
     pub fn begin_step(&mut self, sensors: &Sensors) -> StepRequest {
         self.events = 0;
         let now_us = sensors.now_us;
+        self.now_us = now_us;
         let period_us = self.plan.control_period_us;
         let fix = sensors
             .validated(self.config.sensor_timeout_us)
@@ -559,6 +636,18 @@ impl<'a> Controller<'a> {
         let radius = self.plan.capture_radius_mm as i64;
         // Capture and phase changes (one per tick: bounded work).
         match self.phase {
+            // Back at the leg's start: fly the leg again on the proportional law, whose
+            // straight line from here was planned clear.
+            Phase::Transit | Phase::Return
+                if self
+                    .rejoin_mm
+                    .is_some_and(|start| distance(start) <= radius) =>
+            {
+                self.rejoin_mm = None;
+                self.leg_started = false;
+                self.leg_fallback = true;
+                self.held_action_q15 = None;
+            }
             Phase::Transit if distance(self.goal_mm()) <= radius => {
                 self.captured = self.captured.saturating_add(1);
                 if self.plan.waypoint_kind(self.target as usize) == Some(WaypointKind::Target) {
@@ -615,6 +704,9 @@ impl<'a> Controller<'a> {
         {
             self.leg_fallback = true;
         }
+        if matches!(self.phase, Phase::Transit | Phase::Return) {
+            self.check_rejoin(now_us);
+        }
         let goal = self.goal_mm();
         let request = ActionRequest {
             observation_q12: [0; OBS_LEN],
@@ -630,7 +722,8 @@ impl<'a> Controller<'a> {
                 && self.ticks_since_decision.saturating_add(1) < self.config.actor_period_ticks
             {
                 self.ticks_since_decision = self.ticks_since_decision.saturating_add(1);
-                return StepRequest::Ready(self.command(&request, Some(held)));
+                let command = self.command(&request, Some(held));
+                return StepRequest::Ready(self.track_guard(command));
             }
             let observation_q12 = observation::build(
                 &ObservationInputs {
@@ -742,7 +835,8 @@ impl<'a> Controller<'a> {
             self.held_action_q15 = action_q15;
             self.ticks_since_decision = 0;
         }
-        self.command(request, action_q15)
+        let command = self.command(request, action_q15);
+        self.track_guard(command)
     }
 
     fn command(&self, request: &ActionRequest, action_q15: Option<[i16; 2]>) -> Command {
