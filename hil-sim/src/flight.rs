@@ -9,11 +9,13 @@ use std::collections::VecDeque;
 
 use anyhow::{Context, bail};
 use ckmfly_firmware::control::Phase;
+use ckmfly_firmware::rsslog::RssLogger;
 use ckmfly_firmware::{Command, Controller, ControllerConfig, FlightPackage, Mode, Sensors};
 use ckmfly_shared::schema::UavPlan;
 use glam::DVec2;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
 
 use crate::disturbance::{Gnss, MULTIPATH_RANGE_M, Wind};
 use crate::plant::Plant;
@@ -26,6 +28,18 @@ const LANDED_SPEED_M_S: f64 = 0.3;
 const LANDING_TIME_S: f64 = 30.0;
 use crate::trace::TraceTick;
 use crate::truth::TruthMap;
+
+/// Records the onboard RSS ring holds: a 900 s flight at 20 Hz over 8 m cells visits well
+/// under 2,000 cells, so a mission's log is never overwritten (48 KiB of aircraft RAM).
+pub const RSS_LOG_RECORDS: usize = 4096;
+
+/// The onboard RSS logger of a flight and the radio it reads.
+struct RssLogging {
+    logger: Box<RssLogger<RSS_LOG_RECORDS>>,
+    noise: Normal<f64>,
+    // Its own stream, so logging leaves every other draw (and so every score) unchanged.
+    rng: ChaCha8Rng,
+}
 
 /// A flight in progress.
 pub struct Flight<'a> {
@@ -50,6 +64,7 @@ pub struct Flight<'a> {
     finished: bool,
     landing_since_s: Option<f64>,
     trace: Option<Vec<TraceTick>>,
+    rss_log: Option<RssLogging>,
 }
 
 impl<'a> Flight<'a> {
@@ -133,7 +148,37 @@ impl<'a> Flight<'a> {
             finished: false,
             landing_since_s: None,
             trace: record_trace.then(Vec::new),
+            rss_log: None,
         })
+    }
+
+    /// Turns on the firmware's RSS ring: every tick with a valid fix, the radio reports the
+    /// true RSS at the true position plus Gaussian noise of `noise_db` (dB), logged at the fix.
+    pub fn log_rss(&mut self, package: &FlightPackage<'_>, noise_db: f64) -> anyhow::Result<()> {
+        let noise = Normal::new(0.0, noise_db)
+            .map_err(|e| anyhow::anyhow!("RSS noise {noise_db} dB: {e}"))?;
+        let uav = u8::try_from(self.config.uav).context("UAV index beyond 255")?;
+        self.rss_log = Some(RssLogging {
+            logger: Box::new(RssLogger::new(package, uav)),
+            noise,
+            rng: ChaCha8Rng::seed_from_u64(self.config.seed ^ 0x5253_535f_4c4f_4721),
+        });
+        Ok(())
+    }
+
+    /// The flight's RSS log file (header, records, CRC), if logging is on; closes the open
+    /// cell visit first.
+    pub fn rss_log_bytes(&mut self) -> Option<anyhow::Result<Vec<u8>>> {
+        let logging = self.rss_log.as_mut()?;
+        logging.logger.flush();
+        let mut out = vec![0u8; logging.logger.encoded_len()];
+        Some(
+            logging
+                .logger
+                .write(&mut out)
+                .map(|_| out)
+                .map_err(|e| anyhow::anyhow!("writing the RSS log: {e:?}")),
+        )
     }
 
     /// The UAV's plan in the package.
@@ -236,6 +281,22 @@ impl<'a> Flight<'a> {
         }
         score.max_command_accel_m_s2 = score.max_command_accel_m_s2.max(a_norm_mm as f64 / 1000.0);
         score.failsafes.count(command.failsafe);
+        if let Some(logging) = &mut self.rss_log
+            && sensors.fix_valid
+        {
+            let p = self.plant.position_m * 1000.0;
+            if let Some(rss) = self.truth.rss_at_mm(p.x.round() as i32, p.y.round() as i32) {
+                let measured = rss as f64 + logging.noise.sample(&mut logging.rng);
+                let fix_mm = sensors
+                    .position_m
+                    .map(|v| (v as f64 * 1000.0).round() as i32);
+                logging.logger.observe(
+                    sensors.now_us,
+                    fix_mm,
+                    (measured * 100.0).round().clamp(-1e6, 1e6) as i32,
+                );
+            }
+        }
         self.tick += 1;
         if command.phase == Phase::Done {
             // Done with every inspection target captured: a skipped via-point does not matter,

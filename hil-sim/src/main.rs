@@ -74,6 +74,28 @@ enum Cmd {
         #[arg(long, default_value = "out/faults.json")]
         json: PathBuf,
     },
+    /// Flies one mission of one UAV with the firmware's RSS log on, prints its score and
+    /// writes the aircraft's flight RSS log (`.ckrl`), which `ckmfly build-ckm --log` and
+    /// `ckmfly plan` fold into the next CKM.
+    Fly {
+        #[command(flatten)]
+        scenario: Scenario,
+        /// Flight RSS log to write.
+        #[arg(long)]
+        rss_log: PathBuf,
+        /// Seed.
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
+        /// Disturbance level.
+        #[arg(long, default_value_t = 1.0)]
+        level: f64,
+        /// UAV.
+        #[arg(long, default_value_t = 0)]
+        uav: usize,
+        /// RSS measurement noise of the aircraft's radio (dB).
+        #[arg(long, default_value_t = 2.0)]
+        rss_noise_db: f64,
+    },
     /// Flies one run and writes the scenario the Cortex-M4 image replays.
     Record {
         #[command(flatten)]
@@ -202,6 +224,40 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
                 "{}wrote {}",
                 faults::table(&report),
                 json.display()
+            ));
+        }
+        Cmd::Fly {
+            scenario,
+            rss_log,
+            seed,
+            level,
+            uav,
+            rss_noise_db,
+        } => {
+            anyhow::ensure!(
+                rss_noise_db.is_finite() && rss_noise_db >= 0.0,
+                "--rss-noise-db must be ≥ 0"
+            );
+            let (package, truth) = load_scenario(&scenario)?;
+            let config = RunConfig {
+                uav,
+                seed,
+                disturbances: Disturbances::at_level(level),
+                ..RunConfig::default()
+            };
+            let flown = ckmfly_hil::runner::run_logged(&package, &truth, &config, rss_noise_db)?;
+            write_file(&rss_log, &flown.rss_log)?;
+            let s = flown.score;
+            say(&format!(
+                "UAV {uav}: completed {}, targets {}/{}, {:.0} m in {:.1} s, min RSS {:.1} dBm; RSS log ({} B) → {}",
+                s.completed,
+                s.targets_captured,
+                s.targets_planned,
+                s.path_length_m,
+                s.mission_time_s,
+                s.min_rss_dbm,
+                flown.rss_log.len(),
+                rss_log.display()
             ));
         }
         Cmd::Record {

@@ -224,3 +224,46 @@ pub fn run(
         trace: flight.into_trace(),
     })
 }
+
+/// A run with the onboard RSS log on.
+#[derive(Debug, Clone)]
+pub struct LoggedRun {
+    /// Scores.
+    pub score: RunScore,
+    /// True positions, one per control tick (m).
+    pub trajectory_m: Vec<[f64; 2]>,
+    /// The flight's RSS log file ([`ckmfly_shared::rsslog`]).
+    pub rss_log: Vec<u8>,
+}
+
+/// [`run`] with the firmware's RSS ring filled from the true map plus `rss_noise_db` of
+/// measurement noise; scores are identical to [`run`]'s on the same config.
+pub fn run_logged(
+    package_bytes: &[u8],
+    truth: &TruthMap,
+    config: &RunConfig,
+    rss_noise_db: f64,
+) -> anyhow::Result<LoggedRun> {
+    let package =
+        parse(package_bytes).map_err(|e| anyhow::anyhow!("flight package rejected: {e:?}"))?;
+    let mut flight = Flight::new(&package, truth, config, false, false)?;
+    flight.log_rss(&package, rss_noise_db)?;
+    let mut trajectory_m = Vec::new();
+    loop {
+        let p = flight.plant().position_m;
+        trajectory_m.push([p.x, p.y]);
+        let sensors = flight.sense();
+        let command = flight.controller.step(&sensors);
+        if flight.apply(sensors, command) {
+            break;
+        }
+    }
+    let rss_log = flight
+        .rss_log_bytes()
+        .unwrap_or_else(|| Err(anyhow::anyhow!("RSS logging was not on")))?;
+    Ok(LoggedRun {
+        score: flight.score(),
+        trajectory_m,
+        rss_log,
+    })
+}

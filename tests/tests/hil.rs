@@ -170,3 +170,52 @@ fn fault_campaign_flies_safely_and_every_drill_raises_its_failsafe() {
         );
     }
 }
+
+#[test]
+fn the_rss_log_leaves_the_flight_unchanged_and_holds_what_the_aircraft_flew_through() {
+    use ckmfly_hil::runner::run_logged;
+    use ckmfly_shared::rsslog::RssLog;
+    let truth = demo_truth().unwrap();
+    let config = RunConfig {
+        uav: 1,
+        seed: 9,
+        disturbances: Disturbances::at_level(1.0),
+        ..RunConfig::default()
+    };
+    let plain = run(DEMO_PACKAGE, &truth, &config).unwrap();
+    let logged = run_logged(DEMO_PACKAGE, &truth, &config, 2.0).unwrap();
+    // Logging draws from its own stream: the flight is the same bit for bit.
+    assert_eq!(plain.score, logged.score);
+    let log = RssLog::parse(&logged.rss_log).unwrap();
+    let package = ckmfly_firmware::parse(DEMO_PACKAGE).unwrap();
+    assert_eq!(log.header.grid, package.grid());
+    assert_eq!(log.header.package_crc, package.header().payload_crc);
+    assert_eq!((log.header.uav, log.header.overwritten), (1, 0));
+    // Every tick with a fix is in some record, and each record sits on the flown path: a
+    // flyable cell whose true RSS is within the noise (σ 2 dB over n samples, plus the fix
+    // error that can put a sample one cell off).
+    let samples: u32 = log.records().map(|r| r.samples as u32).sum();
+    let ticks = (logged.score.mission_time_s / 0.05).round() as u32;
+    assert!(
+        samples > ticks * 8 / 10 && samples <= ticks + 1,
+        "{samples} of {ticks}"
+    );
+    let cols = truth.grid.cols as u32;
+    let mut close = 0;
+    for r in log.records() {
+        let centre = truth
+            .grid
+            .cell_centre_mm((r.cell / cols) as u16, (r.cell % cols) as u16);
+        let true_dbm = truth.rss_at_mm(centre[0], centre[1]);
+        if let Some(t) = true_dbm
+            && (t - r.rss_cdbm as f32 / 100.0).abs() < 6.0
+        {
+            close += 1;
+        }
+    }
+    let n = log.header.records;
+    assert!(
+        n > 40 && close * 10 >= n * 8,
+        "{close} of {n} records near the truth"
+    );
+}

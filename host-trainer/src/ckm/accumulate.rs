@@ -47,6 +47,15 @@ impl Accumulator {
         }
     }
 
+    /// Adds `samples` measurements of mean `mean_dbm` to cell `cell` (an aircraft's cell visit);
+    /// a cell off the grid is ignored.
+    pub fn add_mean(&mut self, cell: usize, mean_dbm: f64, samples: u32) {
+        if let (Some(s), Some(c)) = (self.sum_dbm.get_mut(cell), self.count.get_mut(cell)) {
+            *s += mean_dbm * samples as f64;
+            *c += samples;
+        }
+    }
+
     /// M: observed cells.
     pub fn mask(&self) -> Vec<bool> {
         self.count.iter().map(|&c| c > 0).collect()

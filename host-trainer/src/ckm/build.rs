@@ -6,6 +6,7 @@ use std::path::Path;
 
 use anyhow::{Context, bail};
 use ckmfly_shared::grid::GridSpec;
+use ckmfly_shared::rsslog::{self, RssLog};
 use crc::{CRC_64_ECMA_182, Crc};
 use serde::{Deserialize, Serialize};
 
@@ -97,8 +98,10 @@ impl CkmState {
         Ok(state)
     }
 
-    /// Folds in the log at `path` (rows outside the grid are errors naming the line). A log whose
-    /// bytes were folded in before is refused, so nothing is counted twice.
+    /// Folds in the log at `path`: a CSV measurement log (rows outside the grid are errors
+    /// naming the line) or an aircraft's flight RSS log (`CKRL`, see
+    /// [`ckmfly_shared::rsslog`]), which must be on this state's grid. A log whose bytes were
+    /// folded in before is refused, so nothing is counted twice. Returns the samples added.
     pub fn add_log(&mut self, path: &Path) -> anyhow::Result<usize> {
         let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
         let crc64 = LOG_CRC.checksum(&bytes);
@@ -109,15 +112,54 @@ impl CkmState {
                 earlier.path
             );
         }
-        let samples = parse_log(bytes.as_slice(), Some(&self.accumulator.grid))
-            .with_context(|| format!("in {}", path.display()))?;
-        self.accumulator.add(&samples);
+        let samples = if bytes.starts_with(&rsslog::MAGIC) {
+            self.add_flight_log(&bytes)
+                .with_context(|| format!("in flight log {}", path.display()))?
+        } else {
+            let samples = parse_log(bytes.as_slice(), Some(&self.accumulator.grid))
+                .with_context(|| format!("in {}", path.display()))?;
+            self.accumulator.add(&samples);
+            samples.len()
+        };
         self.logs.push(FoldedLog {
             path: path.display().to_string(),
             crc64,
-            samples: samples.len(),
+            samples,
         });
-        Ok(samples.len())
+        Ok(samples)
+    }
+
+    /// Checks a flight RSS log against this state's grid, then adds each cell visit with the
+    /// weight of its samples (so a visit counts as the samples it averages).
+    fn add_flight_log(&mut self, bytes: &[u8]) -> anyhow::Result<usize> {
+        let log = RssLog::parse(bytes).map_err(|e| anyhow::anyhow!("rejected: {e:?}"))?;
+        let (got, want) = (log.header.grid, self.accumulator.grid);
+        if got != want {
+            bail!(
+                "logged on a {}×{} grid from ({}, {}) to ({}, {}) mm, the CKM state is {}×{} from \
+                 ({}, {}) to ({}, {}) mm: fly a package built from this CKM",
+                got.rows,
+                got.cols,
+                got.x_min_mm,
+                got.y_min_mm,
+                got.x_max_mm,
+                got.y_max_mm,
+                want.rows,
+                want.cols,
+                want.x_min_mm,
+                want.y_min_mm,
+                want.x_max_mm,
+                want.y_max_mm
+            );
+        }
+        let mut samples = 0;
+        for r in log.records() {
+            let n = r.samples as u32;
+            self.accumulator
+                .add_mean(r.cell as usize, r.rss_cdbm as f64 / 100.0, n);
+            samples += n as usize;
+        }
+        Ok(samples)
     }
 
     /// Writes the state atomically.
