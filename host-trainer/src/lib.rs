@@ -10,6 +10,7 @@
 
 pub mod ckm;
 pub mod export;
+pub mod mission;
 pub mod radio;
 pub mod report;
 pub mod route;

@@ -9,6 +9,7 @@ use ckmfly_trainer::radio::npy::save_rss_npy;
 use ckmfly_trainer::report::ckm_eval::{self, CkmEvalSettings};
 use clap::{Parser, Subcommand};
 
+mod plan_cli;
 mod route_cli;
 mod sac_cli;
 
@@ -48,6 +49,11 @@ enum MethodArg {
 
 #[derive(Subcommand)]
 enum Cmd {
+    /// The main job: procedural city → survey flights → time-accumulated CKM → diffusion
+    /// completion → K-means → communication-aware order → SAC actor → one package per UAV →
+    /// HIL Monte-Carlo on the true map against the distance-only baseline → one round of
+    /// learning from the flight's RSS logs; table, figures and every file in --out.
+    Demo(ckmfly_trainer::mission::demo::DemoSettings),
     /// Evaluates CKM completion (baselines and trained networks) on maps training never saw.
     EvalCkm(CkmEvalSettings),
     /// Trains the CKM completion UNet on procedural cities (seeded, resumable).
@@ -169,6 +175,10 @@ enum Cmd {
         #[arg(long, default_value = "0x08080000", value_parser = parse_address)]
         flash_address: u32,
     },
+    /// Plans a mission: logs or a completed CKM, targets, UAV starts, limits and the WGS84
+    /// origin (flags or a mission file) → one validated flight package per UAV with its
+    /// flash images and operator files, written whole or not at all.
+    Plan(plan_cli::PlanArgs),
     /// Writes the demo mission (package, true map, bench package) for the HIL harness.
     ExportDemo {
         /// Output folder.
@@ -178,7 +188,7 @@ enum Cmd {
 }
 
 /// A 32-bit address, decimal or `0x` hexadecimal.
-fn parse_address(text: &str) -> Result<u32, String> {
+pub(crate) fn parse_address(text: &str) -> Result<u32, String> {
     let parsed = match text.strip_prefix("0x").or_else(|| text.strip_prefix("0X")) {
         Some(hex) => u32::from_str_radix(&hex.replace('_', ""), 16),
         None => text.replace('_', "").parse(),
@@ -250,6 +260,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             );
         }
         Cmd::BuildCkm(args) => build_ckm(args)?,
+        Cmd::Plan(args) => plan_cli::run(args)?,
+        Cmd::Demo(settings) => {
+            let report = ckmfly_trainer::mission::demo::run(&settings)?;
+            println!("{}", ckmfly_trainer::mission::demo::table(&report));
+            println!(
+                "demo: {:.0} s → {} (demo.md, demo.json, figures/, plan*/uav*/package.bin, flights/*.ckrl)",
+                report.elapsed_s,
+                settings.out.display()
+            );
+        }
         Cmd::TrainRoute(args) => route_cli::train_route(args)?,
         Cmd::TrainSac(args) => sac_cli::train_sac(args)?,
         Cmd::EvalPlan(settings) => {
@@ -306,8 +326,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             truth_out,
         } => {
             use ckmfly_trainer::ckm::log::write_log;
-            use ckmfly_trainer::ckm::survey::{SurveyConfig, fly_survey};
-            use rand::{Rng, SeedableRng};
+            use ckmfly_trainer::ckm::survey::random_survey;
             anyhow::ensure!(
                 receivers >= 1 && legs >= 1,
                 "--receivers and --legs must be ≥ 1"
@@ -320,29 +339,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 Some(path) => ckmfly_trainer::radio::npy::load_rss_npy(path, 8.0)?,
                 None => ckmfly_trainer::ckm::diffusion::data::procedural_map(city_seed),
             };
-            let size_m = [
-                map.cols() as f64 * map.grid.cell_x_mm() as f64 / 1000.0,
-                map.rows() as f64 * map.grid.cell_y_mm() as f64 / 1000.0,
-            ];
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-            let mut samples = Vec::new();
-            for receiver in 0..receivers {
-                let path: Vec<[f64; 2]> = (0..=legs)
-                    .map(|_| {
-                        [
-                            rng.random_range(0.0..size_m[0]),
-                            rng.random_range(0.0..size_m[1]),
-                        ]
-                    })
-                    .collect();
-                let config = SurveyConfig {
-                    noise_db,
-                    receiver,
-                    ..SurveyConfig::default()
-                };
-                samples.extend(fly_survey(&map, &path, &config, t0_s, rng.random()));
-            }
-            samples.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
+            let samples = random_survey(&map, receivers, legs, noise_db, t0_s, seed);
             write_log(&out, &samples)?;
             if let Some(path) = &truth_out {
                 save_rss_npy(path, &map)?;
@@ -396,7 +393,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 
 #[derive(clap::Args)]
 struct BuildCkmArgs {
-    /// Measurement logs (CSV `time_s,receiver,x_m,y_m,rss_dbm`) to fold in.
+    /// Measurement logs (CSV `time_s,receiver,x_m,y_m,rss_dbm`) or aircraft flight RSS logs
+    /// (`.ckrl`, on this grid) to fold in.
     #[arg(long = "log")]
     logs: Vec<PathBuf>,
     /// Output folder (k_raw.npy, mean.npy, std.npy, lower.npy).
@@ -443,11 +441,8 @@ struct BuildCkmArgs {
 
 fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
     use ckmfly_shared::grid::GridSpec;
-    use ckmfly_trainer::ckm::build::{CkmState, Completer};
-    use ckmfly_trainer::ckm::complete::{
-        InverseDistance, NearestNeighbour, OrdinaryKriging, Sparse,
-    };
-    use ckmfly_trainer::ckm::diffusion::inference::{CkmNet, Sampler};
+    use ckmfly_trainer::ckm::build::CkmState;
+    use ckmfly_trainer::ckm::complete::Sparse;
     use ckmfly_trainer::radio::map::RadioMap;
     use ckmfly_trainer::radio::npy::load_rss_npy;
     anyhow::ensure!(
@@ -501,26 +496,15 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
         Some(map) => map.free_mask(),
         None => vec![true; k_raw.len()],
     };
-    let completer = match args.method {
-        MethodArg::Nearest => Completer::Classical(Box::new(NearestNeighbour)),
-        MethodArg::Idw => Completer::Classical(Box::new(InverseDistance { power: 2.0 })),
-        MethodArg::Kriging => Completer::Classical(Box::new(OrdinaryKriging { max_points: 600 })),
-        MethodArg::Regression | MethodArg::Diffusion => {
-            let default = if args.method == MethodArg::Diffusion {
-                "models/ckm-diffusion"
-            } else {
-                "models/ckm-regression"
-            };
-            Completer::Learned {
-                net: Box::new(CkmNet::load(
-                    &args.model.clone().unwrap_or_else(|| default.into()),
-                )?),
-                sampler: Sampler::Ddim(20),
-                samples: args.samples.max(1),
-                seed: args.seed,
-            }
-        }
+    let method = match args.method {
+        MethodArg::Nearest => "nearest",
+        MethodArg::Idw => "idw",
+        MethodArg::Kriging => "kriging",
+        MethodArg::Regression => "regression",
+        MethodArg::Diffusion => "diffusion",
     };
+    let completer =
+        ckmfly_trainer::mission::completer(method, args.model.as_deref(), args.samples, args.seed)?;
     let done = completer.complete(&Sparse {
         rows: rows as usize,
         cols: cols as usize,

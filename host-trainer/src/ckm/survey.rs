@@ -74,6 +74,43 @@ pub fn fly_survey(
     out
 }
 
+/// `receivers` survey flights at once, each along `legs` straight legs between uniformly drawn
+/// points of the map's area, with `noise_db` of measurement noise, merged in time order.
+pub fn random_survey(
+    map: &RadioMap,
+    receivers: u32,
+    legs: usize,
+    noise_db: f64,
+    t0_s: f64,
+    seed: u64,
+) -> Vec<Measurement> {
+    use rand::Rng;
+    let size_m = [
+        map.cols() as f64 * map.grid.cell_x_mm() as f64 / 1000.0,
+        map.rows() as f64 * map.grid.cell_y_mm() as f64 / 1000.0,
+    ];
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut samples = Vec::new();
+    for receiver in 0..receivers {
+        let path: Vec<[f64; 2]> = (0..=legs)
+            .map(|_| {
+                [
+                    rng.random_range(0.0..size_m[0]),
+                    rng.random_range(0.0..size_m[1]),
+                ]
+            })
+            .collect();
+        let config = SurveyConfig {
+            noise_db,
+            receiver,
+            ..SurveyConfig::default()
+        };
+        samples.extend(fly_survey(map, &path, &config, t0_s, rng.random()));
+    }
+    samples.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
+    samples
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

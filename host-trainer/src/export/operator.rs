@@ -232,6 +232,36 @@ pub fn intel_hex(bytes: &[u8], address: u32) -> anyhow::Result<String> {
         .map_err(|e| anyhow::anyhow!("writing Intel HEX: {e}"))
 }
 
+/// The export of a package as (file name, bytes): `package.bin`, `package.hex` (at
+/// `flash_address`) and per UAV `{uav_name(k)}.plan` and `.waypoints`. The package is parsed
+/// and validated by the firmware's parser first.
+pub fn export_files(
+    package_bytes: &[u8],
+    flash_address: u32,
+    uav_name: impl Fn(usize) -> String,
+) -> anyhow::Result<Vec<(PathBuf, Vec<u8>)>> {
+    let package = ckmfly_firmware::parse(package_bytes)
+        .map_err(|e| anyhow::anyhow!("the firmware refuses this package: {e:?}"))?;
+    let mut files: Vec<(PathBuf, Vec<u8>)> = vec![
+        ("package.bin".into(), package_bytes.to_vec()),
+        (
+            "package.hex".into(),
+            intel_hex(package_bytes, flash_address)?.into_bytes(),
+        ),
+    ];
+    for uav in 0..package.uav_count() {
+        files.push((
+            format!("{}.plan", uav_name(uav)).into(),
+            serde_json::to_string_pretty(&qgc_plan(&package, uav)?)?.into_bytes(),
+        ));
+        files.push((
+            format!("{}.waypoints", uav_name(uav)).into(),
+            ardupilot_waypoints(&package, uav)?.into_bytes(),
+        ));
+    }
+    Ok(files)
+}
+
 /// Writes, into `out`, the package as `package.bin` and `package.hex` (at `flash_address`) and
 /// per UAV `uav{k}.plan` and `uav{k}.waypoints`. The package is parsed and validated by the
 /// firmware's parser first; nothing is written if it is refused.
@@ -240,30 +270,15 @@ pub fn export_all(
     out: &Path,
     flash_address: u32,
 ) -> anyhow::Result<Vec<PathBuf>> {
-    let package = ckmfly_firmware::parse(package_bytes)
-        .map_err(|e| anyhow::anyhow!("the firmware refuses this package: {e:?}"))?;
-    let mut files: Vec<(PathBuf, Vec<u8>)> = vec![
-        (out.join("package.bin"), package_bytes.to_vec()),
-        (
-            out.join("package.hex"),
-            intel_hex(package_bytes, flash_address)?.into_bytes(),
-        ),
-    ];
-    for uav in 0..package.uav_count() {
-        files.push((
-            out.join(format!("uav{uav}.plan")),
-            serde_json::to_string_pretty(&qgc_plan(&package, uav)?)?.into_bytes(),
-        ));
-        files.push((
-            out.join(format!("uav{uav}.waypoints")),
-            ardupilot_waypoints(&package, uav)?.into_bytes(),
-        ));
-    }
     // Everything is built before the first write: a failure leaves no partial export.
-    for (path, bytes) in &files {
-        write_atomic(path, bytes)?;
+    let files = export_files(package_bytes, flash_address, |k| format!("uav{k}"))?;
+    let mut written = Vec::with_capacity(files.len());
+    for (name, bytes) in &files {
+        let path = out.join(name);
+        write_atomic(&path, bytes)?;
+        written.push(path);
     }
-    Ok(files.into_iter().map(|(path, _)| path).collect())
+    Ok(written)
 }
 
 #[cfg(test)]

@@ -78,6 +78,11 @@ pub fn rss_from_npy_bytes(bytes: &[u8], cell_m: f64) -> anyhow::Result<RadioMap>
 
 /// Writes a map as float32 `.npy` (NaN for no-fly), atomically (temp file, then rename).
 pub fn save_rss_npy(path: &Path, map: &RadioMap) -> anyhow::Result<()> {
+    crate::export::files::write_atomic(path, &rss_npy_bytes(map)?)
+}
+
+/// A map as float32 `.npy` bytes (rows × cols, NaN for no-fly).
+pub fn rss_npy_bytes(map: &RadioMap) -> anyhow::Result<Vec<u8>> {
     let mut bytes = Vec::new();
     {
         let mut writer = npyz::WriteOptions::<f32>::new()
@@ -91,7 +96,7 @@ pub fn save_rss_npy(path: &Path, map: &RadioMap) -> anyhow::Result<()> {
             .context("npy data")?;
         writer.finish().context("npy finish")?;
     }
-    crate::export::files::write_atomic(path, &bytes)
+    Ok(bytes)
 }
 
 #[cfg(test)]

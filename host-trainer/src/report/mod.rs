@@ -2,6 +2,7 @@
 
 pub mod ckm_eval;
 pub mod curve;
+pub mod demo_figure;
 pub mod figure;
 pub mod plan_eval;
 pub mod plan_figure;

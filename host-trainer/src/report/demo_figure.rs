@@ -1,0 +1,207 @@
+//! `ckmfly demo` figures (PNG, no text: plotters is built without fonts; the legend is in the
+//! README): the CKM before and after the flight, the planned tours, the flown trajectories.
+
+use std::path::Path;
+
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
+
+use crate::mission::Planned;
+use crate::radio::map::RadioMap;
+use crate::report::figure::{Panel, colour, draw};
+
+fn err(e: impl std::fmt::Display) -> anyhow::Error {
+    anyhow::anyhow!("{e}")
+}
+
+/// One colour per UAV.
+const UAV_COLOURS: [RGBColor; 4] = [
+    RGBColor(230, 60, 60),
+    RGBColor(255, 255, 255),
+    RGBColor(240, 150, 40),
+    RGBColor(60, 170, 230),
+];
+
+fn finite_range(values: &[f32]) -> (f32, f32) {
+    values
+        .iter()
+        .filter(|v| v.is_finite())
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        })
+}
+
+/// CKM panels, row by row: (a) true map, (b) observed cells before the flight, (c) completed
+/// mean before, (d) |mean − truth| before (0–15 dB), (e) observed cells after folding in the
+/// flight's RSS logs, (f) |mean − truth| after. RSS panels share the truth's colour range.
+pub fn ckm_panels(
+    path: &Path,
+    truth: &RadioMap,
+    [observed_before, mean_before, observed_after, mean_after]: [&RadioMap; 4],
+) -> anyhow::Result<()> {
+    let (lo, hi) = finite_range(&truth.rss_dbm);
+    let error = |m: &RadioMap| -> Vec<f32> {
+        m.rss_dbm
+            .iter()
+            .zip(&truth.rss_dbm)
+            .map(|(a, t)| (a - t).abs())
+            .collect()
+    };
+    let (e_before, e_after) = (error(mean_before), error(mean_after));
+    let rss = |title, values| Panel {
+        title,
+        values,
+        lo,
+        hi,
+    };
+    let err_panel = |title, values| Panel {
+        title,
+        values,
+        lo: 0.0,
+        hi: 15.0,
+    };
+    draw(
+        path,
+        truth.rows(),
+        truth.cols(),
+        &[
+            rss("truth", &truth.rss_dbm),
+            rss("observed before", &observed_before.rss_dbm),
+            rss("mean before", &mean_before.rss_dbm),
+            err_panel("error before", &e_before),
+            rss("observed after", &observed_after.rss_dbm),
+            err_panel("error after", &e_after),
+        ],
+    )?;
+    Ok(())
+}
+
+type Chart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The map as the panel's background (viridis over its own range, grey = no-fly).
+fn background(chart: &mut Chart<'_, '_>, map: &RadioMap) -> anyhow::Result<()> {
+    let (rows, cols) = (map.rows(), map.cols());
+    let cell_m = map.grid.cell_x_mm() as f64 / 1000.0;
+    let (lo, hi) = finite_range(&map.rss_dbm);
+    let span = (hi - lo).max(1e-6) as f64;
+    chart
+        .draw_series((0..rows * cols).map(|i| {
+            let (r, c) = ((i / cols) as f64, (i % cols) as f64);
+            let v = map.rss_dbm[i];
+            let fill = if v.is_finite() {
+                colour((v - lo) as f64 / span)
+            } else {
+                RGBColor(150, 150, 150)
+            };
+            Rectangle::new(
+                [
+                    (c * cell_m, r * cell_m),
+                    ((c + 1.0) * cell_m, (r + 1.0) * cell_m),
+                ],
+                fill.filled(),
+            )
+        }))
+        .map_err(err)?;
+    Ok(())
+}
+
+fn panels<'b>(
+    path: &'b Path,
+    map: &RadioMap,
+    count: usize,
+    mut each: impl FnMut(usize, &mut Chart<'_, 'b>) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    let size = (
+        map.cols() as f64 * map.grid.cell_x_mm() as f64 / 1000.0,
+        map.rows() as f64 * map.grid.cell_y_mm() as f64 / 1000.0,
+    );
+    let root = BitMapBackend::new(path, (420 * count as u32, 420)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    for (k, area) in root.split_evenly((1, count)).iter().enumerate() {
+        let mut chart = ChartBuilder::on(area)
+            .margin(8)
+            .build_cartesian_2d(0.0..size.0, 0.0..size.1)
+            .map_err(err)?;
+        background(&mut chart, map)?;
+        each(k, &mut chart)?;
+    }
+    root.present()
+        .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))
+}
+
+/// One panel per plan over the planning map (the lower bound): each UAV's route (depot,
+/// targets and via-points) in its colour, its targets as dots of that colour, depots as
+/// black squares.
+pub fn tours(
+    path: &Path,
+    map: &RadioMap,
+    plans: &[&Planned],
+    targets: &[[f64; 2]],
+) -> anyhow::Result<()> {
+    panels(path, map, plans.len(), |k, chart| {
+        for (u, route) in plans[k].routes.iter().enumerate() {
+            let c = UAV_COLOURS[u % UAV_COLOURS.len()];
+            let mut line = vec![route.depot_m];
+            line.extend(route.waypoints_m.iter().copied());
+            line.push(route.depot_m);
+            chart
+                .draw_series(LineSeries::new(
+                    line.iter().map(|p| (p[0], p[1])),
+                    c.stroke_width(2),
+                ))
+                .map_err(err)?;
+            chart
+                .draw_series(
+                    route
+                        .targets_m()
+                        .into_iter()
+                        .map(|t| Circle::new((t[0], t[1]), 5, c.filled())),
+                )
+                .map_err(err)?;
+            let d = route.depot_m;
+            chart
+                .draw_series([Rectangle::new(
+                    [(d[0] - 6.0, d[1] - 6.0), (d[0] + 6.0, d[1] + 6.0)],
+                    BLACK.filled(),
+                )])
+                .map_err(err)?;
+        }
+        chart
+            .draw_series(
+                targets
+                    .iter()
+                    .map(|t| Circle::new((t[0], t[1]), 5, BLACK.stroke_width(1))),
+            )
+            .map_err(err)?;
+        Ok(())
+    })
+}
+
+/// One panel per flight over the true map: each UAV's true trajectory in its colour, targets
+/// as black dots.
+pub fn flown(
+    path: &Path,
+    truth: &RadioMap,
+    flights: &[&Vec<Vec<[f64; 2]>>],
+    targets: &[[f64; 2]],
+) -> anyhow::Result<()> {
+    panels(path, truth, flights.len(), |k, chart| {
+        for (u, trajectory) in flights[k].iter().enumerate() {
+            chart
+                .draw_series(LineSeries::new(
+                    trajectory.iter().map(|p| (p[0], p[1])),
+                    UAV_COLOURS[u % UAV_COLOURS.len()].stroke_width(2),
+                ))
+                .map_err(err)?;
+        }
+        chart
+            .draw_series(
+                targets
+                    .iter()
+                    .map(|t| Circle::new((t[0], t[1]), 4, BLACK.filled())),
+            )
+            .map_err(err)?;
+        Ok(())
+    })
+}

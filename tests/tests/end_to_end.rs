@@ -1,0 +1,245 @@
+//! The whole chain at a tiny size, as a user runs it: `ckmfly demo` (city → survey logs →
+//! accumulated CKM → diffusion completion → K-means → order → SAC actor → packages → HIL →
+//! flight RSS logs → re-plan), then every package it wrote loaded by the firmware and flown to
+//! completion in the HIL harness on the true map; and `ckmfly plan`'s refusals, each naming
+//! what is wrong and writing nothing.
+
+use std::path::{Path, PathBuf};
+
+use ckmfly_hil::disturbance::Disturbances;
+use ckmfly_hil::runner::{RunConfig, run};
+use ckmfly_hil::truth::TruthMap;
+use ckmfly_shared::rsslog::RssLog;
+use ckmfly_trainer::ckm::build::CkmState;
+use ckmfly_trainer::mission::config::PlanConfig;
+use ckmfly_trainer::mission::demo::{DemoSettings, run as run_demo};
+use ckmfly_trainer::mission::plan;
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("ckmfly-e2e-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// The workspace root: the shipped weights are named from there, as the README runs them.
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+#[test]
+fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
+    let dir = scratch("demo");
+    let out = dir.join("demo");
+    let settings = DemoSettings {
+        out: out.clone(),
+        city_seed: ckmfly_trainer::export::demo::DEMO_CITY_SEED,
+        targets: 4,
+        survey_legs: 2,
+        runs: 1,
+        levels: vec![0.5],
+        method: "diffusion".into(),
+        samples: 2,
+        model: Some(root().join("models/ckm-diffusion")),
+        actor: root().join("models/sac"),
+        rss_noise_db: 2.0,
+        q_min_dbm: -95.0,
+        force: false,
+        quiet: true,
+    };
+    let report = run_demo(&settings).unwrap();
+    assert_eq!(report.rows.len(), 4);
+    for row in &report.rows {
+        assert_eq!(row.missions, 1, "{row:?}");
+        assert_eq!(row.safety_events, 0, "{row:?}");
+    }
+    // The flight's logs added samples and the map stayed a map.
+    assert!(report.flight_log_samples > 100, "{report:?}");
+    assert!(report.map_after.coverage > report.map_before.coverage);
+    assert!(report.map_before.rmse_db.is_finite() && report.map_before.rmse_db < 20.0);
+
+    let truth_bytes = std::fs::read(out.join("truth.npy")).unwrap();
+    let mut flown = 0;
+    for plan_dir in ["plan", "plan_after_flight", "plan_baseline"] {
+        let summary: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join(plan_dir).join("plan.json")).unwrap())
+                .unwrap();
+        let uavs = summary["uavs"].as_array().unwrap().len();
+        assert_eq!(uavs, 2, "{plan_dir}");
+        for k in 0..uavs {
+            let uav_dir = out.join(plan_dir).join(format!("uav{k}"));
+            let bytes = std::fs::read(uav_dir.join("package.bin")).unwrap();
+            let package = ckmfly_firmware::parse(&bytes).unwrap();
+            assert_eq!(package.uav_count(), 1, "one package per aircraft");
+            assert_eq!(
+                package.actor().is_some(),
+                plan_dir != "plan_baseline",
+                "{plan_dir}: the SAC actor flies the proposed plans"
+            );
+            for file in [
+                "package.hex",
+                &format!("uav{k}.plan"),
+                &format!("uav{k}.waypoints"),
+            ] {
+                assert!(
+                    uav_dir.join(file).is_file(),
+                    "{}",
+                    uav_dir.join(file).display()
+                );
+            }
+            let truth = TruthMap::from_npy_bytes(&truth_bytes, package.grid()).unwrap();
+            let config = RunConfig {
+                seed: 3,
+                disturbances: Disturbances::at_level(0.5),
+                ..RunConfig::default()
+            };
+            let s = run(&bytes, &truth, &config).unwrap().score;
+            assert!(s.completed, "{plan_dir} UAV {k}: {s:?}");
+            assert_eq!(s.targets_captured, s.targets_planned);
+            assert_eq!((s.geofence_exits, s.no_fly_entries), (0, 0), "{s:?}");
+            flown += 1;
+        }
+    }
+    assert_eq!(flown, 6);
+
+    // The aircraft's RSS logs are valid flight logs of the packages flown, and the planner's
+    // state takes them (on the package grid) exactly once.
+    let proposed = std::fs::read(out.join("plan/uav0/package.bin")).unwrap();
+    let proposed = ckmfly_firmware::parse(&proposed).unwrap();
+    let log_path = out.join("flights/uav0.ckrl");
+    let log_bytes = std::fs::read(&log_path).unwrap();
+    let log = RssLog::parse(&log_bytes).unwrap();
+    assert_eq!(log.header.package_crc, proposed.header().payload_crc);
+    let mut state = CkmState::new(proposed.grid());
+    let added = state.add_log(&log_path).unwrap();
+    assert_eq!(
+        added,
+        log.records().map(|r| r.samples as usize).sum::<usize>()
+    );
+    assert!(state.add_log(&log_path).is_err(), "a log counts once");
+    // The same log on another grid is refused, naming both grids.
+    let mut other = CkmState::new(ckmfly_shared::grid::GridSpec::square_cells(
+        0, 0, 32, 32, 8_000,
+    ));
+    let err = format!("{:#}", other.add_log(&log_path).unwrap_err());
+    assert!(err.contains("uav0.ckrl") && err.contains("32×32"), "{err}");
+
+    // The mission file the demo wrote plans again from the command line's reader.
+    let again = PlanConfig::load(&out.join("mission.toml")).unwrap();
+    assert_eq!(again.starts_m.len(), 2);
+    // Without --force the demo refuses to overwrite its output.
+    let err = run_demo(&settings).unwrap_err().to_string();
+    assert!(err.contains("--force"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A mission file over a small planning map, every field valid.
+fn valid_mission(dir: &Path) -> String {
+    // 16 × 16 cells of 8 m, RSS falling with distance from the corner, a 4 × 4 building.
+    let mut values = Vec::new();
+    for r in 0..16 {
+        for c in 0..16 {
+            let building = (6..10).contains(&r) && (6..10).contains(&c);
+            values.push(if building {
+                f32::NAN
+            } else {
+                -60.0 - (r + c) as f32
+            });
+        }
+    }
+    let map = ckmfly_trainer::radio::map::RadioMap {
+        grid: ckmfly_shared::grid::GridSpec::square_cells(0, 0, 16, 16, 8_000),
+        rss_dbm: values,
+    };
+    ckmfly_trainer::radio::npy::save_rss_npy(&dir.join("ckm.npy"), &map).unwrap();
+    std::fs::write(
+        dir.join("targets.csv"),
+        "x_m,y_m\n20,100\n100,20\n110,110\n",
+    )
+    .unwrap();
+    r#"targets = "targets.csv"
+starts_m = [[12, 12], [116, 116]]
+actor = ""
+
+[origin]
+lat_deg = 48.85
+lon_deg = 2.35
+
+[ckm]
+completed = "ckm.npy"
+"#
+    .to_string()
+}
+
+#[test]
+fn plan_refuses_bad_input_by_name_and_writes_nothing() {
+    let dir = scratch("plan");
+    let good = valid_mission(&dir);
+    let mission = dir.join("mission.toml");
+    std::fs::write(&mission, &good).unwrap();
+    let config = PlanConfig::load(&mission).unwrap();
+    let planned = plan(&config, None).unwrap();
+    assert_eq!(planned.packages.len(), 2);
+    for bytes in &planned.packages {
+        let p = ckmfly_firmware::parse(bytes).unwrap();
+        // The origin is the mission's, not a default.
+        assert_eq!(p.payload().origin.lat_e7, 488_500_000);
+    }
+    let files = planned.files().unwrap();
+    assert!(
+        files
+            .iter()
+            .any(|(p, _)| p == Path::new("uav1/package.hex"))
+    );
+
+    let refusal = |text: &str| -> String {
+        std::fs::write(&mission, text).unwrap();
+        match PlanConfig::load(&mission).and_then(|c| plan(&c, None).map(|_| ())) {
+            Ok(()) => panic!("accepted:\n{text}"),
+            Err(e) => format!("{e:#}"),
+        }
+    };
+    // An unknown field: the file and the line.
+    let err = refusal(&good.replace("actor = \"\"", "actor = \"\"\nspeed = 3"));
+    assert!(
+        err.contains("mission.toml") && err.contains("line 4") && err.contains("speed"),
+        "{err}"
+    );
+    // A limit beyond what the aircraft accepts: the field.
+    let err = refusal(&format!("{good}\n[limits]\nspeed_max_m_s = 55.0\n"));
+    assert!(err.contains("limits.speed_max_m_s = 55"), "{err}");
+    // A start inside the building: which start, and the cell.
+    let err = refusal(&good.replace("[116, 116]", "[60, 60]"));
+    assert!(
+        err.contains("starts_m[1]") && err.contains("no-fly"),
+        "{err}"
+    );
+    // A bad targets row: the file and its line.
+    std::fs::write(dir.join("targets.csv"), "x_m,y_m\n20,100\n100,north\n").unwrap();
+    let err = refusal(&good);
+    assert!(
+        err.contains("targets.csv") && err.contains("line 3"),
+        "{err}"
+    );
+    std::fs::write(dir.join("targets.csv"), "x_m,y_m\n20,100\n500,20\n").unwrap();
+    let err = refusal(&good);
+    assert!(
+        err.contains("target 2") && err.contains("outside the CKM area"),
+        "{err}"
+    );
+    // The CKM and logs together, or neither.
+    let err = refusal(&good.replace("completed = \"ckm.npy\"", ""));
+    assert!(err.contains("ckm: give `logs`"), "{err}");
+    // None of it wrote an output folder.
+    let entries: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        entries
+            .iter()
+            .all(|e| ["mission.toml", "targets.csv", "ckm.npy"].contains(&e.as_str())),
+        "{entries:?}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
