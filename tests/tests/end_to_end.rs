@@ -42,6 +42,8 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
         samples: 2,
         model: Some(root().join("models/ckm-diffusion")),
         actor: root().join("models/sac"),
+        objective: "bottleneck".into(),
+        lambda_m_per_db: 10.0,
         rss_noise_db: 2.0,
         q_min_dbm: -95.0,
         force: false,
@@ -127,9 +129,18 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
     // The mission file the demo wrote plans again from the command line's reader.
     let again = PlanConfig::load(&out.join("mission.toml")).unwrap();
     assert_eq!(again.starts_m.len(), 2);
-    // Without --force the demo refuses to overwrite its output.
-    let err = run_demo(&settings).unwrap_err().to_string();
+    // Without --force the demo replaces its own earlier output, and nothing else.
+    let other = dir.join("not-a-demo");
+    std::fs::create_dir_all(&other).unwrap();
+    std::fs::write(other.join("notes.txt"), b"keep").unwrap();
+    let err = run_demo(&DemoSettings {
+        out: other.clone(),
+        ..settings.clone()
+    })
+    .unwrap_err()
+    .to_string();
     assert!(err.contains("--force"), "{err}");
+    assert_eq!(std::fs::read(other.join("notes.txt")).unwrap(), b"keep");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

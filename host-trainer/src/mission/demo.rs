@@ -33,6 +33,8 @@ use crate::radio::city::{City, CityConfig};
 use crate::radio::map::{RadioConfig, RadioMap};
 use crate::radio::npy::save_rss_npy;
 use crate::report::plan_eval::load_actor;
+use crate::route::gat::data::largest_clear_region;
+use crate::route::graph::fly_grid;
 
 /// Settings of `ckmfly demo`.
 #[derive(Debug, Clone, PartialEq, clap::Args, Serialize, Deserialize)]
@@ -68,13 +70,20 @@ pub struct DemoSettings {
     /// Trained actor folder.
     #[arg(long, default_value = "models/sac")]
     pub actor: PathBuf,
+    /// Objective of the proposed order: bottleneck (P0), mean-link or distance.
+    #[arg(long, default_value = "bottleneck")]
+    pub objective: String,
+    /// λ of the objective (m/dB).
+    #[arg(long, default_value_t = 10.0)]
+    pub lambda_m_per_db: f64,
     /// RSS noise of the aircraft's radio (dB).
     #[arg(long, default_value_t = 2.0)]
     pub rss_noise_db: f64,
     /// Outage threshold (dBm).
     #[arg(long, default_value_t = -95.0)]
     pub q_min_dbm: f64,
-    /// Replace an existing output folder.
+    /// Replace an existing output folder that is not a previous demo's (a previous demo's
+    /// output is always replaced).
     #[arg(long)]
     pub force: bool,
     /// No progress bars.
@@ -361,6 +370,13 @@ fn files_relative_to(planned: &Planned, work: &Path) -> anyhow::Result<Vec<(Path
     Ok(files)
 }
 
+/// True when `dir` holds a demo's report (so re-running the demo may replace it).
+fn is_demo_output(dir: &Path) -> bool {
+    std::fs::read(dir.join("demo.json"))
+        .ok()
+        .is_some_and(|bytes| serde_json::from_slice::<DemoReport>(&bytes).is_ok())
+}
+
 /// Runs the main job and writes everything into `settings.out` (whole or not at all).
 pub fn run(settings: &DemoSettings) -> anyhow::Result<DemoReport> {
     let started = std::time::Instant::now();
@@ -373,9 +389,10 @@ pub fn run(settings: &DemoSettings) -> anyhow::Result<DemoReport> {
         settings.levels.iter().all(|l| l.is_finite() && *l >= 0.0) && !settings.levels.is_empty(),
         "--levels must be ≥ 0"
     );
-    if settings.out.exists() && !settings.force {
+    // A previous demo's output is replaced; any other existing folder only with --force.
+    if settings.out.exists() && !settings.force && !is_demo_output(&settings.out) {
         anyhow::bail!(
-            "{} exists; pass --force to replace it",
+            "{} exists and is not a demo output; pass --force to replace it",
             settings.out.display()
         );
     }
@@ -423,12 +440,19 @@ fn run_in(
         write_log(&work.join(format!("logs/day{day}.csv")), &samples)?;
         step.inc(1);
     }
+    // Depots and targets on the largest region the leg planner can fly between (a pocket
+    // walled in by buildings has no path in or out).
+    let mut drawable = buildings.clone();
+    drawable.rss_dbm.fill(f32::NAN);
+    for i in largest_clear_region(&fly_grid(&buildings)) {
+        drawable.rss_dbm[i] = 0.0;
+    }
     let size_m = truth.cols() as f64 * truth.grid.cell_x_mm() as f64 / 1000.0;
     let starts_m = vec![
-        nearest_free(&truth, 30.0, 30.0),
-        nearest_free(&truth, size_m - 30.0, size_m - 30.0),
+        nearest_free(&drawable, 30.0, 30.0),
+        nearest_free(&drawable, size_m - 30.0, size_m - 30.0),
     ];
-    let targets = draw_targets(&truth, settings.targets, settings.city_seed + 1);
+    let targets = draw_targets(&drawable, settings.targets, settings.city_seed + 1);
     anyhow::ensure!(
         targets.len() == settings.targets,
         "the city has room for only {} targets 40 m apart",
@@ -464,14 +488,18 @@ fn run_in(
             seed: 0,
             z: 1.645,
         },
-        routing: RoutingConfig::default(),
+        routing: RoutingConfig {
+            objective: settings.objective.clone(),
+            lambda_m_per_db: settings.lambda_m_per_db,
+            ..RoutingConfig::default()
+        },
         limits: LimitsConfig::default(),
         actor: std::path::absolute(&settings.actor)?,
         flash_address: super::config::default_flash_address(),
     };
     write_atomic(
         &work.join("mission.toml"),
-        toml::to_string_pretty(&mission)?.as_bytes(),
+        toml::to_string(&mission)?.as_bytes(),
     )?;
     // The planner reads the mission file as a user's would.
     let config = PlanConfig::load(&work.join("mission.toml"))?;
@@ -621,6 +649,7 @@ fn run_in(
         "demo.json".into(),
         serde_json::to_string_pretty(&report)?.into_bytes(),
     ));
-    write_folder_atomic(&settings.out, &files, settings.force)?;
+    let replace = settings.force || is_demo_output(&settings.out);
+    write_folder_atomic(&settings.out, &files, replace)?;
     Ok(report)
 }
