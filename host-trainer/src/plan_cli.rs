@@ -51,7 +51,7 @@ pub struct PlanArgs {
     /// Altitude (m).
     #[arg(long)]
     altitude_m: Option<f64>,
-    /// Flash address of the package slot (decimal or 0x hex) [default: 0x00300000].
+    /// Flash address of the package slot (decimal or 0x hex) [default: 0x08080000].
     #[arg(long, value_parser = crate::parse_address)]
     flash_address: Option<u32>,
     /// Output folder, written whole or not at all.

@@ -308,6 +308,9 @@ pub struct Controller<'a> {
     rejoin_mm: Option<[i32; 2]>,
     /// The current leg was rejoined once already.
     rejoined_this_leg: bool,
+    /// Where the current leg starts on the planned path: the waypoint captured last (the
+    /// depot first). `None` after a skip or on an early return, whose legs retrace the path.
+    leg_start_mm: Option<[i32; 2]>,
 }
 
 /// ‖b − a‖ (mm), the difference saturated into i32 per axis.
@@ -371,6 +374,7 @@ impl<'a> Controller<'a> {
             last_guard_us: None,
             rejoin_mm: None,
             rejoined_this_leg: false,
+            leg_start_mm: (phase == Phase::Transit).then_some(plan.depot_mm),
             // mW · (2 / ξ_max) s/mm / 3600 s/h = mWh per mm; × 2^16.
             home_energy_q16_mwh_per_mm: div_i64(
                 config.return_power_mw as i64 * 2 * 65_536,
@@ -430,24 +434,6 @@ impl<'a> Controller<'a> {
         self.rejoined_this_leg = false;
     }
 
-    /// Where the current leg starts on the planned path: the waypoint flown before (the depot
-    /// for the first), or the last waypoint on the way home. `None` on an early return, whose
-    /// legs retrace the path already.
-    fn leg_start_mm(&self) -> Option<[i32; 2]> {
-        match (self.phase, self.retrace) {
-            (Phase::Transit, _) => match self.target.checked_sub(1) {
-                Some(previous) => self.plan.waypoint_mm(previous as usize),
-                None => Some(self.plan.depot_mm),
-            },
-            (Phase::Return, None) if self.target as usize >= self.plan.waypoint_count() => self
-                .plan
-                .waypoint_count()
-                .checked_sub(1)
-                .and_then(|last| self.plan.waypoint_mm(last)),
-            _ => None,
-        }
-    }
-
     /// Bookkeeping after a command: when the guard fired.
     fn track_guard(&mut self, command: Command) -> Command {
         if command.limits.0 & LimitFlags::NO_FLY != 0 {
@@ -468,7 +454,7 @@ impl<'a> Controller<'a> {
             && stalled
             && self.rejoin_mm.is_none()
             && !self.rejoined_this_leg
-            && let Some(start) = self.leg_start_mm()
+            && let Some(start) = self.leg_start_mm
         {
             self.rejoin_mm = Some(start);
             self.rejoined_this_leg = true;
@@ -659,6 +645,7 @@ impl<'a> Controller<'a> {
             Phase::Return if self.retrace.is_some() && distance(self.goal_mm()) <= radius => {
                 self.retrace = self.retrace.and_then(|index| index.checked_sub(1));
                 self.start_leg();
+                self.leg_start_mm = None;
             }
             Phase::Return if self.retrace.is_none() && distance(self.plan.depot_mm) <= radius => {
                 self.phase = Phase::Braking
@@ -691,6 +678,8 @@ impl<'a> Controller<'a> {
                         self.skipped = self.skipped.saturating_add(1);
                         self.events |= FailsafeFlags::WAYPOINT_SKIPPED;
                         self.advance_waypoint();
+                        // The skipped waypoint may be unreachable: no rejoin to it.
+                        self.leg_start_mm = None;
                     }
                     Phase::Return => self.land(FailsafeFlags::RETURN_TIMEOUT_LAND),
                     _ => {}
@@ -745,6 +734,7 @@ impl<'a> Controller<'a> {
 
     /// Next waypoint (after a capture or a skip), or the return once none is left.
     fn advance_waypoint(&mut self) {
+        self.leg_start_mm = self.plan.waypoint_mm(self.target as usize);
         self.target = self.target.saturating_add(1);
         if self.target as usize >= self.plan.waypoint_count() {
             self.phase = Phase::Return;
@@ -761,6 +751,7 @@ impl<'a> Controller<'a> {
             self.retrace = self.target.checked_sub(1);
             self.events |= event;
             self.start_leg();
+            self.leg_start_mm = None;
         }
     }
 

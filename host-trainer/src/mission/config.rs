@@ -219,9 +219,10 @@ pub struct PlanConfig {
 fn default_actor() -> PathBuf {
     "models/sac".into()
 }
-/// The flash slot of the Cortex-M4 flight image (target-m4/memory.x, region PACKAGE).
+/// The package slot `ckmfly export` also defaults to: 512 KiB into an STM32F4's flash, the
+/// sector flashing commands in the README write (the QEMU image's slot is 0x0030_0000).
 pub fn default_flash_address() -> u32 {
-    0x0030_0000
+    0x0808_0000
 }
 
 fn in_range(field: &str, value: f64, lo: f64, hi: f64, unit: &str) -> anyhow::Result<()> {
