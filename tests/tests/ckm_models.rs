@@ -106,3 +106,38 @@ fn missing_weights_name_the_command_to_run() {
     let err = CkmNet::load(Path::new("/nonexistent/model")).err().unwrap();
     assert!(format!("{err:#}").contains("train-ckm"), "{err:#}");
 }
+
+/// The physical trend (distance and line of sight from the surface heights and the station)
+/// plus kriged residuals beats plain kriging on the ray-traced fixtures along survey flights,
+/// by a margin: `eval-ckm` measured 6.02 against 7.16 dB at 5 % (the same masks as here).
+#[test]
+fn the_geometry_trend_beats_kriging_on_real_geometry_along_flights() {
+    use ckmfly_trainer::ckm::evaluate::{cases, evaluate};
+    use ckmfly_trainer::ckm::trend::TrendKriging;
+    let fixtures =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-trainer/tests/fixtures/raytraced");
+    let cases = cases(0, Some(&fixtures)).unwrap();
+    assert_eq!(cases.len(), 12);
+    assert!(
+        cases.iter().all(|c| c.geometry.is_some()),
+        "fixtures carry heights and stations"
+    );
+    let kriging = OrdinaryKriging { max_points: 600 };
+    let trend = TrendKriging {
+        kriging: OrdinaryKriging { max_points: 600 },
+    };
+    let rows = evaluate(
+        &cases,
+        &[&kriging],
+        Some(&trend),
+        &[0.05],
+        &[MaskKind::Path],
+        2026,
+    );
+    let rmse = |name: &str| rows.iter().find(|r| r.method == name).unwrap().rmse_db;
+    let (plain, with_trend) = (rmse("kriging"), rmse("trend+kriging"));
+    assert!(
+        with_trend < plain - 0.7,
+        "trend+kriging {with_trend:.2} dB, kriging {plain:.2} dB"
+    );
+}

@@ -13,9 +13,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::ckm::complete::{Completion, Sparse, rmse_unobserved};
 use crate::ckm::diffusion::data::{
-    EVAL_SEED_BASE, MaskKind, VALIDATION_SEED_BASE, draw_mask, procedural_map,
+    EVAL_SEED_BASE, MaskKind, VALIDATION_SEED_BASE, draw_mask, procedural_city, procedural_map,
 };
 use crate::ckm::diffusion::inference::{CkmNet, Sampler, SpreadCalibration};
+use crate::ckm::trend::{LinkGeometry, TrendKriging};
 use crate::radio::map::RadioMap;
 use crate::radio::npy::load_rss_npy;
 
@@ -27,15 +28,26 @@ pub struct Case {
     pub source: &'static str,
     /// True map.
     pub map: RadioMap,
+    /// Surface heights and base stations, where known (every procedural city; fixtures with
+    /// `meta.json` and `heights/`).
+    pub geometry: Option<LinkGeometry>,
 }
 
 /// Held-out procedural maps and every `.npy` in `fixtures` (8 m cells).
 pub fn cases(procedural: usize, fixtures: Option<&Path>) -> anyhow::Result<Vec<Case>> {
     let mut out: Vec<Case> = (0..procedural as u64)
-        .map(|k| Case {
-            name: format!("seed {}", EVAL_SEED_BASE + k),
-            source: "procedural",
-            map: procedural_map(EVAL_SEED_BASE + k),
+        .map(|k| {
+            let seed = EVAL_SEED_BASE + k;
+            let (city, radio) = procedural_city(seed);
+            Case {
+                name: format!("seed {seed}"),
+                source: "procedural",
+                map: RadioMap::compute(&city, &radio, seed),
+                geometry: Some(LinkGeometry {
+                    city,
+                    altitude_m: radio.altitude_m,
+                }),
+            }
         })
         .collect();
     if let Some(dir) = fixtures {
@@ -47,13 +59,20 @@ pub fn cases(procedural: usize, fixtures: Option<&Path>) -> anyhow::Result<Vec<C
         files.sort();
         for path in files {
             let map = load_rss_npy(&path, 8.0)?;
+            let name = path
+                .file_name()
+                .map(|f| f.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let geometry = if dir.join("heights").is_dir() {
+                Some(LinkGeometry::load_fixture(dir, &name)?)
+            } else {
+                None
+            };
             out.push(Case {
-                name: path
-                    .file_name()
-                    .map(|f| f.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
+                name,
                 source: "raytraced",
                 map,
+                geometry,
             });
         }
     }
@@ -288,6 +307,7 @@ pub struct Row {
 pub fn evaluate(
     cases: &[Case],
     methods: &[&dyn Completion],
+    trend: Option<&TrendKriging>,
     coverages: &[f64],
     masks: &[MaskKind],
     seed: u64,
@@ -298,9 +318,16 @@ pub fn evaluate(
         if subset.is_empty() {
             continue;
         }
+        // The geometry method runs only where every map of the set has its geometry.
+        let links: Option<Vec<_>> = trend.and_then(|_| {
+            subset
+                .iter()
+                .map(|c| c.geometry.as_ref().map(LinkGeometry::cell_links))
+                .collect()
+        });
         for &coverage in coverages {
             for &mask in masks {
-                let mut acc = vec![(0.0, 0.0, 0.0, 0.0); methods.len()];
+                let mut acc = vec![(0.0, 0.0, 0.0, 0.0); methods.len() + 1];
                 for (k, case) in subset.iter().enumerate() {
                     let mut rng = ChaCha8Rng::seed_from_u64(
                         seed ^ (k as u64 * 7919) ^ (coverage * 1e4) as u64 ^ (mask as u64) << 40,
@@ -317,11 +344,27 @@ pub fn evaluate(
                         a.2 += ssim(&estimate, &case.map);
                         a.3 += ms;
                     }
+                    if let (Some(t), Some(links)) = (trend, &links) {
+                        let start = Instant::now();
+                        let estimate = t.complete(&sparse, &links[k]);
+                        let ms = start.elapsed().as_secs_f64() * 1e3;
+                        let a = &mut acc[methods.len()];
+                        a.0 += rmse_unobserved(&estimate, &case.map, &sparse);
+                        a.1 += nmse_unobserved(&estimate, &case.map, observed);
+                        a.2 += ssim(&estimate, &case.map);
+                        a.3 += ms;
+                    }
                 }
                 let n = subset.len() as f64;
-                for (method, a) in methods.iter().zip(&acc) {
+                let mut names: Vec<&str> = methods.iter().map(|m| m.name()).collect();
+                if links.is_some()
+                    && let Some(t) = trend
+                {
+                    names.push(t.name());
+                }
+                for (name, a) in names.iter().zip(&acc) {
                     rows.push(Row {
-                        method: method.name().into(),
+                        method: (*name).into(),
                         source: source.into(),
                         coverage,
                         mask,

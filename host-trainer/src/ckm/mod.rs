@@ -7,6 +7,7 @@ pub mod diffusion;
 pub mod evaluate;
 pub mod log;
 pub mod survey;
+pub mod trend;
 
 pub use accumulate::Accumulator;
 pub use log::{Measurement, read_log, write_log};

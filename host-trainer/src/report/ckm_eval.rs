@@ -96,9 +96,13 @@ pub fn run(settings: &CkmEvalSettings) -> anyhow::Result<()> {
         eprintln!("note: {n}");
     }
     let refs: Vec<&dyn Completion> = methods.iter().map(|m| m.as_ref()).collect();
+    let trend = crate::ckm::trend::TrendKriging {
+        kriging: OrdinaryKriging { max_points: 600 },
+    };
     let rows = evaluate(
         &cases,
         &refs,
+        Some(&trend),
         coverages,
         &[MaskKind::Random, MaskKind::Path],
         2026,

@@ -32,6 +32,12 @@ pub fn denormalise(value: f32) -> f32 {
 /// A procedural city map, with city parameters varied by seed (heights, blocks, base stations,
 /// flight altitude 25 or 40 m).
 pub fn procedural_map(seed: u64) -> RadioMap {
+    let (city, radio) = procedural_city(seed);
+    RadioMap::compute(&city, &radio, seed)
+}
+
+/// The city and radio settings [`procedural_map`] computes its map from.
+pub fn procedural_city(seed: u64) -> (City, RadioConfig) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xC17E);
     let config = CityConfig {
         block_cells: rng.random_range(7..=11),
@@ -45,7 +51,7 @@ pub fn procedural_map(seed: u64) -> RadioMap {
         altitude_m: if rng.random_bool(0.5) { 25.0 } else { 40.0 },
         ..RadioConfig::default()
     };
-    RadioMap::compute(&City::generate(&config, seed), &radio, seed)
+    (City::generate(&config, seed), radio)
 }
 
 /// How observations are drawn.

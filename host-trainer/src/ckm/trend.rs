@@ -1,0 +1,399 @@
+//! What a radio engineer tries first when the city is known: a physical trend from the
+//! geometry (distance to the base station and line of sight through the surface heights) fitted
+//! to the measurements, plus ordinary kriging of what the trend leaves.
+//!
+//! Trend per cell, from the station that serves it (the nearest in line of sight, else the
+//! nearest): RSS ≈ a_LoS·[LoS] + a_NLoS·[NLoS] + b·10·log10(d_3D / 1 m), fitted by least squares
+//! on the observed cells with a weak ridge pulling b toward −2.2 (22 dB per decade, the 3GPP
+//! UMa aerial LoS slope) so a narrow range of observed distances cannot tip it. The residuals
+//! at the observed cells are kriged ([`OrdinaryKriging`]) and added back.
+
+use std::path::Path;
+
+use anyhow::Context;
+
+use crate::ckm::complete::{Completion, OrdinaryKriging, Sparse};
+use crate::radio::city::{BaseStation, City};
+use crate::radio::los::march;
+
+/// What an operator knows of a map's geometry: surface heights per cell and the stations.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinkGeometry {
+    /// Heights (m, row-major) and base stations (x, y in the map's frame; `height_m` in the
+    /// heights' frame).
+    pub city: City,
+    /// Flight altitude in the heights' frame (m).
+    pub altitude_m: f64,
+}
+
+/// Per-cell features of the trend.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CellLink {
+    /// 10·log10(d_3D / 1 m) to the serving station.
+    pub log_distance_db: f64,
+    /// Line of sight to it.
+    pub los: bool,
+}
+
+impl LinkGeometry {
+    /// A ray-traced fixture's geometry: `heights/<file>` and `tx_local_m` from `meta.json` in
+    /// the fixtures folder.
+    pub fn load_fixture(dir: &Path, file: &str) -> anyhow::Result<Self> {
+        let meta_path = dir.join("meta.json");
+        let meta: Vec<serde_json::Value> = serde_json::from_slice(
+            &std::fs::read(&meta_path)
+                .with_context(|| format!("reading {}", meta_path.display()))?,
+        )
+        .with_context(|| format!("parsing {}", meta_path.display()))?;
+        let entry = meta
+            .iter()
+            .find(|m| m["file"] == file)
+            .with_context(|| format!("{} has no entry for {file}", meta_path.display()))?;
+        let number = |v: &serde_json::Value, what: &str| {
+            v.as_f64().with_context(|| {
+                format!("{}: {file}: `{what}` is not a number", meta_path.display())
+            })
+        };
+        let tx = &entry["tx_local_m"];
+        let station = [
+            number(&tx[0], "tx_local_m[0]")?,
+            number(&tx[1], "tx_local_m[1]")?,
+            number(&tx[2], "tx_local_m[2]")?,
+        ];
+        let altitude_m = number(&entry["alt"], "alt")?;
+        let cell_m = number(&entry["cell"], "cell")?;
+        let heights_file = entry["heights_file"]
+            .as_str()
+            .with_context(|| format!("{}: {file}: no `heights_file`", meta_path.display()))?;
+        let heights = crate::radio::npy::load_rss_npy(&dir.join(heights_file), cell_m)
+            .with_context(|| format!("heights of {file}"))?;
+        anyhow::ensure!(
+            heights.rss_dbm.iter().all(|h| h.is_finite()),
+            "{heights_file}: heights must be finite"
+        );
+        Ok(LinkGeometry {
+            city: City {
+                rows: heights.grid.rows,
+                cols: heights.grid.cols,
+                cell_m,
+                heights_m: heights.rss_dbm,
+                base_stations: vec![BaseStation {
+                    position_m: [station[0], station[1]],
+                    height_m: station[2],
+                    power_dbm: 30.0,
+                    frequency_ghz: 3.5,
+                }],
+            },
+            altitude_m,
+        })
+    }
+
+    /// The trend's features of every cell.
+    pub fn cell_links(&self) -> Vec<CellLink> {
+        let c = &self.city;
+        let (rows, cols) = (c.rows as usize, c.cols as usize);
+        (0..rows * cols)
+            .map(|i| {
+                let (r, k) = ((i / cols) as f64, (i % cols) as f64);
+                let to = [(k + 0.5) * c.cell_m, (r + 0.5) * c.cell_m, self.altitude_m];
+                let mut best: Option<CellLink> = None;
+                for bs in &c.base_stations {
+                    let from = [bs.position_m[0], bs.position_m[1], bs.height_m];
+                    let d3d = ((to[0] - from[0]).powi(2)
+                        + (to[1] - from[1]).powi(2)
+                        + (to[2] - from[2]).powi(2))
+                    .sqrt()
+                    .max(1.0);
+                    let link = CellLink {
+                        log_distance_db: 10.0 * d3d.log10(),
+                        los: march(c, from, to).los,
+                    };
+                    // Serving station: line of sight first, then the nearest.
+                    let better = best.is_none_or(|b| {
+                        (link.los, -link.log_distance_db) > (b.los, -b.log_distance_db)
+                    });
+                    if better {
+                        best = Some(link);
+                    }
+                }
+                best.unwrap_or(CellLink {
+                    log_distance_db: 0.0,
+                    los: false,
+                })
+            })
+            .collect()
+    }
+}
+
+/// Trend from the geometry plus kriged residuals.
+pub struct TrendKriging {
+    /// Kriging of the residuals.
+    pub kriging: OrdinaryKriging,
+}
+
+/// The fitted trend: intercepts for LoS and NLoS (dBm) and the slope per 10·log10(d) (dB/dB).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Trend {
+    /// Intercept in line of sight.
+    pub los_dbm: f64,
+    /// Intercept without.
+    pub nlos_dbm: f64,
+    /// Slope.
+    pub slope: f64,
+}
+
+impl Trend {
+    /// The trend at a cell.
+    pub fn at(&self, link: &CellLink) -> f64 {
+        let a = if link.los {
+            self.los_dbm
+        } else {
+            self.nlos_dbm
+        };
+        a + self.slope * link.log_distance_db
+    }
+
+    /// Least squares on (features, RSS) with a ridge of weight `n·RIDGE` toward slope −2.2; a
+    /// class with fewer than 3 samples shares the other's intercept minus a fixed 15 dB (LoS
+    /// missing: plus).
+    pub fn fit(samples: &[(CellLink, f64)]) -> Trend {
+        const PRIOR_SLOPE: f64 = -2.2;
+        const RIDGE: f64 = 0.05;
+        const NLOS_OFFSET_DB: f64 = 15.0;
+        let n_los = samples.iter().filter(|(l, _)| l.los).count();
+        let n_nlos = samples.len() - n_los;
+        // Normal equations of [los, nlos, x]; with a class missing it is merged into the other.
+        let merge = n_los < 3 || n_nlos < 3;
+        let mut ata = [[0.0f64; 3]; 3];
+        let mut atb = [0.0f64; 3];
+        for (link, y) in samples {
+            let (mut y, x) = (*y, link.log_distance_db);
+            let class = if merge {
+                // Shift the minority class onto the majority's intercept.
+                if n_los >= n_nlos {
+                    if !link.los {
+                        y += NLOS_OFFSET_DB;
+                    }
+                    0
+                } else {
+                    if link.los {
+                        y -= NLOS_OFFSET_DB;
+                    }
+                    1
+                }
+            } else if link.los {
+                0
+            } else {
+                1
+            };
+            let row = [
+                f64::from(u8::from(class == 0)),
+                f64::from(u8::from(class == 1)),
+                x,
+            ];
+            for i in 0..3 {
+                for j in 0..3 {
+                    ata[i][j] += row[i] * row[j];
+                }
+                atb[i] += row[i] * y;
+            }
+        }
+        let lambda = RIDGE * samples.len().max(1) as f64 * 100.0;
+        ata[2][2] += lambda;
+        atb[2] += lambda * PRIOR_SLOPE;
+        // An intercept with no sample is pinned by a unit ridge at zero (replaced below).
+        for (i, row) in ata.iter_mut().enumerate().take(2) {
+            if row[i] == 0.0 {
+                row[i] = 1.0;
+            }
+        }
+        let m = nalgebra::Matrix3::from_fn(|i, j| ata[i][j]);
+        let b = nalgebra::Vector3::from_column_slice(&atb);
+        let x = m
+            .lu()
+            .solve(&b)
+            .unwrap_or(nalgebra::Vector3::new(-60.0, -75.0, PRIOR_SLOPE));
+        let (mut los, mut nlos, slope) = (x[0], x[1], x[2]);
+        if merge {
+            if n_los >= n_nlos {
+                nlos = los - NLOS_OFFSET_DB;
+            } else {
+                los = nlos + NLOS_OFFSET_DB;
+            }
+        }
+        Trend {
+            los_dbm: los,
+            nlos_dbm: nlos,
+            slope,
+        }
+    }
+}
+
+impl TrendKriging {
+    /// Short name for tables.
+    pub fn name(&self) -> &'static str {
+        "trend+kriging"
+    }
+
+    /// Completes `sparse` with the geometry's features (`links`, from
+    /// [`LinkGeometry::cell_links`]).
+    pub fn complete(&self, sparse: &Sparse<'_>, links: &[CellLink]) -> Vec<f32> {
+        let samples: Vec<(CellLink, f64)> = sparse
+            .observed_dbm
+            .iter()
+            .zip(links)
+            .filter(|(v, _)| v.is_finite())
+            .map(|(&v, &l)| (l, v as f64))
+            .collect();
+        if samples.is_empty() {
+            return self.kriging.complete(sparse);
+        }
+        let trend = Trend::fit(&samples);
+        let residual: Vec<f32> = sparse
+            .observed_dbm
+            .iter()
+            .zip(links)
+            .map(|(&v, l)| {
+                if v.is_finite() {
+                    (v as f64 - trend.at(l)) as f32
+                } else {
+                    f32::NAN
+                }
+            })
+            .collect();
+        let kriged = self.kriging.complete(&Sparse {
+            observed_dbm: &residual,
+            ..*sparse
+        });
+        kriged
+            .iter()
+            .zip(links)
+            .zip(sparse.observed_dbm)
+            .map(|((&r, l), &observed)| {
+                if observed.is_finite() {
+                    observed
+                } else if r.is_finite() {
+                    (trend.at(l) + r as f64) as f32
+                } else {
+                    f32::NAN
+                }
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ckm::complete::rmse_unobserved;
+    use crate::radio::map::RadioMap;
+    use ckmfly_shared::grid::GridSpec;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// A 32 × 32 city of 8 m cells with one tall block and one station at (40, 40, 30) m.
+    fn geometry() -> LinkGeometry {
+        let (rows, cols) = (32u16, 32u16);
+        let mut heights = vec![0.0f32; 32 * 32];
+        for r in 12..18 {
+            for c in 12..18 {
+                heights[r * 32 + c] = 60.0;
+            }
+        }
+        LinkGeometry {
+            city: City {
+                rows,
+                cols,
+                cell_m: 8.0,
+                heights_m: heights,
+                base_stations: vec![BaseStation {
+                    position_m: [40.0, 40.0],
+                    height_m: 30.0,
+                    power_dbm: 30.0,
+                    frequency_ghz: 3.5,
+                }],
+            },
+            altitude_m: 40.0,
+        }
+    }
+
+    #[test]
+    fn the_block_shadows_the_cells_behind_it() {
+        let links = geometry().cell_links();
+        // In front of the block (near the station) in LoS, diagonally behind it not.
+        assert!(links[5 * 32 + 5].los);
+        assert!(!links[22 * 32 + 22].los);
+        // Across the open side, in LoS.
+        assert!(links[5 * 32 + 28].los);
+    }
+
+    #[test]
+    fn a_map_made_of_trend_and_noise_is_recovered_and_beats_plain_kriging() {
+        let geo = geometry();
+        let links = geo.cell_links();
+        let truth = Trend {
+            los_dbm: -35.0,
+            nlos_dbm: -52.0,
+            slope: -2.0,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let building = |i: usize| geo.city.heights_m[i] > geo.altitude_m as f32;
+        let values: Vec<f32> = (0..32 * 32)
+            .map(|i| {
+                if building(i) {
+                    f32::NAN
+                } else {
+                    (truth.at(&links[i]) + rng.random_range(-1.0..1.0)) as f32
+                }
+            })
+            .collect();
+        let map = RadioMap {
+            grid: GridSpec::square_cells(0, 0, 32, 32, 8_000),
+            rss_dbm: values.clone(),
+        };
+        let fill: Vec<bool> = values.iter().map(|v| v.is_finite()).collect();
+        // 5 % of the free cells observed.
+        let observed: Vec<f32> = values
+            .iter()
+            .map(|&v| {
+                if v.is_finite() && rng.random_bool(0.05) {
+                    v
+                } else {
+                    f32::NAN
+                }
+            })
+            .collect();
+        let sparse = Sparse {
+            rows: 32,
+            cols: 32,
+            observed_dbm: &observed,
+            fill: &fill,
+        };
+        let samples: Vec<(CellLink, f64)> = observed
+            .iter()
+            .zip(&links)
+            .filter(|(v, _)| v.is_finite())
+            .map(|(&v, &l)| (l, v as f64))
+            .collect();
+        let fitted = Trend::fit(&samples);
+        assert!(
+            (fitted.los_dbm - fitted.nlos_dbm - 17.0).abs() < 3.0,
+            "{fitted:?}"
+        );
+        assert!((fitted.slope + 2.0).abs() < 0.3, "{fitted:?}");
+        let kriging = OrdinaryKriging { max_points: 600 };
+        let with_trend = TrendKriging {
+            kriging: OrdinaryKriging { max_points: 600 },
+        }
+        .complete(&sparse, &links);
+        let (e_trend, e_plain) = (
+            rmse_unobserved(&with_trend, &map, &sparse),
+            rmse_unobserved(&kriging.complete(&sparse), &map, &sparse),
+        );
+        // The shadow edge is sharp in the truth and smooth in a kriged map.
+        assert!(
+            e_trend < 1.5 && e_trend < 0.5 * e_plain,
+            "{e_trend} vs {e_plain}"
+        );
+    }
+}
