@@ -45,6 +45,8 @@ enum MethodArg {
     Regression,
     /// Conditional diffusion, DDIM-20.
     Diffusion,
+    /// Distance + line-of-sight trend from --heights and --station, plus kriged residuals.
+    TrendKriging,
 }
 
 #[derive(Subcommand)]
@@ -437,6 +439,15 @@ struct BuildCkmArgs {
     /// Lower bound = mean − z·spread.
     #[arg(long, default_value_t = 1.645)]
     z: f32,
+    /// Surface heights on the grid (.npy, m: buildings and terrain), for trend-kriging.
+    #[arg(long)]
+    heights: Option<PathBuf>,
+    /// Base station x_m,y_m,z_m (z in the heights' frame); repeat for each, for trend-kriging.
+    #[arg(long, value_parser = plan_cli::parse_station)]
+    station: Vec<[f64; 3]>,
+    /// Flight altitude in the heights' frame (m), for trend-kriging.
+    #[arg(long, default_value_t = 40.0)]
+    altitude_m: f64,
 }
 
 fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
@@ -502,9 +513,33 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
         MethodArg::Kriging => "kriging",
         MethodArg::Regression => "regression",
         MethodArg::Diffusion => "diffusion",
+        MethodArg::TrendKriging => "trend-kriging",
     };
-    let completer =
-        ckmfly_trainer::mission::completer(method, args.model.as_deref(), args.samples, args.seed)?;
+    let geometry = match &args.heights {
+        Some(path) => {
+            let heights = load_rss_npy(path, args.cell_m)?;
+            anyhow::ensure!(
+                heights.grid == grid,
+                "--heights {}: a {}×{} raster, the CKM grid is {rows}×{cols}",
+                path.display(),
+                heights.grid.rows,
+                heights.grid.cols
+            );
+            Some(ckmfly_trainer::ckm::trend::LinkGeometry::from_heights(
+                &heights,
+                &args.station,
+                args.altitude_m,
+            )?)
+        }
+        None => None,
+    };
+    let completer = ckmfly_trainer::mission::completer(
+        method,
+        args.model.as_deref(),
+        args.samples,
+        args.seed,
+        geometry.as_ref(),
+    )?;
     let done = completer.complete(&Sparse {
         rows: rows as usize,
         cols: cols as usize,

@@ -13,7 +13,7 @@ use ckmfly_trainer::mission::{load_mission_actor, plan};
 #[command(group(clap::ArgGroup::new("source").args(["config", "log", "completed"]).required(true)))]
 pub struct PlanArgs {
     /// Mission file (TOML, or JSON by extension); see `host-trainer/src/mission/config.rs`.
-    #[arg(long, conflicts_with_all = ["targets", "start", "origin", "free_from"])]
+    #[arg(long, conflicts_with_all = ["targets", "start", "origin", "free_from", "heights", "station"])]
     config: Option<PathBuf>,
     /// Measurement log (CSV) or aircraft flight RSS log (.ckrl); repeat for each.
     #[arg(long)]
@@ -33,9 +33,15 @@ pub struct PlanArgs {
     /// WGS84 of the local frame's origin (the CKM grid's south-west corner): lat,lon[,alt_m].
     #[arg(long, value_parser = parse_origin)]
     origin: Option<OriginConfig>,
-    /// Completion method (nearest, idw, kriging, regression, diffusion).
+    /// Completion method (nearest, idw, kriging, regression, diffusion, trend-kriging).
     #[arg(long, default_value = "diffusion")]
     method: String,
+    /// Surface heights on the CKM grid (.npy, m), for trend-kriging.
+    #[arg(long)]
+    heights: Option<PathBuf>,
+    /// Base station as x_m,y_m,z_m (z in the heights' frame); repeat for each, for trend-kriging.
+    #[arg(long, value_parser = parse_station)]
+    station: Vec<[f64; 3]>,
     /// Trained actor folder; `--actor ""` flies the proportional controller.
     #[arg(long, default_value = "models/sac")]
     actor: PathBuf,
@@ -67,6 +73,14 @@ fn parse_point(text: &str) -> Result<[f64; 2], String> {
     match v[..] {
         [x, y] => Ok([x, y]),
         _ => Err(format!("{text:?}: expected x_m,y_m")),
+    }
+}
+
+pub(crate) fn parse_station(text: &str) -> Result<[f64; 3], String> {
+    let v = parse_numbers(text)?;
+    match v[..] {
+        [x, y, z] => Ok([x, y, z]),
+        _ => Err(format!("{text:?}: expected x_m,y_m,z_m")),
     }
 }
 
@@ -119,6 +133,8 @@ fn config_of(args: &PlanArgs) -> anyhow::Result<PlanConfig> {
                 cols: 64,
                 cell_m: 8.0,
                 method: args.method.clone(),
+                heights: args.heights.clone(),
+                stations_m: args.station.clone(),
                 model: None,
                 samples: 8,
                 seed: 0,

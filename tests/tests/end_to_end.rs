@@ -254,3 +254,76 @@ fn plan_refuses_bad_input_by_name_and_writes_nothing() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn plan_completes_logs_with_the_city_geometry() {
+    let dir = scratch("trend");
+    valid_mission(&dir);
+    // The survey: every fourth free cell of the map `valid_mission` wrote, as a measurement log.
+    let map = ckmfly_trainer::radio::npy::load_rss_npy(&dir.join("ckm.npy"), 8.0).unwrap();
+    let mut csv = String::from("time_s,receiver,x_m,y_m,rss_dbm\n");
+    for (i, v) in map.rss_dbm.iter().enumerate() {
+        if v.is_finite() && i % 4 == 0 {
+            let (r, c) = (i / 16, i % 16);
+            csv += &format!(
+                "{i},0,{},{},{v}\n",
+                c as f64 * 8.0 + 4.0,
+                r as f64 * 8.0 + 4.0
+            );
+        }
+    }
+    std::fs::write(dir.join("survey.csv"), csv).unwrap();
+    let heights = ckmfly_trainer::radio::map::RadioMap {
+        grid: map.grid,
+        rss_dbm: map
+            .rss_dbm
+            .iter()
+            .map(|v| if v.is_finite() { 0.0 } else { 60.0 })
+            .collect(),
+    };
+    ckmfly_trainer::radio::npy::save_rss_npy(&dir.join("heights.npy"), &heights).unwrap();
+    let mission = r#"targets = "targets.csv"
+starts_m = [[12, 12], [116, 116]]
+actor = ""
+
+[origin]
+lat_deg = 48.85
+lon_deg = 2.35
+
+[ckm]
+logs = ["survey.csv"]
+free_from = "ckm.npy"
+method = "trend-kriging"
+heights = "heights.npy"
+stations_m = [[4, 4, 30]]
+"#;
+    let path = dir.join("mission.toml");
+    std::fs::write(&path, mission).unwrap();
+    let planned = plan(&PlanConfig::load(&path).unwrap(), None).unwrap();
+    let built = planned.built.as_ref().unwrap();
+    // The trend+kriging mean on the unobserved free cells is close to the map it sampled.
+    let (mut se, mut n) = (0.0, 0);
+    for ((m, t), k) in built
+        .mean
+        .rss_dbm
+        .iter()
+        .zip(&map.rss_dbm)
+        .zip(&built.k_raw.rss_dbm)
+    {
+        if t.is_finite() && !k.is_finite() {
+            se += ((m - t) as f64).powi(2);
+            n += 1;
+        }
+    }
+    assert!(
+        n > 100 && (se / n as f64).sqrt() < 2.0,
+        "RMSE {}",
+        (se / n as f64).sqrt()
+    );
+    assert_eq!(planned.packages.len(), 2);
+    // Without the stations the method is refused by name.
+    std::fs::write(&path, mission.replace("stations_m = [[4, 4, 30]]\n", "")).unwrap();
+    let err = format!("{:#}", PlanConfig::load(&path).unwrap_err());
+    assert!(err.contains("ckm.stations_m"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -125,6 +125,61 @@ impl LinkGeometry {
     }
 }
 
+impl LinkGeometry {
+    /// Geometry from a surface-height raster on the CKM grid (m, the frame of the stations'
+    /// heights and the flight altitude) and the stations (x, y, z m).
+    pub fn from_heights(
+        heights: &crate::radio::map::RadioMap,
+        stations_m: &[[f64; 3]],
+        altitude_m: f64,
+    ) -> anyhow::Result<Self> {
+        anyhow::ensure!(!stations_m.is_empty(), "no base station given");
+        anyhow::ensure!(
+            heights.rss_dbm.iter().all(|h| h.is_finite()),
+            "the height raster must be finite everywhere"
+        );
+        Ok(LinkGeometry {
+            city: City {
+                rows: heights.grid.rows,
+                cols: heights.grid.cols,
+                cell_m: heights.grid.cell_x_mm() as f64 / 1000.0,
+                heights_m: heights.rss_dbm.clone(),
+                base_stations: stations_m
+                    .iter()
+                    .map(|s| BaseStation {
+                        position_m: [s[0], s[1]],
+                        height_m: s[2],
+                        power_dbm: 0.0,
+                        frequency_ghz: 0.0,
+                    })
+                    .collect(),
+            },
+            altitude_m,
+        })
+    }
+}
+
+/// [`TrendKriging`] bound to one grid's geometry: a [`Completion`] like the others.
+pub struct GeometryTrend {
+    /// The method.
+    pub trend: TrendKriging,
+    /// Features of every cell of the grid it completes.
+    pub links: Vec<CellLink>,
+}
+
+impl Completion for GeometryTrend {
+    fn name(&self) -> &'static str {
+        self.trend.name()
+    }
+    fn complete(&self, sparse: &Sparse<'_>) -> Vec<f32> {
+        if self.links.len() != sparse.observed_dbm.len() {
+            // Another grid: the geometry does not apply.
+            return self.trend.kriging.complete(sparse);
+        }
+        self.trend.complete(sparse, &self.links)
+    }
+}
+
 /// Trend from the geometry plus kriged residuals.
 pub struct TrendKriging {
     /// Kriging of the residuals.

@@ -49,9 +49,17 @@ pub struct CkmSource {
     /// Cell size (m).
     #[serde(default = "default_cell_m")]
     pub cell_m: f64,
-    /// Completion method: nearest, idw, kriging, regression or diffusion.
+    /// Completion method: nearest, idw, kriging, regression, diffusion, or trend-kriging
+    /// (needs `heights` and `stations_m`; no spread, so it plans on its mean).
     #[serde(default = "default_method")]
     pub method: String,
+    /// Surface heights on the CKM grid (`.npy`, m, buildings and terrain; the frame of the
+    /// stations' heights and the flight altitude), for trend-kriging.
+    #[serde(default)]
+    pub heights: Option<PathBuf>,
+    /// Base stations (x, y, z m), for trend-kriging.
+    #[serde(default)]
+    pub stations_m: Vec<[f64; 3]>,
     /// Training folder of the learned methods [default: models/ckm-diffusion or -regression].
     #[serde(default)]
     pub model: Option<PathBuf>,
@@ -264,6 +272,7 @@ impl PlanConfig {
             &mut self.ckm.completed,
             &mut self.ckm.free_from,
             &mut self.ckm.model,
+            &mut self.ckm.heights,
         ]
         .into_iter()
         .flatten()
@@ -306,6 +315,14 @@ impl PlanConfig {
             _ => {}
         }
         completion_method(&c.method).context("ckm.method")?;
+        if c.method == "trend-kriging" && (c.heights.is_none() || c.stations_m.is_empty()) {
+            bail!("ckm.method = trend-kriging needs ckm.heights and ckm.stations_m");
+        }
+        for (k, s) in c.stations_m.iter().enumerate() {
+            if !s.iter().all(|v| v.is_finite()) {
+                bail!("ckm.stations_m[{k}] = {s:?}: not finite");
+            }
+        }
         in_range("ckm.cell_m", c.cell_m, 0.1, 100.0, "m")?;
         if c.free_from.is_none() && (c.rows < 2 || c.cols < 2) {
             bail!("ckm.rows / ckm.cols = {}×{}: at least 2×2", c.rows, c.cols);
@@ -356,7 +373,14 @@ impl PlanConfig {
 
 /// The completion methods by name.
 pub fn completion_method(name: &str) -> anyhow::Result<&'static str> {
-    const NAMES: [&str; 5] = ["nearest", "idw", "kriging", "regression", "diffusion"];
+    const NAMES: [&str; 6] = [
+        "nearest",
+        "idw",
+        "kriging",
+        "regression",
+        "diffusion",
+        "trend-kriging",
+    ];
     NAMES
         .iter()
         .find(|n| **n == name)

@@ -479,6 +479,8 @@ fn run_in(
             cols: truth.grid.cols,
             cell_m: truth.grid.cell_x_mm() as f64 / 1000.0,
             method: settings.method.clone(),
+            heights: None,
+            stations_m: Vec::new(),
             model: settings
                 .model
                 .as_ref()

@@ -23,6 +23,7 @@ use serde::{Deserialize, Serialize};
 use crate::ckm::build::{CkmState, Completer};
 use crate::ckm::complete::{InverseDistance, NearestNeighbour, OrdinaryKriging, Sparse};
 use crate::ckm::diffusion::inference::{CkmNet, Sampler};
+use crate::ckm::trend::{GeometryTrend, LinkGeometry, TrendKriging};
 use crate::export::demo::expand_with_via_points;
 use crate::export::operator::export_files;
 use crate::export::package::{FlightLimits, QualityRange, Route, build_package};
@@ -68,8 +69,20 @@ pub fn completer(
     model: Option<&Path>,
     samples: usize,
     seed: u64,
+    geometry: Option<&LinkGeometry>,
 ) -> anyhow::Result<Completer> {
     Ok(match config::completion_method(method)? {
+        "trend-kriging" => {
+            let geometry = geometry.context(
+                "trend-kriging needs the city's geometry: a surface-height raster and the base stations",
+            )?;
+            Completer::Classical(Box::new(GeometryTrend {
+                trend: TrendKriging {
+                    kriging: OrdinaryKriging { max_points: 600 },
+                },
+                links: geometry.cell_links(),
+            }))
+        }
         "nearest" => Completer::Classical(Box::new(NearestNeighbour)),
         "idw" => Completer::Classical(Box::new(InverseDistance { power: 2.0 })),
         "kriging" => Completer::Classical(Box::new(OrdinaryKriging { max_points: 600 })),
@@ -213,7 +226,10 @@ pub struct Planned {
     pub summary: PlanSummary,
 }
 
-fn planning_ckm(source: &CkmSource) -> anyhow::Result<(RadioMap, Option<BuiltCkm>, String)> {
+fn planning_ckm(
+    source: &CkmSource,
+    altitude_m: f64,
+) -> anyhow::Result<(RadioMap, Option<BuiltCkm>, String)> {
     if let Some(path) = &source.completed {
         let map = load_rss_npy(path, source.cell_m).context("ckm.completed")?;
         return Ok((map, None, path.display().to_string()));
@@ -232,11 +248,31 @@ fn planning_ckm(source: &CkmSource) -> anyhow::Result<(RadioMap, Option<BuiltCkm
             )
         }
     };
+    let geometry = match &source.heights {
+        Some(path) => {
+            let heights = load_rss_npy(path, source.cell_m).context("ckm.heights")?;
+            anyhow::ensure!(
+                heights.grid == grid,
+                "ckm.heights: {} is a {}×{} raster, the CKM grid is {}×{}",
+                path.display(),
+                heights.grid.rows,
+                heights.grid.cols,
+                grid.rows,
+                grid.cols
+            );
+            Some(
+                LinkGeometry::from_heights(&heights, &source.stations_m, altitude_m)
+                    .context("ckm.heights / ckm.stations_m")?,
+            )
+        }
+        None => None,
+    };
     let completer = completer(
         &source.method,
         source.model.as_deref(),
         source.samples,
         source.seed,
+        geometry.as_ref(),
     )
     .context("ckm.method")?;
     let built = build_from_logs(&source.logs, grid, &free, &completer, source.z)?;
@@ -285,7 +321,7 @@ fn check_point(map: &RadioMap, what: &str, p: [f64; 2]) -> anyhow::Result<()> {
 pub fn plan(config: &PlanConfig, actor: Option<&OwnedActor>) -> anyhow::Result<Planned> {
     config.validate()?;
     let targets = crate::route::targets::read_targets(&config.targets).context("targets")?;
-    let (map, built, label) = planning_ckm(&config.ckm)?;
+    let (map, built, label) = planning_ckm(&config.ckm, config.limits.altitude_m)?;
     for (k, s) in config.starts_m.iter().enumerate() {
         check_point(&map, &format!("starts_m[{k}]"), *s)?;
     }
