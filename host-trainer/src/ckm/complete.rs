@@ -351,14 +351,50 @@ mod kriging_tests {
     }
 
     #[test]
-    fn variogram_fit_recovers_an_exponential_model() {
-        // Points sampled from the model's own semivariogram shape: check the fit is close.
-        let v = Variogram {
+    fn variogram_fit_recovers_the_model_a_gaussian_field_was_drawn_from() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        // The oracle: fields drawn from a known covariance (exponential, sill 9 dB², range 4
+        // cells, nugget 1 dB²) by a Cholesky factor on a 20 × 20 grid; the fit sees only the
+        // samples. Averaged over 12 fields, as one field's empirical variogram is noisy.
+        let truth = Variogram {
             nugget: 1.0,
             sill: 9.0,
-            range: 6.0,
+            range: 4.0,
         };
-        assert!((v.gamma(6.0) - (1.0 + 9.0 * (1.0 - (-1.0f64).exp()))).abs() < 1e-12);
-        assert_eq!(v.gamma(0.0), 0.0);
+        let n_side = 20usize;
+        let n = n_side * n_side;
+        let cell = |i: usize| ((i / n_side) as f64, (i % n_side) as f64);
+        let covariance = nalgebra::DMatrix::<f64>::from_fn(n, n, |i, j| {
+            let (a, b) = (cell(i), cell(j));
+            let h = ((a.0 - b.0).powi(2) + (a.1 - b.1).powi(2)).sqrt();
+            truth.sill * (-h / truth.range).exp() + if i == j { truth.nugget } else { 0.0 }
+        });
+        let factor = covariance.cholesky().expect("positive definite").l();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let max_lag = 0.5 * ((2 * n_side * n_side) as f64).sqrt();
+        let fields = 12;
+        let (mut nugget, mut sill, mut range) = (0.0, 0.0, 0.0);
+        for _ in 0..fields {
+            let z = nalgebra::DVector::<f64>::from_fn(n, |_, _| StandardNormal.sample(&mut rng));
+            let field = &factor * z;
+            let points: Vec<(f64, f64, f64)> =
+                (0..n).map(|i| (cell(i).0, cell(i).1, field[i])).collect();
+            let fit = Variogram::fit(&points, max_lag);
+            nugget += fit.nugget / fields as f64;
+            sill += fit.sill / fields as f64;
+            range += fit.range / fields as f64;
+        }
+        // Tolerances for the mean of 12 fits on a 20 × 20 window: one field's fit varies widely
+        // (range 1.4–14 cells, sill 3–17 dB² on these seeds), and a window five ranges wide
+        // under-estimates the sill (the field's own mean is removed), so the sill and range are
+        // checked within 35 %, the nugget within 1 dB² (measured: 8.0, 4.7, 1.2).
+        assert!((sill - truth.sill).abs() < 0.35 * truth.sill, "sill {sill}");
+        assert!(
+            (range - truth.range).abs() < 0.35 * truth.range,
+            "range {range}"
+        );
+        assert!((nugget - truth.nugget).abs() < 1.0, "nugget {nugget}");
+        assert_eq!(truth.gamma(0.0), 0.0);
     }
 }
