@@ -229,51 +229,77 @@ impl CkmNet {
             [b, 1, h, w],
         );
         let known = self.tensor(sparse_norm.to_vec().repeat(b), [b, 1, h, w]);
-        let ab = &self.schedule.alpha_bar;
-        let steps: Vec<usize> = match sampler {
-            Sampler::Ddim(n) => self.schedule.ddim_timesteps(n),
-            Sampler::Ddpm => (0..ab.len()).rev().collect(),
-        };
-        let mut x = noise(&mut rng);
-        for (i, &t) in steps.iter().enumerate() {
-            let (sa, sb) = (ab[t].sqrt() as f32, (1.0 - ab[t]).sqrt() as f32);
-            // Re-impose the measurements at the current noise level.
-            let noisy_known = known.clone() * sa + noise(&mut rng) * sb;
-            x = noisy_known * mask.clone() + x * (mask.clone().neg() + 1.0);
-            let t_in = Tensor::<1>::from_floats(vec![t as f32; b].as_slice(), &self.device);
-            let pred = self
-                .net
-                .forward(Tensor::cat(vec![x.clone(), cond.clone()], 1), t_in);
-            let x0 = match self.objective {
-                Objective::VDiffusion => x.clone() * sa - pred * sb,
-                _ => (x.clone() - pred * sb) / sa,
-            }
-            .clamp(-4.0, 4.0);
-            // ε consistent with the clamped x̂₀, so both samplers move towards it.
-            let eps = (x.clone() - x0.clone() * sa) / sb;
-            x = match sampler {
-                Sampler::Ddim(_) => {
-                    let prev = steps.get(i + 1).map_or(1.0, |&p| ab[p]);
-                    x0 * (prev.sqrt() as f32) + eps * ((1.0 - prev).sqrt() as f32)
-                }
-                Sampler::Ddpm => {
-                    let beta = self.schedule.beta[t];
-                    let prev = if t > 0 { ab[t - 1] } else { 1.0 };
-                    // Posterior mean of q(x_{t−1} | x_t, x̂_0) and its variance β̃_t.
-                    let c0 = (prev.sqrt() * beta / (1.0 - ab[t])) as f32;
-                    let ct = ((1.0 - beta).sqrt() * (1.0 - prev) / (1.0 - ab[t])) as f32;
-                    let var = (beta * (1.0 - prev) / (1.0 - ab[t])).max(0.0);
-                    let mean = x0 * c0 + x * ct;
-                    if t > 0 {
-                        mean + noise(&mut rng) * (var.sqrt() as f32)
-                    } else {
-                        mean
-                    }
-                }
-            };
-        }
-        known * mask.clone() + x * (mask.neg() + 1.0)
+        let net = &self.net;
+        let device = &self.device;
+        reverse_process(
+            &self.schedule,
+            self.objective,
+            sampler,
+            known,
+            mask,
+            |x, t| {
+                let t_in = Tensor::<1>::from_floats(vec![t as f32; b].as_slice(), device);
+                net.forward(Tensor::cat(vec![x, cond.clone()], 1), t_in)
+            },
+            || noise(&mut rng),
+        )
     }
+}
+
+/// The reverse process of the diffusion samplers over any network `predict(x_t, t)` (ε or v by
+/// `objective`): measurements re-imposed at the current noise level at every step and clean at
+/// the end, x̂₀ clamped to ±4, DDIM (η = 0) or ancestral DDPM. `noise` draws standard normal
+/// tensors of x's shape: once for x_T, once per step for the measurements, once per DDPM step.
+pub fn reverse_process(
+    schedule: &Schedule,
+    objective: Objective,
+    sampler: Sampler,
+    known: Tensor<4>,
+    mask: Tensor<4>,
+    mut predict: impl FnMut(Tensor<4>, usize) -> Tensor<4>,
+    mut noise: impl FnMut() -> Tensor<4>,
+) -> Tensor<4> {
+    let ab = &schedule.alpha_bar;
+    let steps: Vec<usize> = match sampler {
+        Sampler::Ddim(n) => schedule.ddim_timesteps(n),
+        Sampler::Ddpm => (0..ab.len()).rev().collect(),
+    };
+    let mut x = noise();
+    for (i, &t) in steps.iter().enumerate() {
+        let (sa, sb) = (ab[t].sqrt() as f32, (1.0 - ab[t]).sqrt() as f32);
+        // Re-impose the measurements at the current noise level.
+        let noisy_known = known.clone() * sa + noise() * sb;
+        x = noisy_known * mask.clone() + x * (mask.clone().neg() + 1.0);
+        let pred = predict(x.clone(), t);
+        let x0 = match objective {
+            Objective::VDiffusion => x.clone() * sa - pred * sb,
+            _ => (x.clone() - pred * sb) / sa,
+        }
+        .clamp(-4.0, 4.0);
+        // ε consistent with the clamped x̂₀, so both samplers move towards it.
+        let eps = (x.clone() - x0.clone() * sa) / sb;
+        x = match sampler {
+            Sampler::Ddim(_) => {
+                let prev = steps.get(i + 1).map_or(1.0, |&p| ab[p]);
+                x0 * (prev.sqrt() as f32) + eps * ((1.0 - prev).sqrt() as f32)
+            }
+            Sampler::Ddpm => {
+                let beta = schedule.beta[t];
+                let prev = if t > 0 { ab[t - 1] } else { 1.0 };
+                // Posterior mean of q(x_{t−1} | x_t, x̂_0) and its variance β̃_t.
+                let c0 = (prev.sqrt() * beta / (1.0 - ab[t])) as f32;
+                let ct = ((1.0 - beta).sqrt() * (1.0 - prev) / (1.0 - ab[t])) as f32;
+                let var = (beta * (1.0 - prev) / (1.0 - ab[t])).max(0.0);
+                let mean = x0 * c0 + x * ct;
+                if t > 0 {
+                    mean + noise() * (var.sqrt() as f32)
+                } else {
+                    mean
+                }
+            }
+        };
+    }
+    known * mask.clone() + x * (mask.neg() + 1.0)
 }
 
 /// Regression kriging: the regression UNet gives the trend, ordinary kriging interpolates its
@@ -340,6 +366,127 @@ impl Completion for LearnedCompletion {
         match self.net.complete(sparse, self.sampler, self.samples, 7) {
             Ok(done) => done.mean_dbm,
             Err(_) => vec![f32::NAN; sparse.rows * sparse.cols],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The oracle: data x₀ ~ N(μ, s²) per cell, whose exact ε-predictor is known,
+    /// E[ε | x_t] = √(1−ᾱ)·(x_t − √ᾱ·μ) / (ᾱ·s² + 1 − ᾱ). Both samplers driven by it must
+    /// return draws from N(μ, s²), and with half the cells measured the measured cells must come
+    /// back exact while the others keep the prior (the cells are independent).
+    fn sample_with_exact_predictor(
+        sampler: Sampler,
+        objective: Objective,
+    ) -> (Vec<f32>, Vec<bool>) {
+        let (mu, s) = (0.5f64, 0.3f64);
+        let schedule = Schedule::default();
+        let device = Device::flex();
+        let n = 64 * 64;
+        let tensor =
+            |v: Vec<f32>| Tensor::<4>::from_data(TensorData::new(v, [1, 1, 64, 64]), &device);
+        let observed: Vec<bool> = (0..n).map(|i| i % 2 == 0).collect();
+        let known = tensor(vec![-1.0; n]);
+        let mask = tensor(observed.iter().map(|&o| f32::from(u8::from(o))).collect());
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let ab = schedule.alpha_bar.clone();
+        let x = reverse_process(
+            &schedule,
+            objective,
+            sampler,
+            known,
+            mask,
+            |x, t| {
+                let a = ab[t];
+                let eps = (x.clone() - (a.sqrt() * mu) as f32)
+                    * ((1.0 - a).sqrt() / (a * s * s + 1.0 - a)) as f32;
+                match objective {
+                    // v = √ᾱ·ε − √(1−ᾱ)·x₀ with x₀ = (x − √(1−ᾱ)·ε)/√ᾱ.
+                    Objective::VDiffusion => {
+                        let x0 = (x - eps.clone() * (1.0 - a).sqrt() as f32) / a.sqrt() as f32;
+                        eps * a.sqrt() as f32 - x0 * (1.0 - a).sqrt() as f32
+                    }
+                    _ => eps,
+                }
+            },
+            || {
+                let v: Vec<f32> = (0..n).map(|_| StandardNormal.sample(&mut rng)).collect();
+                tensor(v)
+            },
+        );
+        (x.into_data().try_into_vec::<f32>().unwrap(), observed)
+    }
+
+    fn moments(values: &[f32]) -> (f64, f64) {
+        let n = values.len() as f64;
+        let mean = values.iter().map(|&v| v as f64).sum::<f64>() / n;
+        let var = values
+            .iter()
+            .map(|&v| (v as f64 - mean).powi(2))
+            .sum::<f64>()
+            / (n - 1.0);
+        (mean, var.sqrt())
+    }
+
+    /// DDIM (η = 0) with the exact predictor, in closed form: each step maps x_t − √ᾱ·μ
+    /// linearly, by k = (√(ᾱ'ᾱ)·s² + √((1−ᾱ')(1−ᾱ))) / (ᾱ·s² + 1 − ᾱ), from x_T ~ N(0, 1).
+    /// By Cauchy–Schwarz k² ≤ (ᾱ'·s² + 1 − ᾱ') / (ᾱ·s² + 1 − ᾱ): coarse steps shrink the spread.
+    fn ddim_closed_form(steps: usize, mu: f64, s: f64) -> (f64, f64) {
+        let schedule = Schedule::default();
+        let ab = &schedule.alpha_bar;
+        let t_steps = schedule.ddim_timesteps(steps);
+        let (mut mean, mut var) = (0.0, 1.0);
+        for (i, &t) in t_steps.iter().enumerate() {
+            let a = ab[t];
+            let a_prev = t_steps.get(i + 1).map_or(1.0, |&p| ab[p]);
+            let k = ((a_prev * a).sqrt() * s * s + ((1.0 - a_prev) * (1.0 - a)).sqrt())
+                / (a * s * s + 1.0 - a);
+            mean = a_prev.sqrt() * mu + (mean - a.sqrt() * mu) * k;
+            var *= k * k;
+        }
+        (mean, var.sqrt())
+    }
+
+    #[test]
+    fn both_samplers_match_their_closed_form_on_a_known_gaussian_posterior() {
+        // DDPM over all 1,000 steps draws from the posterior itself.
+        let (x, observed) = sample_with_exact_predictor(Sampler::Ddpm, Objective::Diffusion);
+        let free = |x: &[f32]| -> Vec<f32> {
+            x.iter()
+                .zip(&observed)
+                .filter(|(_, o)| !**o)
+                .map(|(v, _)| *v)
+                .collect()
+        };
+        assert!(
+            x.iter().zip(&observed).all(|(&v, &o)| !o || v == -1.0),
+            "measured cells exact"
+        );
+        // 2,048 independent draws: the mean's standard error is 0.3/√2048 = 0.0066, the
+        // std's about 1.6 %.
+        let (mean, std) = moments(&free(&x));
+        assert!(
+            (mean - 0.5).abs() < 0.02 && (std - 0.3).abs() < 0.015,
+            "DDPM: {mean} ± {std}"
+        );
+        // DDIM-20 (ε and v): the sampler equals its closed form, which is 20 % narrower than the
+        // posterior: DDIM's coarse steps under-disperse, the spread calibration compensates.
+        let (want_mean, want_std) = ddim_closed_form(20, 0.5, 0.3);
+        assert!(
+            (want_std / 0.3 - 0.795).abs() < 0.005,
+            "closed form {want_std}"
+        );
+        for objective in [Objective::Diffusion, Objective::VDiffusion] {
+            let (x, _) = sample_with_exact_predictor(Sampler::Ddim(20), objective);
+            assert!(x.iter().zip(&observed).all(|(&v, &o)| !o || v == -1.0));
+            let (mean, std) = moments(&free(&x));
+            assert!(
+                (mean - want_mean).abs() < 0.02 && (std / want_std - 1.0).abs() < 0.05,
+                "DDIM-20 {objective:?}: {mean} ± {std}, closed form {want_mean} ± {want_std}"
+            );
         }
     }
 }
