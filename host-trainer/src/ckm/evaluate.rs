@@ -453,3 +453,51 @@ mod tests {
         assert!((c.error_spread_correlation - r).abs() < 1e-12);
     }
 }
+
+#[cfg(test)]
+mod calibration_tests {
+    use super::*;
+    use ckmfly_shared::grid::GridSpec;
+    use rand::Rng;
+    use rand_distr::{Distribution, StandardNormal};
+
+    /// The oracle: a truth drawn as mean + spread·N(0, 1) per cell, spreads varying over the
+    /// map. A calibrated bound at z = 1.645 must cover 95 % of cells, the RMS spread must equal
+    /// the RMSE, and |error| must correlate with the spread as for a half-normal scale
+    /// family; observed and no-fly cells are not scored.
+    #[test]
+    fn scores_match_a_known_gaussian_error_model() {
+        let n = 64 * 64;
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mean: Vec<f32> = (0..n).map(|i| -80.0 + (i % 64) as f32 * 0.2).collect();
+        let spread: Vec<f32> = (0..n).map(|_| rng.random_range(0.5..6.0)).collect();
+        let mut truth: Vec<f32> = mean
+            .iter()
+            .zip(&spread)
+            .map(|(m, s)| {
+                let z: f64 = StandardNormal.sample(&mut rng);
+                m + s * z as f32
+            })
+            .collect();
+        truth[0] = f32::NAN; // a no-fly cell
+        let observed: Vec<f32> = (0..n)
+            .map(|i| if i % 10 == 1 { truth[i] } else { f32::NAN })
+            .collect();
+        let truth = RadioMap {
+            grid: GridSpec::square_cells(0, 0, 64, 64, 8_000),
+            rss_dbm: truth,
+        };
+        let c = calibration(&mean, &spread, &truth, &observed, 1.645);
+        assert_eq!(c.cells, n - 1 - (n + 8) / 10);
+        // 3,686 cells: the coverage's standard error is √(0.95·0.05/3686) = 0.0036.
+        assert!((c.lower_bound_coverage - 0.95).abs() < 0.012, "{c:?}");
+        assert!((c.rms_spread_db / c.rmse_db - 1.0).abs() < 0.05, "{c:?}");
+        // corr(σ|Z|, σ) = E|Z|·sd(σ) / √(E[σ²] − (2/π)·E[σ]²); σ ~ U(0.5, 6): 0.7979 · 1.5877 /
+        // √(13.083 − 6.724) = 0.502.
+        assert!((c.error_spread_correlation - 0.502).abs() < 0.04, "{c:?}");
+        // A spread half as large covers what N(0,1) puts below 0.82: 79 %.
+        let narrow: Vec<f32> = spread.iter().map(|s| s * 0.5).collect();
+        let c = calibration(&mean, &narrow, &truth, &observed, 1.645);
+        assert!((c.lower_bound_coverage - 0.794).abs() < 0.02, "{c:?}");
+    }
+}
