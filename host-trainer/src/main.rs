@@ -301,8 +301,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 coverages.iter().all(|c| *c > 0.0 && *c < 1.0),
                 "--coverages must lie in (0, 1)"
             );
-            let net = CkmNet::load(&model)?;
-            let fit = fit_spread_scale(&net, maps, samples, &coverages)?;
+            let net = CkmNet::load_uncalibrated(&model)?;
+            let mut fit = fit_spread_scale(&net, maps, samples, &coverages)?;
+            fit.weights_crc64 = Some(ckmfly_trainer::ckm::diffusion::inference::weights_crc64(
+                &model.join("model.safetensors"),
+            )?);
             write_atomic(
                 &model.join(CALIBRATION_FILE),
                 serde_json::to_string_pretty(&fit)?.as_bytes(),
@@ -540,6 +543,7 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
         args.seed,
         geometry.as_ref(),
     )?;
+    completer.check_cell_m(args.cell_m)?;
     let done = completer.complete(&Sparse {
         rows: rows as usize,
         cols: cols as usize,

@@ -141,3 +141,56 @@ fn the_geometry_trend_beats_kriging_on_real_geometry_along_flights() {
         "trend+kriging {with_trend:.2} dB, kriging {plain:.2} dB"
     );
 }
+
+/// The shipped calibration names the weights it was fitted for; other weights are refused.
+#[test]
+fn a_calibration_of_other_weights_is_refused() {
+    let dir = std::env::temp_dir().join(format!("ckmfly-calib-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    for file in ["config.json", "model.safetensors", CALIBRATION_FILE] {
+        std::fs::copy(model("ckm-diffusion").join(file), dir.join(file)).unwrap();
+    }
+    let shipped: SpreadCalibration =
+        serde_json::from_slice(&std::fs::read(dir.join(CALIBRATION_FILE)).unwrap()).unwrap();
+    assert!(
+        shipped.weights_crc64.is_some(),
+        "the shipped calibration names its weights"
+    );
+    if let Err(e) = CkmNet::load(&dir) {
+        panic!("{e:#}");
+    }
+    let other = SpreadCalibration {
+        weights_crc64: shipped.weights_crc64.map(|c| c ^ 1),
+        ..shipped
+    };
+    std::fs::write(
+        dir.join(CALIBRATION_FILE),
+        serde_json::to_vec(&other).unwrap(),
+    )
+    .unwrap();
+    let err = format!("{:#}", CkmNet::load(&dir).err().unwrap());
+    assert!(
+        err.contains("calibrate-ckm") && err.contains("CRC-64"),
+        "{err}"
+    );
+    // What calibrate-ckm loads to fit a new one.
+    let net = CkmNet::load_uncalibrated(&dir).unwrap();
+    assert_eq!(net.spread_scale, 1.0);
+    // The network knows the grid it was trained on and refuses another.
+    assert_eq!(net.trained_grid, (64, 64, 8.0));
+    let (observed, fill) = (vec![f32::NAN; 32 * 32], vec![true; 32 * 32]);
+    let small = ckmfly_trainer::ckm::complete::Sparse {
+        rows: 32,
+        cols: 32,
+        observed_dbm: &observed,
+        fill: &fill,
+    };
+    let err = format!(
+        "{:#}",
+        net.complete(&small, Sampler::Ddim(2), 1, 0).err().unwrap()
+    );
+    assert!(err.contains("trained on 64×64"), "{err}");
+    assert!(net.check_cell_m(25.0).is_err() && net.check_cell_m(8.0).is_ok());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -186,6 +186,14 @@ pub enum Completer {
 }
 
 impl Completer {
+    /// Refuses a learned model on a grid whose cells differ from its training maps'.
+    pub fn check_cell_m(&self, cell_m: f64) -> anyhow::Result<()> {
+        match self {
+            Completer::Classical(_) => Ok(()),
+            Completer::Learned { net, .. } => net.check_cell_m(cell_m),
+        }
+    }
+
     /// Completes `sparse`.
     pub fn complete(&self, sparse: &Sparse<'_>) -> anyhow::Result<Completed> {
         match self {

@@ -229,6 +229,7 @@ pub fn fit_spread_scale(
         rmse_db: (err2 / cells as f64).sqrt(),
         rms_spread_db: (spread2 / cells as f64).sqrt(),
         cells,
+        weights_crc64: None,
     })
 }
 

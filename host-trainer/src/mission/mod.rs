@@ -275,6 +275,9 @@ fn planning_ckm(
         geometry.as_ref(),
     )
     .context("ckm.method")?;
+    completer
+        .check_cell_m(source.cell_m)
+        .context("ckm.cell_m")?;
     let built = build_from_logs(&source.logs, grid, &free, &completer, source.z)?;
     let (map, label) = if source.z > 0.0 {
         (

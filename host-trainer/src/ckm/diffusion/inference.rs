@@ -48,6 +48,16 @@ pub struct SpreadCalibration {
     pub rms_spread_db: f64,
     /// Cells pooled.
     pub cells: usize,
+    /// CRC-64/ECMA-182 of the `model.safetensors` the scale was fitted for; loading refuses a
+    /// calibration of other weights (files written before this field carry none).
+    #[serde(default)]
+    pub weights_crc64: Option<u64>,
+}
+
+/// CRC-64/ECMA-182 of a weights file, as [`SpreadCalibration::weights_crc64`] records it.
+pub fn weights_crc64(path: &Path) -> anyhow::Result<u64> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(crc::Crc::<u64>::new(&crc::CRC_64_ECMA_182).checksum(&bytes))
 }
 
 /// A trained network ready for inference (CPU, no autodiff).
@@ -59,6 +69,8 @@ pub struct CkmNet {
     pub spread_scale: f32,
     schedule: Schedule,
     device: Device,
+    /// Grid (rows, cols) and cell size (m) of the training maps.
+    pub trained_grid: (usize, usize, f64),
 }
 
 /// Dense map with its per-cell spread (dB; zero for deterministic methods and observed cells).
@@ -81,8 +93,21 @@ impl Completed {
 }
 
 impl CkmNet {
-    /// Loads `config.json` and `model.safetensors` from a training folder.
+    /// Loads `config.json` and `model.safetensors` from a training folder, without its
+    /// calibration (spread scale 1): what `calibrate-ckm` fits a new calibration on.
+    pub fn load_uncalibrated(dir: &Path) -> anyhow::Result<Self> {
+        let mut net = Self::load_with(dir, false)?;
+        net.spread_scale = 1.0;
+        Ok(net)
+    }
+
+    /// Loads `config.json` and `model.safetensors` from a training folder, with the spread
+    /// scale of `calibration.json` beside them when there is one.
     pub fn load(dir: &Path) -> anyhow::Result<Self> {
+        Self::load_with(dir, true)
+    }
+
+    fn load_with(dir: &Path, calibrated: bool) -> anyhow::Result<Self> {
         let config = TrainingConfig::load(dir.join("config.json")).map_err(|e| {
             anyhow::anyhow!(
                 "reading {}: {e} (train with `ckmfly train-ckm`)",
@@ -93,7 +118,7 @@ impl CkmNet {
         let net = load_weights(&config.model, &dir.join("model.safetensors"), &device)
             .with_context(|| format!("model in {}", dir.display()))?;
         let calibration_path = dir.join(CALIBRATION_FILE);
-        let spread_scale = if calibration_path.exists() {
+        let spread_scale = if calibrated && calibration_path.exists() {
             let calibration: SpreadCalibration = serde_json::from_slice(
                 &std::fs::read(&calibration_path)
                     .with_context(|| format!("reading {}", calibration_path.display()))?,
@@ -104,6 +129,16 @@ impl CkmNet {
                 "{}: spread_scale must be a positive number",
                 calibration_path.display()
             );
+            if let Some(want) = calibration.weights_crc64 {
+                let got = weights_crc64(&dir.join("model.safetensors"))?;
+                anyhow::ensure!(
+                    got == want,
+                    "{} was fitted for weights with CRC-64 {want:016x}, model.safetensors has \
+                     {got:016x}: run `ckmfly calibrate-ckm --model {}` again",
+                    calibration_path.display(),
+                    dir.display()
+                );
+            }
             calibration.spread_scale
         } else {
             1.0
@@ -114,6 +149,7 @@ impl CkmNet {
             spread_scale,
             schedule: Schedule::default(),
             device,
+            trained_grid: (config.grid_rows, config.grid_cols, config.cell_m),
         })
     }
 
@@ -121,14 +157,26 @@ impl CkmNet {
         Tensor::from_data(TensorData::new(values, shape), &self.device)
     }
 
-    /// Grid side check shared by both entry points: the UNet halves the grid three times.
-    fn grid_of(sparse: &Sparse<'_>) -> anyhow::Result<(usize, usize)> {
+    /// Grid check shared by both entry points: the grid the network was trained on.
+    fn grid_of(&self, sparse: &Sparse<'_>) -> anyhow::Result<(usize, usize)> {
         let (h, w) = (sparse.rows, sparse.cols);
+        let (rows, cols, _) = self.trained_grid;
         anyhow::ensure!(
-            h % 8 == 0 && w % 8 == 0,
-            "grid {h}×{w}: both sides must be multiples of 8"
+            (h, w) == (rows, cols),
+            "grid {h}×{w}: this network was trained on {rows}×{cols} maps"
         );
         Ok((h, w))
+    }
+
+    /// Refuses a grid of another cell size than the training maps' (the network's filters are
+    /// in cells, its physics in metres).
+    pub fn check_cell_m(&self, cell_m: f64) -> anyhow::Result<()> {
+        let trained = self.trained_grid.2;
+        anyhow::ensure!(
+            (cell_m - trained).abs() < 1e-6,
+            "cells of {cell_m} m: this network was trained on {trained} m cells"
+        );
+        Ok(())
     }
 
     /// A network output tensor as dBm values.
@@ -147,7 +195,7 @@ impl CkmNet {
             "regression_output_dbm needs a regression model, this is {:?}",
             self.objective
         );
-        let (h, w) = Self::grid_of(sparse)?;
+        let (h, w) = self.grid_of(sparse)?;
         let observed: Vec<bool> = sparse.observed_dbm.iter().map(|v| v.is_finite()).collect();
         let cond = self.tensor(
             condition(sparse.observed_dbm, &observed, sparse.fill),
@@ -168,7 +216,7 @@ impl CkmNet {
         samples: usize,
         seed: u64,
     ) -> anyhow::Result<Completed> {
-        let (h, w) = Self::grid_of(sparse)?;
+        let (h, w) = self.grid_of(sparse)?;
         let observed: Vec<bool> = sparse.observed_dbm.iter().map(|v| v.is_finite()).collect();
         // `b` draws of every cell, draw-major, in dBm.
         let (draws_dbm, b) = match self.objective {

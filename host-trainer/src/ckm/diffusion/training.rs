@@ -64,6 +64,16 @@ pub struct TrainingConfig {
     /// Training folder whose weights initialised this run (None: random initialisation).
     #[config(default = "None")]
     pub init_from: Option<String>,
+    /// Grid rows of the training maps (the procedural cities'); inference on another grid is
+    /// refused.
+    #[config(default = 64)]
+    pub grid_rows: usize,
+    /// Grid columns of the training maps.
+    #[config(default = 64)]
+    pub grid_cols: usize,
+    /// Cell size of the training maps (m).
+    #[config(default = 8.0)]
+    pub cell_m: f64,
     /// Network.
     pub model: UnetConfig,
 }
