@@ -9,6 +9,7 @@
 //! - [`report`], figures.
 
 pub mod ckm;
+pub mod device;
 pub mod export;
 pub mod mission;
 pub mod radio;

@@ -94,6 +94,9 @@ enum Cmd {
         /// Learning rate at the last step as a fraction of --lr (cosine decay in between).
         #[arg(long, default_value_t = 1.0)]
         final_lr_fraction: f64,
+        /// Compute device (gpu needs a build with `--features gpu`).
+        #[arg(long, value_enum, default_value_t = ckmfly_trainer::device::ComputeDevice::Cpu)]
+        device: ckmfly_trainer::device::ComputeDevice,
     },
     /// Folds measurement logs into a time-accumulated CKM (state kept between runs) and
     /// completes it: writes k_raw, mean, std and lower-bound grids as float32 `.npy` (NaN =
@@ -213,9 +216,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             resume,
             init_from,
             final_lr_fraction,
+            device,
         } => {
             use ckmfly_trainer::ckm::diffusion::model::UnetConfig;
-            use ckmfly_trainer::ckm::diffusion::training::{Objective, TrainingConfig, train};
+            use ckmfly_trainer::ckm::diffusion::training::{Objective, TrainingConfig, train_on};
             anyhow::ensure!(
                 steps > 0 && batch > 0 && train_maps > 0 && width >= 4,
                 "--steps, --batch, --train-maps must be ≥ 1 and --width ≥ 4"
@@ -247,7 +251,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
             );
             let mut smoothed = None::<f64>;
-            let log = train(&config, &out, resume, |step, loss| {
+            let log = train_on(&config, &out, resume, device.device()?, |step, loss| {
                 let s = smoothed.map_or(loss, |s| 0.98 * s + 0.02 * loss);
                 smoothed = Some(s);
                 bar.set_position(step as u64);

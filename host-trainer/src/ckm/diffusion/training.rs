@@ -204,11 +204,23 @@ pub fn training_maps(count: usize) -> Vec<RadioMap> {
     (0..count as u64).map(procedural_map).collect()
 }
 
-/// Trains (or resumes) into `out`. `on_step(step, loss)` reports progress.
+/// Trains (or resumes) into `out` on the CPU. `on_step(step, loss)` reports progress.
 pub fn train(
     config: &TrainingConfig,
     out: &Path,
     resume: bool,
+    on_step: impl FnMut(usize, f64),
+) -> anyhow::Result<TrainingLog> {
+    train_on(config, out, resume, Device::flex(), on_step)
+}
+
+/// [`train`] on `device` (the CPU's `Device::flex()`, or a GPU with the `gpu` feature, see
+/// [`crate::device::ComputeDevice`]).
+pub fn train_on(
+    config: &TrainingConfig,
+    out: &Path,
+    resume: bool,
+    device: Device,
     mut on_step: impl FnMut(usize, f64),
 ) -> anyhow::Result<TrainingLog> {
     if config.train_maps as u64 > VALIDATION_SEED_BASE {
@@ -218,7 +230,7 @@ pub fn train(
         );
     }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let device = Device::flex().autodiff();
+    let device = device.autodiff();
     let weights = out.join("model.safetensors");
     let log_path = out.join("training.json");
     // A resumed run keeps the provenance of its first session.
