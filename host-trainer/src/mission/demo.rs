@@ -32,7 +32,7 @@ use crate::mission::{Planned, plan};
 use crate::radio::city::{City, CityConfig};
 use crate::radio::map::{RadioConfig, RadioMap};
 use crate::radio::npy::save_rss_npy;
-use crate::report::plan_eval::load_actor;
+use crate::report::plan_eval::{Interval, interval, load_actor};
 use crate::route::gat::data::largest_clear_region;
 use crate::route::graph::fly_grid;
 
@@ -91,36 +91,6 @@ pub struct DemoSettings {
     pub quiet: bool,
 }
 
-/// Mean with a normal 95 % half-width.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct MeanCi {
-    /// Mean.
-    pub mean: f64,
-    /// 1.96 · s / √n.
-    pub ci95: f64,
-}
-
-fn mean_ci(values: &[f64]) -> MeanCi {
-    let v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
-    let n = v.len() as f64;
-    if v.is_empty() {
-        return MeanCi {
-            mean: f64::NAN,
-            ci95: f64::NAN,
-        };
-    }
-    let mean = v.iter().sum::<f64>() / n;
-    let var = if v.len() > 1 {
-        v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)
-    } else {
-        0.0
-    };
-    MeanCi {
-        mean,
-        ci95: 1.96 * (var / n).sqrt(),
-    }
-}
-
 /// One plan flown over every seed and level.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DemoRow {
@@ -133,13 +103,13 @@ pub struct DemoRow {
     /// Wilson 95 % interval of the completion rate.
     pub completed_ci95: (f64, f64),
     /// Total flown length (m).
-    pub distance_m: MeanCi,
+    pub distance_m: Interval,
     /// Lowest true RSS of the mission (dBm).
-    pub min_rss_dbm: MeanCi,
+    pub min_rss_dbm: Interval,
     /// Time-weighted fraction below q_min.
-    pub outage_fraction: MeanCi,
+    pub outage_fraction: Interval,
     /// Longest UAV flight (s).
-    pub mission_time_s: MeanCi,
+    pub mission_time_s: Interval,
     /// Geofence exits + no-fly entries over all runs.
     pub safety_events: u32,
 }
@@ -289,7 +259,7 @@ fn campaign(
         .position(|&(level, seed)| level == 1.0 && seed == 0)
         .unwrap_or(0);
     let completed = missions.iter().filter(|m| m.completed).count();
-    let pick = |f: fn(&Mission) -> f64| mean_ci(&missions.iter().map(f).collect::<Vec<_>>());
+    let pick = |f: fn(&Mission) -> f64| interval(&missions.iter().map(f).collect::<Vec<_>>());
     let row = DemoRow {
         name: name.into(),
         missions: missions.len(),

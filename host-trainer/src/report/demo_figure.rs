@@ -3,12 +3,11 @@
 
 use std::path::Path;
 
-use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use crate::mission::Planned;
 use crate::radio::map::RadioMap;
-use crate::report::figure::{Panel, colour, draw};
+use crate::report::figure::{Chart, Panel, background, draw, finite_range};
 
 fn err(e: impl std::fmt::Display) -> anyhow::Error {
     anyhow::anyhow!("{e}")
@@ -21,15 +20,6 @@ const UAV_COLOURS: [RGBColor; 4] = [
     RGBColor(240, 150, 40),
     RGBColor(60, 170, 230),
 ];
-
-fn finite_range(values: &[f32]) -> (f32, f32) {
-    values
-        .iter()
-        .filter(|v| v.is_finite())
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
-            (a.min(v), b.max(v))
-        })
-}
 
 /// CKM panels, row by row: (a) true map, (b) observed cells before the flight, (c) completed
 /// mean before, (d) |mean − truth| before (0–15 dB), (e) observed cells after folding in the
@@ -73,36 +63,6 @@ pub fn ckm_panels(
             err_panel("error after", &e_after),
         ],
     )?;
-    Ok(())
-}
-
-type Chart<'a, 'b> =
-    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
-
-/// The map as the panel's background (viridis over its own range, grey = no-fly).
-fn background(chart: &mut Chart<'_, '_>, map: &RadioMap) -> anyhow::Result<()> {
-    let (rows, cols) = (map.rows(), map.cols());
-    let cell_m = map.grid.cell_x_mm() as f64 / 1000.0;
-    let (lo, hi) = finite_range(&map.rss_dbm);
-    let span = (hi - lo).max(1e-6) as f64;
-    chart
-        .draw_series((0..rows * cols).map(|i| {
-            let (r, c) = ((i / cols) as f64, (i % cols) as f64);
-            let v = map.rss_dbm[i];
-            let fill = if v.is_finite() {
-                colour((v - lo) as f64 / span)
-            } else {
-                RGBColor(150, 150, 150)
-            };
-            Rectangle::new(
-                [
-                    (c * cell_m, r * cell_m),
-                    ((c + 1.0) * cell_m, (r + 1.0) * cell_m),
-                ],
-                fill.filled(),
-            )
-        }))
-        .map_err(err)?;
     Ok(())
 }
 

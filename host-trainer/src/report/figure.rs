@@ -3,7 +3,10 @@
 
 use std::path::Path;
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
+
+use crate::radio::map::RadioMap;
 
 /// Viridis-like colour for t in [0, 1] (five stops, linear between them).
 pub fn colour(t: f64) -> RGBColor {
@@ -78,4 +81,45 @@ pub fn draw(
             )
         })
         .collect())
+}
+
+/// A chart over a map's area in metres.
+pub type Chart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The map as the panel's background (viridis over its own range, grey = no-fly).
+pub fn background(chart: &mut Chart<'_, '_>, map: &RadioMap) -> anyhow::Result<()> {
+    let (rows, cols) = (map.rows(), map.cols());
+    let cell_m = map.grid.cell_x_mm() as f64 / 1000.0;
+    let (lo, hi) = finite_range(&map.rss_dbm);
+    let span = (hi - lo).max(1e-6) as f64;
+    chart
+        .draw_series((0..rows * cols).map(|i| {
+            let (r, c) = ((i / cols) as f64, (i % cols) as f64);
+            let v = map.rss_dbm[i];
+            let fill = if v.is_finite() {
+                colour((v - lo) as f64 / span)
+            } else {
+                RGBColor(150, 150, 150)
+            };
+            Rectangle::new(
+                [
+                    (c * cell_m, r * cell_m),
+                    ((c + 1.0) * cell_m, (r + 1.0) * cell_m),
+                ],
+                fill.filled(),
+            )
+        }))
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// Lowest and highest finite value.
+pub fn finite_range(values: &[f32]) -> (f32, f32) {
+    values
+        .iter()
+        .filter(|v| v.is_finite())
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        })
 }

@@ -122,7 +122,8 @@ pub struct Interval {
     pub ci95: f64,
 }
 
-fn interval(values: &[f64]) -> Interval {
+/// Mean and normal 95 % half-width of the finite values.
+pub fn interval(values: &[f64]) -> Interval {
     let v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
     let n = v.len() as f64;
     if v.is_empty() {

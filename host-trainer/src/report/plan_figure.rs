@@ -7,7 +7,7 @@ use std::path::Path;
 use plotters::prelude::*;
 
 use crate::radio::map::RadioMap;
-use crate::report::figure::colour;
+use crate::report::figure::background;
 use crate::report::plan_eval::MethodRow;
 
 /// One colour per method, in [`crate::report::plan_eval::METHODS`] order.
@@ -34,13 +34,6 @@ pub fn trajectories(
 ) -> anyhow::Result<()> {
     let (rows, cols) = (truth.rows(), truth.cols());
     let cell_m = truth.grid.cell_x_mm() as f64 / 1000.0;
-    let (lo, hi) = truth
-        .rss_dbm
-        .iter()
-        .filter(|v| v.is_finite())
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
-            (a.min(v), b.max(v))
-        });
     let root = BitMapBackend::new(path, (1200, 820)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     for (k, area) in root.split_evenly((2, 3)).iter().enumerate() {
@@ -49,25 +42,7 @@ pub fn trajectories(
             .margin(8)
             .build_cartesian_2d(0.0..size.0, 0.0..size.1)
             .map_err(err)?;
-        let span = (hi - lo).max(1e-6) as f64;
-        chart
-            .draw_series((0..rows * cols).map(|i| {
-                let (r, c) = ((i / cols) as f64, (i % cols) as f64);
-                let v = truth.rss_dbm[i];
-                let fill = if v.is_finite() {
-                    colour((v - lo) as f64 / span)
-                } else {
-                    RGBColor(150, 150, 150)
-                };
-                Rectangle::new(
-                    [
-                        (c * cell_m, r * cell_m),
-                        ((c + 1.0) * cell_m, (r + 1.0) * cell_m),
-                    ],
-                    fill.filled(),
-                )
-            }))
-            .map_err(err)?;
+        background(&mut chart, truth)?;
         if let Some(uavs) = paths.get(k) {
             for uav in uavs {
                 chart
