@@ -65,7 +65,7 @@ impl<const N: usize> RssLogger<N> {
         }
         let g = &self.grid;
         let [x, y] = position_mm;
-        if x < g.x_min_mm || x >= g.x_end_mm() || y < g.y_min_mm || y >= g.y_end_mm() {
+        if !g.contains_mm(x as i64, y as i64) {
             return Logged::OffGrid;
         }
         let cell = g.row_of(y) as u32 * g.cols as u32 + g.col_of(x) as u32;

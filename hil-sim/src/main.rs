@@ -32,6 +32,31 @@ struct Scenario {
     truth: Option<PathBuf>,
 }
 
+/// One run of one UAV.
+#[derive(clap::Args, Clone, Copy)]
+struct OneRun {
+    /// Seed.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// Disturbance level.
+    #[arg(long, default_value_t = 1.0)]
+    level: f64,
+    /// UAV.
+    #[arg(long, default_value_t = 0)]
+    uav: usize,
+}
+
+impl OneRun {
+    fn config(&self) -> RunConfig {
+        RunConfig {
+            uav: self.uav,
+            seed: self.seed,
+            disturbances: Disturbances::at_level(self.level),
+            ..RunConfig::default()
+        }
+    }
+}
+
 #[derive(Subcommand)]
 enum Cmd {
     /// Monte-Carlo campaign: prints a table, writes JSON.
@@ -83,15 +108,8 @@ enum Cmd {
         /// Flight RSS log to write.
         #[arg(long)]
         rss_log: PathBuf,
-        /// Seed.
-        #[arg(long, default_value_t = 7)]
-        seed: u64,
-        /// Disturbance level.
-        #[arg(long, default_value_t = 1.0)]
-        level: f64,
-        /// UAV.
-        #[arg(long, default_value_t = 0)]
-        uav: usize,
+        #[command(flatten)]
+        one: OneRun,
         /// RSS measurement noise of the aircraft's radio (dB).
         #[arg(long, default_value_t = 2.0)]
         rss_noise_db: f64,
@@ -103,15 +121,8 @@ enum Cmd {
         /// Output folder (package.bin, inputs.bin, commands.bin).
         #[arg(long)]
         out: PathBuf,
-        /// Seed.
-        #[arg(long, default_value_t = 7)]
-        seed: u64,
-        /// Disturbance level.
-        #[arg(long, default_value_t = 1.0)]
-        level: f64,
-        /// UAV.
-        #[arg(long, default_value_t = 0)]
-        uav: usize,
+        #[command(flatten)]
+        one: OneRun,
         /// Time limit (s): bounds the trace length.
         #[arg(long, default_value_t = 900.0)]
         max_time_s: f64,
@@ -229,9 +240,7 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
         Cmd::Fly {
             scenario,
             rss_log,
-            seed,
-            level,
-            uav,
+            one,
             rss_noise_db,
         } => {
             anyhow::ensure!(
@@ -239,12 +248,8 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
                 "--rss-noise-db must be ≥ 0"
             );
             let (package, truth) = load_scenario(&scenario)?;
-            let config = RunConfig {
-                uav,
-                seed,
-                disturbances: Disturbances::at_level(level),
-                ..RunConfig::default()
-            };
+            let config = one.config();
+            let uav = one.uav;
             let flown = ckmfly_hil::runner::run_logged(&package, &truth, &config, rss_noise_db)?;
             write_file(&rss_log, &flown.rss_log)?;
             let s = flown.score;
@@ -263,18 +268,14 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
         Cmd::Record {
             scenario,
             out,
-            seed,
-            level,
-            uav,
+            one,
             max_time_s,
         } => {
             let (package, truth) = load_scenario(&scenario)?;
+            let uav = one.uav;
             let config = RunConfig {
-                uav,
-                seed,
                 max_time_s,
-                disturbances: Disturbances::at_level(level),
-                ..RunConfig::default()
+                ..one.config()
             };
             let output = run(&package, &truth, &config)?;
             write_file(&out.join("package.bin"), &package)?;

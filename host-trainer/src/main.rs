@@ -522,24 +522,20 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
         MethodArg::Diffusion => "diffusion",
         MethodArg::TrendKriging => "trend-kriging",
     };
-    let geometry = match &args.heights {
-        Some(path) => {
-            let heights = load_rss_npy(path, args.cell_m)?;
-            anyhow::ensure!(
-                heights.grid == grid,
-                "--heights {}: a {}×{} raster, the CKM grid is {rows}×{cols}",
-                path.display(),
-                heights.grid.rows,
-                heights.grid.cols
-            );
-            Some(ckmfly_trainer::ckm::trend::LinkGeometry::from_heights(
-                &heights,
+    let geometry = args
+        .heights
+        .as_deref()
+        .map(|path| {
+            ckmfly_trainer::ckm::trend::LinkGeometry::load(
+                path,
+                grid,
+                args.cell_m,
                 &args.station,
                 args.altitude_m,
-            )?)
-        }
-        None => None,
-    };
+            )
+            .map_err(|e| e.context("--heights / --station"))
+        })
+        .transpose()?;
     let completer = ckmfly_trainer::mission::completer(
         method,
         args.model.as_deref(),

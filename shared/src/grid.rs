@@ -104,6 +104,13 @@ impl GridSpec {
         self.y_max_mm.saturating_add(self.cell_y_mm())
     }
 
+    /// True when (x, y) mm lies in the area: each axis from its low edge (inclusive) to its
+    /// exclusive end. i64 so a caller's wider coordinate is never truncated into the area.
+    pub fn contains_mm(&self, x_mm: i64, y_mm: i64) -> bool {
+        (self.x_min_mm as i64..self.x_end_mm() as i64).contains(&x_mm)
+            && (self.y_min_mm as i64..self.y_end_mm() as i64).contains(&y_mm)
+    }
+
     /// Centre of cell (row, col) in mm.
     pub fn cell_centre_mm(&self, row: u16, col: u16) -> [i32; 2] {
         let cx = self.cell_x_mm();

@@ -144,6 +144,17 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Targets, starts and origin of the small test missions (the `[ckm]` table follows).
+const MISSION_HEAD: &str = r#"targets = "targets.csv"
+starts_m = [[12, 12], [116, 116]]
+actor = ""
+
+[origin]
+lat_deg = 48.85
+lon_deg = 2.35
+
+"#;
+
 /// A mission file over a small planning map, every field valid.
 fn valid_mission(dir: &Path) -> String {
     // 16 × 16 cells of 8 m, RSS falling with distance from the corner, a 4 × 4 building.
@@ -168,18 +179,7 @@ fn valid_mission(dir: &Path) -> String {
         "x_m,y_m\n20,100\n100,20\n110,110\n",
     )
     .unwrap();
-    r#"targets = "targets.csv"
-starts_m = [[12, 12], [116, 116]]
-actor = ""
-
-[origin]
-lat_deg = 48.85
-lon_deg = 2.35
-
-[ckm]
-completed = "ckm.npy"
-"#
-    .to_string()
+    format!("{MISSION_HEAD}[ckm]\ncompleted = \"ckm.npy\"\n")
 }
 
 #[test]
@@ -282,15 +282,8 @@ fn plan_completes_logs_with_the_city_geometry() {
             .collect(),
     };
     ckmfly_trainer::radio::npy::save_rss_npy(&dir.join("heights.npy"), &heights).unwrap();
-    let mission = r#"targets = "targets.csv"
-starts_m = [[12, 12], [116, 116]]
-actor = ""
-
-[origin]
-lat_deg = 48.85
-lon_deg = 2.35
-
-[ckm]
+    let mission = MISSION_HEAD.to_string()
+        + r#"[ckm]
 logs = ["survey.csv"]
 free_from = "ckm.npy"
 method = "trend-kriging"
@@ -298,7 +291,7 @@ heights = "heights.npy"
 stations_m = [[4, 4, 30]]
 "#;
     let path = dir.join("mission.toml");
-    std::fs::write(&path, mission).unwrap();
+    std::fs::write(&path, &mission).unwrap();
     let planned = plan(&PlanConfig::load(&path).unwrap(), None).unwrap();
     let built = planned.built.as_ref().unwrap();
     // The trend+kriging mean on the unobserved free cells is close to the map it sampled.

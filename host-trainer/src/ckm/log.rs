@@ -95,12 +95,9 @@ pub fn parse_log<R: std::io::Read>(
             );
         }
         if let Some(g) = area {
-            let (x_mm, y_mm) = (m.x_m * 1000.0, m.y_m * 1000.0);
-            if x_mm < g.x_min_mm as f64
-                || x_mm >= g.x_end_mm() as f64
-                || y_mm < g.y_min_mm as f64
-                || y_mm >= g.y_end_mm() as f64
-            {
+            // floor(v) < n ⇔ v < n for an integer edge n: the same test as on the reals.
+            let (x_mm, y_mm) = ((m.x_m * 1000.0).floor(), (m.y_m * 1000.0).floor());
+            if !g.contains_mm(x_mm as i64, y_mm as i64) {
                 bail!(
                     "line {line}: position ({}, {}) m is outside the map area",
                     m.x_m,

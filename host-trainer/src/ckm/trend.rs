@@ -126,6 +126,27 @@ impl LinkGeometry {
 }
 
 impl LinkGeometry {
+    /// Geometry from a height raster file (`.npy`, `cell_m` cells) that must lie on `grid`.
+    pub fn load(
+        heights_path: &Path,
+        grid: ckmfly_shared::grid::GridSpec,
+        cell_m: f64,
+        stations_m: &[[f64; 3]],
+        altitude_m: f64,
+    ) -> anyhow::Result<Self> {
+        let heights = crate::radio::npy::load_rss_npy(heights_path, cell_m)?;
+        anyhow::ensure!(
+            heights.grid == grid,
+            "{} is a {}×{} raster, the CKM grid is {}×{}",
+            heights_path.display(),
+            heights.grid.rows,
+            heights.grid.cols,
+            grid.rows,
+            grid.cols
+        );
+        Self::from_heights(&heights, stations_m, altitude_m)
+    }
+
     /// Geometry from a surface-height raster on the CKM grid (m, the frame of the stations'
     /// heights and the flight altitude) and the stations (x, y, z m).
     pub fn from_heights(

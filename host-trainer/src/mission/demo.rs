@@ -28,11 +28,11 @@ use crate::ckm::survey::random_survey;
 use crate::export::demo::{DEMO_CITY_SEED, draw_targets, nearest_free};
 use crate::export::files::{write_atomic, write_folder_atomic};
 use crate::mission::config::{CkmSource, LimitsConfig, OriginConfig, PlanConfig, RoutingConfig};
-use crate::mission::{Planned, plan};
+use crate::mission::{Planned, plan, plan_over};
 use crate::radio::city::{City, CityConfig};
 use crate::radio::map::{RadioConfig, RadioMap};
 use crate::radio::npy::save_rss_npy;
-use crate::report::plan_eval::{Interval, interval, load_actor};
+use crate::report::plan_eval::{Interval, MissionResult, interval, load_actor};
 use crate::route::gat::data::largest_clear_region;
 use crate::route::graph::fly_grid;
 
@@ -180,12 +180,7 @@ fn bar(len: u64, what: &str, quiet: bool) -> anyhow::Result<ProgressBar> {
 /// One flight of every UAV of a plan at one seed and level.
 #[derive(Debug, Clone)]
 struct Mission {
-    completed: bool,
-    distance_m: f64,
-    min_rss_dbm: f64,
-    outage_fraction: f64,
-    mission_time_s: f64,
-    safety_events: u32,
+    result: MissionResult,
     trajectories: Vec<Vec<[f64; 2]>>,
     rss_logs: Vec<Vec<u8>>,
 }
@@ -196,37 +191,19 @@ fn fly_mission(
     run: &RunConfig,
     rss_noise_db: f64,
 ) -> anyhow::Result<Mission> {
-    let mut m = Mission {
-        completed: true,
-        distance_m: 0.0,
-        min_rss_dbm: f64::INFINITY,
-        outage_fraction: 0.0,
-        mission_time_s: 0.0,
-        safety_events: 0,
-        trajectories: Vec::new(),
-        rss_logs: Vec::new(),
-    };
-    let (mut outage_s, mut total_s) = (0.0, 0.0);
+    let (mut scores, mut trajectories, mut rss_logs) = (Vec::new(), Vec::new(), Vec::new());
     for package in packages {
         // One UAV per package: each aircraft is flashed with its own.
         let flown = run_logged(package, truth, &RunConfig { uav: 0, ..*run }, rss_noise_db)?;
-        let s = flown.score;
-        m.completed &= s.completed && s.targets_captured == s.targets_planned;
-        m.distance_m += s.path_length_m;
-        m.min_rss_dbm = m.min_rss_dbm.min(s.min_rss_dbm);
-        outage_s += s.outage_fraction * s.mission_time_s;
-        total_s += s.mission_time_s;
-        m.mission_time_s = m.mission_time_s.max(s.mission_time_s);
-        m.safety_events += s.geofence_exits + s.no_fly_entries;
-        m.trajectories.push(flown.trajectory_m);
-        m.rss_logs.push(flown.rss_log);
+        scores.push(flown.score);
+        trajectories.push(flown.trajectory_m);
+        rss_logs.push(flown.rss_log);
     }
-    m.outage_fraction = if total_s > 0.0 {
-        outage_s / total_s
-    } else {
-        0.0
-    };
-    Ok(m)
+    Ok(Mission {
+        result: MissionResult::from_scores(&scores),
+        trajectories,
+        rss_logs,
+    })
 }
 
 /// Flies `packages` at every level × seed; returns the row and the nominal-level seed-0
@@ -258,8 +235,10 @@ fn campaign(
         .iter()
         .position(|&(level, seed)| level == 1.0 && seed == 0)
         .unwrap_or(0);
-    let completed = missions.iter().filter(|m| m.completed).count();
-    let pick = |f: fn(&Mission) -> f64| interval(&missions.iter().map(f).collect::<Vec<_>>());
+    let completed = missions.iter().filter(|m| m.result.success).count();
+    let pick = |f: fn(&MissionResult) -> f64| {
+        interval(&missions.iter().map(|m| f(&m.result)).collect::<Vec<_>>())
+    };
     let row = DemoRow {
         name: name.into(),
         missions: missions.len(),
@@ -269,7 +248,7 @@ fn campaign(
         min_rss_dbm: pick(|m| m.min_rss_dbm),
         outage_fraction: pick(|m| m.outage_fraction),
         mission_time_s: pick(|m| m.mission_time_s),
-        safety_events: missions.iter().map(|m| m.safety_events).sum(),
+        safety_events: missions.iter().map(|m| m.result.safety_events).sum(),
     };
     let keep = missions
         .into_iter()
@@ -484,7 +463,14 @@ fn run_in(
     let mut distance_config = config.clone();
     distance_config.routing.objective = "distance".into();
     distance_config.routing.method = "distance-only".into();
-    let baseline = plan(&distance_config, None)?;
+    // The same completed CKM, routed on distance: no second completion.
+    let baseline = plan_over(
+        &distance_config,
+        proposed.planning_map.clone(),
+        proposed.built.clone(),
+        proposed.summary.planning_map.clone(),
+        None,
+    )?;
     let mut perfect_config = config.clone();
     perfect_config.ckm.logs.clear();
     perfect_config.ckm.completed = Some(work.join("truth.npy"));

@@ -248,25 +248,14 @@ fn planning_ckm(
             )
         }
     };
-    let geometry = match &source.heights {
-        Some(path) => {
-            let heights = load_rss_npy(path, source.cell_m).context("ckm.heights")?;
-            anyhow::ensure!(
-                heights.grid == grid,
-                "ckm.heights: {} is a {}×{} raster, the CKM grid is {}×{}",
-                path.display(),
-                heights.grid.rows,
-                heights.grid.cols,
-                grid.rows,
-                grid.cols
-            );
-            Some(
-                LinkGeometry::from_heights(&heights, &source.stations_m, altitude_m)
-                    .context("ckm.heights / ckm.stations_m")?,
-            )
-        }
-        None => None,
-    };
+    let geometry = source
+        .heights
+        .as_deref()
+        .map(|path| {
+            LinkGeometry::load(path, grid, source.cell_m, &source.stations_m, altitude_m)
+                .context("ckm.heights / ckm.stations_m")
+        })
+        .transpose()?;
     let completer = completer(
         &source.method,
         source.model.as_deref(),
@@ -294,11 +283,8 @@ fn planning_ckm(
 fn check_point(map: &RadioMap, what: &str, p: [f64; 2]) -> anyhow::Result<()> {
     let g = &map.grid;
     let (x, y) = ((p[0] * 1000.0).round(), (p[1] * 1000.0).round());
-    if x < g.x_min_mm as f64
-        || x >= g.x_end_mm() as f64
-        || y < g.y_min_mm as f64
-        || y >= g.y_end_mm() as f64
-    {
+    // Rounded and clamped: a point beyond i64 millimetres is outside any area.
+    if !g.contains_mm(x as i64, y as i64) {
         bail!(
             "{what} = ({}, {}) m is outside the CKM area ({}..{} m × {}..{} m)",
             p[0],
@@ -323,8 +309,34 @@ fn check_point(map: &RadioMap, what: &str, p: [f64; 2]) -> anyhow::Result<()> {
 /// Runs the pipeline (nothing is written). `actor` flies every package when given.
 pub fn plan(config: &PlanConfig, actor: Option<&OwnedActor>) -> anyhow::Result<Planned> {
     config.validate()?;
+    // The targets file is read before the (slow) completion, so its errors come first.
     let targets = crate::route::targets::read_targets(&config.targets).context("targets")?;
     let (map, built, label) = planning_ckm(&config.ckm, config.limits.altitude_m)?;
+    route_and_package(config, &targets, map, built, label, actor)
+}
+
+/// [`plan`] over a planning map already built (`config.ckm` is not read again): another
+/// routing of the same CKM without completing it twice. `label` names the map in `plan.json`.
+pub fn plan_over(
+    config: &PlanConfig,
+    map: RadioMap,
+    built: Option<BuiltCkm>,
+    label: String,
+    actor: Option<&OwnedActor>,
+) -> anyhow::Result<Planned> {
+    config.validate()?;
+    let targets = crate::route::targets::read_targets(&config.targets).context("targets")?;
+    route_and_package(config, &targets, map, built, label, actor)
+}
+
+fn route_and_package(
+    config: &PlanConfig,
+    targets: &[[f64; 2]],
+    map: RadioMap,
+    built: Option<BuiltCkm>,
+    label: String,
+    actor: Option<&OwnedActor>,
+) -> anyhow::Result<Planned> {
     for (k, s) in config.starts_m.iter().enumerate() {
         check_point(&map, &format!("starts_m[{k}]"), *s)?;
     }
@@ -345,7 +357,7 @@ pub fn plan(config: &PlanConfig, actor: Option<&OwnedActor>) -> anyhow::Result<P
     let plan = route_mission(
         &map,
         &config.starts_m,
-        &targets,
+        targets,
         parse_partition(&r.partition)?,
         objective,
         parse_order(&r.method)?,

@@ -7,7 +7,7 @@ use plotters::prelude::*;
 
 use crate::mission::Planned;
 use crate::radio::map::RadioMap;
-use crate::report::figure::{Chart, Panel, background, draw, finite_range};
+use crate::report::figure::{Panel, draw, finite_range, map_panels};
 
 fn err(e: impl std::fmt::Display) -> anyhow::Error {
     anyhow::anyhow!("{e}")
@@ -66,30 +66,6 @@ pub fn ckm_panels(
     Ok(())
 }
 
-fn panels<'b>(
-    path: &'b Path,
-    map: &RadioMap,
-    count: usize,
-    mut each: impl FnMut(usize, &mut Chart<'_, 'b>) -> anyhow::Result<()>,
-) -> anyhow::Result<()> {
-    let size = (
-        map.cols() as f64 * map.grid.cell_x_mm() as f64 / 1000.0,
-        map.rows() as f64 * map.grid.cell_y_mm() as f64 / 1000.0,
-    );
-    let root = BitMapBackend::new(path, (420 * count as u32, 420)).into_drawing_area();
-    root.fill(&WHITE).map_err(err)?;
-    for (k, area) in root.split_evenly((1, count)).iter().enumerate() {
-        let mut chart = ChartBuilder::on(area)
-            .margin(8)
-            .build_cartesian_2d(0.0..size.0, 0.0..size.1)
-            .map_err(err)?;
-        background(&mut chart, map)?;
-        each(k, &mut chart)?;
-    }
-    root.present()
-        .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))
-}
-
 /// One panel per plan over the planning map (the lower bound): each UAV's route (depot,
 /// targets and via-points) in its colour, its targets as dots of that colour, depots as
 /// black squares.
@@ -99,43 +75,49 @@ pub fn tours(
     plans: &[&Planned],
     targets: &[[f64; 2]],
 ) -> anyhow::Result<()> {
-    panels(path, map, plans.len(), |k, chart| {
-        for (u, route) in plans[k].routes.iter().enumerate() {
-            let c = UAV_COLOURS[u % UAV_COLOURS.len()];
-            let mut line = vec![route.depot_m];
-            line.extend(route.waypoints_m.iter().copied());
-            line.push(route.depot_m);
-            chart
-                .draw_series(LineSeries::new(
-                    line.iter().map(|p| (p[0], p[1])),
-                    c.stroke_width(2),
-                ))
-                .map_err(err)?;
+    map_panels(
+        path,
+        map,
+        (1, plans.len()),
+        (420 * plans.len() as u32, 420),
+        |k, chart| {
+            for (u, route) in plans[k].routes.iter().enumerate() {
+                let c = UAV_COLOURS[u % UAV_COLOURS.len()];
+                let mut line = vec![route.depot_m];
+                line.extend(route.waypoints_m.iter().copied());
+                line.push(route.depot_m);
+                chart
+                    .draw_series(LineSeries::new(
+                        line.iter().map(|p| (p[0], p[1])),
+                        c.stroke_width(2),
+                    ))
+                    .map_err(err)?;
+                chart
+                    .draw_series(
+                        route
+                            .targets_m()
+                            .into_iter()
+                            .map(|t| Circle::new((t[0], t[1]), 5, c.filled())),
+                    )
+                    .map_err(err)?;
+                let d = route.depot_m;
+                chart
+                    .draw_series([Rectangle::new(
+                        [(d[0] - 6.0, d[1] - 6.0), (d[0] + 6.0, d[1] + 6.0)],
+                        BLACK.filled(),
+                    )])
+                    .map_err(err)?;
+            }
             chart
                 .draw_series(
-                    route
-                        .targets_m()
-                        .into_iter()
-                        .map(|t| Circle::new((t[0], t[1]), 5, c.filled())),
+                    targets
+                        .iter()
+                        .map(|t| Circle::new((t[0], t[1]), 5, BLACK.stroke_width(1))),
                 )
                 .map_err(err)?;
-            let d = route.depot_m;
-            chart
-                .draw_series([Rectangle::new(
-                    [(d[0] - 6.0, d[1] - 6.0), (d[0] + 6.0, d[1] + 6.0)],
-                    BLACK.filled(),
-                )])
-                .map_err(err)?;
-        }
-        chart
-            .draw_series(
-                targets
-                    .iter()
-                    .map(|t| Circle::new((t[0], t[1]), 5, BLACK.stroke_width(1))),
-            )
-            .map_err(err)?;
-        Ok(())
-    })
+            Ok(())
+        },
+    )
 }
 
 /// One panel per flight over the true map: each UAV's true trajectory in its colour, targets
@@ -146,22 +128,28 @@ pub fn flown(
     flights: &[&Vec<Vec<[f64; 2]>>],
     targets: &[[f64; 2]],
 ) -> anyhow::Result<()> {
-    panels(path, truth, flights.len(), |k, chart| {
-        for (u, trajectory) in flights[k].iter().enumerate() {
+    map_panels(
+        path,
+        truth,
+        (1, flights.len()),
+        (420 * flights.len() as u32, 420),
+        |k, chart| {
+            for (u, trajectory) in flights[k].iter().enumerate() {
+                chart
+                    .draw_series(LineSeries::new(
+                        trajectory.iter().map(|p| (p[0], p[1])),
+                        UAV_COLOURS[u % UAV_COLOURS.len()].stroke_width(2),
+                    ))
+                    .map_err(err)?;
+            }
             chart
-                .draw_series(LineSeries::new(
-                    trajectory.iter().map(|p| (p[0], p[1])),
-                    UAV_COLOURS[u % UAV_COLOURS.len()].stroke_width(2),
-                ))
+                .draw_series(
+                    targets
+                        .iter()
+                        .map(|t| Circle::new((t[0], t[1]), 4, BLACK.filled())),
+                )
                 .map_err(err)?;
-        }
-        chart
-            .draw_series(
-                targets
-                    .iter()
-                    .map(|t| Circle::new((t[0], t[1]), 4, BLACK.filled())),
-            )
-            .map_err(err)?;
-        Ok(())
-    })
+            Ok(())
+        },
+    )
 }

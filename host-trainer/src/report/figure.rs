@@ -123,3 +123,30 @@ pub fn finite_range(values: &[f32]) -> (f32, f32) {
             (a.min(v), b.max(v))
         })
 }
+
+/// A `layout` (rows, columns) of `size_px` panels over `map`'s area in metres, each with the map
+/// as its [`background`]; `each(k, chart)` draws panel k's content, row by row.
+pub fn map_panels<'b>(
+    path: &'b Path,
+    map: &RadioMap,
+    layout: (usize, usize),
+    size_px: (u32, u32),
+    mut each: impl FnMut(usize, &mut Chart<'_, 'b>) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    let size = (
+        map.cols() as f64 * map.grid.cell_x_mm() as f64 / 1000.0,
+        map.rows() as f64 * map.grid.cell_y_mm() as f64 / 1000.0,
+    );
+    let root = BitMapBackend::new(path, size_px).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
+    for (k, area) in root.split_evenly(layout).iter().enumerate() {
+        let mut chart = ChartBuilder::on(area)
+            .margin(8)
+            .build_cartesian_2d(0.0..size.0, 0.0..size.1)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        background(&mut chart, map)?;
+        each(k, &mut chart)?;
+    }
+    root.present()
+        .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))
+}

@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use ckmfly_hil::disturbance::Disturbances;
-use ckmfly_hil::runner::RunConfig;
+use ckmfly_hil::runner::{RunConfig, RunScore};
 use ckmfly_hil::truth::TruthMap;
 use ckmfly_shared::observation::OBS_LEN;
 use ckmfly_shared::owned::OwnedActor;
@@ -111,6 +111,38 @@ pub struct MissionResult {
     pub mission_time_s: f64,
     /// Geofence exits + no-fly entries.
     pub safety_events: u32,
+}
+
+impl MissionResult {
+    /// One mission from its UAVs' scores: success needs every UAV complete with every target
+    /// captured; distances and safety events add up, the minimum RSS and the time are the
+    /// worst UAV's, and the outage fraction is weighted by each UAV's flight time.
+    pub fn from_scores(scores: &[RunScore]) -> Self {
+        let mut result = MissionResult {
+            success: true,
+            distance_m: 0.0,
+            min_rss_dbm: f64::INFINITY,
+            outage_fraction: 0.0,
+            mission_time_s: 0.0,
+            safety_events: 0,
+        };
+        let (mut outage_s, mut total_s) = (0.0, 0.0);
+        for s in scores {
+            result.success &= s.completed && s.targets_captured == s.targets_planned;
+            result.distance_m += s.path_length_m;
+            result.min_rss_dbm = result.min_rss_dbm.min(s.min_rss_dbm);
+            outage_s += s.outage_fraction * s.mission_time_s;
+            total_s += s.mission_time_s;
+            result.mission_time_s = result.mission_time_s.max(s.mission_time_s);
+            result.safety_events += s.geofence_exits + s.no_fly_entries;
+        }
+        result.outage_fraction = if total_s > 0.0 {
+            outage_s / total_s
+        } else {
+            0.0
+        };
+        result
+    }
 }
 
 /// Mean with a normal 95 % interval half-width.
@@ -322,33 +354,14 @@ fn flights(
     pilot: Pilot<'_>,
     trajectories: Option<&mut Vec<Vec<[f64; 2]>>>,
 ) -> anyhow::Result<MissionResult> {
-    let mut result = MissionResult {
-        success: true,
-        distance_m: 0.0,
-        min_rss_dbm: f64::INFINITY,
-        outage_fraction: 0.0,
-        mission_time_s: 0.0,
-        safety_events: 0,
-    };
-    let (mut outage_s, mut total_s) = (0.0, 0.0);
+    let mut scores = Vec::with_capacity(uavs);
     let mut paths = Vec::new();
     for uav in 0..uavs {
         let flown = fly(package, truth, &RunConfig { uav, ..*run }, pilot, false)?;
-        let s = flown.score;
-        result.success &= s.completed && s.targets_captured == s.targets_planned;
-        result.distance_m += s.path_length_m;
-        result.min_rss_dbm = result.min_rss_dbm.min(s.min_rss_dbm);
-        outage_s += s.outage_fraction * s.mission_time_s;
-        total_s += s.mission_time_s;
-        result.mission_time_s = result.mission_time_s.max(s.mission_time_s);
-        result.safety_events += s.geofence_exits + s.no_fly_entries;
+        scores.push(flown.score);
         paths.push(flown.trajectory_m);
     }
-    result.outage_fraction = if total_s > 0.0 {
-        outage_s / total_s
-    } else {
-        0.0
-    };
+    let result = MissionResult::from_scores(&scores);
     if let Some(t) = trajectories {
         *t = paths;
     }

@@ -7,7 +7,7 @@ use std::path::Path;
 use plotters::prelude::*;
 
 use crate::radio::map::RadioMap;
-use crate::report::figure::background;
+use crate::report::figure::map_panels;
 use crate::report::plan_eval::MethodRow;
 
 /// One colour per method, in [`crate::report::plan_eval::METHODS`] order.
@@ -32,17 +32,7 @@ pub fn trajectories(
     paths: &[Vec<Vec<[f64; 2]>>],
     targets: &[[f64; 2]],
 ) -> anyhow::Result<()> {
-    let (rows, cols) = (truth.rows(), truth.cols());
-    let cell_m = truth.grid.cell_x_mm() as f64 / 1000.0;
-    let root = BitMapBackend::new(path, (1200, 820)).into_drawing_area();
-    root.fill(&WHITE).map_err(err)?;
-    for (k, area) in root.split_evenly((2, 3)).iter().enumerate() {
-        let size = (cols as f64 * cell_m, rows as f64 * cell_m);
-        let mut chart = ChartBuilder::on(area)
-            .margin(8)
-            .build_cartesian_2d(0.0..size.0, 0.0..size.1)
-            .map_err(err)?;
-        background(&mut chart, truth)?;
+    map_panels(path, truth, (2, 3), (1200, 820), |k, chart| {
         if let Some(uavs) = paths.get(k) {
             for uav in uavs {
                 chart
@@ -60,9 +50,8 @@ pub fn trajectories(
                     .map(|t| Circle::new((t[0], t[1]), 4, BLACK.filled())),
             )
             .map_err(err)?;
-    }
-    root.present()
-        .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))
+        Ok(())
+    })
 }
 
 /// Two rows of bars per map set: mean distance (top) and mean −MinRSS (bottom), one bar per
