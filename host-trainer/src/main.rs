@@ -31,6 +31,8 @@ enum ObjectiveArg {
     Regression,
     /// DDPM denoiser with v-prediction, sampled with DDIM.
     VDiffusion,
+    /// Correction of trend+kriging from the measurements and the city's geometry.
+    Geo,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -97,6 +99,18 @@ enum Cmd {
         /// Compute device (gpu needs a build with `--features gpu`).
         #[arg(long, value_enum, default_value_t = ckmfly_trainer::device::ComputeDevice::Cpu)]
         device: ckmfly_trainer::device::ComputeDevice,
+        /// Measurement noise σ range on the training observations, LOW,HIGH dB (geo only).
+        #[arg(long, value_delimiter = ',', num_args = 2, default_values_t = [1.0, 3.0])]
+        noise_db: Vec<f64>,
+        /// GNSS error per axis on the training observations (m, geo only).
+        #[arg(long, default_value_t = 1.5)]
+        gnss_sigma_m: f64,
+        /// Precomputed training examples (geo only).
+        #[arg(long, default_value_t = 4000)]
+        pool_samples: usize,
+        /// Share of flight-path observations (geo only).
+        #[arg(long, default_value_t = 0.5)]
+        path_share: f64,
     },
     /// Folds measurement logs into a time-accumulated CKM (state kept between runs) and
     /// completes it: writes k_raw, mean, std and lower-bound grids as float32 `.npy` (NaN =
@@ -217,6 +231,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             init_from,
             final_lr_fraction,
             device,
+            noise_db,
+            gnss_sigma_m,
+            pool_samples,
+            path_share,
         } => {
             use ckmfly_trainer::ckm::diffusion::model::UnetConfig;
             use ckmfly_trainer::ckm::diffusion::training::{Objective, TrainingConfig, train_on};
@@ -233,16 +251,34 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 ObjectiveArg::Diffusion => Objective::Diffusion,
                 ObjectiveArg::Regression => Objective::Regression,
                 ObjectiveArg::VDiffusion => Objective::VDiffusion,
+                ObjectiveArg::Geo => Objective::GeoResidual,
             };
-            let config =
-                TrainingConfig::new(objective, UnetConfig::new().with_base_channels(width))
-                    .with_steps(steps)
-                    .with_batch(batch)
-                    .with_learning_rate(lr)
-                    .with_seed(seed)
-                    .with_train_maps(train_maps)
-                    .with_final_lr_fraction(final_lr_fraction)
-                    .with_init_from(init_from.map(|p| p.display().to_string()));
+            let geo = objective == Objective::GeoResidual;
+            anyhow::ensure!(
+                (0.0..=1.0).contains(&path_share),
+                "--path-share must lie in [0, 1]"
+            );
+            let config = TrainingConfig::new(
+                objective,
+                UnetConfig::new()
+                    .with_base_channels(width)
+                    .with_in_channels(objective.input_channels()),
+            )
+            .with_noise_db(if geo {
+                [noise_db[0], noise_db[1]]
+            } else {
+                [0.0, 0.0]
+            })
+            .with_gnss_sigma_m(if geo { gnss_sigma_m } else { 0.0 })
+            .with_pool_samples(pool_samples.max(1))
+            .with_path_share(if geo { path_share } else { 0.3 })
+            .with_steps(steps)
+            .with_batch(batch)
+            .with_learning_rate(lr)
+            .with_seed(seed)
+            .with_train_maps(train_maps)
+            .with_final_lr_fraction(final_lr_fraction)
+            .with_init_from(init_from.map(|p| p.display().to_string()));
             let bar = indicatif::ProgressBar::new(steps as u64);
             bar.set_style(
                 indicatif::ProgressStyle::with_template(

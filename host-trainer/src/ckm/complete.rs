@@ -48,6 +48,19 @@ fn fill_with(s: &Sparse<'_>, estimate: impl Fn(f64, f64) -> f64) -> Vec<f32> {
         .collect()
 }
 
+/// A completion method that also reads the city's geometry (surface heights, stations) as
+/// per-cell features of the same grid.
+pub trait GeoCompletion {
+    /// Short name for tables.
+    fn name(&self) -> &'static str;
+    /// Dense map (dBm) on the fill cells, NaN elsewhere.
+    fn complete(
+        &self,
+        sparse: &Sparse<'_>,
+        inputs: &crate::ckm::diffusion::geo::GeoInputs,
+    ) -> Vec<f32>;
+}
+
 /// Nearest observed cell (Euclidean in cells; ties to the first).
 pub struct NearestNeighbour;
 

@@ -6,6 +6,7 @@ pub mod complete;
 pub mod diffusion;
 pub mod evaluate;
 pub mod log;
+pub mod measure;
 pub mod survey;
 pub mod trend;
 

@@ -14,7 +14,9 @@ use anyhow::Context;
 
 use crate::ckm::complete::{Completion, OrdinaryKriging, Sparse};
 use crate::radio::city::{BaseStation, City};
+use crate::radio::diffraction::{fresnel_nu, knife_edge_loss_db};
 use crate::radio::los::march;
+use crate::radio::pathloss::SPEED_OF_LIGHT_M_S;
 
 /// What an operator knows of a map's geometry: surface heights per cell and the stations.
 #[derive(Debug, Clone, PartialEq)]
@@ -33,7 +35,14 @@ pub struct CellLink {
     pub log_distance_db: f64,
     /// Line of sight to it.
     pub los: bool,
+    /// Knife-edge loss of the worst edge on the ray to it (dB, ITU-R P.526; 0 with clearance):
+    /// how deep the shadow is, which the binary `los` cannot say. Used by the learned models,
+    /// not by the trend.
+    pub knife_edge_db: f64,
 }
+
+/// Carrier assumed when a station's frequency is not known (the fixtures' 3.5 GHz).
+const DEFAULT_FREQUENCY_GHZ: f64 = 3.5;
 
 impl LinkGeometry {
     /// A ray-traced fixture's geometry: `heights/<file>` and `tx_local_m` from `meta.json` in
@@ -104,9 +113,20 @@ impl LinkGeometry {
                         + (to[2] - from[2]).powi(2))
                     .sqrt()
                     .max(1.0);
+                    let profile = march(c, from, to);
+                    let ghz = if bs.frequency_ghz > 0.0 {
+                        bs.frequency_ghz
+                    } else {
+                        DEFAULT_FREQUENCY_GHZ
+                    };
+                    let wavelength_m = SPEED_OF_LIGHT_M_S / (ghz * 1e9);
+                    let knife_edge_db = profile.worst_edge.map_or(0.0, |(h, d1, d2)| {
+                        knife_edge_loss_db(fresnel_nu(h, d1, d2, wavelength_m))
+                    });
                     let link = CellLink {
                         log_distance_db: 10.0 * d3d.log10(),
-                        los: march(c, from, to).los,
+                        los: profile.los,
+                        knife_edge_db,
                     };
                     // Serving station: line of sight first, then the nearest.
                     let better = best.is_none_or(|b| {
@@ -119,6 +139,7 @@ impl LinkGeometry {
                 best.unwrap_or(CellLink {
                     log_distance_db: 0.0,
                     los: false,
+                    knife_edge_db: 0.0,
                 })
             })
             .collect()
@@ -314,6 +335,12 @@ impl TrendKriging {
     /// Completes `sparse` with the geometry's features (`links`, from
     /// [`LinkGeometry::cell_links`]).
     pub fn complete(&self, sparse: &Sparse<'_>, links: &[CellLink]) -> Vec<f32> {
+        self.complete_parts(sparse, links).estimate_dbm
+    }
+
+    /// [`TrendKriging::complete`] with the fitted trend on every cell beside the estimate (the
+    /// learned geometry model takes both).
+    pub fn complete_parts(&self, sparse: &Sparse<'_>, links: &[CellLink]) -> TrendParts {
         let samples: Vec<(CellLink, f64)> = sparse
             .observed_dbm
             .iter()
@@ -322,7 +349,11 @@ impl TrendKriging {
             .map(|(&v, &l)| (l, v as f64))
             .collect();
         if samples.is_empty() {
-            return self.kriging.complete(sparse);
+            let estimate_dbm = self.kriging.complete(sparse);
+            return TrendParts {
+                trend_dbm: estimate_dbm.clone(),
+                estimate_dbm,
+            };
         }
         let trend = Trend::fit(&samples);
         let residual: Vec<f32> = sparse
@@ -341,7 +372,7 @@ impl TrendKriging {
             observed_dbm: &residual,
             ..*sparse
         });
-        kriged
+        let estimate_dbm = kriged
             .iter()
             .zip(links)
             .zip(sparse.observed_dbm)
@@ -354,8 +385,33 @@ impl TrendKriging {
                     f32::NAN
                 }
             })
-            .collect()
+            .collect();
+        TrendParts {
+            estimate_dbm,
+            trend_dbm: links.iter().map(|l| trend.at(l) as f32).collect(),
+        }
     }
+}
+
+impl crate::ckm::complete::GeoCompletion for TrendKriging {
+    fn name(&self) -> &'static str {
+        TrendKriging::name(self)
+    }
+    fn complete(
+        &self,
+        sparse: &Sparse<'_>,
+        inputs: &crate::ckm::diffusion::geo::GeoInputs,
+    ) -> Vec<f32> {
+        TrendKriging::complete(self, sparse, &inputs.links)
+    }
+}
+
+/// What [`TrendKriging::complete_parts`] returns.
+pub struct TrendParts {
+    /// Trend plus kriged residuals; the measurements on observed cells; NaN off the fill mask.
+    pub estimate_dbm: Vec<f32>,
+    /// The fitted trend alone on every cell (dBm).
+    pub trend_dbm: Vec<f32>,
 }
 
 #[cfg(test)]

@@ -138,10 +138,12 @@ pub struct Batch {
     pub size: usize,
     /// Clean maps, normalised, no-fly = 0: `[b, 1, h, w]` flattened.
     pub x0: Vec<f32>,
-    /// Condition channels `[b, 3, h, w]` flattened.
+    /// Condition channels `[b, condition_channels, h, w]` flattened.
     pub condition: Vec<f32>,
-    /// Free-cell weights `[b, 1, h, w]` flattened.
+    /// Loss weights `[b, 1, h, w]` flattened (free cells; free unobserved for the geometry model).
     pub free: Vec<f32>,
+    /// Channels of `condition` (3: sparse, observed, free; the geometry model's 9).
+    pub condition_channels: usize,
 }
 
 /// Draws a batch: random map of `maps`, random symmetry, coverage in [0.5 %, 12 %], 70 %
@@ -179,6 +181,7 @@ pub fn draw_batch<R: Rng>(maps: &[RadioMap], size: usize, rng: &mut R) -> Batch 
         x0,
         condition: cond,
         free: free_w,
+        condition_channels: 3,
     }
 }
 

@@ -13,11 +13,12 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use super::data::{condition, denormalise};
+use super::data::{RSS_CENTRE_DBM, RSS_SCALE_DB, condition, denormalise};
+use super::geo::{GEO_CHANNELS, GeoInputs, GeoObservation};
 use super::model::Unet;
 use super::schedule::Schedule;
 use super::training::{Objective, TrainingConfig, load_weights};
-use crate::ckm::complete::{Completion, OrdinaryKriging, Sparse};
+use crate::ckm::complete::{Completion, GeoCompletion, OrdinaryKriging, Sparse};
 
 /// How to sample a diffusion model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -114,6 +115,16 @@ impl CkmNet {
                 dir.join("config.json").display()
             )
         })?;
+        anyhow::ensure!(
+            config.rss_centre_dbm == f64::from(RSS_CENTRE_DBM)
+                && config.rss_scale_db == f64::from(RSS_SCALE_DB),
+            "{}: trained with normalisation (dBm − {}) / {}, this code uses (dBm − {}) / {}",
+            dir.join("config.json").display(),
+            config.rss_centre_dbm,
+            config.rss_scale_db,
+            RSS_CENTRE_DBM,
+            RSS_SCALE_DB
+        );
         let device = Device::flex();
         let net = load_weights(&config.model, &dir.join("model.safetensors"), &device)
             .with_context(|| format!("model in {}", dir.display()))?;
@@ -220,6 +231,10 @@ impl CkmNet {
         let observed: Vec<bool> = sparse.observed_dbm.iter().map(|v| v.is_finite()).collect();
         // `b` draws of every cell, draw-major, in dBm.
         let (draws_dbm, b) = match self.objective {
+            Objective::GeoResidual => anyhow::bail!(
+                "this is a geometry model: it needs the surface heights and the stations \
+                 (`complete_geo`, `--method geo-unet --heights … --station …`)"
+            ),
             Objective::Regression => (self.regression_output_dbm(sparse)?, 1),
             Objective::Diffusion | Objective::VDiffusion => {
                 let b = samples.max(1);
@@ -249,6 +264,38 @@ impl CkmNet {
             mean_dbm: mean,
             std_db: std,
         })
+    }
+
+    /// Completes one map with the geometry model: trend+kriging on the measurements, corrected
+    /// by the network given the geometry `inputs` of the same grid.
+    pub fn complete_geo(
+        &self,
+        sparse: &Sparse<'_>,
+        inputs: &GeoInputs,
+    ) -> anyhow::Result<Vec<f32>> {
+        anyhow::ensure!(
+            self.objective == Objective::GeoResidual,
+            "complete_geo needs a geometry model, this is {:?}",
+            self.objective
+        );
+        let (h, w) = self.grid_of(sparse)?;
+        anyhow::ensure!(
+            inputs.links.len() == h * w,
+            "the geometry has {} cells, the map {h}×{w}",
+            inputs.links.len()
+        );
+        let obs = GeoObservation::new(sparse, inputs);
+        let x = self.tensor(
+            obs.channels(inputs, sparse.fill, h, w),
+            [1, GEO_CHANNELS, h, w],
+        );
+        let correction: Vec<f32> = self
+            .net
+            .forward(x, Tensor::zeros([1], &self.device))
+            .into_data()
+            .try_to_vec::<f32>()
+            .map_err(|e| anyhow::anyhow!("reading the output: {e:?}"))?;
+        Ok(obs.apply(&correction, sparse.fill))
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -391,6 +438,23 @@ impl Completion for ResidualKriging {
                 }
             })
             .collect()
+    }
+}
+
+/// The geometry model as a [`GeoCompletion`].
+pub struct GeoUnet {
+    /// A [`Objective::GeoResidual`] model.
+    pub net: CkmNet,
+}
+
+impl GeoCompletion for GeoUnet {
+    fn name(&self) -> &'static str {
+        "geo-unet"
+    }
+    fn complete(&self, sparse: &Sparse<'_>, inputs: &GeoInputs) -> Vec<f32> {
+        self.net
+            .complete_geo(sparse, inputs)
+            .unwrap_or_else(|_| vec![f32::NAN; sparse.rows * sparse.cols])
     }
 }
 

@@ -7,6 +7,7 @@
 //! (loading and sampling). [`schedule`] is the noise schedule, [`data`] the synthetic dataset.
 
 pub mod data;
+pub mod geo;
 pub mod inference;
 pub mod model;
 pub mod schedule;

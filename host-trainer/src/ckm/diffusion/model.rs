@@ -10,7 +10,8 @@ use burn::tensor::module::interpolate;
 use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
 use burn::tensor::{Device, Tensor};
 
-/// Input channels: x_t (noisy map, zeros for regression), sparse map, observed mask, free mask.
+/// Input channels of the sparse-only models: x_t (noisy map, zeros for regression), sparse
+/// map, observed mask, free mask. The geometry model takes [`super::geo::GEO_CHANNELS`].
 pub const IN_CHANNELS: usize = 4;
 
 /// Network size.
@@ -22,6 +23,9 @@ pub struct UnetConfig {
     /// Width of the sinusoidal time features.
     #[config(default = 32)]
     pub time_features: usize,
+    /// Input channels.
+    #[config(default = 4)]
+    pub in_channels: usize,
 }
 
 /// Residual block: GN → SiLU → conv3 → +time → GN → SiLU → conv3, plus a 1×1 skip if widths differ.
@@ -87,6 +91,13 @@ fn negated_leaf<const D: usize>(x: Tensor<D>) -> Tensor<D> {
     }
 }
 
+/// Zeros of x's shape as a fresh leaf, tracked if x was (see [`negated_leaf`]).
+fn zeroed_leaf<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    let tracked = x.is_require_grad();
+    let zeros = x.zeros_like().detach();
+    if tracked { zeros.require_grad() } else { zeros }
+}
+
 /// The denoiser.
 #[derive(Module, Debug)]
 pub struct Unet {
@@ -141,7 +152,7 @@ impl UnetConfig {
         let tw = 4 * c;
         Unet {
             time_mlp: LinearConfig::new(self.time_features, tw).init(device),
-            enc1: ResBlock::new(IN_CHANNELS, c, tw, device),
+            enc1: ResBlock::new(self.in_channels, c, tw, device),
             down1: down(c, 2 * c, device),
             enc2: ResBlock::new(2 * c, 2 * c, tw, device),
             down2: down(2 * c, 4 * c, device),
@@ -165,9 +176,17 @@ impl Unet {
         self
     }
 
+    /// The same network with its output layer zeroed: it outputs 0 everywhere until trained
+    /// (the geometry model's correction starts as no correction).
+    pub fn with_zero_output(mut self) -> Self {
+        self.out.weight = self.out.weight.map(zeroed_leaf);
+        self.out.bias = self.out.bias.map(|b| b.map(zeroed_leaf));
+        self
+    }
+
     /// ε̂ (diffusion) or the map (regression).
     /// # Shapes
-    /// `x: [batch, 4, h, w]` with h, w divisible by 8; `t: [batch]` (timesteps as floats)
+    /// `x: [batch, in_channels, h, w]` with h, w divisible by 8; `t: [batch]` (timesteps as floats)
     /// → `[batch, 1, h, w]`.
     pub fn forward(&self, x: Tensor<4>, t: Tensor<1>) -> Tensor<4> {
         let temb = silu(self.time_mlp.forward(time_features(t, self.time_features)));

@@ -2,22 +2,28 @@
 //!
 //! The artifact folder holds `config.json` (the [`TrainingConfig`]), `model.safetensors`
 //! (weights, written atomically at every checkpoint) and `training.json` (steps done, loss
-//! curve, wall time). Resuming reloads the weights and the step count; Adam's moments restart.
+//! curve, wall time) and `resume/` (the weights with their parameter ids and Adam's state, as
+//! burnpack files). Resuming from `resume/` continues exactly: the same weights come out as from
+//! an uninterrupted run (tested); a folder without it resumes from the weights with fresh moments.
 
 use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
 use burn::config::Config;
-use burn::optim::{AdamConfig, GradientsParams};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::data::{Batch, VALIDATION_SEED_BASE, draw_batch, procedural_map};
+use super::data::{Batch, VALIDATION_SEED_BASE, draw_batch, procedural_city, procedural_map};
+use super::geo::{GeoInputs, GeoPool, PoolSettings};
 use super::model::{Unet, UnetConfig};
 use super::schedule::{Schedule, T};
+use crate::ckm::measure::MeasurementNoise;
+use crate::ckm::trend::LinkGeometry;
 use crate::export::files::write_atomic;
 use crate::radio::map::RadioMap;
 use crate::weights::{load_safetensors, save_safetensors};
@@ -33,6 +39,19 @@ pub enum Objective {
     VDiffusion,
     /// The clean map from the condition alone (t = 0, x_t channel zero).
     Regression,
+    /// The correction to trend+kriging from the measurements and the city's geometry
+    /// ([`super::geo`]): t = 0, [`super::geo::GEO_CHANNELS`] inputs, output layer zero at start.
+    GeoResidual,
+}
+
+impl Objective {
+    /// Network input channels.
+    pub fn input_channels(self) -> usize {
+        match self {
+            Objective::GeoResidual => super::geo::GEO_CHANNELS,
+            _ => super::model::IN_CHANNELS,
+        }
+    }
 }
 
 /// Training settings; every field is saved with the weights.
@@ -74,6 +93,29 @@ pub struct TrainingConfig {
     /// Cell size of the training maps (m).
     #[config(default = 8.0)]
     pub cell_m: f64,
+    /// Normalisation the network was trained with: value = (dBm − centre) / scale. Loading
+    /// refuses other values than the code's.
+    #[config(default = -85.0)]
+    pub rss_centre_dbm: f64,
+    /// Normalisation scale (dB).
+    #[config(default = 25.0)]
+    pub rss_scale_db: f64,
+    /// Measurement noise σ range on the training observations (dB; geometry model).
+    #[config(default = "[0.0, 0.0]")]
+    pub noise_db: [f64; 2],
+    /// GNSS error per axis on the training observations (m; geometry model).
+    #[config(default = 0.0)]
+    pub gnss_sigma_m: f64,
+    /// Precomputed training examples (geometry model).
+    #[config(default = 4000)]
+    pub pool_samples: usize,
+    /// Share of flight-path masks in the training observations (geometry model; the sparse
+    /// models draw 30 %).
+    #[config(default = 0.3)]
+    pub path_share: f64,
+    /// `git describe` of the code that trained it (`-dirty` with uncommitted changes).
+    #[config(default = "None")]
+    pub code_commit: Option<String>,
     /// Network.
     pub model: UnetConfig,
 }
@@ -106,7 +148,11 @@ pub fn batch_loss(
     let side = n.sqrt() as usize;
     let b = batch.size;
     let x0 = tensor4(batch.x0.clone(), [b, 1, side, side], device);
-    let cond = tensor4(batch.condition.clone(), [b, 3, side, side], device);
+    let cond = tensor4(
+        batch.condition.clone(),
+        [b, batch.condition_channels, side, side],
+        device,
+    );
     let free = tensor4(batch.free.clone(), [b, 1, side, side], device);
     let free_total = free.clone().sum();
     match objective {
@@ -146,6 +192,10 @@ pub fn batch_loss(
             );
             ((pred - x0).powf_scalar(2.0) * free).sum() / free_total
         }
+        Objective::GeoResidual => {
+            let pred = net.forward(cond, Tensor::zeros([b], device));
+            ((pred - x0).powf_scalar(2.0) * free).sum() / free_total.clamp_min(1.0)
+        }
     }
 }
 
@@ -172,7 +222,12 @@ pub fn learning_rate_at(config: &TrainingConfig, step: usize) -> f64 {
 /// features carry over with the sign the new target needs.
 fn initial_network(config: &TrainingConfig, device: &Device) -> anyhow::Result<Unet> {
     let Some(source) = &config.init_from else {
-        return Ok(config.model.init(device));
+        let net = config.model.init(device);
+        return Ok(if config.objective == Objective::GeoResidual {
+            net.with_zero_output()
+        } else {
+            net
+        });
     };
     let source = Path::new(source);
     let saved = TrainingConfig::load(source.join("config.json"))
@@ -204,6 +259,111 @@ pub fn training_maps(count: usize) -> Vec<RadioMap> {
     (0..count as u64).map(procedural_map).collect()
 }
 
+/// The training cities with their geometry (the geometry model's).
+pub fn training_maps_with_geometry(count: usize) -> Vec<(RadioMap, GeoInputs)> {
+    (0..count as u64)
+        .map(|seed| {
+            let (city, radio) = procedural_city(seed);
+            let map = RadioMap::compute(&city, &radio, seed);
+            let inputs = GeoInputs::new(&LinkGeometry {
+                city,
+                altitude_m: radio.altitude_m,
+            });
+            (map, inputs)
+        })
+        .collect()
+}
+
+/// Where the batches come from.
+enum Data {
+    /// Maps drawn afresh each step (sparse-only models).
+    Maps(Vec<RadioMap>),
+    /// Precomputed trend+kriging examples (geometry model).
+    Pool(GeoPool),
+}
+
+impl Data {
+    fn for_config(config: &TrainingConfig) -> Self {
+        match config.objective {
+            Objective::GeoResidual => Data::Pool(GeoPool::build(
+                training_maps_with_geometry(config.train_maps),
+                PoolSettings {
+                    samples: config.pool_samples,
+                    coverage: [0.005, 0.12],
+                    path_share: config.path_share,
+                    noise: MeasurementNoise {
+                        noise_db: config.noise_db,
+                        gnss_sigma_m: config.gnss_sigma_m,
+                    },
+                },
+                config.seed,
+                std::thread::available_parallelism().map_or(1, |n| n.get()),
+            )),
+            _ => Data::Maps(training_maps(config.train_maps)),
+        }
+    }
+
+    fn draw(&self, size: usize, rng: &mut impl Rng) -> Batch {
+        match self {
+            Data::Maps(maps) => draw_batch(maps, size, rng),
+            Data::Pool(pool) => pool.draw_batch(size, rng),
+        }
+    }
+}
+
+/// `git describe --always --dirty` of the working tree, when git can tell.
+pub fn code_commit() -> Option<String> {
+    let out = std::process::Command::new("git")
+        .args(["describe", "--always", "--dirty", "--abbrev=12"])
+        .output()
+        .ok()?;
+    out.status
+        .success()
+        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
+        .filter(|s| !s.is_empty())
+}
+
+/// Folder inside a training folder holding the exact-resume state.
+const RESUME_DIR: &str = "resume";
+
+/// Saves the network with its parameter ids and the optimiser's state (atomically: a
+/// temporary folder renamed over the old one).
+fn save_resume_state(net: &Unet, optimizer: &ModuleOptimizer, out: &Path) -> anyhow::Result<()> {
+    let dir = out.join(RESUME_DIR);
+    let staging = out.join(format!("{RESUME_DIR}.tmp"));
+    let _ = std::fs::remove_dir_all(&staging);
+    std::fs::create_dir_all(&staging).with_context(|| format!("creating {}", staging.display()))?;
+    let mut store = BurnpackStore::from_file(staging.join("model.bpk"));
+    net.save_into(&mut store)
+        .map_err(|e| anyhow::anyhow!("saving the resume weights: {e:?}"))?;
+    optimizer
+        .to_record()
+        .save(staging.join("optimizer.bpk"))
+        .map_err(|e| anyhow::anyhow!("saving the optimiser state: {e:?}"))?;
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::rename(&staging, &dir).with_context(|| format!("renaming to {}", dir.display()))
+}
+
+/// The network and optimiser of [`save_resume_state`], when `out` has them.
+fn load_resume_state(
+    config: &TrainingConfig,
+    out: &Path,
+    device: &Device,
+) -> anyhow::Result<Option<(Unet, ModuleOptimizer)>> {
+    let dir = out.join(RESUME_DIR);
+    if !dir.join("model.bpk").exists() || !dir.join("optimizer.bpk").exists() {
+        return Ok(None);
+    }
+    let mut net = config.model.init(device);
+    let mut store = BurnpackStore::from_file(dir.join("model.bpk"));
+    net.load_from(&mut store)
+        .map_err(|e| anyhow::anyhow!("loading {}: {e:?}", dir.join("model.bpk").display()))?;
+    let record = burn::optim::OptimizerRecord::load(dir.join("optimizer.bpk"))
+        .map_err(|e| anyhow::anyhow!("loading {}: {e:?}", dir.join("optimizer.bpk").display()))?;
+    let optimizer: ModuleOptimizer = AdamConfig::new().init();
+    Ok(Some((net, optimizer.load_record(record))))
+}
+
 /// Trains (or resumes) into `out` on the CPU. `on_step(step, loss)` reports progress.
 pub fn train(
     config: &TrainingConfig,
@@ -229,12 +389,28 @@ pub fn train_on(
             config.train_maps
         );
     }
+    anyhow::ensure!(
+        config.model.in_channels == config.objective.input_channels(),
+        "a {:?} model takes {} input channels, the config says {}",
+        config.objective,
+        config.objective.input_channels(),
+        config.model.in_channels
+    );
+    MeasurementNoise {
+        noise_db: config.noise_db,
+        gnss_sigma_m: config.gnss_sigma_m,
+    }
+    .validate()?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let device = device.autodiff();
     let weights = out.join("model.safetensors");
     let log_path = out.join("training.json");
     // A resumed run keeps the provenance of its first session.
     let mut recorded = config.clone();
+    if recorded.code_commit.is_none() {
+        recorded.code_commit = code_commit();
+    }
+    let mut resumed_optimizer = None;
     let (mut net, mut log) = if resume && weights.exists() {
         let saved: TrainingConfig = TrainingConfig::load(out.join("config.json"))
             .map_err(|e| anyhow::anyhow!("reading config.json: {e}"))?;
@@ -249,10 +425,18 @@ pub fn train_on(
             );
         }
         recorded.init_from = recorded.init_from.or(saved.init_from);
+        recorded.code_commit = saved.code_commit.or(recorded.code_commit);
         let log: TrainingLog =
             serde_json::from_slice(&std::fs::read(&log_path).context("reading training.json")?)
                 .context("parsing training.json")?;
-        (load_weights(&config.model, &weights, &device)?, log)
+        let net = match load_resume_state(config, out, &device)? {
+            Some((net, optimizer)) => {
+                resumed_optimizer = Some(optimizer);
+                net
+            }
+            None => load_weights(&config.model, &weights, &device)?,
+        };
+        (net, log)
     } else {
         (
             {
@@ -268,10 +452,10 @@ pub fn train_on(
         )
     };
     write_atomic(&out.join("config.json"), recorded.to_string().as_bytes())?;
-    let maps = training_maps(config.train_maps);
+    let data = Data::for_config(config);
     let schedule = Schedule::default();
-    // Seeded per step, so a resumed run draws what an uninterrupted one would have.
-    let mut optimizer = AdamConfig::new().init();
+    // Batches are seeded per step, so a resumed run draws what an uninterrupted one would have.
+    let mut optimizer = resumed_optimizer.unwrap_or_else(|| AdamConfig::new().init());
     let started = Instant::now();
     let elapsed_before = log.elapsed_s;
     let (mut interval_sum, mut interval_n) = (0.0, 0usize);
@@ -282,7 +466,7 @@ pub fn train_on(
                 .wrapping_mul(1_000_003)
                 .wrapping_add(log.step as u64),
         );
-        let batch = draw_batch(&maps, config.batch, &mut rng);
+        let batch = data.draw(config.batch, &mut rng);
         let loss = batch_loss(&net, &batch, config.objective, &schedule, &mut rng, &device);
         let value = loss.clone().into_scalar::<f32>() as f64;
         let grads = GradientsParams::from_grads(loss.backward(), &net);
@@ -297,6 +481,7 @@ pub fn train_on(
             (interval_sum, interval_n) = (0.0, 0);
             log.elapsed_s = elapsed_before + started.elapsed().as_secs_f64();
             save_weights(&net, &weights)?;
+            save_resume_state(&net, &optimizer, out)?;
             write_atomic(&log_path, serde_json::to_string_pretty(&log)?.as_bytes())?;
         }
     }
