@@ -36,6 +36,14 @@ enum ObjectiveArg {
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum CitiesArg {
+    /// The distribution the sparse-only models and the test cities come from.
+    Classic,
+    /// Wider, toward the ray-traced scenes (geometry model).
+    Varied,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum MethodArg {
     /// Nearest observed cell.
     Nearest,
@@ -49,6 +57,8 @@ enum MethodArg {
     Diffusion,
     /// Distance + line-of-sight trend from --heights and --station, plus kriged residuals.
     TrendKriging,
+    /// Trend+kriging corrected by the geometry UNet (--heights, --station; models/ckm-geo).
+    GeoUnet,
 }
 
 #[derive(Subcommand)]
@@ -111,6 +121,9 @@ enum Cmd {
         /// Share of flight-path observations (geo only).
         #[arg(long, default_value_t = 0.5)]
         path_share: f64,
+        /// Procedural city distribution (varied: geo only).
+        #[arg(long, value_enum, default_value_t = CitiesArg::Classic)]
+        cities: CitiesArg,
     },
     /// Folds measurement logs into a time-accumulated CKM (state kept between runs) and
     /// completes it: writes k_raw, mean, std and lower-bound grids as float32 `.npy` (NaN =
@@ -235,6 +248,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             gnss_sigma_m,
             pool_samples,
             path_share,
+            cities,
         } => {
             use ckmfly_trainer::ckm::diffusion::model::UnetConfig;
             use ckmfly_trainer::ckm::diffusion::training::{Objective, TrainingConfig, train_on};
@@ -272,6 +286,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             .with_gnss_sigma_m(if geo { gnss_sigma_m } else { 0.0 })
             .with_pool_samples(pool_samples.max(1))
             .with_path_share(if geo { path_share } else { 0.3 })
+            .with_cities(match cities {
+                CitiesArg::Classic => ckmfly_trainer::ckm::diffusion::data::Cities::Classic,
+                CitiesArg::Varied => ckmfly_trainer::ckm::diffusion::data::Cities::Varied,
+            })
             .with_steps(steps)
             .with_batch(batch)
             .with_learning_rate(lr)
@@ -557,6 +575,7 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
         MethodArg::Regression => "regression",
         MethodArg::Diffusion => "diffusion",
         MethodArg::TrendKriging => "trend-kriging",
+        MethodArg::GeoUnet => "geo-unet",
     };
     let geometry = args
         .heights

@@ -33,13 +33,13 @@ pub struct PlanArgs {
     /// WGS84 of the local frame's origin (the CKM grid's south-west corner): lat,lon[,alt_m].
     #[arg(long, value_parser = parse_origin)]
     origin: Option<OriginConfig>,
-    /// Completion method (nearest, idw, kriging, regression, diffusion, trend-kriging).
+    /// Completion method (nearest, idw, kriging, regression, diffusion, trend-kriging, geo-unet).
     #[arg(long, default_value = "diffusion")]
     method: String,
-    /// Surface heights on the CKM grid (.npy, m), for trend-kriging.
+    /// Surface heights on the CKM grid (.npy, m), for trend-kriging and geo-unet.
     #[arg(long)]
     heights: Option<PathBuf>,
-    /// Base station as x_m,y_m,z_m (z in the heights' frame); repeat for each, for trend-kriging.
+    /// Base station as x_m,y_m,z_m (z in the heights' frame); repeat for each, for trend-kriging and geo-unet.
     #[arg(long, value_parser = parse_station)]
     station: Vec<[f64; 3]>,
     /// Trained actor folder; `--actor ""` flies the proportional controller.

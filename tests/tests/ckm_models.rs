@@ -113,6 +113,7 @@ fn missing_weights_name_the_command_to_run() {
 #[test]
 fn the_geometry_trend_beats_kriging_on_real_geometry_along_flights() {
     use ckmfly_trainer::ckm::evaluate::{cases, evaluate};
+    use ckmfly_trainer::ckm::measure::MeasurementNoise;
     use ckmfly_trainer::ckm::trend::TrendKriging;
     let fixtures =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-trainer/tests/fixtures/raytraced");
@@ -129,9 +130,10 @@ fn the_geometry_trend_beats_kriging_on_real_geometry_along_flights() {
     let rows = evaluate(
         &cases,
         &[&kriging],
-        Some(&trend),
+        &[&trend],
         &[0.05],
         &[MaskKind::Path],
+        &MeasurementNoise::EXACT,
         2026,
     );
     let rmse = |name: &str| rows.iter().find(|r| r.method == name).unwrap().rmse_db;

@@ -172,6 +172,13 @@ impl CkmState {
 pub enum Completer {
     /// Deterministic method (spread 0).
     Classical(Box<dyn Completion>),
+    /// The geometry model (trend+kriging corrected by a UNet that sees the city; spread 0).
+    Geometry {
+        /// A geometry model.
+        net: Box<CkmNet>,
+        /// The per-cell geometry of the grid it completes.
+        inputs: Box<crate::ckm::diffusion::geo::GeoInputs>,
+    },
     /// A trained UNet; diffusion models average `samples` draws and report their spread.
     Learned {
         /// Network (boxed: it is large beside a trait object).
@@ -190,7 +197,9 @@ impl Completer {
     pub fn check_cell_m(&self, cell_m: f64) -> anyhow::Result<()> {
         match self {
             Completer::Classical(_) => Ok(()),
-            Completer::Learned { net, .. } => net.check_cell_m(cell_m),
+            Completer::Learned { net, .. } | Completer::Geometry { net, .. } => {
+                net.check_cell_m(cell_m)
+            }
         }
     }
 
@@ -210,6 +219,13 @@ impl Completer {
                 samples,
                 seed,
             } => net.complete(sparse, *sampler, *samples, *seed),
+            Completer::Geometry { net, inputs } => {
+                let mean_dbm = net.complete_geo(sparse, inputs)?;
+                Ok(Completed {
+                    std_db: vec![0.0; mean_dbm.len()],
+                    mean_dbm,
+                })
+            }
         }
     }
 }

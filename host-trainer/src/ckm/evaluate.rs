@@ -11,12 +11,14 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::ckm::complete::{Completion, Sparse, rmse_unobserved};
+use crate::ckm::complete::{Completion, GeoCompletion, Sparse, rmse_unobserved};
 use crate::ckm::diffusion::data::{
     EVAL_SEED_BASE, MaskKind, VALIDATION_SEED_BASE, draw_mask, procedural_city, procedural_map,
 };
+use crate::ckm::diffusion::geo::GeoInputs;
 use crate::ckm::diffusion::inference::{CkmNet, Sampler, SpreadCalibration};
-use crate::ckm::trend::{LinkGeometry, TrendKriging};
+use crate::ckm::measure::MeasurementNoise;
+use crate::ckm::trend::LinkGeometry;
 use crate::radio::map::RadioMap;
 use crate::radio::npy::load_rss_npy;
 
@@ -24,8 +26,9 @@ use crate::radio::npy::load_rss_npy;
 pub struct Case {
     /// Name (seed or file).
     pub name: String,
-    /// "procedural" or "raytraced".
-    pub source: &'static str,
+    /// "procedural", or the ray-traced fixture's scene (`etoile`, `florence`: the part of the
+    /// file name before its first `_`).
+    pub source: String,
     /// True map.
     pub map: RadioMap,
     /// Surface heights and base stations, where known (every procedural city; fixtures with
@@ -33,15 +36,35 @@ pub struct Case {
     pub geometry: Option<LinkGeometry>,
 }
 
+impl Case {
+    /// "procedural" or "raytraced", whatever the scene.
+    pub fn family(&self) -> &'static str {
+        if self.source == "procedural" {
+            "procedural"
+        } else {
+            "raytraced"
+        }
+    }
+}
+
 /// Held-out procedural maps and every `.npy` in `fixtures` (8 m cells).
 pub fn cases(procedural: usize, fixtures: Option<&Path>) -> anyhow::Result<Vec<Case>> {
+    cases_from(EVAL_SEED_BASE, procedural, fixtures)
+}
+
+/// [`cases`] with the procedural seeds from `seed_base` (the validation cities' for choices).
+pub fn cases_from(
+    seed_base: u64,
+    procedural: usize,
+    fixtures: Option<&Path>,
+) -> anyhow::Result<Vec<Case>> {
     let mut out: Vec<Case> = (0..procedural as u64)
         .map(|k| {
-            let seed = EVAL_SEED_BASE + k;
+            let seed = seed_base + k;
             let (city, radio) = procedural_city(seed);
             Case {
                 name: format!("seed {seed}"),
-                source: "procedural",
+                source: "procedural".into(),
                 map: RadioMap::compute(&city, &radio, seed),
                 geometry: Some(LinkGeometry {
                     city,
@@ -68,9 +91,10 @@ pub fn cases(procedural: usize, fixtures: Option<&Path>) -> anyhow::Result<Vec<C
             } else {
                 None
             };
+            let scene = name.split('_').next().unwrap_or("raytraced").to_string();
             out.push(Case {
                 name,
-                source: "raytraced",
+                source: scene,
                 map,
                 geometry,
             });
@@ -92,15 +116,22 @@ pub struct Observation {
 }
 
 impl Observation {
-    /// Draws the observed cells of `map` with [`draw_mask`].
+    /// Draws the observed cells of `map` with [`draw_mask`], measured exactly.
     pub fn draw(map: &RadioMap, coverage: f64, kind: MaskKind, rng: &mut impl rand::Rng) -> Self {
+        Self::draw_measured(map, coverage, kind, &MeasurementNoise::EXACT, rng)
+    }
+
+    /// Draws the observed cells of `map` with [`draw_mask`], measured as `noise` says (the
+    /// exact model draws nothing more from `rng` than [`Observation::draw`]).
+    pub fn draw_measured(
+        map: &RadioMap,
+        coverage: f64,
+        kind: MaskKind,
+        noise: &MeasurementNoise,
+        rng: &mut impl rand::Rng,
+    ) -> Self {
         let mask = draw_mask(map, coverage, kind, rng);
-        let observed_dbm = map
-            .rss_dbm
-            .iter()
-            .zip(&mask)
-            .map(|(&v, &o)| if o { v } else { f32::NAN })
-            .collect();
+        let observed_dbm = noise.measure(map, &mask, rng);
         Observation {
             mask,
             observed_dbm,
@@ -285,7 +316,7 @@ pub fn ssim(estimate: &[f32], truth: &RadioMap) -> f64 {
 pub struct Row {
     /// Method.
     pub method: String,
-    /// "procedural" or "raytraced".
+    /// "procedural" or the fixture scene.
     pub source: String,
     /// Fraction of free cells observed.
     pub coverage: f64,
@@ -293,8 +324,18 @@ pub struct Row {
     pub mask: MaskKind,
     /// Maps averaged.
     pub maps: usize,
-    /// RMSE on unobserved free cells (dB).
+    /// RMSE on unobserved free cells (dB), mean over maps.
     pub rmse_db: f64,
+    /// Half-width of the 95 % interval of `rmse_db` over maps (dB; t quantile).
+    #[serde(default)]
+    pub rmse_ci95_db: f64,
+    /// Mean over maps of this method's RMSE minus kriging's on the same map and masks (dB;
+    /// negative = better), when kriging is among the methods.
+    #[serde(default)]
+    pub vs_kriging_db: Option<f64>,
+    /// Half-width of its 95 % interval (paired over maps).
+    #[serde(default)]
+    pub vs_kriging_ci95_db: Option<f64>,
     /// NMSE (variance unexplained).
     pub nmse: f64,
     /// SSIM.
@@ -303,77 +344,143 @@ pub struct Row {
     pub time_ms: f64,
 }
 
-/// Runs every method on every case, coverage and mask (masks seeded per case and setting, the
-/// same for every method).
+/// Two-sided 95 % Student t quantile for `dof` degrees of freedom.
+pub fn t95(dof: usize) -> f64 {
+    const TABLE: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
+    ];
+    match dof {
+        0 => f64::NAN,
+        d if d <= 30 => TABLE[d - 1],
+        d if d <= 60 => 2.000 + (2.042 - 2.000) * (60 - d) as f64 / 30.0,
+        _ => 1.96,
+    }
+}
+
+/// Mean and 95 % half-width of `values`.
+pub fn mean_ci95(values: &[f64]) -> (f64, f64) {
+    let n = values.len();
+    if n == 0 {
+        return (f64::NAN, f64::NAN);
+    }
+    let mean = values.iter().sum::<f64>() / n as f64;
+    if n < 2 {
+        return (mean, f64::NAN);
+    }
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    (mean, t95(n - 1) * (var / n as f64).sqrt())
+}
+
+/// Per-map scores of one method.
+#[derive(Default, Clone)]
+struct Scores {
+    rmse: Vec<f64>,
+    nmse: Vec<f64>,
+    ssim: Vec<f64>,
+    ms: Vec<f64>,
+}
+
+impl Scores {
+    fn add(&mut self, estimate: &[f32], case: &Case, obs: &Observation, ms: f64) {
+        self.rmse
+            .push(rmse_unobserved(estimate, &case.map, &obs.sparse()));
+        self.nmse
+            .push(nmse_unobserved(estimate, &case.map, &obs.observed_dbm));
+        self.ssim.push(ssim(estimate, &case.map));
+        self.ms.push(ms);
+    }
+}
+
+/// Runs every method on every case, coverage and mask (masks and measurements seeded per case
+/// and setting, the same for every method), measured as `noise` says. The geometry methods run
+/// on a source only where every map of it carries its geometry. Sources in order of first
+/// appearance.
 pub fn evaluate(
     cases: &[Case],
     methods: &[&dyn Completion],
-    trend: Option<&TrendKriging>,
+    geo_methods: &[&dyn GeoCompletion],
     coverages: &[f64],
     masks: &[MaskKind],
+    noise: &MeasurementNoise,
     seed: u64,
 ) -> Vec<Row> {
-    let mut rows = Vec::new();
-    for source in ["procedural", "raytraced"] {
-        let subset: Vec<&Case> = cases.iter().filter(|c| c.source == source).collect();
-        if subset.is_empty() {
-            continue;
+    let mut sources: Vec<&str> = Vec::new();
+    for c in cases {
+        if !sources.contains(&c.source.as_str()) {
+            sources.push(&c.source);
         }
-        // The geometry method runs only where every map of the set has its geometry.
-        let links: Option<Vec<_>> = trend.and_then(|_| {
-            subset
-                .iter()
-                .map(|c| c.geometry.as_ref().map(LinkGeometry::cell_links))
-                .collect()
-        });
+    }
+    let mut rows = Vec::new();
+    for source in sources {
+        let subset: Vec<&Case> = cases.iter().filter(|c| c.source == source).collect();
+        let inputs: Option<Vec<GeoInputs>> = (!geo_methods.is_empty())
+            .then(|| {
+                subset
+                    .iter()
+                    .map(|c| c.geometry.as_ref().map(GeoInputs::new))
+                    .collect()
+            })
+            .flatten();
+        let geo_count = if inputs.is_some() {
+            geo_methods.len()
+        } else {
+            0
+        };
+        let mut names: Vec<&str> = methods.iter().map(|m| m.name()).collect();
+        names.extend(geo_methods.iter().take(geo_count).map(|m| m.name()));
         for &coverage in coverages {
             for &mask in masks {
-                let mut acc = vec![(0.0, 0.0, 0.0, 0.0); methods.len() + 1];
+                let mut scores = vec![Scores::default(); names.len()];
                 for (k, case) in subset.iter().enumerate() {
                     let mut rng = ChaCha8Rng::seed_from_u64(
                         seed ^ (k as u64 * 7919) ^ (coverage * 1e4) as u64 ^ (mask as u64) << 40,
                     );
-                    let obs = Observation::draw(&case.map, coverage, mask, &mut rng);
-                    let (observed, sparse) = (&obs.observed_dbm, obs.sparse());
+                    let obs =
+                        Observation::draw_measured(&case.map, coverage, mask, noise, &mut rng);
+                    let sparse = obs.sparse();
                     for (m, method) in methods.iter().enumerate() {
                         let start = Instant::now();
                         let estimate = method.complete(&sparse);
                         let ms = start.elapsed().as_secs_f64() * 1e3;
-                        let a = &mut acc[m];
-                        a.0 += rmse_unobserved(&estimate, &case.map, &sparse);
-                        a.1 += nmse_unobserved(&estimate, &case.map, observed);
-                        a.2 += ssim(&estimate, &case.map);
-                        a.3 += ms;
+                        scores[m].add(&estimate, case, &obs, ms);
                     }
-                    if let (Some(t), Some(links)) = (trend, &links) {
-                        let start = Instant::now();
-                        let estimate = t.complete(&sparse, &links[k]);
-                        let ms = start.elapsed().as_secs_f64() * 1e3;
-                        let a = &mut acc[methods.len()];
-                        a.0 += rmse_unobserved(&estimate, &case.map, &sparse);
-                        a.1 += nmse_unobserved(&estimate, &case.map, observed);
-                        a.2 += ssim(&estimate, &case.map);
-                        a.3 += ms;
+                    if let Some(inputs) = &inputs {
+                        for (g, method) in geo_methods.iter().enumerate() {
+                            let start = Instant::now();
+                            let estimate = method.complete(&sparse, &inputs[k]);
+                            let ms = start.elapsed().as_secs_f64() * 1e3;
+                            scores[methods.len() + g].add(&estimate, case, &obs, ms);
+                        }
                     }
                 }
-                let n = subset.len() as f64;
-                let mut names: Vec<&str> = methods.iter().map(|m| m.name()).collect();
-                if links.is_some()
-                    && let Some(t) = trend
-                {
-                    names.push(t.name());
-                }
-                for (name, a) in names.iter().zip(&acc) {
+                let kriging = names.iter().position(|n| *n == "kriging");
+                for (name, s) in names.iter().zip(&scores) {
+                    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+                    let (rmse, ci) = mean_ci95(&s.rmse);
+                    let paired = kriging.map(|kr| {
+                        let diffs: Vec<f64> = s
+                            .rmse
+                            .iter()
+                            .zip(&scores[kr].rmse)
+                            .map(|(a, b)| a - b)
+                            .collect();
+                        mean_ci95(&diffs)
+                    });
                     rows.push(Row {
                         method: (*name).into(),
                         source: source.into(),
                         coverage,
                         mask,
                         maps: subset.len(),
-                        rmse_db: a.0 / n,
-                        nmse: a.1 / n,
-                        ssim: a.2 / n,
-                        time_ms: a.3 / n,
+                        rmse_db: rmse,
+                        rmse_ci95_db: ci,
+                        vs_kriging_db: paired.map(|p| p.0),
+                        vs_kriging_ci95_db: paired.map(|p| p.1),
+                        nmse: mean(&s.nmse),
+                        ssim: mean(&s.ssim),
+                        time_ms: mean(&s.ms),
                     });
                 }
             }
@@ -385,17 +492,22 @@ pub fn evaluate(
 /// Markdown table of the rows.
 pub fn table(rows: &[Row]) -> String {
     let mut out = String::from(
-        "| maps | coverage | mask | method | RMSE dB | NMSE | SSIM | ms/map |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n",
+        "| maps | coverage | mask | method | RMSE dB (95 % CI) | vs kriging dB (95 % CI) | NMSE | SSIM | ms/map |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
     for r in rows {
+        let vs = match (r.vs_kriging_db, r.vs_kriging_ci95_db) {
+            (Some(d), Some(ci)) if r.method != "kriging" => format!("{d:+.2} ± {ci:.2}"),
+            _ => "–".into(),
+        };
         out.push_str(&format!(
-            "| {} ×{} | {:.0} % | {:?} | {} | {:.2} | {:.3} | {:.3} | {:.1} |\n",
+            "| {} ×{} | {:.0} % | {:?} | {} | {:.2} ± {:.2} | {vs} | {:.3} | {:.3} | {:.1} |\n",
             r.source,
             r.maps,
             100.0 * r.coverage,
             r.mask,
             r.method,
             r.rmse_db,
+            r.rmse_ci95_db,
             r.nmse,
             r.ssim,
             r.time_ms
@@ -430,6 +542,15 @@ mod tests {
         };
         assert!((rmse_unobserved(&biased, &truth, &sparse) - 3.0).abs() < 1e-6);
         assert!(ssim(&biased, &truth) < 1.0);
+    }
+
+    #[test]
+    fn intervals_by_hand() {
+        // 1, 2, 3: mean 2, s = 1, t(2) = 4.303 → 4.303/√3.
+        let (m, h) = mean_ci95(&[1.0, 2.0, 3.0]);
+        assert!((m - 2.0).abs() < 1e-12 && (h - 4.303 / 3f64.sqrt()).abs() < 1e-9);
+        assert!(mean_ci95(&[5.0]).1.is_nan());
+        assert_eq!(t95(1000), 1.96);
     }
 
     #[test]

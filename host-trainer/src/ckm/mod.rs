@@ -7,6 +7,7 @@ pub mod diffusion;
 pub mod evaluate;
 pub mod log;
 pub mod measure;
+pub mod stats;
 pub mod survey;
 pub mod trend;
 

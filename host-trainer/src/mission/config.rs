@@ -49,15 +49,15 @@ pub struct CkmSource {
     /// Cell size (m).
     #[serde(default = "default_cell_m")]
     pub cell_m: f64,
-    /// Completion method: nearest, idw, kriging, regression, diffusion, or trend-kriging
-    /// (needs `heights` and `stations_m`; no spread, so it plans on its mean).
+    /// Completion method: nearest, idw, kriging, regression, diffusion, trend-kriging or
+    /// geo-unet (both need `heights` and `stations_m`; no spread, so they plan on the mean).
     #[serde(default = "default_method")]
     pub method: String,
     /// Surface heights on the CKM grid (`.npy`, m, buildings and terrain; the frame of the
-    /// stations' heights and the flight altitude), for trend-kriging.
+    /// stations' heights and the flight altitude), for trend-kriging and geo-unet.
     #[serde(default)]
     pub heights: Option<PathBuf>,
-    /// Base stations (x, y, z m), for trend-kriging.
+    /// Base stations (x, y, z m), for trend-kriging and geo-unet.
     #[serde(default)]
     pub stations_m: Vec<[f64; 3]>,
     /// Training folder of the learned methods [default: models/ckm-diffusion or -regression].
@@ -315,8 +315,13 @@ impl PlanConfig {
             _ => {}
         }
         completion_method(&c.method).context("ckm.method")?;
-        if c.method == "trend-kriging" && (c.heights.is_none() || c.stations_m.is_empty()) {
-            bail!("ckm.method = trend-kriging needs ckm.heights and ckm.stations_m");
+        if (c.method == "trend-kriging" || c.method == "geo-unet")
+            && (c.heights.is_none() || c.stations_m.is_empty())
+        {
+            bail!(
+                "ckm.method = {} needs ckm.heights and ckm.stations_m",
+                c.method
+            );
         }
         for (k, s) in c.stations_m.iter().enumerate() {
             if !s.iter().all(|v| v.is_finite()) {
@@ -373,13 +378,14 @@ impl PlanConfig {
 
 /// The completion methods by name.
 pub fn completion_method(name: &str) -> anyhow::Result<&'static str> {
-    const NAMES: [&str; 6] = [
+    const NAMES: [&str; 7] = [
         "nearest",
         "idw",
         "kriging",
         "regression",
         "diffusion",
         "trend-kriging",
+        "geo-unet",
     ];
     NAMES
         .iter()

@@ -83,6 +83,23 @@ pub fn completer(
                 links: geometry.cell_links(),
             }))
         }
+        "geo-unet" => {
+            let geometry = geometry.context(
+                "geo-unet needs the city's geometry: a surface-height raster and the base stations",
+            )?;
+            let dir = model.map_or_else(|| PathBuf::from("models/ckm-geo"), Path::to_path_buf);
+            let net = CkmNet::load(&dir)?;
+            anyhow::ensure!(
+                net.objective == crate::ckm::diffusion::training::Objective::GeoResidual,
+                "{} holds a {:?} model, geo-unet needs a geometry model (train-ckm --objective geo)",
+                dir.display(),
+                net.objective
+            );
+            Completer::Geometry {
+                net: Box::new(net),
+                inputs: Box::new(crate::ckm::diffusion::geo::GeoInputs::new(geometry)),
+            }
+        }
         "nearest" => Completer::Classical(Box::new(NearestNeighbour)),
         "idw" => Completer::Classical(Box::new(InverseDistance { power: 2.0 })),
         "kriging" => Completer::Classical(Box::new(OrdinaryKriging { max_points: 600 })),

@@ -7,11 +7,18 @@ use std::path::{Path, PathBuf};
 use rand::SeedableRng;
 
 use crate::ckm::complete::{
-    Completion, InverseDistance, NearestNeighbour, OrdinaryKriging, rmse_unobserved,
+    Completion, GeoCompletion, InverseDistance, NearestNeighbour, OrdinaryKriging, rmse_unobserved,
 };
-use crate::ckm::diffusion::data::MaskKind;
-use crate::ckm::diffusion::inference::{CkmNet, LearnedCompletion, ResidualKriging, Sampler};
-use crate::ckm::evaluate::{Case, Observation, calibration, cases, evaluate, table};
+use crate::ckm::diffusion::data::{
+    EVAL_SEED_BASE, MaskKind, VALIDATION_SEED_BASE, procedural_city_varied,
+};
+use crate::ckm::diffusion::geo::GeoInputs;
+use crate::ckm::diffusion::inference::{
+    CkmNet, GeoUnet, LearnedCompletion, ResidualKriging, Sampler,
+};
+use crate::ckm::evaluate::{Case, Observation, calibration, cases_from, evaluate, table};
+use crate::ckm::measure::MeasurementNoise;
+use crate::ckm::stats::{map_stats, mean_stats};
 use crate::export::files::write_atomic;
 use crate::report::figure::{Panel, draw};
 
@@ -42,6 +49,32 @@ pub struct CkmEvalSettings {
     /// Report folder (ckm_eval.json, ckm_eval.md, ckm_figure.png).
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
+    /// Geometry model folder (skipped when missing).
+    #[arg(long, default_value = "models/ckm-geo")]
+    pub geo: PathBuf,
+    /// Which maps: `test` (held-out seeds from 1,000,000 and every fixture scene) or
+    /// `validation` (seeds from 500,000 and the selection scene only), where choices are made.
+    #[arg(long, value_enum, default_value_t = Split::Test)]
+    pub split: Split,
+    /// The fixture scene that design choices are made on; the others only report.
+    #[arg(long, default_value = "etoile")]
+    pub selection_scene: String,
+    /// Range of the per-map measurement noise σ, LOW,HIGH dB (`0,0` with `--gnss-sigma-m 0`
+    /// for exact measurements, the earlier tables' setting).
+    #[arg(long, value_delimiter = ',', num_args = 2, default_values_t = [1.0, 3.0])]
+    pub noise_db: Vec<f64>,
+    /// GNSS error per axis (m, 1 σ).
+    #[arg(long, default_value_t = 1.5)]
+    pub gnss_sigma_m: f64,
+}
+
+/// Which maps `eval-ckm` scores.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Split {
+    /// Held-out: what the tables report.
+    Test,
+    /// Where choices are made.
+    Validation,
 }
 
 /// Runs the evaluation, prints the report and writes ckm_eval.{md,json} and ckm_figure.png.
@@ -55,13 +88,31 @@ pub fn run(settings: &CkmEvalSettings) -> anyhow::Result<()> {
         samples,
         ddpm_maps,
         out,
+        geo,
+        split,
+        selection_scene,
+        noise_db,
+        gnss_sigma_m,
     } = settings;
+    anyhow::ensure!(noise_db.len() == 2, "--noise-db takes LOW,HIGH");
+    let noise = MeasurementNoise {
+        noise_db: [noise_db[0], noise_db[1]],
+        gnss_sigma_m: *gnss_sigma_m,
+    };
+    noise.validate()?;
     let (test_maps, samples, ddpm_maps) = (*test_maps, *samples, *ddpm_maps);
     anyhow::ensure!(
         coverages.iter().all(|c| *c > 0.0 && *c < 1.0),
         "--coverages must lie in (0, 1)"
     );
-    let cases = cases(test_maps, fixtures.exists().then_some(fixtures))?;
+    let seed_base = match split {
+        Split::Test => EVAL_SEED_BASE,
+        Split::Validation => VALIDATION_SEED_BASE,
+    };
+    let mut cases = cases_from(seed_base, test_maps, fixtures.exists().then_some(fixtures))?;
+    if *split == Split::Validation {
+        cases.retain(|c| c.source == "procedural" || &c.source == selection_scene);
+    }
     let mut methods: Vec<Box<dyn Completion>> = vec![
         Box::new(NearestNeighbour),
         Box::new(InverseDistance { power: 2.0 }),
@@ -96,22 +147,51 @@ pub fn run(settings: &CkmEvalSettings) -> anyhow::Result<()> {
         eprintln!("note: {n}");
     }
     let refs: Vec<&dyn Completion> = methods.iter().map(|m| m.as_ref()).collect();
-    let trend = crate::ckm::trend::TrendKriging {
-        kriging: OrdinaryKriging { max_points: 600 },
-    };
+    let mut geo_methods: Vec<Box<dyn GeoCompletion>> =
+        vec![Box::new(crate::ckm::diffusion::geo::inner_trend_kriging())];
+    match CkmNet::load(geo) {
+        Ok(net) => geo_methods.push(Box::new(GeoUnet { net })),
+        Err(e) => notes.push(format!("geometry model skipped: {e:#}")),
+    }
+    let geo_refs: Vec<&dyn GeoCompletion> = geo_methods.iter().map(|m| m.as_ref()).collect();
     let rows = evaluate(
         &cases,
         &refs,
-        Some(&trend),
+        &geo_refs,
         coverages,
         &[MaskKind::Random, MaskKind::Path],
+        &noise,
         2026,
     );
-    let mut report = table(&rows);
+    let measured = if noise.is_exact() {
+        "exact measurements".to_string()
+    } else {
+        format!(
+            "measurement noise σ {}–{} dB per map and {} m GNSS error per axis",
+            noise.noise_db[0], noise.noise_db[1], noise.gnss_sigma_m
+        )
+    };
+    let roles = match split {
+        Split::Test => format!(
+            "Held-out split: procedural seeds from {EVAL_SEED_BASE} and every fixture scene; \
+             `{selection_scene}` is the scene design choices were made on (with the \
+             validation seeds), the others only report."
+        ),
+        Split::Validation => format!(
+            "Validation split (where choices are made): procedural seeds from \
+             {VALIDATION_SEED_BASE} and the fixture scene `{selection_scene}`."
+        ),
+    };
+    let mut report = format!(
+        "{roles} {measured}; masks and measurements the same for every method. Intervals: 95 %, \
+         over maps (t quantile); `vs kriging` is paired per map.\n\n{}\n{}",
+        table(&rows),
+        map_statistics(&cases)
+    );
     if let Ok(net) = CkmNet::load(diffusion) {
         report.push('\n');
         report.push_str(&sampler_comparison(&net, &cases, ddpm_maps)?);
-        report.push_str(&spread_calibration(&net, &cases, samples)?);
+        report.push_str(&spread_calibration(&net, &cases, samples, &noise)?);
         if let Some(case) = cases.iter().find(|c| c.source == "procedural") {
             write_figure(&net, case, samples, out)?;
         }
@@ -127,6 +207,72 @@ pub fn run(settings: &CkmEvalSettings) -> anyhow::Result<()> {
     )?;
     println!("wrote {}", out.join("ckm_eval.json").display());
     Ok(())
+}
+
+/// The maps' statistics per source (procedural, each fixture scene): how far the training
+/// distribution is from real geometry.
+fn map_statistics(cases: &[Case]) -> String {
+    let mut lines = vec![
+        "| maps | no-fly | LoS of free cells | RSS σ dB | shadow run m | trend residual dB |"
+            .to_string(),
+        "| --- | --- | --- | --- | --- | --- |".to_string(),
+    ];
+    let mut sources: Vec<&str> = Vec::new();
+    for c in cases {
+        if !sources.contains(&c.source.as_str()) {
+            sources.push(&c.source);
+        }
+    }
+    for source in sources {
+        let stats: Vec<_> = cases
+            .iter()
+            .filter(|c| c.source == source)
+            .filter_map(|c| {
+                let geometry = c.geometry.as_ref()?;
+                Some(map_stats(&c.map, &GeoInputs::new(geometry)))
+            })
+            .collect();
+        if stats.is_empty() {
+            continue;
+        }
+        lines.push(stats_row(source, &stats));
+    }
+    // The geometry model's training distribution, on as many held-out seeds as there are
+    // procedural cases.
+    let procedural = cases.iter().filter(|c| c.source == "procedural").count();
+    if procedural > 0 {
+        let stats: Vec<_> = (0..procedural as u64)
+            .map(|k| {
+                let seed = EVAL_SEED_BASE + k;
+                let (city, radio) = procedural_city_varied(seed);
+                let map = crate::radio::map::RadioMap::compute(&city, &radio, seed);
+                map_stats(
+                    &map,
+                    &GeoInputs::new(&crate::ckm::trend::LinkGeometry {
+                        city,
+                        altitude_m: radio.altitude_m,
+                    }),
+                )
+            })
+            .collect();
+        lines.push(stats_row("procedural, varied (not scored above)", &stats));
+    }
+    lines.join("\n") + "\n"
+}
+
+fn stats_row(label: &str, stats: &[crate::ckm::stats::MapStats]) -> String {
+    {
+        let m = mean_stats(stats);
+        format!(
+            "| {label} ×{} | {:.1} % | {:.1} % | {:.1} | {:.1} | {:.1} |",
+            stats.len(),
+            100.0 * m.no_fly_fraction,
+            100.0 * m.los_fraction,
+            m.rss_std_db,
+            m.shadow_run_m,
+            m.trend_residual_db
+        )
+    }
 }
 
 /// DDIM-20 against DDPM-1000, one sample each, on the first `ddpm_maps` procedural maps at 5 %
@@ -166,7 +312,12 @@ fn sampler_comparison(net: &CkmNet, cases: &[Case], ddpm_maps: usize) -> anyhow:
 /// Is the spread worth a lower confidence bound? At 5 % random cells on every test map: RMSE
 /// against RMS spread, how often the truth clears mean − 1.645·spread, and whether large spread
 /// marks large error.
-fn spread_calibration(net: &CkmNet, cases: &[Case], samples: usize) -> anyhow::Result<String> {
+fn spread_calibration(
+    net: &CkmNet,
+    cases: &[Case],
+    samples: usize,
+    noise: &MeasurementNoise,
+) -> anyhow::Result<String> {
     let z = 1.645;
     let mut lines = vec![
         format!(
@@ -178,12 +329,19 @@ fn spread_calibration(net: &CkmNet, cases: &[Case], samples: usize) -> anyhow::R
         ),
         "| --- | --- | --- | --- | --- | --- |".to_string(),
     ];
-    for source in ["procedural", "raytraced"] {
+    let mut sources: Vec<&str> = Vec::new();
+    for c in cases {
+        if !sources.contains(&c.source.as_str()) {
+            sources.push(&c.source);
+        }
+    }
+    for source in sources {
         let subset: Vec<_> = cases.iter().filter(|c| c.source == source).collect();
         let mut sums = [0.0f64; 4];
         for (k, case) in subset.iter().enumerate() {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17 + k as u64);
-            let obs = Observation::draw(&case.map, 0.05, MaskKind::Random, &mut rng);
+            let obs =
+                Observation::draw_measured(&case.map, 0.05, MaskKind::Random, noise, &mut rng);
             let done = net.complete(&obs.sparse(), Sampler::Ddim(20), samples.max(2), 5)?;
             let c = calibration(
                 &done.mean_dbm,

@@ -392,9 +392,9 @@ pub fn run(settings: &RouteEvalSettings) -> anyhow::Result<()> {
             0xC0 + k as u64,
         )
         .with_context(|| format!("missions over {}", case.name))?;
-        match by_source.iter_mut().find(|(s, _)| *s == case.source) {
+        match by_source.iter_mut().find(|(s, _)| *s == case.family()) {
             Some((_, list)) => list.extend(missions),
-            None => by_source.push((case.source, missions)),
+            None => by_source.push((case.family(), missions)),
         }
     }
     let mut rows = Vec::new();

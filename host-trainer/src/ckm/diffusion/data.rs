@@ -54,6 +54,47 @@ pub fn procedural_city(seed: u64) -> (City, RadioConfig) {
     (City::generate(&config, seed), radio)
 }
 
+/// Which procedural city distribution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Cities {
+    /// [`procedural_city`]: what the sparse-only models were trained on and the test cities.
+    Classic,
+    /// [`procedural_city_varied`]: wider, toward the ray-traced scenes (more line of sight,
+    /// lower and sparser buildings, up to 3 stations, any altitude in 25–40 m).
+    Varied,
+}
+
+/// The city of `seed` in `cities`.
+pub fn procedural_city_in(cities: Cities, seed: u64) -> (City, RadioConfig) {
+    match cities {
+        Cities::Classic => procedural_city(seed),
+        Cities::Varied => procedural_city_varied(seed),
+    }
+}
+
+/// A city of the varied distribution. Against the classic one, measured by `eval-ckm`'s map
+/// statistics (the fixtures have 69–94 % of free cells in line of sight, the classic cities
+/// 40 %): median heights from 8 m, wider height spread, blocks of 6–14 cells with streets up to
+/// 4, more open lots, 1–3 stations, altitude anywhere in 25–40 m.
+pub fn procedural_city_varied(seed: u64) -> (City, RadioConfig) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x0A21_ED00);
+    let config = CityConfig {
+        block_cells: rng.random_range(6..=14),
+        street_cells: rng.random_range(1..=4),
+        median_height_m: rng.random_range(8.0..26.0),
+        height_log_sigma: rng.random_range(0.3..0.75),
+        open_lot_probability: rng.random_range(0.05..0.3),
+        base_stations: rng.random_range(1..=3),
+        bs_height_m: rng.random_range(15.0..35.0),
+        ..CityConfig::default()
+    };
+    let radio = RadioConfig {
+        altitude_m: rng.random_range(25.0..=40.0),
+        ..RadioConfig::default()
+    };
+    (City::generate(&config, seed), radio)
+}
+
 /// How observations are drawn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum MaskKind {

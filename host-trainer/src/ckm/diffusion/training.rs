@@ -18,7 +18,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::data::{Batch, VALIDATION_SEED_BASE, draw_batch, procedural_city, procedural_map};
+use super::data::{
+    Batch, Cities, VALIDATION_SEED_BASE, draw_batch, procedural_city_in, procedural_map,
+};
 use super::geo::{GeoInputs, GeoPool, PoolSettings};
 use super::model::{Unet, UnetConfig};
 use super::schedule::{Schedule, T};
@@ -113,6 +115,9 @@ pub struct TrainingConfig {
     /// models draw 30 %).
     #[config(default = 0.3)]
     pub path_share: f64,
+    /// Procedural city distribution of the training maps.
+    #[config(default = "Cities::Classic")]
+    pub cities: Cities,
     /// `git describe` of the code that trained it (`-dirty` with uncommitted changes).
     #[config(default = "None")]
     pub code_commit: Option<String>,
@@ -260,10 +265,10 @@ pub fn training_maps(count: usize) -> Vec<RadioMap> {
 }
 
 /// The training cities with their geometry (the geometry model's).
-pub fn training_maps_with_geometry(count: usize) -> Vec<(RadioMap, GeoInputs)> {
+pub fn training_maps_with_geometry(count: usize, cities: Cities) -> Vec<(RadioMap, GeoInputs)> {
     (0..count as u64)
         .map(|seed| {
-            let (city, radio) = procedural_city(seed);
+            let (city, radio) = procedural_city_in(cities, seed);
             let map = RadioMap::compute(&city, &radio, seed);
             let inputs = GeoInputs::new(&LinkGeometry {
                 city,
@@ -286,7 +291,7 @@ impl Data {
     fn for_config(config: &TrainingConfig) -> Self {
         match config.objective {
             Objective::GeoResidual => Data::Pool(GeoPool::build(
-                training_maps_with_geometry(config.train_maps),
+                training_maps_with_geometry(config.train_maps, config.cities),
                 PoolSettings {
                     samples: config.pool_samples,
                     coverage: [0.005, 0.12],
@@ -401,6 +406,10 @@ pub fn train_on(
         gnss_sigma_m: config.gnss_sigma_m,
     }
     .validate()?;
+    anyhow::ensure!(
+        config.objective == Objective::GeoResidual || config.cities == Cities::Classic,
+        "the sparse-only models train on the classic cities; --cities varied is for the geometry model"
+    );
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let device = device.autodiff();
     let weights = out.join("model.safetensors");
@@ -528,6 +537,126 @@ mod tests {
         };
         let log = train(&more, &dir, true, |_, _| {}).unwrap();
         assert_eq!((log.step, log.loss_curve.len()), (36, 3));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// Interrupted at a checkpoint and resumed, a run ends with the same weights, bit for bit,
+    /// as one that ran straight through; without the saved optimiser state it does not (Adam's
+    /// moments restart), so the comparison can fail.
+    #[test]
+    fn a_resumed_run_continues_exactly() {
+        let config = TrainingConfig::new(
+            Objective::Regression,
+            UnetConfig::new().with_base_channels(4),
+        )
+        .with_steps(6)
+        .with_batch(1)
+        .with_train_maps(2)
+        .with_checkpoint_every(3)
+        .with_learning_rate(3e-3);
+        let straight = scratch_dir("resume-straight");
+        train(&config, &straight, false, |_, _| {}).unwrap();
+        let first_half = TrainingConfig {
+            steps: 3,
+            ..config.clone()
+        };
+        let resumed = scratch_dir("resume-split");
+        train(&first_half, &resumed, false, |_, _| {}).unwrap();
+        let fresh_moments = scratch_dir("resume-fresh-moments");
+        std::fs::create_dir_all(&fresh_moments).unwrap();
+        for f in ["config.json", "model.safetensors", "training.json"] {
+            std::fs::copy(resumed.join(f), fresh_moments.join(f)).unwrap();
+        }
+        train(&config, &resumed, true, |_, _| {}).unwrap();
+        train(&config, &fresh_moments, true, |_, _| {}).unwrap();
+        // The files' headers list tensors in hash order; compare what the networks compute on a
+        // fixed input instead, bit for bit.
+        let device = Device::flex();
+        let input = Tensor::<4>::random(
+            [1, 4, 16, 16],
+            burn::tensor::Distribution::Normal(0.0, 1.0),
+            &device,
+        );
+        let output = |d: &Path| -> Vec<f32> {
+            load_weights(&config.model, &d.join("model.safetensors"), &device)
+                .unwrap()
+                .forward(input.clone(), Tensor::zeros([1], &device))
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap()
+        };
+        assert!(
+            output(&straight) == output(&resumed),
+            "resumed weights differ"
+        );
+        assert!(
+            output(&straight) != output(&fresh_moments),
+            "restarting Adam's moments should change the weights"
+        );
+        let saved = TrainingConfig::load(resumed.join("config.json")).unwrap();
+        assert_eq!(saved.rss_scale_db, 25.0);
+        for d in [straight, resumed, fresh_moments] {
+            let _ = std::fs::remove_dir_all(d);
+        }
+    }
+
+    /// The geometry model's output starts at zero (it is trend+kriging until trained), and
+    /// training lowers its loss on fixed batches.
+    #[test]
+    fn a_geometry_model_starts_at_zero_and_learns() {
+        let dir = scratch_dir("geo");
+        let config = TrainingConfig::new(
+            Objective::GeoResidual,
+            UnetConfig::new()
+                .with_base_channels(8)
+                .with_in_channels(Objective::GeoResidual.input_channels()),
+        )
+        .with_steps(40)
+        .with_batch(2)
+        .with_train_maps(3)
+        .with_pool_samples(24)
+        .with_checkpoint_every(40)
+        .with_learning_rate(3e-3)
+        .with_noise_db([1.0, 3.0])
+        .with_gnss_sigma_m(1.5);
+        train(&config, &dir, false, |_, _| {}).unwrap();
+        let device = Device::flex();
+        let trained = load_weights(&config.model, &dir.join("model.safetensors"), &device).unwrap();
+        let fresh = initial_network(&config, &device).unwrap();
+        let Data::Pool(pool) = Data::for_config(&config) else {
+            panic!("the geometry model trains from a pool");
+        };
+        let schedule = Schedule::default();
+        let held_loss = |net: &Unet| -> f64 {
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            (0..6)
+                .map(|_| {
+                    let batch = pool.draw_batch(4, &mut rng);
+                    batch_loss(net, &batch, config.objective, &schedule, &mut rng, &device)
+                        .into_scalar::<f32>() as f64
+                })
+                .sum::<f64>()
+                / 6.0
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let batch = pool.draw_batch(1, &mut rng);
+        let out: Vec<f32> = fresh
+            .forward(
+                tensor4(batch.condition.clone(), [1, 9, 64, 64], &device),
+                Tensor::zeros([1], &device),
+            )
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        assert!(
+            out.iter().all(|v| *v == 0.0),
+            "a fresh geometry model corrects nothing"
+        );
+        let (before, after) = (held_loss(&fresh), held_loss(&trained));
+        eprintln!("fixed-batch geometry loss {before:.5} → {after:.5}");
+        // The zero-initialised last layer makes the first steps slow: 40 steps took 0.0459 to
+        // 0.0425 when this was written.
+        assert!(after < 0.97 * before, "loss {before} → {after}");
         let _ = std::fs::remove_dir_all(&dir);
     }
 

@@ -1,0 +1,142 @@
+//! How alike two sets of maps are: the statistics `eval-ckm` compares between the procedural
+//! cities and each ray-traced scene, so a gap between what training sees and real geometry is
+//! measured, not guessed.
+
+use serde::{Deserialize, Serialize};
+
+use crate::ckm::diffusion::geo::GeoInputs;
+use crate::ckm::trend::{CellLink, Trend};
+use crate::radio::map::RadioMap;
+
+/// Statistics of one map with its geometry.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MapStats {
+    /// Cells that are no-fly (inside buildings at flight altitude, or unreached).
+    pub no_fly_fraction: f64,
+    /// Free cells in line of sight of their serving station.
+    pub los_fraction: f64,
+    /// Standard deviation of the RSS over free cells (dB).
+    pub rss_std_db: f64,
+    /// Mean length of the runs of consecutive free NLoS cells along rows and columns (m): how
+    /// long the shadows are.
+    pub shadow_run_m: f64,
+    /// RMS of what the physical trend (fitted on every free cell) leaves (dB): the share of the
+    /// map that distance and line of sight do not explain.
+    pub trend_residual_db: f64,
+}
+
+/// Statistics of `map` given its geometry's features.
+pub fn map_stats(map: &RadioMap, inputs: &GeoInputs) -> MapStats {
+    let (rows, cols) = (map.rows(), map.cols());
+    let free = map.free_mask();
+    let n_free = free.iter().filter(|f| **f).count().max(1) as f64;
+    let links = &inputs.links;
+    let los = (0..rows * cols)
+        .filter(|&i| free[i] && links[i].los)
+        .count() as f64;
+    let values: Vec<f64> = map
+        .rss_dbm
+        .iter()
+        .filter(|v| v.is_finite())
+        .map(|&v| v as f64)
+        .collect();
+    let mean = values.iter().sum::<f64>() / n_free;
+    let std = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n_free).sqrt();
+    // Runs of free NLoS cells along both axes.
+    let (mut runs, mut run_cells) = (0usize, 0usize);
+    let mut scan = |cells: &mut dyn Iterator<Item = usize>| {
+        let mut current = 0usize;
+        for i in cells.chain(std::iter::once(usize::MAX)) {
+            let shadowed = i != usize::MAX && free[i] && !links[i].los;
+            if shadowed {
+                current += 1;
+            } else if current > 0 {
+                runs += 1;
+                run_cells += current;
+                current = 0;
+            }
+        }
+    };
+    for r in 0..rows {
+        scan(&mut (0..cols).map(|c| r * cols + c));
+    }
+    for c in 0..cols {
+        scan(&mut (0..rows).map(|r| r * cols + c));
+    }
+    let cell_m = map.grid.cell_x_mm() as f64 / 1000.0;
+    let samples: Vec<(CellLink, f64)> = (0..rows * cols)
+        .filter(|&i| free[i])
+        .map(|i| (links[i], map.rss_dbm[i] as f64))
+        .collect();
+    let trend = Trend::fit(&samples);
+    let residual = (samples
+        .iter()
+        .map(|(l, y)| (y - trend.at(l)).powi(2))
+        .sum::<f64>()
+        / n_free)
+        .sqrt();
+    MapStats {
+        no_fly_fraction: 1.0 - n_free / (rows * cols) as f64,
+        los_fraction: los / n_free,
+        rss_std_db: std,
+        shadow_run_m: if runs > 0 {
+            run_cells as f64 / runs as f64 * cell_m
+        } else {
+            0.0
+        },
+        trend_residual_db: residual,
+    }
+}
+
+/// Mean of each statistic over `stats`.
+pub fn mean_stats(stats: &[MapStats]) -> MapStats {
+    let n = stats.len().max(1) as f64;
+    let avg = |f: fn(&MapStats) -> f64| stats.iter().map(f).sum::<f64>() / n;
+    MapStats {
+        no_fly_fraction: avg(|s| s.no_fly_fraction),
+        los_fraction: avg(|s| s.los_fraction),
+        rss_std_db: avg(|s| s.rss_std_db),
+        shadow_run_m: avg(|s| s.shadow_run_m),
+        trend_residual_db: avg(|s| s.trend_residual_db),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ckmfly_shared::grid::GridSpec;
+
+    /// 4 × 4 map, 1 m cells: the left two columns in shadow, one no-fly cell, RSS = the trend
+    /// exactly (LoS −50, NLoS −70 at equal distance), so the residual is 0.
+    #[test]
+    fn statistics_by_hand() {
+        let mut rss = vec![0.0f32; 16];
+        let mut links = Vec::new();
+        for i in 0..16 {
+            let los = i % 4 >= 2;
+            rss[i] = if los { -50.0 } else { -70.0 };
+            links.push(CellLink {
+                log_distance_db: 20.0,
+                los,
+                knife_edge_db: 0.0,
+            });
+        }
+        rss[15] = f32::NAN;
+        let map = RadioMap {
+            grid: GridSpec::square_cells(0, 0, 4, 4, 1000),
+            rss_dbm: rss,
+        };
+        let inputs = GeoInputs {
+            links,
+            height_above_altitude_m: vec![0.0; 16],
+        };
+        let s = map_stats(&map, &inputs);
+        assert!((s.no_fly_fraction - 1.0 / 16.0).abs() < 1e-12);
+        assert!((s.los_fraction - 7.0 / 15.0).abs() < 1e-12);
+        // Rows: 4 runs of 2 cells; columns: 2 runs of 4 → 16 cells in 6 runs.
+        assert!((s.shadow_run_m - 16.0 / 6.0).abs() < 1e-12, "{s:?}");
+        assert!(s.trend_residual_db < 1e-6, "{s:?}");
+        // 8 values at −70, 7 at −50: σ = 20·√(8·7)/15.
+        assert!((s.rss_std_db - 20.0 * 56f64.sqrt() / 15.0).abs() < 1e-9);
+    }
+}
