@@ -45,6 +45,8 @@ enum CitiesArg {
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum MethodArg {
+    /// The geometry model with --heights and --station, else diffusion.
+    Auto,
     /// Nearest observed cell.
     Nearest,
     /// Inverse-distance weighting (power 2).
@@ -485,7 +487,7 @@ struct BuildCkmArgs {
     #[arg(long, default_value_t = 0.0)]
     origin_y_m: f64,
     /// Completion method.
-    #[arg(long, value_enum, default_value_t = MethodArg::Diffusion)]
+    #[arg(long, value_enum, default_value_t = MethodArg::Auto)]
     method: MethodArg,
     /// Training folder of the learned methods [default: models/ckm-diffusion or
     /// models/ckm-regression].
@@ -569,6 +571,7 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
         None => vec![true; k_raw.len()],
     };
     let method = match args.method {
+        MethodArg::Auto => "auto",
         MethodArg::Nearest => "nearest",
         MethodArg::Idw => "idw",
         MethodArg::Kriging => "kriging",

@@ -33,8 +33,9 @@ pub struct PlanArgs {
     /// WGS84 of the local frame's origin (the CKM grid's south-west corner): lat,lon[,alt_m].
     #[arg(long, value_parser = parse_origin)]
     origin: Option<OriginConfig>,
-    /// Completion method (nearest, idw, kriging, regression, diffusion, trend-kriging, geo-unet).
-    #[arg(long, default_value = "diffusion")]
+    /// Completion method (auto, nearest, idw, kriging, regression, diffusion, trend-kriging,
+    /// geo-unet); auto is the geometry model with --heights and --station, else diffusion.
+    #[arg(long, default_value = "auto")]
     method: String,
     /// Surface heights on the CKM grid (.npy, m), for trend-kriging and geo-unet.
     #[arg(long)]

@@ -196,3 +196,131 @@ fn a_calibration_of_other_weights_is_refused() {
     assert!(net.check_cell_m(25.0).is_err() && net.check_cell_m(8.0).is_ok());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Paired RMSE margins (dB) of the gate below; measured values in its comment.
+const REGRESSION_MARGIN_DB: f64 = 1.0;
+const GEO_MARGIN_PROCEDURAL_DB: f64 = 3.0;
+const GEO_MARGIN_FLORENCE_DB: f64 = 0.5;
+const GEO_OVER_TREND_DB: f64 = 0.2;
+
+/// A copy of a shipped model folder with its weights replaced by a fresh random draw of the
+/// same network: what the gates below must reject.
+fn with_random_weights(name: &str, tag: &str) -> std::path::PathBuf {
+    use burn::config::Config;
+    use ckmfly_trainer::ckm::diffusion::training::{TrainingConfig, save_weights};
+    let dir = std::env::temp_dir().join(format!("ckmfly-random-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(model(name).join("config.json"), dir.join("config.json")).unwrap();
+    let config = TrainingConfig::load(dir.join("config.json")).unwrap();
+    let device = burn::tensor::Device::flex();
+    save_weights(&config.model.init(&device), &dir.join("model.safetensors")).unwrap();
+    dir
+}
+
+/// The shipped learned models earn their place on maps training and selection never saw, with
+/// measurements as a UAV takes them (σ 1–3 dB, 1.5 m GNSS), along survey flights at 5 %:
+/// - the regression UNet beats kriging on held-out procedural cities;
+/// - the geometry model beats kriging and trend+kriging on held-out procedural cities and
+///   beats kriging on the held-out ray-traced scene (florence; etoile chose).
+///
+/// Margins are paired mean differences over the maps, set below what `eval-ckm` measured
+/// (BENCHMARKS.md). The same networks with random weights fail them.
+#[test]
+fn the_shipped_learned_models_beat_kriging_where_random_weights_do_not() {
+    use ckmfly_trainer::ckm::complete::GeoCompletion;
+    use ckmfly_trainer::ckm::diffusion::geo::inner_trend_kriging;
+    use ckmfly_trainer::ckm::diffusion::inference::{GeoUnet, LearnedCompletion};
+    use ckmfly_trainer::ckm::evaluate::{Row, cases, evaluate};
+    use ckmfly_trainer::ckm::measure::MeasurementNoise;
+    let fixtures =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-trainer/tests/fixtures/raytraced");
+    let mut maps = cases(6, Some(&fixtures)).unwrap();
+    maps.retain(|c| c.source == "procedural" || c.source == "florence");
+    assert_eq!(maps.len(), 12);
+    let regression = |dir: &Path, label| LearnedCompletion {
+        net: CkmNet::load(dir).unwrap(),
+        sampler: Sampler::Ddim(1),
+        samples: 1,
+        label,
+    };
+    let (random_regression, random_geo) = (
+        with_random_weights("ckm-regression", "regression"),
+        with_random_weights("ckm-geo", "geo"),
+    );
+    let kriging = OrdinaryKriging { max_points: 600 };
+    let shipped_regression = regression(&model("ckm-regression"), "unet-regression");
+    let untrained_regression = regression(&random_regression, "random-regression");
+    let trend = inner_trend_kriging();
+    let shipped_geo = GeoUnet {
+        net: CkmNet::load(&model("ckm-geo")).unwrap(),
+    };
+    struct Renamed(GeoUnet);
+    impl GeoCompletion for Renamed {
+        fn name(&self) -> &'static str {
+            "random-geo"
+        }
+        fn complete(
+            &self,
+            sparse: &ckmfly_trainer::ckm::complete::Sparse<'_>,
+            inputs: &ckmfly_trainer::ckm::diffusion::geo::GeoInputs,
+        ) -> Vec<f32> {
+            self.0.complete(sparse, inputs)
+        }
+    }
+    let untrained_geo = Renamed(GeoUnet {
+        net: CkmNet::load(&random_geo).unwrap(),
+    });
+    let rows = evaluate(
+        &maps,
+        &[&kriging, &shipped_regression, &untrained_regression],
+        &[&trend, &shipped_geo, &untrained_geo],
+        &[0.05],
+        &[MaskKind::Path],
+        &MeasurementNoise::UAV,
+        2026,
+    );
+    let row = |source: &str, method: &str| -> &Row {
+        rows.iter()
+            .find(|r| r.source == source && r.method == method)
+            .unwrap_or_else(|| panic!("no {method} row on {source}"))
+    };
+    let gain = |source: &str, method: &str| row(source, method).vs_kriging_db.unwrap();
+    let report: Vec<String> = rows
+        .iter()
+        .map(|r| format!("{} {}: {:.2} dB", r.source, r.method, r.rmse_db))
+        .collect();
+    let report = report.join("; ");
+    // Regression UNet against kriging on held-out cities.
+    assert!(
+        gain("procedural", "unet-regression") < -REGRESSION_MARGIN_DB,
+        "{report}"
+    );
+    assert!(
+        gain("procedural", "random-regression") > -REGRESSION_MARGIN_DB,
+        "{report}"
+    );
+    // Geometry model against kriging on both held-out sets, and against its own starting
+    // point, trend+kriging, on the cities.
+    assert!(
+        gain("procedural", "geo-unet") < -GEO_MARGIN_PROCEDURAL_DB,
+        "{report}"
+    );
+    assert!(
+        gain("florence", "geo-unet") < -GEO_MARGIN_FLORENCE_DB,
+        "{report}"
+    );
+    let over_trend =
+        row("procedural", "geo-unet").rmse_db - row("procedural", "trend+kriging").rmse_db;
+    assert!(over_trend < -GEO_OVER_TREND_DB, "{report}");
+    let random_over_trend =
+        row("procedural", "random-geo").rmse_db - row("procedural", "trend+kriging").rmse_db;
+    assert!(
+        gain("florence", "random-geo") > -GEO_MARGIN_FLORENCE_DB
+            || random_over_trend > -GEO_OVER_TREND_DB,
+        "random weights passed: {report}"
+    );
+    for dir in [random_regression, random_geo] {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}

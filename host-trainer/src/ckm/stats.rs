@@ -110,17 +110,17 @@ mod tests {
     /// exactly (LoS −50, NLoS −70 at equal distance), so the residual is 0.
     #[test]
     fn statistics_by_hand() {
-        let mut rss = vec![0.0f32; 16];
-        let mut links = Vec::new();
-        for i in 0..16 {
-            let los = i % 4 >= 2;
-            rss[i] = if los { -50.0 } else { -70.0 };
-            links.push(CellLink {
+        let los = |i: usize| i % 4 >= 2;
+        let mut rss: Vec<f32> = (0..16)
+            .map(|i| if los(i) { -50.0 } else { -70.0 })
+            .collect();
+        let links = (0..16)
+            .map(|i| CellLink {
                 log_distance_db: 20.0,
-                los,
+                los: los(i),
                 knife_edge_db: 0.0,
-            });
-        }
+            })
+            .collect();
         rss[15] = f32::NAN;
         let map = RadioMap {
             grid: GridSpec::square_cells(0, 0, 4, 4, 1000),

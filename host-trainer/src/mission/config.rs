@@ -14,7 +14,8 @@
 //! [ckm]
 //! logs = ["logs/day1.csv", "flights/uav0.ckrl"]  # or: completed = "ckm/lower.npy"
 //! free_from = "buildings_free.npy"     # finite cells are flyable (sets the grid)
-//! method = "diffusion"                 # nearest | idw | kriging | regression | diffusion
+//! method = "auto"                      # or nearest | idw | kriging | regression | diffusion |
+//!                                      # trend-kriging | geo-unet (last two: heights, stations_m)
 //!
 //! [limits]                             # defaults: what the shipped actor was trained at
 //! speed_max_m_s = 10.0
@@ -49,8 +50,10 @@ pub struct CkmSource {
     /// Cell size (m).
     #[serde(default = "default_cell_m")]
     pub cell_m: f64,
-    /// Completion method: nearest, idw, kriging, regression, diffusion, trend-kriging or
-    /// geo-unet (both need `heights` and `stations_m`; no spread, so they plan on the mean).
+    /// Completion method: auto (the default: the best method for what is given, see
+    /// [`crate::mission::resolve_method`]), nearest, idw, kriging, regression, diffusion,
+    /// trend-kriging or geo-unet (both need `heights` and `stations_m`; no spread, so they plan
+    /// on the mean).
     #[serde(default = "default_method")]
     pub method: String,
     /// Surface heights on the CKM grid (`.npy`, m, buildings and terrain; the frame of the
@@ -81,7 +84,7 @@ fn default_cell_m() -> f64 {
     8.0
 }
 fn default_method() -> String {
-    "diffusion".into()
+    "auto".into()
 }
 fn default_samples() -> usize {
     8
@@ -378,7 +381,8 @@ impl PlanConfig {
 
 /// The completion methods by name.
 pub fn completion_method(name: &str) -> anyhow::Result<&'static str> {
-    const NAMES: [&str; 7] = [
+    const NAMES: [&str; 8] = [
+        "auto",
         "nearest",
         "idw",
         "kriging",

@@ -63,6 +63,20 @@ pub fn parse_order(name: &str) -> anyhow::Result<Method> {
     Ok(method)
 }
 
+/// The method chosen on the validation split (validation seeds and the `etoile` scene, see
+/// BENCHMARKS.md) when the city's geometry is given.
+pub const BEST_WITH_GEOMETRY: &str = "geo-unet";
+
+/// The method `auto` stands for: [`BEST_WITH_GEOMETRY`] with the city's geometry, else the
+/// diffusion model (the only one with a spread for the lower bound). Other names pass through.
+pub fn resolve_method(method: &str, has_geometry: bool) -> &str {
+    match (method, has_geometry) {
+        ("auto", true) => BEST_WITH_GEOMETRY,
+        ("auto", false) => "diffusion",
+        (other, _) => other,
+    }
+}
+
 /// A completion method, loading its weights when it has any.
 pub fn completer(
     method: &str,
@@ -71,7 +85,8 @@ pub fn completer(
     seed: u64,
     geometry: Option<&LinkGeometry>,
 ) -> anyhow::Result<Completer> {
-    Ok(match config::completion_method(method)? {
+    let method = resolve_method(config::completion_method(method)?, geometry.is_some());
+    Ok(match method {
         "trend-kriging" => {
             let geometry = geometry.context(
                 "trend-kriging needs the city's geometry: a surface-height raster and the base stations",
@@ -489,4 +504,24 @@ pub fn load_mission_actor(config: &PlanConfig) -> anyhow::Result<Option<OwnedAct
     let (_, actor) = crate::report::plan_eval::load_actor(&config.actor, 0)
         .with_context(|| format!("actor {}", config.actor.display()))?;
     Ok(Some(actor))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auto_is_the_geometry_model_only_where_the_geometry_is_given() {
+        assert_eq!(resolve_method("auto", true), BEST_WITH_GEOMETRY);
+        assert_eq!(resolve_method("auto", false), "diffusion");
+        assert_eq!(resolve_method("kriging", true), "kriging");
+        // The geometry methods named without the geometry say what is missing.
+        for method in ["geo-unet", "trend-kriging"] {
+            let err = completer(method, None, 1, 0, None)
+                .err()
+                .unwrap()
+                .to_string();
+            assert!(err.contains("surface-height raster"), "{err}");
+        }
+    }
 }
