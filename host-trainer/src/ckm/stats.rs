@@ -23,6 +23,13 @@ pub struct MapStats {
     /// RMS of what the physical trend (fitted on every free cell) leaves (dB): the share of the
     /// map that distance and line of sight do not explain.
     pub trend_residual_db: f64,
+    /// RMS difference between the RSS of adjacent free cells (dB): the map's roughness at one
+    /// cell, what even a perfect smooth interpolator misses next to a measurement.
+    pub neighbour_rms_db: f64,
+    /// The map's own nugget, √max(0, 2γ(1) − γ(2)) from its semivariogram γ at lags of 1 and 2
+    /// cells along the axes (dB): the cell-scale variation no interpolator can predict from
+    /// neighbours (ray-tracer speckle, multipath), a floor under any method's RMSE.
+    pub nugget_db: f64,
 }
 
 /// Statistics of `map` given its geometry's features.
@@ -75,7 +82,33 @@ pub fn map_stats(map: &RadioMap, inputs: &GeoInputs) -> MapStats {
         .sum::<f64>()
         / n_free)
         .sqrt();
+    // Mean squared difference of free cell pairs `lag` cells apart along rows and columns.
+    let mean_square_difference = |lag: usize| -> f64 {
+        let (mut d2, mut pairs) = (0.0f64, 0usize);
+        for r in 0..rows {
+            for c in 0..cols {
+                let i = r * cols + c;
+                for j in [
+                    (c + lag < cols).then(|| i + lag),
+                    (r + lag < rows).then(|| i + lag * cols),
+                ]
+                .into_iter()
+                .flatten()
+                {
+                    if free[i] && free[j] {
+                        d2 += (map.rss_dbm[i] as f64 - map.rss_dbm[j] as f64).powi(2);
+                        pairs += 1;
+                    }
+                }
+            }
+        }
+        d2 / pairs.max(1) as f64
+    };
+    let (msd1, msd2) = (mean_square_difference(1), mean_square_difference(2));
     MapStats {
+        neighbour_rms_db: msd1.sqrt(),
+        // γ(h) = msd(h) / 2, so 2γ(1) − γ(2) = msd(1) − msd(2) / 2.
+        nugget_db: (msd1 - msd2 / 2.0).max(0.0).sqrt(),
         no_fly_fraction: 1.0 - n_free / (rows * cols) as f64,
         los_fraction: los / n_free,
         rss_std_db: std,
@@ -98,6 +131,8 @@ pub fn mean_stats(stats: &[MapStats]) -> MapStats {
         rss_std_db: avg(|s| s.rss_std_db),
         shadow_run_m: avg(|s| s.shadow_run_m),
         trend_residual_db: avg(|s| s.trend_residual_db),
+        neighbour_rms_db: avg(|s| s.neighbour_rms_db),
+        nugget_db: avg(|s| s.nugget_db),
     }
 }
 
@@ -136,6 +171,20 @@ mod tests {
         // Rows: 4 runs of 2 cells; columns: 2 runs of 4 → 16 cells in 6 runs.
         assert!((s.shadow_run_m - 16.0 / 6.0).abs() < 1e-12, "{s:?}");
         assert!(s.trend_residual_db < 1e-6, "{s:?}");
+        // Adjacent free pairs: rows 3 × 3 + 1 × 2 = 11, of which 4 cross the shadow edge (20 dB);
+        // columns 4 × 3 − 1 = 11, none crossing → √(4·400 / 22).
+        assert!(
+            (s.neighbour_rms_db - (1600.0f64 / 22.0).sqrt()).abs() < 1e-9,
+            "{s:?}"
+        );
+        // Lag 2: rows 2 × 3 + 1 × 1 = 7 pairs, 3 + 1 crossing... all row pairs at lag 2 cross
+        // (columns 0→2 and 1→3), 7 of them; columns 4 × 2 − 1 = 7, none: msd(2) = 7·400 / 14.
+        let msd1 = 1600.0 / 22.0;
+        let msd2 = 2800.0 / 14.0;
+        assert!(
+            (s.nugget_db - (msd1 - msd2 / 2.0f64).max(0.0).sqrt()).abs() < 1e-9,
+            "{s:?}"
+        );
         // 8 values at −70, 7 at −50: σ = 20·√(8·7)/15.
         assert!((s.rss_std_db - 20.0 * 56f64.sqrt() / 15.0).abs() < 1e-9);
     }

@@ -213,9 +213,9 @@ pub fn run(settings: &CkmEvalSettings) -> anyhow::Result<()> {
 /// distribution is from real geometry.
 fn map_statistics(cases: &[Case]) -> String {
     let mut lines = vec![
-        "| maps | no-fly | LoS of free cells | RSS σ dB | shadow run m | trend residual dB |"
+        "| maps | no-fly | LoS of free cells | RSS σ dB | shadow run m | trend residual dB | neighbour RMS dB | nugget dB |"
             .to_string(),
-        "| --- | --- | --- | --- | --- | --- |".to_string(),
+        "| --- | --- | --- | --- | --- | --- | --- | --- |".to_string(),
     ];
     let mut sources: Vec<&str> = Vec::new();
     for c in cases {
@@ -264,13 +264,15 @@ fn stats_row(label: &str, stats: &[crate::ckm::stats::MapStats]) -> String {
     {
         let m = mean_stats(stats);
         format!(
-            "| {label} ×{} | {:.1} % | {:.1} % | {:.1} | {:.1} | {:.1} |",
+            "| {label} ×{} | {:.1} % | {:.1} % | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
             stats.len(),
             100.0 * m.no_fly_fraction,
             100.0 * m.los_fraction,
             m.rss_std_db,
             m.shadow_run_m,
-            m.trend_residual_db
+            m.trend_residual_db,
+            m.neighbour_rms_db,
+            m.nugget_db
         )
     }
 }
