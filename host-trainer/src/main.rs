@@ -123,6 +123,9 @@ enum Cmd {
         /// Share of flight-path observations (geo only).
         #[arg(long, default_value_t = 0.5)]
         path_share: f64,
+        /// Stop after this many steps of the --steps schedule (early stopping).
+        #[arg(long)]
+        stop_after: Option<usize>,
         /// Procedural city distribution (varied: geo only).
         #[arg(long, value_enum, default_value_t = CitiesArg::Classic)]
         cities: CitiesArg,
@@ -251,6 +254,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             pool_samples,
             path_share,
             cities,
+            stop_after,
         } => {
             use ckmfly_trainer::ckm::diffusion::model::UnetConfig;
             use ckmfly_trainer::ckm::diffusion::training::{Objective, TrainingConfig, train_on};
@@ -288,6 +292,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             .with_gnss_sigma_m(if geo { gnss_sigma_m } else { 0.0 })
             .with_pool_samples(pool_samples.max(1))
             .with_path_share(if geo { path_share } else { 0.3 })
+            .with_stop_after(stop_after)
             .with_cities(match cities {
                 CitiesArg::Classic => ckmfly_trainer::ckm::diffusion::data::Cities::Classic,
                 CitiesArg::Varied => ckmfly_trainer::ckm::diffusion::data::Cities::Varied,

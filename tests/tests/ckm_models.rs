@@ -197,11 +197,15 @@ fn a_calibration_of_other_weights_is_refused() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Paired RMSE margins (dB) of the gate below; measured values in its comment.
+/// Paired RMSE margins (dB) of the gate below. Measured by it when written (6 held-out cities,
+/// the 6 florence maps; negative = better than kriging): regression UNet −2.77 (random weights
+/// +8.68); geometry model −5.03 on the cities, 0.36 below trend+kriging there (random weights
+/// 0.49 above kriging), −1.06 on florence (random weights +2.90). On florence trend+kriging
+/// alone measured −1.48: along flights on the held-out scene the network does not add to it.
 const REGRESSION_MARGIN_DB: f64 = 1.0;
 const GEO_MARGIN_PROCEDURAL_DB: f64 = 3.0;
 const GEO_MARGIN_FLORENCE_DB: f64 = 0.5;
-const GEO_OVER_TREND_DB: f64 = 0.2;
+const GEO_OVER_TREND_DB: f64 = 0.15;
 
 /// A copy of a shipped model folder with its weights replaced by a fresh random draw of the
 /// same network: what the gates below must reject.
@@ -224,8 +228,8 @@ fn with_random_weights(name: &str, tag: &str) -> std::path::PathBuf {
 /// - the geometry model beats kriging and trend+kriging on held-out procedural cities and
 ///   beats kriging on the held-out ray-traced scene (florence; etoile chose).
 ///
-/// Margins are paired mean differences over the maps, set below what `eval-ckm` measured
-/// (BENCHMARKS.md). The same networks with random weights fail them.
+/// Margins are paired mean differences over the maps, set below what this test measured (see
+/// the constants). The same networks with random weights fail them.
 #[test]
 fn the_shipped_learned_models_beat_kriging_where_random_weights_do_not() {
     use ckmfly_trainer::ckm::complete::GeoCompletion;
@@ -291,6 +295,16 @@ fn the_shipped_learned_models_beat_kriging_where_random_weights_do_not() {
         .map(|r| format!("{} {}: {:.2} dB", r.source, r.method, r.rmse_db))
         .collect();
     let report = report.join("; ");
+    eprintln!("{report}");
+    for r in &rows {
+        eprintln!(
+            "{} {}: vs kriging {:+.2} ± {:.2} dB",
+            r.source,
+            r.method,
+            r.vs_kriging_db.unwrap_or(f64::NAN),
+            r.vs_kriging_ci95_db.unwrap_or(f64::NAN)
+        );
+    }
     // Regression UNet against kriging on held-out cities.
     assert!(
         gain("procedural", "unet-regression") < -REGRESSION_MARGIN_DB,

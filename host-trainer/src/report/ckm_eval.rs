@@ -281,7 +281,7 @@ fn stats_row(label: &str, stats: &[crate::ckm::stats::MapStats]) -> String {
 /// random cells: a Markdown table of RMSE and seconds per map.
 fn sampler_comparison(net: &CkmNet, cases: &[Case], ddpm_maps: usize) -> anyhow::Result<String> {
     let mut lines = vec![
-        "| sampler | maps | RMSE dB | s/map |".to_string(),
+        "| sampler (exact measurements) | maps | RMSE dB | s/map |".to_string(),
         "| --- | --- | --- | --- |".to_string(),
     ];
     for (label, sampler) in [("DDIM-20", Sampler::Ddim(20)), ("DDPM-1000", Sampler::Ddpm)] {

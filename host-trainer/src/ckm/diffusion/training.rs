@@ -115,6 +115,10 @@ pub struct TrainingConfig {
     /// models draw 30 %).
     #[config(default = 0.3)]
     pub path_share: f64,
+    /// Stop after this many steps of the `steps`-long schedule (early stopping chosen on
+    /// validation; a later `--resume` without it continues the same schedule).
+    #[config(default = "None")]
+    pub stop_after: Option<usize>,
     /// Procedural city distribution of the training maps.
     #[config(default = "Cities::Classic")]
     pub cities: Cities,
@@ -468,7 +472,10 @@ pub fn train_on(
     let started = Instant::now();
     let elapsed_before = log.elapsed_s;
     let (mut interval_sum, mut interval_n) = (0.0, 0usize);
-    while log.step < config.steps {
+    let last_step = config
+        .stop_after
+        .map_or(config.steps, |s| s.min(config.steps));
+    while log.step < last_step {
         let mut rng = ChaCha8Rng::seed_from_u64(
             config
                 .seed
@@ -484,7 +491,7 @@ pub fn train_on(
         interval_sum += value;
         interval_n += 1;
         on_step(log.step, value);
-        if log.step % config.checkpoint_every == 0 || log.step == config.steps {
+        if log.step % config.checkpoint_every == 0 || log.step == last_step {
             log.loss_curve
                 .push((log.step, interval_sum / interval_n.max(1) as f64));
             (interval_sum, interval_n) = (0.0, 0);
