@@ -123,6 +123,10 @@ enum Cmd {
         /// Share of flight-path observations (geo only).
         #[arg(long, default_value_t = 0.5)]
         path_share: f64,
+        /// Ray-traced maps with heights and stations (as the fixtures) added to the geometry
+        /// model's training maps.
+        #[arg(long)]
+        train_fixtures: Option<PathBuf>,
         /// Stop after this many steps of the --steps schedule (early stopping).
         #[arg(long)]
         stop_after: Option<usize>,
@@ -255,6 +259,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             path_share,
             cities,
             stop_after,
+            train_fixtures,
         } => {
             use ckmfly_trainer::ckm::diffusion::model::UnetConfig;
             use ckmfly_trainer::ckm::diffusion::training::{Objective, TrainingConfig, train_on};
@@ -293,6 +298,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             .with_pool_samples(pool_samples.max(1))
             .with_path_share(if geo { path_share } else { 0.3 })
             .with_stop_after(stop_after)
+            .with_train_fixtures(train_fixtures.map(|p| p.display().to_string()))
             .with_cities(match cities {
                 CitiesArg::Classic => ckmfly_trainer::ckm::diffusion::data::Cities::Classic,
                 CitiesArg::Varied => ckmfly_trainer::ckm::diffusion::data::Cities::Varied,

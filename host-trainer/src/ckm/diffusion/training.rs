@@ -119,6 +119,10 @@ pub struct TrainingConfig {
     /// validation; a later `--resume` without it continues the same schedule).
     #[config(default = "None")]
     pub stop_after: Option<usize>,
+    /// Folder of ray-traced maps with their geometry (`.npy`, `meta.json`, `heights/`, as the
+    /// fixtures) whose maps join the procedural ones in the geometry model's training pool.
+    #[config(default = "None")]
+    pub train_fixtures: Option<String>,
     /// Procedural city distribution of the training maps.
     #[config(default = "Cities::Classic")]
     pub cities: Cities,
@@ -283,6 +287,27 @@ pub fn training_maps_with_geometry(count: usize, cities: Cities) -> Vec<(RadioMa
         .collect()
 }
 
+/// The maps of a fixtures folder with their geometry, none without a folder.
+fn fixture_maps(dir: Option<&str>) -> anyhow::Result<Vec<(RadioMap, GeoInputs)>> {
+    let Some(dir) = dir else {
+        return Ok(Vec::new());
+    };
+    let cases = crate::ckm::evaluate::cases_from(0, 0, Some(Path::new(dir)))?;
+    anyhow::ensure!(!cases.is_empty(), "--train-fixtures {dir}: no .npy maps");
+    cases
+        .into_iter()
+        .map(|c| {
+            let geometry = c.geometry.with_context(|| {
+                format!(
+                    "--train-fixtures {dir}: {} has no heights/ or tx_local_m",
+                    c.name
+                )
+            })?;
+            Ok((c.map, GeoInputs::new(&geometry)))
+        })
+        .collect()
+}
+
 /// Where the batches come from.
 enum Data {
     /// Maps drawn afresh each step (sparse-only models).
@@ -292,10 +317,14 @@ enum Data {
 }
 
 impl Data {
-    fn for_config(config: &TrainingConfig) -> Self {
-        match config.objective {
+    fn for_config(config: &TrainingConfig) -> anyhow::Result<Self> {
+        Ok(match config.objective {
             Objective::GeoResidual => Data::Pool(GeoPool::build(
-                training_maps_with_geometry(config.train_maps, config.cities),
+                {
+                    let mut maps = training_maps_with_geometry(config.train_maps, config.cities);
+                    maps.extend(fixture_maps(config.train_fixtures.as_deref())?);
+                    maps
+                },
                 PoolSettings {
                     samples: config.pool_samples,
                     coverage: [0.005, 0.12],
@@ -309,7 +338,7 @@ impl Data {
                 std::thread::available_parallelism().map_or(1, |n| n.get()),
             )),
             _ => Data::Maps(training_maps(config.train_maps)),
-        }
+        })
     }
 
     fn draw(&self, size: usize, rng: &mut impl Rng) -> Batch {
@@ -414,6 +443,10 @@ pub fn train_on(
         config.objective == Objective::GeoResidual || config.cities == Cities::Classic,
         "the sparse-only models train on the classic cities; --cities varied is for the geometry model"
     );
+    anyhow::ensure!(
+        config.objective == Objective::GeoResidual || config.train_fixtures.is_none(),
+        "--train-fixtures is for the geometry model"
+    );
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let device = device.autodiff();
     let weights = out.join("model.safetensors");
@@ -465,7 +498,7 @@ pub fn train_on(
         )
     };
     write_atomic(&out.join("config.json"), recorded.to_string().as_bytes())?;
-    let data = Data::for_config(config);
+    let data = Data::for_config(config)?;
     let schedule = Schedule::default();
     // Batches are seeded per step, so a resumed run draws what an uninterrupted one would have.
     let mut optimizer = resumed_optimizer.unwrap_or_else(|| AdamConfig::new().init());
@@ -630,7 +663,7 @@ mod tests {
         let device = Device::flex();
         let trained = load_weights(&config.model, &dir.join("model.safetensors"), &device).unwrap();
         let fresh = initial_network(&config, &device).unwrap();
-        let Data::Pool(pool) = Data::for_config(&config) else {
+        let Ok(Data::Pool(pool)) = Data::for_config(&config) else {
             panic!("the geometry model trains from a pool");
         };
         let schedule = Schedule::default();
@@ -665,6 +698,28 @@ mod tests {
         // 0.0425 when this was written.
         assert!(after < 0.97 * before, "loss {before} → {after}");
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn ray_traced_training_maps_come_with_their_geometry() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/raytraced");
+        let maps = fixture_maps(Some(dir)).unwrap();
+        assert_eq!(maps.len(), 12);
+        assert!(maps.iter().all(|(m, g)| g.links.len() == m.rss_dbm.len()));
+        assert!(fixture_maps(None).unwrap().is_empty());
+        let err = fixture_maps(Some("/nonexistent"))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(err.contains("/nonexistent"), "{err}");
+        // The sparse-only models refuse them.
+        let config = TrainingConfig::new(Objective::Regression, UnetConfig::new())
+            .with_train_fixtures(Some(dir.into()));
+        let err = train(&config, &scratch_dir("fixtures"), false, |_, _| {})
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(err.contains("--train-fixtures"), "{err}");
     }
 
     #[test]
