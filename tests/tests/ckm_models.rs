@@ -199,13 +199,13 @@ fn a_calibration_of_other_weights_is_refused() {
 
 /// Paired RMSE margins (dB) of the gate below. Measured by it when written (6 held-out cities,
 /// the 6 florence maps; negative = better than kriging): regression UNet −2.77 (random weights
-/// +8.68); geometry model −5.03 on the cities, 0.36 below trend+kriging there (random weights
-/// 0.49 above kriging), −1.06 on florence (random weights +2.90). On florence trend+kriging
-/// alone measured −1.48: along flights on the held-out scene the network does not add to it.
+/// +8.27); geometry model −5.15 on the cities, 0.48 below trend+kriging there (random weights
+/// 1.81 above it), −0.77 on florence (random weights −0.32). On florence trend+kriging alone
+/// measured −1.48: along flights on the held-out scene the network does not add to it.
 const REGRESSION_MARGIN_DB: f64 = 1.0;
 const GEO_MARGIN_PROCEDURAL_DB: f64 = 3.0;
 const GEO_MARGIN_FLORENCE_DB: f64 = 0.5;
-const GEO_OVER_TREND_DB: f64 = 0.15;
+const GEO_OVER_TREND_DB: f64 = 0.3;
 
 /// A copy of a shipped model folder with its weights replaced by a fresh random draw of the
 /// same network: what the gates below must reject.
@@ -218,6 +218,8 @@ fn with_random_weights(name: &str, tag: &str) -> std::path::PathBuf {
     std::fs::copy(model(name).join("config.json"), dir.join("config.json")).unwrap();
     let config = TrainingConfig::load(dir.join("config.json")).unwrap();
     let device = burn::tensor::Device::flex();
+    // A fixed draw, so the gate's numbers repeat.
+    device.seed(7);
     save_weights(&config.model.init(&device), &dir.join("model.safetensors")).unwrap();
     dir
 }
@@ -331,8 +333,8 @@ fn the_shipped_learned_models_beat_kriging_where_random_weights_do_not() {
         row("procedural", "random-geo").rmse_db - row("procedural", "trend+kriging").rmse_db;
     assert!(
         gain("florence", "random-geo") > -GEO_MARGIN_FLORENCE_DB
-            || random_over_trend > -GEO_OVER_TREND_DB,
-        "random weights passed: {report}"
+            && random_over_trend > -GEO_OVER_TREND_DB,
+        "random weights passed a check: {report}"
     );
     for dir in [random_regression, random_geo] {
         let _ = std::fs::remove_dir_all(dir);
