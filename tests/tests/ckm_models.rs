@@ -258,9 +258,7 @@ fn the_shipped_learned_models_beat_kriging_where_random_weights_do_not() {
     let shipped_regression = regression(&model("ckm-regression"), "unet-regression");
     let untrained_regression = regression(&random_regression, "random-regression");
     let trend = inner_trend_kriging();
-    let shipped_geo = GeoUnet {
-        net: CkmNet::load(&model("ckm-geo")).unwrap(),
-    };
+    let shipped_geo = GeoUnet::shipped(CkmNet::load(&model("ckm-geo")).unwrap());
     struct Renamed(GeoUnet);
     impl GeoCompletion for Renamed {
         fn name(&self) -> &'static str {
@@ -274,9 +272,7 @@ fn the_shipped_learned_models_beat_kriging_where_random_weights_do_not() {
             self.0.complete(sparse, inputs)
         }
     }
-    let untrained_geo = Renamed(GeoUnet {
-        net: CkmNet::load(&random_geo).unwrap(),
-    });
+    let untrained_geo = Renamed(GeoUnet::shipped(CkmNet::load(&random_geo).unwrap()));
     let rows = evaluate(
         &maps,
         &[&kriging, &shipped_regression, &untrained_regression],
@@ -339,4 +335,64 @@ fn the_shipped_learned_models_beat_kriging_where_random_weights_do_not() {
     for dir in [random_regression, random_geo] {
         let _ = std::fs::remove_dir_all(dir);
     }
+}
+
+/// Averaged over the 8 symmetries of the square, the geometry model turns with the city: the
+/// completion of a turned city (measurements, free cells, geometry) is the turned completion,
+/// whatever the weights. One view of random weights is not, so the check can fail.
+#[test]
+fn the_eight_view_geometry_model_turns_with_the_city() {
+    use ckmfly_trainer::ckm::complete::Sparse;
+    use ckmfly_trainer::ckm::diffusion::data::{Cities, dihedral};
+    use ckmfly_trainer::ckm::diffusion::geo::GeoInputs;
+    use ckmfly_trainer::ckm::diffusion::inference::GeoViews;
+    use ckmfly_trainer::ckm::diffusion::training::training_maps_with_geometry;
+    let random = with_random_weights("ckm-geo", "equivariance");
+    let net = CkmNet::load(&random).unwrap();
+    let (map, inputs) = training_maps_with_geometry(1, Cities::Varied).remove(0);
+    let n = map.rows();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let obs = Observation::draw(&map, 0.05, MaskKind::Random, &mut rng);
+    // Symmetry 5: transpose, then reverse the rows (a quarter turn).
+    let k = 5;
+    let (turned_observed, turned_free) =
+        (dihedral(&obs.observed_dbm, n, k), dihedral(&obs.free, n, k));
+    let turned_sparse = Sparse {
+        rows: n,
+        cols: n,
+        observed_dbm: &turned_observed,
+        fill: &turned_free,
+    };
+    let turned_inputs = GeoInputs {
+        links: dihedral(&inputs.links, n, k),
+        height_above_altitude_m: dihedral(&inputs.height_above_altitude_m, n, k),
+    };
+    let worst_mismatch_db = |views| {
+        let turned_after = dihedral(
+            &net.complete_geo_views(&obs.sparse(), &inputs, views)
+                .unwrap(),
+            n,
+            k,
+        );
+        let turned_before = net
+            .complete_geo_views(&turned_sparse, &turned_inputs, views)
+            .unwrap();
+        turned_after
+            .iter()
+            .zip(&turned_before)
+            .filter(|(a, _)| a.is_finite())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max)
+    };
+    let (one, eight) = (
+        worst_mismatch_db(GeoViews::One),
+        worst_mismatch_db(GeoViews::Dihedral),
+    );
+    eprintln!("worst mismatch: one view {one:.3} dB, 8 views {eight:.5} dB");
+    assert!(eight < 0.05, "8 views: {eight} dB");
+    assert!(
+        one > 0.5,
+        "one view of random weights turned exactly ({one} dB)"
+    );
+    let _ = std::fs::remove_dir_all(random);
 }

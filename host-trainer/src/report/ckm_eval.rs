@@ -14,7 +14,7 @@ use crate::ckm::diffusion::data::{
 };
 use crate::ckm::diffusion::geo::GeoInputs;
 use crate::ckm::diffusion::inference::{
-    CkmNet, GeoUnet, LearnedCompletion, ResidualKriging, Sampler,
+    CkmNet, GEO_VIEWS, GeoUnet, GeoViews, LearnedCompletion, ResidualKriging, Sampler,
 };
 use crate::ckm::evaluate::{Case, Observation, calibration, cases_from, evaluate, table};
 use crate::ckm::measure::MeasurementNoise;
@@ -150,7 +150,19 @@ pub fn run(settings: &CkmEvalSettings) -> anyhow::Result<()> {
     let mut geo_methods: Vec<Box<dyn GeoCompletion>> =
         vec![Box::new(crate::ckm::diffusion::geo::inner_trend_kriging())];
     match CkmNet::load(geo) {
-        Ok(net) => geo_methods.push(Box::new(GeoUnet { net })),
+        Ok(net) => {
+            // The other views beside the shipped ones where the choice between them is made.
+            if *split == Split::Validation
+                && let Ok(other) = CkmNet::load(geo)
+            {
+                let views = match GEO_VIEWS {
+                    GeoViews::One => GeoViews::Dihedral,
+                    GeoViews::Dihedral => GeoViews::One,
+                };
+                geo_methods.push(Box::new(GeoUnet { net: other, views }));
+            }
+            geo_methods.push(Box::new(GeoUnet::shipped(net)));
+        }
         Err(e) => notes.push(format!("geometry model skipped: {e:#}")),
     }
     let geo_refs: Vec<&dyn GeoCompletion> = geo_methods.iter().map(|m| m.as_ref()).collect();

@@ -160,17 +160,28 @@ pub fn condition(map_dbm: &[f32], observed: &[bool], free: &[bool]) -> Vec<f32> 
     sparse.chain(m).chain(f).collect()
 }
 
+/// Cell of the input that symmetry `k` moves to cell `i` of a row-major `n × n` grid.
+fn dihedral_source(i: usize, n: usize, k: u8) -> usize {
+    let (r, c) = (i / n, i % n);
+    let (r, c) = if k & 4 != 0 { (c, r) } else { (r, c) };
+    let r = if k & 1 != 0 { n - 1 - r } else { r };
+    let c = if k & 2 != 0 { n - 1 - c } else { c };
+    r * n + c
+}
+
 /// One of the 8 symmetries of the square applied to a row-major `n × n` grid.
 pub fn dihedral<T: Copy>(values: &[T], n: usize, k: u8) -> Vec<T> {
     (0..n * n)
-        .map(|i| {
-            let (r, c) = (i / n, i % n);
-            let (r, c) = if k & 4 != 0 { (c, r) } else { (r, c) };
-            let r = if k & 1 != 0 { n - 1 - r } else { r };
-            let c = if k & 2 != 0 { n - 1 - c } else { c };
-            values[r * n + c]
-        })
+        .map(|i| values[dihedral_source(i, n, k)])
         .collect()
+}
+
+/// Undoes [`dihedral`]: adds `turned` (a grid under symmetry `k`) back in the original
+/// orientation onto `sum`.
+pub fn add_undihedral(turned: &[f32], n: usize, k: u8, sum: &mut [f32]) {
+    for (i, v) in turned.iter().enumerate().take(n * n) {
+        sum[dihedral_source(i, n, k)] += v;
+    }
 }
 
 /// A training batch in network layout.
@@ -241,6 +252,21 @@ mod tests {
         }
         // Transpose: (r, c) → (c, r).
         assert_eq!(dihedral(&values, 4, 4)[1], 4);
+    }
+
+    #[test]
+    fn add_undihedral_inverts_every_symmetry() {
+        let n = 5;
+        let values: Vec<f32> = (0..n * n).map(|v| v as f32 * 1.5 - 7.0).collect();
+        for k in 0..8 {
+            let turned = dihedral(&values, n, k);
+            if k != 0 {
+                assert_ne!(turned, values, "symmetry {k} moved nothing");
+            }
+            let mut back = vec![0.0; n * n];
+            add_undihedral(&turned, n, k, &mut back);
+            assert_eq!(back, values, "symmetry {k}");
+        }
     }
 
     #[test]

@@ -13,7 +13,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use super::data::{RSS_CENTRE_DBM, RSS_SCALE_DB, condition, denormalise};
+use super::data::{RSS_CENTRE_DBM, RSS_SCALE_DB, add_undihedral, condition, denormalise, dihedral};
 use super::geo::{GEO_CHANNELS, GeoInputs, GeoObservation};
 use super::model::Unet;
 use super::schedule::Schedule;
@@ -28,6 +28,21 @@ pub enum Sampler {
     /// Ancestral DDPM over all T steps.
     Ddpm,
 }
+
+/// Orientations the geometry model runs under before its correction is used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GeoViews {
+    /// The map as given.
+    One,
+    /// The 8 rotations and reflections of the square (the model is trained under all of them),
+    /// turned back and averaged: an ensemble of one network at 8× the inference cost.
+    Dihedral,
+}
+
+/// The views `build-ckm`, `plan` and `eval-ckm`'s `geo-unet` use, chosen on the validation
+/// split: 8 views measured 0.01 dB below one at 2–3.4× the time per map (BENCHMARKS.md,
+/// "Geometry-conditioned completion"), so the shipped model runs once.
+pub const GEO_VIEWS: GeoViews = GeoViews::One;
 
 /// File beside the weights holding the spread calibration.
 pub const CALIBRATION_FILE: &str = "calibration.json";
@@ -267,11 +282,23 @@ impl CkmNet {
     }
 
     /// Completes one map with the geometry model: trend+kriging on the measurements, corrected
-    /// by the network given the geometry `inputs` of the same grid.
+    /// by the network given the geometry `inputs` of the same grid, under [`GEO_VIEWS`].
     pub fn complete_geo(
         &self,
         sparse: &Sparse<'_>,
         inputs: &GeoInputs,
+    ) -> anyhow::Result<Vec<f32>> {
+        self.complete_geo_views(sparse, inputs, GEO_VIEWS)
+    }
+
+    /// [`CkmNet::complete_geo`] under the given views: with [`GeoViews::Dihedral`] the inputs
+    /// are turned by each symmetry of the square (one batch), and the corrections turned back
+    /// and averaged.
+    pub fn complete_geo_views(
+        &self,
+        sparse: &Sparse<'_>,
+        inputs: &GeoInputs,
+        views: GeoViews,
     ) -> anyhow::Result<Vec<f32>> {
         anyhow::ensure!(
             self.objective == Objective::GeoResidual,
@@ -279,22 +306,42 @@ impl CkmNet {
             self.objective
         );
         let (h, w) = self.grid_of(sparse)?;
+        let n = h * w;
         anyhow::ensure!(
-            inputs.links.len() == h * w,
+            inputs.links.len() == n,
             "the geometry has {} cells, the map {h}×{w}",
             inputs.links.len()
         );
         let obs = GeoObservation::new(sparse, inputs);
-        let x = self.tensor(
-            obs.channels(inputs, sparse.fill, h, w),
-            [1, GEO_CHANNELS, h, w],
-        );
-        let correction: Vec<f32> = self
+        let channels = obs.channels(inputs, sparse.fill, h, w);
+        // Rotations and the transpose need a square grid; a rectangular one runs as given.
+        let symmetries: Vec<u8> = match views {
+            GeoViews::Dihedral if h == w => (0..8).collect(),
+            _ => vec![0],
+        };
+        let batch = symmetries.len();
+        let mut x = Vec::with_capacity(batch * channels.len());
+        for &k in &symmetries {
+            for channel in channels.chunks(n) {
+                x.extend(dihedral(channel, h, k));
+            }
+        }
+        let x = self.tensor(x, [batch, GEO_CHANNELS, h, w]);
+        let turned: Vec<f32> = self
             .net
-            .forward(x, Tensor::zeros([1], &self.device))
+            .forward(x, Tensor::zeros([batch], &self.device))
             .into_data()
             .try_to_vec::<f32>()
             .map_err(|e| anyhow::anyhow!("reading the output: {e:?}"))?;
+        let correction = if batch == 1 {
+            turned
+        } else {
+            let mut sum = vec![0.0f32; n];
+            for (view, &k) in turned.chunks(n).zip(&symmetries) {
+                add_undihedral(view, h, k, &mut sum);
+            }
+            sum.iter().map(|v| v / batch as f32).collect()
+        };
         Ok(obs.apply(&correction, sparse.fill))
     }
 
@@ -445,15 +492,31 @@ impl Completion for ResidualKriging {
 pub struct GeoUnet {
     /// A [`Objective::GeoResidual`] model.
     pub net: CkmNet,
+    /// Views averaged.
+    pub views: GeoViews,
+}
+
+impl GeoUnet {
+    /// The model under [`GEO_VIEWS`], as `build-ckm` and `plan` run it.
+    pub fn shipped(net: CkmNet) -> Self {
+        Self {
+            net,
+            views: GEO_VIEWS,
+        }
+    }
 }
 
 impl GeoCompletion for GeoUnet {
     fn name(&self) -> &'static str {
-        "geo-unet"
+        match (self.views, GEO_VIEWS) {
+            (a, b) if a == b => "geo-unet",
+            (GeoViews::One, _) => "geo-unet-1view",
+            (GeoViews::Dihedral, _) => "geo-unet-8views",
+        }
     }
     fn complete(&self, sparse: &Sparse<'_>, inputs: &GeoInputs) -> Vec<f32> {
         self.net
-            .complete_geo(sparse, inputs)
+            .complete_geo_views(sparse, inputs, self.views)
             .unwrap_or_else(|_| vec![f32::NAN; sparse.rows * sparse.cols])
     }
 }
