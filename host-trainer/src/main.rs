@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use ckmfly_trainer::ckm::diffusion::data::Cities;
 use ckmfly_trainer::export::demo;
 use ckmfly_trainer::export::files::write_atomic;
 use ckmfly_trainer::radio::npy::save_rss_npy;
@@ -33,14 +34,6 @@ enum ObjectiveArg {
     VDiffusion,
     /// Correction of trend+kriging from the measurements and the city's geometry.
     Geo,
-}
-
-#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum CitiesArg {
-    /// The distribution the sparse-only models and the test cities come from.
-    Classic,
-    /// Wider, toward the ray-traced scenes (geometry model).
-    Varied,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -131,8 +124,8 @@ enum Cmd {
         #[arg(long)]
         stop_after: Option<usize>,
         /// Procedural city distribution (varied: geo only).
-        #[arg(long, value_enum, default_value_t = CitiesArg::Classic)]
-        cities: CitiesArg,
+        #[arg(long, value_enum, default_value_t = Cities::Classic)]
+        cities: Cities,
     },
     /// Folds measurement logs into a time-accumulated CKM (state kept between runs) and
     /// completes it: writes k_raw, mean, std and lower-bound grids as float32 `.npy` (NaN =
@@ -299,10 +292,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             .with_path_share(if geo { path_share } else { 0.3 })
             .with_stop_after(stop_after)
             .with_train_fixtures(train_fixtures.map(|p| p.display().to_string()))
-            .with_cities(match cities {
-                CitiesArg::Classic => ckmfly_trainer::ckm::diffusion::data::Cities::Classic,
-                CitiesArg::Varied => ckmfly_trainer::ckm::diffusion::data::Cities::Varied,
-            })
+            .with_cities(cities)
             .with_steps(steps)
             .with_batch(batch)
             .with_learning_rate(lr)

@@ -52,16 +52,6 @@ pub struct TrainRouteArgs {
     resume: bool,
 }
 
-pub fn code_commit() -> Option<String> {
-    let out = std::process::Command::new("git")
-        .args(["describe", "--always", "--dirty", "--abbrev=40"])
-        .output()
-        .ok()?;
-    out.status
-        .success()
-        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
-}
-
 pub fn train_route(args: TrainRouteArgs) -> anyhow::Result<()> {
     anyhow::ensure!(
         args.steps > 0 && args.batch > 0 && args.targets >= 2 && args.epoch_steps > 0,
@@ -87,7 +77,7 @@ pub fn train_route(args: TrainRouteArgs) -> anyhow::Result<()> {
     .with_seed(args.seed)
     .with_train_maps(args.train_maps)
     .with_epoch_steps(args.epoch_steps)
-    .with_code_commit(code_commit());
+    .with_code_commit(ckmfly_trainer::weights::code_commit(40));
     let bar = indicatif::ProgressBar::new(args.steps as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template(

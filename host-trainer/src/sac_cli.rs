@@ -64,7 +64,7 @@ pub fn train_sac(args: TrainSacArgs) -> anyhow::Result<()> {
         critic_hidden: args.critic_hidden,
         actor_hidden: args.actor_hidden,
         seed: args.seed,
-        code_commit: crate::route_cli::code_commit(),
+        code_commit: ckmfly_trainer::weights::code_commit(40),
         ..SacConfig::default()
     };
     config.env.envs = args.envs;

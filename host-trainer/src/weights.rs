@@ -7,6 +7,20 @@ use anyhow::{Context, bail};
 use burn::module::Module;
 use burn::store::{ModuleSnapshot, SafetensorsStore};
 
+/// `git describe --always --dirty` of the working tree with `abbrev_hex` digits of the commit,
+/// when git can tell: the code a weights file was trained by.
+pub fn code_commit(abbrev_hex: usize) -> Option<String> {
+    let out = std::process::Command::new("git")
+        .args(["describe", "--always", "--dirty"])
+        .arg(format!("--abbrev={abbrev_hex}"))
+        .output()
+        .ok()?;
+    out.status
+        .success()
+        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
+        .filter(|s| !s.is_empty())
+}
+
 /// Saves `net` to `path` atomically.
 pub fn save_safetensors<M: Module>(net: &M, path: &Path) -> anyhow::Result<()> {
     let mut tmp = path.as_os_str().to_owned();

@@ -47,6 +47,17 @@ impl Case {
     }
 }
 
+/// The cases' sources ("procedural", each fixture scene) in order of first appearance.
+pub fn sources(cases: &[Case]) -> Vec<&str> {
+    let mut sources: Vec<&str> = Vec::new();
+    for c in cases {
+        if !sources.contains(&c.source.as_str()) {
+            sources.push(&c.source);
+        }
+    }
+    sources
+}
+
 /// Held-out procedural maps and every `.npy` in `fixtures` (8 m cells).
 pub fn cases(procedural: usize, fixtures: Option<&Path>) -> anyhow::Result<Vec<Case>> {
     cases_from(EVAL_SEED_BASE, procedural, fixtures)
@@ -359,18 +370,22 @@ pub fn t95(dof: usize) -> f64 {
     }
 }
 
-/// Mean and 95 % half-width of `values`.
-pub fn mean_ci95(values: &[f64]) -> (f64, f64) {
+/// Mean and standard error s / √n (s with n − 1) of `values`; NaN where undefined (no values;
+/// the error of one value).
+pub fn mean_and_standard_error(values: &[f64]) -> (f64, f64) {
     let n = values.len();
-    if n == 0 {
-        return (f64::NAN, f64::NAN);
-    }
     let mean = values.iter().sum::<f64>() / n as f64;
     if n < 2 {
         return (mean, f64::NAN);
     }
     let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-    (mean, t95(n - 1) * (var / n as f64).sqrt())
+    (mean, (var / n as f64).sqrt())
+}
+
+/// Mean and 95 % half-width of `values` (t quantile).
+pub fn mean_ci95(values: &[f64]) -> (f64, f64) {
+    let (mean, standard_error) = mean_and_standard_error(values);
+    (mean, t95(values.len().saturating_sub(1)) * standard_error)
 }
 
 /// Per-map scores of one method.
@@ -406,14 +421,8 @@ pub fn evaluate(
     noise: &MeasurementNoise,
     seed: u64,
 ) -> Vec<Row> {
-    let mut sources: Vec<&str> = Vec::new();
-    for c in cases {
-        if !sources.contains(&c.source.as_str()) {
-            sources.push(&c.source);
-        }
-    }
     let mut rows = Vec::new();
-    for source in sources {
+    for source in sources(cases) {
         let subset: Vec<&Case> = cases.iter().filter(|c| c.source == source).collect();
         let inputs: Option<Vec<GeoInputs>> = (!geo_methods.is_empty())
             .then(|| {

@@ -9,18 +9,16 @@ use rand::SeedableRng;
 use crate::ckm::complete::{
     Completion, GeoCompletion, InverseDistance, NearestNeighbour, OrdinaryKriging, rmse_unobserved,
 };
-use crate::ckm::diffusion::data::{
-    EVAL_SEED_BASE, MaskKind, VALIDATION_SEED_BASE, procedural_city_varied,
-};
-use crate::ckm::diffusion::geo::GeoInputs;
+use crate::ckm::diffusion::data::{Cities, EVAL_SEED_BASE, MaskKind, VALIDATION_SEED_BASE};
+use crate::ckm::diffusion::geo::{GeoInputs, procedural_map_with_geometry};
 use crate::ckm::diffusion::inference::{
     CkmNet, GEO_VIEWS, GeoUnet, GeoViews, LearnedCompletion, ResidualKriging, Sampler,
 };
-use crate::ckm::evaluate::{Case, Observation, calibration, cases_from, evaluate, table};
+use crate::ckm::evaluate::{Case, Observation, calibration, cases_from, evaluate, sources, table};
 use crate::ckm::measure::MeasurementNoise;
 use crate::ckm::stats::{map_stats, mean_stats};
 use crate::export::files::write_atomic;
-use crate::report::figure::{Panel, draw};
+use crate::report::figure::{Panel, draw, finite_range};
 
 /// What `eval-ckm` evaluates and where it writes.
 #[derive(Debug, Clone, clap::Args)]
@@ -152,14 +150,15 @@ pub fn run(settings: &CkmEvalSettings) -> anyhow::Result<()> {
     match CkmNet::load(geo) {
         Ok(net) => {
             // The other views beside the shipped ones where the choice between them is made.
-            if *split == Split::Validation
-                && let Ok(other) = CkmNet::load(geo)
-            {
+            if *split == Split::Validation {
                 let views = match GEO_VIEWS {
                     GeoViews::One => GeoViews::Dihedral,
                     GeoViews::Dihedral => GeoViews::One,
                 };
-                geo_methods.push(Box::new(GeoUnet { net: other, views }));
+                geo_methods.push(Box::new(GeoUnet {
+                    net: net.clone(),
+                    views,
+                }));
             }
             geo_methods.push(Box::new(GeoUnet::shipped(net)));
         }
@@ -229,13 +228,7 @@ fn map_statistics(cases: &[Case]) -> String {
             .to_string(),
         "| --- | --- | --- | --- | --- | --- | --- | --- |".to_string(),
     ];
-    let mut sources: Vec<&str> = Vec::new();
-    for c in cases {
-        if !sources.contains(&c.source.as_str()) {
-            sources.push(&c.source);
-        }
-    }
-    for source in sources {
+    for source in sources(cases) {
         let stats: Vec<_> = cases
             .iter()
             .filter(|c| c.source == source)
@@ -255,16 +248,9 @@ fn map_statistics(cases: &[Case]) -> String {
     if procedural > 0 {
         let stats: Vec<_> = (0..procedural as u64)
             .map(|k| {
-                let seed = EVAL_SEED_BASE + k;
-                let (city, radio) = procedural_city_varied(seed);
-                let map = crate::radio::map::RadioMap::compute(&city, &radio, seed);
-                map_stats(
-                    &map,
-                    &GeoInputs::new(&crate::ckm::trend::LinkGeometry {
-                        city,
-                        altitude_m: radio.altitude_m,
-                    }),
-                )
+                let (map, inputs) =
+                    procedural_map_with_geometry(Cities::Varied, EVAL_SEED_BASE + k);
+                map_stats(&map, &inputs)
             })
             .collect();
         lines.push(stats_row("procedural, varied (not scored above)", &stats));
@@ -273,20 +259,18 @@ fn map_statistics(cases: &[Case]) -> String {
 }
 
 fn stats_row(label: &str, stats: &[crate::ckm::stats::MapStats]) -> String {
-    {
-        let m = mean_stats(stats);
-        format!(
-            "| {label} ×{} | {:.1} % | {:.1} % | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
-            stats.len(),
-            100.0 * m.no_fly_fraction,
-            100.0 * m.los_fraction,
-            m.rss_std_db,
-            m.shadow_run_m,
-            m.trend_residual_db,
-            m.neighbour_rms_db,
-            m.nugget_db
-        )
-    }
+    let m = mean_stats(stats);
+    format!(
+        "| {label} ×{} | {:.1} % | {:.1} % | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
+        stats.len(),
+        100.0 * m.no_fly_fraction,
+        100.0 * m.los_fraction,
+        m.rss_std_db,
+        m.shadow_run_m,
+        m.trend_residual_db,
+        m.neighbour_rms_db,
+        m.nugget_db
+    )
 }
 
 /// DDIM-20 against DDPM-1000, one sample each, on the first `ddpm_maps` procedural maps at 5 %
@@ -343,13 +327,7 @@ fn spread_calibration(
         ),
         "| --- | --- | --- | --- | --- | --- |".to_string(),
     ];
-    let mut sources: Vec<&str> = Vec::new();
-    for c in cases {
-        if !sources.contains(&c.source.as_str()) {
-            sources.push(&c.source);
-        }
-    }
-    for source in sources {
+    for source in sources(cases) {
         let subset: Vec<_> = cases.iter().filter(|c| c.source == source).collect();
         let mut sums = [0.0f64; 4];
         for (k, case) in subset.iter().enumerate() {
@@ -400,18 +378,7 @@ fn write_figure(net: &CkmNet, case: &Case, samples: usize, out: &Path) -> anyhow
     );
     let sparse = obs.sparse();
     let done = net.complete(&sparse, Sampler::Ddim(20), samples.max(2), 9)?;
-    let finite: Vec<f32> = case
-        .map
-        .rss_dbm
-        .iter()
-        .copied()
-        .filter(|v| v.is_finite())
-        .collect();
-    let (lo, hi) = finite
-        .iter()
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
-            (a.min(v), b.max(v))
-        });
+    let (lo, hi) = finite_range(&case.map.rss_dbm);
     let mask_img: Vec<f32> = mask
         .iter()
         .zip(free)

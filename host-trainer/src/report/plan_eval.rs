@@ -157,22 +157,15 @@ pub struct Interval {
 /// Mean and normal 95 % half-width of the finite values.
 pub fn interval(values: &[f64]) -> Interval {
     let v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
-    let n = v.len() as f64;
-    if v.is_empty() {
-        return Interval {
-            mean: f64::NAN,
-            ci95: f64::NAN,
-        };
-    }
-    let mean = v.iter().sum::<f64>() / n;
-    let var = if v.len() > 1 {
-        v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)
-    } else {
-        0.0
-    };
+    let (mean, standard_error) = crate::ckm::evaluate::mean_and_standard_error(&v);
     Interval {
         mean,
-        ci95: 1.96 * (var / n).sqrt(),
+        // One value: no spread seen, so no width (NaN with none).
+        ci95: match v.len() {
+            0 => f64::NAN,
+            1 => 0.0,
+            _ => 1.96 * standard_error,
+        },
     }
 }
 

@@ -55,12 +55,14 @@ pub fn procedural_city(seed: u64) -> (City, RadioConfig) {
 }
 
 /// Which procedural city distribution.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
 pub enum Cities {
-    /// [`procedural_city`]: what the sparse-only models were trained on and the test cities.
+    /// The distribution the sparse-only models and the test cities come from (`procedural_city`).
     Classic,
-    /// [`procedural_city_varied`]: wider, toward the ray-traced scenes (more line of sight,
-    /// lower and sparser buildings, up to 3 stations, any altitude in 25–40 m).
+    /// Wider, toward the ray-traced scenes, for the geometry model: more line of sight, lower and
+    /// sparser buildings, up to 3 stations, any altitude in 25–40 m (`procedural_city_varied`).
     Varied,
 }
 

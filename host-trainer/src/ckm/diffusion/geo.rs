@@ -16,7 +16,9 @@
 
 use rand::Rng;
 
-use super::data::{MaskKind, RSS_SCALE_DB, dihedral, draw_mask, normalise};
+use super::data::{
+    Cities, MaskKind, RSS_SCALE_DB, dihedral, draw_mask, normalise, procedural_city_in,
+};
 use crate::ckm::complete::{OrdinaryKriging, Sparse};
 use crate::ckm::measure::MeasurementNoise;
 use crate::ckm::trend::{CellLink, LinkGeometry, TrendKriging};
@@ -65,6 +67,17 @@ impl GeoInputs {
             .map(|h| (h / 20.0).clamp(-2.0, 2.0));
         los.chain(distance).chain(shadow).chain(height).collect()
     }
+}
+
+/// The map of procedural city `seed` of `cities`, with its geometry's features.
+pub fn procedural_map_with_geometry(cities: Cities, seed: u64) -> (RadioMap, GeoInputs) {
+    let (city, radio) = procedural_city_in(cities, seed);
+    let map = RadioMap::compute(&city, &radio, seed);
+    let inputs = GeoInputs::new(&LinkGeometry {
+        city,
+        altitude_m: radio.altitude_m,
+    });
+    (map, inputs)
 }
 
 /// The trend+kriging used inside the model (the same as the classical row of the tables).
@@ -236,15 +249,12 @@ impl GeoPool {
                 observation: GeoObservation::new(&sparse, inputs),
             }
         };
-        let threads = threads.max(1);
+        let per_thread = settings.samples.div_ceil(threads.max(1)).max(1);
         let mut slots: Vec<Option<PoolSample>> = (0..settings.samples).map(|_| None).collect();
         std::thread::scope(|scope| {
-            for (t, chunk) in slots
-                .chunks_mut(settings.samples.div_ceil(threads).max(1))
-                .enumerate()
-            {
+            for (t, chunk) in slots.chunks_mut(per_thread).enumerate() {
                 let draw = &draw;
-                let start = t * settings.samples.div_ceil(threads).max(1);
+                let start = t * per_thread;
                 scope.spawn(move || {
                     for (j, slot) in chunk.iter_mut().enumerate() {
                         *slot = Some(draw(start + j));
@@ -329,12 +339,7 @@ mod tests {
 
     #[test]
     fn a_zero_correction_is_trend_kriging_itself() {
-        let (city, radio) = super::super::data::procedural_city(7);
-        let map = RadioMap::compute(&city, &radio, 7);
-        let inputs = GeoInputs::new(&LinkGeometry {
-            city,
-            altitude_m: radio.altitude_m,
-        });
+        let (map, inputs) = procedural_map_with_geometry(Cities::Classic, 7);
         let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(4);
         let mask = draw_mask(&map, 0.05, MaskKind::Random, &mut rng);
         let observed = MeasurementNoise::EXACT.measure(&map, &mask, &mut rng);

@@ -77,6 +77,7 @@ pub fn weights_crc64(path: &Path) -> anyhow::Result<u64> {
 }
 
 /// A trained network ready for inference (CPU, no autodiff).
+#[derive(Clone)]
 pub struct CkmNet {
     net: Unet,
     /// What it was trained for.

@@ -18,17 +18,14 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::data::{
-    Batch, Cities, VALIDATION_SEED_BASE, draw_batch, procedural_city_in, procedural_map,
-};
-use super::geo::{GeoInputs, GeoPool, PoolSettings};
+use super::data::{Batch, Cities, VALIDATION_SEED_BASE, draw_batch, procedural_map};
+use super::geo::{GeoInputs, GeoPool, PoolSettings, procedural_map_with_geometry};
 use super::model::{Unet, UnetConfig};
 use super::schedule::{Schedule, T};
 use crate::ckm::measure::MeasurementNoise;
-use crate::ckm::trend::LinkGeometry;
 use crate::export::files::write_atomic;
 use crate::radio::map::RadioMap;
-use crate::weights::{load_safetensors, save_safetensors};
+use crate::weights::{code_commit, load_safetensors, save_safetensors};
 
 /// What the network learns.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -131,6 +128,16 @@ pub struct TrainingConfig {
     pub code_commit: Option<String>,
     /// Network.
     pub model: UnetConfig,
+}
+
+impl TrainingConfig {
+    /// The measurement model of the training observations.
+    pub fn measurement_noise(&self) -> MeasurementNoise {
+        MeasurementNoise {
+            noise_db: self.noise_db,
+            gnss_sigma_m: self.gnss_sigma_m,
+        }
+    }
 }
 
 /// Progress record written beside the weights.
@@ -275,15 +282,7 @@ pub fn training_maps(count: usize) -> Vec<RadioMap> {
 /// The training cities with their geometry (the geometry model's).
 pub fn training_maps_with_geometry(count: usize, cities: Cities) -> Vec<(RadioMap, GeoInputs)> {
     (0..count as u64)
-        .map(|seed| {
-            let (city, radio) = procedural_city_in(cities, seed);
-            let map = RadioMap::compute(&city, &radio, seed);
-            let inputs = GeoInputs::new(&LinkGeometry {
-                city,
-                altitude_m: radio.altitude_m,
-            });
-            (map, inputs)
-        })
+        .map(|seed| procedural_map_with_geometry(cities, seed))
         .collect()
 }
 
@@ -329,10 +328,7 @@ impl Data {
                     samples: config.pool_samples,
                     coverage: [0.005, 0.12],
                     path_share: config.path_share,
-                    noise: MeasurementNoise {
-                        noise_db: config.noise_db,
-                        gnss_sigma_m: config.gnss_sigma_m,
-                    },
+                    noise: config.measurement_noise(),
                 },
                 config.seed,
                 std::thread::available_parallelism().map_or(1, |n| n.get()),
@@ -347,18 +343,6 @@ impl Data {
             Data::Pool(pool) => pool.draw_batch(size, rng),
         }
     }
-}
-
-/// `git describe --always --dirty` of the working tree, when git can tell.
-pub fn code_commit() -> Option<String> {
-    let out = std::process::Command::new("git")
-        .args(["describe", "--always", "--dirty", "--abbrev=12"])
-        .output()
-        .ok()?;
-    out.status
-        .success()
-        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
-        .filter(|s| !s.is_empty())
 }
 
 /// Folder inside a training folder holding the exact-resume state.
@@ -434,11 +418,7 @@ pub fn train_on(
         config.objective.input_channels(),
         config.model.in_channels
     );
-    MeasurementNoise {
-        noise_db: config.noise_db,
-        gnss_sigma_m: config.gnss_sigma_m,
-    }
-    .validate()?;
+    config.measurement_noise().validate()?;
     anyhow::ensure!(
         config.objective == Objective::GeoResidual || config.cities == Cities::Classic,
         "the sparse-only models train on the classic cities; --cities varied is for the geometry model"
@@ -454,7 +434,7 @@ pub fn train_on(
     // A resumed run keeps the provenance of its first session.
     let mut recorded = config.clone();
     if recorded.code_commit.is_none() {
-        recorded.code_commit = code_commit();
+        recorded.code_commit = code_commit(12);
     }
     let mut resumed_optimizer = None;
     let (mut net, mut log) = if resume && weights.exists() {
