@@ -3,7 +3,7 @@
 use ckmfly_shared::header::HeaderError;
 
 /// Why [`crate::parse`] refused a package. Named for the check that failed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum PackageError {
     /// The fixed header failed a check (magic, length, CRC, version, schema, size).
@@ -19,8 +19,8 @@ pub enum PackageError {
     TrailingBytes,
     /// CRC-32 of the payload differs from the header's.
     PayloadCrcMismatch,
-    /// postcard could not decode the payload.
-    PayloadDecode,
+    /// postcard could not decode the payload (its error says where it stopped).
+    PayloadDecode(postcard::Error),
     /// The payload decoded but did not use all its declared bytes.
     PayloadTrailingBytes,
     /// The mission has no UAV.
@@ -118,5 +118,97 @@ pub enum GridProblem {
 impl From<HeaderError> for PackageError {
     fn from(error: HeaderError) -> Self {
         PackageError::Header(error)
+    }
+}
+
+impl core::fmt::Display for PackageError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            PackageError::Header(e) => write!(f, "package header: {e}"),
+            PackageError::Truncated { needed, got } => {
+                write!(
+                    f,
+                    "package truncated: the header declares {needed} bytes, {got} present"
+                )
+            }
+            PackageError::TrailingBytes => f.write_str("bytes after the declared package end"),
+            PackageError::PayloadCrcMismatch => f.write_str("payload CRC-32 mismatch"),
+            PackageError::PayloadDecode(e) => write!(f, "payload does not decode: {e}"),
+            PackageError::PayloadTrailingBytes => {
+                f.write_str("payload decoded without using all its declared bytes")
+            }
+            PackageError::NoUavs => f.write_str("the mission has no UAV"),
+            PackageError::BadUavPlan { uav, problem } => write!(f, "UAV {uav}'s plan: {problem}"),
+            PackageError::BadGrid(p) => write!(f, "CKM grid: {p}"),
+            PackageError::BadTiles => f.write_str("CKM tile size zero or not dividing the grid"),
+            PackageError::CellCountMismatch => {
+                f.write_str("CKM cell count differs from rows × cols")
+            }
+            PackageError::BadQuantisation => {
+                f.write_str("CKM dBm scale or quality range outside its bounds")
+            }
+            PackageError::ActorInputMismatch => {
+                f.write_str("actor input scales do not match the observation length")
+            }
+            PackageError::ActorLayerMismatch { layer } => {
+                write!(
+                    f,
+                    "actor layer {layer}: widths, chaining or array lengths do not add up"
+                )
+            }
+            PackageError::BadRequantisation { layer } => {
+                write!(f, "actor layer {layer}: requantisation out of range")
+            }
+            PackageError::ActorOutputMismatch => {
+                f.write_str("the actor's last layer is not a 2-output linear layer")
+            }
+            PackageError::BadTanhTable => {
+                f.write_str("tanh table not 256 monotone, sign-preserving i16 values")
+            }
+        }
+    }
+}
+
+impl core::error::Error for PackageError {}
+
+impl core::fmt::Display for PlanProblem {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            PlanProblem::WaypointBytes => {
+                f.write_str("waypoint bytes are not whole 8-byte records")
+            }
+            PlanProblem::TooManyWaypoints => {
+                write!(f, "more than {} waypoints", crate::bounds::WAYPOINTS_MAX)
+            }
+            PlanProblem::WaypointKinds => f.write_str("not one known kind code per waypoint"),
+            PlanProblem::CaptureRadius => f.write_str("capture radius out of bounds"),
+            PlanProblem::SpeedMax => f.write_str("ξ_max out of bounds"),
+            PlanProblem::AccelMax => f.write_str("a_max out of bounds"),
+            PlanProblem::Altitude => f.write_str("altitude out of bounds"),
+            PlanProblem::ControlPeriod => f.write_str("control period out of bounds"),
+            PlanProblem::Depot(p) => write!(f, "depot: {p}"),
+            PlanProblem::Waypoint { index, problem } => write!(f, "waypoint {index}: {problem}"),
+        }
+    }
+}
+
+impl core::fmt::Display for PointProblem {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            PointProblem::OutsideArea => "outside the CKM area",
+            PointProblem::InFenceMargin => "within the geofence margin of the area's edge",
+            PointProblem::NoFly => "in a no-fly cell",
+        })
+    }
+}
+
+impl core::fmt::Display for GridProblem {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            GridProblem::TooFewCells => "fewer than two rows or columns",
+            GridProblem::CoordinateRange => "a bound outside the coordinate range",
+            GridProblem::CellSize => "cell size out of bounds",
+            GridProblem::AreaTooLarge => "area wider than the largest allowed",
+        })
     }
 }

@@ -24,13 +24,10 @@ pub struct QuantisedActor<'a> {
     actor: Actor<'a>,
 }
 
+/// Element `index` of a validated i32 array (the parser checked the lengths: 0 is unreachable).
 #[inline]
 fn i32_le(bytes: &[u8], index: usize) -> i32 {
-    let at = index * 4;
-    match bytes.get(at..at + 4) {
-        Some(&[a, b, c, d]) => i32::from_le_bytes([a, b, c, d]),
-        _ => 0,
-    }
+    ckmfly_shared::le::i32_element(bytes, index).unwrap_or(0)
 }
 
 #[inline(always)]
@@ -332,10 +329,7 @@ impl<'a> QuantisedActor<'a> {
         let pre = self.infer_pre_tanh(obs_q12);
         pre.map(|q| {
             let at = (q as i32 + 128) as usize * 2;
-            match self.actor.tanh_lut_q15.get(at..at + 2) {
-                Some(&[lo, hi]) => i16::from_le_bytes([lo, hi]),
-                _ => 0,
-            }
+            ckmfly_shared::le::i16_at(self.actor.tanh_lut_q15, at).unwrap_or(0)
         })
     }
 }

@@ -93,7 +93,7 @@ pub fn parse_slot(slot: &[u8]) -> Result<FlightPackage<'_>, PackageError> {
         return Err(PackageError::PayloadCrcMismatch);
     }
     let (payload, rest): (Payload<'_>, &[u8]) =
-        postcard::take_from_bytes(body).map_err(|_| PackageError::PayloadDecode)?;
+        postcard::take_from_bytes(body).map_err(PackageError::PayloadDecode)?;
     if !rest.is_empty() {
         return Err(PackageError::PayloadTrailingBytes);
     }
@@ -232,11 +232,7 @@ fn validate_plan(plan: &UavPlan<'_>, ckm: &CkmTiles<'_>) -> Result<(), PlanProbl
 }
 
 fn i32_at(bytes: &[u8], index: usize) -> Option<i32> {
-    let at = index.checked_mul(4)?;
-    match bytes.get(at..at.checked_add(4)?)? {
-        &[a, b, c, d] => Some(i32::from_le_bytes([a, b, c, d])),
-        _ => None,
-    }
+    ckmfly_shared::le::i32_element(bytes, index)
 }
 
 fn valid_requant(multiplier: i32, shift: i8) -> bool {
@@ -245,29 +241,29 @@ fn valid_requant(multiplier: i32, shift: i8) -> bool {
 }
 
 fn validate_layer(layer: &Layer<'_>, index: u8) -> Result<(), PackageError> {
-    let mismatch = PackageError::ActorLayerMismatch { layer: index };
+    let mismatch = || PackageError::ActorLayerMismatch { layer: index };
     let bad = PackageError::BadRequantisation { layer: index };
     let (inputs, outputs) = (layer.inputs as usize, layer.outputs as usize);
     if inputs == 0 || outputs == 0 || inputs > MAX_LAYER_WIDTH || outputs > MAX_LAYER_WIDTH {
-        return Err(mismatch);
+        return Err(mismatch());
     }
     if layer.pad.len() > 3 || layer.pad.iter().any(|&b| b != 0) {
-        return Err(mismatch);
+        return Err(mismatch());
     }
     if layer.weight_format == WeightFormat::I16RowPairs && (outputs % 2 != 0 || inputs % 4 != 0) {
-        return Err(mismatch);
+        return Err(mismatch());
     }
     if layer.weights.len() != inputs * outputs * layer.weight_format.bytes()
         || layer.biases.len() != 4 * outputs
         || layer.multipliers.len() != 4 * outputs
         || layer.shifts.len() != outputs
     {
-        return Err(mismatch);
+        return Err(mismatch());
     }
     for channel in 0..outputs {
-        let multiplier = i32_at(layer.multipliers, channel).ok_or(mismatch)?;
-        let shift = *layer.shifts.get(channel).ok_or(mismatch)? as i8;
-        let bias = i32_at(layer.biases, channel).ok_or(mismatch)?;
+        let multiplier = i32_at(layer.multipliers, channel).ok_or_else(mismatch)?;
+        let shift = *layer.shifts.get(channel).ok_or_else(mismatch)? as i8;
+        let bias = i32_at(layer.biases, channel).ok_or_else(mismatch)?;
         if !valid_requant(multiplier, shift)
             || !(-bounds::BIAS_ABS_MAX..=bounds::BIAS_ABS_MAX).contains(&bias)
         {

@@ -3,8 +3,9 @@
 use serde::{Deserialize, Serialize};
 
 use crate::disturbance::Disturbances;
-use crate::runner::{RunConfig, RunScore, run};
-use crate::truth::TruthMap;
+use crate::map::RadioMap;
+use crate::runner::run;
+use crate::score::{RunConfig, RunScore};
 
 /// What to run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -160,11 +161,11 @@ pub fn parallel_map<T: Sync, R: Send>(
 /// Runs the campaign over every UAV of the package.
 pub fn run_campaign(
     package: &[u8],
-    truth: &TruthMap,
+    truth: &RadioMap,
     config: &CampaignConfig,
 ) -> anyhow::Result<CampaignReport> {
     let uavs = ckmfly_firmware::parse(package)
-        .map_err(|e| anyhow::anyhow!("flight package rejected: {e:?}"))?
+        .map_err(|e| anyhow::anyhow!("flight package rejected: {e}"))?
         .uav_count();
     let jobs: Vec<(f64, usize, u64)> = config
         .levels

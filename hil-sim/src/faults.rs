@@ -10,9 +10,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::campaign::parallel_map;
 use crate::disturbance::Disturbances;
+use crate::map::RadioMap;
 use crate::plant::PlantParams;
-use crate::runner::{FailsafeCounts, RunConfig, RunScore, run};
-use crate::truth::TruthMap;
+use crate::runner::run;
+use crate::score::{FailsafeCounts, RunConfig, RunScore};
 
 /// Ranges the faults of each run are drawn from (uniform unless said).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -95,7 +96,7 @@ impl FaultRanges {
 }
 
 fn parse_package(package: &[u8]) -> anyhow::Result<ckmfly_firmware::FlightPackage<'_>> {
-    ckmfly_firmware::parse(package).map_err(|e| anyhow::anyhow!("flight package rejected: {e:?}"))
+    ckmfly_firmware::parse(package).map_err(|e| anyhow::anyhow!("flight package rejected: {e}"))
 }
 
 /// Encodes an edited payload (CRCs recomputed) and checks the firmware still accepts it.
@@ -106,9 +107,9 @@ fn reencode(
 ) -> anyhow::Result<Vec<u8>> {
     let mut slot = vec![0u8; capacity + 64];
     let len = ckmfly_shared::encode::encode(payload, &mut slot)
-        .map_err(|e| anyhow::anyhow!("re-encoding the {what} package: {e:?}"))?;
+        .map_err(|e| anyhow::anyhow!("re-encoding the {what} package: {e}"))?;
     slot.truncate(len);
-    ckmfly_firmware::parse(&slot).map_err(|e| anyhow::anyhow!("{what} package rejected: {e:?}"))?;
+    ckmfly_firmware::parse(&slot).map_err(|e| anyhow::anyhow!("{what} package rejected: {e}"))?;
     Ok(slot)
 }
 
@@ -268,7 +269,7 @@ pub fn with_walled_waypoint(package: &[u8], index: usize) -> anyhow::Result<Vec<
 }
 
 /// The drills: each pushes one failsafe past its threshold on UAV 0 of the package.
-fn drills(package: &[u8], truth: &TruthMap, run: &RunConfig) -> anyhow::Result<Vec<DrillResult>> {
+fn drills(package: &[u8], truth: &RadioMap, run: &RunConfig) -> anyhow::Result<Vec<DrillResult>> {
     let parsed = parse_package(package)?;
     let plan = parsed
         .plan(0)
@@ -400,7 +401,7 @@ fn drills(package: &[u8], truth: &TruthMap, run: &RunConfig) -> anyhow::Result<V
 /// then the drills.
 pub fn run_faults(
     package: &[u8],
-    truth: &TruthMap,
+    truth: &RadioMap,
     runs: u32,
     seed: u64,
     ranges: &FaultRanges,

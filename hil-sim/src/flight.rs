@@ -19,15 +19,15 @@ use rand_distr::{Distribution, Normal};
 
 use crate::disturbance::{Gnss, MULTIPATH_RANGE_M, Wind};
 use crate::plant::Plant;
-use crate::runner::{FailsafeCounts, RunConfig, RunScore};
+use crate::score::{FailsafeCounts, RunConfig, RunScore};
 
 /// Horizontal speed below which a failsafe landing has stopped drifting and touches down (m/s).
 const LANDED_SPEED_M_S: f64 = 0.3;
 /// A failsafe landing touches down after this long even if wind keeps it drifting (s): the
 /// descent from flight altitude at about 1.5 m/s.
 const LANDING_TIME_S: f64 = 30.0;
+use crate::map::RadioMap;
 use crate::trace::TraceTick;
-use crate::truth::TruthMap;
 
 /// Records the onboard RSS ring holds: a 900 s flight at 20 Hz over 8 m cells visits well
 /// under 2,000 cells, so a mission's log is never overwritten (48 KiB of aircraft RAM).
@@ -41,12 +41,31 @@ struct RssLogging {
     rng: ChaCha8Rng,
 }
 
+/// Who flies the actor's part of the controller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ActorSource {
+    /// The package's own int8 actor (or the fallback when it carries none), as in flight.
+    Onboard,
+    /// The caller: the controller asks for each action ([`Controller::with_external_actor`]),
+    /// as the SAC trainer and the float-actor evaluation do.
+    External,
+}
+
+/// How a [`Flight`] is flown and what it keeps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FlightOptions {
+    /// Who flies the actor's part.
+    pub actor: ActorSource,
+    /// Keep every tick's sensors and command (the trace the Cortex-M4 replay checks).
+    pub record_trace: bool,
+}
+
 /// A flight in progress.
 pub struct Flight<'a> {
     /// The firmware controller, unchanged.
     pub controller: Controller<'a>,
     plan: UavPlan<'a>,
-    truth: &'a TruthMap,
+    truth: &'a RadioMap,
     config: RunConfig,
     rng: ChaCha8Rng,
     wind: Wind,
@@ -68,14 +87,12 @@ pub struct Flight<'a> {
 }
 
 impl<'a> Flight<'a> {
-    /// Flight of UAV `config.uav` of a parsed package over `truth`. With `external_actor`, the
-    /// controller asks its caller for the actor's actions (see [`Controller::with_external_actor`]).
+    /// Flight of UAV `config.uav` of a parsed package over `truth`, flown as `options` say.
     pub fn new(
         package: &FlightPackage<'a>,
-        truth: &'a TruthMap,
+        truth: &'a RadioMap,
         config: &RunConfig,
-        external_actor: bool,
-        record_trace: bool,
+        options: FlightOptions,
     ) -> anyhow::Result<Self> {
         if package.grid() != truth.grid {
             bail!("truth map grid differs from the package's CKM grid");
@@ -83,12 +100,12 @@ impl<'a> Flight<'a> {
         let plan = *package
             .plan(config.uav)
             .with_context(|| format!("package has no UAV {}", config.uav))?;
-        let controller = if external_actor {
+        let controller = if options.actor == ActorSource::External {
             Controller::with_external_actor(package, config.uav, ControllerConfig::default())
         } else {
             Controller::new(package, config.uav, ControllerConfig::default())
         }
-        .map_err(|e| anyhow::anyhow!("controller for UAV {}: {e:?}", config.uav))?;
+        .map_err(|e| anyhow::anyhow!("controller for UAV {}: {e}", config.uav))?;
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let d = &config.disturbances;
         let wind = Wind::new(d, &mut rng);
@@ -147,7 +164,7 @@ impl<'a> Flight<'a> {
             was_free,
             finished: false,
             landing_since_s: None,
-            trace: record_trace.then(Vec::new),
+            trace: options.record_trace.then(Vec::new),
             rss_log: None,
         })
     }
@@ -177,7 +194,7 @@ impl<'a> Flight<'a> {
                 .logger
                 .write(&mut out)
                 .map(|_| out)
-                .map_err(|e| anyhow::anyhow!("writing the RSS log: {e:?}")),
+                .map_err(|e| anyhow::anyhow!("writing the RSS log: {e}")),
         )
     }
 

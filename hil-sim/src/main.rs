@@ -7,8 +7,9 @@ use anyhow::{Context, bail};
 use ckmfly_hil::campaign::{CampaignConfig, run_campaign, table};
 use ckmfly_hil::disturbance::Disturbances;
 use ckmfly_hil::faults::{self, FaultRanges, run_faults};
-use ckmfly_hil::runner::{RunConfig, run};
-use ckmfly_hil::truth::TruthMap;
+use ckmfly_hil::map::RadioMap;
+use ckmfly_hil::runner::run;
+use ckmfly_hil::score::RunConfig;
 use ckmfly_hil::{demo, qemu, trace};
 use clap::{Parser, Subcommand};
 
@@ -151,7 +152,7 @@ enum Cmd {
     },
 }
 
-fn load_scenario(s: &Scenario) -> anyhow::Result<(Vec<u8>, TruthMap)> {
+fn load_scenario(s: &Scenario) -> anyhow::Result<(Vec<u8>, RadioMap)> {
     let package = match &s.package {
         Some(path) => {
             std::fs::read(path).with_context(|| format!("reading package {}", path.display()))?
@@ -159,11 +160,11 @@ fn load_scenario(s: &Scenario) -> anyhow::Result<(Vec<u8>, TruthMap)> {
         None => demo::DEMO_PACKAGE.to_vec(),
     };
     let grid = ckmfly_firmware::parse(&package)
-        .map_err(|e| anyhow::anyhow!("flight package rejected: {e:?}"))?
+        .map_err(|e| anyhow::anyhow!("flight package rejected: {e}"))?
         .grid();
     let truth = match &s.truth {
-        Some(path) => TruthMap::load_npy(path, grid)?,
-        None => TruthMap::from_npy_bytes(demo::DEMO_TRUTH_NPY, grid).context("demo truth map")?,
+        Some(path) => RadioMap::load_npy(path, grid)?,
+        None => RadioMap::from_npy_bytes(demo::DEMO_TRUTH_NPY, grid).context("demo truth map")?,
     };
     Ok((package, truth))
 }

@@ -15,6 +15,18 @@ pub enum EncodeError {
     Serialize,
 }
 
+impl core::fmt::Display for EncodeError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            EncodeError::SlotTooSmall => "the slot cannot hold the header and the payload",
+            EncodeError::PayloadTooLarge => "the payload exceeds the largest a package may carry",
+            EncodeError::Serialize => "postcard refused a value",
+        })
+    }
+}
+
+impl core::error::Error for EncodeError {}
+
 /// Writes `payload` into `slot` and returns the package length in bytes.
 /// On error the slot content is unspecified (write to a scratch slot, then commit).
 pub fn encode(payload: &Payload<'_>, slot: &mut [u8]) -> Result<usize, EncodeError> {

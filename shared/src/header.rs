@@ -100,18 +100,39 @@ pub enum HeaderError {
     PayloadTooLarge(u32),
 }
 
-fn read_u16(bytes: &[u8], at: usize) -> u16 {
-    match bytes.get(at..at + 2) {
-        Some(&[a, b]) => u16::from_le_bytes([a, b]),
-        _ => 0,
+impl core::fmt::Display for HeaderError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            HeaderError::Truncated => write!(f, "fewer than {HEADER_LEN} bytes"),
+            HeaderError::BadMagic => f.write_str("not a ckmfly flight package (bad magic)"),
+            HeaderError::BadHeaderLength(n) => {
+                write!(f, "header length {n}, expected {HEADER_LEN}")
+            }
+            HeaderError::HeaderCrcMismatch => f.write_str("header CRC-32 mismatch"),
+            HeaderError::UnsupportedMajor(m) => {
+                write!(f, "format major {m}; this build reads {FORMAT_MAJOR}")
+            }
+            HeaderError::SchemaMismatch(h) => write!(
+                f,
+                "schema hash {h:#010x}, this build's is {SCHEMA_HASH:#010x}: built for other dimensions or formats"
+            ),
+            HeaderError::ReservedFlags(v) => write!(f, "reserved flags set ({v:#06x})"),
+            HeaderError::PayloadTooLarge(n) => {
+                write!(f, "payload of {n} bytes, at most {MAX_PAYLOAD_LEN}")
+            }
+        }
     }
 }
 
+impl core::error::Error for HeaderError {}
+
+// The header is checked to be HEADER_LEN long before any field is read: a short read is 0.
+fn read_u16(bytes: &[u8], at: usize) -> u16 {
+    crate::le::u16_at(bytes, at).unwrap_or(0)
+}
+
 fn read_u32(bytes: &[u8], at: usize) -> u32 {
-    match bytes.get(at..at + 4) {
-        Some(&[a, b, c, d]) => u32::from_le_bytes([a, b, c, d]),
-        _ => 0,
-    }
+    crate::le::u32_at(bytes, at).unwrap_or(0)
 }
 
 impl Header {

@@ -7,6 +7,7 @@
 //! - [`grid`]: the paper's grid mapping g_x / g_y on integer millimetres.
 //! - [`fixed`]: fixed-point primitives (TFLite / gemmlowp requantisation, Q formats).
 //! - [`observation`]: the actor's input layout, built by the same code in training and flight.
+//! - [`le`]: little-endian fields at byte offsets, bounds-checked.
 //! - [`rsslog`]: the flight RSS log the aircraft writes and the host folds into the next CKM.
 //!
 //! `docs/flight-package.md` is the byte-level specification.
@@ -38,6 +39,7 @@ pub mod encode;
 pub mod fixed;
 pub mod grid;
 pub mod header;
+pub mod le;
 pub mod observation;
 #[cfg(feature = "alloc")]
 pub mod owned;

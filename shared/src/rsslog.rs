@@ -117,6 +117,26 @@ pub enum LogError {
     BufferTooSmall,
 }
 
+impl core::fmt::Display for LogError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            LogError::Truncated => f.write_str("truncated"),
+            LogError::BadMagic => f.write_str("not a ckmfly flight RSS log (bad magic)"),
+            LogError::UnsupportedVersion(v) => write!(f, "version {v}, this build reads {VERSION}"),
+            LogError::TrailingBytes => f.write_str("longer than its record count says"),
+            LogError::BadCrc => f.write_str("CRC-32 mismatch"),
+            LogError::BadGrid => f.write_str("invalid grid"),
+            LogError::BadRecord { index } => write!(
+                f,
+                "record {index}: a cell off the grid, no samples, or an RSS out of range"
+            ),
+            LogError::BufferTooSmall => f.write_str("output buffer too small"),
+        }
+    }
+}
+
+impl core::error::Error for LogError {}
+
 /// Bytes of a log holding `records` records.
 pub const fn encoded_len(records: usize) -> usize {
     HEADER_LEN + records * RECORD_LEN + TRAILER_LEN
@@ -165,13 +185,11 @@ pub fn encode(
 }
 
 fn u32_at(bytes: &[u8], at: usize) -> Result<u32, LogError> {
-    let b = bytes.get(at..at + 4).and_then(|b| b.try_into().ok());
-    Ok(u32::from_le_bytes(b.ok_or(LogError::Truncated)?))
+    crate::le::u32_at(bytes, at).ok_or(LogError::Truncated)
 }
 
 fn u16_at(bytes: &[u8], at: usize) -> Result<u16, LogError> {
-    let b = bytes.get(at..at + 2).and_then(|b| b.try_into().ok());
-    Ok(u16::from_le_bytes(b.ok_or(LogError::Truncated)?))
+    crate::le::u16_at(bytes, at).ok_or(LogError::Truncated)
 }
 
 /// A checked log: the header and its records, borrowed from the bytes.

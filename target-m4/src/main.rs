@@ -42,7 +42,6 @@ fn flashed_slot() -> &'static [u8] {
     unsafe { core::slice::from_raw_parts(start, end.saturating_sub(start as usize)) }
 }
 
-const CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 const SYST_MASK: u32 = 0x00FF_FFFF;
 
 struct Out(Option<hio::HostStream>);
@@ -210,11 +209,12 @@ fn main() -> ! {
     let Ok(package) = parse_slot(flashed_slot()) else {
         fail(&mut out, b"package")
     };
-    let uav = u32::from_le_bytes([UAV[0], UAV[1], UAV[2], UAV[3]]) as usize;
+    let uav = ckmfly_shared::le::u32_at(UAV, 0).unwrap_or(0) as usize;
     let Ok(mut controller) = Controller::new(&package, uav, ControllerConfig::default()) else {
         fail(&mut out, b"uav")
     };
-    let mut digest = CRC32.digest();
+    // The package format's own CRC-32, as the host's trace uses (`ckmfly_hil::trace`).
+    let mut digest = ckmfly_shared::header::CRC32.digest();
     let (mut ticks, mut mismatches, mut first_mismatch) = (0u64, 0u64, u64::MAX);
     let (mut step_max, mut step_sum, mut actor_max, mut actor_sum, mut actor_steps) =
         (0u32, 0u64, 0u32, 0u64, 0u64);

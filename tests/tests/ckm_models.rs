@@ -2,13 +2,14 @@
 
 use std::path::Path;
 
-use ckmfly_trainer::ckm::complete::{Completion, OrdinaryKriging};
-use ckmfly_trainer::ckm::diffusion::data::{EVAL_SEED_BASE, MaskKind, procedural_map};
-use ckmfly_trainer::ckm::diffusion::inference::{
+use ckmfly_ckm::complete::{Completion, OrdinaryKriging};
+use ckmfly_ckm::diffusion::data::{EVAL_SEED_BASE, MaskKind};
+use ckmfly_ckm::diffusion::inference::{
     CALIBRATION_FILE, CkmNet, ResidualKriging, Sampler, SpreadCalibration,
 };
-use ckmfly_trainer::ckm::diffusion::training::Objective;
-use ckmfly_trainer::ckm::evaluate::{Observation, fit_spread_scale};
+use ckmfly_ckm::diffusion::training::Objective;
+use ckmfly_ckm::evaluate::{Observation, fit_spread_scale};
+use ckmfly_radio::procedural::procedural_map;
 use rand::SeedableRng;
 
 fn model(name: &str) -> std::path::PathBuf {
@@ -112,9 +113,10 @@ fn missing_weights_name_the_command_to_run() {
 /// by a margin: `eval-ckm` measured 6.02 against 7.16 dB at 5 % (the same masks as here).
 #[test]
 fn the_geometry_trend_beats_kriging_on_real_geometry_along_flights() {
-    use ckmfly_trainer::ckm::evaluate::{cases, evaluate};
-    use ckmfly_trainer::ckm::measure::MeasurementNoise;
-    use ckmfly_trainer::ckm::trend::TrendKriging;
+    use ckmfly_ckm::cases::cases;
+    use ckmfly_ckm::evaluate::evaluate;
+    use ckmfly_ckm::measure::MeasurementNoise;
+    use ckmfly_ckm::trend::TrendKriging;
     let fixtures =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-trainer/tests/fixtures/raytraced");
     let cases = cases(0, Some(&fixtures)).unwrap();
@@ -182,7 +184,7 @@ fn a_calibration_of_other_weights_is_refused() {
     // The network knows the grid it was trained on and refuses another.
     assert_eq!(net.trained_grid, (64, 64, 8.0));
     let (observed, fill) = (vec![f32::NAN; 32 * 32], vec![true; 32 * 32]);
-    let small = ckmfly_trainer::ckm::complete::Sparse {
+    let small = ckmfly_ckm::complete::Sparse {
         rows: 32,
         cols: 32,
         observed_dbm: &observed,
@@ -211,7 +213,7 @@ const GEO_OVER_TREND_DB: f64 = 0.3;
 /// same network: what the gates below must reject.
 fn with_random_weights(name: &str, tag: &str) -> std::path::PathBuf {
     use burn::config::Config;
-    use ckmfly_trainer::ckm::diffusion::training::{TrainingConfig, save_weights};
+    use ckmfly_ckm::diffusion::training::{TrainingConfig, save_weights};
     let dir = std::env::temp_dir().join(format!("ckmfly-random-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
@@ -234,11 +236,12 @@ fn with_random_weights(name: &str, tag: &str) -> std::path::PathBuf {
 /// the constants). The same networks with random weights fail them.
 #[test]
 fn the_shipped_learned_models_beat_kriging_where_random_weights_do_not() {
-    use ckmfly_trainer::ckm::complete::GeoCompletion;
-    use ckmfly_trainer::ckm::diffusion::geo::inner_trend_kriging;
-    use ckmfly_trainer::ckm::diffusion::inference::{GeoUnet, LearnedCompletion};
-    use ckmfly_trainer::ckm::evaluate::{Row, cases, evaluate};
-    use ckmfly_trainer::ckm::measure::MeasurementNoise;
+    use ckmfly_ckm::cases::cases;
+    use ckmfly_ckm::complete::GeoCompletion;
+    use ckmfly_ckm::diffusion::geo::inner_trend_kriging;
+    use ckmfly_ckm::diffusion::inference::{GeoUnet, LearnedCompletion};
+    use ckmfly_ckm::evaluate::{Row, evaluate};
+    use ckmfly_ckm::measure::MeasurementNoise;
     let fixtures =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-trainer/tests/fixtures/raytraced");
     let mut maps = cases(6, Some(&fixtures)).unwrap();
@@ -266,8 +269,8 @@ fn the_shipped_learned_models_beat_kriging_where_random_weights_do_not() {
         }
         fn complete(
             &self,
-            sparse: &ckmfly_trainer::ckm::complete::Sparse<'_>,
-            inputs: &ckmfly_trainer::ckm::diffusion::geo::GeoInputs,
+            sparse: &ckmfly_ckm::complete::Sparse<'_>,
+            inputs: &ckmfly_ckm::geometry::GeoInputs,
         ) -> Vec<f32> {
             self.0.complete(sparse, inputs)
         }
@@ -342,11 +345,12 @@ fn the_shipped_learned_models_beat_kriging_where_random_weights_do_not() {
 /// whatever the weights. One view of random weights is not, so the check can fail.
 #[test]
 fn the_eight_view_geometry_model_turns_with_the_city() {
-    use ckmfly_trainer::ckm::complete::Sparse;
-    use ckmfly_trainer::ckm::diffusion::data::{Cities, dihedral};
-    use ckmfly_trainer::ckm::diffusion::geo::GeoInputs;
-    use ckmfly_trainer::ckm::diffusion::inference::GeoViews;
-    use ckmfly_trainer::ckm::diffusion::training::training_maps_with_geometry;
+    use ckmfly_ckm::complete::Sparse;
+    use ckmfly_ckm::diffusion::data::dihedral;
+    use ckmfly_ckm::diffusion::inference::GeoViews;
+    use ckmfly_ckm::diffusion::training::training_maps_with_geometry;
+    use ckmfly_ckm::geometry::GeoInputs;
+    use ckmfly_radio::procedural::Cities;
     let random = with_random_weights("ckm-geo", "equivariance");
     let net = CkmNet::load(&random).unwrap();
     let (map, inputs) = training_maps_with_geometry(1, Cities::Varied).remove(0);

@@ -6,14 +6,15 @@
 
 use std::path::{Path, PathBuf};
 
+use ckmfly_ckm::build::CkmState;
 use ckmfly_hil::disturbance::Disturbances;
-use ckmfly_hil::runner::{RunConfig, run};
-use ckmfly_hil::truth::TruthMap;
+use ckmfly_hil::map::RadioMap;
+use ckmfly_hil::runner::run;
+use ckmfly_hil::score::RunConfig;
+use ckmfly_mission::config::PlanConfig;
+use ckmfly_mission::demo::{DemoSettings, run as run_demo};
+use ckmfly_mission::plan::plan;
 use ckmfly_shared::rsslog::RssLog;
-use ckmfly_trainer::ckm::build::CkmState;
-use ckmfly_trainer::mission::config::PlanConfig;
-use ckmfly_trainer::mission::demo::{DemoSettings, run as run_demo};
-use ckmfly_trainer::mission::plan;
 
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("ckmfly-e2e-{name}-{}", std::process::id()));
@@ -33,16 +34,16 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
     let out = dir.join("demo");
     let settings = DemoSettings {
         out: out.clone(),
-        city_seed: ckmfly_trainer::export::demo::DEMO_CITY_SEED,
+        city_seed: ckmfly_mission::assets::DEMO_CITY_SEED,
         targets: 4,
         survey_legs: 2,
         runs: 1,
         levels: vec![0.5],
-        method: "diffusion".into(),
+        method: ckmfly_ckm::build::CompletionMethod::Diffusion,
         samples: 2,
         model: Some(root().join("models/ckm-diffusion")),
         actor: root().join("models/sac"),
-        objective: "bottleneck".into(),
+        objective: ckmfly_route::objective::ObjectiveKind::Bottleneck,
         lambda_m_per_db: 10.0,
         rss_noise_db: 2.0,
         q_min_dbm: -95.0,
@@ -89,7 +90,7 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
                     uav_dir.join(file).display()
                 );
             }
-            let truth = TruthMap::from_npy_bytes(&truth_bytes, package.grid()).unwrap();
+            let truth = RadioMap::from_npy_bytes(&truth_bytes, package.grid()).unwrap();
             let config = RunConfig {
                 seed: 3,
                 disturbances: Disturbances::at_level(0.5),
@@ -169,11 +170,11 @@ fn valid_mission(dir: &Path) -> String {
             });
         }
     }
-    let map = ckmfly_trainer::radio::map::RadioMap {
+    let map = ckmfly_radio::map::RadioMap {
         grid: ckmfly_shared::grid::GridSpec::square_cells(0, 0, 16, 16, 8_000),
         rss_dbm: values,
     };
-    ckmfly_trainer::radio::npy::save_rss_npy(&dir.join("ckm.npy"), &map).unwrap();
+    ckmfly_radio::npy::save_rss_npy(&dir.join("ckm.npy"), &map).unwrap();
     std::fs::write(
         dir.join("targets.csv"),
         "x_m,y_m\n20,100\n100,20\n110,110\n",
@@ -260,7 +261,7 @@ fn plan_completes_logs_with_the_city_geometry() {
     let dir = scratch("trend");
     valid_mission(&dir);
     // The survey: every fourth free cell of the map `valid_mission` wrote, as a measurement log.
-    let map = ckmfly_trainer::radio::npy::load_rss_npy(&dir.join("ckm.npy"), 8.0).unwrap();
+    let map = ckmfly_radio::npy::load_rss_npy(&dir.join("ckm.npy"), 8.0).unwrap();
     let mut csv = String::from("time_s,receiver,x_m,y_m,rss_dbm\n");
     for (i, v) in map.rss_dbm.iter().enumerate() {
         if v.is_finite() && i % 4 == 0 {
@@ -273,7 +274,7 @@ fn plan_completes_logs_with_the_city_geometry() {
         }
     }
     std::fs::write(dir.join("survey.csv"), csv).unwrap();
-    let heights = ckmfly_trainer::radio::map::RadioMap {
+    let heights = ckmfly_radio::map::RadioMap {
         grid: map.grid,
         rss_dbm: map
             .rss_dbm
@@ -281,7 +282,7 @@ fn plan_completes_logs_with_the_city_geometry() {
             .map(|v| if v.is_finite() { 0.0 } else { 60.0 })
             .collect(),
     };
-    ckmfly_trainer::radio::npy::save_rss_npy(&dir.join("heights.npy"), &heights).unwrap();
+    ckmfly_radio::npy::save_rss_npy(&dir.join("heights.npy"), &heights).unwrap();
     let mission = MISSION_HEAD.to_string()
         + r#"[ckm]
 logs = ["survey.csv"]

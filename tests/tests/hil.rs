@@ -3,7 +3,8 @@
 use ckmfly_hil::campaign::{CampaignConfig, run_campaign, table};
 use ckmfly_hil::demo::{DEMO_PACKAGE, demo_truth};
 use ckmfly_hil::disturbance::Disturbances;
-use ckmfly_hil::runner::{RunConfig, run};
+use ckmfly_hil::runner::run;
+use ckmfly_hil::score::RunConfig;
 
 const BENCH_PACKAGE: &[u8] = include_bytes!("../../hil-sim/assets/bench_actor.ckmf");
 

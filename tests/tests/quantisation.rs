@@ -8,10 +8,10 @@
 //! errors are mean 0.007–0.008 and max 0.04–0.08 (`cargo test --release -p ckmfly-tests --test
 //! quantisation -- --nocapture` prints them); asserted: mean < 0.02, max < 0.1.
 
+use ckmfly_mission::assets::{build, calibration_observations};
+use ckmfly_package::quantise::{FloatMlp, quantise_actor};
 use ckmfly_shared::observation::OBS_LEN;
 use ckmfly_shared::schema::WeightFormat;
-use ckmfly_trainer::export::demo::{build, calibration_observations};
-use ckmfly_trainer::export::quantise::{FloatMlp, quantise_actor};
 
 #[test]
 fn quantised_actor_tracks_the_float_reference() {

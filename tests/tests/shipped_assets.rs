@@ -6,10 +6,10 @@ const BENCH_PACKAGE: &[u8] = include_bytes!("../../hil-sim/assets/bench_actor.ck
 
 #[test]
 fn shipped_packages_match_a_fresh_export() {
-    let demo = ckmfly_trainer::export::demo::build().unwrap();
+    let demo = ckmfly_mission::assets::build().unwrap();
     assert!(
         demo.package.to_bytes().unwrap() == DEMO_PACKAGE,
-        "hil-sim/assets/demo.ckmf is stale: run `cargo run --release -p ckmfly-trainer -- export-demo`"
+        "hil-sim/assets/demo.ckmf is stale: run `cargo run --release -p ckmfly-cli -- export-demo`"
     );
     assert!(
         demo.bench_package.to_bytes().unwrap() == BENCH_PACKAGE,

@@ -107,6 +107,35 @@ pub enum SetupError {
     Config(ConfigProblem),
 }
 
+impl core::fmt::Display for SetupError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            SetupError::NoSuchUav => f.write_str("the package has no UAV of that index"),
+            SetupError::Config(p) => write!(f, "controller configuration: {p}"),
+        }
+    }
+}
+
+impl core::error::Error for SetupError {}
+
+impl core::fmt::Display for ConfigProblem {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            ConfigProblem::Timeout => "a timeout is zero or beyond 10 minutes",
+            ConfigProblem::GeofenceMargin => {
+                "geofence margin negative or beyond the points' clearance"
+            }
+            ConfigProblem::Gain => "a gain outside (0, 16]",
+            ConfigProblem::ActorPeriod => "actor_period_ticks is zero",
+            ConfigProblem::Threshold => {
+                "a progress, stop-speed, GNSS-gate or energy figure out of range"
+            }
+        })
+    }
+}
+
+impl core::error::Error for ConfigProblem {}
+
 impl ControllerConfig {
     /// Checks every field against the range the controller's arithmetic is proven for.
     pub fn validate(&self) -> Result<(), ConfigProblem> {

@@ -20,11 +20,7 @@ fn put(out: &mut [u8], at: usize, bytes: &[u8]) {
 }
 
 fn take<const N: usize>(record: &[u8], at: usize) -> [u8; N] {
-    let mut out = [0u8; N];
-    if let Some(src) = record.get(at..at + N) {
-        out.copy_from_slice(src);
-    }
-    out
+    ckmfly_shared::le::array_at(record, at).unwrap_or([0; N])
 }
 
 impl Sensors {

@@ -1,0 +1,104 @@
+//! The maps completion is evaluated and selected on: procedural cities by seed range (with their
+//! geometry) and the ray-traced fixtures in a folder (with theirs where `heights/` is given).
+
+use std::path::Path;
+
+use anyhow::Context;
+use ckmfly_radio::map::RadioMap;
+use ckmfly_radio::npy::load_rss_npy;
+use ckmfly_radio::procedural::procedural_city;
+
+use crate::diffusion::data::EVAL_SEED_BASE;
+use crate::geometry::LinkGeometry;
+
+/// One map to evaluate on.
+pub struct Case {
+    /// Name (seed or file).
+    pub name: String,
+    /// "procedural", or the ray-traced fixture's scene (`etoile`, `florence`: the part of the
+    /// file name before its first `_`).
+    pub source: String,
+    /// True map.
+    pub map: RadioMap,
+    /// Surface heights and base stations, where known (every procedural city; fixtures with
+    /// `meta.json` and `heights/`).
+    pub geometry: Option<LinkGeometry>,
+}
+
+impl Case {
+    /// "procedural" or "raytraced", whatever the scene.
+    pub fn family(&self) -> &'static str {
+        if self.source == "procedural" {
+            "procedural"
+        } else {
+            "raytraced"
+        }
+    }
+}
+
+/// The cases' sources ("procedural", each fixture scene) in order of first appearance.
+pub fn sources(cases: &[Case]) -> Vec<&str> {
+    let mut sources: Vec<&str> = Vec::new();
+    for c in cases {
+        if !sources.contains(&c.source.as_str()) {
+            sources.push(&c.source);
+        }
+    }
+    sources
+}
+
+/// Held-out procedural maps and every `.npy` in `fixtures` (8 m cells).
+pub fn cases(procedural: usize, fixtures: Option<&Path>) -> anyhow::Result<Vec<Case>> {
+    cases_from(EVAL_SEED_BASE, procedural, fixtures)
+}
+
+/// [`cases`] with the procedural seeds from `seed_base` (the validation cities' for choices).
+pub fn cases_from(
+    seed_base: u64,
+    procedural: usize,
+    fixtures: Option<&Path>,
+) -> anyhow::Result<Vec<Case>> {
+    let mut out: Vec<Case> = (0..procedural as u64)
+        .map(|k| {
+            let seed = seed_base + k;
+            let (city, radio) = procedural_city(seed);
+            Case {
+                name: format!("seed {seed}"),
+                source: "procedural".into(),
+                map: ckmfly_radio::map::compute(&city, &radio, seed),
+                geometry: Some(LinkGeometry {
+                    city,
+                    altitude_m: radio.altitude_m,
+                }),
+            }
+        })
+        .collect();
+    if let Some(dir) = fixtures {
+        let mut files: Vec<_> = std::fs::read_dir(dir)
+            .with_context(|| format!("reading {}", dir.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "npy"))
+            .collect();
+        files.sort();
+        for path in files {
+            let map = load_rss_npy(&path, 8.0)?;
+            let name = path
+                .file_name()
+                .map(|f| f.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let geometry = if dir.join("heights").is_dir() {
+                Some(LinkGeometry::load_fixture(dir, &name)?)
+            } else {
+                None
+            };
+            let scene = name.split('_').next().unwrap_or("raytraced").to_string();
+            out.push(Case {
+                name,
+                source: scene,
+                map,
+                geometry,
+            });
+        }
+    }
+    Ok(out)
+}

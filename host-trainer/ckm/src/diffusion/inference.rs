@@ -1,0 +1,669 @@
+//! Loading a trained CKM network and completing maps with it.
+//!
+//! Diffusion sampling re-imposes the measured cells at every step at the current noise level,
+//! x_t ← M⊙(√ᾱ_t·K_sparse + √(1−ᾱ_t)·ε) + (1−M)⊙x_t, and the clean values at the end. Several
+//! samples run as one batch and give a per-cell mean and spread.
+
+use std::path::Path;
+
+use anyhow::Context;
+use burn::config::Config;
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use super::data::{RSS_CENTRE_DBM, RSS_SCALE_DB, add_undihedral, condition, denormalise, dihedral};
+use super::geo::{GEO_CHANNELS, GeoObservation};
+use super::model::Unet;
+use super::schedule::Schedule;
+use super::training::{Objective, TrainingConfig, load_weights};
+use crate::complete::{Completion, GeoCompletion, OrdinaryKriging, Sparse};
+use crate::geometry::GeoInputs;
+
+/// How to sample a diffusion model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sampler {
+    /// Deterministic DDIM (η = 0) with this many steps.
+    Ddim(usize),
+    /// Ancestral DDPM over all T steps.
+    Ddpm,
+}
+
+/// Orientations the geometry model runs under before its correction is used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GeoViews {
+    /// The map as given.
+    One,
+    /// The 8 rotations and reflections of the square (the model is trained under all of them),
+    /// turned back and averaged: an ensemble of one network at 8× the inference cost.
+    Dihedral,
+}
+
+/// The views `build-ckm`, `plan` and `eval-ckm`'s `geo-unet` use, chosen on the validation
+/// split: 8 views measured 0.01 dB below one at 2–3.4× the time per map (BENCHMARKS.md,
+/// "Geometry-conditioned completion"), so the shipped model runs once.
+pub const GEO_VIEWS: GeoViews = GeoViews::One;
+
+/// File beside the weights holding the spread calibration.
+pub const CALIBRATION_FILE: &str = "calibration.json";
+
+/// How the sample spread was scaled to match the error on validation cities.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SpreadCalibration {
+    /// √(Σ error² / Σ spread²) over the unobserved free cells of the validation maps.
+    pub spread_scale: f32,
+    /// Validation city seeds (disjoint from training and evaluation seeds).
+    pub seeds: Vec<u64>,
+    /// Observed fractions and mask kinds pooled.
+    pub coverages: Vec<f64>,
+    /// Samples per map.
+    pub samples: usize,
+    /// RMSE of the sample mean (dB) and RMS spread before scaling (dB), pooled.
+    pub rmse_db: f64,
+    /// RMS spread before scaling (dB).
+    pub rms_spread_db: f64,
+    /// Cells pooled.
+    pub cells: usize,
+    /// CRC-64/ECMA-182 of the `model.safetensors` the scale was fitted for; loading refuses a
+    /// calibration of other weights (files written before this field carry none).
+    #[serde(default)]
+    pub weights_crc64: Option<u64>,
+}
+
+/// CRC-64/ECMA-182 of a weights file, as [`SpreadCalibration::weights_crc64`] records it.
+pub fn weights_crc64(path: &Path) -> anyhow::Result<u64> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(crc::Crc::<u64>::new(&crc::CRC_64_ECMA_182).checksum(&bytes))
+}
+
+/// A trained network ready for inference (CPU, no autodiff).
+#[derive(Clone)]
+pub struct CkmNet {
+    net: Unet,
+    /// What it was trained for.
+    pub objective: Objective,
+    /// Factor on the sample spread, from `calibration.json` beside the weights (1 without).
+    pub spread_scale: f32,
+    schedule: Schedule,
+    device: Device,
+    /// Grid (rows, cols) and cell size (m) of the training maps.
+    pub trained_grid: (usize, usize, f64),
+}
+
+/// Dense map with its per-cell spread (dB; zero for deterministic methods and observed cells).
+pub struct Completed {
+    /// Mean RSS (dBm), NaN on no-fly cells.
+    pub mean_dbm: Vec<f32>,
+    /// Standard deviation across samples (dB).
+    pub std_db: Vec<f32>,
+}
+
+impl Completed {
+    /// Lower confidence bound mean − `z`·spread (dBm), what a cautious planner should assume.
+    pub fn lower_bound_dbm(&self, z: f32) -> Vec<f32> {
+        self.mean_dbm
+            .iter()
+            .zip(&self.std_db)
+            .map(|(m, s)| m - z * s)
+            .collect()
+    }
+}
+
+impl CkmNet {
+    /// Loads `config.json` and `model.safetensors` from a training folder, without its
+    /// calibration (spread scale 1): what `calibrate-ckm` fits a new calibration on.
+    pub fn load_uncalibrated(dir: &Path) -> anyhow::Result<Self> {
+        let mut net = Self::load_with(dir, false)?;
+        net.spread_scale = 1.0;
+        Ok(net)
+    }
+
+    /// Loads `config.json` and `model.safetensors` from a training folder, with the spread
+    /// scale of `calibration.json` beside them when there is one.
+    pub fn load(dir: &Path) -> anyhow::Result<Self> {
+        Self::load_with(dir, true)
+    }
+
+    fn load_with(dir: &Path, calibrated: bool) -> anyhow::Result<Self> {
+        let config = TrainingConfig::load(dir.join("config.json")).map_err(|e| {
+            anyhow::anyhow!(
+                "reading {}: {e} (train with `ckmfly train-ckm`)",
+                dir.join("config.json").display()
+            )
+        })?;
+        anyhow::ensure!(
+            config.rss_centre_dbm == f64::from(RSS_CENTRE_DBM)
+                && config.rss_scale_db == f64::from(RSS_SCALE_DB),
+            "{}: trained with normalisation (dBm − {}) / {}, this code uses (dBm − {}) / {}",
+            dir.join("config.json").display(),
+            config.rss_centre_dbm,
+            config.rss_scale_db,
+            RSS_CENTRE_DBM,
+            RSS_SCALE_DB
+        );
+        let device = Device::flex();
+        let net = load_weights(&config.model, &dir.join("model.safetensors"), &device)
+            .with_context(|| format!("model in {}", dir.display()))?;
+        let calibration_path = dir.join(CALIBRATION_FILE);
+        let spread_scale = if calibrated && calibration_path.exists() {
+            let calibration: SpreadCalibration = serde_json::from_slice(
+                &std::fs::read(&calibration_path)
+                    .with_context(|| format!("reading {}", calibration_path.display()))?,
+            )
+            .with_context(|| format!("parsing {}", calibration_path.display()))?;
+            anyhow::ensure!(
+                calibration.spread_scale.is_finite() && calibration.spread_scale > 0.0,
+                "{}: spread_scale must be a positive number",
+                calibration_path.display()
+            );
+            if let Some(want) = calibration.weights_crc64 {
+                let got = weights_crc64(&dir.join("model.safetensors"))?;
+                anyhow::ensure!(
+                    got == want,
+                    "{} was fitted for weights with CRC-64 {want:016x}, model.safetensors has \
+                     {got:016x}: run `ckmfly calibrate-ckm --model {}` again",
+                    calibration_path.display(),
+                    dir.display()
+                );
+            }
+            calibration.spread_scale
+        } else {
+            1.0
+        };
+        Ok(CkmNet {
+            net,
+            objective: config.objective,
+            spread_scale,
+            schedule: Schedule::default(),
+            device,
+            trained_grid: (config.grid_rows, config.grid_cols, config.cell_m),
+        })
+    }
+
+    fn tensor(&self, values: Vec<f32>, shape: [usize; 4]) -> Tensor<4> {
+        Tensor::from_data(TensorData::new(values, shape), &self.device)
+    }
+
+    /// Grid check shared by both entry points: the grid the network was trained on.
+    fn grid_of(&self, sparse: &Sparse<'_>) -> anyhow::Result<(usize, usize)> {
+        let (h, w) = (sparse.rows, sparse.cols);
+        let (rows, cols, _) = self.trained_grid;
+        anyhow::ensure!(
+            (h, w) == (rows, cols),
+            "grid {h}×{w}: this network was trained on {rows}×{cols} maps"
+        );
+        Ok((h, w))
+    }
+
+    /// Refuses a grid of another cell size than the training maps' (the network's filters are
+    /// in cells, its physics in metres).
+    pub fn check_cell_m(&self, cell_m: f64) -> anyhow::Result<()> {
+        let trained = self.trained_grid.2;
+        anyhow::ensure!(
+            (cell_m - trained).abs() < 1e-6,
+            "cells of {cell_m} m: this network was trained on {trained} m cells"
+        );
+        Ok(())
+    }
+
+    /// A network output tensor as dBm values.
+    fn to_dbm(x: Tensor<4>) -> anyhow::Result<Vec<f32>> {
+        let values: Vec<f32> = x
+            .into_data()
+            .try_to_vec::<f32>()
+            .map_err(|e| anyhow::anyhow!("reading the output: {e:?}"))?;
+        Ok(values.into_iter().map(denormalise).collect())
+    }
+
+    /// The regression network's own estimate on every cell (dBm), measured cells not re-imposed.
+    pub fn regression_output_dbm(&self, sparse: &Sparse<'_>) -> anyhow::Result<Vec<f32>> {
+        anyhow::ensure!(
+            self.objective == Objective::Regression,
+            "regression_output_dbm needs a regression model, this is {:?}",
+            self.objective
+        );
+        let (h, w) = self.grid_of(sparse)?;
+        let observed: Vec<bool> = sparse.observed_dbm.iter().map(|v| v.is_finite()).collect();
+        let cond = self.tensor(
+            condition(sparse.observed_dbm, &observed, sparse.fill),
+            [1, 3, h, w],
+        );
+        let zeros = Tensor::zeros([1, 1, h, w], &self.device);
+        Self::to_dbm(self.net.forward(
+            Tensor::cat(vec![zeros, cond], 1),
+            Tensor::zeros([1], &self.device),
+        ))
+    }
+
+    /// Completes one map. Regression ignores `sampler`, `samples` and `seed`.
+    pub fn complete(
+        &self,
+        sparse: &Sparse<'_>,
+        sampler: Sampler,
+        samples: usize,
+        seed: u64,
+    ) -> anyhow::Result<Completed> {
+        let (h, w) = self.grid_of(sparse)?;
+        let observed: Vec<bool> = sparse.observed_dbm.iter().map(|v| v.is_finite()).collect();
+        // `b` draws of every cell, draw-major, in dBm.
+        let (draws_dbm, b) = match self.objective {
+            Objective::GeoResidual => anyhow::bail!(
+                "this is a geometry model: it needs the surface heights and the stations \
+                 (`complete_geo`, `--method geo-unet --heights … --station …`)"
+            ),
+            Objective::Regression => (self.regression_output_dbm(sparse)?, 1),
+            Objective::Diffusion | Objective::VDiffusion => {
+                let b = samples.max(1);
+                let cond = condition(sparse.observed_dbm, &observed, sparse.fill);
+                let cond_t = self.tensor(cond.repeat(b), [b, 3, h, w]);
+                let x = self.sample(cond_t, &cond[..h * w], &observed, b, h, w, sampler, seed);
+                (Self::to_dbm(x)?, b)
+            }
+        };
+        let n = h * w;
+        let mut mean = vec![f32::NAN; n];
+        let mut std = vec![0.0f32; n];
+        for i in 0..n {
+            if observed[i] {
+                mean[i] = sparse.observed_dbm[i];
+            } else if sparse.fill[i] {
+                let cells: Vec<f32> = (0..b).map(|k| draws_dbm[k * n + i]).collect();
+                let m = cells.iter().sum::<f32>() / b as f32;
+                mean[i] = m;
+                // Unbiased sample variance: with a handful of samples, ÷b understates it.
+                let dof = b.saturating_sub(1).max(1) as f32;
+                std[i] = self.spread_scale
+                    * (cells.iter().map(|v| (v - m).powi(2)).sum::<f32>() / dof).sqrt();
+            }
+        }
+        Ok(Completed {
+            mean_dbm: mean,
+            std_db: std,
+        })
+    }
+
+    /// Completes one map with the geometry model: trend+kriging on the measurements, corrected
+    /// by the network given the geometry `inputs` of the same grid, under [`GEO_VIEWS`].
+    pub fn complete_geo(
+        &self,
+        sparse: &Sparse<'_>,
+        inputs: &GeoInputs,
+    ) -> anyhow::Result<Vec<f32>> {
+        self.complete_geo_views(sparse, inputs, GEO_VIEWS)
+    }
+
+    /// [`CkmNet::complete_geo`] under the given views: with [`GeoViews::Dihedral`] the inputs
+    /// are turned by each symmetry of the square (one batch), and the corrections turned back
+    /// and averaged.
+    pub fn complete_geo_views(
+        &self,
+        sparse: &Sparse<'_>,
+        inputs: &GeoInputs,
+        views: GeoViews,
+    ) -> anyhow::Result<Vec<f32>> {
+        anyhow::ensure!(
+            self.objective == Objective::GeoResidual,
+            "complete_geo needs a geometry model, this is {:?}",
+            self.objective
+        );
+        let (h, w) = self.grid_of(sparse)?;
+        let n = h * w;
+        anyhow::ensure!(
+            inputs.links.len() == n,
+            "the geometry has {} cells, the map {h}×{w}",
+            inputs.links.len()
+        );
+        let obs = GeoObservation::new(sparse, inputs);
+        let channels = obs.channels(inputs, sparse.fill, h, w);
+        // Rotations and the transpose need a square grid; a rectangular one runs as given.
+        let symmetries: Vec<u8> = match views {
+            GeoViews::Dihedral if h == w => (0..8).collect(),
+            _ => vec![0],
+        };
+        let batch = symmetries.len();
+        let mut x = Vec::with_capacity(batch * channels.len());
+        for &k in &symmetries {
+            for channel in channels.chunks(n) {
+                x.extend(dihedral(channel, h, k));
+            }
+        }
+        let x = self.tensor(x, [batch, GEO_CHANNELS, h, w]);
+        let turned: Vec<f32> = self
+            .net
+            .forward(x, Tensor::zeros([batch], &self.device))
+            .into_data()
+            .try_to_vec::<f32>()
+            .map_err(|e| anyhow::anyhow!("reading the output: {e:?}"))?;
+        let correction = if batch == 1 {
+            turned
+        } else {
+            let mut sum = vec![0.0f32; n];
+            for (view, &k) in turned.chunks(n).zip(&symmetries) {
+                add_undihedral(view, h, k, &mut sum);
+            }
+            sum.iter().map(|v| v / batch as f32).collect()
+        };
+        Ok(obs.apply(&correction, sparse.fill))
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn sample(
+        &self,
+        cond: Tensor<4>,
+        sparse_norm: &[f32],
+        observed: &[bool],
+        b: usize,
+        h: usize,
+        w: usize,
+        sampler: Sampler,
+        seed: u64,
+    ) -> Tensor<4> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let noise = |rng: &mut ChaCha8Rng| -> Tensor<4> {
+            let v: Vec<f32> = (0..b * h * w).map(|_| StandardNormal.sample(rng)).collect();
+            self.tensor(v, [b, 1, h, w])
+        };
+        let mask = self.tensor(
+            observed
+                .iter()
+                .map(|&o| f32::from(u8::from(o)))
+                .collect::<Vec<_>>()
+                .repeat(b),
+            [b, 1, h, w],
+        );
+        let known = self.tensor(sparse_norm.to_vec().repeat(b), [b, 1, h, w]);
+        let net = &self.net;
+        let device = &self.device;
+        reverse_process(
+            &self.schedule,
+            self.objective,
+            sampler,
+            known,
+            mask,
+            |x, t| {
+                let t_in = Tensor::<1>::from_floats(vec![t as f32; b].as_slice(), device);
+                net.forward(Tensor::cat(vec![x, cond.clone()], 1), t_in)
+            },
+            || noise(&mut rng),
+        )
+    }
+}
+
+/// The reverse process of the diffusion samplers over any network `predict(x_t, t)` (ε or v by
+/// `objective`): measurements re-imposed at the current noise level at every step and clean at
+/// the end, x̂₀ clamped to ±4, DDIM (η = 0) or ancestral DDPM. `noise` draws standard normal
+/// tensors of x's shape: once for x_T, once per step for the measurements, once per DDPM step.
+pub fn reverse_process(
+    schedule: &Schedule,
+    objective: Objective,
+    sampler: Sampler,
+    known: Tensor<4>,
+    mask: Tensor<4>,
+    mut predict: impl FnMut(Tensor<4>, usize) -> Tensor<4>,
+    mut noise: impl FnMut() -> Tensor<4>,
+) -> Tensor<4> {
+    let ab = &schedule.alpha_bar;
+    let steps: Vec<usize> = match sampler {
+        Sampler::Ddim(n) => schedule.ddim_timesteps(n),
+        Sampler::Ddpm => (0..ab.len()).rev().collect(),
+    };
+    let mut x = noise();
+    for (i, &t) in steps.iter().enumerate() {
+        let (sa, sb) = (ab[t].sqrt() as f32, (1.0 - ab[t]).sqrt() as f32);
+        // Re-impose the measurements at the current noise level.
+        let noisy_known = known.clone() * sa + noise() * sb;
+        x = noisy_known * mask.clone() + x * (mask.clone().neg() + 1.0);
+        let pred = predict(x.clone(), t);
+        let x0 = match objective {
+            Objective::VDiffusion => x.clone() * sa - pred * sb,
+            _ => (x.clone() - pred * sb) / sa,
+        }
+        .clamp(-4.0, 4.0);
+        // ε consistent with the clamped x̂₀, so both samplers move towards it.
+        let eps = (x.clone() - x0.clone() * sa) / sb;
+        x = match sampler {
+            Sampler::Ddim(_) => {
+                let prev = steps.get(i + 1).map_or(1.0, |&p| ab[p]);
+                x0 * (prev.sqrt() as f32) + eps * ((1.0 - prev).sqrt() as f32)
+            }
+            Sampler::Ddpm => {
+                let beta = schedule.beta[t];
+                let prev = if t > 0 { ab[t - 1] } else { 1.0 };
+                // Posterior mean of q(x_{t−1} | x_t, x̂_0) and its variance β̃_t.
+                let c0 = (prev.sqrt() * beta / (1.0 - ab[t])) as f32;
+                let ct = ((1.0 - beta).sqrt() * (1.0 - prev) / (1.0 - ab[t])) as f32;
+                let var = (beta * (1.0 - prev) / (1.0 - ab[t])).max(0.0);
+                let mean = x0 * c0 + x * ct;
+                if t > 0 {
+                    mean + noise() * (var.sqrt() as f32)
+                } else {
+                    mean
+                }
+            }
+        };
+    }
+    known * mask.clone() + x * (mask.neg() + 1.0)
+}
+
+/// Regression kriging: the regression UNet gives the trend, ordinary kriging interpolates its
+/// residuals at the measured cells (measurement − network output) and adds them back. Where the
+/// network already fits the measurements this is the network; where it is biased (a city unlike
+/// the training ones) the residuals carry the correction.
+pub struct ResidualKriging {
+    /// A regression model.
+    pub net: CkmNet,
+    /// Kriging of the residuals.
+    pub kriging: OrdinaryKriging,
+}
+
+impl Completion for ResidualKriging {
+    fn name(&self) -> &'static str {
+        "unet+kriging"
+    }
+    fn complete(&self, sparse: &Sparse<'_>) -> Vec<f32> {
+        let Ok(trend) = self.net.regression_output_dbm(sparse) else {
+            return vec![f32::NAN; sparse.rows * sparse.cols];
+        };
+        let residual: Vec<f32> = sparse
+            .observed_dbm
+            .iter()
+            .zip(&trend)
+            .map(|(&y, &t)| if y.is_finite() { y - t } else { f32::NAN })
+            .collect();
+        let correction = self.kriging.complete(&Sparse {
+            observed_dbm: &residual,
+            ..sparse.clone()
+        });
+        (0..trend.len())
+            .map(|i| {
+                let y = sparse.observed_dbm[i];
+                if y.is_finite() {
+                    y
+                } else if sparse.fill[i] {
+                    trend[i] + correction[i]
+                } else {
+                    f32::NAN
+                }
+            })
+            .collect()
+    }
+}
+
+/// The geometry model as a [`GeoCompletion`].
+pub struct GeoUnet {
+    /// A [`Objective::GeoResidual`] model.
+    pub net: CkmNet,
+    /// Views averaged.
+    pub views: GeoViews,
+}
+
+impl GeoUnet {
+    /// The model under [`GEO_VIEWS`], as `build-ckm` and `plan` run it.
+    pub fn shipped(net: CkmNet) -> Self {
+        Self {
+            net,
+            views: GEO_VIEWS,
+        }
+    }
+}
+
+impl GeoCompletion for GeoUnet {
+    fn name(&self) -> &'static str {
+        match (self.views, GEO_VIEWS) {
+            (a, b) if a == b => "geo-unet",
+            (GeoViews::One, _) => "geo-unet-1view",
+            (GeoViews::Dihedral, _) => "geo-unet-8views",
+        }
+    }
+    fn complete(&self, sparse: &Sparse<'_>, inputs: &GeoInputs) -> Vec<f32> {
+        self.net
+            .complete_geo_views(sparse, inputs, self.views)
+            .unwrap_or_else(|_| vec![f32::NAN; sparse.rows * sparse.cols])
+    }
+}
+
+/// A trained network as a [`Completion`] (mean of `samples` draws for diffusion).
+pub struct LearnedCompletion {
+    /// Network.
+    pub net: CkmNet,
+    /// Sampler (diffusion only).
+    pub sampler: Sampler,
+    /// Samples averaged (diffusion only).
+    pub samples: usize,
+    /// Table name.
+    pub label: &'static str,
+}
+
+impl Completion for LearnedCompletion {
+    fn name(&self) -> &'static str {
+        self.label
+    }
+    fn complete(&self, sparse: &Sparse<'_>) -> Vec<f32> {
+        match self.net.complete(sparse, self.sampler, self.samples, 7) {
+            Ok(done) => done.mean_dbm,
+            Err(_) => vec![f32::NAN; sparse.rows * sparse.cols],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The oracle: data x₀ ~ N(μ, s²) per cell, whose exact ε-predictor is known,
+    /// E[ε | x_t] = √(1−ᾱ)·(x_t − √ᾱ·μ) / (ᾱ·s² + 1 − ᾱ). Both samplers driven by it must
+    /// return draws from N(μ, s²), and with half the cells measured the measured cells must come
+    /// back exact while the others keep the prior (the cells are independent).
+    fn sample_with_exact_predictor(
+        sampler: Sampler,
+        objective: Objective,
+    ) -> (Vec<f32>, Vec<bool>) {
+        let (mu, s) = (0.5f64, 0.3f64);
+        let schedule = Schedule::default();
+        let device = Device::flex();
+        let n = 64 * 64;
+        let tensor =
+            |v: Vec<f32>| Tensor::<4>::from_data(TensorData::new(v, [1, 1, 64, 64]), &device);
+        let observed: Vec<bool> = (0..n).map(|i| i % 2 == 0).collect();
+        let known = tensor(vec![-1.0; n]);
+        let mask = tensor(observed.iter().map(|&o| f32::from(u8::from(o))).collect());
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let ab = schedule.alpha_bar.clone();
+        let x = reverse_process(
+            &schedule,
+            objective,
+            sampler,
+            known,
+            mask,
+            |x, t| {
+                let a = ab[t];
+                let eps = (x.clone() - (a.sqrt() * mu) as f32)
+                    * ((1.0 - a).sqrt() / (a * s * s + 1.0 - a)) as f32;
+                match objective {
+                    // v = √ᾱ·ε − √(1−ᾱ)·x₀ with x₀ = (x − √(1−ᾱ)·ε)/√ᾱ.
+                    Objective::VDiffusion => {
+                        let x0 = (x - eps.clone() * (1.0 - a).sqrt() as f32) / a.sqrt() as f32;
+                        eps * a.sqrt() as f32 - x0 * (1.0 - a).sqrt() as f32
+                    }
+                    _ => eps,
+                }
+            },
+            || {
+                let v: Vec<f32> = (0..n).map(|_| StandardNormal.sample(&mut rng)).collect();
+                tensor(v)
+            },
+        );
+        (x.into_data().try_into_vec::<f32>().unwrap(), observed)
+    }
+
+    fn moments(values: &[f32]) -> (f64, f64) {
+        let n = values.len() as f64;
+        let mean = values.iter().map(|&v| v as f64).sum::<f64>() / n;
+        let var = values
+            .iter()
+            .map(|&v| (v as f64 - mean).powi(2))
+            .sum::<f64>()
+            / (n - 1.0);
+        (mean, var.sqrt())
+    }
+
+    /// DDIM (η = 0) with the exact predictor, in closed form: each step maps x_t − √ᾱ·μ
+    /// linearly, by k = (√(ᾱ'ᾱ)·s² + √((1−ᾱ')(1−ᾱ))) / (ᾱ·s² + 1 − ᾱ), from x_T ~ N(0, 1).
+    /// By Cauchy–Schwarz k² ≤ (ᾱ'·s² + 1 − ᾱ') / (ᾱ·s² + 1 − ᾱ): coarse steps shrink the spread.
+    fn ddim_closed_form(steps: usize, mu: f64, s: f64) -> (f64, f64) {
+        let schedule = Schedule::default();
+        let ab = &schedule.alpha_bar;
+        let t_steps = schedule.ddim_timesteps(steps);
+        let (mut mean, mut var) = (0.0, 1.0);
+        for (i, &t) in t_steps.iter().enumerate() {
+            let a = ab[t];
+            let a_prev = t_steps.get(i + 1).map_or(1.0, |&p| ab[p]);
+            let k = ((a_prev * a).sqrt() * s * s + ((1.0 - a_prev) * (1.0 - a)).sqrt())
+                / (a * s * s + 1.0 - a);
+            mean = a_prev.sqrt() * mu + (mean - a.sqrt() * mu) * k;
+            var *= k * k;
+        }
+        (mean, var.sqrt())
+    }
+
+    #[test]
+    fn both_samplers_match_their_closed_form_on_a_known_gaussian_posterior() {
+        // DDPM over all 1,000 steps draws from the posterior itself.
+        let (x, observed) = sample_with_exact_predictor(Sampler::Ddpm, Objective::Diffusion);
+        let free = |x: &[f32]| -> Vec<f32> {
+            x.iter()
+                .zip(&observed)
+                .filter(|(_, o)| !**o)
+                .map(|(v, _)| *v)
+                .collect()
+        };
+        assert!(
+            x.iter().zip(&observed).all(|(&v, &o)| !o || v == -1.0),
+            "measured cells exact"
+        );
+        // 2,048 independent draws: the mean's standard error is 0.3/√2048 = 0.0066, the
+        // std's about 1.6 %.
+        let (mean, std) = moments(&free(&x));
+        assert!(
+            (mean - 0.5).abs() < 0.02 && (std - 0.3).abs() < 0.015,
+            "DDPM: {mean} ± {std}"
+        );
+        // DDIM-20 (ε and v): the sampler equals its closed form, which is 20 % narrower than the
+        // posterior: DDIM's coarse steps under-disperse, the spread calibration compensates.
+        let (want_mean, want_std) = ddim_closed_form(20, 0.5, 0.3);
+        assert!(
+            (want_std / 0.3 - 0.795).abs() < 0.005,
+            "closed form {want_std}"
+        );
+        for objective in [Objective::Diffusion, Objective::VDiffusion] {
+            let (x, _) = sample_with_exact_predictor(Sampler::Ddim(20), objective);
+            assert!(x.iter().zip(&observed).all(|(&v, &o)| !o || v == -1.0));
+            let (mean, std) = moments(&free(&x));
+            assert!(
+                (mean - want_mean).abs() < 0.02 && (std / want_std - 1.0).abs() < 0.05,
+                "DDIM-20 {objective:?}: {mean} ± {std}, closed form {want_mean} ± {want_std}"
+            );
+        }
+    }
+}

@@ -1,0 +1,827 @@
+//! Seeded, resumable training of the CKM UNet, as a DDPM denoiser or as a plain regressor.
+//!
+//! The artifact folder holds `config.json` (the [`TrainingConfig`]), `model.safetensors`
+//! (weights, written atomically at every checkpoint) and `training.json` (steps done, loss
+//! curve, wall time) and `resume/` (the weights with their parameter ids and Adam's state, as
+//! burnpack files). Resuming from `resume/` continues exactly: the same weights come out as from
+//! an uninterrupted run (tested); a folder without it resumes from the weights with fresh moments.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use burn::config::Config;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::store::{BurnpackStore, ModuleSnapshot};
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::data::{Batch, VALIDATION_SEED_BASE, draw_batch};
+use super::geo::{GeoPool, PoolSettings, procedural_map_with_geometry};
+use super::model::{Unet, UnetConfig};
+use super::schedule::{Schedule, T};
+use crate::geometry::GeoInputs;
+use crate::measure::MeasurementNoise;
+use ckmfly_nn::weights::{code_commit, load_safetensors, save_safetensors};
+use ckmfly_radio::files::write_atomic;
+use ckmfly_radio::map::RadioMap;
+use ckmfly_radio::procedural::{Cities, procedural_map};
+
+/// What the network learns.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Serialize,
+    Deserialize,
+    strum::Display,
+    strum::EnumString,
+    strum::VariantArray,
+    strum::EnumMessage,
+    strum::AsRefStr,
+)]
+#[strum(serialize_all = "kebab-case")]
+pub enum Objective {
+    /// ε-prediction (DDPM, Ho et al. 2020).
+    Diffusion,
+    /// v-prediction (Salimans & Ho 2022): v = √ᾱ_t·ε − √(1−ᾱ_t)·x₀. At high noise the target is
+    /// −x₀, so the network learns the regression map there instead of amplifying ε errors by
+    /// 1/√ᾱ_t as ε-prediction does.
+    VDiffusion,
+    /// The clean map from the condition alone (t = 0, x_t channel zero).
+    Regression,
+    /// The correction to trend+kriging from the measurements and the city's geometry
+    /// ([`super::geo`]): t = 0, [`super::geo::GEO_CHANNELS`] inputs, output layer zero at start.
+    #[strum(serialize = "geo")]
+    GeoResidual,
+}
+
+impl Objective {
+    /// Network input channels.
+    pub fn input_channels(self) -> usize {
+        match self {
+            Objective::GeoResidual => super::geo::GEO_CHANNELS,
+            _ => super::model::IN_CHANNELS,
+        }
+    }
+}
+
+/// Training settings; every field is saved with the weights.
+#[derive(Config, Debug)]
+pub struct TrainingConfig {
+    /// Objective.
+    pub objective: Objective,
+    /// Optimiser steps in total.
+    #[config(default = 3000)]
+    pub steps: usize,
+    /// Maps per step.
+    #[config(default = 8)]
+    pub batch: usize,
+    /// Adam learning rate.
+    #[config(default = 1e-3)]
+    pub learning_rate: f64,
+    /// Seed of weights, batches and noise.
+    #[config(default = 0)]
+    pub seed: u64,
+    /// Procedural training cities (seeds 0..n; evaluation uses seeds ≥ 1,000,000).
+    #[config(default = 256)]
+    pub train_maps: usize,
+    /// Steps between checkpoints.
+    #[config(default = 200)]
+    pub checkpoint_every: usize,
+    /// Learning rate at the last step as a fraction of `learning_rate` (cosine decay in between).
+    #[config(default = 1.0)]
+    pub final_lr_fraction: f64,
+    /// Training folder whose weights initialised this run (None: random initialisation).
+    #[config(default = "None")]
+    pub init_from: Option<String>,
+    /// Grid rows of the training maps (the procedural cities'); inference on another grid is
+    /// refused.
+    #[config(default = 64)]
+    pub grid_rows: usize,
+    /// Grid columns of the training maps.
+    #[config(default = 64)]
+    pub grid_cols: usize,
+    /// Cell size of the training maps (m).
+    #[config(default = 8.0)]
+    pub cell_m: f64,
+    /// Normalisation the network was trained with: value = (dBm − centre) / scale. Loading
+    /// refuses other values than the code's.
+    #[config(default = -85.0)]
+    pub rss_centre_dbm: f64,
+    /// Normalisation scale (dB).
+    #[config(default = 25.0)]
+    pub rss_scale_db: f64,
+    /// Measurement noise σ range on the training observations (dB; geometry model).
+    #[config(default = "[0.0, 0.0]")]
+    pub noise_db: [f64; 2],
+    /// GNSS error per axis on the training observations (m; geometry model).
+    #[config(default = 0.0)]
+    pub gnss_sigma_m: f64,
+    /// Precomputed training examples (geometry model).
+    #[config(default = 4000)]
+    pub pool_samples: usize,
+    /// Share of flight-path masks in the training observations (geometry model; the sparse
+    /// models draw 30 %).
+    #[config(default = 0.3)]
+    pub path_share: f64,
+    /// Stop after this many steps of the `steps`-long schedule (early stopping chosen on
+    /// validation; a later `--resume` without it continues the same schedule).
+    #[config(default = "None")]
+    pub stop_after: Option<usize>,
+    /// Folder of ray-traced maps with their geometry (`.npy`, `meta.json`, `heights/`, as the
+    /// fixtures) whose maps join the procedural ones in the geometry model's training pool.
+    #[config(default = "None")]
+    pub train_fixtures: Option<String>,
+    /// Procedural city distribution of the training maps.
+    #[config(default = "Cities::Classic")]
+    pub cities: Cities,
+    /// `git describe` of the code that trained it (`-dirty` with uncommitted changes).
+    #[config(default = "None")]
+    pub code_commit: Option<String>,
+    /// Network.
+    pub model: UnetConfig,
+}
+
+impl TrainingConfig {
+    /// The measurement model of the training observations.
+    pub fn measurement_noise(&self) -> MeasurementNoise {
+        MeasurementNoise {
+            noise_db: self.noise_db,
+            gnss_sigma_m: self.gnss_sigma_m,
+        }
+    }
+}
+
+/// Progress record written beside the weights.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainingLog {
+    /// Steps done.
+    pub step: usize,
+    /// (step, mean loss over the previous interval).
+    pub loss_curve: Vec<(usize, f64)>,
+    /// Wall time spent training, over all sessions (s).
+    pub elapsed_s: f64,
+}
+
+fn tensor4(values: Vec<f32>, shape: [usize; 4], device: &Device) -> Tensor<4> {
+    Tensor::from_data(TensorData::new(values, shape), device)
+}
+
+/// Loss of one batch (free cells only) for `objective`.
+pub fn batch_loss(
+    net: &Unet,
+    batch: &Batch,
+    objective: Objective,
+    schedule: &Schedule,
+    rng: &mut impl Rng,
+    device: &Device,
+) -> Tensor<1> {
+    let n = (batch.x0.len() / batch.size.max(1)) as f64;
+    let side = n.sqrt() as usize;
+    let b = batch.size;
+    let x0 = tensor4(batch.x0.clone(), [b, 1, side, side], device);
+    let cond = tensor4(
+        batch.condition.clone(),
+        [b, batch.condition_channels, side, side],
+        device,
+    );
+    let free = tensor4(batch.free.clone(), [b, 1, side, side], device);
+    let free_total = free.clone().sum();
+    match objective {
+        Objective::Diffusion | Objective::VDiffusion => {
+            let t: Vec<usize> = (0..b).map(|_| rng.random_range(0..T)).collect();
+            let sa: Vec<f32> = t
+                .iter()
+                .map(|&t| schedule.alpha_bar[t].sqrt() as f32)
+                .collect();
+            let sb: Vec<f32> = t
+                .iter()
+                .map(|&t| (1.0 - schedule.alpha_bar[t]).sqrt() as f32)
+                .collect();
+            let noise: Vec<f32> = (0..batch.x0.len())
+                .map(|_| rand_distr::Distribution::sample(&rand_distr::StandardNormal, rng))
+                .collect();
+            let eps = tensor4(noise, [b, 1, side, side], device);
+            let sa = tensor4(sa, [b, 1, 1, 1], device);
+            let sb = tensor4(sb, [b, 1, 1, 1], device);
+            let x_t = x0.clone() * sa.clone() + eps.clone() * sb.clone();
+            let target = match objective {
+                Objective::VDiffusion => eps * sa - x0 * sb,
+                _ => eps,
+            };
+            let t_f: Vec<f32> = t.iter().map(|&t| t as f32).collect();
+            let pred = net.forward(
+                Tensor::cat(vec![x_t, cond], 1),
+                Tensor::from_floats(t_f.as_slice(), device),
+            );
+            ((pred - target).powf_scalar(2.0) * free).sum() / free_total
+        }
+        Objective::Regression => {
+            let zeros = Tensor::zeros([b, 1, side, side], device);
+            let pred = net.forward(
+                Tensor::cat(vec![zeros, cond], 1),
+                Tensor::zeros([b], device),
+            );
+            ((pred - x0).powf_scalar(2.0) * free).sum() / free_total
+        }
+        Objective::GeoResidual => {
+            let pred = net.forward(cond, Tensor::zeros([b], device));
+            ((pred - x0).powf_scalar(2.0) * free).sum() / free_total.clamp_min(1.0)
+        }
+    }
+}
+
+/// Saves weights atomically.
+pub fn save_weights(net: &Unet, path: &Path) -> anyhow::Result<()> {
+    save_safetensors(net, path)
+}
+
+/// Loads weights saved by [`save_weights`] into a fresh network of `config` on `device`.
+pub fn load_weights(config: &UnetConfig, path: &Path, device: &Device) -> anyhow::Result<Unet> {
+    load_safetensors(config.init(device), path, "ckmfly train-ckm")
+}
+
+/// Cosine decay from `learning_rate` at step 0 to `learning_rate·final_lr_fraction` at `steps`.
+pub fn learning_rate_at(config: &TrainingConfig, step: usize) -> f64 {
+    let progress = (step as f64 / config.steps.max(1) as f64).min(1.0);
+    let fraction = config.final_lr_fraction
+        + (1.0 - config.final_lr_fraction) * 0.5 * (1.0 + (std::f64::consts::PI * progress).cos());
+    config.learning_rate * fraction
+}
+
+/// Random weights, or those of `config.init_from` (same width). Starting a v-prediction model from
+/// a regression model negates the output layer: at high noise v ≈ −x₀, so the regressor's
+/// features carry over with the sign the new target needs.
+fn initial_network(config: &TrainingConfig, device: &Device) -> anyhow::Result<Unet> {
+    let Some(source) = &config.init_from else {
+        let net = config.model.init(device);
+        return Ok(if config.objective == Objective::GeoResidual {
+            net.with_zero_output()
+        } else {
+            net
+        });
+    };
+    let source = Path::new(source);
+    let saved = TrainingConfig::load(source.join("config.json"))
+        .map_err(|e| anyhow::anyhow!("reading {}: {e}", source.join("config.json").display()))?;
+    if saved.model.base_channels != config.model.base_channels
+        || saved.model.time_features != config.model.time_features
+    {
+        bail!(
+            "--init-from {}: width {} / time features {}, this run wants {} / {}",
+            source.display(),
+            saved.model.base_channels,
+            saved.model.time_features,
+            config.model.base_channels,
+            config.model.time_features
+        );
+    }
+    let net = load_weights(&config.model, &source.join("model.safetensors"), device)?;
+    Ok(
+        if saved.objective == Objective::Regression && config.objective == Objective::VDiffusion {
+            net.with_negated_output()
+        } else {
+            net
+        },
+    )
+}
+
+/// The training cities.
+pub fn training_maps(count: usize) -> Vec<RadioMap> {
+    (0..count as u64).map(procedural_map).collect()
+}
+
+/// The training cities with their geometry (the geometry model's).
+pub fn training_maps_with_geometry(count: usize, cities: Cities) -> Vec<(RadioMap, GeoInputs)> {
+    (0..count as u64)
+        .map(|seed| procedural_map_with_geometry(cities, seed))
+        .collect()
+}
+
+/// The maps of a fixtures folder with their geometry, none without a folder.
+fn fixture_maps(dir: Option<&str>) -> anyhow::Result<Vec<(RadioMap, GeoInputs)>> {
+    let Some(dir) = dir else {
+        return Ok(Vec::new());
+    };
+    let cases = crate::cases::cases_from(0, 0, Some(Path::new(dir)))?;
+    anyhow::ensure!(!cases.is_empty(), "--train-fixtures {dir}: no .npy maps");
+    cases
+        .into_iter()
+        .map(|c| {
+            let geometry = c.geometry.with_context(|| {
+                format!(
+                    "--train-fixtures {dir}: {} has no heights/ or tx_local_m",
+                    c.name
+                )
+            })?;
+            Ok((c.map, GeoInputs::new(&geometry)))
+        })
+        .collect()
+}
+
+/// Where the batches come from.
+enum Data {
+    /// Maps drawn afresh each step (sparse-only models).
+    Maps(Vec<RadioMap>),
+    /// Precomputed trend+kriging examples (geometry model).
+    Pool(GeoPool),
+}
+
+impl Data {
+    fn for_config(config: &TrainingConfig) -> anyhow::Result<Self> {
+        Ok(match config.objective {
+            Objective::GeoResidual => Data::Pool(GeoPool::build(
+                {
+                    let mut maps = training_maps_with_geometry(config.train_maps, config.cities);
+                    maps.extend(fixture_maps(config.train_fixtures.as_deref())?);
+                    maps
+                },
+                PoolSettings {
+                    samples: config.pool_samples,
+                    coverage: [0.005, 0.12],
+                    path_share: config.path_share,
+                    noise: config.measurement_noise(),
+                },
+                config.seed,
+                std::thread::available_parallelism().map_or(1, |n| n.get()),
+            )),
+            _ => Data::Maps(training_maps(config.train_maps)),
+        })
+    }
+
+    fn draw(&self, size: usize, rng: &mut impl Rng) -> Batch {
+        match self {
+            Data::Maps(maps) => draw_batch(maps, size, rng),
+            Data::Pool(pool) => pool.draw_batch(size, rng),
+        }
+    }
+}
+
+/// Folder inside a training folder holding the exact-resume state.
+const RESUME_DIR: &str = "resume";
+
+/// Saves the network with its parameter ids and the optimiser's state (atomically: a
+/// temporary folder renamed over the old one).
+fn save_resume_state(net: &Unet, optimizer: &ModuleOptimizer, out: &Path) -> anyhow::Result<()> {
+    let dir = out.join(RESUME_DIR);
+    let staging = out.join(format!("{RESUME_DIR}.tmp"));
+    let _ = std::fs::remove_dir_all(&staging);
+    std::fs::create_dir_all(&staging).with_context(|| format!("creating {}", staging.display()))?;
+    let mut store = BurnpackStore::from_file(staging.join("model.bpk"));
+    net.save_into(&mut store)
+        .map_err(|e| anyhow::anyhow!("saving the resume weights: {e:?}"))?;
+    optimizer
+        .to_record()
+        .save(staging.join("optimizer.bpk"))
+        .map_err(|e| anyhow::anyhow!("saving the optimiser state: {e:?}"))?;
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::rename(&staging, &dir).with_context(|| format!("renaming to {}", dir.display()))
+}
+
+/// The network and optimiser of [`save_resume_state`], when `out` has them.
+fn load_resume_state(
+    config: &TrainingConfig,
+    out: &Path,
+    device: &Device,
+) -> anyhow::Result<Option<(Unet, ModuleOptimizer)>> {
+    let dir = out.join(RESUME_DIR);
+    if !dir.join("model.bpk").exists() || !dir.join("optimizer.bpk").exists() {
+        return Ok(None);
+    }
+    let mut net = config.model.init(device);
+    let mut store = BurnpackStore::from_file(dir.join("model.bpk"));
+    net.load_from(&mut store)
+        .map_err(|e| anyhow::anyhow!("loading {}: {e:?}", dir.join("model.bpk").display()))?;
+    let record = burn::optim::OptimizerRecord::load(dir.join("optimizer.bpk"))
+        .map_err(|e| anyhow::anyhow!("loading {}: {e:?}", dir.join("optimizer.bpk").display()))?;
+    let optimizer: ModuleOptimizer = AdamConfig::new().init();
+    Ok(Some((net, optimizer.load_record(record))))
+}
+
+/// Trains (or resumes) into `out` on the CPU. `on_step(step, loss)` reports progress.
+pub fn train(
+    config: &TrainingConfig,
+    out: &Path,
+    resume: bool,
+    on_step: impl FnMut(usize, f64),
+) -> anyhow::Result<TrainingLog> {
+    train_on(config, out, resume, Device::flex(), on_step)
+}
+
+/// [`train`] on `device` (the CPU's `Device::flex()`, or a GPU with the `gpu` feature, see
+/// [`ckmfly_nn::device::ComputeDevice`]).
+pub fn train_on(
+    config: &TrainingConfig,
+    out: &Path,
+    resume: bool,
+    device: Device,
+    mut on_step: impl FnMut(usize, f64),
+) -> anyhow::Result<TrainingLog> {
+    if config.train_maps as u64 > VALIDATION_SEED_BASE {
+        bail!(
+            "train_maps {} would reach the validation cities (seeds from {VALIDATION_SEED_BASE})",
+            config.train_maps
+        );
+    }
+    anyhow::ensure!(
+        config.model.in_channels == config.objective.input_channels(),
+        "a {:?} model takes {} input channels, the config says {}",
+        config.objective,
+        config.objective.input_channels(),
+        config.model.in_channels
+    );
+    config.measurement_noise().validate()?;
+    anyhow::ensure!(
+        config.objective == Objective::GeoResidual || config.cities == Cities::Classic,
+        "the sparse-only models train on the classic cities; --cities varied is for the geometry model"
+    );
+    anyhow::ensure!(
+        config.objective == Objective::GeoResidual || config.train_fixtures.is_none(),
+        "--train-fixtures is for the geometry model"
+    );
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let device = device.autodiff();
+    let weights = out.join("model.safetensors");
+    let log_path = out.join("training.json");
+    // A resumed run keeps the provenance of its first session.
+    let mut recorded = config.clone();
+    if recorded.code_commit.is_none() {
+        recorded.code_commit = code_commit(12);
+    }
+    let mut resumed_optimizer = None;
+    let (mut net, mut log) = if resume && weights.exists() {
+        let saved: TrainingConfig = TrainingConfig::load(out.join("config.json"))
+            .map_err(|e| anyhow::anyhow!("reading config.json: {e}"))?;
+        if saved.objective != config.objective
+            || saved.model.base_channels != config.model.base_channels
+        {
+            bail!(
+                "{} holds a different model ({:?}, width {}); use another --out",
+                out.display(),
+                saved.objective,
+                saved.model.base_channels
+            );
+        }
+        recorded.init_from = recorded.init_from.or(saved.init_from);
+        recorded.code_commit = saved.code_commit.or(recorded.code_commit);
+        let log: TrainingLog =
+            serde_json::from_slice(&std::fs::read(&log_path).context("reading training.json")?)
+                .context("parsing training.json")?;
+        let net = match load_resume_state(config, out, &device)? {
+            Some((net, optimizer)) => {
+                resumed_optimizer = Some(optimizer);
+                net
+            }
+            None => load_weights(&config.model, &weights, &device)?,
+        };
+        (net, log)
+    } else {
+        (
+            {
+                // Seeds burn's initialiser (globally, on some backends).
+                device.seed(config.seed);
+                initial_network(config, &device)?
+            },
+            TrainingLog {
+                step: 0,
+                loss_curve: Vec::new(),
+                elapsed_s: 0.0,
+            },
+        )
+    };
+    write_atomic(&out.join("config.json"), recorded.to_string().as_bytes())?;
+    let data = Data::for_config(config)?;
+    let schedule = Schedule::default();
+    // Batches are seeded per step, so a resumed run draws what an uninterrupted one would have.
+    let mut optimizer = resumed_optimizer.unwrap_or_else(|| AdamConfig::new().init());
+    let started = Instant::now();
+    let elapsed_before = log.elapsed_s;
+    let (mut interval_sum, mut interval_n) = (0.0, 0usize);
+    let last_step = config
+        .stop_after
+        .map_or(config.steps, |s| s.min(config.steps));
+    while log.step < last_step {
+        let mut rng = ChaCha8Rng::seed_from_u64(
+            config
+                .seed
+                .wrapping_mul(1_000_003)
+                .wrapping_add(log.step as u64),
+        );
+        let batch = data.draw(config.batch, &mut rng);
+        let loss = batch_loss(&net, &batch, config.objective, &schedule, &mut rng, &device);
+        let value = loss.clone().into_scalar::<f32>() as f64;
+        let grads = GradientsParams::from_grads(loss.backward(), &net);
+        net = optimizer.step(learning_rate_at(config, log.step), net, grads);
+        log.step += 1;
+        interval_sum += value;
+        interval_n += 1;
+        on_step(log.step, value);
+        if log.step % config.checkpoint_every == 0 || log.step == last_step {
+            log.loss_curve
+                .push((log.step, interval_sum / interval_n.max(1) as f64));
+            (interval_sum, interval_n) = (0.0, 0);
+            log.elapsed_s = elapsed_before + started.elapsed().as_secs_f64();
+            save_weights(&net, &weights)?;
+            save_resume_state(&net, &optimizer, out)?;
+            write_atomic(&log_path, serde_json::to_string_pretty(&log)?.as_bytes())?;
+        }
+    }
+    Ok(log)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An empty scratch folder unique to this process and `name`.
+    fn scratch_dir(name: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("ckmfly-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        dir
+    }
+
+    /// 40 steps of batch 2 on 4 cities, width 8, lr 3e-3, one checkpoint at the end.
+    fn tiny_config(objective: Objective) -> TrainingConfig {
+        TrainingConfig::new(objective, UnetConfig::new().with_base_channels(8))
+            .with_steps(40)
+            .with_batch(2)
+            .with_train_maps(4)
+            .with_checkpoint_every(40)
+            .with_learning_rate(3e-3)
+    }
+
+    #[test]
+    fn tiny_training_lowers_the_loss_and_resumes() {
+        let dir = scratch_dir("train");
+        let config = tiny_config(Objective::Regression)
+            .with_steps(30)
+            .with_checkpoint_every(15);
+        let mut losses = Vec::new();
+        let log = train(&config, &dir, false, |_, l| losses.push(l)).unwrap();
+        assert_eq!(log.step, 30);
+        let first: f64 = losses[..5].iter().sum::<f64>() / 5.0;
+        let last: f64 = losses[25..].iter().sum::<f64>() / 5.0;
+        assert!(last < 0.7 * first, "loss {first} → {last}");
+        // Resume to 36 steps: continues from the checkpoint.
+        let more = TrainingConfig {
+            steps: 36,
+            ..config
+        };
+        let log = train(&more, &dir, true, |_, _| {}).unwrap();
+        assert_eq!((log.step, log.loss_curve.len()), (36, 3));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// Interrupted at a checkpoint and resumed, a run ends with the same weights, bit for bit,
+    /// as one that ran straight through; without the saved optimiser state it does not (Adam's
+    /// moments restart), so the comparison can fail.
+    #[test]
+    fn a_resumed_run_continues_exactly() {
+        let config = TrainingConfig::new(
+            Objective::Regression,
+            UnetConfig::new().with_base_channels(4),
+        )
+        .with_steps(6)
+        .with_batch(1)
+        .with_train_maps(2)
+        .with_checkpoint_every(3)
+        .with_learning_rate(3e-3);
+        let straight = scratch_dir("resume-straight");
+        train(&config, &straight, false, |_, _| {}).unwrap();
+        let first_half = TrainingConfig {
+            steps: 3,
+            ..config.clone()
+        };
+        let resumed = scratch_dir("resume-split");
+        train(&first_half, &resumed, false, |_, _| {}).unwrap();
+        let fresh_moments = scratch_dir("resume-fresh-moments");
+        std::fs::create_dir_all(&fresh_moments).unwrap();
+        for f in ["config.json", "model.safetensors", "training.json"] {
+            std::fs::copy(resumed.join(f), fresh_moments.join(f)).unwrap();
+        }
+        train(&config, &resumed, true, |_, _| {}).unwrap();
+        train(&config, &fresh_moments, true, |_, _| {}).unwrap();
+        // The files' headers list tensors in hash order; compare what the networks compute on a
+        // fixed input instead, bit for bit.
+        let device = Device::flex();
+        let input = Tensor::<4>::random(
+            [1, 4, 16, 16],
+            burn::tensor::Distribution::Normal(0.0, 1.0),
+            &device,
+        );
+        let output = |d: &Path| -> Vec<f32> {
+            load_weights(&config.model, &d.join("model.safetensors"), &device)
+                .unwrap()
+                .forward(input.clone(), Tensor::zeros([1], &device))
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap()
+        };
+        assert!(
+            output(&straight) == output(&resumed),
+            "resumed weights differ"
+        );
+        assert!(
+            output(&straight) != output(&fresh_moments),
+            "restarting Adam's moments should change the weights"
+        );
+        let saved = TrainingConfig::load(resumed.join("config.json")).unwrap();
+        assert_eq!(saved.rss_scale_db, 25.0);
+        for d in [straight, resumed, fresh_moments] {
+            let _ = std::fs::remove_dir_all(d);
+        }
+    }
+
+    /// The geometry model's output starts at zero (it is trend+kriging until trained), and
+    /// training lowers its loss on fixed batches.
+    #[test]
+    fn a_geometry_model_starts_at_zero_and_learns() {
+        let dir = scratch_dir("geo");
+        let config = TrainingConfig::new(
+            Objective::GeoResidual,
+            UnetConfig::new()
+                .with_base_channels(8)
+                .with_in_channels(Objective::GeoResidual.input_channels()),
+        )
+        .with_steps(40)
+        .with_batch(2)
+        .with_train_maps(3)
+        .with_pool_samples(24)
+        .with_checkpoint_every(40)
+        .with_learning_rate(3e-3)
+        .with_noise_db([1.0, 3.0])
+        .with_gnss_sigma_m(1.5);
+        train(&config, &dir, false, |_, _| {}).unwrap();
+        let device = Device::flex();
+        let trained = load_weights(&config.model, &dir.join("model.safetensors"), &device).unwrap();
+        let fresh = initial_network(&config, &device).unwrap();
+        let Ok(Data::Pool(pool)) = Data::for_config(&config) else {
+            panic!("the geometry model trains from a pool");
+        };
+        let schedule = Schedule::default();
+        let held_loss = |net: &Unet| -> f64 {
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            (0..6)
+                .map(|_| {
+                    let batch = pool.draw_batch(4, &mut rng);
+                    batch_loss(net, &batch, config.objective, &schedule, &mut rng, &device)
+                        .into_scalar::<f32>() as f64
+                })
+                .sum::<f64>()
+                / 6.0
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let batch = pool.draw_batch(1, &mut rng);
+        let out: Vec<f32> = fresh
+            .forward(
+                tensor4(batch.condition.clone(), [1, 9, 64, 64], &device),
+                Tensor::zeros([1], &device),
+            )
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        assert!(
+            out.iter().all(|v| *v == 0.0),
+            "a fresh geometry model corrects nothing"
+        );
+        let (before, after) = (held_loss(&fresh), held_loss(&trained));
+        eprintln!("fixed-batch geometry loss {before:.5} → {after:.5}");
+        // The zero-initialised last layer makes the first steps slow: 40 steps took 0.0459 to
+        // 0.0425 when this was written.
+        assert!(after < 0.97 * before, "loss {before} → {after}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn ray_traced_training_maps_come_with_their_geometry() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/fixtures/raytraced");
+        let maps = fixture_maps(Some(dir)).unwrap();
+        assert_eq!(maps.len(), 12);
+        assert!(maps.iter().all(|(m, g)| g.links.len() == m.rss_dbm.len()));
+        assert!(fixture_maps(None).unwrap().is_empty());
+        let err = fixture_maps(Some("/nonexistent"))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(err.contains("/nonexistent"), "{err}");
+        // The sparse-only models refuse them.
+        let config = TrainingConfig::new(Objective::Regression, UnetConfig::new())
+            .with_train_fixtures(Some(dir.into()));
+        let err = train(&config, &scratch_dir("fixtures"), false, |_, _| {})
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(err.contains("--train-fixtures"), "{err}");
+    }
+
+    #[test]
+    fn cosine_learning_rate_by_hand() {
+        let config = TrainingConfig::new(Objective::Regression, UnetConfig::new())
+            .with_steps(100)
+            .with_learning_rate(1e-3)
+            .with_final_lr_fraction(0.1);
+        let close = |a: f64, b: f64| assert!((a - b).abs() < 1e-15, "{a} vs {b}");
+        close(learning_rate_at(&config, 0), 1e-3);
+        close(learning_rate_at(&config, 50), 1e-3 * (0.1 + 0.9 * 0.5));
+        close(learning_rate_at(&config, 100), 1e-4);
+        close(learning_rate_at(&config, 500), 1e-4);
+        let constant = config.with_final_lr_fraction(1.0);
+        close(learning_rate_at(&constant, 37), 1e-3);
+    }
+
+    #[test]
+    fn a_v_model_started_from_a_regressor_predicts_minus_its_map() {
+        let dir = scratch_dir("init");
+        let model = UnetConfig::new().with_base_channels(4);
+        let source = TrainingConfig::new(Objective::Regression, model.clone())
+            .with_steps(2)
+            .with_batch(1)
+            .with_train_maps(1);
+        train(&source, &dir, false, |_, _| {}).unwrap();
+        let device = Device::flex();
+        let regressor = load_weights(&model, &dir.join("model.safetensors"), &device).unwrap();
+        let v_config = TrainingConfig::new(Objective::VDiffusion, model.clone())
+            .with_init_from(Some(dir.display().to_string()));
+        let v_model = initial_network(&v_config, &device).unwrap();
+        let input = Tensor::<4>::random(
+            [1, 4, 16, 16],
+            burn::tensor::Distribution::Normal(0.0, 1.0),
+            &device,
+        );
+        let t = Tensor::<1>::from_floats([500.0], &device);
+        let a: Vec<f32> = regressor
+            .forward(input.clone(), t.clone())
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        let b: Vec<f32> = v_model
+            .forward(input, t)
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        assert!(a.iter().any(|v| v.abs() > 1e-3));
+        assert!(a.iter().zip(&b).all(|(x, y)| (x + y).abs() < 1e-5));
+        // A different width is refused with both widths named.
+        let wider = TrainingConfig::new(
+            Objective::VDiffusion,
+            UnetConfig::new().with_base_channels(8),
+        )
+        .with_init_from(Some(dir.display().to_string()));
+        let err = initial_network(&wider, &device).err().unwrap().to_string();
+        assert!(err.contains("width 4") && err.contains("wants 8"), "{err}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn tiny_v_diffusion_training_lowers_the_loss() {
+        let dir = scratch_dir("vddpm");
+        let config = tiny_config(Objective::VDiffusion);
+        train(&config, &dir, false, |_, _| {}).unwrap();
+        // Per-step losses swing with the random t; score both networks on the same fixed
+        // batches, timesteps and noise instead.
+        let device = Device::flex();
+        let trained = load_weights(&config.model, &dir.join("model.safetensors"), &device).unwrap();
+        let fresh = config.model.init(&device);
+        let maps = training_maps(4);
+        let schedule = Schedule::default();
+        let held_loss = |net: &Unet| -> f64 {
+            let mut rng = ChaCha8Rng::seed_from_u64(99);
+            (0..8)
+                .map(|_| {
+                    let batch = draw_batch(&maps, 4, &mut rng);
+                    let loss = batch_loss(
+                        net,
+                        &batch,
+                        Objective::VDiffusion,
+                        &schedule,
+                        &mut rng,
+                        &device,
+                    );
+                    loss.into_scalar::<f32>() as f64
+                })
+                .sum::<f64>()
+                / 8.0
+        };
+        let (before, after) = (held_loss(&fresh), held_loss(&trained));
+        eprintln!("fixed-batch v loss {before:.4} → {after:.4}");
+        assert!(after < 0.8 * before, "loss {before} → {after}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn tiny_diffusion_training_lowers_the_loss() {
+        let dir = scratch_dir("ddpm");
+        let config = tiny_config(Objective::Diffusion);
+        let mut losses = Vec::new();
+        train(&config, &dir, false, |_, l| losses.push(l)).unwrap();
+        // ε-prediction starts near 1 (predicting 0 gives E[ε²] = 1) and must fall below it.
+        let last: f64 = losses[30..].iter().sum::<f64>() / 10.0;
+        assert!(last < 0.8, "last losses {:?}", &losses[30..]);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

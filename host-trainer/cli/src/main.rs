@@ -1,0 +1,627 @@
+//! `ckmfly`: the host side's command line. Thin by design: clap parses the flags into each
+//! library's own settings (names as typed enums, parsed once here), the libraries do the work,
+//! and errors are printed once, with their context.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use ckmfly_ckm::build::CompletionMethod;
+use ckmfly_ckm::diffusion::training::Objective;
+use ckmfly_mission::assets as demo;
+use ckmfly_nn::device::ComputeDevice;
+use ckmfly_radio::files::write_atomic;
+use ckmfly_radio::npy::save_rss_npy;
+use ckmfly_radio::procedural::Cities;
+use clap::{Parser, Subcommand};
+
+use choice::choice;
+use settings::{CkmEvalArgs, DemoArgs, PlanEvalArgs, RouteEvalArgs};
+
+mod choice;
+mod plan_cli;
+mod route_cli;
+mod sac_cli;
+mod settings;
+
+#[derive(Parser)]
+#[command(
+    version,
+    about = "ckmfly host trainer: CKM, routing, quantisation, flight packages"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// The main job: procedural city → survey flights → time-accumulated CKM → diffusion
+    /// completion → K-means → communication-aware order → SAC actor → one package per UAV →
+    /// HIL Monte-Carlo on the true map against the distance-only baseline → one round of
+    /// learning from the flight's RSS logs; table, figures and every file in --out.
+    Demo(DemoArgs),
+    /// Evaluates CKM completion (baselines and trained networks) on maps training never saw.
+    EvalCkm(CkmEvalArgs),
+    /// Trains the CKM completion UNet on procedural cities (seeded, resumable).
+    TrainCkm(TrainCkmArgs),
+    /// Folds measurement logs into a time-accumulated CKM (state kept between runs) and
+    /// completes it: writes k_raw, mean, std and lower-bound grids as float32 `.npy` (NaN =
+    /// unobserved / no-fly).
+    BuildCkm(BuildCkmArgs),
+    /// Fits the diffusion model's spread scale on validation cities (seeds from 500,000) and
+    /// writes it to calibration.json beside the weights.
+    CalibrateCkm(CalibrateCkmArgs),
+    /// Simulates survey flights over a map and writes their measurement log (CSV), the input
+    /// `build-ckm` folds in.
+    SimulateSurvey(SimulateSurveyArgs),
+    /// Trains the routing GAT (REINFORCE, greedy-rollout baseline) on instances over procedural
+    /// cities (seeded, resumable).
+    TrainRoute(route_cli::TrainRouteArgs),
+    /// Trains the SAC actor the aircraft flies, through the firmware controller and the HIL
+    /// plant over procedural cities (seeded, resumable).
+    TrainSac(sac_cli::TrainSacArgs),
+    /// The paper's comparison: six plan-and-fly methods and the oracle on held-out procedural
+    /// cities and ray-traced maps, flown through the firmware and the HIL plant; writes
+    /// out/eval_plan/eval_plan.{json,md} and figures.
+    EvalPlan(PlanEvalArgs),
+    /// Orders targets: a TSPLIB instance into a `.tour` file, or a mission (CKM + targets + UAV
+    /// starts) into each UAV's ordered route as JSON.
+    Route(route_cli::RouteArgs),
+    /// Evaluates the routing methods (gaps to Held-Karp and to long ILS runs, the
+    /// communication-aware objective over CKMs, TSPLIB, partitions); writes out/route_eval.*.
+    EvalRoute(RouteEvalArgs),
+    /// Operator files and flash images of a package: package.bin, package.hex (Intel HEX at
+    /// --flash-address), and per UAV uav{k}.plan (QGroundControl) and uav{k}.waypoints
+    /// (ArduPilot), in WGS84 through the package's origin. The package is validated by the
+    /// firmware's parser first.
+    Export(ExportArgs),
+    /// Plans a mission: logs or a completed CKM, targets, UAV starts, limits and the WGS84
+    /// origin (flags or a mission file) → one validated flight package per UAV with its
+    /// flash images and operator files, written whole or not at all.
+    Plan(plan_cli::PlanArgs),
+    /// Writes the demo mission (package, true map, bench package) for the HIL harness.
+    ExportDemo(ExportDemoArgs),
+}
+
+#[derive(clap::Args)]
+struct TrainCkmArgs {
+    /// What to learn.
+    #[arg(long, value_parser = choice::<Objective>())]
+    objective: Objective,
+    /// Artifact folder (config.json, model.safetensors, training.json).
+    #[arg(long)]
+    out: PathBuf,
+    /// Total optimiser steps.
+    #[arg(long, default_value_t = 3000)]
+    steps: usize,
+    /// Maps per step.
+    #[arg(long, default_value_t = 8)]
+    batch: usize,
+    /// Learning rate.
+    #[arg(long, default_value_t = 1e-3)]
+    lr: f64,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// UNet width at full resolution.
+    #[arg(long, default_value_t = 16)]
+    width: usize,
+    /// Procedural training cities.
+    #[arg(long, default_value_t = 256)]
+    train_maps: usize,
+    /// Continue from the checkpoint in --out.
+    #[arg(long)]
+    resume: bool,
+    /// Start from the weights of this training folder (same width); a regression model
+    /// starting a v-diffusion run gets its output layer negated.
+    #[arg(long, conflicts_with = "resume")]
+    init_from: Option<PathBuf>,
+    /// Learning rate at the last step as a fraction of --lr (cosine decay in between).
+    #[arg(long, default_value_t = 1.0)]
+    final_lr_fraction: f64,
+    /// Compute device (gpu needs a build with `--features gpu`).
+    #[arg(long, value_parser = choice::<ComputeDevice>(), default_value_t = ComputeDevice::Cpu)]
+    device: ComputeDevice,
+    /// Measurement noise σ range on the training observations, LOW,HIGH dB (geo only).
+    #[arg(long, value_delimiter = ',', num_args = 2, default_values_t = [1.0, 3.0])]
+    noise_db: Vec<f64>,
+    /// GNSS error per axis on the training observations (m, geo only).
+    #[arg(long, default_value_t = 1.5)]
+    gnss_sigma_m: f64,
+    /// Precomputed training examples (geo only).
+    #[arg(long, default_value_t = 4000)]
+    pool_samples: usize,
+    /// Share of flight-path observations (geo only).
+    #[arg(long, default_value_t = 0.5)]
+    path_share: f64,
+    /// Ray-traced maps with heights and stations (as the fixtures) added to the geometry
+    /// model's training maps.
+    #[arg(long)]
+    train_fixtures: Option<PathBuf>,
+    /// Stop after this many steps of the --steps schedule (early stopping).
+    #[arg(long)]
+    stop_after: Option<usize>,
+    /// Procedural city distribution (varied: geo only).
+    #[arg(long, value_parser = choice::<Cities>(), default_value_t = Cities::Classic)]
+    cities: Cities,
+}
+
+#[derive(clap::Args)]
+struct CalibrateCkmArgs {
+    /// Diffusion training folder.
+    #[arg(long, default_value = "models/ckm-diffusion")]
+    model: PathBuf,
+    /// Validation cities.
+    #[arg(long, default_value_t = 8)]
+    maps: usize,
+    /// Samples per map (as the evaluation uses).
+    #[arg(long, default_value_t = 8)]
+    samples: usize,
+    /// Observed fractions pooled (random and path masks at each).
+    #[arg(long, value_delimiter = ',', default_value = "0.01,0.05,0.1")]
+    coverages: Vec<f64>,
+}
+
+#[derive(clap::Args)]
+struct SimulateSurveyArgs {
+    /// Procedural city seed (evaluation seeds start at 1,000,000).
+    #[arg(long, default_value_t = 1_000_042, conflicts_with = "truth")]
+    city_seed: u64,
+    /// Sample this `.npy` map (8 m cells) instead of a procedural city.
+    #[arg(long)]
+    truth: Option<PathBuf>,
+    /// Receivers (UAVs) flying at once.
+    #[arg(long, default_value_t = 2)]
+    receivers: u32,
+    /// Straight legs per receiver, between random points.
+    #[arg(long, default_value_t = 6)]
+    legs: usize,
+    /// Measurement noise (dB, Gaussian).
+    #[arg(long, default_value_t = 1.0)]
+    noise_db: f64,
+    /// Start time of the log (s).
+    #[arg(long, default_value_t = 0.0)]
+    t0_s: f64,
+    /// Seed of the waypoints and the noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Log to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Also write the sampled map here (`.npy`, NaN = no-fly), e.g. for `build-ckm --free-from`.
+    #[arg(long)]
+    truth_out: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct ExportArgs {
+    /// Flight package.
+    #[arg(long)]
+    package: PathBuf,
+    /// Output folder.
+    #[arg(long, default_value = "out/export")]
+    out: PathBuf,
+    /// Flash address of the package slot (decimal or 0x hex).
+    #[arg(long, default_value = "0x08080000", value_parser = parse_address)]
+    flash_address: u32,
+}
+
+#[derive(clap::Args)]
+struct ExportDemoArgs {
+    /// Output folder.
+    #[arg(long, default_value = "hil-sim/assets")]
+    out: PathBuf,
+}
+
+/// A 32-bit address, decimal or `0x` hexadecimal.
+pub(crate) fn parse_address(text: &str) -> Result<u32, String> {
+    let parsed = match text.strip_prefix("0x").or_else(|| text.strip_prefix("0X")) {
+        Some(hex) => u32::from_str_radix(&hex.replace('_', ""), 16),
+        None => text.replace('_', "").parse(),
+    };
+    parsed.map_err(|e| format!("`{text}` is not a 32-bit address: {e}"))
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Cmd::Demo(args) => demo_cmd(args.into()),
+        Cmd::EvalCkm(args) => ckmfly_eval::ckm_eval::run(&args.into()),
+        Cmd::TrainCkm(args) => train_ckm(args),
+        Cmd::BuildCkm(args) => build_ckm(args),
+        Cmd::CalibrateCkm(args) => calibrate_ckm(args),
+        Cmd::SimulateSurvey(args) => simulate_survey(args),
+        Cmd::TrainRoute(args) => route_cli::train_route(args),
+        Cmd::TrainSac(args) => sac_cli::train_sac(args),
+        Cmd::EvalPlan(args) => eval_plan(args.into()),
+        Cmd::Route(args) => route_cli::route(args),
+        Cmd::EvalRoute(args) => ckmfly_eval::route_eval::run(&args.into()),
+        Cmd::Export(args) => export(args),
+        Cmd::Plan(args) => plan_cli::run(args),
+        Cmd::ExportDemo(args) => export_demo(args),
+    }
+}
+
+fn demo_cmd(settings: ckmfly_mission::demo::DemoSettings) -> anyhow::Result<()> {
+    let report = ckmfly_mission::demo::run(&settings)?;
+    println!("{}", ckmfly_mission::demo::table(&report));
+    println!(
+        "demo: {:.0} s → {} (demo.md, demo.json, figures/, plan*/uav*/package.bin, flights/*.ckrl)",
+        report.elapsed_s,
+        settings.out.display()
+    );
+    Ok(())
+}
+
+fn eval_plan(settings: ckmfly_eval::plan_eval::PlanEvalSettings) -> anyhow::Result<()> {
+    let report = ckmfly_eval::plan_eval::run(&settings)?;
+    println!(
+        "eval-plan: {} rows in {:.0} s → {}",
+        report.rows.len(),
+        report.elapsed_s,
+        settings.out.display()
+    );
+    Ok(())
+}
+
+fn train_ckm(args: TrainCkmArgs) -> anyhow::Result<()> {
+    use ckmfly_ckm::diffusion::model::UnetConfig;
+    use ckmfly_ckm::diffusion::training::{TrainingConfig, train_on};
+    anyhow::ensure!(
+        args.steps > 0 && args.batch > 0 && args.train_maps > 0 && args.width >= 4,
+        "--args.steps, --args.batch, --train-maps must be ≥ 1 and --args.width ≥ 4"
+    );
+    anyhow::ensure!(
+        args.lr.is_finite() && args.lr > 0.0,
+        "--args.lr must be a positive number"
+    );
+    anyhow::ensure!(
+        (0.0..=1.0).contains(&args.final_lr_fraction),
+        "--final-args.lr-fraction must lie in [0, 1]"
+    );
+    let objective = args.objective;
+    let geo = objective == Objective::GeoResidual;
+    anyhow::ensure!(
+        (0.0..=1.0).contains(&args.path_share),
+        "--path-share must lie in [0, 1]"
+    );
+    let config = TrainingConfig::new(
+        objective,
+        UnetConfig::new()
+            .with_base_channels(args.width)
+            .with_in_channels(objective.input_channels()),
+    )
+    .with_noise_db(if geo {
+        [args.noise_db[0], args.noise_db[1]]
+    } else {
+        [0.0, 0.0]
+    })
+    .with_gnss_sigma_m(if geo { args.gnss_sigma_m } else { 0.0 })
+    .with_pool_samples(args.pool_samples.max(1))
+    .with_path_share(if geo { args.path_share } else { 0.3 })
+    .with_stop_after(args.stop_after)
+    .with_train_fixtures(args.train_fixtures.map(|p| p.display().to_string()))
+    .with_cities(args.cities)
+    .with_steps(args.steps)
+    .with_batch(args.batch)
+    .with_learning_rate(args.lr)
+    .with_seed(args.seed)
+    .with_train_maps(args.train_maps)
+    .with_final_lr_fraction(args.final_lr_fraction)
+    .with_init_from(args.init_from.map(|p| p.display().to_string()));
+    let bar = indicatif::ProgressBar::new(args.steps as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} loss {msg} ({eta} left)",
+        )
+        .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
+    );
+    let mut smoothed = None::<f64>;
+    let log = train_on(
+        &config,
+        &args.out,
+        args.resume,
+        args.device.device()?,
+        |step, loss| {
+            let s = smoothed.map_or(loss, |s| 0.98 * s + 0.02 * loss);
+            smoothed = Some(s);
+            bar.set_position(step as u64);
+            bar.set_message(format!("{s:.4}"));
+        },
+    )?;
+    bar.finish();
+    println!(
+        "trained {} args.steps in {:.0} s → {}",
+        log.step,
+        log.elapsed_s,
+        args.out.display()
+    );
+    Ok(())
+}
+
+fn calibrate_ckm(args: CalibrateCkmArgs) -> anyhow::Result<()> {
+    use ckmfly_ckm::diffusion::inference::{CALIBRATION_FILE, CkmNet};
+    use ckmfly_ckm::evaluate::fit_spread_scale;
+    anyhow::ensure!(
+        args.maps >= 1 && args.samples >= 2,
+        "--args.maps must be ≥ 1 and --args.samples ≥ 2"
+    );
+    anyhow::ensure!(
+        args.coverages.iter().all(|c| *c > 0.0 && *c < 1.0),
+        "--args.coverages must lie in (0, 1)"
+    );
+    let net = CkmNet::load_uncalibrated(&args.model)?;
+    let mut fit = fit_spread_scale(&net, args.maps, args.samples, &args.coverages)?;
+    fit.weights_crc64 = Some(ckmfly_ckm::diffusion::inference::weights_crc64(
+        &args.model.join("args.model.safetensors"),
+    )?);
+    write_atomic(
+        &args.model.join(CALIBRATION_FILE),
+        serde_json::to_string_pretty(&fit)?.as_bytes(),
+    )?;
+    println!(
+        "{} cells: RMSE {:.2} dB, raw RMS spread {:.2} dB → spread scale {:.3} in {}",
+        fit.cells,
+        fit.rmse_db,
+        fit.rms_spread_db,
+        fit.spread_scale,
+        args.model.join(CALIBRATION_FILE).display()
+    );
+    Ok(())
+}
+
+fn simulate_survey(args: SimulateSurveyArgs) -> anyhow::Result<()> {
+    use ckmfly_ckm::log::write_log;
+    use ckmfly_ckm::survey::random_survey;
+    anyhow::ensure!(
+        args.receivers >= 1 && args.legs >= 1,
+        "--args.receivers and --args.legs must be ≥ 1"
+    );
+    anyhow::ensure!(
+        args.noise_db.is_finite() && args.noise_db >= 0.0 && args.t0_s.is_finite(),
+        "--noise-db must be ≥ 0 and --t0-s finite"
+    );
+    let map = match &args.truth {
+        Some(path) => ckmfly_radio::npy::load_rss_npy(path, 8.0)?,
+        None => ckmfly_radio::procedural::procedural_map(args.city_seed),
+    };
+    let samples = random_survey(
+        &map,
+        args.receivers,
+        args.legs,
+        args.noise_db,
+        args.t0_s,
+        args.seed,
+    );
+    write_log(&args.out, &samples)?;
+    if let Some(path) = &args.truth_out {
+        save_rss_npy(path, &map)?;
+    }
+    println!(
+        "{} samples from {} receivers → {}",
+        samples.len(),
+        args.receivers,
+        args.out.display()
+    );
+    Ok(())
+}
+
+fn export(args: ExportArgs) -> anyhow::Result<()> {
+    let bytes = std::fs::read(&args.package)
+        .map_err(|e| anyhow::anyhow!("reading {}: {e}", args.package.display()))?;
+    let files = ckmfly_mission::operator::export_all(&bytes, &args.out, args.flash_address)
+        .map_err(|e| anyhow::anyhow!("exporting {}: {e:#}", args.package.display()))?;
+    for file in files {
+        println!("wrote {}", file.display());
+    }
+    Ok(())
+}
+
+fn export_demo(args: ExportDemoArgs) -> anyhow::Result<()> {
+    let d = demo::build()?;
+    let package = d
+        .package
+        .to_bytes()
+        .map_err(|e| anyhow::anyhow!("encoding package: {e}"))?;
+    let bench = d
+        .bench_package
+        .to_bytes()
+        .map_err(|e| anyhow::anyhow!("encoding bench package: {e}"))?;
+    write_atomic(&args.out.join("demo.ckmf"), &package)?;
+    write_atomic(&args.out.join("bench_actor.ckmf"), &bench)?;
+    save_rss_npy(&args.out.join("demo_truth.npy"), &d.truth)?;
+    let free = d.truth.rss_dbm.iter().filter(|v| v.is_finite()).count();
+    println!(
+        "demo: {} UAVs, {} waypoints, {free} free cells of {}; package {} B, bench package {} B → {}",
+        d.routes.len(),
+        d.routes.iter().map(|r| r.waypoints_m.len()).sum::<usize>(),
+        d.truth.rss_dbm.len(),
+        package.len(),
+        bench.len(),
+        args.out.display()
+    );
+    Ok(())
+}
+
+#[derive(clap::Args)]
+struct BuildCkmArgs {
+    /// Measurement logs (CSV `time_s,receiver,x_m,y_m,rss_dbm`) or aircraft flight RSS logs
+    /// (`.ckrl`, on this grid) to fold in.
+    #[arg(long = "log")]
+    logs: Vec<PathBuf>,
+    /// Output folder (k_raw.npy, mean.npy, std.npy, lower.npy).
+    #[arg(long, default_value = "out/ckm")]
+    out: PathBuf,
+    /// Accumulator state: read if present, updated with --log files [default: OUT/state.json].
+    #[arg(long)]
+    state: Option<PathBuf>,
+    /// A grid whose finite cells are flyable (sets rows and columns); all cells otherwise.
+    #[arg(long)]
+    free_from: Option<PathBuf>,
+    /// Grid rows (ignored with --free-from).
+    #[arg(long, default_value_t = 64)]
+    rows: u16,
+    /// Grid columns (ignored with --free-from).
+    #[arg(long, default_value_t = 64)]
+    cols: u16,
+    /// Cell size (m).
+    #[arg(long, default_value_t = 8.0)]
+    cell_m: f64,
+    /// Low x edge of the grid in the log's frame (m).
+    #[arg(long, default_value_t = 0.0)]
+    origin_x_m: f64,
+    /// Low y edge of the grid in the log's frame (m).
+    #[arg(long, default_value_t = 0.0)]
+    origin_y_m: f64,
+    /// Completion method.
+    #[arg(long, value_parser = choice::<CompletionMethod>(), default_value_t = CompletionMethod::Auto)]
+    method: CompletionMethod,
+    /// Training folder of the learned methods [default: models/ckm-diffusion or
+    /// models/ckm-regression].
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Diffusion samples (their mean and spread are written).
+    #[arg(long, default_value_t = 8)]
+    samples: usize,
+    /// Seed of the diffusion samples.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Lower bound = mean − z·spread.
+    #[arg(long, default_value_t = 1.645)]
+    z: f32,
+    /// Surface heights on the grid (.npy, m: buildings and terrain), for trend-kriging.
+    #[arg(long)]
+    heights: Option<PathBuf>,
+    /// Base station x_m,y_m,z_m (z in the heights' frame); repeat for each, for trend-kriging.
+    #[arg(long, value_parser = plan_cli::parse_station)]
+    station: Vec<[f64; 3]>,
+    /// Flight altitude in the heights' frame (m), for trend-kriging.
+    #[arg(long, default_value_t = 40.0)]
+    altitude_m: f64,
+}
+
+fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
+    use ckmfly_ckm::build::{CkmState, Completer};
+    use ckmfly_ckm::complete::Sparse;
+    use ckmfly_radio::map::RadioMap;
+    use ckmfly_radio::npy::load_rss_npy;
+    use ckmfly_shared::grid::GridSpec;
+    anyhow::ensure!(
+        args.cell_m.is_finite() && args.cell_m >= 0.01,
+        "--cell-m must be at least 0.01 m"
+    );
+    anyhow::ensure!(
+        [args.origin_x_m, args.origin_y_m]
+            .iter()
+            .all(|v| v.is_finite() && v.abs() < 2.0e6),
+        "--origin-x-m / --origin-y-m must be finite and within ±2,000 km"
+    );
+    anyhow::ensure!(args.z.is_finite() && args.z >= 0.0, "--z must be ≥ 0");
+    let free = match &args.free_from {
+        Some(path) => Some(load_rss_npy(path, args.cell_m)?),
+        None => None,
+    };
+    let (rows, cols) = free
+        .as_ref()
+        .map_or((args.rows, args.cols), |m| (m.grid.rows, m.grid.cols));
+    anyhow::ensure!(rows >= 2 && cols >= 2, "the grid needs at least 2×2 cells");
+    let to_mm = |v: f64| (v * 1000.0).round() as i32;
+    let grid = GridSpec::square_cells(
+        to_mm(args.origin_x_m),
+        to_mm(args.origin_y_m),
+        rows,
+        cols,
+        to_mm(args.cell_m),
+    );
+    anyhow::ensure!(
+        grid.is_valid(),
+        "grid {rows}×{cols} of {} m cells does not fit in ±2,147 km",
+        args.cell_m
+    );
+    let state_path = args
+        .state
+        .clone()
+        .unwrap_or_else(|| args.out.join("state.json"));
+    let mut state = CkmState::open(&state_path, grid)?;
+    anyhow::ensure!(
+        !args.logs.is_empty() || !state.logs.is_empty(),
+        "no --log given and {} holds none: nothing to build from",
+        state_path.display()
+    );
+    for log in &args.logs {
+        let n = state.add_log(log)?;
+        println!("{}: {n} samples", log.display());
+    }
+    let k_raw = state.accumulator.k_raw();
+    let fill: Vec<bool> = match &free {
+        Some(map) => map.free_mask(),
+        None => vec![true; k_raw.len()],
+    };
+    let geometry = args
+        .heights
+        .as_deref()
+        .map(|path| {
+            ckmfly_ckm::geometry::LinkGeometry::load(
+                path,
+                grid,
+                args.cell_m,
+                &args.station,
+                args.altitude_m,
+            )
+            .map_err(|e| e.context("--heights / --station"))
+        })
+        .transpose()?;
+    let completer = Completer::for_method(
+        args.method,
+        args.model.as_deref(),
+        args.samples,
+        args.seed,
+        geometry.as_ref(),
+    )?;
+    completer.check_cell_m(args.cell_m)?;
+    let done = completer.complete(&Sparse {
+        rows: rows as usize,
+        cols: cols as usize,
+        observed_dbm: &k_raw,
+        fill: &fill,
+    })?;
+    let lower = done.lower_bound_dbm(args.z);
+    let spread: Vec<f32> = done
+        .std_db
+        .iter()
+        .zip(&done.mean_dbm)
+        .map(|(&s, m)| if m.is_finite() { s } else { f32::NAN })
+        .collect();
+    // Every grid is written before the state, so a failed run leaves the old state to retry.
+    for (name, values) in [
+        ("k_raw.npy", &k_raw),
+        ("mean.npy", &done.mean_dbm),
+        ("std.npy", &spread),
+        ("lower.npy", &lower),
+    ] {
+        let map = RadioMap {
+            grid,
+            rss_dbm: values.clone(),
+        };
+        save_rss_npy(&args.out.join(name), &map)?;
+    }
+    state.save(&state_path)?;
+    println!(
+        "{} logs, {:.1} % of cells observed → {} (k_raw, mean, std, lower = mean − {}·std), state {}",
+        state.logs.len(),
+        100.0 * state.accumulator.coverage(),
+        args.out.display(),
+        args.z,
+        state_path.display()
+    );
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,211 @@
+//! `ckmfly plan`: a mission file, or the same settings as flags, to one flight package per UAV.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use ckmfly_mission::config::{
+    CkmSource, LimitsConfig, OriginConfig, PlanConfig, RoutingConfig, default_flash_address,
+};
+use ckmfly_mission::plan::{load_mission_actor, plan};
+
+use crate::choice::choice;
+use ckmfly_ckm::build::CompletionMethod;
+use ckmfly_radio::files::write_folder_atomic;
+
+#[derive(clap::Args)]
+#[command(group(clap::ArgGroup::new("source").args(["config", "log", "completed"]).required(true)))]
+pub struct PlanArgs {
+    /// Mission file (TOML, or JSON by extension); see `host-trainer/mission/src/config.rs`.
+    #[arg(long, conflicts_with_all = ["targets", "start", "origin", "free_from", "heights", "station"])]
+    config: Option<PathBuf>,
+    /// Measurement log (CSV) or aircraft flight RSS log (.ckrl); repeat for each.
+    #[arg(long)]
+    log: Vec<PathBuf>,
+    /// A completed CKM (.npy, dBm, NaN = no-fly) instead of logs.
+    #[arg(long, conflicts_with = "log")]
+    completed: Option<PathBuf>,
+    /// Grid whose finite cells are flyable (with --log; sets rows and columns).
+    #[arg(long)]
+    free_from: Option<PathBuf>,
+    /// Targets (CSV x_m,y_m or JSON).
+    #[arg(long, requires_all = ["start", "origin"])]
+    targets: Option<PathBuf>,
+    /// UAV start (= depot) as x_m,y_m; repeat for each UAV.
+    #[arg(long, value_parser = parse_point)]
+    start: Vec<[f64; 2]>,
+    /// WGS84 of the local frame's origin (the CKM grid's south-west corner): lat,lon[,alt_m].
+    #[arg(long, value_parser = parse_origin)]
+    origin: Option<OriginConfig>,
+    /// Completion method; auto is the geometry model with --heights and --station, else
+    /// diffusion.
+    #[arg(long, value_parser = choice::<CompletionMethod>(), default_value_t = CompletionMethod::Auto)]
+    method: CompletionMethod,
+    /// Surface heights on the CKM grid (.npy, m), for trend-kriging and geo-unet.
+    #[arg(long)]
+    heights: Option<PathBuf>,
+    /// Base station as x_m,y_m,z_m (z in the heights' frame); repeat for each, for trend-kriging and geo-unet.
+    #[arg(long, value_parser = parse_station)]
+    station: Vec<[f64; 3]>,
+    /// Trained actor folder; `--actor ""` flies the proportional controller.
+    #[arg(long, default_value = "models/sac")]
+    actor: PathBuf,
+    /// ξ_max (m/s).
+    #[arg(long)]
+    speed_max_m_s: Option<f64>,
+    /// a_max (m/s²).
+    #[arg(long)]
+    accel_max_m_s2: Option<f64>,
+    /// Capture radius (m).
+    #[arg(long)]
+    capture_radius_m: Option<f64>,
+    /// Altitude (m).
+    #[arg(long)]
+    altitude_m: Option<f64>,
+    /// Flash address of the package slot (decimal or 0x hex) [default: 0x08080000].
+    #[arg(long, value_parser = crate::parse_address)]
+    flash_address: Option<u32>,
+    /// Output folder, written whole or not at all.
+    #[arg(long, default_value = "out/plan")]
+    out: PathBuf,
+    /// Replace an existing output folder.
+    #[arg(long)]
+    force: bool,
+}
+
+fn parse_point(text: &str) -> Result<[f64; 2], String> {
+    let v = parse_numbers(text)?;
+    match v[..] {
+        [x, y] => Ok([x, y]),
+        _ => Err(format!("{text:?}: expected x_m,y_m")),
+    }
+}
+
+pub(crate) fn parse_station(text: &str) -> Result<[f64; 3], String> {
+    let v = parse_numbers(text)?;
+    match v[..] {
+        [x, y, z] => Ok([x, y, z]),
+        _ => Err(format!("{text:?}: expected x_m,y_m,z_m")),
+    }
+}
+
+fn parse_origin(text: &str) -> Result<OriginConfig, String> {
+    let v = parse_numbers(text)?;
+    match v[..] {
+        [lat_deg, lon_deg] => Ok(OriginConfig {
+            lat_deg,
+            lon_deg,
+            alt_m: 0.0,
+        }),
+        [lat_deg, lon_deg, alt_m] => Ok(OriginConfig {
+            lat_deg,
+            lon_deg,
+            alt_m,
+        }),
+        _ => Err(format!("{text:?}: expected lat_deg,lon_deg[,alt_m]")),
+    }
+}
+
+fn parse_numbers(text: &str) -> Result<Vec<f64>, String> {
+    text.split(',')
+        .map(|v| {
+            v.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| format!("{v:?} is not a finite number"))
+        })
+        .collect()
+}
+
+fn config_of(args: &PlanArgs) -> anyhow::Result<PlanConfig> {
+    let mut config = match &args.config {
+        Some(path) => PlanConfig::load(path)?,
+        None => PlanConfig {
+            targets: args
+                .targets
+                .clone()
+                .context("--targets is required without --config")?,
+            starts_m: args.start.clone(),
+            origin: args
+                .origin
+                .context("--origin is required without --config")?,
+            ckm: CkmSource {
+                logs: args.log.clone(),
+                completed: args.completed.clone(),
+                free_from: args.free_from.clone(),
+                rows: 64,
+                cols: 64,
+                cell_m: 8.0,
+                method: args.method,
+                heights: args.heights.clone(),
+                stations_m: args.station.clone(),
+                model: None,
+                samples: 8,
+                seed: 0,
+                z: 1.645,
+            },
+            routing: RoutingConfig::default(),
+            limits: LimitsConfig::default(),
+            actor: args.actor.clone(),
+            flash_address: default_flash_address(),
+        },
+    };
+    // Flags given on top of a mission file win.
+    let l = &mut config.limits;
+    for (flag, field) in [
+        (args.speed_max_m_s, &mut l.speed_max_m_s),
+        (args.accel_max_m_s2, &mut l.accel_max_m_s2),
+        (args.capture_radius_m, &mut l.capture_radius_m),
+        (args.altitude_m, &mut l.altitude_m),
+    ] {
+        if let Some(v) = flag {
+            *field = v;
+        }
+    }
+    if let Some(a) = args.flash_address {
+        config.flash_address = a;
+    }
+    config.validate()?;
+    Ok(config)
+}
+
+pub fn run(args: PlanArgs) -> anyhow::Result<()> {
+    let config = config_of(&args)?;
+    if args.out.exists() && !args.force {
+        anyhow::bail!("{} exists; pass --force to replace it", args.out.display());
+    }
+    let actor = load_mission_actor(&config)?;
+    let planned = plan(&config, actor.as_ref())?;
+    let files = planned.files()?;
+    write_folder_atomic(&args.out, &files, args.force)?;
+    let s = &planned.summary;
+    if let (Some(c), Some(n)) = (s.coverage, s.samples) {
+        println!(
+            "CKM: {n} samples, {:.1} % of cells observed, planned on the {}",
+            100.0 * c,
+            s.planning_map
+        );
+    }
+    for (k, u) in s.uavs.iter().enumerate() {
+        println!(
+            "UAV {k}: {} targets, {} waypoints, tour {:.0} m, worst link {:.1} dBm, package {} B (CRC {})",
+            u.target_order.len(),
+            u.waypoints,
+            u.tour_length_m,
+            u.worst_link_dbm,
+            u.package_bytes,
+            u.package_crc
+        );
+    }
+    println!(
+        "{} files → {} ({})",
+        files.len(),
+        args.out.display(),
+        if s.actor {
+            "SAC actor on board"
+        } else {
+            "proportional controller"
+        }
+    );
+    Ok(())
+}

@@ -1,0 +1,12 @@
+//! `ckmfly-eval`: the evaluations that make the numbers of BENCHMARKS.md, each over held-out
+//! maps.
+//!
+//! Owns: CKM completion ([`ckm_eval`]), routing ([`route_eval`]) and the plan-and-fly comparison
+//! ([`plan_eval`]).
+//!
+//! May depend on: every stage of the pipeline (it exercises the whole of it) and the flight
+//! crates. Only the CLI depends on it.
+
+pub mod ckm_eval;
+pub mod plan_eval;
+pub mod route_eval;

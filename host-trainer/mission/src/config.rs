@@ -1,0 +1,384 @@
+//! The mission file `ckmfly plan --config` reads (TOML, or JSON by extension). Paths in it are
+//! relative to the file's own folder. Every field is checked before any work starts, and an
+//! error names the file, the line (from the TOML parser) or the field.
+//!
+//! ```toml
+//! targets = "targets.csv"              # CSV x_m,y_m or JSON [[x, y], …]
+//! starts_m = [[30, 30], [480, 480]]    # one per UAV (its depot)
+//!
+//! [origin]                             # WGS84 of the CKM grid's south-west corner
+//! lat_deg = 48.8738
+//! lon_deg = 2.295
+//! alt_m = 35.0
+//!
+//! [ckm]
+//! logs = ["logs/day1.csv", "flights/uav0.ckrl"]  # or: completed = "ckm/lower.npy"
+//! free_from = "buildings_free.npy"     # finite cells are flyable (sets the grid)
+//! method = "auto"                      # or nearest | idw | kriging | regression | diffusion |
+//!                                      # trend-kriging | geo-unet (last two: heights, stations_m)
+//!
+//! [limits]                             # defaults: what the shipped actor was trained at
+//! speed_max_m_s = 10.0
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use serde::{Deserialize, Serialize};
+
+use ckmfly_ckm::build::CompletionMethod;
+use ckmfly_package::build::FlightLimits;
+use ckmfly_route::objective::ObjectiveKind;
+use ckmfly_route::plan::{Method, Partition};
+
+/// Where the planning CKM comes from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CkmSource {
+    /// Measurement logs (CSV) and aircraft flight RSS logs (`.ckrl`) to accumulate.
+    #[serde(default)]
+    pub logs: Vec<PathBuf>,
+    /// Or an already completed CKM (`.npy`, dBm, NaN = no-fly), e.g. `build-ckm`'s lower.npy.
+    #[serde(default)]
+    pub completed: Option<PathBuf>,
+    /// A grid whose finite cells are flyable; sets rows and columns (logs only).
+    #[serde(default)]
+    pub free_from: Option<PathBuf>,
+    /// Grid rows without `free_from`.
+    #[serde(default = "default_cells")]
+    pub rows: u16,
+    /// Grid columns without `free_from`.
+    #[serde(default = "default_cells")]
+    pub cols: u16,
+    /// Cell size (m).
+    #[serde(default = "default_cell_m")]
+    pub cell_m: f64,
+    /// Completion method: auto (the default: the best method for what is given, see
+    /// [`CompletionMethod::resolve`]), nearest, idw, kriging, regression, diffusion,
+    /// trend-kriging or geo-unet (both need `heights` and `stations_m`; no spread, so they plan
+    /// on the mean).
+    #[serde(default)]
+    pub method: CompletionMethod,
+    /// Surface heights on the CKM grid (`.npy`, m, buildings and terrain; the frame of the
+    /// stations' heights and the flight altitude), for trend-kriging and geo-unet.
+    #[serde(default)]
+    pub heights: Option<PathBuf>,
+    /// Base stations (x, y, z m), for trend-kriging and geo-unet.
+    #[serde(default)]
+    pub stations_m: Vec<[f64; 3]>,
+    /// Training folder of the learned methods [default: models/ckm-diffusion or -regression].
+    #[serde(default)]
+    pub model: Option<PathBuf>,
+    /// Diffusion samples.
+    #[serde(default = "default_samples")]
+    pub samples: usize,
+    /// Seed of the samples.
+    #[serde(default)]
+    pub seed: u64,
+    /// Plan on mean − z·spread (the lower confidence bound); 0 plans on the mean.
+    #[serde(default = "default_z")]
+    pub z: f32,
+}
+
+fn default_cells() -> u16 {
+    64
+}
+fn default_cell_m() -> f64 {
+    8.0
+}
+fn default_samples() -> usize {
+    8
+}
+fn default_z() -> f32 {
+    1.645
+}
+
+/// WGS84 position of the local frame's origin (the CKM grid's south-west corner).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OriginConfig {
+    /// Latitude (degrees).
+    pub lat_deg: f64,
+    /// Longitude (degrees).
+    pub lon_deg: f64,
+    /// Altitude of the frame above the ellipsoid (m).
+    #[serde(default)]
+    pub alt_m: f64,
+}
+
+/// How targets are split and ordered.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RoutingConfig {
+    /// kmeans, balanced or makespan.
+    #[serde(default = "default_partition")]
+    pub partition: Partition,
+    /// bottleneck (P0: length − λ·worst link), mean-link or distance.
+    #[serde(default = "default_objective")]
+    pub objective: ObjectiveKind,
+    /// λ (m/dB).
+    #[serde(default = "default_lambda")]
+    pub lambda_m_per_db: f64,
+    /// Ordering method (see `ckmfly route --help`; the GAT methods need weights the planner
+    /// does not load).
+    #[serde(default = "default_order")]
+    pub method: Method,
+    /// Wall-time bound of the local search per UAV (ms).
+    #[serde(default = "default_time_limit")]
+    pub time_limit_ms: u64,
+    /// Seed.
+    #[serde(default)]
+    pub seed: u64,
+}
+
+fn default_partition() -> Partition {
+    Partition::Kmeans
+}
+fn default_objective() -> ObjectiveKind {
+    ObjectiveKind::Bottleneck
+}
+fn default_lambda() -> f64 {
+    10.0
+}
+fn default_order() -> Method {
+    Method::DEFAULT
+}
+fn default_time_limit() -> u64 {
+    50
+}
+
+impl Default for RoutingConfig {
+    fn default() -> Self {
+        RoutingConfig {
+            partition: default_partition(),
+            objective: default_objective(),
+            lambda_m_per_db: default_lambda(),
+            method: default_order(),
+            time_limit_ms: default_time_limit(),
+            seed: 0,
+        }
+    }
+}
+
+/// Limits as the mission file spells them (every field optional).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LimitsConfig {
+    /// Altitude (m).
+    pub altitude_m: f64,
+    /// Capture radius (m).
+    pub capture_radius_m: f64,
+    /// ξ_max (m/s).
+    pub speed_max_m_s: f64,
+    /// a_max (m/s²).
+    pub accel_max_m_s2: f64,
+    /// Control period (s).
+    pub control_period_s: f64,
+}
+
+impl Default for LimitsConfig {
+    fn default() -> Self {
+        let d = FlightLimits::default();
+        LimitsConfig {
+            altitude_m: d.altitude_m,
+            capture_radius_m: d.capture_radius_m,
+            speed_max_m_s: d.speed_max_m_s,
+            accel_max_m_s2: d.accel_max_m_s2,
+            control_period_s: d.control_period_s,
+        }
+    }
+}
+
+impl From<LimitsConfig> for FlightLimits {
+    fn from(l: LimitsConfig) -> Self {
+        FlightLimits {
+            altitude_m: l.altitude_m,
+            capture_radius_m: l.capture_radius_m,
+            speed_max_m_s: l.speed_max_m_s,
+            accel_max_m_s2: l.accel_max_m_s2,
+            control_period_s: l.control_period_s,
+        }
+    }
+}
+
+/// Everything `ckmfly plan` needs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlanConfig {
+    /// Inspection targets file (CSV `x_m,y_m` or JSON).
+    pub targets: PathBuf,
+    /// One start (= depot) per UAV (m, local frame).
+    pub starts_m: Vec<[f64; 2]>,
+    /// WGS84 origin of the local frame.
+    pub origin: OriginConfig,
+    /// Planning CKM.
+    pub ckm: CkmSource,
+    /// Routing.
+    #[serde(default)]
+    pub routing: RoutingConfig,
+    /// Flight limits.
+    #[serde(default)]
+    pub limits: LimitsConfig,
+    /// Trained SAC actor folder (`actor_float.json`); `""` flies the firmware's proportional
+    /// controller.
+    #[serde(default = "default_actor")]
+    pub actor: PathBuf,
+    /// Flash address of the package slot, for the Intel HEX files.
+    #[serde(default = "default_flash_address")]
+    pub flash_address: u32,
+}
+
+fn default_actor() -> PathBuf {
+    "models/sac".into()
+}
+/// The package slot `ckmfly export` also defaults to: 512 KiB into an STM32F4's flash, the
+/// sector flashing commands in the README write (the QEMU image's slot is 0x0030_0000).
+pub fn default_flash_address() -> u32 {
+    0x0808_0000
+}
+
+fn in_range(field: &str, value: f64, lo: f64, hi: f64, unit: &str) -> anyhow::Result<()> {
+    if !(value.is_finite() && (lo..=hi).contains(&value)) {
+        bail!("{field} = {value}: must lie in {lo}..={hi} {unit}");
+    }
+    Ok(())
+}
+
+impl PlanConfig {
+    /// Reads a mission file (`.json` as JSON, anything else as TOML); relative paths are made
+    /// relative to the file's folder.
+    pub fn load(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading mission file {}", path.display()))?;
+        let mut config: PlanConfig = if path.extension().is_some_and(|e| e == "json") {
+            serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+        } else {
+            toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+        };
+        let base = path.parent().unwrap_or(Path::new(""));
+        config.rebase(base);
+        config
+            .validate()
+            .with_context(|| format!("in mission file {}", path.display()))?;
+        Ok(config)
+    }
+
+    /// Makes every relative path relative to `base`.
+    pub fn rebase(&mut self, base: &Path) {
+        let fix = |p: &mut PathBuf| {
+            if p.is_relative() && !p.as_os_str().is_empty() {
+                *p = base.join(&*p);
+            }
+        };
+        fix(&mut self.targets);
+        self.ckm.logs.iter_mut().for_each(fix);
+        for p in [
+            &mut self.ckm.completed,
+            &mut self.ckm.free_from,
+            &mut self.ckm.model,
+            &mut self.ckm.heights,
+        ]
+        .into_iter()
+        .flatten()
+        {
+            fix(p);
+        }
+        // The actor and the models are named from the working folder by default (`models/…`);
+        // a mission file that names its own keeps them relative to itself.
+        if self.actor != default_actor() {
+            fix(&mut self.actor);
+        }
+    }
+
+    /// Checks every field against what the pipeline and the aircraft accept; the error names
+    /// the field.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        use ckmfly_firmware::bounds;
+        if self.starts_m.is_empty() {
+            bail!("starts_m: give one start per UAV, none given");
+        }
+        if self.starts_m.len() > ckmfly_shared::schema::MAX_UAVS {
+            bail!(
+                "starts_m: {} UAVs, at most {}",
+                self.starts_m.len(),
+                ckmfly_shared::schema::MAX_UAVS
+            );
+        }
+        for (k, s) in self.starts_m.iter().enumerate() {
+            if !s.iter().all(|v| v.is_finite()) {
+                bail!("starts_m[{k}] = {s:?}: not finite");
+            }
+        }
+        in_range("origin.lat_deg", self.origin.lat_deg, -89.0, 89.0, "°")?;
+        in_range("origin.lon_deg", self.origin.lon_deg, -180.0, 180.0, "°")?;
+        in_range("origin.alt_m", self.origin.alt_m, -500.0, 9000.0, "m")?;
+        let c = &self.ckm;
+        match (c.logs.is_empty(), &c.completed) {
+            (true, None) => bail!("ckm: give `logs` (measurement logs) or `completed` (a .npy)"),
+            (false, Some(_)) => bail!("ckm: give `logs` or `completed`, not both"),
+            _ => {}
+        }
+        if matches!(
+            c.method,
+            CompletionMethod::TrendKriging | CompletionMethod::GeoUnet
+        ) && (c.heights.is_none() || c.stations_m.is_empty())
+        {
+            bail!(
+                "ckm.method = {} needs ckm.heights and ckm.stations_m",
+                c.method
+            );
+        }
+        for (k, s) in c.stations_m.iter().enumerate() {
+            if !s.iter().all(|v| v.is_finite()) {
+                bail!("ckm.stations_m[{k}] = {s:?}: not finite");
+            }
+        }
+        in_range("ckm.cell_m", c.cell_m, 0.1, 100.0, "m")?;
+        if c.free_from.is_none() && (c.rows < 2 || c.cols < 2) {
+            bail!("ckm.rows / ckm.cols = {}×{}: at least 2×2", c.rows, c.cols);
+        }
+        if !(1..=64).contains(&c.samples) {
+            bail!("ckm.samples = {}: must lie in 1..=64", c.samples);
+        }
+        in_range("ckm.z", c.z as f64, 0.0, 5.0, "")?;
+        let r = &self.routing;
+        in_range(
+            "routing.lambda_m_per_db",
+            r.lambda_m_per_db,
+            0.0,
+            1e4,
+            "m/dB",
+        )?;
+        if r.method.needs_gat() {
+            bail!(
+                "routing.method = {}: needs the GAT weights; the planner takes ils, exact, greedy, distance-only or random",
+                r.method
+            );
+        }
+        if !(1..=600_000).contains(&r.time_limit_ms) {
+            bail!(
+                "routing.time_limit_ms = {}: must lie in 1..=600000",
+                r.time_limit_ms
+            );
+        }
+        let l = &self.limits;
+        let mm = |(lo, hi): (i32, i32)| (lo as f64 / 1000.0, hi as f64 / 1000.0);
+        let (lo, hi) = mm(bounds::ALTITUDE_MM);
+        in_range("limits.altitude_m", l.altitude_m, lo, hi, "m")?;
+        let (lo, hi) = mm(bounds::CAPTURE_RADIUS_MM);
+        in_range("limits.capture_radius_m", l.capture_radius_m, lo, hi, "m")?;
+        let (lo, hi) = mm(bounds::SPEED_MAX_MM_S);
+        in_range("limits.speed_max_m_s", l.speed_max_m_s, lo, hi, "m/s")?;
+        let (lo, hi) = mm(bounds::ACCEL_MAX_MM_S2);
+        in_range("limits.accel_max_m_s2", l.accel_max_m_s2, lo, hi, "m/s²")?;
+        let (lo, hi) = bounds::CONTROL_PERIOD_US;
+        in_range(
+            "limits.control_period_s",
+            l.control_period_s,
+            lo as f64 * 1e-6,
+            hi as f64 * 1e-6,
+            "s",
+        )?;
+        Ok(())
+    }
+}

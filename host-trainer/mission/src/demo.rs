@@ -1,0 +1,705 @@
+//! `ckmfly demo`, the main job: a procedural city → simulated survey flights on two days →
+//! time-accumulated CKM → diffusion completion → K-means → communication-aware order → SAC
+//! actor → one quantised package per UAV → HIL Monte-Carlo scored on the *true* map, against
+//! the distance-only baseline and the same plan on a perfect map; then one round of learning
+//! from the flight: the aircraft's RSS logs are folded into the CKM, which is completed and
+//! planned again, and the second mission flown.
+//!
+//! Everything goes through the paths a user takes: the logs, the mission file and the
+//! packages are files in the output folder, planned by [`crate::plan::plan`], flown by the
+//! firmware in the HIL harness.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use ckmfly_hil::campaign::parallel_map;
+use ckmfly_hil::disturbance::Disturbances;
+use ckmfly_hil::faults::wilson95;
+use ckmfly_hil::runner::run_logged;
+use ckmfly_hil::score::RunConfig;
+use ckmfly_shared::owned::OwnedActor;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::assets::DEMO_CITY_SEED;
+use crate::config::{CkmSource, LimitsConfig, OriginConfig, PlanConfig, RoutingConfig};
+use crate::plan::{Planned, plan, plan_over};
+use crate::score::MissionResult;
+use ckmfly_ckm::build::CompletionMethod;
+use ckmfly_ckm::log::write_log;
+use ckmfly_ckm::survey::random_survey;
+use ckmfly_radio::city::CityConfig;
+use ckmfly_radio::files::{write_atomic, write_folder_atomic};
+use ckmfly_radio::map::{RadioConfig, RadioMap};
+use ckmfly_radio::npy::save_rss_npy;
+use ckmfly_report::demo_figure::DrawnRoute;
+use ckmfly_report::stats::{Interval, interval};
+use ckmfly_route::gat::data::largest_clear_region;
+use ckmfly_route::graph::fly_grid;
+use ckmfly_route::objective::ObjectiveKind;
+use ckmfly_route::plan::Method;
+use ckmfly_route::targets::{draw_targets, nearest_free};
+use ckmfly_sac::policy::load_actor;
+
+/// Settings of `ckmfly demo`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DemoSettings {
+    /// Output folder (logs, mission file, CKM, packages, flight logs, figures, report).
+    pub out: PathBuf,
+    /// Procedural city seed (the demo city by default, which training and selection never saw).
+    pub city_seed: u64,
+    /// Inspection targets.
+    pub targets: usize,
+    /// Survey legs per receiver per day (two receivers, two days).
+    pub survey_legs: usize,
+    /// HIL runs per UAV per disturbance level.
+    pub runs: usize,
+    /// Disturbance levels (multiples of the nominal profile).
+    pub levels: Vec<f64>,
+    /// Completion method of the CKM.
+    pub method: CompletionMethod,
+    /// Diffusion samples.
+    pub samples: usize,
+    /// Training folder of the completion model (None: the method's default folder).
+    pub model: Option<PathBuf>,
+    /// Trained actor folder.
+    pub actor: PathBuf,
+    /// Objective of the proposed order: bottleneck (P0), mean-link or distance.
+    pub objective: ObjectiveKind,
+    /// λ of the objective (m/dB).
+    pub lambda_m_per_db: f64,
+    /// RSS noise of the aircraft's radio (dB).
+    pub rss_noise_db: f64,
+    /// Outage threshold (dBm).
+    pub q_min_dbm: f64,
+    /// Replace an existing output folder that is not a previous demo's (a previous demo's
+    /// output is always replaced).
+    pub force: bool,
+    /// No progress bars.
+    pub quiet: bool,
+}
+
+impl Default for DemoSettings {
+    fn default() -> Self {
+        DemoSettings {
+            out: "out/demo".into(),
+            city_seed: DEMO_CITY_SEED,
+            targets: 12,
+            survey_legs: 4,
+            runs: 20,
+            levels: vec![0.5, 1.0, 1.5],
+            method: CompletionMethod::Diffusion,
+            samples: 8,
+            model: None,
+            actor: "models/sac".into(),
+            objective: ObjectiveKind::Bottleneck,
+            lambda_m_per_db: 10.0,
+            rss_noise_db: 2.0,
+            q_min_dbm: -95.0,
+            force: false,
+            quiet: false,
+        }
+    }
+}
+
+/// One plan flown over every seed and level.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DemoRow {
+    /// What was flown.
+    pub name: String,
+    /// Missions (every UAV of one seed and level).
+    pub missions: usize,
+    /// Missions where every UAV captured every target and returned.
+    pub completed: usize,
+    /// Wilson 95 % interval of the completion rate.
+    pub completed_ci95: (f64, f64),
+    /// Total flown length (m).
+    pub distance_m: Interval,
+    /// Lowest true RSS of the mission (dBm).
+    pub min_rss_dbm: Interval,
+    /// Time-weighted fraction below q_min.
+    pub outage_fraction: Interval,
+    /// Longest UAV flight (s).
+    pub mission_time_s: Interval,
+    /// Geofence exits + no-fly entries over all runs.
+    pub safety_events: u32,
+}
+
+/// Map error of a completed CKM against the true map, over the flyable cells.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MapError {
+    /// Fraction of cells observed.
+    pub coverage: f64,
+    /// RMSE of the mean (dB).
+    pub rmse_db: f64,
+    /// Cells where the lower bound exceeds the truth (the planner was optimistic).
+    pub lower_above_truth_fraction: f64,
+}
+
+/// `demo.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DemoReport {
+    /// Settings.
+    pub settings: DemoSettings,
+    /// Rows of the comparison table.
+    pub rows: Vec<DemoRow>,
+    /// CKM before the flight (survey logs only).
+    pub map_before: MapError,
+    /// CKM after folding in the flight's RSS logs.
+    pub map_after: MapError,
+    /// Samples the flight logs added.
+    pub flight_log_samples: usize,
+    /// Wall time (s).
+    pub elapsed_s: f64,
+}
+
+fn map_error(built: &crate::plan::BuiltCkm, truth: &RadioMap) -> MapError {
+    let (mut se, mut n, mut above) = (0.0, 0usize, 0usize);
+    for ((m, l), t) in built
+        .mean
+        .rss_dbm
+        .iter()
+        .zip(&built.lower.rss_dbm)
+        .zip(&truth.rss_dbm)
+    {
+        if t.is_finite() && m.is_finite() {
+            se += ((m - t) as f64).powi(2);
+            n += 1;
+            above += usize::from(l > t);
+        }
+    }
+    MapError {
+        coverage: built.coverage,
+        rmse_db: (se / n.max(1) as f64).sqrt(),
+        lower_above_truth_fraction: above as f64 / n.max(1) as f64,
+    }
+}
+
+fn bar(len: u64, what: &str, quiet: bool) -> anyhow::Result<ProgressBar> {
+    let bar = ProgressBar::new(len);
+    if quiet {
+        bar.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    bar.set_style(
+        ProgressStyle::with_template("{prefix:>24} [{bar:30}] {pos}/{len} {elapsed:>4} {msg}")
+            .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
+    );
+    bar.set_prefix(what.to_string());
+    Ok(bar)
+}
+
+/// One flight of every UAV of a plan at one seed and level.
+#[derive(Debug, Clone)]
+struct Mission {
+    result: MissionResult,
+    trajectories: Vec<Vec<[f64; 2]>>,
+    rss_logs: Vec<Vec<u8>>,
+}
+
+fn fly_mission(
+    packages: &[Vec<u8>],
+    truth: &RadioMap,
+    run: &RunConfig,
+    rss_noise_db: f64,
+) -> anyhow::Result<Mission> {
+    let (mut scores, mut trajectories, mut rss_logs) = (Vec::new(), Vec::new(), Vec::new());
+    for package in packages {
+        // One UAV per package: each aircraft is flashed with its own.
+        let flown = run_logged(package, truth, &RunConfig { uav: 0, ..*run }, rss_noise_db)?;
+        scores.push(flown.score);
+        trajectories.push(flown.trajectory_m);
+        rss_logs.push(flown.rss_log);
+    }
+    Ok(Mission {
+        result: MissionResult::from_scores(&scores),
+        trajectories,
+        rss_logs,
+    })
+}
+
+/// Flies `packages` at every level × seed; returns the row and the nominal-level seed-0
+/// mission (its trajectories and RSS logs).
+fn campaign(
+    name: &str,
+    packages: &[Vec<u8>],
+    truth: &RadioMap,
+    settings: &DemoSettings,
+    progress: &ProgressBar,
+) -> anyhow::Result<(DemoRow, Mission)> {
+    let jobs: Vec<(f64, u64)> = settings
+        .levels
+        .iter()
+        .flat_map(|&level| (0..settings.runs as u64).map(move |seed| (level, seed)))
+        .collect();
+    let missions = parallel_map(&jobs, |&(level, seed)| {
+        let run = RunConfig {
+            seed: 1_000 + seed,
+            disturbances: Disturbances::at_level(level),
+            outage_threshold_dbm: settings.q_min_dbm as f32,
+            ..RunConfig::default()
+        };
+        let m = fly_mission(packages, truth, &run, settings.rss_noise_db);
+        progress.inc(1);
+        m
+    })?;
+    let nominal = jobs
+        .iter()
+        .position(|&(level, seed)| level == 1.0 && seed == 0)
+        .unwrap_or(0);
+    let completed = missions.iter().filter(|m| m.result.success).count();
+    let pick = |f: fn(&MissionResult) -> f64| {
+        interval(&missions.iter().map(|m| f(&m.result)).collect::<Vec<_>>())
+    };
+    let row = DemoRow {
+        name: name.into(),
+        missions: missions.len(),
+        completed,
+        completed_ci95: wilson95(completed, missions.len()),
+        distance_m: pick(|m| m.distance_m),
+        min_rss_dbm: pick(|m| m.min_rss_dbm),
+        outage_fraction: pick(|m| m.outage_fraction),
+        mission_time_s: pick(|m| m.mission_time_s),
+        safety_events: missions.iter().map(|m| m.result.safety_events).sum(),
+    };
+    let keep = missions
+        .into_iter()
+        .nth(nominal)
+        .context("the campaign flew no mission")?;
+    Ok((row, keep))
+}
+
+/// The comparison table as Markdown.
+pub fn table(report: &DemoReport) -> String {
+    let mut s = String::from(
+        "| plan and flight | missions | completed (95 % CI) | distance (m) | min RSS (dBm) | outage | safety events |\n| --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    for r in &report.rows {
+        s += &format!(
+            "| {} | {} | {:.2} ({:.2}–{:.2}) | {:.0} ± {:.0} | {:.1} ± {:.1} | {:.3} | {} |\n",
+            r.name,
+            r.missions,
+            r.completed as f64 / r.missions.max(1) as f64,
+            r.completed_ci95.0,
+            r.completed_ci95.1,
+            r.distance_m.mean,
+            r.distance_m.ci95,
+            r.min_rss_dbm.mean,
+            r.min_rss_dbm.ci95,
+            r.outage_fraction.mean,
+            r.safety_events
+        );
+    }
+    let (b, a) = (report.map_before, report.map_after);
+    s += &format!(
+        "\nCKM against the true map: before the flight {:.1} % of cells observed, RMSE {:.2} dB, \
+         lower bound above the truth on {:.1} % of cells; after folding in the flight's RSS logs \
+         ({} samples) {:.1} %, RMSE {:.2} dB, {:.1} %.\n",
+        100.0 * b.coverage,
+        b.rmse_db,
+        100.0 * b.lower_above_truth_fraction,
+        report.flight_log_samples,
+        100.0 * a.coverage,
+        a.rmse_db,
+        100.0 * a.lower_above_truth_fraction
+    );
+    s
+}
+
+/// A plan's files with the paths in its `plan.json` made relative to the work folder (they
+/// are files of the output folder).
+fn files_relative_to(planned: &Planned, work: &Path) -> anyhow::Result<Vec<(PathBuf, Vec<u8>)>> {
+    let mut planned_summary = planned.summary.clone();
+    let c = &mut planned_summary.config;
+    let strip = |p: &mut PathBuf| {
+        if let Ok(rel) = p.strip_prefix(work) {
+            *p = Path::new("..").join(rel);
+        }
+    };
+    strip(&mut c.targets);
+    c.ckm.logs.iter_mut().for_each(strip);
+    for p in [&mut c.ckm.completed, &mut c.ckm.free_from]
+        .into_iter()
+        .flatten()
+    {
+        strip(p);
+    }
+    let mut files = planned.files()?;
+    if let Some((_, bytes)) = files.iter_mut().find(|(p, _)| p == Path::new("plan.json")) {
+        *bytes = serde_json::to_string_pretty(&planned_summary)?.into_bytes();
+    }
+    Ok(files)
+}
+
+/// True when `dir` holds a demo's report (so re-running the demo may replace it).
+/// A plan's routes as the tours figure draws them.
+fn drawn(planned: &Planned) -> Vec<DrawnRoute<'_>> {
+    planned
+        .routes
+        .iter()
+        .map(|r| DrawnRoute {
+            depot_m: r.depot_m,
+            waypoints_m: &r.waypoints_m,
+            is_target: &r.is_target,
+        })
+        .collect()
+}
+
+fn is_demo_output(dir: &Path) -> bool {
+    std::fs::read(dir.join("demo.json"))
+        .ok()
+        .is_some_and(|bytes| serde_json::from_slice::<DemoReport>(&bytes).is_ok())
+}
+
+/// Runs the main job and writes everything into `settings.out` (whole or not at all).
+pub fn run(settings: &DemoSettings) -> anyhow::Result<DemoReport> {
+    let started = std::time::Instant::now();
+    anyhow::ensure!(settings.runs >= 1, "--runs must be ≥ 1");
+    anyhow::ensure!(
+        settings.targets >= 2 && settings.survey_legs >= 1,
+        "--targets must be ≥ 2 and --survey-legs ≥ 1"
+    );
+    anyhow::ensure!(
+        settings.levels.iter().all(|l| l.is_finite() && *l >= 0.0) && !settings.levels.is_empty(),
+        "--levels must be ≥ 0"
+    );
+    // A previous demo's output is replaced; any other existing folder only with --force.
+    if settings.out.exists() && !settings.force && !is_demo_output(&settings.out) {
+        anyhow::bail!(
+            "{} exists and is not a demo output; pass --force to replace it",
+            settings.out.display()
+        );
+    }
+    // Work in a staging folder: the mission file and logs are real files the planner reads.
+    let work = std::env::temp_dir().join(format!(
+        "ckmfly-demo-{}-{}",
+        std::process::id(),
+        started.elapsed().as_nanos()
+    ));
+    let _ = std::fs::remove_dir_all(&work);
+    let result = run_in(settings, &work, started);
+    let _ = std::fs::remove_dir_all(&work);
+    result
+}
+
+/// The demo city: its true map, what the planner knows without measuring (the buildings) and
+/// two days of survey logs, written into `work`.
+struct City {
+    truth: RadioMap,
+    buildings: RadioMap,
+}
+
+fn survey_city(settings: &DemoSettings, work: &Path) -> anyhow::Result<City> {
+    let city = ckmfly_radio::city::City::generate(&CityConfig::default(), settings.city_seed);
+    let truth = ckmfly_radio::map::compute(&city, &RadioConfig::default(), settings.city_seed);
+    // What the planner knows of the city without measuring: where the buildings are (a
+    // surface model); the RSS it must measure.
+    let buildings = RadioMap {
+        grid: truth.grid,
+        rss_dbm: truth
+            .rss_dbm
+            .iter()
+            .map(|v| if v.is_finite() { 0.0 } else { f32::NAN })
+            .collect(),
+    };
+    save_rss_npy(&work.join("buildings_free.npy"), &buildings)?;
+    save_rss_npy(&work.join("truth.npy"), &truth)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(settings.city_seed);
+    for (day, t0_s) in [(1, 0.0), (2, 86_400.0)] {
+        let samples = random_survey(&truth, 2, settings.survey_legs, 1.0, t0_s, rng.random());
+        write_log(&work.join(format!("logs/day{day}.csv")), &samples)?;
+    }
+    Ok(City { truth, buildings })
+}
+
+/// Depots and targets on the largest region the leg planner can fly between (a pocket walled
+/// in by buildings has no path in or out), written as `targets.csv` and `mission.toml`; the
+/// mission file read back as a user's would be.
+fn write_mission(
+    settings: &DemoSettings,
+    city: &City,
+    work: &Path,
+) -> anyhow::Result<(PlanConfig, Vec<[f64; 2]>)> {
+    let (truth, buildings) = (&city.truth, &city.buildings);
+    let mut drawable = buildings.clone();
+    drawable.rss_dbm.fill(f32::NAN);
+    for i in largest_clear_region(&fly_grid(buildings)) {
+        drawable.rss_dbm[i] = 0.0;
+    }
+    let size_m = truth.cols() as f64 * truth.grid.cell_x_mm() as f64 / 1000.0;
+    let starts_m = vec![
+        nearest_free(&drawable, 30.0, 30.0),
+        nearest_free(&drawable, size_m - 30.0, size_m - 30.0),
+    ];
+    let targets = draw_targets(&drawable, settings.targets, settings.city_seed + 1);
+    anyhow::ensure!(
+        targets.len() == settings.targets,
+        "the city has room for only {} targets 40 m apart",
+        targets.len()
+    );
+    let mut csv = String::from("x_m,y_m\n");
+    for t in &targets {
+        csv += &format!("{},{}\n", t[0], t[1]);
+    }
+    write_atomic(&work.join("targets.csv"), csv.as_bytes())?;
+    let mission = PlanConfig {
+        targets: "targets.csv".into(),
+        starts_m,
+        origin: OriginConfig {
+            lat_deg: 48.8738,
+            lon_deg: 2.295,
+            alt_m: 35.0,
+        },
+        ckm: CkmSource {
+            logs: vec!["logs/day1.csv".into(), "logs/day2.csv".into()],
+            completed: None,
+            free_from: Some("buildings_free.npy".into()),
+            rows: truth.grid.rows,
+            cols: truth.grid.cols,
+            cell_m: truth.grid.cell_x_mm() as f64 / 1000.0,
+            method: settings.method,
+            heights: None,
+            stations_m: Vec::new(),
+            model: settings
+                .model
+                .as_ref()
+                .map(std::path::absolute)
+                .transpose()?,
+            samples: settings.samples,
+            seed: 0,
+            z: 1.645,
+        },
+        routing: RoutingConfig {
+            objective: settings.objective,
+            lambda_m_per_db: settings.lambda_m_per_db,
+            ..RoutingConfig::default()
+        },
+        limits: LimitsConfig::default(),
+        actor: std::path::absolute(&settings.actor)?,
+        flash_address: crate::config::default_flash_address(),
+    };
+    write_atomic(
+        &work.join("mission.toml"),
+        toml::to_string(&mission)?.as_bytes(),
+    )?;
+    // The planner reads the mission file as a user's would.
+    Ok((PlanConfig::load(&work.join("mission.toml"))?, targets))
+}
+
+/// The three plans of the comparison over the same survey: proposed, the distance-only
+/// baseline routed on the same completed CKM (no second completion), and the planner given
+/// the true map.
+struct Plans {
+    proposed: Planned,
+    baseline: Planned,
+    perfect: Planned,
+}
+
+fn plan_three(config: &PlanConfig, actor: &OwnedActor, work: &Path) -> anyhow::Result<Plans> {
+    let proposed = plan(config, Some(actor))?;
+    let mut distance_config = config.clone();
+    distance_config.routing.objective = ObjectiveKind::Distance;
+    distance_config.routing.method = Method::DistanceOnly;
+    let baseline = plan_over(
+        &distance_config,
+        proposed.planning_map.clone(),
+        proposed.built.clone(),
+        proposed.summary.planning_map.clone(),
+        None,
+    )?;
+    let mut perfect_config = config.clone();
+    perfect_config.ckm.logs.clear();
+    perfect_config.ckm.completed = Some(work.join("truth.npy"));
+    let perfect = plan(&perfect_config, Some(actor))?;
+    Ok(Plans {
+        proposed,
+        baseline,
+        perfect,
+    })
+}
+
+/// Every output file: the work folder's inputs, each plan's files, the flight logs, the
+/// figures and the report.
+#[allow(clippy::too_many_arguments)]
+fn output_files(
+    settings: &DemoSettings,
+    work: &Path,
+    report: &DemoReport,
+    city: &City,
+    targets: &[[f64; 2]],
+    plans: &Plans,
+    learned: &Planned,
+    flown: [&Mission; 3],
+) -> anyhow::Result<Vec<(PathBuf, Vec<u8>)>> {
+    let truth = &city.truth;
+    let before = plans
+        .proposed
+        .built
+        .as_ref()
+        .context("the proposed plan was built from logs")?;
+    let after = learned
+        .built
+        .as_ref()
+        .context("the re-plan was built from logs")?;
+    let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
+    for name in [
+        "mission.toml",
+        "targets.csv",
+        "logs/day1.csv",
+        "logs/day2.csv",
+        "buildings_free.npy",
+        "truth.npy",
+        "flights/uav0.ckrl",
+        "flights/uav1.ckrl",
+    ] {
+        let path = work.join(name);
+        if path.exists() {
+            files.push((name.into(), std::fs::read(&path)?));
+        }
+    }
+    for (dir, planned) in [
+        ("plan", &plans.proposed),
+        ("plan_after_flight", learned),
+        ("plan_baseline", &plans.baseline),
+    ] {
+        for (name, bytes) in files_relative_to(planned, work)? {
+            files.push((Path::new(dir).join(name), bytes));
+        }
+    }
+    let figures = work.join("figures");
+    std::fs::create_dir_all(&figures)?;
+    ckmfly_report::demo_figure::ckm_panels(
+        &figures.join("ckm.png"),
+        truth,
+        [&before.k_raw, &before.mean, &after.k_raw, &after.mean],
+    )?;
+    ckmfly_report::demo_figure::tours(
+        &figures.join("tours.png"),
+        &before.lower,
+        &[drawn(&plans.baseline), drawn(&plans.proposed)],
+        targets,
+    )?;
+    ckmfly_report::demo_figure::flown(
+        &figures.join("trajectories.png"),
+        truth,
+        &flown.map(|m| &m.trajectories),
+        targets,
+    )?;
+    for name in ["ckm.png", "tours.png", "trajectories.png"] {
+        files.push((
+            Path::new("figures").join(name),
+            std::fs::read(figures.join(name))?,
+        ));
+    }
+    let md = format!(
+        "# ckmfly demo\n\nCity seed {}, {} targets, 2 UAVs; {} HIL runs per UAV at disturbance levels {:?}, scored on the true map.\n\n{}",
+        settings.city_seed,
+        settings.targets,
+        settings.runs,
+        settings.levels,
+        table(report)
+    );
+    files.push(("demo.md".into(), md.into_bytes()));
+    files.push((
+        "demo.json".into(),
+        serde_json::to_string_pretty(report)?.into_bytes(),
+    ));
+    Ok(files)
+}
+
+fn run_in(
+    settings: &DemoSettings,
+    work: &Path,
+    started: std::time::Instant,
+) -> anyhow::Result<DemoReport> {
+    let quiet = settings.quiet;
+    let step = bar(6, "city and survey", quiet)?;
+    let city = survey_city(settings, work)?;
+    step.inc(3);
+    let (config, targets) = write_mission(settings, &city, work)?;
+    step.inc(1);
+    step.set_message("loading the SAC actor");
+    let actor: OwnedActor = load_actor(&config.actor, 0)?.1;
+    step.inc(1);
+    step.set_message("completing the CKM");
+    let plans = plan_three(&config, &actor, work)?;
+    step.inc(1);
+    step.finish_with_message("planned");
+
+    let truth = &city.truth;
+    let flights_per_plan = (settings.levels.len() * settings.runs) as u64;
+    let hil = bar(4 * flights_per_plan, "HIL Monte-Carlo", quiet)?;
+    let (row_base, fly_base) = campaign(
+        "distance-only order, P-controller (baseline)",
+        &plans.baseline.packages,
+        truth,
+        settings,
+        &hil,
+    )?;
+    let (row_prop, fly_prop) = campaign(
+        "comm-aware order + SAC on the CKM (proposed)",
+        &plans.proposed.packages,
+        truth,
+        settings,
+        &hil,
+    )?;
+    let (row_perfect, _) = campaign(
+        "comm-aware order + SAC on the true map (reference)",
+        &plans.perfect.packages,
+        truth,
+        settings,
+        &hil,
+    )?;
+
+    // Learn from the flight: the aircraft's RSS logs join the survey logs as the next
+    // mission's input, and the planner runs again.
+    hil.set_message("learning from the flight");
+    let mut learned_config = config.clone();
+    for (k, bytes) in fly_prop.rss_logs.iter().enumerate() {
+        let path = work.join(format!("flights/uav{k}.ckrl"));
+        write_atomic(&path, bytes)?;
+        learned_config.ckm.logs.push(path);
+    }
+    let learned = plan(&learned_config, Some(&actor))?;
+    let before = plans
+        .proposed
+        .built
+        .as_ref()
+        .context("the proposed plan was built from logs")?;
+    let after = learned
+        .built
+        .as_ref()
+        .context("the re-plan was built from logs")?;
+    let flight_log_samples = after.samples - before.samples;
+    let (row_learned, fly_learned) = campaign(
+        "proposed, re-planned after one flight's RSS logs",
+        &learned.packages,
+        truth,
+        settings,
+        &hil,
+    )?;
+    hil.finish_with_message("done");
+
+    let report = DemoReport {
+        settings: settings.clone(),
+        rows: vec![row_base, row_prop, row_learned, row_perfect],
+        map_before: map_error(before, truth),
+        map_after: map_error(after, truth),
+        flight_log_samples,
+        elapsed_s: started.elapsed().as_secs_f64(),
+    };
+    let files = output_files(
+        settings,
+        work,
+        &report,
+        &city,
+        &targets,
+        &plans,
+        &learned,
+        [&fly_base, &fly_prop, &fly_learned],
+    )?;
+    let replace = settings.force || is_demo_output(&settings.out);
+    write_folder_atomic(&settings.out, &files, replace)?;
+    Ok(report)
+}

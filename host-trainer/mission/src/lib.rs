@@ -1,0 +1,16 @@
+//! `ckmfly-mission`: missions an operator flies.
+//!
+//! Owns: the mission file ([`config`]), planning from logs or a completed CKM to one validated
+//! package per UAV ([`plan`]), operator files and flash images ([`operator`]), mission scores
+//! from HIL runs ([`score`]), the shipped HIL demo assets ([`assets`]) and the main job
+//! ([`demo`]).
+//!
+//! May depend on: every stage before it (`radio`, `report`, `ckm`, `route`, `package`, `sac`)
+//! and the flight crates (`shared`, `firmware`, `hil-sim`).
+
+pub mod assets;
+pub mod config;
+pub mod demo;
+pub mod operator;
+pub mod plan;
+pub mod score;

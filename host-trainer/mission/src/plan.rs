@@ -1,0 +1,403 @@
+//! `ckmfly plan`: from what a user has (measurement logs or a completed CKM, targets, UAV
+//! starts, limits, the WGS84 origin) to one validated flight package per UAV and the files
+//! that fly it.
+//!
+//! Pipeline: logs → time-accumulated CKM → completion (the lower confidence bound by default)
+//! → K-means → communication-aware order → A* via-points → per UAV a package carrying the
+//! completed CKM as u8 tiles, the ordered waypoints and the quantised SAC actor. Every package
+//! is parsed by the firmware's own parser before anything is written, and the output folder is
+//! written whole or not at all.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::{Context, bail};
+use ckmfly_shared::grid::GridSpec;
+use ckmfly_shared::owned::OwnedActor;
+use ckmfly_shared::schema::GeoOrigin;
+use serde::{Deserialize, Serialize};
+
+use crate::config::{CkmSource, PlanConfig};
+use crate::operator::export_files;
+use ckmfly_ckm::build::{CkmState, Completer};
+use ckmfly_ckm::complete::Sparse;
+use ckmfly_ckm::geometry::LinkGeometry;
+use ckmfly_package::build::{FlightLimits, QualityRange, build_package};
+use ckmfly_radio::map::RadioMap;
+use ckmfly_radio::npy::{load_rss_npy, rss_npy_bytes};
+use ckmfly_route::graph::fly_grid;
+use ckmfly_route::legs::Route;
+use ckmfly_route::legs::expand_with_via_points;
+use ckmfly_route::objective::Objective;
+use ckmfly_route::plan::{MissionPlan, SolveOptions, route_mission};
+
+/// A CKM completed from accumulated logs.
+#[derive(Debug, Clone)]
+pub struct BuiltCkm {
+    /// K_raw: accumulated means where observed, NaN elsewhere (dBm).
+    pub k_raw: RadioMap,
+    /// Completed mean (dBm, NaN = no-fly).
+    pub mean: RadioMap,
+    /// Spread (dB, NaN = no-fly).
+    pub std: RadioMap,
+    /// mean − z·spread (dBm, NaN = no-fly).
+    pub lower: RadioMap,
+    /// Fraction of cells observed.
+    pub coverage: f64,
+    /// Samples folded in.
+    pub samples: usize,
+}
+
+/// Accumulates `logs` (CSV or flight RSS logs) on a fresh state over `grid` and completes the
+/// cells `free` marks flyable.
+pub fn build_from_logs(
+    logs: &[PathBuf],
+    grid: GridSpec,
+    free: &[bool],
+    completer: &Completer,
+    z: f32,
+) -> anyhow::Result<BuiltCkm> {
+    let mut state = CkmState::new(grid);
+    let mut samples = 0;
+    for log in logs {
+        samples += state.add_log(log)?;
+    }
+    complete_state(&state, free, completer, z, samples)
+}
+
+/// Completes an accumulated state (see [`build_from_logs`]).
+pub fn complete_state(
+    state: &CkmState,
+    free: &[bool],
+    completer: &Completer,
+    z: f32,
+    samples: usize,
+) -> anyhow::Result<BuiltCkm> {
+    let grid = state.accumulator.grid;
+    let k_raw = state.accumulator.k_raw();
+    let done = completer.complete(&Sparse {
+        rows: grid.rows as usize,
+        cols: grid.cols as usize,
+        observed_dbm: &k_raw,
+        fill: free,
+    })?;
+    let masked = |values: Vec<f32>| -> Vec<f32> {
+        values
+            .into_iter()
+            .zip(free)
+            .map(|(v, &f)| if f { v } else { f32::NAN })
+            .collect()
+    };
+    let lower = masked(done.lower_bound_dbm(z));
+    let map = |rss_dbm| RadioMap { grid, rss_dbm };
+    Ok(BuiltCkm {
+        k_raw: map(masked(k_raw)),
+        mean: map(masked(done.mean_dbm)),
+        std: map(masked(done.std_db)),
+        lower: map(lower),
+        coverage: state.accumulator.coverage(),
+        samples,
+    })
+}
+
+/// One UAV's part of a plan.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct UavSummary {
+    /// Depot (m).
+    pub depot_m: [f64; 2],
+    /// Indices of its targets in the targets file, in visiting order.
+    pub target_order: Vec<usize>,
+    /// Waypoints flown (targets and via-points).
+    pub waypoints: usize,
+    /// Closed-tour length on the planning CKM (m).
+    pub tour_length_m: f64,
+    /// Worst link along the tour on the planning CKM (dBm).
+    pub worst_link_dbm: f64,
+    /// Package size (bytes).
+    pub package_bytes: usize,
+    /// Payload CRC-32 of the package (what its flight logs name).
+    pub package_crc: String,
+}
+
+/// `plan.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PlanSummary {
+    /// The mission file as resolved.
+    pub config: PlanConfig,
+    /// Planning map: "lower bound (z = …)", "mean" or the completed file.
+    pub planning_map: String,
+    /// Fraction of cells the logs observed (logs only).
+    pub coverage: Option<f64>,
+    /// Samples the logs held (logs only).
+    pub samples: Option<usize>,
+    /// Whether the packages carry the SAC actor (else the firmware's proportional controller).
+    pub actor: bool,
+    /// Per UAV.
+    pub uavs: Vec<UavSummary>,
+    /// Longest tour (m).
+    pub makespan_m: f64,
+}
+
+/// Everything a plan produces, before it is written.
+pub struct Planned {
+    /// The CKM the routes were planned over and the packages carry.
+    pub planning_map: RadioMap,
+    /// The completion, when built from logs.
+    pub built: Option<BuiltCkm>,
+    /// Routing result.
+    pub plan: MissionPlan,
+    /// Per UAV: the route flown (targets and via-points).
+    pub routes: Vec<Route>,
+    /// Per UAV: its validated package.
+    pub packages: Vec<Vec<u8>>,
+    /// `plan.json`.
+    pub summary: PlanSummary,
+}
+
+fn planning_ckm(
+    source: &CkmSource,
+    altitude_m: f64,
+) -> anyhow::Result<(RadioMap, Option<BuiltCkm>, String)> {
+    if let Some(path) = &source.completed {
+        let map = load_rss_npy(path, source.cell_m).context("ckm.completed")?;
+        return Ok((map, None, path.display().to_string()));
+    }
+    let cell_mm = (source.cell_m * 1000.0).round() as i32;
+    let (grid, free) = match &source.free_from {
+        Some(path) => {
+            let map = load_rss_npy(path, source.cell_m).context("ckm.free_from")?;
+            (map.grid, map.free_mask())
+        }
+        None => {
+            let grid = GridSpec::square_cells(0, 0, source.rows, source.cols, cell_mm);
+            (
+                grid,
+                vec![true; source.rows as usize * source.cols as usize],
+            )
+        }
+    };
+    let geometry = source
+        .heights
+        .as_deref()
+        .map(|path| {
+            LinkGeometry::load(path, grid, source.cell_m, &source.stations_m, altitude_m)
+                .context("ckm.heights / ckm.stations_m")
+        })
+        .transpose()?;
+    let completer = Completer::for_method(
+        source.method,
+        source.model.as_deref(),
+        source.samples,
+        source.seed,
+        geometry.as_ref(),
+    )
+    .context("ckm.method")?;
+    completer
+        .check_cell_m(source.cell_m)
+        .context("ckm.cell_m")?;
+    let built = build_from_logs(&source.logs, grid, &free, &completer, source.z)?;
+    let (map, label) = if source.z > 0.0 {
+        (
+            built.lower.clone(),
+            format!("lower bound (z = {})", source.z),
+        )
+    } else {
+        (built.mean.clone(), "mean".to_string())
+    };
+    Ok((map, Some(built), label))
+}
+
+/// A point of the mission must be inside the area and in a flyable cell of the planning map.
+fn check_point(map: &RadioMap, what: &str, p: [f64; 2]) -> anyhow::Result<()> {
+    let g = &map.grid;
+    let (x, y) = ((p[0] * 1000.0).round(), (p[1] * 1000.0).round());
+    // Rounded and clamped: a point beyond i64 millimetres is outside any area.
+    if !g.contains_mm(x as i64, y as i64) {
+        bail!(
+            "{what} = ({}, {}) m is outside the CKM area ({}..{} m × {}..{} m)",
+            p[0],
+            p[1],
+            g.x_min_mm as f64 / 1000.0,
+            g.x_end_mm() as f64 / 1000.0,
+            g.y_min_mm as f64 / 1000.0,
+            g.y_end_mm() as f64 / 1000.0
+        );
+    }
+    let (r, c) = (g.row_of(y as i32) as usize, g.col_of(x as i32) as usize);
+    if !map.at(r, c).is_finite() {
+        bail!(
+            "{what} = ({}, {}) m is in a no-fly cell of the CKM (row {r}, column {c})",
+            p[0],
+            p[1]
+        );
+    }
+    Ok(())
+}
+
+/// Runs the pipeline (nothing is written). `actor` flies every package when given.
+pub fn plan(config: &PlanConfig, actor: Option<&OwnedActor>) -> anyhow::Result<Planned> {
+    config.validate()?;
+    // The targets file is read before the (slow) completion, so its errors come first.
+    let targets = ckmfly_route::targets::read_targets(&config.targets).context("targets")?;
+    let (map, built, label) = planning_ckm(&config.ckm, config.limits.altitude_m)?;
+    route_and_package(config, &targets, map, built, label, actor)
+}
+
+/// [`plan`] over a planning map already built (`config.ckm` is not read again): another
+/// routing of the same CKM without completing it twice. `label` names the map in `plan.json`.
+pub fn plan_over(
+    config: &PlanConfig,
+    map: RadioMap,
+    built: Option<BuiltCkm>,
+    label: String,
+    actor: Option<&OwnedActor>,
+) -> anyhow::Result<Planned> {
+    config.validate()?;
+    let targets = ckmfly_route::targets::read_targets(&config.targets).context("targets")?;
+    route_and_package(config, &targets, map, built, label, actor)
+}
+
+fn route_and_package(
+    config: &PlanConfig,
+    targets: &[[f64; 2]],
+    map: RadioMap,
+    built: Option<BuiltCkm>,
+    label: String,
+    actor: Option<&OwnedActor>,
+) -> anyhow::Result<Planned> {
+    for (k, s) in config.starts_m.iter().enumerate() {
+        check_point(&map, &format!("starts_m[{k}]"), *s)?;
+    }
+    for (k, t) in targets.iter().enumerate() {
+        check_point(
+            &map,
+            &format!("target {} of {}", k + 1, config.targets.display()),
+            *t,
+        )?;
+    }
+    let r = &config.routing;
+    let objective = Objective::of(r.objective, r.lambda_m_per_db);
+    let options = SolveOptions {
+        time_limit: Some(Duration::from_millis(r.time_limit_ms)),
+        seed: r.seed,
+        ..SolveOptions::default()
+    };
+    let plan = route_mission(
+        &map,
+        &config.starts_m,
+        targets,
+        r.partition,
+        objective,
+        r.method,
+        &options,
+    )
+    .context("routing the targets over the planning CKM")?;
+    let fly = fly_grid(&map);
+    let limits: FlightLimits = config.limits.into();
+    let origin = GeoOrigin {
+        lat_e7: (config.origin.lat_deg * 1e7).round() as i32,
+        lon_e7: (config.origin.lon_deg * 1e7).round() as i32,
+        alt_mm: (config.origin.alt_m * 1000.0).round() as i32,
+    };
+    let mut routes = Vec::new();
+    let mut packages = Vec::new();
+    let mut uavs = Vec::new();
+    for (k, uav) in plan.uavs.iter().enumerate() {
+        let route = expand_with_via_points(
+            &fly,
+            &Route::through_targets(uav.depot_m, uav.targets_m.clone()),
+        )
+        .with_context(|| format!("UAV {k}: legs between its targets"))?;
+        let notes = format!(
+            "ckmfly plan: UAV {k} of {}, {} targets, planned on the {label}",
+            plan.uavs.len(),
+            uav.targets_m.len()
+        );
+        let mut owned = build_package(
+            &map,
+            std::slice::from_ref(&route),
+            &limits,
+            &QualityRange::default(),
+            actor.cloned(),
+            &notes,
+            r.seed,
+        );
+        owned.origin = origin;
+        let bytes = owned
+            .to_bytes()
+            .map_err(|e| anyhow::anyhow!("UAV {k}: encoding its package: {e}"))?;
+        let package_crc = ckmfly_firmware::parse(&bytes)
+            .map_err(|e| anyhow::anyhow!("UAV {k}: the firmware refuses its package: {e}"))?
+            .header()
+            .payload_crc;
+        uavs.push(UavSummary {
+            depot_m: uav.depot_m,
+            target_order: uav.target_indices.clone(),
+            waypoints: route.waypoints_m.len(),
+            tour_length_m: uav.score.length_m,
+            worst_link_dbm: uav.score.worst_link_dbm,
+            package_bytes: bytes.len(),
+            package_crc: format!("{package_crc:08x}"),
+        });
+        routes.push(route);
+        packages.push(bytes);
+    }
+    let summary = PlanSummary {
+        config: config.clone(),
+        planning_map: label,
+        coverage: built.as_ref().map(|b| b.coverage),
+        samples: built.as_ref().map(|b| b.samples),
+        actor: actor.is_some(),
+        uavs,
+        makespan_m: plan.makespan_m,
+    };
+    Ok(Planned {
+        planning_map: map,
+        built,
+        plan,
+        routes,
+        packages,
+        summary,
+    })
+}
+
+impl Planned {
+    /// Every output file, relative to the output folder: `plan.json`, the CKM grids (`ckm/`,
+    /// from logs), and per UAV `uav{k}/` with package.bin, package.hex (at the mission's flash
+    /// address), uav{k}.plan (QGroundControl) and uav{k}.waypoints (ArduPilot).
+    pub fn files(&self) -> anyhow::Result<Vec<(PathBuf, Vec<u8>)>> {
+        let mut files = vec![(
+            PathBuf::from("plan.json"),
+            serde_json::to_string_pretty(&self.summary)?.into_bytes(),
+        )];
+        if let Some(b) = &self.built {
+            for (name, map) in [
+                ("k_raw.npy", &b.k_raw),
+                ("mean.npy", &b.mean),
+                ("std.npy", &b.std),
+                ("lower.npy", &b.lower),
+            ] {
+                files.push((Path::new("ckm").join(name), rss_npy_bytes(map)?));
+            }
+        }
+        for (k, bytes) in self.packages.iter().enumerate() {
+            let dir = PathBuf::from(format!("uav{k}"));
+            for (name, data) in export_files(bytes, self.summary.config.flash_address, |_| {
+                format!("uav{k}")
+            })? {
+                files.push((dir.join(name), data));
+            }
+        }
+        Ok(files)
+    }
+}
+
+/// Loads the SAC actor named by the mission (`None` for `""`), quantised for the package.
+pub fn load_mission_actor(config: &PlanConfig) -> anyhow::Result<Option<OwnedActor>> {
+    if config.actor.as_os_str().is_empty() {
+        return Ok(None);
+    }
+    let (_, actor) = ckmfly_sac::policy::load_actor(&config.actor, 0)
+        .with_context(|| format!("actor {}", config.actor.display()))?;
+    Ok(Some(actor))
+}

@@ -1,0 +1,11 @@
+//! `ckmfly-package`: the host side of the flight package, from host models to the bytes the
+//! aircraft parses.
+//!
+//! Owns: quantisation (CKM → u8 tiles, float actor → int8 with per-channel requantisation;
+//! [`quantise`]) and package assembly from a CKM, routes, limits and an actor ([`build`]).
+//!
+//! May depend on: `ckmfly-shared` (the schema and encoder), `ckmfly-radio` (maps) and
+//! `ckmfly-route` (the routes a package carries).
+
+pub mod build;
+pub mod quantise;

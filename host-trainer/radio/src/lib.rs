@@ -1,0 +1,23 @@
+//! `ckmfly-radio`: the radio environment, the first stage of the host pipeline: where the signal
+//! is and where the UAV may fly.
+//!
+//! Owns: procedural cities ([`city`], [`procedural`]), 3GPP path loss ([`pathloss`]), line of
+//! sight ([`los`]), knife-edge diffraction ([`diffraction`]), correlated shadowing
+//! ([`shadowing`]), the RSS map of a city ([`map`]), `.npy` grids ([`npy`]) and atomic file
+//! writes ([`files`]).
+//!
+//! May depend on: `ckmfly-shared` (grid mapping) and `ckmfly-hil` (the one [`RadioMap`] type the
+//! HIL scores on). Nothing else of the host.
+
+pub mod city;
+pub mod diffraction;
+pub mod files;
+pub mod los;
+pub mod map;
+pub mod npy;
+pub mod pathloss;
+pub mod procedural;
+pub mod shadowing;
+
+pub use city::{BaseStation, City, CityConfig};
+pub use map::{RadioConfig, RadioMap};

@@ -1,0 +1,302 @@
+//! Features the GAT sees, and the random instances it trains on.
+//!
+//! Normalisation (scale- and offset-free, so one network serves any map, cell size or TSPLIB
+//! instance):
+//! - positions: x̃ = (x − min x)/s, ỹ = (y − min y)/s, s = the larger side of the nodes'
+//!   bounding box (m);
+//! - distances: d̃_ij = d_ij / s;
+//! - links: k̃ = (k − k̄)/20 dB, k̄ the mean link over the instance's edges (shifting every k by
+//!   a constant shifts the objective by a constant, so only differences matter); graphs
+//!   without a CKM get k̃ = 0;
+//! - trade-off: λ̃ = λ·20 dB / s for the bottleneck objective, 0 for distance only. The
+//!   normalised objective is then d̃-length − λ̃·min k̃, the real one divided by s plus a constant.
+//!
+//! Training instances come from procedural cities of seeds 0..train_maps: a pool of graphs of
+//! [`POOL_NODES`] free, clear points each, from which every instance picks a random depot and
+//! targets (the sub-graph keeps the flown lengths and links) and a random symmetry of the square.
+
+use anyhow::Context;
+use rand::seq::index::sample;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::model::{EDGE_FEATURES, FeatureBatch, NODE_FEATURES};
+use crate::astar::FlyGrid;
+use crate::graph::{MissionGraph, bounding_side, fly_grid};
+use crate::objective::Objective;
+use ckmfly_radio::map::RadioMap;
+use ckmfly_radio::procedural::procedural_map;
+
+/// dB per unit of k̃.
+pub const LINK_SCALE_DB: f64 = 20.0;
+/// Points per pooled graph.
+pub const POOL_NODES: usize = 41;
+/// Validation cities (baseline updates, design choices) start at this seed.
+pub const VALIDATION_SEED_BASE: u64 = 500_000;
+/// Held-out cities for reported numbers start at this seed.
+pub const TEST_SEED_BASE: u64 = 1_000_000;
+
+/// λ̃ of `objective` on a graph whose nodes span `side_m`.
+pub fn normalised_lambda(objective: Objective, side_m: f64) -> f64 {
+    match objective {
+        Objective::Distance => 0.0,
+        Objective::Bottleneck { lambda_m_per_db } | Objective::MeanLink { lambda_m_per_db } => {
+            lambda_m_per_db * LINK_SCALE_DB / side_m
+        }
+    }
+}
+
+/// Larger side of the nodes' bounding box (m), at least 1e-9.
+pub fn node_side_m(graph: &MissionGraph) -> f64 {
+    bounding_side(&graph.points_m).max(1e-9)
+}
+
+/// Appends the features of `graph` under `objective` to `batch` (which must hold graphs of the
+/// same size).
+pub fn push_features(batch: &mut FeatureBatch, graph: &MissionGraph, objective: Objective) {
+    let n = graph.len();
+    let side = node_side_m(graph);
+    let (min_x, min_y) = graph
+        .points_m
+        .iter()
+        .fold((f64::INFINITY, f64::INFINITY), |(x, y), p| {
+            (x.min(p[0]), y.min(p[1]))
+        });
+    let pairs = (n * (n - 1) / 2).max(1) as f64;
+    let mean_link = (0..n)
+        .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+        .map(|(i, j)| graph.link(i, j))
+        .sum::<f64>()
+        / pairs;
+    let k = |v: f64| ((v - mean_link) / LINK_SCALE_DB) as f32;
+    for (p, rss) in graph.points_m.iter().zip(&graph.node_rss_dbm) {
+        batch.node_features.extend([
+            ((p[0] - min_x) / side) as f32,
+            ((p[1] - min_y) / side) as f32,
+            k(*rss),
+        ]);
+    }
+    for i in 0..n {
+        for j in 0..n {
+            batch
+                .edge_features
+                .extend([(graph.dist(i, j) / side) as f32, k(graph.link(i, j))]);
+        }
+    }
+    batch.lambda.push(normalised_lambda(objective, side) as f32);
+    batch.batch += 1;
+    batch.nodes = n;
+}
+
+/// Features of `graphs` (all of one size) under `objectives`.
+pub fn feature_batch(graphs: &[MissionGraph], objectives: &[Objective]) -> FeatureBatch {
+    let mut batch = FeatureBatch {
+        batch: 0,
+        nodes: graphs.first().map_or(0, MissionGraph::len),
+        node_features: Vec::with_capacity(graphs.len() * POOL_NODES * NODE_FEATURES),
+        edge_features: Vec::with_capacity(graphs.len() * POOL_NODES * POOL_NODES * EDGE_FEATURES),
+        lambda: Vec::with_capacity(graphs.len()),
+    };
+    for (g, o) in graphs.iter().zip(objectives) {
+        push_features(&mut batch, g, *o);
+    }
+    batch
+}
+
+/// Clear cells (one cell from any no-fly cell) of the largest 4-connected clear region: every
+/// pair of them is joined by an A* path (its diagonal steps need both side cells clear).
+pub fn largest_clear_region(fly: &FlyGrid) -> Vec<usize> {
+    let (rows, cols) = (fly.rows, fly.cols);
+    let mut label = vec![usize::MAX; rows * cols];
+    let mut best: Vec<usize> = Vec::new();
+    for seed in 0..rows * cols {
+        if !fly.clear[seed] || label[seed] != usize::MAX {
+            continue;
+        }
+        let mut region = vec![seed];
+        label[seed] = seed;
+        let mut k = 0;
+        while k < region.len() {
+            let i = region[k];
+            k += 1;
+            let (r, c) = (i / cols, i % cols);
+            let mut visit = |j: usize| {
+                if fly.clear[j] && label[j] == usize::MAX {
+                    label[j] = seed;
+                    region.push(j);
+                }
+            };
+            if r > 0 {
+                visit(i - cols);
+            }
+            if r + 1 < rows {
+                visit(i + cols);
+            }
+            if c > 0 {
+                visit(i - 1);
+            }
+            if c + 1 < cols {
+                visit(i + 1);
+            }
+        }
+        if region.len() > best.len() {
+            best = region;
+        }
+    }
+    best.sort_unstable();
+    best
+}
+
+/// `count` cell centres (m) of the largest clear region, at least `spacing_m` apart; fewer if
+/// the region has no room.
+pub fn draw_points(
+    map: &RadioMap,
+    count: usize,
+    spacing_m: f64,
+    rng: &mut impl Rng,
+) -> Vec<[f64; 2]> {
+    let fly = fly_grid(map);
+    let cell = fly.cell_m;
+    let clear = largest_clear_region(&fly);
+    let mut out: Vec<[f64; 2]> = Vec::new();
+    for _ in 0..count * 200 {
+        if out.len() == count || clear.is_empty() {
+            break;
+        }
+        let i = clear[rng.random_range(0..clear.len())];
+        let p = [
+            ((i % fly.cols) as f64 + 0.5) * cell,
+            ((i / fly.cols) as f64 + 0.5) * cell,
+        ];
+        if out
+            .iter()
+            .all(|q| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt() >= spacing_m)
+        {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// A graph of `count` random points over `map` (the first is the depot), redrawn until every
+/// pair is joined by a clear path.
+pub fn random_ckm_graph(
+    map: &RadioMap,
+    count: usize,
+    rng: &mut impl Rng,
+) -> anyhow::Result<MissionGraph> {
+    let fly = fly_grid(map);
+    let mut last_error = None;
+    for _ in 0..20 {
+        let points = draw_points(map, count, 16.0, rng);
+        if points.len() < count {
+            anyhow::bail!("the map has no room for {count} points 16 m apart");
+        }
+        match MissionGraph::over_ckm_with(map, &fly, points[0], &points[1..]) {
+            Ok(g) => return Ok(g),
+            Err(e) => last_error = Some(e),
+        }
+    }
+    Err(last_error.context("no graph")?).context("20 draws without a connected graph")
+}
+
+/// Pool of training graphs over procedural cities `seeds`.
+pub fn graph_pool(
+    seeds: std::ops::Range<u64>,
+    per_map: usize,
+    seed: u64,
+) -> anyhow::Result<Vec<MissionGraph>> {
+    let mut pool = Vec::new();
+    for city in seeds {
+        let map = procedural_map(city);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ city.wrapping_mul(0x9E37_79B9));
+        for _ in 0..per_map {
+            pool.push(random_ckm_graph(&map, POOL_NODES, &mut rng)?);
+        }
+    }
+    Ok(pool)
+}
+
+/// One of the 8 symmetries of the square applied to the positions (lengths and links stay).
+pub fn transformed(graph: &MissionGraph, symmetry: usize) -> MissionGraph {
+    let mut g = graph.clone();
+    for p in &mut g.points_m {
+        let [x, y] = *p;
+        let (x, y) = if symmetry & 4 != 0 { (y, x) } else { (x, y) };
+        let x = if symmetry & 1 != 0 { -x } else { x };
+        let y = if symmetry & 2 != 0 { -y } else { y };
+        *p = [x, y];
+    }
+    g
+}
+
+/// A random training instance of `nodes` nodes from `pool`: random depot and targets, random
+/// symmetry.
+pub fn sample_instance(pool: &[MissionGraph], nodes: usize, rng: &mut impl Rng) -> MissionGraph {
+    let g = &pool[rng.random_range(0..pool.len())];
+    let picked: Vec<usize> = sample(rng, g.len(), nodes.min(g.len())).into_vec();
+    transformed(&g.subgraph(&picked), rng.random_range(0..8))
+}
+
+/// The objective of a training instance: distance only a quarter of the time, otherwise P0
+/// with λ uniform in [2, 20] m/dB.
+pub fn sample_objective(rng: &mut impl Rng) -> Objective {
+    if rng.random_bool(0.25) {
+        Objective::Distance
+    } else {
+        Objective::Bottleneck {
+            lambda_m_per_db: rng.random_range(2.0..20.0),
+        }
+    }
+}
+
+/// Uniform random Euclidean instance in the unit square (the classic TSP benchmark).
+pub fn uniform_instance(nodes: usize, rng: &mut impl Rng) -> MissionGraph {
+    MissionGraph::euclidean(
+        (0..nodes)
+            .map(|_| [rng.random_range(0.0..1.0), rng.random_range(0.0..1.0)])
+            .collect(),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::objective::TourCost;
+
+    #[test]
+    fn normalised_features_scale_out() {
+        // The same graph at 1 m and at 100 m gives the same features.
+        let small = MissionGraph::euclidean(vec![[0.0, 0.0], [1.0, 0.0], [1.0, 0.5]]);
+        let mut big = MissionGraph::euclidean(vec![[0.0, 0.0], [100.0, 0.0], [100.0, 50.0]]);
+        for v in big.link_dbm.iter_mut().chain(&mut big.node_rss_dbm) {
+            *v -= 70.0;
+        }
+        let o = |g: &MissionGraph| Objective::Bottleneck {
+            lambda_m_per_db: node_side_m(g),
+        };
+        let a = feature_batch(std::slice::from_ref(&small), &[o(&small)]);
+        let b = feature_batch(std::slice::from_ref(&big), &[o(&big)]);
+        for (x, y) in a.edge_features.iter().zip(&b.edge_features) {
+            assert!((x - y).abs() < 1e-6);
+        }
+        assert_eq!(a.node_features, b.node_features);
+        assert!((a.lambda[0] - 20.0).abs() < 1e-6 && (b.lambda[0] - 20.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn pooled_instances_are_flyable_subgraphs() {
+        let pool = graph_pool(0..1, 1, 0).unwrap();
+        assert_eq!(pool[0].len(), POOL_NODES);
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let g = sample_instance(&pool, 11, &mut rng);
+        assert_eq!(g.len(), 11);
+        assert!(g.dist_m.iter().all(|d| d.is_finite()));
+        assert!(g.link_dbm.iter().all(|k| k.is_finite() && *k < 0.0));
+        // Symmetries keep every tour's cost.
+        let cost = TourCost::new(&g, Objective::DEFAULT);
+        let cost_t = TourCost::new(&transformed(&g, 5), Objective::DEFAULT);
+        let tour: Vec<usize> = (0..11).collect();
+        assert_eq!(cost.value(&tour), cost_t.value(&tour));
+    }
+}

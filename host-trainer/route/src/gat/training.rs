@@ -1,0 +1,392 @@
+//! REINFORCE with a greedy-rollout baseline (Kool et al. 2019), seeded and resumable.
+//!
+//! Each step samples a batch of instances (random depot and targets out of pooled graphs over
+//! procedural training cities, random symmetry, random objective), samples one tour per
+//! instance from the policy and one greedy tour from the frozen baseline network, and descends
+//! mean((cost − baseline cost)·log p(tour)). Costs are the objective divided by the instance's
+//! side (see [`super::data`]). Until the first baseline update an exponential moving average of
+//! the batch cost stands in for the rollout (Kool et al.'s warm-up). Every `epoch_steps` steps
+//! the policy's greedy tours on a fixed validation set (cities from seed 500,000) are compared
+//! with the baseline's; the baseline takes the policy's weights when it is better by a one-sided
+//! paired t-test at 5 %.
+//!
+//! The artifact folder holds `config.json`, `model.safetensors`, `baseline.safetensors`,
+//! `training.json` (steps, wall time, learning curve) and `learning_curve.png`. Resuming reloads
+//! both networks and the step count; Adam's moments restart.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use burn::config::Config;
+use burn::module::Module;
+use burn::optim::grad_clipping::GradientClippingConfig;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::data::{
+    VALIDATION_SEED_BASE, feature_batch, graph_pool, node_side_m, sample_instance, sample_objective,
+};
+use super::model::{Decode, Gat, GatConfig};
+use crate::graph::MissionGraph;
+use crate::objective::{Objective, TourCost};
+use ckmfly_nn::weights::{code_commit, load_safetensors, save_safetensors};
+use ckmfly_radio::files::write_atomic;
+
+/// Training settings; every field is saved with the weights.
+#[derive(Config, Debug)]
+pub struct GatTrainingConfig {
+    /// Network.
+    pub model: GatConfig,
+    /// Optimiser steps in total.
+    #[config(default = 2000)]
+    pub steps: usize,
+    /// Instances per step.
+    #[config(default = 64)]
+    pub batch: usize,
+    /// Nodes per training instance, depot included.
+    #[config(default = 21)]
+    pub nodes: usize,
+    /// Adam learning rate.
+    #[config(default = 3e-4)]
+    pub learning_rate: f64,
+    /// Gradient norm clip.
+    #[config(default = 1.0)]
+    pub clip_norm: f32,
+    /// Seed of weights, instances and samples.
+    #[config(default = 0)]
+    pub seed: u64,
+    /// Procedural training cities (seeds 0..n).
+    #[config(default = 64)]
+    pub train_maps: usize,
+    /// Pooled graphs per training city.
+    #[config(default = 8)]
+    pub graphs_per_map: usize,
+    /// Steps between baseline checks and checkpoints.
+    #[config(default = 100)]
+    pub epoch_steps: usize,
+    /// Validation instances for the baseline check.
+    #[config(default = 256)]
+    pub validation_instances: usize,
+    /// `git describe` of the code that trained the weights; filled in by [`train`] when not
+    /// given.
+    #[config(default = "None")]
+    pub code_commit: Option<String>,
+}
+
+/// One point of the learning curve.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CurvePoint {
+    /// Steps done.
+    pub step: usize,
+    /// Mean normalised cost of the sampled training tours over the epoch.
+    pub train_cost: f64,
+    /// Mean normalised cost of the policy's greedy tours on the validation set.
+    pub validation_cost: f64,
+    /// Same for the baseline network before this check.
+    pub baseline_cost: f64,
+    /// Whether the baseline took the policy's weights.
+    pub baseline_updated: bool,
+}
+
+/// Progress record written beside the weights.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GatTrainingLog {
+    /// Steps done.
+    pub step: usize,
+    /// Wall time spent training, over all sessions (s).
+    pub elapsed_s: f64,
+    /// Whether the rollout baseline has replaced the warm-up average.
+    pub rollout_baseline: bool,
+    /// Learning curve.
+    pub curve: Vec<CurvePoint>,
+}
+
+/// Saves weights atomically.
+pub fn save_weights(net: &Gat, path: &Path) -> anyhow::Result<()> {
+    save_safetensors(net, path)
+}
+
+/// Loads weights saved by [`save_weights`] into a fresh network of `config` on `device`.
+pub fn load_weights(config: &GatConfig, path: &Path, device: &Device) -> anyhow::Result<Gat> {
+    load_safetensors(config.init(device), path, "ckmfly train-route")
+}
+
+/// Normalised cost of each tour (objective / instance side).
+pub fn normalised_costs(
+    graphs: &[MissionGraph],
+    objectives: &[Objective],
+    tours: &[Vec<usize>],
+) -> Vec<f64> {
+    graphs
+        .iter()
+        .zip(objectives)
+        .zip(tours)
+        .map(|((g, o), t)| TourCost::new(g, *o).value(t) / node_side_m(g))
+        .collect()
+}
+
+/// Greedy normalised costs of `net` on `set`, in chunks of 64.
+pub fn greedy_costs(net: &Gat, set: &[(MissionGraph, Objective)], device: &Device) -> Vec<f64> {
+    let mut out = Vec::with_capacity(set.len());
+    for chunk in set.chunks(64) {
+        let graphs: Vec<MissionGraph> = chunk.iter().map(|(g, _)| g.clone()).collect();
+        let objectives: Vec<Objective> = chunk.iter().map(|(_, o)| *o).collect();
+        let features = feature_batch(&graphs, &objectives);
+        let (tours, _) = net.rollout::<ChaCha8Rng>(&features, Decode::Greedy, device);
+        out.extend(normalised_costs(&graphs, &objectives, &tours));
+    }
+    out
+}
+
+/// One-sided paired t statistic of mean(a − b) < 0 (a better) and whether it is significant at
+/// 5 % (normal approximation; validation sets hold hundreds of pairs).
+pub fn paired_better(a: &[f64], b: &[f64]) -> (f64, bool) {
+    let n = a.len().min(b.len());
+    if n < 2 {
+        return (0.0, false);
+    }
+    let diffs: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
+    let mean = diffs.iter().sum::<f64>() / n as f64;
+    let var = diffs.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    let t = mean / (var / n as f64).sqrt().max(1e-12);
+    (t, t < -1.645)
+}
+
+/// The validation set: `count` instances of `nodes` nodes over cities from seed 500,000.
+pub fn validation_set(
+    nodes: usize,
+    count: usize,
+    seed: u64,
+) -> anyhow::Result<Vec<(MissionGraph, Objective)>> {
+    let maps = 8u64;
+    let pool = graph_pool(
+        VALIDATION_SEED_BASE..VALIDATION_SEED_BASE + maps,
+        4,
+        seed ^ 0x7A11,
+    )?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7A12);
+    Ok((0..count)
+        .map(|_| {
+            (
+                sample_instance(&pool, nodes, &mut rng),
+                sample_objective(&mut rng),
+            )
+        })
+        .collect())
+}
+
+/// Trains (or resumes) into `out`. `on_step(step, mean sampled cost)` reports progress.
+pub fn train(
+    config: &GatTrainingConfig,
+    out: &Path,
+    resume: bool,
+    mut on_step: impl FnMut(usize, f64),
+) -> anyhow::Result<GatTrainingLog> {
+    if config.train_maps as u64 > VALIDATION_SEED_BASE {
+        bail!(
+            "train_maps {} would reach the validation cities",
+            config.train_maps
+        );
+    }
+    if config.nodes < 3 || config.batch == 0 || config.epoch_steps == 0 {
+        bail!("nodes must be ≥ 3, batch and epoch_steps ≥ 1");
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let device = Device::flex().autodiff();
+    let weights = out.join("model.safetensors");
+    let baseline_path = out.join("baseline.safetensors");
+    let log_path = out.join("training.json");
+    let (mut net, mut baseline, mut log) = if resume && weights.exists() {
+        let saved = GatTrainingConfig::load(out.join("config.json"))
+            .map_err(|e| anyhow::anyhow!("reading config.json: {e}"))?;
+        if saved.model.embed != config.model.embed
+            || saved.model.layers != config.model.layers
+            || saved.model.heads != config.model.heads
+        {
+            bail!(
+                "{} holds a different network; use another --out",
+                out.display()
+            );
+        }
+        let log: GatTrainingLog =
+            serde_json::from_slice(&std::fs::read(&log_path).context("reading training.json")?)
+                .context("parsing training.json")?;
+        let net = load_weights(&config.model, &weights, &device)?;
+        let baseline = load_weights(&config.model, &baseline_path, &Device::flex())?;
+        (net, baseline, log)
+    } else {
+        device.seed(config.seed);
+        let net = config.model.init(&device);
+        let baseline = net.valid();
+        (
+            net,
+            baseline,
+            GatTrainingLog {
+                step: 0,
+                elapsed_s: 0.0,
+                rollout_baseline: false,
+                curve: Vec::new(),
+            },
+        )
+    };
+    let mut recorded = config.clone();
+    if recorded.code_commit.is_none() {
+        recorded.code_commit = code_commit(40);
+    }
+    write_atomic(&out.join("config.json"), recorded.to_string().as_bytes())?;
+    let pool = graph_pool(
+        0..config.train_maps as u64,
+        config.graphs_per_map,
+        config.seed,
+    )?;
+    let validation = validation_set(config.nodes, config.validation_instances, 0)?;
+    let mut optimizer = AdamConfig::new()
+        .with_grad_clipping(Some(GradientClippingConfig::Norm(config.clip_norm)))
+        .init();
+    let started = Instant::now();
+    let elapsed_before = log.elapsed_s;
+    let mut average = None::<f64>;
+    let (mut epoch_sum, mut epoch_n) = (0.0, 0usize);
+    let inference = Device::flex();
+    while log.step < config.steps {
+        // Seeded per step, so a resumed run draws what an uninterrupted one would have.
+        let mut rng = ChaCha8Rng::seed_from_u64(
+            config
+                .seed
+                .wrapping_mul(1_000_003)
+                .wrapping_add(log.step as u64),
+        );
+        let graphs: Vec<MissionGraph> = (0..config.batch)
+            .map(|_| sample_instance(&pool, config.nodes, &mut rng))
+            .collect();
+        let objectives: Vec<Objective> = (0..config.batch)
+            .map(|_| sample_objective(&mut rng))
+            .collect();
+        let features = feature_batch(&graphs, &objectives);
+        let (tours, log_prob) = net.rollout(&features, Decode::Sample(&mut rng), &device);
+        let costs = normalised_costs(&graphs, &objectives, &tours);
+        let mean_cost = costs.iter().sum::<f64>() / costs.len() as f64;
+        let reference: Vec<f64> = if log.rollout_baseline {
+            let (base_tours, _) =
+                baseline.rollout::<ChaCha8Rng>(&features, Decode::Greedy, &inference);
+            normalised_costs(&graphs, &objectives, &base_tours)
+        } else {
+            let a = average.map_or(mean_cost, |a| 0.8 * a + 0.2 * mean_cost);
+            average = Some(a);
+            vec![a; costs.len()]
+        };
+        let advantage: Vec<f32> = costs
+            .iter()
+            .zip(&reference)
+            .map(|(c, r)| (c - r) as f32)
+            .collect();
+        let advantage = Tensor::<1>::from_data(TensorData::new(advantage, [config.batch]), &device);
+        let loss = (advantage * log_prob).mean();
+        let grads = GradientsParams::from_grads(loss.backward(), &net);
+        net = optimizer.step(config.learning_rate, net, grads);
+        log.step += 1;
+        epoch_sum += mean_cost;
+        epoch_n += 1;
+        on_step(log.step, mean_cost);
+        if log.step % config.epoch_steps == 0 || log.step == config.steps {
+            let current = net.valid();
+            let policy = greedy_costs(&current, &validation, &inference);
+            let base = greedy_costs(&baseline, &validation, &inference);
+            let (_, better) = paired_better(&policy, &base);
+            let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+            let update = better || !log.rollout_baseline && mean(&policy) < mean(&base);
+            log.curve.push(CurvePoint {
+                step: log.step,
+                train_cost: epoch_sum / epoch_n.max(1) as f64,
+                validation_cost: mean(&policy),
+                baseline_cost: mean(&base),
+                baseline_updated: update,
+            });
+            (epoch_sum, epoch_n) = (0.0, 0);
+            if update {
+                baseline = current;
+                log.rollout_baseline = true;
+            }
+            log.elapsed_s = elapsed_before + started.elapsed().as_secs_f64();
+            save_weights(&net, &weights)?;
+            save_weights(&baseline, &baseline_path)?;
+            write_atomic(&log_path, serde_json::to_string_pretty(&log)?.as_bytes())?;
+            ckmfly_report::curve::draw_learning_curve(
+                &out.join("learning_curve.png"),
+                &log.curve
+                    .iter()
+                    .map(|p| (p.step as f64, p.train_cost, p.validation_cost))
+                    .collect::<Vec<_>>(),
+            )?;
+        }
+    }
+    Ok(log)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gat::data::uniform_instance;
+    use rand::seq::SliceRandom;
+
+    #[test]
+    fn paired_test_by_hand() {
+        let a = [1.0, 2.0, 3.0, 4.0];
+        let b = [1.5, 2.4, 3.6, 4.5];
+        // Differences −0.5, −0.4, −0.6, −0.5: mean −0.5, sd 0.0816, t = −12.2.
+        let (t, better) = paired_better(&a, &b);
+        assert!((t + 12.247).abs() < 0.01 && better, "{t}");
+        assert!(!paired_better(&b, &a).1);
+    }
+
+    #[test]
+    fn tiny_training_beats_random_order() {
+        let dir = std::env::temp_dir().join(format!("ckmfly-gat-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let config = GatTrainingConfig::new(
+            GatConfig::new()
+                .with_embed(16)
+                .with_heads(2)
+                .with_layers(1)
+                .with_feed_forward(32),
+        )
+        .with_steps(60)
+        .with_batch(16)
+        .with_nodes(8)
+        .with_train_maps(2)
+        .with_graphs_per_map(2)
+        .with_epoch_steps(30)
+        .with_validation_instances(32)
+        .with_learning_rate(2e-3);
+        let log = train(&config, &dir, false, |_, _| {}).unwrap();
+        assert_eq!((log.step, log.curve.len()), (60, 2));
+        let device = Device::flex();
+        let net = load_weights(&config.model, &dir.join("model.safetensors"), &device).unwrap();
+        // Held-out uniform instances, distance objective: greedy decoding against random order.
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let set: Vec<(MissionGraph, Objective)> = (0..64)
+            .map(|_| (uniform_instance(8, &mut rng), Objective::Distance))
+            .collect();
+        let learned = greedy_costs(&net, &set, &device).iter().sum::<f64>();
+        let random: f64 = set
+            .iter()
+            .map(|(g, o)| {
+                let mut t: Vec<usize> = (0..8).collect();
+                t[1..].shuffle(&mut rng);
+                TourCost::new(g, *o).value(&t) / node_side_m(g)
+            })
+            .sum();
+        assert!(
+            learned < 0.85 * random,
+            "GAT {learned:.2} vs random {random:.2}"
+        );
+        // Resume continues to the new step count from the checkpoint.
+        let log = train(&config.clone().with_steps(70), &dir, true, |_, _| {}).unwrap();
+        assert_eq!((log.step, log.curve.len()), (70, 3));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

@@ -1,0 +1,29 @@
+//! `ckmfly-route`: splitting targets between UAVs, ordering each UAV's targets and shaping the
+//! legs between them, in the order of the pipeline: [`kmeans`] partition, [`graph`] features
+//! over a CKM, [`objective`], solvers ([`three_opt`], [`ils`], [`exact`], [`gat`]), [`plan`] to
+//! pick one and route a mission, leg planning ([`astar`], [`comm_astar`], [`legs`]), targets
+//! ([`targets`]), the oracle front ([`oracle`]) and [`tsplib`] files for checking against
+//! published instances.
+//!
+//! May depend on: `ckmfly-radio` (maps), `ckmfly-nn` and `ckmfly-report` (the GAT's training
+//! curve) and `ckmfly-shared`. Not on the CKM stage: routing works over any map.
+
+pub mod astar;
+pub mod comm_astar;
+pub mod exact;
+
+pub mod gat;
+pub mod graph;
+pub mod ils;
+pub mod kmeans;
+pub mod legs;
+pub mod makespan;
+pub mod objective;
+pub mod oracle;
+
+pub mod plan;
+pub mod supercover;
+pub mod targets;
+pub mod three_opt;
+pub mod tsp;
+pub mod tsplib;

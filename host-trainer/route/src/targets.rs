@@ -1,0 +1,209 @@
+//! Inspection targets: drawn on a map for missions, or read from a file: CSV with a header naming `x_m` and `y_m` columns (other
+//! columns ignored), or JSON, either `[[x, y], …]` or `[{"x_m": x, "y_m": y}, …]`. Positions in
+//! metres in the CKM's frame. Errors name the file, the line (CSV) or entry (JSON) and the field.
+
+use std::path::Path;
+
+use anyhow::{Context, bail};
+use ckmfly_radio::map::RadioMap;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Centre of the free cell nearest to (x, y) m.
+pub fn nearest_free(map: &RadioMap, x_m: f64, y_m: f64) -> [f64; 2] {
+    let cell = map.grid.cell_x_mm() as f64 / 1000.0;
+    let mut best = ([x_m, y_m], f64::INFINITY);
+    for r in 0..map.rows() {
+        for c in 0..map.cols() {
+            if map.at(r, c).is_finite() {
+                let p = [(c as f64 + 0.5) * cell, (r as f64 + 0.5) * cell];
+                let d = (p[0] - x_m).powi(2) + (p[1] - y_m).powi(2);
+                if d < best.1 {
+                    best = (p, d);
+                }
+            }
+        }
+    }
+    best.0
+}
+
+/// Targets at free cell centres, at least 40 m apart and 24 m from the edges.
+pub fn draw_targets(map: &RadioMap, count: usize, seed: u64) -> Vec<[f64; 2]> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let cell = map.grid.cell_x_mm() as f64 / 1000.0;
+    let mut out: Vec<[f64; 2]> = Vec::new();
+    for _ in 0..100_000 {
+        if out.len() == count {
+            break;
+        }
+        let (r, c) = (
+            rng.random_range(3..map.rows() - 3),
+            rng.random_range(3..map.cols() - 3),
+        );
+        if !map.at(r, c).is_finite() {
+            continue;
+        }
+        let p = [(c as f64 + 0.5) * cell, (r as f64 + 0.5) * cell];
+        if out
+            .iter()
+            .all(|q| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt() >= 40.0)
+        {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// Reads targets from `path` (JSON when it ends in `.json`, CSV otherwise).
+pub fn read_targets(path: &Path) -> anyhow::Result<Vec<[f64; 2]>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let parsed = if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+    {
+        parse_json(&text)
+    } else {
+        parse_csv(&text)
+    };
+    let targets = parsed.with_context(|| format!("in {}", path.display()))?;
+    if targets.is_empty() {
+        bail!("{} holds no targets", path.display());
+    }
+    Ok(targets)
+}
+
+fn checked(value: f64, what: &str) -> anyhow::Result<f64> {
+    if !value.is_finite() || value.abs() > 1.0e7 {
+        bail!("{what} = {value} is not a finite position within ±10,000 km");
+    }
+    Ok(value)
+}
+
+/// Parses CSV text with an `x_m,y_m` header.
+pub fn parse_csv(text: &str) -> anyhow::Result<Vec<[f64; 2]>> {
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .comment(Some(b'#'))
+        .from_reader(text.as_bytes());
+    let header = reader.headers().context("reading the header")?.clone();
+    let column = |name: &str| {
+        header.iter().position(|h| h == name).with_context(|| {
+            format!(
+                "the header has no `{name}` column (found {:?})",
+                header.iter().collect::<Vec<_>>()
+            )
+        })
+    };
+    let (x, y) = (column("x_m")?, column("y_m")?);
+    let mut out = Vec::new();
+    for record in reader.records() {
+        let record = record.context("malformed CSV")?;
+        let line = record
+            .position()
+            .map_or(0, |p| file_line(text, p.byte() as usize));
+        let field = |k: usize, name: &str| -> anyhow::Result<f64> {
+            let raw = record
+                .get(k)
+                .with_context(|| format!("line {line}: no `{name}` field"))?;
+            let v: f64 = raw
+                .parse()
+                .with_context(|| format!("line {line}: `{name}` = {raw:?} is not a number"))?;
+            checked(v, name).with_context(|| format!("line {line}"))
+        };
+        out.push([field(x, "x_m")?, field(y, "y_m")?]);
+    }
+    Ok(out)
+}
+
+/// 1-based line of the record the csv reader says starts at `byte`: its position counts from
+/// the end of the previous record, so the blank and comment lines it skipped come first.
+fn file_line(text: &str, byte: usize) -> usize {
+    let bytes = text.as_bytes();
+    let mut at = byte.min(bytes.len());
+    loop {
+        while at < bytes.len() && (bytes[at] == b'\n' || bytes[at] == b'\r') {
+            at += 1;
+        }
+        if at < bytes.len() && bytes[at] == b'#' {
+            while at < bytes.len() && bytes[at] != b'\n' {
+                at += 1;
+            }
+        } else {
+            break;
+        }
+    }
+    bytes[..at].iter().filter(|b| **b == b'\n').count() + 1
+}
+
+/// Parses JSON targets.
+pub fn parse_json(text: &str) -> anyhow::Result<Vec<[f64; 2]>> {
+    let value: serde_json::Value = serde_json::from_str(text).context("not valid JSON")?;
+    let entries = value
+        .as_array()
+        .context("expected a JSON array of targets")?;
+    entries
+        .iter()
+        .enumerate()
+        .map(|(i, entry)| {
+            let get = |name: &str, k: usize| -> anyhow::Result<f64> {
+                let v = match entry {
+                    serde_json::Value::Array(a) if a.len() == 2 => a[k].as_f64(),
+                    serde_json::Value::Object(o) => o.get(name).and_then(|v| v.as_f64()),
+                    _ => bail!("entry {i}: expected [x, y] or {{\"x_m\": …, \"y_m\": …}}"),
+                };
+                let v =
+                    v.with_context(|| format!("entry {i}: `{name}` missing or not a number"))?;
+                checked(v, name).with_context(|| format!("entry {i}"))
+            };
+            Ok([get("x_m", 0)?, get("y_m", 1)?])
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_and_json_forms() {
+        let csv = "id,x_m,y_m\n1, 10.5, 20\n# a comment\n2,30,40\n";
+        assert_eq!(parse_csv(csv).unwrap(), vec![[10.5, 20.0], [30.0, 40.0]]);
+        assert_eq!(
+            parse_json("[[1, 2], [3.5, 4]]").unwrap(),
+            vec![[1.0, 2.0], [3.5, 4.0]]
+        );
+        assert_eq!(
+            parse_json(r#"[{"x_m": 1, "y_m": 2}]"#).unwrap(),
+            vec![[1.0, 2.0]]
+        );
+    }
+
+    #[test]
+    fn errors_name_line_and_field() {
+        let err = format!("{:#}", parse_csv("x_m,y_m\n1,2\n\n3,abc\n").unwrap_err());
+        assert!(
+            err.contains("line 4") && err.contains("y_m") && err.contains("abc"),
+            "{err}"
+        );
+        let err = format!(
+            "{:#}",
+            parse_csv("x_m,y_m\n# note\n\n1,2\n# more\n3,abc\n").unwrap_err()
+        );
+        assert!(err.contains("line 6"), "{err}");
+        let err = format!(
+            "{:#}",
+            parse_csv("x_m,y_m\r\n1,2\r\n\r\n3,abc\r\n").unwrap_err()
+        );
+        assert!(
+            err.contains("line 4") && err.contains("y_m") && err.contains("abc"),
+            "{err}"
+        );
+        let err = format!("{:#}", parse_csv("x,y\n1,2\n").unwrap_err());
+        assert!(err.contains("x_m"), "{err}");
+        let err = format!("{:#}", parse_json(r#"[[1, 2], {"x_m": 1}]"#).unwrap_err());
+        assert!(err.contains("entry 1") && err.contains("y_m"), "{err}");
+        let err = format!("{:#}", parse_csv("x_m,y_m\n1e300,2\n").unwrap_err());
+        assert!(err.contains("line 2") && err.contains("x_m"), "{err}");
+    }
+}

@@ -1,0 +1,317 @@
+//! TSPLIB instances in (TYPE TSP; EDGE_WEIGHT_TYPE EUC_2D, or EXPLICIT with EDGE_WEIGHT_FORMAT
+//! FULL_MATRIX) and `.tour` files out, so the solvers can be checked against published
+//! instances and other solvers. EUC_2D distances are TSPLIB's nint(√(dx² + dy²)).
+
+use std::path::Path;
+
+use anyhow::{Context, bail};
+
+use crate::graph::MissionGraph;
+
+/// A parsed instance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TsplibInstance {
+    /// NAME.
+    pub name: String,
+    /// COMMENT lines, joined.
+    pub comment: String,
+    /// Node coordinates (EUC_2D), or none (EXPLICIT).
+    pub coords: Vec<[f64; 2]>,
+    /// Distances, row-major DIMENSION × DIMENSION.
+    pub dist: Vec<f64>,
+}
+
+impl TsplibInstance {
+    /// Nodes.
+    pub fn dimension(&self) -> usize {
+        self.coords
+            .len()
+            .max((self.dist.len() as f64).sqrt() as usize)
+    }
+
+    /// The routing graph (node i = TSPLIB node i + 1). EXPLICIT instances get their nodes placed
+    /// on a circle, for the learned solver's coordinate features only.
+    pub fn graph(&self) -> anyhow::Result<MissionGraph> {
+        let n = self.dimension();
+        let points = if self.coords.len() == n {
+            self.coords.clone()
+        } else {
+            (0..n)
+                .map(|i| {
+                    let t = i as f64 / n as f64 * std::f64::consts::TAU;
+                    [t.cos(), t.sin()]
+                })
+                .collect()
+        };
+        MissionGraph::from_distances(points, self.dist.clone())
+    }
+}
+
+/// Reads a `.tsp` file.
+pub fn read_tsp(path: &Path) -> anyhow::Result<TsplibInstance> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    parse_tsp(&text).with_context(|| format!("in {}", path.display()))
+}
+
+/// Parses TSPLIB text; errors name the line.
+pub fn parse_tsp(text: &str) -> anyhow::Result<TsplibInstance> {
+    let mut name = String::new();
+    let mut comment = Vec::new();
+    let mut dimension = None::<usize>;
+    let mut weight_type = None::<String>;
+    let mut weight_format = None::<String>;
+    let mut lines = text.lines().enumerate().peekable();
+    let mut coords: Vec<Option<[f64; 2]>> = Vec::new();
+    let mut explicit: Vec<f64> = Vec::new();
+    while let Some((index, raw)) = lines.next() {
+        let line_no = index + 1;
+        let line = raw.trim();
+        if line.is_empty() {
+            continue;
+        }
+        if line == "EOF" {
+            break;
+        }
+        if let Some((key, value)) = line.split_once(':') {
+            let (key, value) = (key.trim(), value.trim());
+            match key {
+                "NAME" => name = value.to_string(),
+                "COMMENT" => comment.push(value.to_string()),
+                "TYPE" => {
+                    if value != "TSP" {
+                        bail!("line {line_no}: TYPE {value} is not supported (only TSP)");
+                    }
+                }
+                "DIMENSION" => {
+                    let d: usize = value
+                        .parse()
+                        .with_context(|| format!("line {line_no}: DIMENSION {value:?}"))?;
+                    if !(3..=100_000).contains(&d) {
+                        bail!("line {line_no}: DIMENSION {d} out of range (3..=100000)");
+                    }
+                    dimension = Some(d);
+                }
+                "EDGE_WEIGHT_TYPE" => {
+                    if value != "EUC_2D" && value != "EXPLICIT" {
+                        bail!(
+                            "line {line_no}: EDGE_WEIGHT_TYPE {value} is not supported (EUC_2D, EXPLICIT)"
+                        );
+                    }
+                    weight_type = Some(value.to_string());
+                }
+                "EDGE_WEIGHT_FORMAT" => {
+                    if value != "FULL_MATRIX" {
+                        bail!(
+                            "line {line_no}: EDGE_WEIGHT_FORMAT {value} is not supported (FULL_MATRIX)"
+                        );
+                    }
+                    weight_format = Some(value.to_string());
+                }
+                "DISPLAY_DATA_TYPE" | "NODE_COORD_TYPE" => {}
+                other => bail!("line {line_no}: unknown keyword {other}"),
+            }
+            continue;
+        }
+        let n = dimension.with_context(|| format!("line {line_no}: section before DIMENSION"))?;
+        match line {
+            "NODE_COORD_SECTION" => {
+                coords = vec![None; n];
+                for _ in 0..n {
+                    let (index, raw) = lines
+                        .next()
+                        .with_context(|| format!("NODE_COORD_SECTION ends early ({n} nodes)"))?;
+                    let line_no = index + 1;
+                    let fields: Vec<&str> = raw.split_whitespace().collect();
+                    let [id, x, y] = fields[..] else {
+                        bail!("line {line_no}: expected `id x y`, found {raw:?}");
+                    };
+                    let id: usize = id
+                        .parse()
+                        .with_context(|| format!("line {line_no}: node id {id:?}"))?;
+                    let parse = |v: &str| -> anyhow::Result<f64> {
+                        let v: f64 = v
+                            .parse()
+                            .with_context(|| format!("line {line_no}: coordinate {v:?}"))?;
+                        if !v.is_finite() {
+                            bail!("line {line_no}: coordinate {v} is not finite");
+                        }
+                        Ok(v)
+                    };
+                    let slot = coords
+                        .get_mut(id.wrapping_sub(1))
+                        .with_context(|| format!("line {line_no}: node id {id} not in 1..={n}"))?;
+                    if slot.is_some() {
+                        bail!("line {line_no}: node {id} given twice");
+                    }
+                    *slot = Some([parse(x)?, parse(y)?]);
+                }
+            }
+            "EDGE_WEIGHT_SECTION" => {
+                while explicit.len() < n * n {
+                    let (index, raw) = lines.next().with_context(|| {
+                        format!(
+                            "EDGE_WEIGHT_SECTION ends early ({} of {} values)",
+                            explicit.len(),
+                            n * n
+                        )
+                    })?;
+                    for v in raw.split_whitespace() {
+                        let w: f64 = v
+                            .parse()
+                            .with_context(|| format!("line {}: weight {v:?}", index + 1))?;
+                        if !w.is_finite() || w < 0.0 {
+                            bail!("line {}: weight {w} must be finite and ≥ 0", index + 1);
+                        }
+                        explicit.push(w);
+                    }
+                }
+                if explicit.len() != n * n {
+                    bail!(
+                        "EDGE_WEIGHT_SECTION holds {} values, FULL_MATRIX needs {}",
+                        explicit.len(),
+                        n * n
+                    );
+                }
+            }
+            other => bail!("line {line_no}: unexpected {other:?}"),
+        }
+    }
+    let n = dimension.context("no DIMENSION")?;
+    let dist = match weight_type.as_deref() {
+        Some("EUC_2D") => {
+            if coords.len() != n || coords.iter().any(Option::is_none) {
+                bail!("EUC_2D needs a NODE_COORD_SECTION with all {n} nodes");
+            }
+            let c: Vec<[f64; 2]> = coords.iter().flatten().copied().collect();
+            (0..n * n)
+                .map(|k| {
+                    let (a, b) = (c[k / n], c[k % n]);
+                    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2))
+                        .sqrt()
+                        .round()
+                })
+                .collect()
+        }
+        Some(_) => {
+            if weight_format.is_none() || explicit.len() != n * n {
+                bail!("EXPLICIT needs EDGE_WEIGHT_FORMAT FULL_MATRIX and an EDGE_WEIGHT_SECTION");
+            }
+            for i in 0..n {
+                for j in 0..i {
+                    if explicit[i * n + j] != explicit[j * n + i] {
+                        bail!("the matrix is not symmetric at ({}, {})", i + 1, j + 1);
+                    }
+                }
+            }
+            explicit
+        }
+        None => bail!("no EDGE_WEIGHT_TYPE"),
+    };
+    Ok(TsplibInstance {
+        name,
+        comment: comment.join(" "),
+        coords: coords.into_iter().flatten().collect(),
+        dist,
+    })
+}
+
+/// A TSPLIB `.tour` file of the cyclic `tour` (0-based node indices, written 1-based).
+pub fn tour_text(name: &str, comment: &str, tour: &[usize]) -> String {
+    let mut out = format!(
+        "NAME : {name}\nCOMMENT : {comment}\nTYPE : TOUR\nDIMENSION : {}\nTOUR_SECTION\n",
+        tour.len()
+    );
+    for v in tour {
+        out.push_str(&format!("{}\n", v + 1));
+    }
+    out.push_str("-1\nEOF\n");
+    out
+}
+
+/// Parses a `.tour` file back into 0-based indices.
+pub fn parse_tour(text: &str) -> anyhow::Result<Vec<usize>> {
+    let mut in_section = false;
+    let mut tour = Vec::new();
+    for (index, raw) in text.lines().enumerate() {
+        let line = raw.trim();
+        if !in_section {
+            in_section = line == "TOUR_SECTION";
+            continue;
+        }
+        for v in line.split_whitespace() {
+            let id: i64 = v
+                .parse()
+                .with_context(|| format!("line {}: node {v:?}", index + 1))?;
+            if id == -1 {
+                return Ok(tour);
+            }
+            if id < 1 {
+                bail!("line {}: node {id} < 1", index + 1);
+            }
+            tour.push(id as usize - 1);
+        }
+    }
+    bail!("no TOUR_SECTION ending in -1")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::objective::{Objective, TourCost};
+
+    const SQUARE: &str = "NAME : square5\nCOMMENT : hand-written\nTYPE : TSP\nDIMENSION : 5\n\
+EDGE_WEIGHT_TYPE : EUC_2D\nNODE_COORD_SECTION\n1 0 0\n2 10 0\n3 10 10\n4 0 10\n5 5 -3.2\nEOF\n";
+
+    #[test]
+    fn hand_written_instance_round_trips_through_a_tour() {
+        let inst = parse_tsp(SQUARE).unwrap();
+        assert_eq!(inst.dimension(), 5);
+        // nint(√(25 + 10.24)) = nint(5.94) = 6.
+        assert_eq!(inst.dist[4], 6.0);
+        let graph = inst.graph().unwrap();
+        let cost = TourCost::new(&graph, Objective::Distance);
+        let tour = vec![0, 4, 1, 2, 3];
+        assert_eq!(cost.value(&tour), 6.0 + 6.0 + 10.0 + 10.0 + 10.0);
+        let text = tour_text("square5", "length 42", &tour);
+        assert!(text.contains("TOUR_SECTION\n1\n5\n2\n3\n4\n-1\nEOF"));
+        assert_eq!(parse_tour(&text).unwrap(), tour);
+    }
+
+    #[test]
+    fn explicit_full_matrix() {
+        let text = "NAME: m\nTYPE: TSP\nDIMENSION: 3\nEDGE_WEIGHT_TYPE: EXPLICIT\n\
+EDGE_WEIGHT_FORMAT: FULL_MATRIX\nEDGE_WEIGHT_SECTION\n0 1 2\n1 0\n3\n2 3 0\nEOF\n";
+        let inst = parse_tsp(text).unwrap();
+        assert_eq!(inst.dist, vec![0.0, 1.0, 2.0, 1.0, 0.0, 3.0, 2.0, 3.0, 0.0]);
+        let bad = text.replace("2 3 0", "5 3 0");
+        assert!(
+            parse_tsp(&bad)
+                .unwrap_err()
+                .to_string()
+                .contains("not symmetric")
+        );
+    }
+
+    #[test]
+    fn errors_name_the_line() {
+        let bad = SQUARE.replace("3 10 10", "3 10 ten");
+        let err = format!("{:#}", parse_tsp(&bad).unwrap_err());
+        assert!(err.contains("line 9") && err.contains("ten"), "{err}");
+        let bad = SQUARE.replace("EUC_2D", "GEO");
+        assert!(parse_tsp(&bad).unwrap_err().to_string().contains("GEO"));
+        let bad = SQUARE.replace("5 5 -3.2", "2 5 -3.2");
+        assert!(parse_tsp(&bad).unwrap_err().to_string().contains("twice"));
+    }
+
+    #[test]
+    fn published_instance_and_its_size() {
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/tsplib/berlin52.tsp");
+        let inst = read_tsp(&path).unwrap();
+        assert_eq!(inst.dimension(), 52);
+        assert!(inst.comment.contains("7542"));
+        // Nodes 1 (565, 575) and 2 (25, 185): nint(666.1) = 666.
+        assert_eq!(inst.dist[1], 666.0);
+    }
+}

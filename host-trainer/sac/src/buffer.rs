@@ -1,0 +1,221 @@
+//! Uniform replay buffer (ring, flat f32 storage).
+
+use ckmfly_shared::observation::OBS_LEN;
+use rand::Rng;
+
+use crate::env::Transition;
+use crate::model::ACTION_LEN;
+
+/// A sampled batch, flat row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Batch {
+    /// Rows.
+    pub len: usize,
+    /// `[len, 12]`.
+    pub obs: Vec<f32>,
+    /// `[len, 2]`.
+    pub action: Vec<f32>,
+    /// `[len]`.
+    pub reward: Vec<f32>,
+    /// `[len, 12]`.
+    pub next_obs: Vec<f32>,
+    /// `[len]`: 1 where the step is terminal.
+    pub terminal: Vec<f32>,
+}
+
+/// Floats per stored transition: observation, action, reward, next observation, terminal.
+const TRANSITION_FLOATS: usize = 2 * OBS_LEN + ACTION_LEN + 2;
+const BUFFER_MAGIC: &[u8; 4] = b"CKRB";
+
+/// Ring buffer of transitions.
+#[derive(Debug, Clone)]
+pub struct ReplayBuffer {
+    capacity: usize,
+    items: Vec<Transition>,
+    next: usize,
+}
+
+impl ReplayBuffer {
+    /// Empty buffer holding at most `capacity` (≥ 1) transitions.
+    pub fn new(capacity: usize) -> Self {
+        ReplayBuffer {
+            capacity: capacity.max(1),
+            items: Vec::with_capacity(capacity.clamp(1, 1 << 20)),
+            next: 0,
+        }
+    }
+
+    /// Stored transitions.
+    pub fn len(&self) -> usize {
+        self.items.len()
+    }
+
+    /// True when nothing is stored.
+    pub fn is_empty(&self) -> bool {
+        self.items.is_empty()
+    }
+
+    /// Adds one, overwriting the oldest when full.
+    pub fn push(&mut self, t: Transition) {
+        if self.items.len() < self.capacity {
+            self.items.push(t);
+        } else {
+            self.items[self.next] = t;
+        }
+        self.next = (self.next + 1) % self.capacity;
+    }
+
+    /// The buffer as bytes, for an exact resume: `CKRB`, then capacity, next write index and
+    /// length as u64, then each transition (observation, action, reward, next observation,
+    /// terminal as 0/1) as little-endian f32.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(28 + self.items.len() * TRANSITION_FLOATS * 4);
+        out.extend_from_slice(BUFFER_MAGIC);
+        for v in [self.capacity, self.next, self.items.len()] {
+            out.extend_from_slice(&(v as u64).to_le_bytes());
+        }
+        for t in &self.items {
+            let terminal = [if t.terminal { 1.0f32 } else { 0.0 }];
+            for v in t
+                .obs
+                .iter()
+                .chain(&t.action)
+                .chain(std::iter::once(&t.reward))
+                .chain(&t.next_obs)
+                .chain(&terminal)
+            {
+                out.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        out
+    }
+
+    /// The buffer [`Self::to_bytes`] wrote; a wrong length or layout is an error.
+    pub fn from_bytes(bytes: &[u8]) -> anyhow::Result<Self> {
+        anyhow::ensure!(
+            bytes.len() >= 28 && &bytes[..4] == BUFFER_MAGIC,
+            "not a replay buffer file"
+        );
+        let word = |k: usize| -> usize {
+            let mut b = [0u8; 8];
+            b.copy_from_slice(&bytes[4 + 8 * k..12 + 8 * k]);
+            u64::from_le_bytes(b) as usize
+        };
+        let (capacity, next, len) = (word(0), word(1), word(2));
+        let row = TRANSITION_FLOATS * 4;
+        anyhow::ensure!(
+            capacity >= 1
+                && len <= capacity
+                && next < capacity
+                && Some(bytes.len() - 28) == len.checked_mul(row),
+            "replay buffer file holds {} bytes of rows for {len} transitions of {row} bytes \
+             (capacity {capacity}, next {next})",
+            bytes.len() - 28
+        );
+        let items = bytes[28..]
+            .chunks_exact(row)
+            .map(|chunk| {
+                let f: Vec<f32> = chunk
+                    .chunks_exact(4)
+                    .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                    .collect();
+                let mut obs = [0.0; OBS_LEN];
+                let mut next_obs = [0.0; OBS_LEN];
+                obs.copy_from_slice(&f[..OBS_LEN]);
+                let action = [f[OBS_LEN], f[OBS_LEN + 1]];
+                let reward = f[OBS_LEN + 2];
+                next_obs.copy_from_slice(&f[OBS_LEN + 3..2 * OBS_LEN + 3]);
+                Transition {
+                    obs,
+                    action,
+                    reward,
+                    next_obs,
+                    terminal: f[2 * OBS_LEN + 3] != 0.0,
+                }
+            })
+            .collect();
+        Ok(ReplayBuffer {
+            capacity,
+            items,
+            next,
+        })
+    }
+
+    /// `size` transitions drawn uniformly with replacement (empty buffer: empty batch).
+    pub fn sample<R: Rng>(&self, size: usize, rng: &mut R) -> Batch {
+        let size = if self.items.is_empty() { 0 } else { size };
+        let mut batch = Batch {
+            len: size,
+            obs: Vec::with_capacity(size * OBS_LEN),
+            action: Vec::with_capacity(size * ACTION_LEN),
+            reward: Vec::with_capacity(size),
+            next_obs: Vec::with_capacity(size * OBS_LEN),
+            terminal: Vec::with_capacity(size),
+        };
+        for _ in 0..size {
+            let t = &self.items[rng.random_range(0..self.items.len())];
+            batch.obs.extend_from_slice(&t.obs);
+            batch.action.extend_from_slice(&t.action);
+            batch.reward.push(t.reward);
+            batch.next_obs.extend_from_slice(&t.next_obs);
+            batch.terminal.push(if t.terminal { 1.0 } else { 0.0 });
+        }
+        batch
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn t(r: f32) -> Transition {
+        Transition {
+            obs: [r; OBS_LEN],
+            action: [r, -r],
+            reward: r,
+            next_obs: [r + 1.0; OBS_LEN],
+            terminal: r > 2.5,
+        }
+    }
+
+    #[test]
+    fn ring_overwrites_oldest_and_samples_rows_intact() {
+        let mut buffer = ReplayBuffer::new(3);
+        for r in 0..5 {
+            buffer.push(t(r as f32));
+        }
+        assert_eq!(buffer.len(), 3);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let batch = buffer.sample(200, &mut rng);
+        let mut seen = std::collections::BTreeSet::new();
+        for i in 0..batch.len {
+            let r = batch.reward[i];
+            seen.insert(r as i32);
+            assert!(
+                batch.obs[i * OBS_LEN..(i + 1) * OBS_LEN]
+                    .iter()
+                    .all(|&x| x == r)
+            );
+            assert_eq!(&batch.action[i * 2..i * 2 + 2], &[r, -r]);
+            assert_eq!(batch.next_obs[i * OBS_LEN], r + 1.0);
+            assert_eq!(batch.terminal[i], if r > 2.5 { 1.0 } else { 0.0 });
+        }
+        assert_eq!(seen.into_iter().collect::<Vec<_>>(), vec![2, 3, 4]);
+    }
+
+    #[test]
+    fn bytes_round_trip_exactly_and_refuse_a_cut_file() {
+        let mut buffer = ReplayBuffer::new(4);
+        for r in 0..6 {
+            buffer.push(t(r as f32 * 0.7));
+        }
+        let bytes = buffer.to_bytes();
+        let back = ReplayBuffer::from_bytes(&bytes).unwrap();
+        assert_eq!(back.items, buffer.items);
+        assert_eq!((back.capacity, back.next), (buffer.capacity, buffer.next));
+        assert_eq!(back.to_bytes(), bytes);
+        assert!(ReplayBuffer::from_bytes(&bytes[..bytes.len() - 1]).is_err());
+        assert!(ReplayBuffer::from_bytes(b"nope").is_err());
+    }
+}

@@ -1,0 +1,337 @@
+//! Networks: the actor the aircraft flies and the twin Q critics that train it.
+//!
+//! - Actor: obs (12) → ReLU 64 → ReLU 64 → mean (2) and log σ (2). The flight network is the
+//!   mean path with tanh (exported to int8); log σ only drives exploration in training. log σ is
+//!   squashed into [−5, 2] by a scaled tanh (as CleanRL does) so its gradient never vanishes
+//!   at a hard clip.
+//! - Sample: u = μ + σ·ε, a = tanh(u), log π(a) = Σ [log N(ε) − log σ − log(1 − tanh²u)], with
+//!   log(1 − tanh²u) = 2(ln 2 − u − softplus(−2u)) (exact, stable for large |u|).
+//! - Critic: [obs, action] (14) → ReLU 256 → ReLU 256 → Q; two of them, each with a target copy
+//!   moved by Polyak averaging θ' ← τθ + (1 − τ)θ'.
+
+use burn::config::Config;
+use burn::module::{Module, Param};
+use burn::nn::{Linear, LinearConfig};
+use burn::tensor::activation::{relu, softplus, tanh};
+use burn::tensor::{Device, Tensor};
+use ckmfly_shared::observation::OBS_LEN;
+
+use ckmfly_package::quantise::{FloatLayer, FloatMlp};
+
+/// Lower end of log σ.
+pub const LOG_STD_MIN: f64 = -5.0;
+/// Upper end of log σ.
+pub const LOG_STD_MAX: f64 = 2.0;
+/// Action dimensions.
+pub const ACTION_LEN: usize = 2;
+
+/// Network widths.
+#[derive(Config, Debug, PartialEq)]
+pub struct SacModelConfig {
+    /// Actor hidden width (both layers).
+    #[config(default = 64)]
+    pub actor_hidden: usize,
+    /// Critic hidden width (both layers).
+    #[config(default = 256)]
+    pub critic_hidden: usize,
+}
+
+/// Tanh-squashed Gaussian actor.
+#[derive(Module, Debug)]
+pub struct Actor {
+    hidden1: Linear,
+    hidden2: Linear,
+    mean: Linear,
+    log_std: Linear,
+}
+
+/// One Q network.
+#[derive(Module, Debug)]
+pub struct Critic {
+    hidden1: Linear,
+    hidden2: Linear,
+    out: Linear,
+}
+
+/// Two critics trained together (one optimiser).
+#[derive(Module, Debug)]
+pub struct TwinCritic {
+    /// Q1.
+    pub q1: Critic,
+    /// Q2.
+    pub q2: Critic,
+}
+
+impl SacModelConfig {
+    /// Fresh actor.
+    pub fn actor(&self, device: &Device) -> Actor {
+        let h = self.actor_hidden;
+        Actor {
+            hidden1: LinearConfig::new(OBS_LEN, h).init(device),
+            hidden2: LinearConfig::new(h, h).init(device),
+            mean: LinearConfig::new(h, ACTION_LEN).init(device),
+            log_std: LinearConfig::new(h, ACTION_LEN).init(device),
+        }
+    }
+
+    /// Fresh twin critic.
+    pub fn critic(&self, device: &Device) -> TwinCritic {
+        let h = self.critic_hidden;
+        let one = || Critic {
+            hidden1: LinearConfig::new(OBS_LEN + ACTION_LEN, h).init(device),
+            hidden2: LinearConfig::new(h, h).init(device),
+            out: LinearConfig::new(h, 1).init(device),
+        };
+        TwinCritic {
+            q1: one(),
+            q2: one(),
+        }
+    }
+}
+
+/// log(1 − tanh²(u)), exact and stable.
+pub fn log_one_minus_tanh_sq(u: Tensor<2>) -> Tensor<2> {
+    (softplus(u.clone().mul_scalar(-2.0), 1.0) + u)
+        .neg()
+        .add_scalar(std::f64::consts::LN_2)
+        .mul_scalar(2.0)
+}
+
+impl Actor {
+    /// Mean and log σ before the squash.
+    /// # Shapes
+    /// `obs: [batch, 12]` → `([batch, 2], [batch, 2])`.
+    pub fn forward(&self, obs: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
+        let h = relu(self.hidden1.forward(obs));
+        let h = relu(self.hidden2.forward(h));
+        let mean = self.mean.forward(h.clone());
+        let log_std = tanh(self.log_std.forward(h))
+            .add_scalar(1.0)
+            .mul_scalar(0.5 * (LOG_STD_MAX - LOG_STD_MIN))
+            .add_scalar(LOG_STD_MIN);
+        (mean, log_std)
+    }
+
+    /// Reparameterised sample a = tanh(μ + σ·ε) and log π(a).
+    /// # Shapes
+    /// `obs: [batch, 12]`, `noise: [batch, 2]` (standard normal) → `([batch, 2], [batch, 1])`.
+    pub fn sample(&self, obs: Tensor<2>, noise: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
+        let (mean, log_std) = self.forward(obs);
+        let u = mean + log_std.clone().exp() * noise.clone();
+        let gaussian = (noise.powf_scalar(2.0).mul_scalar(-0.5) - log_std)
+            .sub_scalar(0.5 * (2.0 * std::f64::consts::PI).ln());
+        let log_prob = (gaussian - log_one_minus_tanh_sq(u.clone())).sum_dim(1);
+        (tanh(u), log_prob)
+    }
+
+    /// Deterministic action tanh(μ) (what the aircraft flies).
+    /// # Shapes
+    /// `obs: [batch, 12]` → `[batch, 2]`.
+    pub fn act_deterministic(&self, obs: Tensor<2>) -> Tensor<2> {
+        tanh(self.forward(obs).0)
+    }
+
+    /// The mean path as a float MLP (12-h-h-2), the network the int8 export quantises.
+    pub fn to_float_mlp(&self) -> anyhow::Result<FloatMlp> {
+        let layers = [&self.hidden1, &self.hidden2, &self.mean]
+            .into_iter()
+            .map(float_layer)
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        Ok(FloatMlp { layers })
+    }
+}
+
+/// burn's `[inputs, outputs]` weight → row-major `outputs × inputs`.
+fn float_layer(linear: &Linear) -> anyhow::Result<FloatLayer> {
+    let [inputs, outputs] = linear.weight.val().dims();
+    let w: Vec<f32> = linear
+        .weight
+        .val()
+        .into_data()
+        .try_into_vec()
+        .map_err(|e| anyhow::anyhow!("reading weights: {e:?}"))?;
+    let biases: Vec<f32> = match &linear.bias {
+        Some(b) => b
+            .val()
+            .into_data()
+            .try_into_vec()
+            .map_err(|e| anyhow::anyhow!("reading biases: {e:?}"))?,
+        None => vec![0.0; outputs],
+    };
+    let mut weights = vec![0.0; inputs * outputs];
+    for i in 0..inputs {
+        for o in 0..outputs {
+            weights[o * inputs + i] = w[i * outputs + o];
+        }
+    }
+    Ok(FloatLayer {
+        inputs,
+        outputs,
+        weights,
+        biases,
+    })
+}
+
+impl Critic {
+    /// Q(s, a).
+    /// # Shapes
+    /// `obs: [batch, 12]`, `action: [batch, 2]` → `[batch, 1]`.
+    pub fn forward(&self, obs: Tensor<2>, action: Tensor<2>) -> Tensor<2> {
+        let x = Tensor::cat(vec![obs, action], 1);
+        let h = relu(self.hidden1.forward(x));
+        let h = relu(self.hidden2.forward(h));
+        self.out.forward(h)
+    }
+}
+
+/// θ' ← τθ + (1 − τ)θ' for one layer (`target` and `online` on the same device).
+fn soft_update_linear(target: Linear, online: &Linear, tau: f64) -> Linear {
+    let mix = |t: Tensor<2>, o: Tensor<2>| o.mul_scalar(tau) + t.mul_scalar(1.0 - tau);
+    let weight = Param::from_tensor(mix(target.weight.val(), online.weight.val()));
+    let bias = match (target.bias, &online.bias) {
+        (Some(t), Some(o)) => Some(Param::from_tensor(
+            o.val().mul_scalar(tau) + t.val().mul_scalar(1.0 - tau),
+        )),
+        (t, _) => t,
+    };
+    Linear { weight, bias }
+}
+
+impl Critic {
+    fn soft_update(self, online: &Critic, tau: f64) -> Critic {
+        Critic {
+            hidden1: soft_update_linear(self.hidden1, &online.hidden1, tau),
+            hidden2: soft_update_linear(self.hidden2, &online.hidden2, tau),
+            out: soft_update_linear(self.out, &online.out, tau),
+        }
+    }
+}
+
+impl TwinCritic {
+    /// min(Q1, Q2).
+    /// # Shapes
+    /// `obs: [batch, 12]`, `action: [batch, 2]` → `[batch, 1]`.
+    pub fn min_q(&self, obs: Tensor<2>, action: Tensor<2>) -> Tensor<2> {
+        self.q1
+            .forward(obs.clone(), action.clone())
+            .min_pair(self.q2.forward(obs, action))
+    }
+
+    /// Polyak step of this target toward `online` (an inference copy of the trained critic).
+    pub fn soft_update(self, online: &TwinCritic, tau: f64) -> TwinCritic {
+        TwinCritic {
+            q1: self.q1.soft_update(&online.q1, tau),
+            q2: self.q2.soft_update(&online.q2, tau),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::TensorData;
+
+    fn values(t: Tensor<2>) -> Vec<f32> {
+        t.into_data().try_into_vec().unwrap()
+    }
+
+    #[test]
+    fn tanh_log_prob_matches_a_numerical_density() {
+        // Density of a = tanh(u), u ~ N(μ, σ²), per axis: p(a) = N(u; μ, σ) / (1 − a²). Check
+        // log π against the change of variables computed independently, and the density's
+        // integral over a fine grid of a against 1.
+        let device = Device::flex();
+        device.seed(3);
+        let actor = SacModelConfig::new().actor(&device);
+        let obs = Tensor::<2>::from_data(
+            TensorData::new(vec![0.3f32; OBS_LEN], [1, OBS_LEN]),
+            &device,
+        );
+        let (mean, log_std) = actor.forward(obs.clone());
+        let (mu, ls) = (values(mean), values(log_std));
+        for &eps in &[[0.0f32, 0.0], [1.3, -0.7], [-2.5, 2.9]] {
+            let noise = Tensor::<2>::from_data(TensorData::new(eps.to_vec(), [1, 2]), &device);
+            let (a, lp) = actor.sample(obs.clone(), noise);
+            let (a, lp) = (values(a), values(lp)[0] as f64);
+            let mut expected = 0.0f64;
+            for k in 0..2 {
+                let sigma = (ls[k] as f64).exp();
+                let u = mu[k] as f64 + sigma * eps[k] as f64;
+                assert!((a[k] as f64 - u.tanh()).abs() < 1e-5);
+                let normal = (-0.5 * ((u - mu[k] as f64) / sigma).powi(2)).exp()
+                    / (sigma * (2.0 * std::f64::consts::PI).sqrt());
+                expected += (normal / (1.0 - u.tanh().powi(2))).ln();
+            }
+            assert!((lp - expected).abs() < 1e-3, "log π {lp} vs {expected}");
+        }
+        // The squashed density integrates to one (per axis, numerically over a ∈ (−1, 1)).
+        let (m, s) = (mu[0] as f64, (ls[0] as f64).exp());
+        let n = 200_000;
+        let integral: f64 = (0..n)
+            .map(|i| {
+                let a = -1.0 + (i as f64 + 0.5) * 2.0 / n as f64;
+                let u = a.atanh();
+                let normal = (-0.5 * ((u - m) / s).powi(2)).exp()
+                    / (s * (2.0 * std::f64::consts::PI).sqrt());
+                normal / (1.0 - a * a) * 2.0 / n as f64
+            })
+            .sum();
+        assert!((integral - 1.0).abs() < 1e-3, "∫ p = {integral}");
+    }
+
+    #[test]
+    fn stable_log_one_minus_tanh_sq_at_large_u() {
+        let device = Device::flex();
+        let u = Tensor::<2>::from_data(
+            TensorData::new(vec![0.0f32, 0.5, 20.0, -30.0], [1, 4]),
+            &device,
+        );
+        let v = values(log_one_minus_tanh_sq(u));
+        assert!(v[0].abs() < 1e-6);
+        assert!((v[1] as f64 - (1.0 - 0.5f64.tanh().powi(2)).ln()).abs() < 1e-5);
+        // 1 − tanh²(20) underflows in f32; the identity gives 2(ln 2 − 20) + O(e^-40).
+        assert!((v[2] as f64 - 2.0 * (std::f64::consts::LN_2 - 20.0)).abs() < 1e-4);
+        assert!((v[3] as f64 - 2.0 * (std::f64::consts::LN_2 - 30.0)).abs() < 1e-4);
+    }
+
+    #[test]
+    fn soft_update_moves_tau_of_the_way() {
+        let device = Device::flex();
+        device.seed(1);
+        let config = SacModelConfig::new().with_critic_hidden(8);
+        let online = config.critic(&device);
+        let target = config.critic(&device);
+        let before = values(target.q1.hidden1.weight.val());
+        let theta = values(online.q1.hidden1.weight.val());
+        let updated = target.soft_update(&online, 0.25);
+        let after = values(updated.q1.hidden1.weight.val());
+        for ((b, t), a) in before.iter().zip(&theta).zip(&after) {
+            assert!((a - (0.25 * t + 0.75 * b)).abs() < 1e-6);
+        }
+        // τ = 1 copies.
+        let copied = updated.soft_update(&online, 1.0);
+        assert_eq!(
+            values(copied.q2.out.weight.val()),
+            values(online.q2.out.weight.val())
+        );
+    }
+
+    #[test]
+    fn float_export_matches_the_mean_path() {
+        let device = Device::flex();
+        device.seed(5);
+        let actor = SacModelConfig::new().actor(&device);
+        let mlp = actor.to_float_mlp().unwrap();
+        assert_eq!(
+            mlp.layers.iter().map(|l| l.outputs).collect::<Vec<_>>(),
+            vec![64, 64, 2]
+        );
+        let x: Vec<f32> = (0..OBS_LEN).map(|i| (i as f32 * 0.37).sin()).collect();
+        let t = Tensor::<2>::from_data(TensorData::new(x.clone(), [1, OBS_LEN]), &device);
+        let burn_action = values(actor.act_deterministic(t));
+        let float_action = mlp.forward(&x);
+        for (a, b) in burn_action.iter().zip(&float_action) {
+            assert!((a - b).abs() < 1e-5);
+        }
+    }
+}
