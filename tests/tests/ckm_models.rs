@@ -400,3 +400,41 @@ fn the_eight_view_geometry_model_turns_with_the_city() {
     );
     let _ = std::fs::remove_dir_all(random);
 }
+
+/// Every completion method ships its conformal calibration, fitted for the weights it ships with
+/// (a retrained model without a new `calibrate-bound` fails here, not in a user's `plan`), with
+/// scores in every distance band for a finite 95 % bound.
+#[test]
+fn every_method_ships_a_calibration_for_its_weights() {
+    use ckmfly_ckm::build::CompletionMethod;
+    use ckmfly_ckm::calibrate::conformal_dir;
+    use ckmfly_ckm::conformal::BoundRule;
+    use strum::VariantArray;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    for &method in CompletionMethod::VARIANTS {
+        if method == CompletionMethod::Auto {
+            continue;
+        }
+        let dir = root.join(conformal_dir(method, None));
+        let rule = BoundRule::calibrated(method, &dir, (64, 64, 8.0), 0.95)
+            .unwrap_or_else(|e| panic!("{method}: {e:#}"));
+        let BoundRule::Calibrated { conformal, .. } = &rule else {
+            unreachable!()
+        };
+        for (b, bin) in conformal.bins.iter().enumerate() {
+            let q = bin.quantile(0.95);
+            assert!(
+                q.is_finite() && q > 0.0 && bin.count >= 1000,
+                "{method} band {b}: q {q} over {} scores",
+                bin.count
+            );
+        }
+        // A cell two cells from the data, mean −80 dBm, spread 2 dB: the bound sits below.
+        let (mean, spread) = (vec![-80.0f32; 9], vec![2.0f32; 9]);
+        let mut observed = vec![false; 9];
+        observed[0] = true;
+        let lower = rule.lower(&mean, &spread, &observed, (3, 3)).unwrap();
+        assert_eq!(lower[0], -80.0, "{method}: a measured cell keeps its value");
+        assert!(lower[8] < -80.0, "{method}: {lower:?}");
+    }
+}

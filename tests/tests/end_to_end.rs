@@ -51,7 +51,7 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
         quiet: true,
     };
     let report = run_demo(&settings).unwrap();
-    assert_eq!(report.rows.len(), 4);
+    assert_eq!(report.rows.len(), 5);
     for row in &report.rows {
         assert_eq!(row.missions, 1, "{row:?}");
         assert_eq!(row.safety_events, 0, "{row:?}");
@@ -74,11 +74,14 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
             let bytes = std::fs::read(uav_dir.join("package.bin")).unwrap();
             let package = ckmfly_firmware::parse(&bytes).unwrap();
             assert_eq!(package.uav_count(), 1, "one package per aircraft");
-            assert_eq!(
-                package.actor().is_some(),
-                plan_dir != "plan_baseline",
-                "{plan_dir}: the SAC actor flies the proposed plans"
-            );
+            // The proportional law flies every written plan along its via-points.
+            assert!(package.actor().is_none(), "{plan_dir}");
+            if plan_dir != "plan_baseline" {
+                assert!(
+                    summary["uavs"][k]["fronts"].is_object(),
+                    "{plan_dir}: planned over the leg fronts"
+                );
+            }
             for file in [
                 "package.hex",
                 &format!("uav{k}.plan"),

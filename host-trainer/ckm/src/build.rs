@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::accumulate::Accumulator;
 use crate::complete::{Completion, InverseDistance, NearestNeighbour, OrdinaryKriging, Sparse};
-use crate::diffusion::inference::{CkmNet, Completed, Sampler};
+use crate::diffusion::inference::{CkmNet, Completed, GEO_VIEWS, Sampler};
 use crate::diffusion::training::Objective;
 use crate::geometry::{GeoInputs, LinkGeometry};
 use crate::log::parse_log;
@@ -225,6 +225,14 @@ impl CompletionMethod {
         }
     }
 
+    /// Whether the method needs the city's heights and stations.
+    pub fn needs_geometry(self) -> bool {
+        matches!(
+            self,
+            CompletionMethod::GeoUnet | CompletionMethod::TrendKriging
+        )
+    }
+
     /// The training folder a learned method loads by default (relative to the working folder).
     pub fn default_model_dir(self) -> Option<&'static str> {
         match self {
@@ -236,11 +244,33 @@ impl CompletionMethod {
     }
 }
 
+/// Where a shipped file named relative to the workspace (`models/ckm-geo`) is: under
+/// `$CKMFLY_MODELS` when set (which stands for `models/`), else in the working folder, else in
+/// the source tree this binary was built from; the working folder's path when none has it, so
+/// the error names what a user would look for.
+pub fn shipped_path(relative: &str) -> PathBuf {
+    if let Some(root) = std::env::var_os("CKMFLY_MODELS") {
+        return PathBuf::from(root).join(relative.strip_prefix("models/").unwrap_or(relative));
+    }
+    let here = PathBuf::from(relative);
+    if here.exists() {
+        return here;
+    }
+    let source_tree = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(relative);
+    if source_tree.exists() {
+        return source_tree;
+    }
+    here
+}
+
 /// A completion method with or without a spread.
 pub enum Completer {
-    /// Deterministic method (spread 0).
+    /// Classical method (its spread: the kriging deviation, else 0).
     Classical(Box<dyn Completion>),
-    /// The geometry model (trend+kriging corrected by a UNet that sees the city; spread 0).
+    /// The geometry model (trend+kriging corrected by a UNet that sees the city; the spread is
+    /// the kriging deviation of the residuals).
     Geometry {
         /// A geometry model.
         net: Box<CkmNet>,
@@ -273,7 +303,7 @@ impl Completer {
         let method = method.resolve(geometry.is_some());
         let model_dir = || {
             model.map_or_else(
-                || PathBuf::from(method.default_model_dir().unwrap_or_default()),
+                || shipped_path(method.default_model_dir().unwrap_or_default()),
                 Path::to_path_buf,
             )
         };
@@ -336,11 +366,8 @@ impl Completer {
     pub fn complete(&self, sparse: &Sparse<'_>) -> anyhow::Result<Completed> {
         match self {
             Completer::Classical(method) => {
-                let mean_dbm = method.complete(sparse);
-                Ok(Completed {
-                    std_db: vec![0.0; mean_dbm.len()],
-                    mean_dbm,
-                })
+                let (mean_dbm, std_db) = method.complete_with_std(sparse);
+                Ok(Completed { mean_dbm, std_db })
             }
             Completer::Learned {
                 net,
@@ -349,11 +376,8 @@ impl Completer {
                 seed,
             } => net.complete(sparse, *sampler, *samples, *seed),
             Completer::Geometry { net, inputs } => {
-                let mean_dbm = net.complete_geo(sparse, inputs)?;
-                Ok(Completed {
-                    std_db: vec![0.0; mean_dbm.len()],
-                    mean_dbm,
-                })
+                let (mean_dbm, std_db) = net.complete_geo_with_std(sparse, inputs, GEO_VIEWS)?;
+                Ok(Completed { mean_dbm, std_db })
             }
         }
     }

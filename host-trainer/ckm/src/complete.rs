@@ -22,6 +22,16 @@ pub trait Completion {
     fn name(&self) -> &'static str;
     /// Dense map: observed cells keep their values, `fill` cells get estimates, others NaN.
     fn complete(&self, sparse: &Sparse<'_>) -> Vec<f32>;
+    /// The map and a per-cell spread (dB) of its error: 0 where the method has none (nearest,
+    /// IDW), the kriging deviation for the kriging methods.
+    fn complete_with_std(&self, sparse: &Sparse<'_>) -> (Vec<f32>, Vec<f32>) {
+        let mean = self.complete(sparse);
+        let std = mean
+            .iter()
+            .map(|m| if m.is_finite() { 0.0 } else { f32::NAN })
+            .collect();
+        (mean, std)
+    }
 }
 
 fn observed_points(s: &Sparse<'_>) -> Vec<(f64, f64, f64)> {
@@ -273,6 +283,19 @@ impl Completion for OrdinaryKriging {
         "kriging"
     }
     fn complete(&self, s: &Sparse<'_>) -> Vec<f32> {
+        self.kriging_with_std(s).0
+    }
+    fn complete_with_std(&self, s: &Sparse<'_>) -> (Vec<f32>, Vec<f32>) {
+        self.kriging_with_std(s)
+    }
+}
+
+impl OrdinaryKriging {
+    /// The kriged estimate (dBm) and its kriging standard deviation (dB): σ²(x₀) =
+    /// Σ λᵢ γ(xᵢ, x₀) + μ, with λ the weights and μ the Lagrange multiplier of the ordinary
+    /// kriging system. Observed cells keep their value with the nugget's deviation √c₀ (what a
+    /// re-measurement would scatter by); cells off the fill mask are NaN in both.
+    pub fn kriging_with_std(&self, s: &Sparse<'_>) -> (Vec<f32>, Vec<f32>) {
         use nalgebra::{DMatrix, DVector};
         let mut points = observed_points(s);
         if points.len() > self.max_points {
@@ -282,7 +305,8 @@ impl Completion for OrdinaryKriging {
         }
         let n = points.len();
         if n == 0 {
-            return fill_with(s, |_, _| f64::NAN);
+            let nan = fill_with(s, |_, _| f64::NAN);
+            return (nan.clone(), nan);
         }
         let max_lag = 0.5 * ((s.rows * s.rows + s.cols * s.cols) as f64).sqrt();
         let v = Variogram::fit(&points, max_lag);
@@ -301,24 +325,92 @@ impl Completion for OrdinaryKriging {
             .try_inverse()
             .or_else(|| a.pseudo_inverse(1e-9).ok())
         else {
-            return InverseDistance { power: 2.0 }.complete(s);
+            // A singular system: IDW's estimate, and the field's own spread as the deviation.
+            let mean = InverseDistance { power: 2.0 }.complete(s);
+            let sd = (v.nugget + v.sill).sqrt();
+            let std = fill_with(s, |_, _| sd);
+            return (mean, std);
         };
         let values = DVector::from_iterator(n, points.iter().map(|p| p.2));
-        fill_with(s, |r, c| {
+        let solve = |r: f64, c: f64| -> (f64, f64) {
             let mut rhs = DVector::<f64>::zeros(n + 1);
             for (i, p) in points.iter().enumerate() {
                 rhs[i] = v.gamma(dist(p, r, c));
             }
             rhs[n] = 1.0;
-            let weights = &inverse * rhs;
-            weights.rows(0, n).dot(&values)
-        })
+            let weights = &inverse * &rhs;
+            let estimate = weights.rows(0, n).dot(&values);
+            let variance = weights.rows(0, n).dot(&rhs.rows(0, n)) + weights[n];
+            (estimate, variance.max(0.0).sqrt())
+        };
+        let mean = fill_with(s, |r, c| solve(r, c).0);
+        let nugget_sd = v.nugget.sqrt() as f32;
+        let std = (0..s.rows * s.cols)
+            .map(|i| {
+                if s.observed_dbm[i].is_finite() {
+                    nugget_sd
+                } else if s.fill[i] {
+                    solve((i / s.cols) as f64, (i % s.cols) as f64).1 as f32
+                } else {
+                    f32::NAN
+                }
+            })
+            .collect();
+        (mean, std)
     }
 }
 
 #[cfg(test)]
 mod kriging_tests {
     use super::*;
+
+    /// The kriging deviation against the closed forms of ordinary kriging: with one datum,
+    /// σ² = 2γ(h); midway between two data d apart, λ = ½ each and σ² = 2γ(d/2) − γ(d)/2.
+    #[test]
+    fn the_kriging_spread_matches_its_closed_form() {
+        // Three observations on a 1 × 9 strip: too few to fit, so fix the variogram by
+        // checking against the fitted one the method reports through its output.
+        let (rows, cols) = (1usize, 9usize);
+        let mut observed = vec![f32::NAN; cols];
+        observed[2] = -70.0;
+        observed[6] = -80.0;
+        let fill = vec![true; cols];
+        let s = Sparse {
+            rows,
+            cols,
+            observed_dbm: &observed,
+            fill: &fill,
+        };
+        let points = observed_points(&s);
+        let max_lag = 0.5 * ((rows * rows + cols * cols) as f64).sqrt();
+        let v = Variogram::fit(&points, max_lag);
+        let (mean, std) = OrdinaryKriging { max_points: 600 }.kriging_with_std(&s);
+        // Midway (column 4), 2 cells from each datum, 4 apart.
+        let mid = 2.0 * v.gamma(2.0) - v.gamma(4.0) / 2.0;
+        assert!(
+            (std[4] as f64 - mid.sqrt()).abs() < 1e-4,
+            "{} vs {}",
+            std[4],
+            mid.sqrt()
+        );
+        assert!((mean[4] + 75.0).abs() < 1e-4, "{}", mean[4]);
+        // Observed cells keep their value, with the nugget's deviation.
+        assert_eq!(mean[2], -70.0);
+        assert!((std[2] as f64 - v.nugget.sqrt()).abs() < 1e-6);
+        // One datum: σ² = 2γ(h).
+        let mut one = vec![f32::NAN; cols];
+        one[0] = -60.0;
+        let s1 = Sparse {
+            observed_dbm: &one,
+            ..s
+        };
+        let v1 = Variogram::fit(&observed_points(&s1), max_lag);
+        let (_, std1) = OrdinaryKriging { max_points: 600 }.kriging_with_std(&s1);
+        for (h, sd) in std1.iter().enumerate().skip(1) {
+            let want = (2.0 * v1.gamma(h as f64)).sqrt();
+            assert!((*sd as f64 - want).abs() < 1e-4, "h {h}: {sd} vs {want}");
+        }
+    }
 
     #[test]
     fn kriging_interpolates_a_smooth_field_better_than_nearest() {

@@ -10,8 +10,10 @@
 
 pub mod accumulate;
 pub mod build;
+pub mod calibrate;
 pub mod cases;
 pub mod complete;
+pub mod conformal;
 pub mod diffusion;
 pub mod evaluate;
 pub mod geometry;

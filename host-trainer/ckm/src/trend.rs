@@ -30,6 +30,13 @@ impl Completion for GeometryTrend {
         }
         self.trend.complete(sparse, &self.links)
     }
+    fn complete_with_std(&self, sparse: &Sparse<'_>) -> (Vec<f32>, Vec<f32>) {
+        if self.links.len() != sparse.observed_dbm.len() {
+            return self.trend.kriging.kriging_with_std(sparse);
+        }
+        let parts = self.trend.complete_parts(sparse, &self.links);
+        (parts.estimate_dbm, parts.std_db)
+    }
 }
 
 /// Trend from the geometry plus kriged residuals.
@@ -159,10 +166,11 @@ impl TrendKriging {
             .map(|(&v, &l)| (l, v as f64))
             .collect();
         if samples.is_empty() {
-            let estimate_dbm = self.kriging.complete(sparse);
+            let (estimate_dbm, std_db) = self.kriging.kriging_with_std(sparse);
             return TrendParts {
                 trend_dbm: estimate_dbm.clone(),
                 estimate_dbm,
+                std_db,
             };
         }
         let trend = Trend::fit(&samples);
@@ -178,7 +186,7 @@ impl TrendKriging {
                 }
             })
             .collect();
-        let kriged = self.kriging.complete(&Sparse {
+        let (kriged, std_db) = self.kriging.kriging_with_std(&Sparse {
             observed_dbm: &residual,
             ..*sparse
         });
@@ -199,6 +207,7 @@ impl TrendKriging {
         TrendParts {
             estimate_dbm,
             trend_dbm: links.iter().map(|l| trend.at(l) as f32).collect(),
+            std_db,
         }
     }
 }
@@ -218,6 +227,8 @@ pub struct TrendParts {
     pub estimate_dbm: Vec<f32>,
     /// The fitted trend alone on every cell (dBm).
     pub trend_dbm: Vec<f32>,
+    /// The residual kriging's standard deviation (dB): the spread of the estimate.
+    pub std_db: Vec<f32>,
 }
 
 #[cfg(test)]

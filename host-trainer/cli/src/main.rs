@@ -51,6 +51,16 @@ enum Cmd {
     /// Fits the diffusion model's spread scale on validation cities (seeds from 500,000) and
     /// writes it to calibration.json beside the weights.
     CalibrateCkm(CalibrateCkmArgs),
+    /// Fits the split-conformal calibration of a completion method's lower bound on validation
+    /// cities and the selection scene (survey, survey + flight log and random masks; binned by
+    /// distance to the nearest measurement) and writes conformal.json beside its weights
+    /// (models/conformal-<method>/ for the methods without weights).
+    CalibrateBound(CalibrateBoundArgs),
+    /// How far each method's calibrated lower bound holds on held-out maps (test cities and the
+    /// ray-traced scenes but etoile) under survey, survey + flight and random masks: coverage
+    /// per mask and distance bin, width, corr(|error|, spread), RMSE; writes
+    /// out/eval_bound/eval_bound.{md,json}.
+    EvalBound(EvalBoundArgs),
     /// Simulates survey flights over a map and writes their measurement log (CSV), the input
     /// `build-ckm` folds in.
     SimulateSurvey(SimulateSurveyArgs),
@@ -163,6 +173,50 @@ struct CalibrateCkmArgs {
 }
 
 #[derive(clap::Args)]
+struct CalibrateBoundArgs {
+    /// The completion method to calibrate.
+    #[arg(long, value_parser = choice::<CompletionMethod>())]
+    method: CompletionMethod,
+    /// Training folder of a learned method [default: the method's shipped folder].
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Validation cities (seeds from 500,000).
+    #[arg(long, default_value_t = 24)]
+    maps: usize,
+    /// Folder of ray-traced maps whose selection scene (etoile) joins the calibration maps.
+    #[arg(long, default_value = "host-trainer/tests/fixtures/raytraced")]
+    fixtures: PathBuf,
+    /// Seed of the masks.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+#[derive(clap::Args)]
+struct EvalBoundArgs {
+    /// Methods, comma-separated [default: every method with a calibration].
+    #[arg(long, value_delimiter = ',', value_parser = choice::<CompletionMethod>())]
+    methods: Vec<CompletionMethod>,
+    /// Held-out procedural cities (seeds from 1,000,000).
+    #[arg(long, default_value_t = 24)]
+    cities: usize,
+    /// Ray-traced maps (every scene but etoile is held out).
+    #[arg(long, default_value = "host-trainer/tests/fixtures/raytraced")]
+    fixtures: PathBuf,
+    /// Confidence level of the bound.
+    #[arg(long, default_value_t = 0.95)]
+    confidence: f64,
+    /// Diffusion samples.
+    #[arg(long, default_value_t = 8)]
+    samples: usize,
+    /// Seed of the masks.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// Output folder.
+    #[arg(long, default_value = "out/eval_bound")]
+    out: PathBuf,
+}
+
+#[derive(clap::Args)]
 struct SimulateSurveyArgs {
     /// Procedural city seed (evaluation seeds start at 1,000,000).
     #[arg(long, default_value_t = 1_000_042, conflicts_with = "truth")]
@@ -229,6 +283,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::TrainCkm(args) => train_ckm(args),
         Cmd::BuildCkm(args) => build_ckm(args),
         Cmd::CalibrateCkm(args) => calibrate_ckm(args),
+        Cmd::CalibrateBound(args) => calibrate_bound(args),
+        Cmd::EvalBound(args) => eval_bound(args),
         Cmd::SimulateSurvey(args) => simulate_survey(args),
         Cmd::TrainRoute(args) => route_cli::train_route(args),
         Cmd::TrainSac(args) => sac_cli::train_sac(args),
@@ -268,15 +324,15 @@ fn train_ckm(args: TrainCkmArgs) -> anyhow::Result<()> {
     use ckmfly_ckm::diffusion::training::{TrainingConfig, train_on};
     anyhow::ensure!(
         args.steps > 0 && args.batch > 0 && args.train_maps > 0 && args.width >= 4,
-        "--args.steps, --args.batch, --train-maps must be ≥ 1 and --args.width ≥ 4"
+        "--steps, --batch, --train-maps must be ≥ 1 and --width ≥ 4"
     );
     anyhow::ensure!(
         args.lr.is_finite() && args.lr > 0.0,
-        "--args.lr must be a positive number"
+        "--lr must be a positive number"
     );
     anyhow::ensure!(
         (0.0..=1.0).contains(&args.final_lr_fraction),
-        "--final-args.lr-fraction must lie in [0, 1]"
+        "--final-lr-fraction must lie in [0, 1]"
     );
     let objective = args.objective;
     let geo = objective == Objective::GeoResidual;
@@ -330,7 +386,7 @@ fn train_ckm(args: TrainCkmArgs) -> anyhow::Result<()> {
     )?;
     bar.finish();
     println!(
-        "trained {} args.steps in {:.0} s → {}",
+        "trained {} steps in {:.0} s → {}",
         log.step,
         log.elapsed_s,
         args.out.display()
@@ -343,16 +399,16 @@ fn calibrate_ckm(args: CalibrateCkmArgs) -> anyhow::Result<()> {
     use ckmfly_ckm::evaluate::fit_spread_scale;
     anyhow::ensure!(
         args.maps >= 1 && args.samples >= 2,
-        "--args.maps must be ≥ 1 and --args.samples ≥ 2"
+        "--maps must be ≥ 1 and --samples ≥ 2"
     );
     anyhow::ensure!(
         args.coverages.iter().all(|c| *c > 0.0 && *c < 1.0),
-        "--args.coverages must lie in (0, 1)"
+        "--coverages must lie in (0, 1)"
     );
     let net = CkmNet::load_uncalibrated(&args.model)?;
     let mut fit = fit_spread_scale(&net, args.maps, args.samples, &args.coverages)?;
     fit.weights_crc64 = Some(ckmfly_ckm::diffusion::inference::weights_crc64(
-        &args.model.join("args.model.safetensors"),
+        &args.model.join("model.safetensors"),
     )?);
     write_atomic(
         &args.model.join(CALIBRATION_FILE),
@@ -369,12 +425,66 @@ fn calibrate_ckm(args: CalibrateCkmArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn eval_bound(args: EvalBoundArgs) -> anyhow::Result<()> {
+    use ckmfly_eval::bound_eval::{BoundEvalSettings, run, table};
+    let defaults = BoundEvalSettings::default();
+    let settings = BoundEvalSettings {
+        methods: if args.methods.is_empty() {
+            defaults.methods
+        } else {
+            args.methods
+        },
+        cities: args.cities,
+        fixtures: Some(args.fixtures),
+        confidence: args.confidence,
+        samples: args.samples,
+        seed: args.seed,
+        out: args.out,
+    };
+    let rows = run(&settings)?;
+    println!("{}", table(&rows));
+    Ok(())
+}
+
+fn calibrate_bound(args: CalibrateBoundArgs) -> anyhow::Result<()> {
+    use ckmfly_ckm::calibrate::fit_conformal;
+    use ckmfly_ckm::conformal::CONFORMAL_FILE;
+    anyhow::ensure!(args.maps >= 1, "--maps must be ≥ 1");
+    let started = std::time::Instant::now();
+    let (fit, dir) = fit_conformal(
+        args.method,
+        args.model.as_deref(),
+        args.maps,
+        Some(&args.fixtures),
+        args.seed,
+    )?;
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
+    write_atomic(
+        &dir.join(CONFORMAL_FILE),
+        serde_json::to_string(&fit)?.as_bytes(),
+    )?;
+    let q: Vec<String> = fit
+        .bins
+        .iter()
+        .map(|b| format!("{:.2} ({} cells)", b.quantile(0.95), b.count))
+        .collect();
+    println!(
+        "{}: 95 % quantiles of (mean − truth)/spread by distance bin: {} → {} ({:.0} s)",
+        args.method,
+        q.join(", "),
+        dir.join(CONFORMAL_FILE).display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
 fn simulate_survey(args: SimulateSurveyArgs) -> anyhow::Result<()> {
     use ckmfly_ckm::log::write_log;
     use ckmfly_ckm::survey::random_survey;
     anyhow::ensure!(
         args.receivers >= 1 && args.legs >= 1,
-        "--args.receivers and --args.legs must be ≥ 1"
+        "--receivers and --legs must be ≥ 1"
     );
     anyhow::ensure!(
         args.noise_db.is_finite() && args.noise_db >= 0.0 && args.t0_s.is_finite(),
@@ -485,9 +595,14 @@ struct BuildCkmArgs {
     /// Seed of the diffusion samples.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Lower bound = mean − z·spread.
-    #[arg(long, default_value_t = 1.645)]
-    z: f32,
+    /// lower.npy is the calibrated lower bound at this confidence (the method's conformal.json,
+    /// from `ckmfly calibrate-bound`): the truth lies above it on this share of unobserved
+    /// cells, in every band of distance to the data.
+    #[arg(long, default_value_t = 0.95, conflicts_with = "z")]
+    confidence: f64,
+    /// lower.npy = mean − z·spread instead, uncalibrated.
+    #[arg(long)]
+    z: Option<f32>,
     /// Surface heights on the grid (.npy, m: buildings and terrain), for trend-kriging.
     #[arg(long)]
     heights: Option<PathBuf>,
@@ -515,7 +630,12 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
             .all(|v| v.is_finite() && v.abs() < 2.0e6),
         "--origin-x-m / --origin-y-m must be finite and within ±2,000 km"
     );
-    anyhow::ensure!(args.z.is_finite() && args.z >= 0.0, "--z must be ≥ 0");
+    if let Some(z) = args.z {
+        anyhow::ensure!(z.is_finite() && z >= 0.0, "--z must be ≥ 0");
+    } else {
+        ckmfly_ckm::conformal::check_confidence(args.confidence)
+            .map_err(|e| e.context("--confidence"))?;
+    }
     let free = match &args.free_from {
         Some(path) => Some(load_rss_npy(path, args.cell_m)?),
         None => None,
@@ -584,7 +704,25 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
         observed_dbm: &k_raw,
         fill: &fill,
     })?;
-    let lower = done.lower_bound_dbm(args.z);
+    let bound = match args.z {
+        Some(z) => ckmfly_ckm::conformal::BoundRule::Sigma(z),
+        None => {
+            let method = args.method.resolve(geometry.is_some());
+            ckmfly_ckm::conformal::BoundRule::calibrated(
+                method,
+                &ckmfly_ckm::calibrate::conformal_dir(method, args.model.as_deref()),
+                (rows, cols, args.cell_m),
+                args.confidence,
+            )?
+        }
+    };
+    let observed: Vec<bool> = k_raw.iter().map(|v| v.is_finite()).collect();
+    let lower = bound.lower(
+        &done.mean_dbm,
+        &done.std_db,
+        &observed,
+        (rows as usize, cols as usize),
+    )?;
     let spread: Vec<f32> = done
         .std_db
         .iter()
@@ -606,11 +744,11 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
     }
     state.save(&state_path)?;
     println!(
-        "{} logs, {:.1} % of cells observed → {} (k_raw, mean, std, lower = mean − {}·std), state {}",
+        "{} logs, {:.1} % of cells observed → {} (k_raw, mean, std, lower: {}), state {}",
         state.logs.len(),
         100.0 * state.accumulator.coverage(),
         args.out.display(),
-        args.z,
+        bound.label(),
         state_path.display()
     );
     Ok(())

@@ -46,8 +46,9 @@ pub struct PlanArgs {
     /// Base station as x_m,y_m,z_m (z in the heights' frame); repeat for each, for trend-kriging and geo-unet.
     #[arg(long, value_parser = parse_station)]
     station: Vec<[f64; 3]>,
-    /// Trained actor folder; `--actor ""` flies the proportional controller.
-    #[arg(long, default_value = "models/sac")]
+    /// Trained SAC actor folder to fly the legs (e.g. models/sac); by default the firmware's
+    /// proportional law flies the via-points.
+    #[arg(long, default_value = "")]
     actor: PathBuf,
     /// ξ_max (m/s).
     #[arg(long)]
@@ -142,7 +143,8 @@ fn config_of(args: &PlanArgs) -> anyhow::Result<PlanConfig> {
                 model: None,
                 samples: 8,
                 seed: 0,
-                z: 1.645,
+                confidence: 0.95,
+                z: None,
             },
             routing: RoutingConfig::default(),
             limits: LimitsConfig::default(),

@@ -10,7 +10,11 @@ use ckmfly_route::gat::inference::{DEFAULT_MODEL_DIR, GatSolver};
 use ckmfly_route::gat::model::GatConfig;
 use ckmfly_route::gat::training::{GatTrainingConfig, train};
 use ckmfly_route::objective::{Objective, ObjectiveKind, TourCost};
-use ckmfly_route::plan::{Method, Partition, SolveOptions, route_mission, solve};
+use ckmfly_route::p0::P0Form;
+use ckmfly_route::plan::{
+    Method, Partition, Planner, SolveOptions, default_time_limit, route_mission,
+    route_mission_fronts, solve,
+};
 use ckmfly_route::targets::read_targets;
 use ckmfly_route::tsplib::{read_tsp, tour_text};
 
@@ -124,10 +128,25 @@ pub struct RouteArgs {
     /// A UAV start (= depot) as `x_m,y_m`; repeat for each UAV.
     #[arg(long, value_parser = parse_point)]
     start: Vec<[f64; 2]>,
+    /// How the legs are chosen (with --ckm): fronts (P0 over the leg fronts: the order and the
+    /// corridors together), order-only (--method on --objective, shortest legs) or
+    /// distance-only.
+    #[arg(long, value_parser = choice::<Planner>(), default_value_t = Planner::DEFAULT)]
+    planner: Planner,
+    /// The fronts planner's length budget, as a fraction of the shortest tour [default: the
+    /// shipped 0.20]; --p0-lambda asks for the λ form instead.
+    #[arg(long, conflicts_with = "p0_lambda")]
+    max_detour: Option<f64>,
+    /// λ of the fronts planner's P0 (m/dB): the least length − λ·(worst link).
+    #[arg(long)]
+    p0_lambda: Option<f64>,
+    /// Capture radius the fronts planner plans the legs for (m).
+    #[arg(long, default_value_t = 6.0)]
+    capture_radius_m: f64,
     /// Split targets between UAVs.
     #[arg(long, value_parser = choice::<Partition>(), default_value_t = Partition::Kmeans)]
     partition: Partition,
-    /// Objective (TSPLIB instances are routed on distance).
+    /// The order-only planner's objective (TSPLIB instances are routed on distance).
     #[arg(long, value_parser = choice::<ObjectiveKind>(), default_value_t = ObjectiveKind::Bottleneck)]
     objective: ObjectiveKind,
     /// λ (m/dB) of the communication-aware objectives.
@@ -136,9 +155,13 @@ pub struct RouteArgs {
     /// Ordering method (ils by default: the best measured within the time budget).
     #[arg(long, value_parser = choice::<Method>(), default_value_t = Method::DEFAULT)]
     method: Method,
-    /// Wall-time bound of the iterated local search per UAV (ms).
-    #[arg(long, default_value_t = 10)]
-    time_limit_ms: u64,
+    /// Wall-time bound of the iterated local search per UAV or instance (ms) [default: 5 ms
+    /// per node, at least 10].
+    #[arg(long)]
+    time_limit_ms: Option<u64>,
+    /// Double-bridge kicks of the iterated local search per node.
+    #[arg(long, default_value_t = 20)]
+    kicks_per_node: usize,
     /// GAT weights, for the gat methods.
     #[arg(long, default_value = DEFAULT_MODEL_DIR)]
     gat_model: PathBuf,
@@ -175,8 +198,15 @@ pub fn route(args: RouteArgs) -> anyhow::Result<()> {
     } else {
         None
     };
+    let time_limit = |nodes: usize| {
+        Some(
+            args.time_limit_ms
+                .map_or_else(|| default_time_limit(nodes), Duration::from_millis),
+        )
+    };
     let options = SolveOptions {
-        time_limit: Some(Duration::from_millis(args.time_limit_ms)),
+        time_limit: time_limit(0),
+        kicks_per_node: args.kicks_per_node,
         gat: gat.as_ref(),
         seed: args.seed,
         ..SolveOptions::default()
@@ -185,6 +215,10 @@ pub fn route(args: RouteArgs) -> anyhow::Result<()> {
         let instance = read_tsp(path)?;
         let graph = instance.graph()?;
         let started = std::time::Instant::now();
+        let options = SolveOptions {
+            time_limit: time_limit(graph.len()),
+            ..options
+        };
         let tour = solve(&graph, Objective::Distance, method, &options)?;
         let elapsed = started.elapsed();
         let length = TourCost::new(&graph, Objective::Distance).value(&tour);
@@ -218,7 +252,54 @@ pub fn route(args: RouteArgs) -> anyhow::Result<()> {
     );
     let map = load_rss_npy(ckm, args.cell_m)?;
     let targets_m = read_targets(targets)?;
-    let objective = Objective::of(args.objective, args.lambda);
+    if args.planner == Planner::Fronts {
+        let form = match (args.max_detour, args.p0_lambda) {
+            (Some(max_detour), _) => {
+                anyhow::ensure!(
+                    max_detour.is_finite() && (0.0..=2.0).contains(&max_detour),
+                    "--max-detour {max_detour}: must lie in 0..=2 (a budget below the shortest tour cannot be flown)"
+                );
+                P0Form::Budget { max_detour }
+            }
+            (None, Some(lambda_m_per_db)) => {
+                anyhow::ensure!(
+                    lambda_m_per_db.is_finite() && lambda_m_per_db >= 0.0,
+                    "--p0-lambda must be ≥ 0"
+                );
+                P0Form::Lambda { lambda_m_per_db }
+            }
+            (None, None) => P0Form::DEFAULT,
+        };
+        let plan = route_mission_fronts(
+            &map,
+            &args.start,
+            &targets_m,
+            args.partition,
+            form,
+            args.capture_radius_m,
+            &options,
+        )
+        .with_context(|| format!("routing {} over {}", targets.display(), ckm.display()))?;
+        write_atomic(&args.out, serde_json::to_string_pretty(&plan)?.as_bytes())?;
+        for (k, uav) in plan.uavs.iter().enumerate() {
+            println!(
+                "UAV {}: {} targets, {} via-points, {:.0} m (shortest {:.0} m), worst link {:.1} dBm (shortest tour {:.1})",
+                k + 1,
+                uav.route.targets_m.len(),
+                uav.waypoints_m.len() - uav.route.targets_m.len(),
+                uav.route.score.length_m,
+                uav.shortest_length_m,
+                uav.route.score.worst_link_dbm,
+                uav.shortest_bottleneck_dbm
+            );
+        }
+        println!("makespan {:.0} m → {}", plan.makespan_m, args.out.display());
+        return Ok(());
+    }
+    let (objective, method) = match args.planner {
+        Planner::OrderOnly => (Objective::of(args.objective, args.lambda), method),
+        _ => (Objective::Distance, Method::DistanceOnly),
+    };
     let plan = route_mission(
         &map,
         &args.start,

@@ -5,10 +5,11 @@ use std::path::PathBuf;
 
 use ckmfly_ckm::build::CompletionMethod;
 use ckmfly_eval::ckm_eval::{CkmEvalSettings, Split};
-use ckmfly_eval::plan_eval::PlanEvalSettings;
+use ckmfly_eval::plan_eval::{PlanEvalSettings, PlanSplit, PlannerMap};
 use ckmfly_eval::route_eval::RouteEvalSettings;
 use ckmfly_mission::demo::DemoSettings;
 use ckmfly_route::objective::ObjectiveKind;
+use ckmfly_route::p0::P0Form;
 
 use crate::choice::choice;
 
@@ -141,10 +142,12 @@ impl From<RouteEvalArgs> for RouteEvalSettings {
 /// Settings of `ckmfly eval-plan`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct PlanEvalArgs {
-    /// Missions on held-out procedural cities (one city each, seeds from 3,000,000).
+    /// Missions on procedural cities (one city each; held-out seeds from 3,000,000, or
+    /// validation seeds with --split validation).
     #[arg(long, default_value_t = 50)]
     pub missions: usize,
-    /// Folder of ray-traced `.npy` maps (64 × 64, 8 m cells); skipped when missing.
+    /// Folder of ray-traced `.npy` maps (64 × 64, 8 m cells; heights in `heights/`); skipped
+    /// when missing or on the validation split.
     #[arg(long, default_value = "host-trainer/tests/fixtures/raytraced")]
     pub fixtures: PathBuf,
     /// Missions per fixture map.
@@ -162,9 +165,35 @@ pub struct PlanEvalArgs {
     /// Outage threshold q_min (dBm).
     #[arg(long, default_value_t = -95.0)]
     pub q_min_dbm: f64,
-    /// Noise of the planner's CKM against the true map (dB per cell).
+    /// The planner's CKM: survey (two days of survey logs, completed; the lower bound) or
+    /// truth-noise (the true map plus independent cell noise).
+    #[arg(long, value_parser = choice::<PlannerMap>(), default_value_t = PlannerMap::Survey)]
+    pub planner_map: PlannerMap,
+    /// Noise of the planner's CKM in the truth-noise setting (dB per cell).
     #[arg(long, default_value_t = 2.0)]
     pub ckm_noise_db: f64,
+    /// Completion of the survey setting.
+    #[arg(long, value_parser = choice::<CompletionMethod>(), default_value_t = CompletionMethod::Auto)]
+    pub completion: CompletionMethod,
+    /// Survey legs per receiver per day (two receivers, two days).
+    #[arg(long, default_value_t = 4)]
+    pub survey_legs: usize,
+    /// Confidence of the calibrated lower bound the survey setting plans on.
+    #[arg(long, default_value_t = 0.95)]
+    pub confidence: f64,
+    /// Plan on mean − z·spread instead, uncalibrated (survey setting).
+    #[arg(long, conflicts_with = "confidence")]
+    pub z: Option<f32>,
+    /// The front planner's length budget as a fraction of the shortest tour (the budget form
+    /// of P0); give --lambda for the λ form instead.
+    #[arg(long, conflicts_with = "lambda")]
+    pub max_detour: Option<f64>,
+    /// λ of the front planner's P0 (m/dB).
+    #[arg(long)]
+    pub lambda: Option<f64>,
+    /// Which cities: test (held-out cities and every fixture) or validation (choices).
+    #[arg(long, value_parser = choice::<PlanSplit>(), default_value_t = PlanSplit::Test)]
+    pub split: PlanSplit,
     /// Seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -175,6 +204,11 @@ pub struct PlanEvalArgs {
 
 impl From<PlanEvalArgs> for PlanEvalSettings {
     fn from(a: PlanEvalArgs) -> Self {
+        let form = match (a.max_detour, a.lambda) {
+            (Some(max_detour), _) => P0Form::Budget { max_detour },
+            (None, Some(lambda_m_per_db)) => P0Form::Lambda { lambda_m_per_db },
+            (None, None) => P0Form::DEFAULT,
+        };
         PlanEvalSettings {
             missions: a.missions,
             fixtures: a.fixtures,
@@ -183,7 +217,14 @@ impl From<PlanEvalArgs> for PlanEvalSettings {
             actor: a.actor,
             level: a.level,
             q_min_dbm: a.q_min_dbm,
+            planner_map: a.planner_map,
             ckm_noise_db: a.ckm_noise_db,
+            completion: a.completion,
+            survey_legs: a.survey_legs,
+            confidence: a.confidence,
+            z: a.z,
+            form,
+            split: a.split,
             seed: a.seed,
             out: a.out,
         }

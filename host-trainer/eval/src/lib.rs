@@ -1,12 +1,13 @@
 //! `ckmfly-eval`: the evaluations that make the numbers of BENCHMARKS.md, each over held-out
 //! maps.
 //!
-//! Owns: CKM completion ([`ckm_eval`]), routing ([`route_eval`]) and the plan-and-fly comparison
+//! Owns: CKM completion ([`ckm_eval`]), its calibrated lower bound ([`bound_eval`]), routing ([`route_eval`]) and the plan-and-fly comparison
 //! ([`plan_eval`]).
 //!
 //! May depend on: every stage of the pipeline (it exercises the whole of it) and the flight
 //! crates. Only the CLI depends on it.
 
+pub mod bound_eval;
 pub mod ckm_eval;
 pub mod plan_eval;
 pub mod route_eval;

@@ -1,30 +1,38 @@
-//! `ckmfly eval-plan`: the paper's comparison. Six ways to plan and fly a mission, each flown
-//! through the same firmware controller and HIL plant (nominal disturbances, the same seed per
-//! mission for every method) and scored on the true map; plus the oracle front.
+//! `ckmfly eval-plan`: the paper's comparison, scored the way a user judges a plan. Every method
+//! plans one mission, flies it through the same firmware controller and HIL plant (the same
+//! disturbance seed per mission for every method) and is scored on the true map.
 //!
-//! Every mission: a map (held-out procedural city, or a ray-traced fixture map), the planner's
-//! CKM (the true map plus 2 dB cell noise, standing in for a completed CKM), 10 targets, two
-//! UAVs starting near opposite corners, K-means partition. Methods:
-//! 1. distance-only order (nearest neighbour + Or-3opt on length), A* via-points, the
-//!    proportional (fallback) controller;
-//! 2. the same order and via-points flown by the SAC actor (int8, in the firmware);
-//! 3. the distance-only order, legs by A* on a CKM cost grid (length + link penalty, see
-//!    [`ckmfly_route::comm_astar`]), the fallback controller;
-//! 4. a random order, A* via-points, SAC;
-//! 5. **stand-in** for the paper's joint SAC (one agent choosing among the unvisited targets
-//!    while it flies): the target choice is "nearest unvisited" made up front, flown by SAC. No
-//!    joint agent is trained; the row is there so the table has the paper's shape, and says so;
-//! 6. proposed: the communication-aware order (P0 bottleneck objective, ILS), A* via-points,
-//!    SAC.
+//! Every mission: a map (held-out procedural city, or a ray-traced fixture map), depots (the
+//! corner pair on even missions, random launch sites in the clear region on odd ones), 10
+//! targets, K-means partition, and the planner's CKM:
+//! - `survey` (default): what the product sees. Two days of simulated survey flights (as in the
+//!   demo) are accumulated and completed (`auto`: the geometry model with the city's heights
+//!   and stations, else diffusion), and the planners plan on the lower confidence bound;
+//! - `truth-noise`: the true map plus independent cell noise, a kinder second setting.
 //!
-//! Oracle: [`ckmfly_route::oracle`] on the same partition and the true map; reported as the
-//! best threshold reachable within method 6's flown length, and the gap to its minimum RSS.
-//! Parity: method 6 also flown by the float actor on the same seeds. The methods are the
-//! entries of [`PlanMethod`].
+//! The methods are the entries of [`PlanMethod`]; method 1 is the baseline every paired
+//! difference is taken against. The oracle is P0 over the leg fronts of the *true* map (the
+//! same capture disks, clearance and continuous thresholds as the planner): the best planned
+//! worst link any order and any paths reach within a given tour length.
+//!
+//! Per mission and method: whole-flight minimum (the HIL's, per simulation step), transit
+//! minimum (outside the capture disks and the depot disk), the forced floor F (the least, over
+//! the depot and the targets, of the best clear cell within the capture radius: what every
+//! trajectory must touch), the achievable bound (the oracle within the proposed plan's
+//! length), the share of headroom captured, time and distance below −90 / −95 / −100 dBm,
+//! the longest continuous outage below q_min, and the P0 value of the planned tours.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use ckmfly_ckm::accumulate::Accumulator;
+use ckmfly_ckm::build::{Completer, CompletionMethod};
+use ckmfly_ckm::calibrate::conformal_dir;
+use ckmfly_ckm::complete::Sparse;
+use ckmfly_ckm::conformal::BoundRule;
+use ckmfly_ckm::diffusion::inference::{CkmNet, Sampler};
+use ckmfly_ckm::geometry::{GeoInputs, LinkGeometry};
+use ckmfly_ckm::survey::random_survey;
 use ckmfly_hil::disturbance::Disturbances;
 use ckmfly_hil::score::RunConfig;
 use ckmfly_shared::owned::OwnedActor;
@@ -39,28 +47,80 @@ use ckmfly_package::quantise::FloatMlp;
 use ckmfly_radio::files::write_atomic;
 use ckmfly_radio::map::RadioMap;
 use ckmfly_report::plan_figure::Bar;
-use ckmfly_report::stats::{Interval, interval};
+use ckmfly_report::stats::{Interval, interval, mean_ci95};
 use ckmfly_route::astar::FlyGrid;
 use ckmfly_route::comm_astar::{LinkCost, expand_tour};
+use ckmfly_route::fronts::{LegGrid, NodeFronts, target_radius_m};
 use ckmfly_route::gat::data::largest_clear_region;
 use ckmfly_route::graph::{MissionGraph, fly_grid};
-use ckmfly_route::legs::Route;
-use ckmfly_route::legs::expand_with_via_points;
+use ckmfly_route::legs::{Route, expand_with_via_points};
 use ckmfly_route::objective::{Objective, TourCost};
-use ckmfly_route::oracle::{FrontPoint, best_threshold_within, front};
-use ckmfly_route::plan::{Method, MissionPlan, Partition, SolveOptions, route_mission};
+use ckmfly_route::p0::{self, P0Form};
+use ckmfly_route::plan::{
+    FrontMissionPlan, Method, MissionPlan, Partition, SolveOptions, route_mission,
+    route_mission_fronts,
+};
 use ckmfly_route::targets::{draw_targets, nearest_free};
 use ckmfly_route::three_opt::nearest_neighbour;
-use ckmfly_sac::TEST_SEED_BASE;
 use ckmfly_sac::policy::{Pilot, fly, load_actor};
-use ckmfly_sac::scenario::{CityMaps, noisy_ckm};
+use ckmfly_sac::scenario::noisy_ckm;
+use ckmfly_sac::{TEST_SEED_BASE, VALIDATION_SEED_BASE};
+
+/// The planner's CKM.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Serialize,
+    Deserialize,
+    strum::Display,
+    strum::EnumString,
+    strum::VariantArray,
+    strum::EnumMessage,
+    strum::AsRefStr,
+)]
+#[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
+pub enum PlannerMap {
+    /// Two days of survey logs, accumulated and completed; the lower confidence bound.
+    Survey,
+    /// The true map plus independent cell noise.
+    TruthNoise,
+}
+
+/// Which cities the procedural missions fly.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Serialize,
+    Deserialize,
+    strum::Display,
+    strum::EnumString,
+    strum::VariantArray,
+    strum::EnumMessage,
+    strum::AsRefStr,
+)]
+#[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
+pub enum PlanSplit {
+    /// Held-out cities (seeds from 3,000,000) and every fixture map: what the tables report.
+    Test,
+    /// Validation cities (seeds from 2,500,000), no fixtures: where choices are made.
+    Validation,
+}
 
 /// Settings of `ckmfly eval-plan`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlanEvalSettings {
-    /// Missions on held-out procedural cities (one city each, seeds from 3,000,000).
+    /// Missions on procedural cities (one city each).
     pub missions: usize,
-    /// Folder of ray-traced `.npy` maps (64 × 64, 8 m cells); skipped when missing.
+    /// Folder of ray-traced `.npy` maps (64 × 64, 8 m cells; heights in `heights/`); skipped
+    /// when missing or on the validation split.
     pub fixtures: PathBuf,
     /// Missions per fixture map.
     pub missions_per_fixture: usize,
@@ -70,10 +130,24 @@ pub struct PlanEvalSettings {
     pub actor: PathBuf,
     /// Disturbance level of every flight (multiple of the nominal profile).
     pub level: f64,
-    /// Outage threshold q_min (dBm).
+    /// Outage threshold q_min (dBm): outage time, the longest outage, the CKM-cost A*.
     pub q_min_dbm: f64,
-    /// Noise of the planner's CKM against the true map (dB per cell).
+    /// The planner's CKM.
+    pub planner_map: PlannerMap,
+    /// Noise of the planner's CKM in the truth-noise setting (dB per cell).
     pub ckm_noise_db: f64,
+    /// Completion of the survey setting.
+    pub completion: CompletionMethod,
+    /// Survey legs per receiver per day (two receivers, two days, as the demo).
+    pub survey_legs: usize,
+    /// Confidence of the calibrated lower bound the survey setting plans on.
+    pub confidence: f64,
+    /// Plan on mean − z·spread instead, uncalibrated (survey setting).
+    pub z: Option<f32>,
+    /// The front planner's P0.
+    pub form: P0Form,
+    /// Which cities.
+    pub split: PlanSplit,
     /// Seed.
     pub seed: u64,
     /// Output folder.
@@ -90,42 +164,72 @@ impl Default for PlanEvalSettings {
             actor: "models/sac".into(),
             level: 1.0,
             q_min_dbm: -95.0,
+            planner_map: PlannerMap::Survey,
             ckm_noise_db: 2.0,
+            completion: CompletionMethod::Auto,
+            survey_legs: 4,
+            confidence: 0.95,
+            z: None,
+            form: P0Form::DEFAULT,
+            split: PlanSplit::Test,
             seed: 1,
             out: "out/eval_plan".into(),
         }
     }
 }
 
+/// Who flies the legs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum FlightLaw {
+    /// The firmware's proportional law along the waypoints (the package carries no actor).
+    Proportional,
+    /// The int8 SAC actor in the firmware.
+    Sac,
+}
+
 /// A way to plan and fly a mission: one row of every table. Adding a baseline is one variant
-/// here, its label, its flier and its routes in [`PlanMethod::routes`].
+/// here, its label, its flight law and its routes in [`PlanMethod::routes`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 pub enum PlanMethod {
-    /// 1: distance-only order, A* via-points, the proportional (fallback) controller.
+    /// 1: distance-only order, shortest A* legs, the proportional law (the baseline).
     DistanceP,
-    /// 2: the same order and via-points flown by the SAC actor.
+    /// 2: the same order and legs flown by the SAC actor.
     DistanceSac,
-    /// 3: the distance-only order, legs by A* on a CKM cost grid, the fallback controller.
+    /// 3: the distance-only order, legs by A* on a CKM cost grid, the proportional law.
     CostAstarP,
-    /// 4: a random order, A* via-points, SAC.
+    /// 4: a random order, shortest legs, SAC.
     RandomSac,
-    /// 5: nearest-unvisited order made up front, SAC (a stand-in for the paper's joint SAC).
+    /// 5: nearest-unvisited order made up front, SAC: a stand-in for the paper's joint SAC
+    /// (one agent choosing the next target while it flies), which is not trained yet.
     NearestSac,
-    /// 6: the communication-aware order (P0 bottleneck objective, ILS), A* via-points, SAC.
+    /// The communication-aware order (P0 bottleneck objective, ILS) with shortest legs and
+    /// the proportional law: what the order alone buys.
+    OrderOnlyP,
+    /// 6: proposed: P0 over the leg fronts (order and corridors), the proportional law.
     Proposed,
+    /// The proposed plan flown by SAC.
+    ProposedSac,
+    /// The proposed planner again after the proposed flight's RSS logs (the firmware's ring,
+    /// 2 dB radio noise) are folded into the survey's CKM, flown by the proportional law: what
+    /// a user who flies once and plans again gets (survey setting; the proposed plan itself on
+    /// truth-noise).
+    Replanned,
 }
 
 impl PlanMethod {
     /// Every method, in the tables' order.
-    pub const ALL: [PlanMethod; 6] = [
+    pub const ALL: [PlanMethod; 9] = [
         PlanMethod::DistanceP,
         PlanMethod::DistanceSac,
         PlanMethod::CostAstarP,
         PlanMethod::RandomSac,
         PlanMethod::NearestSac,
+        PlanMethod::OrderOnlyP,
         PlanMethod::Proposed,
+        PlanMethod::ProposedSac,
+        PlanMethod::Replanned,
     ];
-    /// The method every other is paired against (ratios, the oracle's second column).
+    /// The method every other is paired against.
     pub const BASELINE: PlanMethod = PlanMethod::DistanceP;
 
     /// The row label of the tables.
@@ -136,17 +240,54 @@ impl PlanMethod {
             PlanMethod::CostAstarP => "3 TSP + CKM-cost A* + P-controller",
             PlanMethod::RandomSac => "4 random order + SAC",
             PlanMethod::NearestSac => "5 nearest-unvisited + SAC (stand-in for joint SAC)",
-            PlanMethod::Proposed => "6 comm-aware order + SAC (proposed)",
+            PlanMethod::OrderOnlyP => "comm-aware order, shortest legs + P-controller",
+            PlanMethod::Proposed => "6 P0 over leg fronts + P-controller (proposed)",
+            PlanMethod::ProposedSac => "P0 over leg fronts + SAC",
+            PlanMethod::Replanned => "proposed, re-planned after one flight's RSS logs",
         }
     }
 
-    /// Whether the package carries the SAC actor (else the proportional fallback flies).
-    fn flies_sac(self) -> bool {
-        !matches!(self, PlanMethod::DistanceP | PlanMethod::CostAstarP)
+    /// Who flies it.
+    pub fn law(self) -> FlightLaw {
+        match self {
+            PlanMethod::DistanceP
+            | PlanMethod::CostAstarP
+            | PlanMethod::OrderOnlyP
+            | PlanMethod::Proposed
+            | PlanMethod::Replanned => FlightLaw::Proportional,
+            _ => FlightLaw::Sac,
+        }
     }
 }
 
-/// One row of `eval_plan.json`.
+/// Flight figures a user judges a plan by (one mission, all UAVs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FlightMetrics {
+    /// The mission's outcome as the HIL scores it (success, distance, whole-flight minimum…).
+    pub result: MissionResult,
+    /// Lowest true RSS outside the capture disks and the depot disk (dBm).
+    pub transit_min_dbm: f64,
+    /// Time below −90, −95 and −100 dBm (s, all UAVs).
+    pub time_below_s: [f64; 3],
+    /// Distance flown below −90, −95 and −100 dBm (m, all UAVs).
+    pub distance_below_m: [f64; 3],
+    /// Longest continuous stretch below q_min (s).
+    pub longest_outage_s: f64,
+    /// The planned tours' P0 value on the planning map, Σ L − λ·min B (m; λ of the lambda
+    /// form, else 10 m/dB).
+    pub p0_value_m: f64,
+    /// Where the lowest true RSS of the flight was met, per control tick (m).
+    pub worst_at_m: [f64; 2],
+    /// Its distance from the planned polyline (m): tracking error where it matters.
+    pub worst_off_plan_m: f64,
+    /// Its distance from the nearest mission node (depot or target) (m).
+    pub worst_from_node_m: f64,
+}
+
+/// The thresholds of [`FlightMetrics::time_below_s`] (dBm).
+pub const BELOW_DBM: [f64; 3] = [-90.0, -95.0, -100.0];
+
+/// One method's row of `eval_plan.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MethodRow {
     /// Map set.
@@ -159,35 +300,52 @@ pub struct MethodRow {
     pub success_rate: Interval,
     /// Total distance (m).
     pub distance_m: Interval,
-    /// Minimum true RSS (dBm).
+    /// Whole-flight minimum true RSS (dBm).
     pub min_rss_dbm: Interval,
-    /// Outage fraction.
-    pub outage_fraction: Interval,
-    /// Mission time (s).
-    pub mission_time_s: Interval,
+    /// Transit minimum (dBm).
+    pub transit_min_dbm: Interval,
+    /// Time below −90 / −95 / −100 dBm (s).
+    pub time_below_s: [Interval; 3],
+    /// Longest outage below q_min (s).
+    pub longest_outage_s: Interval,
     /// Distance over method 1's, per mission.
     pub distance_ratio_to_1: Interval,
+    /// Whole-flight minimum minus method 1's, per mission (dB, t interval).
+    pub min_rss_gain_db: Interval,
+    /// The lowest per-mission gain over method 1 (dB): how far below the baseline it can end.
+    pub worst_gain_db: f64,
+    /// Share of the headroom captured, (min − baseline) / (bound − baseline), over the
+    /// missions with headroom.
+    pub headroom_share: Interval,
     /// Geofence exits + no-fly entries, all missions.
     pub safety_events: u32,
 }
 
-/// Oracle summary of one map set.
+/// What bounds the missions of one map set.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct OracleRow {
+pub struct BoundRow {
     /// Map set.
     pub map_set: String,
-    /// Best threshold within method 6's flown length plus the capture slack (dBm), over the
-    /// missions where the front reaches that length.
-    pub threshold_at_proposed_length_dbm: Interval,
-    /// Fraction of missions where it does.
-    pub defined_fraction: f64,
-    /// That threshold minus method 6's minimum RSS (dB; ≥ 0 up to grid effects).
-    pub gap_to_proposed_db: Interval,
-    /// Best threshold within method 1's flown length (dBm).
-    pub threshold_at_distance_length_dbm: Interval,
+    /// Forced floor F on the true map (dBm).
+    pub forced_floor_dbm: Interval,
+    /// The oracle's best planned worst link within the planner's length budget (dBm): the
+    /// achievable bound the headroom is measured to.
+    pub bound_dbm: Interval,
+    /// The same within the proposed plan's own tour lengths (dBm).
+    pub bound_at_length_dbm: Interval,
+    /// Bound minus the baseline's flown minimum (dB).
+    pub headroom_db: Interval,
+    /// Missions with less than 1 dB of headroom (reported apart in the gains).
+    pub no_headroom_share: f64,
+    /// The proposed method's flown minimum minus the bound at its own length (dB; ≤ 0 up to
+    /// the flight).
+    pub proposed_gap_to_bound_db: Interval,
+    /// The proposed plan's planned worst link on the planning map minus its flown minimum on
+    /// the truth (dB): what the map's errors cost.
+    pub planned_minus_flown_db: Interval,
 }
 
-/// int8 (method 6) against the float actor on the same seeds.
+/// int8 against the float actor on the same seeds (the proposed plan).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ParityRow {
     /// Map set.
@@ -200,6 +358,29 @@ pub struct ParityRow {
     pub float_success_rate: Interval,
 }
 
+/// One mission's figures, kept for inspection (`missions.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MissionRecord {
+    /// Map set.
+    pub map_set: String,
+    /// Map.
+    pub map: String,
+    /// Seed.
+    pub seed: u64,
+    /// Depots drawn at random (else the corner pair).
+    pub random_depots: bool,
+    /// Forced floor (dBm).
+    pub forced_floor_dbm: f64,
+    /// Oracle bound within the planner's budget (dBm).
+    pub bound_dbm: f64,
+    /// Oracle bound within the proposed plan's lengths (dBm).
+    pub bound_at_length_dbm: f64,
+    /// The proposed plan's planned worst link (dBm, planning map).
+    pub proposed_planned_dbm: f64,
+    /// Per method, in [`PlanMethod::ALL`] order.
+    pub methods: Vec<(PlanMethod, FlightMetrics)>,
+}
+
 /// Everything `eval-plan` writes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlanEvalReport {
@@ -207,31 +388,39 @@ pub struct PlanEvalReport {
     pub settings: PlanEvalSettings,
     /// Per map set and method.
     pub rows: Vec<MethodRow>,
-    /// Oracle per map set.
-    pub oracle: Vec<OracleRow>,
+    /// What bounds the missions, per map set.
+    pub bounds: Vec<BoundRow>,
     /// Parity per map set.
     pub parity: Vec<ParityRow>,
     /// Wall time (s).
     pub elapsed_s: f64,
 }
 
-/// A map to plan missions on; flights are scored on its truth.
+/// A map to plan missions on, with what an operator knows of its geometry.
 struct EvalMap {
     name: String,
     truth: RadioMap,
+    geometry: Option<LinkGeometry>,
 }
 
-impl EvalMap {
-    fn new(name: String, truth: RadioMap) -> Self {
-        EvalMap { name, truth }
-    }
-}
-
-fn procedural_maps(count: usize) -> Vec<EvalMap> {
+fn procedural_maps(seed_base: u64, count: usize) -> Vec<EvalMap> {
     (0..count as u64)
         .map(|i| {
-            let city = CityMaps::generate(TEST_SEED_BASE + i);
-            EvalMap::new(format!("city {}", TEST_SEED_BASE + i), city.truth)
+            let seed = seed_base + i;
+            let city = ckmfly_radio::city::City::generate(
+                &ckmfly_radio::city::CityConfig::default(),
+                seed,
+            );
+            let radio = ckmfly_radio::map::RadioConfig::default();
+            let truth = ckmfly_radio::map::compute(&city, &radio, seed);
+            EvalMap {
+                name: format!("city {seed}"),
+                truth,
+                geometry: Some(LinkGeometry {
+                    city,
+                    altitude_m: radio.altitude_m,
+                }),
+            }
         })
         .collect()
 }
@@ -258,85 +447,216 @@ fn fixture_maps(dir: &Path) -> anyhow::Result<Vec<EvalMap>> {
                 .file_name()
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default();
-            Ok(EvalMap::new(name, truth))
+            let geometry = if dir.join("heights").is_dir() {
+                Some(LinkGeometry::load_fixture(dir, &name)?)
+            } else {
+                None
+            };
+            Ok(EvalMap {
+                name,
+                truth,
+                geometry,
+            })
         })
         .collect()
 }
 
-fn routes_of(plan: &MissionPlan) -> Vec<Route> {
-    plan.uavs
+/// The completion models and their bounds, loaded once.
+struct Models {
+    diffusion: Option<CkmNet>,
+    geo: Option<CkmNet>,
+    /// The bound rule of each method the survey setting resolves to.
+    bounds: Vec<(CompletionMethod, BoundRule)>,
+}
+
+impl Models {
+    fn load(settings: &PlanEvalSettings) -> anyhow::Result<Self> {
+        if settings.planner_map == PlannerMap::TruthNoise {
+            return Ok(Models {
+                diffusion: None,
+                geo: None,
+                bounds: Vec::new(),
+            });
+        }
+        let resolved: Vec<CompletionMethod> = match settings.completion {
+            CompletionMethod::Auto => vec![CompletionMethod::GeoUnet, CompletionMethod::Diffusion],
+            m => vec![m],
+        };
+        let bounds = resolved
+            .into_iter()
+            .map(|m| -> anyhow::Result<(CompletionMethod, BoundRule)> {
+                let rule = match settings.z {
+                    Some(z) => BoundRule::Sigma(z),
+                    None => BoundRule::calibrated(
+                        m,
+                        &conformal_dir(m, None),
+                        (64, 64, 8.0),
+                        settings.confidence,
+                    )?,
+                };
+                Ok((m, rule))
+            })
+            .collect::<anyhow::Result<_>>()?;
+        let load = |m: CompletionMethod| -> anyhow::Result<Option<CkmNet>> {
+            match m.default_model_dir() {
+                Some(dir) => Ok(Some(CkmNet::load(&ckmfly_ckm::build::shipped_path(dir))?)),
+                None => Ok(None),
+            }
+        };
+        Ok(match settings.completion {
+            CompletionMethod::Auto => Models {
+                diffusion: load(CompletionMethod::Diffusion)?,
+                geo: load(CompletionMethod::GeoUnet)?,
+                bounds,
+            },
+            CompletionMethod::GeoUnet => Models {
+                diffusion: None,
+                geo: load(CompletionMethod::GeoUnet)?,
+                bounds,
+            },
+            m => Models {
+                diffusion: load(m)?,
+                geo: None,
+                bounds,
+            },
+        })
+    }
+
+    /// The completer of `method` (resolved against the geometry) for `map`.
+    fn completer(
+        &self,
+        method: CompletionMethod,
+        geometry: Option<&LinkGeometry>,
+    ) -> anyhow::Result<Completer> {
+        let method = method.resolve(geometry.is_some());
+        let net = |n: &Option<CkmNet>| n.clone().context("model not loaded");
+        Ok(match method {
+            CompletionMethod::GeoUnet => Completer::Geometry {
+                net: Box::new(net(&self.geo)?),
+                inputs: Box::new(GeoInputs::new(geometry.context("geo-unet needs geometry")?)),
+            },
+            CompletionMethod::Diffusion | CompletionMethod::Regression => Completer::Learned {
+                net: Box::new(net(&self.diffusion)?),
+                sampler: Sampler::Ddim(20),
+                samples: 8,
+                seed: 0,
+            },
+            other => Completer::for_method(other, None, 8, 0, geometry)?,
+        })
+    }
+}
+
+/// The planner's CKM for one mission, and (survey setting) the accumulated measurements it was
+/// completed from.
+fn planning_map(
+    map: &EvalMap,
+    settings: &PlanEvalSettings,
+    models: &Models,
+    rng: &mut ChaCha8Rng,
+) -> anyhow::Result<(RadioMap, Option<Accumulator>)> {
+    let truth = &map.truth;
+    if settings.planner_map == PlannerMap::TruthNoise {
+        return Ok((noisy_ckm(truth, settings.ckm_noise_db, rng), None));
+    }
+    // The demo's survey: two receivers, two days, 1 dB of measurement noise.
+    let mut accumulator = Accumulator::new(truth.grid);
+    for t0_s in [0.0, 86_400.0] {
+        accumulator.add(&random_survey(
+            truth,
+            2,
+            settings.survey_legs,
+            1.0,
+            t0_s,
+            rng.random(),
+        ));
+    }
+    let ckm = complete(map, settings, models, &accumulator)?;
+    Ok((ckm, Some(accumulator)))
+}
+
+/// The lower bound of the CKM completed from `accumulator`.
+fn complete(
+    map: &EvalMap,
+    settings: &PlanEvalSettings,
+    models: &Models,
+    accumulator: &Accumulator,
+) -> anyhow::Result<RadioMap> {
+    let truth = &map.truth;
+    let k_raw = accumulator.k_raw();
+    let free = truth.free_mask();
+    let done = models
+        .completer(settings.completion, map.geometry.as_ref())?
+        .complete(&Sparse {
+            rows: truth.rows(),
+            cols: truth.cols(),
+            observed_dbm: &k_raw,
+            fill: &free,
+        })?;
+    let method = settings.completion.resolve(map.geometry.is_some());
+    let rule = &models
+        .bounds
         .iter()
-        .map(|u| Route::through_targets(u.depot_m, u.targets_m.clone()))
-        .collect()
+        .find(|(m, _)| *m == method)
+        .with_context(|| format!("no bound for {method}"))?
+        .1;
+    let observed: Vec<bool> = k_raw.iter().map(|v| v.is_finite()).collect();
+    let lower = rule.lower(
+        &done.mean_dbm,
+        &done.std_db,
+        &observed,
+        (truth.rows(), truth.cols()),
+    )?;
+    Ok(RadioMap {
+        grid: truth.grid,
+        rss_dbm: lower
+            .into_iter()
+            .zip(&free)
+            .map(|(v, &f)| if f { v } else { f32::NAN })
+            .collect(),
+    })
 }
 
-fn flights(
-    package: &[u8],
-    truth: &RadioMap,
-    uavs: usize,
-    run: &RunConfig,
-    pilot: Pilot<'_>,
-    trajectories: Option<&mut Vec<Vec<[f64; 2]>>>,
-) -> anyhow::Result<MissionResult> {
-    let mut scores = Vec::with_capacity(uavs);
-    let mut paths = Vec::new();
-    for uav in 0..uavs {
-        let flown = fly(package, truth, &RunConfig { uav, ..*run }, pilot, false)?;
-        scores.push(flown.score);
-        paths.push(flown.trajectory_m);
-    }
-    let result = MissionResult::from_scores(&scores);
-    if let Some(t) = trajectories {
-        *t = paths;
-    }
-    Ok(result)
-}
-
-/// Per-mission outcome of every method.
-struct MissionOutcome {
-    /// One result per [`PlanMethod::ALL`] entry, in that order.
-    results: Vec<(PlanMethod, MissionResult)>,
-    /// The proposed method flown by the float actor on the same seeds.
-    float_proposed: MissionResult,
-    /// The oracle's best threshold within the proposed method's flown length (+ slack).
-    oracle_at_proposed: f64,
-    /// The same within the baseline's flown length.
-    oracle_at_baseline: f64,
-}
-
-impl MissionOutcome {
-    fn result(&self, method: PlanMethod) -> &MissionResult {
-        &self
-            .results
-            .iter()
-            .find(|(m, _)| *m == method)
-            .unwrap_or_else(|| unreachable!("every method is flown"))
-            .1
-    }
-}
-
-/// One mission as the planners see it: the noisy planning CKM, its flyable grid, the depots,
-/// the targets and the two orders (distance-only and communication-aware).
+/// One mission as the planners see it.
 struct Mission {
     ckm: RadioMap,
-    fly: FlyGrid,
+    /// The survey's accumulated measurements (survey setting).
+    accumulator: Option<Accumulator>,
     depots: [[f64; 2]; 2],
+    fly: FlyGrid,
+    random_depots: bool,
     targets: Vec<[f64; 2]>,
     distance_plan: MissionPlan,
     comm_plan: MissionPlan,
+    front_plan: FrontMissionPlan,
 }
 
-/// Draws the mission of `mission_seed` on `map`: the planning CKM, depots near opposite
-/// corners of the largest flyable region, and targets both orders can route (a draw with a
-/// target in a pocket no depot reaches is drawn again, the same for every method).
+/// A random free launch site of the region, at least 24 m from the edges.
+fn random_site(region: &RadioMap, rng: &mut ChaCha8Rng) -> [f64; 2] {
+    let cell = region.grid.cell_x_mm() as f64 / 1000.0;
+    for _ in 0..10_000 {
+        let (r, c) = (
+            rng.random_range(3..region.rows() - 3),
+            rng.random_range(3..region.cols() - 3),
+        );
+        if region.at(r, c).is_finite() {
+            return [(c as f64 + 0.5) * cell, (r as f64 + 0.5) * cell];
+        }
+    }
+    nearest_free(region, 30.0, 30.0)
+}
+
+/// Draws the mission of `mission_seed` on `map`: the planning CKM, depots, and targets every
+/// planner can route (a draw with a target in a pocket no depot reaches is drawn again, the same
+/// for every method).
 fn draw_mission(
     map: &EvalMap,
     settings: &PlanEvalSettings,
+    models: &Models,
     rng: &mut ChaCha8Rng,
-    mission_seed: u64,
+    (mission_seed, random_depots): (u64, bool),
 ) -> anyhow::Result<Mission> {
     let truth = &map.truth;
-    let ckm = noisy_ckm(truth, settings.ckm_noise_db, rng);
+    let (ckm, accumulator) = planning_map(map, settings, models, rng)?;
     let size_m = truth.cols() as f64 * truth.grid.cell_x_mm() as f64 / 1000.0;
     // Depots and targets on the largest connected region the leg planner can fly (fixture maps
     // at 25 m have walled-in pockets).
@@ -348,16 +668,29 @@ fn draw_mission(
     for i in largest_clear_region(&fly) {
         drawable.rss_dbm[i] = ckm.rss_dbm[i];
     }
-    let depots = [
-        nearest_free(&drawable, 30.0, 30.0),
-        nearest_free(&drawable, size_m - 30.0, size_m - 30.0),
-    ];
+    let depots = if random_depots {
+        let first = random_site(&drawable, rng);
+        let mut second = random_site(&drawable, rng);
+        for _ in 0..100 {
+            if (second[0] - first[0]).hypot(second[1] - first[1]) >= 100.0 {
+                break;
+            }
+            second = random_site(&drawable, rng);
+        }
+        [first, second]
+    } else {
+        [
+            nearest_free(&drawable, 30.0, 30.0),
+            nearest_free(&drawable, size_m - 30.0, size_m - 30.0),
+        ]
+    };
     let options = SolveOptions {
         time_limit: None,
         kicks_per_node: 20,
         seed: mission_seed,
         ..SolveOptions::default()
     };
+    let capture_m = FlightLimits::default().capture_radius_m;
     let route = |targets: &[[f64; 2]], objective, method| {
         route_mission(
             &ckm,
@@ -374,16 +707,30 @@ fn draw_mission(
         if targets.len() != settings.targets {
             continue;
         }
-        let plans = route(&targets, Objective::Distance, Method::DistanceOnly)
-            .and_then(|d| route(&targets, Objective::DEFAULT, Method::Ils).map(|c| (d, c)));
-        if let Ok((distance_plan, comm_plan)) = plans {
+        let plans = route(&targets, Objective::Distance, Method::DistanceOnly).and_then(|d| {
+            let c = route(&targets, Objective::DEFAULT, Method::Ils)?;
+            let f = route_mission_fronts(
+                &ckm,
+                &depots,
+                &targets,
+                Partition::Kmeans,
+                settings.form,
+                capture_m,
+                &options,
+            )?;
+            Ok((d, c, f))
+        });
+        if let Ok((distance_plan, comm_plan, front_plan)) = plans {
             return Ok(Mission {
                 ckm,
-                fly,
+                accumulator,
                 depots,
+                fly,
+                random_depots,
                 targets,
                 distance_plan,
                 comm_plan,
+                front_plan,
             });
         }
     }
@@ -392,6 +739,13 @@ fn draw_mission(
         map.name,
         settings.targets
     )
+}
+
+fn routes_of(plan: &MissionPlan) -> Vec<Route> {
+    plan.uavs
+        .iter()
+        .map(|u| Route::through_targets(u.depot_m, u.targets_m.clone()))
+        .collect()
 }
 
 impl PlanMethod {
@@ -458,35 +812,370 @@ impl PlanMethod {
                     })
                     .collect(),
             ),
-            PlanMethod::Proposed => with_via(routes_of(&mission.comm_plan)),
+            PlanMethod::OrderOnlyP => with_via(routes_of(&mission.comm_plan)),
+            PlanMethod::Proposed | PlanMethod::ProposedSac | PlanMethod::Replanned => Ok(mission
+                .front_plan
+                .uavs
+                .iter()
+                .map(|u| Route {
+                    depot_m: u.route.depot_m,
+                    waypoints_m: u.waypoints_m.clone(),
+                    is_target: u.is_target.clone(),
+                })
+                .collect()),
         }
     }
 }
 
-/// Plans `map`'s mission of `mission_seed` with every method, flies each through the firmware
-/// and the HIL plant, and scores the oracle; `figure` draws every method's trajectories.
+/// The true RSS at `p_m` (dBm; −∞ in a no-fly or unknown cell or off the map).
+fn rss_at(truth: &RadioMap, p_m: [f64; 2]) -> f64 {
+    truth
+        .rss_at_mm(
+            (p_m[0] * 1000.0).round() as i32,
+            (p_m[1] * 1000.0).round() as i32,
+        )
+        .map_or(f64::NEG_INFINITY, |v| v as f64)
+}
+
+/// The flight figures of one UAV's trajectory (one position per control tick).
+struct TrackFigures {
+    worst_dbm: f64,
+    worst_at_m: [f64; 2],
+    worst_off_plan_m: f64,
+    worst_from_node_m: f64,
+    transit_min_dbm: f64,
+    time_below_s: [f64; 3],
+    distance_below_m: [f64; 3],
+    longest_outage_s: f64,
+}
+
+fn track_figures(
+    truth: &RadioMap,
+    trajectory_m: &[[f64; 2]],
+    route: &Route,
+    (capture_m, tick_s, q_min_dbm): (f64, f64, f64),
+) -> TrackFigures {
+    let near = |p: [f64; 2]| {
+        std::iter::once(&route.depot_m)
+            .chain(route.targets_m().iter())
+            .any(|n| (p[0] - n[0]).hypot(p[1] - n[1]) < capture_m)
+    };
+    let mut planned = vec![route.depot_m];
+    planned.extend_from_slice(&route.waypoints_m);
+    planned.push(route.depot_m);
+    let off_plan = |p: [f64; 2]| {
+        planned
+            .windows(2)
+            .map(|w| point_segment_m(p, w[0], w[1]))
+            .fold(f64::INFINITY, f64::min)
+    };
+    let from_node = |p: [f64; 2]| {
+        std::iter::once(&route.depot_m)
+            .chain(route.targets_m().iter())
+            .map(|n| (p[0] - n[0]).hypot(p[1] - n[1]))
+            .fold(f64::INFINITY, f64::min)
+    };
+    let mut f = TrackFigures {
+        worst_dbm: f64::INFINITY,
+        worst_at_m: [f64::NAN; 2],
+        worst_off_plan_m: f64::NAN,
+        worst_from_node_m: f64::NAN,
+        transit_min_dbm: f64::INFINITY,
+        time_below_s: [0.0; 3],
+        distance_below_m: [0.0; 3],
+        longest_outage_s: 0.0,
+    };
+    let mut outage_s: f64 = 0.0;
+    for (k, &p) in trajectory_m.iter().enumerate() {
+        let rss = rss_at(truth, p);
+        if rss < f.worst_dbm {
+            f.worst_dbm = rss;
+            f.worst_at_m = p;
+        }
+        if !near(p) {
+            f.transit_min_dbm = f.transit_min_dbm.min(rss);
+        }
+        let step_m = trajectory_m
+            .get(k + 1)
+            .map_or(0.0, |q| (q[0] - p[0]).hypot(q[1] - p[1]));
+        for (j, &q) in BELOW_DBM.iter().enumerate() {
+            if rss < q {
+                f.time_below_s[j] += tick_s;
+                f.distance_below_m[j] += step_m;
+            }
+        }
+        outage_s = if rss < q_min_dbm {
+            outage_s + tick_s
+        } else {
+            0.0
+        };
+        f.longest_outage_s = f.longest_outage_s.max(outage_s);
+    }
+    if f.worst_at_m[0].is_finite() {
+        f.worst_off_plan_m = off_plan(f.worst_at_m);
+        f.worst_from_node_m = from_node(f.worst_at_m);
+    }
+    f
+}
+
+/// Distance from `p` to the segment `a → b` (m).
+fn point_segment_m(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let d = [b[0] - a[0], b[1] - a[1]];
+    let dd = d[0] * d[0] + d[1] * d[1];
+    let t = if dd > 0.0 {
+        (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / dd).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p[0] - a[0] - t * d[0]).hypot(p[1] - a[1] - t * d[1])
+}
+
+/// Flies every UAV of `package` on `truth` with `pilot` and returns the mission's figures and
+/// the trajectories.
+fn flights(
+    package: &[u8],
+    truth: &RadioMap,
+    routes: &[Route],
+    run: &RunConfig,
+    pilot: Pilot<'_>,
+    q_min_dbm: f64,
+) -> anyhow::Result<(FlightMetrics, Vec<Vec<[f64; 2]>>)> {
+    let limits = FlightLimits::default();
+    let mut scores = Vec::with_capacity(routes.len());
+    let mut paths = Vec::new();
+    let mut m = FlightMetrics {
+        result: MissionResult::from_scores(&[]),
+        transit_min_dbm: f64::INFINITY,
+        time_below_s: [0.0; 3],
+        distance_below_m: [0.0; 3],
+        longest_outage_s: 0.0,
+        p0_value_m: 0.0,
+        worst_at_m: [f64::NAN; 2],
+        worst_off_plan_m: f64::NAN,
+        worst_from_node_m: f64::NAN,
+    };
+    let mut worst = f64::INFINITY;
+    for (uav, route) in routes.iter().enumerate() {
+        let flown = fly(package, truth, &RunConfig { uav, ..*run }, pilot, false)?;
+        let t = track_figures(
+            truth,
+            &flown.trajectory_m,
+            route,
+            (limits.capture_radius_m, limits.control_period_s, q_min_dbm),
+        );
+        m.transit_min_dbm = m.transit_min_dbm.min(t.transit_min_dbm);
+        for j in 0..3 {
+            m.time_below_s[j] += t.time_below_s[j];
+            m.distance_below_m[j] += t.distance_below_m[j];
+        }
+        m.longest_outage_s = m.longest_outage_s.max(t.longest_outage_s);
+        if t.worst_dbm < worst {
+            worst = t.worst_dbm;
+            m.worst_at_m = t.worst_at_m;
+            m.worst_off_plan_m = t.worst_off_plan_m;
+            m.worst_from_node_m = t.worst_from_node_m;
+        }
+        scores.push(flown.score);
+        paths.push(flown.trajectory_m);
+    }
+    m.result = MissionResult::from_scores(&scores);
+    Ok((m, paths))
+}
+
+/// The planned tours' P0 value on the planning map: Σ length − λ·(least leg bottleneck).
+fn p0_value(routes: &[Route], ckm: &RadioMap, lambda_m_per_db: f64) -> f64 {
+    let grid = LegGrid::new(
+        ckm,
+        target_radius_m(FlightLimits::default().capture_radius_m),
+    );
+    let mut length = 0.0;
+    let mut worst = f64::INFINITY;
+    for r in routes {
+        let mut points = vec![r.depot_m];
+        points.extend_from_slice(&r.waypoints_m);
+        points.push(r.depot_m);
+        // Leg by leg: from a stop (depot or target) through the via-points to the next stop;
+        // the depot is flown to its centre, targets to the edge of their disks.
+        let end = |k: usize, p: [f64; 2]| {
+            if k == 0 || k + 1 == points.len() {
+                (p, 0.0)
+            } else {
+                grid.target(p)
+            }
+        };
+        let mut leg = vec![points[0]];
+        let mut start = end(0, points[0]);
+        for (k, &p) in points.iter().enumerate().skip(1) {
+            leg.push(p);
+            let stop = k + 1 == points.len() || r.is_target.get(k - 1).copied().unwrap_or(true);
+            if stop {
+                length += leg
+                    .windows(2)
+                    .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+                    .sum::<f64>();
+                let finish = end(k, p);
+                worst = worst.min(grid.leg_bottleneck(&leg, [start, finish]));
+                leg = vec![p];
+                start = finish;
+            }
+        }
+    }
+    length - lambda_m_per_db * worst
+}
+
+/// What the oracle says of one mission (dBm).
+struct OracleBounds {
+    /// The best worst link within the proposed plan's tour lengths.
+    at_length: f64,
+    /// The best worst link within the planner's allowed length (1 + max_detour times the
+    /// truth's shortest tour; the proposed lengths for the λ form).
+    at_budget: f64,
+    /// The forced floor of the nodes.
+    floor: f64,
+}
+
+/// The best worst link any order and any paths reach on `truth`, per UAV (the partition
+/// fixed), within the proposed plan's lengths and within the planner's budget, and the forced
+/// floor of the nodes.
+fn oracle(
+    truth: &RadioMap,
+    plan: &FrontMissionPlan,
+    capture_m: f64,
+) -> anyhow::Result<OracleBounds> {
+    let grid = LegGrid::new(truth, target_radius_m(capture_m));
+    let (mut at_length, mut at_budget, mut floor) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+    for u in &plan.uavs {
+        let mut nodes = vec![u.route.depot_m];
+        nodes.extend_from_slice(&u.route.targets_m);
+        // The depot is flown from and to its centre; a target within its capture radius.
+        floor = floor.min(grid.forced_floor_dbm(u.route.depot_m, 0.0));
+        for &n in &u.route.targets_m {
+            floor = floor.min(grid.forced_floor_dbm(n, capture_m));
+        }
+        let fronts = NodeFronts::build(&grid, &nodes)?;
+        let shortest = p0::solve(&fronts, P0Form::Budget { max_detour: 0.0 }, None, 0)?;
+        // The length the proposed UAV flies, as a detour over the truth's shortest tour.
+        let detour = (u.route.score.length_m / shortest.length_m - 1.0).max(0.0);
+        let best = p0::solve(&fronts, P0Form::Budget { max_detour: detour }, None, 0)?;
+        at_length = at_length.min(best.bottleneck_dbm);
+        let budget = match plan.form {
+            P0Form::Budget { max_detour } => max_detour.max(detour),
+            P0Form::Lambda { .. } => detour,
+        };
+        let best = p0::solve(&fronts, P0Form::Budget { max_detour: budget }, None, 0)?;
+        at_budget = at_budget.min(best.bottleneck_dbm);
+    }
+    Ok(OracleBounds {
+        at_length,
+        at_budget,
+        floor,
+    })
+}
+
+/// The proposed planner's routes after the proposed flight: every UAV flies the proposed
+/// `package` once (nominal seed) with the onboard RSS ring on, the rings' records join the
+/// survey's measurements, the CKM is completed again and the same planner plans the same
+/// mission on it. On truth-noise (no survey) the proposed routes are returned.
+fn replan(
+    map: &EvalMap,
+    settings: &PlanEvalSettings,
+    models: &Models,
+    mission: &Mission,
+    package: &[u8],
+    run: &RunConfig,
+    mission_seed: u64,
+) -> anyhow::Result<Vec<Route>> {
+    let routes_of_plan = |plan: &FrontMissionPlan| -> Vec<Route> {
+        plan.uavs
+            .iter()
+            .map(|u| Route {
+                depot_m: u.route.depot_m,
+                waypoints_m: u.waypoints_m.clone(),
+                is_target: u.is_target.clone(),
+            })
+            .collect()
+    };
+    let Some(survey) = &mission.accumulator else {
+        return Ok(routes_of_plan(&mission.front_plan));
+    };
+    let mut accumulator = survey.clone();
+    for uav in 0..mission.front_plan.uavs.len() {
+        let flown =
+            ckmfly_hil::runner::run_logged(package, &map.truth, &RunConfig { uav, ..*run }, 2.0)?;
+        let log = ckmfly_shared::rsslog::RssLog::parse(&flown.rss_log)
+            .map_err(|e| anyhow::anyhow!("the flight's RSS log: {e}"))?;
+        for r in log.records() {
+            accumulator.add_mean(r.cell as usize, r.rss_cdbm as f64 / 100.0, r.samples as u32);
+        }
+    }
+    let ckm = complete(map, settings, models, &accumulator)?;
+    let targets: Vec<[f64; 2]> = mission.targets.clone();
+    let options = SolveOptions {
+        time_limit: None,
+        kicks_per_node: 20,
+        seed: mission_seed,
+        ..SolveOptions::default()
+    };
+    let plan = route_mission_fronts(
+        &ckm,
+        &mission.depots,
+        &targets,
+        Partition::Kmeans,
+        settings.form,
+        FlightLimits::default().capture_radius_m,
+        &options,
+    )?;
+    Ok(routes_of_plan(&plan))
+}
+
+/// Per-mission outcome of every method, with the mission's bounds.
+struct MissionOutcome {
+    record: MissionRecord,
+    /// The proposed plan flown by the float actor (parity).
+    float_proposed: MissionResult,
+}
+
+impl MissionOutcome {
+    fn metrics(&self, method: PlanMethod) -> &FlightMetrics {
+        &self
+            .record
+            .methods
+            .iter()
+            .find(|(m, _)| *m == method)
+            .unwrap_or_else(|| unreachable!("every method is flown"))
+            .1
+    }
+}
+
+/// Plans `map`'s mission of `mission_seed` with every method, flies each, and scores the
+/// oracle; `figure` draws every method's trajectories.
 fn evaluate_mission(
     map: &EvalMap,
     settings: &PlanEvalSettings,
-    (actor, mlp): (&OwnedActor, &FloatMlp),
-    mission_seed: u64,
+    (actor, mlp, models): (&OwnedActor, &FloatMlp, &Models),
+    (map_set, mission_seed, random_depots): (&str, u64, bool),
     figure: Option<&Path>,
 ) -> anyhow::Result<MissionOutcome> {
     let mut rng = ChaCha8Rng::seed_from_u64(mission_seed);
-    let mission = draw_mission(map, settings, &mut rng, mission_seed)?;
-    // Routes in method order: the random order's shuffle draws from the mission's stream.
-    let routes: Vec<Vec<Route>> = PlanMethod::ALL
+    let mission = draw_mission(
+        map,
+        settings,
+        models,
+        &mut rng,
+        (mission_seed, random_depots),
+    )?;
+    let mut routes: Vec<Vec<Route>> = PlanMethod::ALL
         .iter()
         .map(|m| m.routes(&mission, settings, &mut rng))
         .collect::<anyhow::Result<_>>()?;
     let limits = FlightLimits::default();
-    let package = |routes: &[Route], with_actor: bool| -> anyhow::Result<Vec<u8>> {
+    let package = |routes: &[Route], law: FlightLaw| -> anyhow::Result<Vec<u8>> {
         build_package(
             &mission.ckm,
             routes,
             &limits,
             &QualityRange::default(),
-            with_actor.then(|| actor.clone()),
+            (law == FlightLaw::Sac).then(|| actor.clone()),
             "eval-plan",
             mission_seed,
         )
@@ -499,35 +1188,54 @@ fn evaluate_mission(
         outage_threshold_dbm: settings.q_min_dbm as f32,
         ..RunConfig::default()
     };
-    let uavs = mission.depots.len();
+    let lambda = match settings.form {
+        P0Form::Lambda { lambda_m_per_db } => lambda_m_per_db,
+        P0Form::Budget { .. } => 10.0,
+    };
     let mut trajectories: Vec<Vec<Vec<[f64; 2]>>> = Vec::new();
-    let mut results = Vec::new();
-    let mut proposed_package = Vec::new();
-    for (method, routes) in PlanMethod::ALL.iter().zip(&routes) {
-        let bytes = package(routes, method.flies_sac())?;
-        let mut paths = Vec::new();
-        let result = flights(
+    let mut methods = Vec::new();
+    let mut float_proposed = None;
+    for (k, method) in PlanMethod::ALL.iter().enumerate() {
+        if *method == PlanMethod::Replanned {
+            let proposed = PlanMethod::ALL
+                .iter()
+                .position(|m| *m == PlanMethod::Proposed)
+                .context("the proposed method is flown")?;
+            routes[k] = replan(
+                map,
+                settings,
+                models,
+                &mission,
+                &package(&routes[proposed], FlightLaw::Proportional)?,
+                &run,
+                mission_seed,
+            )?;
+        }
+        let routes = &routes[k];
+        let bytes = package(routes, method.law())?;
+        let (mut metrics, paths) = flights(
             &bytes,
             &map.truth,
-            uavs,
+            routes,
             &run,
             Pilot::Onboard,
-            Some(&mut paths),
+            settings.q_min_dbm,
         )?;
-        results.push((*method, result));
-        trajectories.push(paths);
-        if *method == PlanMethod::Proposed {
-            proposed_package = bytes;
+        metrics.p0_value_m = p0_value(routes, &mission.ckm, lambda);
+        if *method == PlanMethod::ProposedSac {
+            let (f, _) = flights(
+                &bytes,
+                &map.truth,
+                routes,
+                &run,
+                Pilot::Float(mlp),
+                settings.q_min_dbm,
+            )?;
+            float_proposed = Some(f.result);
         }
+        methods.push((*method, metrics));
+        trajectories.push(paths);
     }
-    let float_proposed = flights(
-        &proposed_package,
-        &map.truth,
-        uavs,
-        &run,
-        Pilot::Float(mlp),
-        None,
-    )?;
     if let Some(path) = figure {
         ckmfly_report::plan_figure::trajectories(
             path,
@@ -536,92 +1244,133 @@ fn evaluate_mission(
             &mission.targets,
         )?;
     }
-    let tours: Vec<([f64; 2], Vec<[f64; 2]>)> = mission
-        .comm_plan
+    let bounds = oracle(&map.truth, &mission.front_plan, limits.capture_radius_m)?;
+    let proposed_planned_dbm = mission
+        .front_plan
         .uavs
         .iter()
-        .map(|u| (u.depot_m, u.targets_m.clone()))
-        .collect();
-    let thresholds: Vec<f64> = (0..=70).map(|k| -125.0 + k as f64).collect();
-    let oracle: Vec<FrontPoint> = front(&map.truth, &tours, &thresholds);
-    // The aircraft only has to come within the capture radius of each target; the oracle's
-    // tours go to the target cells. Compare at the flown length plus that slack (2r per target).
-    let slack_m = 2.0 * limits.capture_radius_m * mission.targets.len() as f64;
-    let mut outcome = MissionOutcome {
-        results,
-        float_proposed,
-        oracle_at_proposed: 0.0,
-        oracle_at_baseline: 0.0,
-    };
-    outcome.oracle_at_proposed = best_threshold_within(
-        &oracle,
-        outcome.result(PlanMethod::Proposed).distance_m + slack_m,
-    );
-    outcome.oracle_at_baseline = best_threshold_within(
-        &oracle,
-        outcome.result(PlanMethod::BASELINE).distance_m + slack_m,
-    );
-    Ok(outcome)
+        .map(|u| u.route.score.worst_link_dbm)
+        .fold(f64::INFINITY, f64::min);
+    Ok(MissionOutcome {
+        record: MissionRecord {
+            map_set: map_set.into(),
+            map: map.name.clone(),
+            seed: mission_seed,
+            random_depots: mission.random_depots,
+            forced_floor_dbm: bounds.floor,
+            bound_dbm: bounds.at_budget,
+            bound_at_length_dbm: bounds.at_length,
+            proposed_planned_dbm,
+            methods,
+        },
+        float_proposed: float_proposed.context("the proposed plan was flown by SAC")?,
+    })
 }
 
-fn summarise(set: &str, outcomes: &[MissionOutcome]) -> (Vec<MethodRow>, OracleRow, ParityRow) {
-    let per_mission = |f: &dyn Fn(&MissionOutcome) -> f64| -> Interval {
-        interval(&outcomes.iter().map(f).collect::<Vec<_>>())
-    };
+/// Mean and t interval of `values` as an [`Interval`].
+fn t_interval(values: &[f64]) -> Interval {
+    let v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    let (mean, ci95) = mean_ci95(&v);
+    Interval {
+        mean,
+        ci95: if v.len() == 1 { 0.0 } else { ci95 },
+    }
+}
+
+fn summarise(set: &str, outcomes: &[MissionOutcome]) -> (Vec<MethodRow>, BoundRow, ParityRow) {
+    let per_mission =
+        |f: &dyn Fn(&MissionOutcome) -> f64| -> Vec<f64> { outcomes.iter().map(f).collect() };
+    let base = |o: &MissionOutcome| o.metrics(PlanMethod::BASELINE).result.min_rss_dbm;
+    let headroom = |o: &MissionOutcome| o.record.bound_dbm - base(o);
+    let with_headroom: Vec<&MissionOutcome> =
+        outcomes.iter().filter(|o| headroom(o) >= 1.0).collect();
     let rows = PlanMethod::ALL
         .iter()
         .map(|&m| {
-            let col = |f: &dyn Fn(&MissionResult) -> f64| per_mission(&|o| f(o.result(m)));
+            let col =
+                |f: &dyn Fn(&FlightMetrics) -> f64| interval(&per_mission(&|o| f(o.metrics(m))));
+            let gains = per_mission(&|o| o.metrics(m).result.min_rss_dbm - base(o));
             MethodRow {
                 map_set: set.into(),
                 method: m.label().into(),
                 missions: outcomes.len(),
-                success_rate: col(&|r| r.success as u8 as f64),
-                distance_m: col(&|r| r.distance_m),
-                min_rss_dbm: col(&|r| r.min_rss_dbm),
-                outage_fraction: col(&|r| r.outage_fraction),
-                mission_time_s: col(&|r| r.mission_time_s),
-                distance_ratio_to_1: per_mission(&|o| {
-                    o.result(m).distance_m / o.result(PlanMethod::BASELINE).distance_m
-                }),
-                safety_events: outcomes.iter().map(|o| o.result(m).safety_events).sum(),
+                success_rate: col(&|r| r.result.success as u8 as f64),
+                distance_m: col(&|r| r.result.distance_m),
+                min_rss_dbm: col(&|r| r.result.min_rss_dbm),
+                transit_min_dbm: col(&|r| r.transit_min_dbm),
+                time_below_s: std::array::from_fn(|j| col(&|r| r.time_below_s[j])),
+                longest_outage_s: col(&|r| r.longest_outage_s),
+                distance_ratio_to_1: interval(&per_mission(&|o| {
+                    o.metrics(m).result.distance_m
+                        / o.metrics(PlanMethod::BASELINE).result.distance_m
+                })),
+                min_rss_gain_db: t_interval(&gains),
+                worst_gain_db: gains
+                    .iter()
+                    .copied()
+                    .filter(|g| g.is_finite())
+                    .fold(f64::INFINITY, f64::min),
+                headroom_share: interval(
+                    &with_headroom
+                        .iter()
+                        .map(|o| (o.metrics(m).result.min_rss_dbm - base(o)) / headroom(o))
+                        .collect::<Vec<_>>(),
+                ),
+                safety_events: outcomes
+                    .iter()
+                    .map(|o| o.metrics(m).result.safety_events)
+                    .sum(),
             }
         })
         .collect();
-    let proposed = |o: &MissionOutcome| *o.result(PlanMethod::Proposed);
-    let oracle = OracleRow {
+    let proposed = |o: &MissionOutcome| o.metrics(PlanMethod::Proposed).result;
+    let bounds = BoundRow {
         map_set: set.into(),
-        threshold_at_proposed_length_dbm: per_mission(&|o| o.oracle_at_proposed),
-        defined_fraction: outcomes
-            .iter()
-            .filter(|o| o.oracle_at_proposed.is_finite())
-            .count() as f64
+        forced_floor_dbm: interval(&per_mission(&|o| o.record.forced_floor_dbm)),
+        bound_dbm: interval(&per_mission(&|o| o.record.bound_dbm)),
+        bound_at_length_dbm: interval(&per_mission(&|o| o.record.bound_at_length_dbm)),
+        headroom_db: interval(&per_mission(&headroom)),
+        no_headroom_share: (outcomes.len() - with_headroom.len()) as f64
             / outcomes.len().max(1) as f64,
-        gap_to_proposed_db: per_mission(&|o| o.oracle_at_proposed - proposed(o).min_rss_dbm),
-        threshold_at_distance_length_dbm: per_mission(&|o| o.oracle_at_baseline),
+        proposed_gap_to_bound_db: interval(&per_mission(&|o| {
+            proposed(o).min_rss_dbm - o.record.bound_at_length_dbm
+        })),
+        planned_minus_flown_db: interval(&per_mission(&|o| {
+            o.record.proposed_planned_dbm - proposed(o).min_rss_dbm
+        })),
     };
+    let sac = |o: &MissionOutcome| o.metrics(PlanMethod::ProposedSac).result;
     let parity = ParityRow {
         map_set: set.into(),
-        distance_rel_diff: per_mission(&|o| {
-            (proposed(o).distance_m - o.float_proposed.distance_m).abs()
-                / o.float_proposed.distance_m
-        }),
-        min_rss_abs_diff_db: per_mission(&|o| {
-            (proposed(o).min_rss_dbm - o.float_proposed.min_rss_dbm).abs()
-        }),
-        float_success_rate: per_mission(&|o| o.float_proposed.success as u8 as f64),
+        distance_rel_diff: interval(&per_mission(&|o| {
+            (sac(o).distance_m - o.float_proposed.distance_m).abs() / o.float_proposed.distance_m
+        })),
+        min_rss_abs_diff_db: interval(&per_mission(&|o| {
+            (sac(o).min_rss_dbm - o.float_proposed.min_rss_dbm).abs()
+        })),
+        float_success_rate: interval(&per_mission(&|o| o.float_proposed.success as u8 as f64)),
     };
-    (rows, oracle, parity)
+    (rows, bounds, parity)
 }
 
 fn markdown(report: &PlanEvalReport) -> String {
     let mut s = String::new();
     let f = |i: &Interval, d: usize| format!("{:.*} ± {:.*}", d, i.mean, d, i.ci95);
-    s.push_str("| map set | method | missions | success | distance (m) | ratio to 1 | min RSS (dBm) | −MinRSS | outage | time (s) | safety |\n");
-    s.push_str("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    s.push_str(&format!(
+        "Planner's map: {}; P0: {:?}; {} targets; disturbance level {}; q_min {} dBm.\n\n",
+        report.settings.planner_map,
+        report.settings.form,
+        report.settings.targets,
+        report.settings.level,
+        report.settings.q_min_dbm
+    ));
+    s.push_str("| map set | method | missions | success | distance (m) | ratio to 1 | min RSS (dBm) | gain vs 1 (dB, 95 % CI) | worst gain (dB) | headroom share | transit min (dBm) | time < −95 (s) | longest outage (s) | safety |\n");
+    s.push_str(
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+    );
     for r in &report.rows {
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {:.1} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.1} | {} | {} | {} | {} | {} |\n",
             r.map_set,
             r.method,
             r.missions,
@@ -629,24 +1378,30 @@ fn markdown(report: &PlanEvalReport) -> String {
             f(&r.distance_m, 0),
             f(&r.distance_ratio_to_1, 3),
             f(&r.min_rss_dbm, 1),
-            -r.min_rss_dbm.mean,
-            f(&r.outage_fraction, 3),
-            f(&r.mission_time_s, 0),
+            f(&r.min_rss_gain_db, 1),
+            r.worst_gain_db,
+            f(&r.headroom_share, 2),
+            f(&r.transit_min_dbm, 1),
+            f(&r.time_below_s[1], 1),
+            f(&r.longest_outage_s, 1),
             r.safety_events
         ));
     }
-    s.push_str("\n| map set | oracle threshold at method 6's length + 2r/target (dBm) | missions where the front reaches it | gap to method 6's min RSS (dB) | oracle threshold at method 1's length + 2r/target (dBm) |\n| --- | --- | --- | --- | --- |\n");
-    for o in &report.oracle {
+    s.push_str("\n| map set | forced floor F (dBm) | oracle bound within the budget (dBm) | oracle bound at the proposed length (dBm) | headroom over method 1 (dB) | missions without headroom (< 1 dB) | proposed − bound at its length (dB) | proposed planned − flown (dB) |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    for b in &report.bounds {
         s.push_str(&format!(
-            "| {} | {} | {:.2} | {} | {} |\n",
-            o.map_set,
-            f(&o.threshold_at_proposed_length_dbm, 1),
-            o.defined_fraction,
-            f(&o.gap_to_proposed_db, 1),
-            f(&o.threshold_at_distance_length_dbm, 1)
+            "| {} | {} | {} | {} | {} | {:.2} | {} | {} |\n",
+            b.map_set,
+            f(&b.forced_floor_dbm, 1),
+            f(&b.bound_dbm, 1),
+            f(&b.bound_at_length_dbm, 1),
+            f(&b.headroom_db, 1),
+            b.no_headroom_share,
+            f(&b.proposed_gap_to_bound_db, 1),
+            f(&b.planned_minus_flown_db, 1)
         ));
     }
-    s.push_str("\n| map set | int8 vs f32 distance (rel.) | int8 vs f32 min RSS (dB) | f32 success |\n| --- | --- | --- | --- |\n");
+    s.push_str("\n| map set | SAC on the fronts, int8 vs f32 distance (rel.) | int8 vs f32 min RSS (dB) | f32 success |\n| --- | --- | --- | --- |\n");
     for p in &report.parity {
         s.push_str(&format!(
             "| {} | {} | {} | {} |\n",
@@ -659,12 +1414,14 @@ fn markdown(report: &PlanEvalReport) -> String {
     s
 }
 
-/// Runs the comparison and writes `eval_plan.json`, `eval_plan.md` and the figures.
+/// Runs the comparison and writes `eval_plan.json`, `eval_plan.md`, `missions.json` and the
+/// figures.
 pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
     let started = std::time::Instant::now();
     std::fs::create_dir_all(&settings.out)
         .with_context(|| format!("creating {}", settings.out.display()))?;
     let (mlp, actor) = load_actor(&settings.actor, settings.seed)?;
+    let models = Models::load(settings)?;
     // The demo mission with the trained int8 actor, for `ckmfly-hil campaign`.
     let demo = ckmfly_mission::assets::build()?;
     let demo_package = build_package(
@@ -682,12 +1439,16 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
     // Per map set: its maps and its missions (map index, seed).
     type MapSet = (String, Vec<EvalMap>, Vec<(usize, u64)>);
     let mut sets: Vec<MapSet> = Vec::new();
-    let procedural = procedural_maps(settings.missions);
+    let (seed_base, set_name) = match settings.split {
+        PlanSplit::Test => (TEST_SEED_BASE, "procedural (held-out)"),
+        PlanSplit::Validation => (VALIDATION_SEED_BASE + 1_000, "procedural (validation)"),
+    };
+    let procedural = procedural_maps(seed_base, settings.missions);
     let missions = (0..procedural.len())
         .map(|i| (i, settings.seed * 1_000_003 + i as u64))
         .collect();
-    sets.push(("procedural (held-out)".into(), procedural, missions));
-    if settings.fixtures.exists() {
+    sets.push((set_name.into(), procedural, missions));
+    if settings.split == PlanSplit::Test && settings.fixtures.exists() {
         let maps = fixture_maps(&settings.fixtures)?;
         let missions = (0..maps.len())
             .flat_map(|i| {
@@ -702,10 +1463,11 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
     let mut report = PlanEvalReport {
         settings: settings.clone(),
         rows: Vec::new(),
-        oracle: Vec::new(),
+        bounds: Vec::new(),
         parity: Vec::new(),
         elapsed_s: 0.0,
     };
+    let mut records = Vec::new();
     for (set_index, (name, maps, missions)) in sets.iter().enumerate() {
         if missions.is_empty() {
             continue;
@@ -716,21 +1478,32 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
             let figure =
                 (k == 0).then(|| settings.out.join(format!("trajectories_{set_index}.png")));
             outcomes.push(
-                evaluate_mission(map, settings, (&actor, &mlp), seed, figure.as_deref())
-                    .with_context(|| format!("{name}: mission {k} on {}", map.name))?,
+                evaluate_mission(
+                    map,
+                    settings,
+                    (&actor, &mlp, &models),
+                    (name, seed, k % 2 == 1),
+                    figure.as_deref(),
+                )
+                .with_context(|| format!("{name}: mission {k} on {}", map.name))?,
             );
             bar.inc(1);
         }
-        let (rows, oracle, parity) = summarise(name, &outcomes);
+        let (rows, bounds, parity) = summarise(name, &outcomes);
         report.rows.extend(rows);
-        report.oracle.push(oracle);
+        report.bounds.push(bounds);
         report.parity.push(parity);
+        records.extend(outcomes.into_iter().map(|o| o.record));
     }
     bar.finish();
     report.elapsed_s = started.elapsed().as_secs_f64();
     write_atomic(
         &settings.out.join("eval_plan.json"),
         serde_json::to_string_pretty(&report)?.as_bytes(),
+    )?;
+    write_atomic(
+        &settings.out.join("missions.json"),
+        serde_json::to_string_pretty(&records)?.as_bytes(),
     )?;
     write_atomic(
         &settings.out.join("eval_plan.md"),
@@ -760,8 +1533,9 @@ mod tests {
     use super::*;
     use ckmfly_shared::observation::OBS_LEN;
 
-    /// The whole comparison at a tiny size, with an untrained actor: every method flies, the
-    /// fallback methods stay safe, the oracle is feasible, every file is written.
+    /// The whole comparison at a tiny size, with an untrained actor, on truth + noise (no
+    /// model needed): every method flies, the proportional-law methods stay safe, the oracle
+    /// bounds the planned plans, every file is written.
     #[test]
     fn tiny_comparison_runs_end_to_end() {
         let dir = std::env::temp_dir().join(format!("ckmfly-eval-plan-{}", std::process::id()));
@@ -774,47 +1548,38 @@ mod tests {
         )
         .unwrap();
         let settings = PlanEvalSettings {
-            missions: 1,
+            missions: 2,
             fixtures: dir.join("no-fixtures"),
             missions_per_fixture: 1,
             targets: 4,
             actor: dir.join("actor"),
             level: 0.5,
-            q_min_dbm: -95.0,
-            ckm_noise_db: 2.0,
+            planner_map: PlannerMap::TruthNoise,
             seed: 5,
             out: dir.join("out"),
+            ..PlanEvalSettings::default()
         };
         let report = run(&settings).unwrap();
         assert_eq!(report.rows.len(), PlanMethod::ALL.len());
-        for row in &report.rows {
-            assert_eq!(row.missions, 1);
+        for (row, method) in report.rows.iter().zip(PlanMethod::ALL) {
+            assert_eq!(row.missions, 2);
             assert!(row.distance_m.mean > 100.0, "{row:?}");
-        }
-        // The fallback methods complete the mission and never leave the safe set.
-        for k in PlanMethod::ALL
-            .iter()
-            .enumerate()
-            .filter(|(_, m)| !m.flies_sac())
-            .map(|(k, _)| k)
-        {
-            assert_eq!(
-                report.rows[k].success_rate.mean, 1.0,
-                "{:?}",
-                report.rows[k]
-            );
-            assert_eq!(report.rows[k].safety_events, 0);
+            if method.law() == FlightLaw::Proportional {
+                assert_eq!(row.success_rate.mean, 1.0, "{row:?}");
+                assert_eq!(row.safety_events, 0, "{row:?}");
+            }
         }
         assert!((report.rows[0].distance_ratio_to_1.mean - 1.0).abs() < 1e-12);
-        assert!(
-            report.oracle[0]
-                .threshold_at_distance_length_dbm
-                .mean
-                .is_finite()
-        );
+        assert_eq!(report.rows[0].min_rss_gain_db.mean, 0.0);
+        let b = &report.bounds[0];
+        assert!(b.bound_dbm.mean.is_finite() && b.forced_floor_dbm.mean.is_finite());
+        // No plan keeps a better planned worst link than the bound... on the truth; the
+        // forced floor caps the bound.
+        assert!(b.bound_dbm.mean <= b.forced_floor_dbm.mean + 1e-9);
         for file in [
             "eval_plan.json",
             "eval_plan.md",
+            "missions.json",
             "bars.png",
             "trajectories_0.png",
             "demo_sac.ckmf",

@@ -17,6 +17,12 @@
 //! method = "auto"                      # or nearest | idw | kriging | regression | diffusion |
 //!                                      # trend-kriging | geo-unet (last two: heights, stations_m)
 //!
+//! [routing]
+//! planner = "fronts"                   # P0 over the leg fronts (default); order-only |
+//!                                      # distance-only
+//! p0 = "budget"                        # the best worst link within max_detour; or lambda
+//! max_detour = 0.20                    # at most 20 % longer than the shortest tour
+//!
 //! [limits]                             # defaults: what the shipped actor was trained at
 //! speed_max_m_s = 10.0
 //! ```
@@ -29,7 +35,8 @@ use serde::{Deserialize, Serialize};
 use ckmfly_ckm::build::CompletionMethod;
 use ckmfly_package::build::FlightLimits;
 use ckmfly_route::objective::ObjectiveKind;
-use ckmfly_route::plan::{Method, Partition};
+use ckmfly_route::p0::P0Form;
+use ckmfly_route::plan::{Method, Partition, Planner};
 
 /// Where the planning CKM comes from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -75,9 +82,14 @@ pub struct CkmSource {
     /// Seed of the samples.
     #[serde(default)]
     pub seed: u64,
-    /// Plan on mean − z·spread (the lower confidence bound); 0 plans on the mean.
-    #[serde(default = "default_z")]
-    pub z: f32,
+    /// Plan on the calibrated lower bound at this confidence: the truth lies above it on this
+    /// share of the unobserved cells of the calibration maps, in every band of distance to the
+    /// data (`conformal.json` beside the method's weights, from `ckmfly calibrate-bound`).
+    #[serde(default = "default_confidence")]
+    pub confidence: f64,
+    /// Plan on mean − z·spread instead, uncalibrated (0: the mean).
+    #[serde(default)]
+    pub z: Option<f32>,
 }
 
 fn default_cells() -> u16 {
@@ -89,8 +101,8 @@ fn default_cell_m() -> f64 {
 fn default_samples() -> usize {
     8
 }
-fn default_z() -> f32 {
-    1.645
+fn default_confidence() -> f64 {
+    0.95
 }
 
 /// WGS84 position of the local frame's origin (the CKM grid's south-west corner).
@@ -106,17 +118,38 @@ pub struct OriginConfig {
     pub alt_m: f64,
 }
 
-/// How targets are split and ordered.
+/// Which form of P0 the front planner solves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum P0FormName {
+    /// The best worst link within `max_detour` of the shortest tour (the default).
+    Budget,
+    /// The least length − λ·(worst link), λ = `lambda_m_per_db`.
+    Lambda,
+}
+
+/// How targets are split, ordered and joined.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RoutingConfig {
+    /// fronts (P0 over the leg fronts: order and corridors together), order-only (the order
+    /// by `method` on `objective`, shortest legs) or distance-only.
+    #[serde(default = "default_planner")]
+    pub planner: Planner,
+    /// The front planner's P0: budget (the best worst link within `max_detour`) or lambda.
+    #[serde(default = "default_p0")]
+    pub p0: P0FormName,
+    /// Extra length the budget form may fly, as a fraction of the shortest tour.
+    #[serde(default = "default_max_detour")]
+    pub max_detour: f64,
     /// kmeans, balanced or makespan.
     #[serde(default = "default_partition")]
     pub partition: Partition,
-    /// bottleneck (P0: length − λ·worst link), mean-link or distance.
+    /// The order-only planner's objective: bottleneck (P0: length − λ·worst link), mean-link
+    /// or distance.
     #[serde(default = "default_objective")]
     pub objective: ObjectiveKind,
-    /// λ (m/dB).
+    /// λ (m/dB) of the lambda form and of the order-only objectives.
     #[serde(default = "default_lambda")]
     pub lambda_m_per_db: f64,
     /// Ordering method (see `ckmfly route --help`; the GAT methods need weights the planner
@@ -131,6 +164,21 @@ pub struct RoutingConfig {
     pub seed: u64,
 }
 
+fn default_planner() -> Planner {
+    Planner::DEFAULT
+}
+fn default_p0() -> P0FormName {
+    match P0Form::DEFAULT {
+        P0Form::Budget { .. } => P0FormName::Budget,
+        P0Form::Lambda { .. } => P0FormName::Lambda,
+    }
+}
+fn default_max_detour() -> f64 {
+    match P0Form::DEFAULT {
+        P0Form::Budget { max_detour } => max_detour,
+        P0Form::Lambda { .. } => 0.10,
+    }
+}
 fn default_partition() -> Partition {
     Partition::Kmeans
 }
@@ -150,12 +198,29 @@ fn default_time_limit() -> u64 {
 impl Default for RoutingConfig {
     fn default() -> Self {
         RoutingConfig {
+            planner: default_planner(),
+            p0: default_p0(),
+            max_detour: default_max_detour(),
             partition: default_partition(),
             objective: default_objective(),
             lambda_m_per_db: default_lambda(),
             method: default_order(),
             time_limit_ms: default_time_limit(),
             seed: 0,
+        }
+    }
+}
+
+impl RoutingConfig {
+    /// The P0 the front planner solves.
+    pub fn p0_form(&self) -> P0Form {
+        match self.p0 {
+            P0FormName::Budget => P0Form::Budget {
+                max_detour: self.max_detour,
+            },
+            P0FormName::Lambda => P0Form::Lambda {
+                lambda_m_per_db: self.lambda_m_per_db,
+            },
         }
     }
 }
@@ -219,8 +284,9 @@ pub struct PlanConfig {
     /// Flight limits.
     #[serde(default)]
     pub limits: LimitsConfig,
-    /// Trained SAC actor folder (`actor_float.json`); `""` flies the firmware's proportional
-    /// controller.
+    /// Trained SAC actor folder (`actor_float.json`) to fly the legs; `""` (the default) flies
+    /// the firmware's proportional law along the via-points, which keeps the planned corridors
+    /// better than the shipped actor (BENCHMARKS.md, "Planning over leg fronts").
     #[serde(default = "default_actor")]
     pub actor: PathBuf,
     /// Flash address of the package slot, for the Intel HEX files.
@@ -229,7 +295,7 @@ pub struct PlanConfig {
 }
 
 fn default_actor() -> PathBuf {
-    "models/sac".into()
+    PathBuf::new()
 }
 /// The package slot `ckmfly export` also defaults to: 512 KiB into an STM32F4's flash, the
 /// sector flashing commands in the README write (the QEMU image's slot is 0x0030_0000).
@@ -285,7 +351,7 @@ impl PlanConfig {
         }
         // The actor and the models are named from the working folder by default (`models/…`);
         // a mission file that names its own keeps them relative to itself.
-        if self.actor != default_actor() {
+        if !self.actor.as_os_str().is_empty() {
             fix(&mut self.actor);
         }
     }
@@ -340,7 +406,12 @@ impl PlanConfig {
         if !(1..=64).contains(&c.samples) {
             bail!("ckm.samples = {}: must lie in 1..=64", c.samples);
         }
-        in_range("ckm.z", c.z as f64, 0.0, 5.0, "")?;
+        match c.z {
+            Some(z) => in_range("ckm.z", z as f64, 0.0, 5.0, "")?,
+            None => {
+                ckmfly_ckm::conformal::check_confidence(c.confidence).context("ckm.confidence")?
+            }
+        }
         let r = &self.routing;
         in_range(
             "routing.lambda_m_per_db",
@@ -349,6 +420,8 @@ impl PlanConfig {
             1e4,
             "m/dB",
         )?;
+        // A budget below the shortest tour cannot be flown: refused, not relaxed.
+        in_range("routing.max_detour", r.max_detour, 0.0, 2.0, "")?;
         if r.method.needs_gat() {
             bail!(
                 "routing.method = {}: needs the GAT weights; the planner takes ils, exact, greedy, distance-only or random",

@@ -1,9 +1,11 @@
 //! `ckmfly demo`, the main job: a procedural city → simulated survey flights on two days →
-//! time-accumulated CKM → diffusion completion → K-means → communication-aware order → SAC
-//! actor → one quantised package per UAV → HIL Monte-Carlo scored on the *true* map, against
-//! the distance-only baseline and the same plan on a perfect map; then one round of learning
-//! from the flight: the aircraft's RSS logs are folded into the CKM, which is completed and
-//! planned again, and the second mission flown.
+//! time-accumulated CKM → diffusion completion → K-means → P0 over the leg fronts (the order
+//! and every leg's corridor, on the lower confidence bound) → one quantised package per UAV,
+//! flown by the firmware's proportional law along the corridors' via-points (and, as a second
+//! row, by the SAC actor) → HIL Monte-Carlo scored on the *true* map, against the distance-only
+//! baseline and the same planner on a perfect map; then one round of learning from the flight:
+//! the aircraft's RSS logs are folded into the CKM, which is completed and planned again, and
+//! the second mission flown.
 //!
 //! Everything goes through the paths a user takes: the logs, the mission file and the
 //! packages are files in the output folder, planned by [`crate::plan::plan`], flown by the
@@ -39,7 +41,7 @@ use ckmfly_report::stats::{Interval, interval};
 use ckmfly_route::gat::data::largest_clear_region;
 use ckmfly_route::graph::fly_grid;
 use ckmfly_route::objective::ObjectiveKind;
-use ckmfly_route::plan::Method;
+use ckmfly_route::plan::{Method, Planner};
 use ckmfly_route::targets::{draw_targets, nearest_free};
 use ckmfly_sac::policy::load_actor;
 
@@ -132,9 +134,10 @@ pub struct DemoRow {
 pub struct MapError {
     /// Fraction of cells observed.
     pub coverage: f64,
-    /// RMSE of the mean (dB).
+    /// RMSE of the mean over the unobserved free cells (dB).
     pub rmse_db: f64,
-    /// Cells where the lower bound exceeds the truth (the planner was optimistic).
+    /// Unobserved free cells where the lower bound exceeds the truth (the planner was
+    /// optimistic).
     pub lower_above_truth_fraction: f64,
 }
 
@@ -155,16 +158,19 @@ pub struct DemoReport {
     pub elapsed_s: f64,
 }
 
+/// The completed CKM against the truth on the cells the planner guessed: free and unobserved
+/// (a measured cell keeps its noisy value, so it says nothing of the bound).
 fn map_error(built: &crate::plan::BuiltCkm, truth: &RadioMap) -> MapError {
     let (mut se, mut n, mut above) = (0.0, 0usize, 0usize);
-    for ((m, l), t) in built
+    for (((m, l), t), k) in built
         .mean
         .rss_dbm
         .iter()
         .zip(&built.lower.rss_dbm)
         .zip(&truth.rss_dbm)
+        .zip(&built.k_raw.rss_dbm)
     {
-        if t.is_finite() && m.is_finite() {
+        if t.is_finite() && m.is_finite() && !k.is_finite() {
             se += ((m - t) as f64).powi(2);
             n += 1;
             above += usize::from(l > t);
@@ -293,9 +299,9 @@ pub fn table(report: &DemoReport) -> String {
     }
     let (b, a) = (report.map_before, report.map_after);
     s += &format!(
-        "\nCKM against the true map: before the flight {:.1} % of cells observed, RMSE {:.2} dB, \
-         lower bound above the truth on {:.1} % of cells; after folding in the flight's RSS logs \
-         ({} samples) {:.1} %, RMSE {:.2} dB, {:.1} %.\n",
+        "\nCKM against the true map on the unobserved cells: before the flight {:.1} % of cells \
+         observed, RMSE {:.2} dB, lower bound above the truth on {:.1} % of the others; after \
+         folding in the flight's RSS logs ({} samples) {:.1} %, RMSE {:.2} dB, {:.1} %.\n",
         100.0 * b.coverage,
         b.rmse_db,
         100.0 * b.lower_above_truth_fraction,
@@ -468,7 +474,8 @@ fn write_mission(
                 .transpose()?,
             samples: settings.samples,
             seed: 0,
-            z: 1.645,
+            confidence: 0.95,
+            z: None,
         },
         routing: RoutingConfig {
             objective: settings.objective,
@@ -492,13 +499,25 @@ fn write_mission(
 /// the true map.
 struct Plans {
     proposed: Planned,
+    proposed_sac: Planned,
     baseline: Planned,
     perfect: Planned,
 }
 
-fn plan_three(config: &PlanConfig, actor: &OwnedActor, work: &Path) -> anyhow::Result<Plans> {
-    let proposed = plan(config, Some(actor))?;
+/// The plans of the comparison: the proposed (P0 over the leg fronts, flown by the
+/// proportional law), the same corridors with the SAC actor on board, the distance-only
+/// baseline and the proposed planner on the true map.
+fn plan_all(config: &PlanConfig, actor: &OwnedActor, work: &Path) -> anyhow::Result<Plans> {
+    let proposed = plan(config, None)?;
+    let proposed_sac = plan_over(
+        config,
+        proposed.planning_map.clone(),
+        proposed.built.clone(),
+        proposed.summary.planning_map.clone(),
+        Some(actor),
+    )?;
     let mut distance_config = config.clone();
+    distance_config.routing.planner = Planner::DistanceOnly;
     distance_config.routing.objective = ObjectiveKind::Distance;
     distance_config.routing.method = Method::DistanceOnly;
     let baseline = plan_over(
@@ -511,9 +530,10 @@ fn plan_three(config: &PlanConfig, actor: &OwnedActor, work: &Path) -> anyhow::R
     let mut perfect_config = config.clone();
     perfect_config.ckm.logs.clear();
     perfect_config.ckm.completed = Some(work.join("truth.npy"));
-    let perfect = plan(&perfect_config, Some(actor))?;
+    let perfect = plan(&perfect_config, None)?;
     Ok(Plans {
         proposed,
+        proposed_sac,
         baseline,
         perfect,
     })
@@ -623,13 +643,13 @@ fn run_in(
     let actor: OwnedActor = load_actor(&config.actor, 0)?.1;
     step.inc(1);
     step.set_message("completing the CKM");
-    let plans = plan_three(&config, &actor, work)?;
+    let plans = plan_all(&config, &actor, work)?;
     step.inc(1);
     step.finish_with_message("planned");
 
     let truth = &city.truth;
     let flights_per_plan = (settings.levels.len() * settings.runs) as u64;
-    let hil = bar(4 * flights_per_plan, "HIL Monte-Carlo", quiet)?;
+    let hil = bar(5 * flights_per_plan, "HIL Monte-Carlo", quiet)?;
     let (row_base, fly_base) = campaign(
         "distance-only order, P-controller (baseline)",
         &plans.baseline.packages,
@@ -638,14 +658,21 @@ fn run_in(
         &hil,
     )?;
     let (row_prop, fly_prop) = campaign(
-        "comm-aware order + SAC on the CKM (proposed)",
+        "P0 over leg fronts on the CKM, P-controller (proposed)",
         &plans.proposed.packages,
         truth,
         settings,
         &hil,
     )?;
+    let (row_sac, _) = campaign(
+        "the proposed corridors flown by SAC",
+        &plans.proposed_sac.packages,
+        truth,
+        settings,
+        &hil,
+    )?;
     let (row_perfect, _) = campaign(
-        "comm-aware order + SAC on the true map (reference)",
+        "P0 over leg fronts on the true map, P-controller (reference)",
         &plans.perfect.packages,
         truth,
         settings,
@@ -661,7 +688,7 @@ fn run_in(
         write_atomic(&path, bytes)?;
         learned_config.ckm.logs.push(path);
     }
-    let learned = plan(&learned_config, Some(&actor))?;
+    let learned = plan(&learned_config, None)?;
     let before = plans
         .proposed
         .built
@@ -683,7 +710,7 @@ fn run_in(
 
     let report = DemoReport {
         settings: settings.clone(),
-        rows: vec![row_base, row_prop, row_learned, row_perfect],
+        rows: vec![row_base, row_prop, row_sac, row_learned, row_perfect],
         map_before: map_error(before, truth),
         map_after: map_error(after, truth),
         flight_log_samples,

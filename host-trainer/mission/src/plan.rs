@@ -20,7 +20,9 @@ use serde::{Deserialize, Serialize};
 use crate::config::{CkmSource, PlanConfig};
 use crate::operator::export_files;
 use ckmfly_ckm::build::{CkmState, Completer};
+use ckmfly_ckm::calibrate::conformal_dir;
 use ckmfly_ckm::complete::Sparse;
+use ckmfly_ckm::conformal::BoundRule;
 use ckmfly_ckm::geometry::LinkGeometry;
 use ckmfly_package::build::{FlightLimits, QualityRange, build_package};
 use ckmfly_radio::map::RadioMap;
@@ -29,7 +31,9 @@ use ckmfly_route::graph::fly_grid;
 use ckmfly_route::legs::Route;
 use ckmfly_route::legs::expand_with_via_points;
 use ckmfly_route::objective::Objective;
-use ckmfly_route::plan::{MissionPlan, SolveOptions, route_mission};
+use ckmfly_route::plan::{
+    FrontMissionPlan, Method, Planner, SolveOptions, UavRoute, route_mission, route_mission_fronts,
+};
 
 /// A CKM completed from accumulated logs.
 #[derive(Debug, Clone)]
@@ -55,14 +59,14 @@ pub fn build_from_logs(
     grid: GridSpec,
     free: &[bool],
     completer: &Completer,
-    z: f32,
+    bound: &BoundRule,
 ) -> anyhow::Result<BuiltCkm> {
     let mut state = CkmState::new(grid);
     let mut samples = 0;
     for log in logs {
         samples += state.add_log(log)?;
     }
-    complete_state(&state, free, completer, z, samples)
+    complete_state(&state, free, completer, bound, samples)
 }
 
 /// Completes an accumulated state (see [`build_from_logs`]).
@@ -70,7 +74,7 @@ pub fn complete_state(
     state: &CkmState,
     free: &[bool],
     completer: &Completer,
-    z: f32,
+    bound: &BoundRule,
     samples: usize,
 ) -> anyhow::Result<BuiltCkm> {
     let grid = state.accumulator.grid;
@@ -88,7 +92,13 @@ pub fn complete_state(
             .map(|(v, &f)| if f { v } else { f32::NAN })
             .collect()
     };
-    let lower = masked(done.lower_bound_dbm(z));
+    let observed: Vec<bool> = k_raw.iter().map(|v| v.is_finite()).collect();
+    let lower = masked(bound.lower(
+        &done.mean_dbm,
+        &done.std_db,
+        &observed,
+        (grid.rows as usize, grid.cols as usize),
+    )?);
     let map = |rss_dbm| RadioMap { grid, rss_dbm };
     Ok(BuiltCkm {
         k_raw: map(masked(k_raw)),
@@ -98,6 +108,19 @@ pub fn complete_state(
         coverage: state.accumulator.coverage(),
         samples,
     })
+}
+
+/// What the front planner chose for one UAV, beside the shortest tour it was measured against.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct FrontSummary {
+    /// The shortest tour over the same legs (m): what `max_detour` is a fraction of.
+    pub shortest_tour_m: f64,
+    /// Its worst link on the planning map (dBm).
+    pub shortest_worst_link_dbm: f64,
+    /// The threshold the chosen tour was solved at (dBm).
+    pub threshold_dbm: f64,
+    /// Each leg's planned worst link, in flying order (dBm).
+    pub leg_worst_links_dbm: Vec<f64>,
 }
 
 /// One UAV's part of a plan.
@@ -113,6 +136,9 @@ pub struct UavSummary {
     pub tour_length_m: f64,
     /// Worst link along the tour on the planning CKM (dBm).
     pub worst_link_dbm: f64,
+    /// The front planner's choice (absent for the other planners).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fronts: Option<FrontSummary>,
     /// Package size (bytes).
     pub package_bytes: usize,
     /// Payload CRC-32 of the package (what its flight logs name).
@@ -144,8 +170,8 @@ pub struct Planned {
     pub planning_map: RadioMap,
     /// The completion, when built from logs.
     pub built: Option<BuiltCkm>,
-    /// Routing result.
-    pub plan: MissionPlan,
+    /// Routing result: every UAV's order and score, and the front planner's details.
+    pub plan: RoutedMission,
     /// Per UAV: the route flown (targets and via-points).
     pub routes: Vec<Route>,
     /// Per UAV: its validated package.
@@ -195,16 +221,30 @@ fn planning_ckm(
     completer
         .check_cell_m(source.cell_m)
         .context("ckm.cell_m")?;
-    let built = build_from_logs(&source.logs, grid, &free, &completer, source.z)?;
-    let (map, label) = if source.z > 0.0 {
-        (
-            built.lower.clone(),
-            format!("lower bound (z = {})", source.z),
-        )
-    } else {
-        (built.mean.clone(), "mean".to_string())
-    };
-    Ok((map, Some(built), label))
+    let bound = bound_rule(source, geometry.is_some(), grid)?;
+    let built = build_from_logs(&source.logs, grid, &free, &completer, &bound)?;
+    Ok((built.lower.clone(), Some(built), bound.label()))
+}
+
+/// The planning map's bound: the calibration of the method `source` resolves to (beside its
+/// weights) at `ckm.confidence`, or mean − z·spread when `ckm.z` is given.
+pub fn bound_rule(
+    source: &CkmSource,
+    has_geometry: bool,
+    grid: GridSpec,
+) -> anyhow::Result<BoundRule> {
+    if let Some(z) = source.z {
+        return Ok(BoundRule::Sigma(z));
+    }
+    let method = source.method.resolve(has_geometry);
+    let dir = conformal_dir(method, source.model.as_deref());
+    BoundRule::calibrated(
+        method,
+        &dir,
+        (grid.rows, grid.cols, grid.cell_x_mm() as f64 / 1000.0),
+        source.confidence,
+    )
+    .context("ckm.confidence: the calibrated bound")
 }
 
 /// A point of the mission must be inside the area and in a flyable cell of the planning map.
@@ -257,6 +297,103 @@ pub fn plan_over(
     route_and_package(config, &targets, map, built, label, actor)
 }
 
+/// The routing result of any planner.
+#[derive(Debug, Clone)]
+pub struct RoutedMission {
+    /// Each UAV's order and score on the planning map.
+    pub uavs: Vec<UavRoute>,
+    /// The front planner's plan, when it planned.
+    pub fronts: Option<FrontMissionPlan>,
+    /// Longest tour (m).
+    pub makespan_m: f64,
+}
+
+/// Routes the mission with the planner `config.routing` names: the order and the route each
+/// UAV flies (targets and via-points).
+fn route_with_planner(
+    config: &PlanConfig,
+    targets: &[[f64; 2]],
+    map: &RadioMap,
+) -> anyhow::Result<(RoutedMission, Vec<Route>)> {
+    let r = &config.routing;
+    let options = SolveOptions {
+        time_limit: Some(Duration::from_millis(r.time_limit_ms)),
+        seed: r.seed,
+        ..SolveOptions::default()
+    };
+    let context = "routing the targets over the planning CKM";
+    if r.planner == Planner::Fronts {
+        let plan = route_mission_fronts(
+            map,
+            &config.starts_m,
+            targets,
+            r.partition,
+            r.p0_form(),
+            config.limits.capture_radius_m,
+            &options,
+        )
+        .map_err(|e| name_nodes(e, config))
+        .context(context)?;
+        let routes = plan
+            .uavs
+            .iter()
+            .map(|u| Route {
+                depot_m: u.route.depot_m,
+                waypoints_m: u.waypoints_m.clone(),
+                is_target: u.is_target.clone(),
+            })
+            .collect();
+        return Ok((
+            RoutedMission {
+                uavs: plan.uavs.iter().map(|u| u.route.clone()).collect(),
+                makespan_m: plan.makespan_m,
+                fronts: Some(plan),
+            },
+            routes,
+        ));
+    }
+    let (objective, method) = match r.planner {
+        Planner::OrderOnly => (Objective::of(r.objective, r.lambda_m_per_db), r.method),
+        _ => (Objective::Distance, Method::DistanceOnly),
+    };
+    let plan = route_mission(
+        map,
+        &config.starts_m,
+        targets,
+        r.partition,
+        objective,
+        method,
+        &options,
+    )
+    .context(context)?;
+    let fly = fly_grid(map);
+    let routes = plan
+        .uavs
+        .iter()
+        .enumerate()
+        .map(|(k, uav)| {
+            expand_with_via_points(
+                &fly,
+                &Route::through_targets(uav.depot_m, uav.targets_m.clone()),
+            )
+            .with_context(|| format!("UAV {k}: legs between its targets"))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    Ok((
+        RoutedMission {
+            uavs: plan.uavs,
+            fronts: None,
+            makespan_m: plan.makespan_m,
+        },
+        routes,
+    ))
+}
+
+/// The front planner names nodes by UAV and input index; the user's file numbers targets from 1.
+fn name_nodes(e: anyhow::Error, config: &PlanConfig) -> anyhow::Error {
+    e.context(format!("targets of {}", config.targets.display()))
+}
+
 fn route_and_package(
     config: &PlanConfig,
     targets: &[[f64; 2]],
@@ -276,23 +413,7 @@ fn route_and_package(
         )?;
     }
     let r = &config.routing;
-    let objective = Objective::of(r.objective, r.lambda_m_per_db);
-    let options = SolveOptions {
-        time_limit: Some(Duration::from_millis(r.time_limit_ms)),
-        seed: r.seed,
-        ..SolveOptions::default()
-    };
-    let plan = route_mission(
-        &map,
-        &config.starts_m,
-        targets,
-        r.partition,
-        objective,
-        r.method,
-        &options,
-    )
-    .context("routing the targets over the planning CKM")?;
-    let fly = fly_grid(&map);
+    let (plan, planned_routes) = route_with_planner(config, targets, &map)?;
     let limits: FlightLimits = config.limits.into();
     let origin = GeoOrigin {
         lat_e7: (config.origin.lat_deg * 1e7).round() as i32,
@@ -302,12 +423,7 @@ fn route_and_package(
     let mut routes = Vec::new();
     let mut packages = Vec::new();
     let mut uavs = Vec::new();
-    for (k, uav) in plan.uavs.iter().enumerate() {
-        let route = expand_with_via_points(
-            &fly,
-            &Route::through_targets(uav.depot_m, uav.targets_m.clone()),
-        )
-        .with_context(|| format!("UAV {k}: legs between its targets"))?;
+    for (k, (uav, route)) in plan.uavs.iter().zip(planned_routes).enumerate() {
         let notes = format!(
             "ckmfly plan: UAV {k} of {}, {} targets, planned on the {label}",
             plan.uavs.len(),
@@ -336,6 +452,16 @@ fn route_and_package(
             waypoints: route.waypoints_m.len(),
             tour_length_m: uav.score.length_m,
             worst_link_dbm: uav.score.worst_link_dbm,
+            fronts: plan
+                .fronts
+                .as_ref()
+                .and_then(|f| f.uavs.get(k))
+                .map(|f| FrontSummary {
+                    shortest_tour_m: f.shortest_length_m,
+                    shortest_worst_link_dbm: f.shortest_bottleneck_dbm,
+                    threshold_dbm: f.threshold_dbm,
+                    leg_worst_links_dbm: f.legs.iter().map(|l| l.1).collect(),
+                }),
             package_bytes: bytes.len(),
             package_crc: format!("{package_crc:08x}"),
         });

@@ -1,7 +1,8 @@
 //! `ckmfly-route`: splitting targets between UAVs, ordering each UAV's targets and shaping the
 //! legs between them, in the order of the pipeline: [`kmeans`] partition, [`graph`] features
 //! over a CKM, [`objective`], solvers ([`three_opt`], [`ils`], [`exact`], [`gat`]), [`plan`] to
-//! pick one and route a mission, leg planning ([`astar`], [`comm_astar`], [`legs`]), targets
+//! pick one and route a mission, leg planning ([`astar`], [`comm_astar`], [`legs`]), the leg
+//! fronts of length against bottleneck RSS ([`fronts`]) and P0 solved over them ([`p0`]), targets
 //! ([`targets`]), the oracle front ([`oracle`]) and [`tsplib`] files for checking against
 //! published instances.
 //!
@@ -11,7 +12,7 @@
 pub mod astar;
 pub mod comm_astar;
 pub mod exact;
-
+pub mod fronts;
 pub mod gat;
 pub mod graph;
 pub mod ils;
@@ -20,7 +21,7 @@ pub mod legs;
 pub mod makespan;
 pub mod objective;
 pub mod oracle;
-
+pub mod p0;
 pub mod plan;
 pub mod supercover;
 pub mod targets;

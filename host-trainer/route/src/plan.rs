@@ -10,10 +10,12 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::exact::{self, MAX_EXACT_NODES};
+use crate::fronts::{LegGrid, NodeFronts, target_radius_m};
 use crate::gat::inference::GatSolver;
 use crate::graph::{MissionGraph, fly_grid};
 use crate::ils::{Budget, iterated_local_search};
 use crate::objective::{Objective, TourCost, TourScore, rotate_to};
+use crate::p0::{self, P0Form};
 use crate::three_opt::{improve, nearest_neighbour, neighbour_lists};
 use crate::{kmeans, makespan};
 use ckmfly_radio::map::RadioMap;
@@ -90,6 +92,13 @@ impl Default for SolveOptions<'_> {
             seed: 0,
         }
     }
+}
+
+/// The wall-time bound the local search gets by default for a graph of `nodes` nodes: 5 ms per
+/// node, at least 10 ms (BENCHMARKS.md, "Routing at scale": within 0.5 % of LKH-3's tours on
+/// 200–2,000 uniform nodes, ≤ 10 s at 2,000; the 20·N kicks end it sooner on smaller graphs).
+pub fn default_time_limit(nodes: usize) -> Duration {
+    Duration::from_millis((5 * nodes as u64).max(10))
 }
 
 /// Neighbour-list length: all nodes for small graphs, 12 beyond.
@@ -280,6 +289,207 @@ pub fn route_mission(
     })
 }
 
+/// How a mission's legs are chosen.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Serialize,
+    Deserialize,
+    strum::Display,
+    strum::EnumString,
+    strum::VariantArray,
+    strum::EnumMessage,
+    strum::AsRefStr,
+)]
+#[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
+pub enum Planner {
+    /// P0 over the leg fronts: the order and every leg's corridor solved together (default).
+    Fronts,
+    /// The order by the routing method on the objective, every leg the shortest A* path.
+    OrderOnly,
+    /// The distance-only order (nearest neighbour + Or-3opt on length), shortest A* legs.
+    DistanceOnly,
+}
+
+impl Planner {
+    /// The planner `route`, `plan` and the demo use unless told otherwise.
+    pub const DEFAULT: Planner = Planner::Fronts;
+}
+
+/// One UAV's route from the front planner: the order, every waypoint (targets and the
+/// corridors' via-points) and the P0 figures of its tour.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UavFrontRoute {
+    /// The order and its score, as the other planners give it.
+    pub route: UavRoute,
+    /// Waypoints in flying order, via-points included (m); the depot is not repeated.
+    pub waypoints_m: Vec<[f64; 2]>,
+    /// Which waypoints are inspection targets (same length).
+    pub is_target: Vec<bool>,
+    /// Per leg (depot → … → depot): length (m) and planned bottleneck (dBm).
+    pub legs: Vec<(f64, f64)>,
+    /// The threshold the tour was solved at (dBm).
+    pub threshold_dbm: f64,
+    /// The shortest tour over the same legs, L(−∞) (m).
+    pub shortest_length_m: f64,
+    /// Its planned bottleneck (dBm).
+    pub shortest_bottleneck_dbm: f64,
+    /// Thresholds solved.
+    pub thresholds_tried: usize,
+    /// Front points over all pairs of its nodes.
+    pub front_points: usize,
+}
+
+/// Every UAV's route from the front planner.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrontMissionPlan {
+    /// What the tours trade.
+    pub form: P0Form,
+    /// Partition.
+    pub partition: Partition,
+    /// Capture radius the legs were planned for (m).
+    pub capture_radius_m: f64,
+    /// One route per UAV, in the order of the starts.
+    pub uavs: Vec<UavFrontRoute>,
+    /// Longest tour (m).
+    pub makespan_m: f64,
+}
+
+/// Splits `targets_m` between the UAVs of `starts_m` (`partition`; the makespan variant
+/// rebalances on tour lengths over `map`).
+fn assign(
+    map: &RadioMap,
+    starts_m: &[[f64; 2]],
+    targets_m: &[[f64; 2]],
+    partition: Partition,
+) -> anyhow::Result<Vec<usize>> {
+    if starts_m.is_empty() {
+        bail!("no UAV start given");
+    }
+    let mut assignment = match partition {
+        Partition::Kmeans | Partition::Makespan => kmeans::cluster(targets_m, starts_m),
+        Partition::Balanced => kmeans::cluster_balanced(targets_m, starts_m),
+    };
+    if partition == Partition::Makespan {
+        let fly = fly_grid(map);
+        let mut points = starts_m.to_vec();
+        points.extend_from_slice(targets_m);
+        let full = MissionGraph::over_ckm_nodes(map, &fly, points, |i| format!("node {i}"))?;
+        makespan::rebalance(&full, starts_m.len(), Objective::Distance, &mut assignment);
+    }
+    Ok(assignment)
+}
+
+/// Routes `targets_m` for UAVs starting at `starts_m` over `map` with P0 over the leg fronts:
+/// per UAV, the fronts of every pair of its nodes, then the order and the corridors of `form`.
+/// Legs are planned for the capture radius `capture_radius_m` (not flown within
+/// [`target_radius_m`] of a target).
+pub fn route_mission_fronts(
+    map: &RadioMap,
+    starts_m: &[[f64; 2]],
+    targets_m: &[[f64; 2]],
+    partition: Partition,
+    form: P0Form,
+    capture_radius_m: f64,
+    options: &SolveOptions<'_>,
+) -> anyhow::Result<FrontMissionPlan> {
+    let assignment = assign(map, starts_m, targets_m, partition)?;
+    // Every node in a flyable cell, named for the error.
+    let fly = fly_grid(map);
+    let mut all = starts_m.to_vec();
+    all.extend_from_slice(targets_m);
+    for (i, p) in all.iter().enumerate() {
+        let name = if i < starts_m.len() {
+            format!("UAV {}'s start", i + 1)
+        } else {
+            format!("target {} (input order)", i - starts_m.len() + 1)
+        };
+        let (r, c) = fly.cell_of(*p);
+        if !(p[0].is_finite() && p[1].is_finite() && map.at(r, c).is_finite()) {
+            bail!(
+                "{name} at ({:.1}, {:.1}) m is off the map or in a no-fly cell",
+                p[0],
+                p[1]
+            );
+        }
+    }
+    let grid = LegGrid::new(map, target_radius_m(capture_radius_m));
+    let mut uavs = Vec::with_capacity(starts_m.len());
+    for (k, &depot) in starts_m.iter().enumerate() {
+        let indices: Vec<usize> = (0..targets_m.len())
+            .filter(|&i| assignment[i] == k)
+            .collect();
+        let mut nodes = vec![depot];
+        nodes.extend(indices.iter().map(|&i| targets_m[i]));
+        let fronts =
+            NodeFronts::build(&grid, &nodes).with_context(|| format!("UAV {}'s legs", k + 1))?;
+        let tour = p0::solve(&fronts, form, options.time_limit, options.seed)
+            .with_context(|| format!("ordering UAV {}'s {} targets", k + 1, indices.len()))?;
+        let order: Vec<usize> = tour.order[1..].iter().map(|&v| indices[v - 1]).collect();
+        let mut waypoints_m = Vec::new();
+        let mut is_target = Vec::new();
+        for leg in &tour.legs {
+            for p in leg.via_points_m() {
+                waypoints_m.push(*p);
+                is_target.push(false);
+            }
+            if let Some(end) = leg.points_m.last() {
+                waypoints_m.push(*end);
+                is_target.push(true);
+            }
+        }
+        // The last leg ends at the depot: the controller returns there itself.
+        waypoints_m.pop();
+        is_target.pop();
+        let worst = tour.bottleneck_dbm;
+        uavs.push(UavFrontRoute {
+            route: UavRoute {
+                depot_m: depot,
+                targets_m: order.iter().map(|&i| targets_m[i]).collect(),
+                target_indices: order,
+                score: TourScore {
+                    length_m: tour.length_m,
+                    worst_link_dbm: worst,
+                    mean_link_dbm: tour
+                        .legs
+                        .iter()
+                        .map(|l| l.bottleneck_dbm.max(worst))
+                        .sum::<f64>()
+                        / tour.legs.len().max(1) as f64,
+                    value: tour.value,
+                },
+            },
+            waypoints_m,
+            is_target,
+            legs: tour
+                .legs
+                .iter()
+                .map(|l| (l.length_m, l.bottleneck_dbm))
+                .collect(),
+            threshold_dbm: tour.threshold_dbm,
+            shortest_length_m: tour.shortest_length_m,
+            shortest_bottleneck_dbm: tour.shortest_bottleneck_dbm,
+            thresholds_tried: tour.thresholds_tried,
+            front_points: fronts.points(),
+        });
+    }
+    let makespan_m = uavs
+        .iter()
+        .map(|u| u.route.score.length_m)
+        .fold(0.0, f64::max);
+    Ok(FrontMissionPlan {
+        form,
+        partition,
+        capture_radius_m,
+        uavs,
+        makespan_m,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -316,6 +526,51 @@ mod tests {
         }
         let err = solve(&graph, Objective::DEFAULT, Method::Gat, &options).unwrap_err();
         assert!(err.to_string().contains("train-route"), "{err}");
+    }
+
+    #[test]
+    fn the_front_planner_visits_every_target_within_its_budget() {
+        let map = procedural_map(1_000_003);
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let points = draw_points(&map, 10, 24.0, &mut rng);
+        let starts = [points[0], points[1]];
+        let targets = &points[2..];
+        let form = P0Form::Budget { max_detour: 0.10 };
+        let plan = route_mission_fronts(
+            &map,
+            &starts,
+            targets,
+            Partition::Kmeans,
+            form,
+            6.0,
+            &SolveOptions::default(),
+        )
+        .unwrap();
+        let mut seen: Vec<usize> = plan
+            .uavs
+            .iter()
+            .flat_map(|u| u.route.target_indices.clone())
+            .collect();
+        seen.sort_unstable();
+        assert_eq!(seen, (0..targets.len()).collect::<Vec<_>>());
+        for u in &plan.uavs {
+            assert!(u.route.score.length_m <= 1.10 * u.shortest_length_m + 1e-6);
+            assert!(u.route.score.worst_link_dbm >= u.shortest_bottleneck_dbm);
+            assert_eq!(u.waypoints_m.len(), u.is_target.len());
+            assert_eq!(
+                u.is_target.iter().filter(|t| **t).count(),
+                u.route.targets_m.len()
+            );
+            // The targets appear among the waypoints in the tour's order.
+            let flown: Vec<[f64; 2]> = u
+                .waypoints_m
+                .iter()
+                .zip(&u.is_target)
+                .filter(|(_, t)| **t)
+                .map(|(w, _)| *w)
+                .collect();
+            assert_eq!(flown, u.route.targets_m);
+        }
     }
 
     #[test]

@@ -94,6 +94,9 @@ pub struct GeoObservation {
     pub trend_dbm: Vec<f32>,
     /// Observed cells.
     pub observed: Vec<bool>,
+    /// trend+kriging's kriging deviation (dB): the spread the geometry model's correction is
+    /// calibrated on.
+    pub std_db: Vec<f32>,
 }
 
 impl GeoObservation {
@@ -103,6 +106,7 @@ impl GeoObservation {
         GeoObservation {
             estimate_dbm: parts.estimate_dbm,
             trend_dbm: parts.trend_dbm,
+            std_db: parts.std_db,
             observed: sparse.observed_dbm.iter().map(|v| v.is_finite()).collect(),
         }
     }

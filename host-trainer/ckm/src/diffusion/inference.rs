@@ -302,6 +302,17 @@ impl CkmNet {
         inputs: &GeoInputs,
         views: GeoViews,
     ) -> anyhow::Result<Vec<f32>> {
+        Ok(self.complete_geo_with_std(sparse, inputs, views)?.0)
+    }
+
+    /// The geometry model's map and its spread: the deviation of the trend+kriging it corrects
+    /// (dB), which the conformal calibration scales per distance to the data.
+    pub fn complete_geo_with_std(
+        &self,
+        sparse: &Sparse<'_>,
+        inputs: &GeoInputs,
+        views: GeoViews,
+    ) -> anyhow::Result<(Vec<f32>, Vec<f32>)> {
         anyhow::ensure!(
             self.objective == Objective::GeoResidual,
             "complete_geo needs a geometry model, this is {:?}",
@@ -344,7 +355,8 @@ impl CkmNet {
             }
             sum.iter().map(|v| v / batch as f32).collect()
         };
-        Ok(obs.apply(&correction, sparse.fill))
+        let mean = obs.apply(&correction, sparse.fill);
+        Ok((mean, obs.std_db))
     }
 
     #[allow(clippy::too_many_arguments)]

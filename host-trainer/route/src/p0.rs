@@ -1,0 +1,495 @@
+//! P0 over the leg fronts: the order of the targets and the path of every leg, solved together.
+//!
+//! The paper's P0 minimises L − λ·q, where L is the tour length and q the worst link along the
+//! whole flight. With the fronts of [`crate::fronts`] it is solved exactly in q: for a
+//! threshold q, each pair of nodes is joined by its shortest path whose bottleneck is at least
+//! q, and the shortest tour over those lengths, L(q), is a travelling-salesman problem (Held-Karp
+//! up to [`MAX_EXACT_NODES`] nodes, iterated local search beyond). L(q) only changes at the
+//! bottleneck values some front reaches, so those are the only thresholds tried. Two forms:
+//! - [`P0Form::Lambda`]: the tour with the least L − λ·B, B its planned bottleneck (≥ q);
+//! - [`P0Form::Budget`]: the best B whose tour is at most `1 + max_detour` times the shortest
+//!   tour L(−∞) (the distance-only tour over the same legs), what an operator asks for.
+
+use std::time::Duration;
+
+use serde::{Deserialize, Serialize};
+
+use crate::exact::{self, MAX_EXACT_NODES};
+use crate::fronts::{LegPath, NodeFronts};
+use crate::graph::MissionGraph;
+use crate::ils::{Budget, iterated_local_search};
+use crate::objective::{Objective, TourCost, rotate_to};
+use crate::three_opt::{nearest_neighbour, neighbour_lists};
+
+/// What the solve trades.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum P0Form {
+    /// Minimise L − λ·B (λ in m/dB).
+    Lambda {
+        /// Metres of flight one dB of worst link is worth.
+        lambda_m_per_db: f64,
+    },
+    /// Maximise B with L ≤ (1 + `max_detour`)·L(−∞).
+    Budget {
+        /// Allowed extra length as a fraction of the shortest tour (0.10: at most 10 % longer).
+        max_detour: f64,
+    },
+}
+
+impl P0Form {
+    /// The shipped choice: the budget form with 20 % (BENCHMARKS.md, "Planning over leg
+    /// fronts": chosen on 40 validation cities, survey and truth-noise maps; 0.10, 0.20, 0.30
+    /// and 0.50 tried, the flown minimum saturates at 0.20, whose flights stay 2–4 % longer
+    /// than the distance-only ones).
+    pub const DEFAULT: P0Form = P0Form::Budget { max_detour: 0.20 };
+}
+
+/// One UAV's tour from the solve.
+#[derive(Debug, Clone, PartialEq)]
+pub struct P0Tour {
+    /// Node order, starting at the depot (node 0), each node once.
+    pub order: Vec<usize>,
+    /// The legs in flying order: `order[k] → order[k + 1]`, the last back to the depot.
+    pub legs: Vec<LegPath>,
+    /// Tour length (m).
+    pub length_m: f64,
+    /// Planned worst link of the tour: the least bottleneck of its legs (dBm).
+    pub bottleneck_dbm: f64,
+    /// The threshold the chosen tour was solved at (dBm; −∞ for the shortest tour).
+    pub threshold_dbm: f64,
+    /// The shortest tour's length L(−∞) over the same legs (m).
+    pub shortest_length_m: f64,
+    /// The shortest tour's bottleneck (dBm).
+    pub shortest_bottleneck_dbm: f64,
+    /// L − λ·B for the λ form (λ = 0 for the budget form: then the length).
+    pub value: f64,
+    /// Thresholds solved.
+    pub thresholds_tried: usize,
+}
+
+/// The shortest tour over the node pairs' shortest paths at or above `q_dbm`: the order and
+/// its length (+∞ when some node cannot be joined at that threshold).
+fn tour_at(
+    fronts: &NodeFronts,
+    q_dbm: f64,
+    time_limit: Option<Duration>,
+    seed: u64,
+) -> (Vec<usize>, f64) {
+    let n = fronts.len();
+    if n <= 1 {
+        return ((0..n).collect(), 0.0);
+    }
+    let mut dist = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            if i != j {
+                dist[i * n + j] = fronts.length_at_least(i, j, q_dbm);
+            }
+        }
+    }
+    if n <= 3 {
+        let order: Vec<usize> = (0..n).collect();
+        let length = (0..n)
+            .map(|k| dist[order[k] * n + order[(k + 1) % n]])
+            .sum();
+        return (order, length);
+    }
+    // An unreachable pair is a very long edge for the solvers, checked after.
+    let big = 1.0e12;
+    let finite: Vec<f64> = dist
+        .iter()
+        .map(|&d| if d.is_finite() { d } else { big })
+        .collect();
+    let Ok(graph) = MissionGraph::from_distances(fronts.nodes_m.clone(), finite) else {
+        return ((0..n).collect(), f64::INFINITY);
+    };
+    let cost = TourCost::new(&graph, Objective::Distance);
+    let tour = if n <= MAX_EXACT_NODES {
+        match exact::solve(&cost) {
+            Ok((_, tour)) => tour,
+            Err(_) => return ((0..n).collect(), f64::INFINITY),
+        }
+    } else {
+        let lists = neighbour_lists(&cost, n.saturating_sub(1).min(12));
+        let budget = Budget {
+            kicks: 20 * n,
+            time_limit,
+        };
+        iterated_local_search(&cost, &lists, nearest_neighbour(&cost, 0), budget, seed).1
+    };
+    let order = rotate_to(&tour, 0);
+    let length: f64 = (0..n)
+        .map(|k| dist[order[k] * n + order[(k + 1) % n]])
+        .sum();
+    (order, length)
+}
+
+/// The tour's legs at threshold `q_dbm` and their least bottleneck.
+fn legs_of(fronts: &NodeFronts, order: &[usize], q_dbm: f64) -> Option<(Vec<LegPath>, f64)> {
+    let n = order.len();
+    if n < 2 {
+        return Some((Vec::new(), f64::INFINITY));
+    }
+    let legs: Vec<LegPath> = (0..n)
+        .map(|k| fronts.shortest_at_least(order[k], order[(k + 1) % n], q_dbm))
+        .collect::<Option<_>>()?;
+    let bottleneck = legs
+        .iter()
+        .map(|l| l.bottleneck_dbm)
+        .fold(f64::INFINITY, f64::min);
+    Some((legs, bottleneck))
+}
+
+/// Solves P0 over `fronts` (node 0 the depot) in `form`; `time_limit` and `seed` bound the
+/// local search beyond [`MAX_EXACT_NODES`] nodes. Fails when the nodes cannot be toured at all.
+pub fn solve(
+    fronts: &NodeFronts,
+    form: P0Form,
+    time_limit: Option<Duration>,
+    seed: u64,
+) -> anyhow::Result<P0Tour> {
+    anyhow::ensure!(!fronts.is_empty(), "no nodes to tour");
+    let (shortest_order, shortest_length_m) = tour_at(fronts, f64::NEG_INFINITY, time_limit, seed);
+    anyhow::ensure!(
+        shortest_length_m.is_finite(),
+        "the nodes cannot be joined by clear paths"
+    );
+    let (_, shortest_bottleneck_dbm) = legs_of(fronts, &shortest_order, f64::NEG_INFINITY)
+        .ok_or_else(|| anyhow::anyhow!("the shortest tour has a leg with no path"))?;
+    let mut thresholds = vec![f64::NEG_INFINITY];
+    thresholds.extend(fronts.thresholds().into_iter().filter(|q| q.is_finite()));
+    let lambda = match form {
+        P0Form::Lambda { lambda_m_per_db } => lambda_m_per_db,
+        P0Form::Budget { .. } => 0.0,
+    };
+    let budget_m = match form {
+        P0Form::Budget { max_detour } => shortest_length_m * (1.0 + max_detour.max(0.0)),
+        P0Form::Lambda { .. } => f64::INFINITY,
+    };
+    // Best so far: (key to minimise, order, q, length, bottleneck).
+    let mut best: Option<(f64, Vec<usize>, f64, f64, f64)> = None;
+    let mut tried = 0;
+    let mut consider = |order: Vec<usize>, q: f64, length: f64| {
+        let Some((_, b)) = legs_of(fronts, &order, q) else {
+            return;
+        };
+        if length > budget_m + 1e-9 {
+            return;
+        }
+        let b_term = if b.is_finite() { b } else { q };
+        let key = match form {
+            // Higher bottleneck first, then shorter.
+            P0Form::Budget { .. } => -b_term * 1.0e6 + length,
+            P0Form::Lambda { .. } => length - lambda * b_term,
+        };
+        if best.as_ref().is_none_or(|(k, ..)| key < *k - 1e-9) {
+            best = Some((key, order, q, length, b));
+        }
+    };
+    match form {
+        P0Form::Budget { .. } if fronts.len() <= MAX_EXACT_NODES => {
+            // L(q) is non-decreasing in q with the exact solver: binary search the largest
+            // threshold whose shortest tour fits the budget.
+            let (mut lo, mut hi) = (0usize, thresholds.len() - 1);
+            consider(shortest_order.clone(), f64::NEG_INFINITY, shortest_length_m);
+            tried += 1;
+            while lo < hi {
+                let mid = (lo + hi).div_ceil(2);
+                let (order, length) = tour_at(fronts, thresholds[mid], time_limit, seed);
+                tried += 1;
+                if length <= budget_m + 1e-9 {
+                    consider(order, thresholds[mid], length);
+                    lo = mid;
+                } else {
+                    hi = mid - 1;
+                }
+            }
+        }
+        _ => {
+            for &q in &thresholds {
+                let (order, length) = tour_at(fronts, q, time_limit, seed);
+                tried += 1;
+                if length.is_finite() {
+                    consider(order, q, length);
+                } else {
+                    // Every higher threshold is infeasible too.
+                    break;
+                }
+            }
+        }
+    }
+    let (_, order, threshold_dbm, length_m, _) =
+        best.ok_or_else(|| anyhow::anyhow!("no tour within the length budget"))?;
+    let (legs, bottleneck_dbm) = legs_of(fronts, &order, threshold_dbm)
+        .ok_or_else(|| anyhow::anyhow!("the chosen tour lost a leg"))?;
+    let b_term = if bottleneck_dbm.is_finite() {
+        bottleneck_dbm
+    } else {
+        threshold_dbm
+    };
+    Ok(P0Tour {
+        order,
+        legs,
+        length_m,
+        bottleneck_dbm,
+        threshold_dbm,
+        shortest_length_m,
+        shortest_bottleneck_dbm,
+        value: length_m - lambda * b_term,
+        thresholds_tried: tried,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fronts::LegGrid;
+    use ckmfly_radio::map::RadioMap;
+    use ckmfly_shared::grid::GridSpec;
+    use rand::{Rng, SeedableRng};
+
+    /// A random map of 1 m cells with weak patches, and `n` nodes on it.
+    fn instance(seed: u64, n: usize) -> (RadioMap, Vec<[f64; 2]>) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let (rows, cols) = (10usize, 10usize);
+        let rss: Vec<f32> = (0..rows * cols)
+            .map(|_| -60.0 - rng.random_range(0..5) as f32 * 8.0)
+            .collect();
+        let map = RadioMap {
+            grid: GridSpec::square_cells(0, 0, rows as u16, cols as u16, 1000),
+            rss_dbm: rss,
+        };
+        let mut nodes: Vec<[f64; 2]> = Vec::new();
+        while nodes.len() < n {
+            let p = [
+                rng.random_range(0..cols) as f64 + 0.5,
+                rng.random_range(0..rows) as f64 + 0.5,
+            ];
+            if !nodes.contains(&p) {
+                nodes.push(p);
+            }
+        }
+        (map, nodes)
+    }
+
+    /// Every order (depot first) × every front path per leg, scored directly.
+    fn enumerate(fronts: &NodeFronts, form: P0Form) -> (f64, f64, f64) {
+        let n = fronts.len();
+        let mut rest: Vec<usize> = (1..n).collect();
+        let mut orders = Vec::new();
+        permute(&mut rest, 0, &mut orders);
+        // The shortest tour over shortest legs.
+        let leg_choices = |order: &[usize]| -> Vec<Vec<(f64, f64)>> {
+            (0..n)
+                .map(|k| {
+                    fronts
+                        .front(order[k], order[(k + 1) % n])
+                        .iter()
+                        .map(|p| (p.length_m, p.bottleneck_dbm))
+                        .collect()
+                })
+                .collect()
+        };
+        let mut tours: Vec<(f64, f64)> = Vec::new();
+        for rest in &orders {
+            let mut order = vec![0];
+            order.extend_from_slice(rest);
+            // Every combination of one path per leg.
+            let choices = leg_choices(&order);
+            let mut combos: Vec<(f64, f64)> = vec![(0.0, f64::INFINITY)];
+            for leg in &choices {
+                combos = combos
+                    .iter()
+                    .flat_map(|&(l, b)| leg.iter().map(move |&(ll, bb)| (l + ll, b.min(bb))))
+                    .collect();
+            }
+            tours.extend(combos);
+        }
+        let shortest = tours.iter().map(|t| t.0).fold(f64::INFINITY, f64::min);
+        match form {
+            P0Form::Lambda { lambda_m_per_db } => {
+                let best = tours
+                    .iter()
+                    .map(|&(l, b)| l - lambda_m_per_db * b)
+                    .fold(f64::INFINITY, f64::min);
+                (best, shortest, f64::NAN)
+            }
+            P0Form::Budget { max_detour } => {
+                let best_b = tours
+                    .iter()
+                    .filter(|t| t.0 <= shortest * (1.0 + max_detour) + 1e-9)
+                    .map(|t| t.1)
+                    .fold(f64::NEG_INFINITY, f64::max);
+                (f64::NAN, shortest, best_b)
+            }
+        }
+    }
+
+    fn permute(items: &mut Vec<usize>, k: usize, out: &mut Vec<Vec<usize>>) {
+        if k == items.len() {
+            out.push(items.clone());
+            return;
+        }
+        for i in k..items.len() {
+            items.swap(k, i);
+            permute(items, k + 1, out);
+            items.swap(k, i);
+        }
+    }
+
+    #[test]
+    fn the_solve_equals_enumeration_of_every_order_and_every_front_path() {
+        for seed in 0..10u64 {
+            let n = 3 + (seed as usize % 5); // 3..=7 nodes
+            let (map, nodes) = instance(seed, n);
+            let grid = LegGrid::new(&map, 0.0);
+            let fronts = NodeFronts::build(&grid, &nodes).unwrap();
+            for form in [
+                P0Form::Lambda {
+                    lambda_m_per_db: 0.4,
+                },
+                P0Form::Lambda {
+                    lambda_m_per_db: 2.0,
+                },
+                P0Form::Budget { max_detour: 0.0 },
+                P0Form::Budget { max_detour: 0.25 },
+            ] {
+                let tour = solve(&fronts, form, None, 0).unwrap();
+                let (best_value, shortest, best_b) = enumerate(&fronts, form);
+                assert!(
+                    (tour.shortest_length_m - shortest).abs() < 1e-6,
+                    "seed {seed}"
+                );
+                match form {
+                    P0Form::Lambda { .. } => assert!(
+                        (tour.value - best_value).abs() < 1e-6,
+                        "seed {seed} {form:?}: {} vs {best_value}",
+                        tour.value
+                    ),
+                    P0Form::Budget { max_detour } => {
+                        assert_eq!(tour.bottleneck_dbm, best_b, "seed {seed} {form:?}");
+                        assert!(tour.length_m <= shortest * (1.0 + max_detour) + 1e-6);
+                    }
+                }
+                // The legs join the order's nodes in order and close the tour.
+                assert_eq!(tour.legs.len(), n);
+                for (k, leg) in tour.legs.iter().enumerate() {
+                    assert_eq!(leg.points_m[0], nodes[tour.order[k]]);
+                    assert_eq!(
+                        *leg.points_m.last().unwrap(),
+                        nodes[tour.order[(k + 1) % n]]
+                    );
+                }
+            }
+        }
+    }
+
+    /// Every order × every simple 8-connected cell path per leg on a tiny map: the best worst
+    /// link within a length budget by brute force, which the oracle (P0's budget form over the
+    /// raw-grid fronts) must equal.
+    #[test]
+    fn the_oracle_equals_brute_force_over_every_path_of_tiny_missions() {
+        for seed in 0..6u64 {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(100 + seed);
+            let (rows, cols) = (3usize, 4usize);
+            let rss: Vec<f32> = (0..rows * cols)
+                .map(|_| -60.0 - rng.random_range(0..5) as f32 * 6.0)
+                .collect();
+            let map = RadioMap {
+                grid: GridSpec::square_cells(0, 0, rows as u16, cols as u16, 1000),
+                rss_dbm: rss,
+            };
+            let nodes: Vec<[f64; 2]> = [[0.5, 0.5], [3.5, 0.5], [1.5, 2.5]].to_vec();
+            let grid = LegGrid::new(&map, 0.0).with_shortening(false);
+            // Every simple cell path between two nodes: (length, bottleneck).
+            let all_paths = |a: [f64; 2], b: [f64; 2]| -> Vec<(f64, f64)> {
+                let (start, goal) = (grid.cell_of(a), grid.cell_of(b));
+                let mut out = Vec::new();
+                let mut stack = vec![(vec![start], 0.0f64)];
+                while let Some((cells, length)) = stack.pop() {
+                    let last = *cells.last().unwrap();
+                    if last == goal {
+                        let mut pts: Vec<[f64; 2]> = cells
+                            .iter()
+                            .map(|&c| [(c % cols) as f64 + 0.5, (c / cols) as f64 + 0.5])
+                            .collect();
+                        pts[0] = a;
+                        *pts.last_mut().unwrap() = b;
+                        out.push((length, grid.path_bottleneck(&pts)));
+                        continue;
+                    }
+                    let (r, c) = ((last / cols) as isize, (last % cols) as isize);
+                    for dr in -1..=1isize {
+                        for dc in -1..=1isize {
+                            let (nr, nc) = (r + dr, c + dc);
+                            if (dr, dc) == (0, 0)
+                                || nr < 0
+                                || nc < 0
+                                || nr >= rows as isize
+                                || nc >= cols as isize
+                            {
+                                continue;
+                            }
+                            let j = nr as usize * cols + nc as usize;
+                            if cells.contains(&j) {
+                                continue;
+                            }
+                            let step = if dr != 0 && dc != 0 {
+                                std::f64::consts::SQRT_2
+                            } else {
+                                1.0
+                            };
+                            let mut next = cells.clone();
+                            next.push(j);
+                            stack.push((next, length + step));
+                        }
+                    }
+                }
+                out
+            };
+            // Only a leg's non-dominated paths can be in a best tour (length adds, the worst
+            // link is a minimum), so each leg's paths are thinned to those before the product.
+            let pareto = |paths: Vec<(f64, f64)>| -> Vec<(f64, f64)> {
+                paths
+                    .iter()
+                    .copied()
+                    .filter(|&(l, b)| {
+                        !paths.iter().any(|&(l2, b2)| {
+                            l2 <= l + 1e-12 && b2 >= b && (l2 < l - 1e-12 || b2 > b)
+                        })
+                    })
+                    .collect()
+            };
+            let legs = [
+                pareto(all_paths(nodes[0], nodes[1])),
+                pareto(all_paths(nodes[1], nodes[2])),
+                pareto(all_paths(nodes[2], nodes[0])),
+            ];
+            // Three nodes: one cycle (either direction has the same legs).
+            let mut tours = Vec::new();
+            for &(l0, b0) in &legs[0] {
+                for &(l1, b1) in &legs[1] {
+                    for &(l2, b2) in &legs[2] {
+                        tours.push((l0 + l1 + l2, b0.min(b1).min(b2)));
+                    }
+                }
+            }
+            let shortest = tours.iter().map(|t| t.0).fold(f64::INFINITY, f64::min);
+            let fronts = NodeFronts::build(&grid, &nodes).unwrap();
+            for detour in [0.0, 0.2, 0.5, 1.0] {
+                let want = tours
+                    .iter()
+                    .filter(|t| t.0 <= shortest * (1.0 + detour) + 1e-9)
+                    .map(|t| t.1)
+                    .fold(f64::NEG_INFINITY, f64::max);
+                let got = solve(&fronts, P0Form::Budget { max_detour: detour }, None, 0).unwrap();
+                assert!(
+                    (got.shortest_length_m - shortest).abs() < 1e-9,
+                    "seed {seed}"
+                );
+                assert_eq!(got.bottleneck_dbm, want, "seed {seed} detour {detour}");
+            }
+        }
+    }
+}
