@@ -49,6 +49,7 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
         q_min_dbm: -95.0,
         force: false,
         quiet: true,
+        figure_format: Default::default(),
     };
     let report = run_demo(&settings).unwrap();
     assert_eq!(report.rows.len(), 5);

@@ -5,6 +5,8 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use anyhow::Context;
+
 use ckmfly_ckm::build::CompletionMethod;
 use ckmfly_ckm::diffusion::training::Objective;
 use ckmfly_mission::assets as demo;
@@ -61,6 +63,9 @@ enum Cmd {
     /// per mask and distance bin, width, corr(|error|, spread), RMSE; writes
     /// out/eval_bound/eval_bound.{md,json}.
     EvalBound(EvalBoundArgs),
+    /// Redraws the learning curve of training folders (CKM, GAT, SAC) from their training.json,
+    /// with titles and axes: learning_curve.<png|svg> in each folder.
+    LearningCurves(LearningCurvesArgs),
     /// Simulates survey flights over a map and writes their measurement log (CSV), the input
     /// `build-ckm` folds in.
     SimulateSurvey(SimulateSurveyArgs),
@@ -192,6 +197,15 @@ struct CalibrateBoundArgs {
 }
 
 #[derive(clap::Args)]
+struct LearningCurvesArgs {
+    /// Training folders [default: every shipped model].
+    folders: Vec<PathBuf>,
+    /// Format of the figures.
+    #[arg(long, value_parser = choice::<ckmfly_report::render::FigureFormat>(), default_value_t = ckmfly_report::render::FigureFormat::Png)]
+    figure_format: ckmfly_report::render::FigureFormat,
+}
+
+#[derive(clap::Args)]
 struct EvalBoundArgs {
     /// Methods, comma-separated [default: every method with a calibration].
     #[arg(long, value_delimiter = ',', value_parser = choice::<CompletionMethod>())]
@@ -285,6 +299,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::CalibrateCkm(args) => calibrate_ckm(args),
         Cmd::CalibrateBound(args) => calibrate_bound(args),
         Cmd::EvalBound(args) => eval_bound(args),
+        Cmd::LearningCurves(args) => learning_curves(args),
         Cmd::SimulateSurvey(args) => simulate_survey(args),
         Cmd::TrainRoute(args) => route_cli::train_route(args),
         Cmd::TrainSac(args) => sac_cli::train_sac(args),
@@ -422,6 +437,90 @@ fn calibrate_ckm(args: CalibrateCkmArgs) -> anyhow::Result<()> {
         fit.spread_scale,
         args.model.join(CALIBRATION_FILE).display()
     );
+    Ok(())
+}
+
+fn learning_curves(args: LearningCurvesArgs) -> anyhow::Result<()> {
+    let folders = if args.folders.is_empty() {
+        [
+            "models/ckm-regression",
+            "models/ckm-diffusion",
+            "models/ckm-geo-procedural",
+            "models/ckm-geo",
+            "models/route-gat",
+            "models/sac",
+        ]
+        .map(ckmfly_ckm::build::shipped_path)
+        .to_vec()
+    } else {
+        args.folders
+    };
+    for dir in &folders {
+        let path = dir.join("training.json");
+        let log: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?,
+        )
+        .with_context(|| format!("parsing {}", path.display()))?;
+        let number = |v: &serde_json::Value, key: &str| v[key].as_f64().unwrap_or(f64::NAN);
+        // Which trainer wrote it, by its curve's fields.
+        type Curve = (
+            &'static str,
+            (&'static str, &'static str),
+            Vec<(f64, f64, f64)>,
+        );
+        let (title, axes, points): Curve = if let Some(curve) = log["loss_curve"].as_array() {
+            // (step, loss) pairs; no validation pass.
+            let at = |p: &serde_json::Value, k: usize| p[k].as_f64().unwrap_or(f64::NAN);
+            let points = curve
+                .iter()
+                .map(|p| (at(p, 0), at(p, 1), f64::NAN))
+                .collect();
+            (
+                "CKM completion network",
+                ("training step", "training loss (mean over the interval)"),
+                points,
+            )
+        } else if let Some(curve) = log["curve"]
+            .as_array()
+            .filter(|c| c.first().is_some_and(|p| p.get("transitions").is_some()))
+        {
+            (
+                "SAC actor through the firmware controller and the HIL plant",
+                ("environment transitions", "mission completion (share)"),
+                curve
+                    .iter()
+                    .map(|p| {
+                        (
+                            number(p, "transitions"),
+                            number(p, "train_completion"),
+                            number(p, "validation_completion"),
+                        )
+                    })
+                    .collect(),
+            )
+        } else if let Some(curve) = log["curve"].as_array() {
+            (
+                "Routing GAT (REINFORCE, greedy-rollout baseline)",
+                ("training step", "normalised tour cost"),
+                curve
+                    .iter()
+                    .map(|p| {
+                        (
+                            number(p, "step"),
+                            number(p, "train_cost"),
+                            number(p, "validation_cost"),
+                        )
+                    })
+                    .collect(),
+            )
+        } else {
+            anyhow::bail!("{}: no learning curve in it", path.display());
+        };
+        let figure = args.figure_format.file(dir, "learning_curve");
+        let title = format!("{title}: {}", dir.display());
+        ckmfly_report::curve::draw_learning_curve(&figure, &title, axes, &points)?;
+        println!("{}: {} points", figure.display(), points.len());
+    }
     Ok(())
 }
 

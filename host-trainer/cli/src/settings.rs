@@ -200,6 +200,9 @@ pub struct PlanEvalArgs {
     /// Output folder.
     #[arg(long, default_value = "out/eval_plan")]
     pub out: PathBuf,
+    /// Format of the figures: png, or svg for papers and slides.
+    #[arg(long, value_parser = choice::<ckmfly_report::render::FigureFormat>(), default_value_t = ckmfly_report::render::FigureFormat::Png)]
+    pub figure_format: ckmfly_report::render::FigureFormat,
 }
 
 impl From<PlanEvalArgs> for PlanEvalSettings {
@@ -227,6 +230,7 @@ impl From<PlanEvalArgs> for PlanEvalSettings {
             split: a.split,
             seed: a.seed,
             out: a.out,
+            figure_format: a.figure_format,
         }
     }
 }
@@ -284,6 +288,9 @@ pub struct DemoArgs {
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
+    /// Format of the figures: png, or svg for papers and slides.
+    #[arg(long, value_parser = choice::<ckmfly_report::render::FigureFormat>(), default_value_t = ckmfly_report::render::FigureFormat::Png)]
+    pub figure_format: ckmfly_report::render::FigureFormat,
 }
 
 impl From<DemoArgs> for DemoSettings {
@@ -305,6 +312,7 @@ impl From<DemoArgs> for DemoSettings {
             q_min_dbm: a.q_min_dbm,
             force: a.force,
             quiet: a.quiet,
+            figure_format: a.figure_format,
         }
     }
 }

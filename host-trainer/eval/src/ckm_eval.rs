@@ -434,44 +434,53 @@ fn write_figure(net: &CkmNet, case: &Case, samples: usize, out: &Path) -> anyhow
     let figure = out.join("ckm_figure.png");
     let legend = draw(
         &figure,
-        case.map.rows(),
-        case.map.cols(),
+        &format!(
+            "CKM construction on {} (5 % random cells, diffusion DDIM-20)",
+            case.name
+        ),
+        (case.map.rows(), case.map.cols()),
         &[
             Panel {
-                title: "(a) measurements dBm",
+                title: "(a) measurements",
                 values: observed,
                 lo,
                 hi,
+                unit: "RSS (dBm)",
             },
             Panel {
-                title: "(b) mask",
+                title: "(b) mask (1 = measured)",
                 values: &mask_img,
                 lo: 0.0,
                 hi: 1.0,
+                unit: "measured",
             },
             Panel {
-                title: "(c) DDIM-20 mean dBm",
+                title: "(c) DDIM-20 mean",
                 values: &done.mean_dbm,
                 lo,
                 hi,
+                unit: "RSS (dBm)",
             },
             Panel {
-                title: "(d) ground truth dBm",
+                title: "(d) ground truth",
                 values: &case.map.rss_dbm,
                 lo,
                 hi,
+                unit: "RSS (dBm)",
             },
             Panel {
-                title: "(e) |error| dB",
+                title: "(e) |mean − truth|",
                 values: &error,
                 lo: 0.0,
                 hi: 15.0,
+                unit: "|error| (dB)",
             },
             Panel {
-                title: "(f) spread dB",
+                title: "(f) spread of the samples",
                 values: &spread,
                 lo: 0.0,
                 hi: max_spread.max(0.1),
+                unit: "spread (dB)",
             },
         ],
     )?;

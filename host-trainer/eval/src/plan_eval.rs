@@ -152,6 +152,8 @@ pub struct PlanEvalSettings {
     pub seed: u64,
     /// Output folder.
     pub out: PathBuf,
+    /// Format of the figures.
+    pub figure_format: ckmfly_report::render::FigureFormat,
 }
 
 impl Default for PlanEvalSettings {
@@ -174,6 +176,7 @@ impl Default for PlanEvalSettings {
             split: PlanSplit::Test,
             seed: 1,
             out: "out/eval_plan".into(),
+            figure_format: ckmfly_report::render::FigureFormat::Png,
         }
     }
 }
@@ -1237,9 +1240,11 @@ fn evaluate_mission(
         trajectories.push(paths);
     }
     if let Some(path) = figure {
+        let names: Vec<String> = methods.iter().map(|(m, _)| m.label().to_string()).collect();
         ckmfly_report::plan_figure::trajectories(
             path,
             &map.truth,
+            &names,
             &trajectories,
             &mission.targets,
         )?;
@@ -1475,8 +1480,11 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
         let mut outcomes = Vec::new();
         for (k, &(map_index, seed)) in missions.iter().enumerate() {
             let map = &maps[map_index];
-            let figure =
-                (k == 0).then(|| settings.out.join(format!("trajectories_{set_index}.png")));
+            let figure = (k == 0).then(|| {
+                settings
+                    .figure_format
+                    .file(&settings.out, &format!("trajectories_{set_index}"))
+            });
             outcomes.push(
                 evaluate_mission(
                     map,
@@ -1514,12 +1522,13 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
         .iter()
         .map(|r| Bar {
             map_set: &r.map_set,
+            method: &r.method,
             distance_m: r.distance_m,
             min_rss_dbm: r.min_rss_dbm,
             highlight: r.method == PlanMethod::Proposed.label(),
         })
         .collect();
-    ckmfly_report::plan_figure::bars(&settings.out.join("bars.png"), &bars)?;
+    ckmfly_report::plan_figure::bars(&settings.figure_format.file(&settings.out, "bars"), &bars)?;
     let curve = settings.actor.join("learning_curve.png");
     if curve.exists() {
         std::fs::copy(&curve, settings.out.join("learning_curve.png"))

@@ -678,7 +678,12 @@ fn mission_figure(map: &RadioMap, path: &Path, lambda: f64) -> anyhow::Result<()
             }
         })
         .collect();
-    ckmfly_report::route_figure::mission(path, map, &tours)
+    ckmfly_report::route_figure::mission(
+        path,
+        "Partition and ordered tours over the CKM (balanced K-means, default method, P0)",
+        map,
+        &tours,
+    )
 }
 
 #[cfg(test)]

@@ -81,6 +81,9 @@ pub struct DemoSettings {
     pub force: bool,
     /// No progress bars.
     pub quiet: bool,
+    /// Format of the figures.
+    #[serde(default)]
+    pub figure_format: ckmfly_report::render::FigureFormat,
 }
 
 impl Default for DemoSettings {
@@ -102,6 +105,7 @@ impl Default for DemoSettings {
             q_min_dbm: -95.0,
             force: false,
             quiet: false,
+            figure_format: ckmfly_report::render::FigureFormat::Png,
         }
     }
 }
@@ -589,24 +593,36 @@ fn output_files(
     }
     let figures = work.join("figures");
     std::fs::create_dir_all(&figures)?;
+    let format = settings.figure_format;
+    let [ckm_file, tours_file, flown_file] =
+        ["ckm", "tours", "trajectories"].map(|stem| format!("{stem}.{}", format.extension()));
     ckmfly_report::demo_figure::ckm_panels(
-        &figures.join("ckm.png"),
+        &figures.join(&ckm_file),
         truth,
         [&before.k_raw, &before.mean, &after.k_raw, &after.mean],
     )?;
     ckmfly_report::demo_figure::tours(
-        &figures.join("tours.png"),
+        &figures.join(&tours_file),
         &before.lower,
+        &[
+            "distance-only order (baseline)".to_string(),
+            "P0 over leg fronts (proposed)".to_string(),
+        ],
         &[drawn(&plans.baseline), drawn(&plans.proposed)],
         targets,
     )?;
     ckmfly_report::demo_figure::flown(
-        &figures.join("trajectories.png"),
+        &figures.join(&flown_file),
         truth,
+        &[
+            "baseline".to_string(),
+            "proposed".to_string(),
+            "re-planned after one flight".to_string(),
+        ],
         &flown.map(|m| &m.trajectories),
         targets,
     )?;
-    for name in ["ckm.png", "tours.png", "trajectories.png"] {
+    for name in [&ckm_file, &tours_file, &flown_file] {
         files.push((
             Path::new("figures").join(name),
             std::fs::read(figures.join(name))?,

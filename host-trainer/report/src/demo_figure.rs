@@ -1,19 +1,18 @@
-//! `ckmfly demo` figures (PNG, no text: plotters is built without fonts; the legend is in the
-//! README): the CKM before and after the flight, the planned tours, the flown trajectories.
+//! `ckmfly demo` figures: the CKM before and after the flight, the planned tours, the flown
+//! trajectories; each titled, with axes in metres, a dBm colour bar and a legend.
 
 use std::path::Path;
 
 use plotters::prelude::*;
 
-use crate::figure::{Panel, draw, finite_range, map_panels};
+use crate::figure::{
+    Chart, LegendEntry, MapPanels, Marker, Panel, PanelContent, draw, finite_range, map_panels,
+};
+use crate::render::err;
 use ckmfly_radio::map::RadioMap;
 
-fn err(e: impl std::fmt::Display) -> anyhow::Error {
-    anyhow::anyhow!("{e}")
-}
-
 /// One colour per UAV.
-const UAV_COLOURS: [RGBColor; 4] = [
+pub const UAV_COLOURS: [RGBColor; 4] = [
     RGBColor(230, 60, 60),
     RGBColor(255, 255, 255),
     RGBColor(240, 150, 40),
@@ -42,24 +41,26 @@ pub fn ckm_panels(
         values,
         lo,
         hi,
+        unit: "RSS (dBm)",
     };
     let err_panel = |title, values| Panel {
         title,
         values,
         lo: 0.0,
         hi: 15.0,
+        unit: "|error| (dB)",
     };
     draw(
         path,
-        truth.rows(),
-        truth.cols(),
+        "CKM construction: survey logs, completion, and after one flight",
+        (truth.rows(), truth.cols()),
         &[
-            rss("truth", &truth.rss_dbm),
-            rss("observed before", &observed_before.rss_dbm),
-            rss("mean before", &mean_before.rss_dbm),
-            err_panel("error before", &e_before),
-            rss("observed after", &observed_after.rss_dbm),
-            err_panel("error after", &e_after),
+            rss("(a) true map", &truth.rss_dbm),
+            rss("(b) measured cells, survey", &observed_before.rss_dbm),
+            rss("(c) completed mean, survey", &mean_before.rss_dbm),
+            err_panel("(d) |mean − truth|, survey", &e_before),
+            rss("(e) measured cells, + flight logs", &observed_after.rss_dbm),
+            err_panel("(f) |mean − truth|, + flight logs", &e_after),
         ],
     )?;
     Ok(())
@@ -76,91 +77,189 @@ pub struct DrawnRoute<'a> {
     pub is_target: &'a [bool],
 }
 
-/// One panel per plan over the planning map (the lower bound): each UAV's route (depot,
-/// targets and via-points) in its colour, its targets as dots of that colour, depots as
+struct Tours<'a> {
+    plans: &'a [Vec<DrawnRoute<'a>>],
+    targets: &'a [[f64; 2]],
+    uavs: usize,
+}
+
+impl PanelContent for Tours<'_> {
+    fn draw_panel<DB: DrawingBackend>(
+        &self,
+        k: usize,
+        chart: &mut Chart<'_, DB>,
+    ) -> anyhow::Result<()> {
+        for (u, route) in self.plans[k].iter().enumerate() {
+            let c = UAV_COLOURS[u % UAV_COLOURS.len()];
+            let mut line = vec![route.depot_m];
+            line.extend(route.waypoints_m.iter().copied());
+            line.push(route.depot_m);
+            chart
+                .draw_series(LineSeries::new(
+                    line.iter().map(|p| (p[0], p[1])),
+                    c.stroke_width(2),
+                ))
+                .map_err(err)?;
+            let targets_m = route
+                .waypoints_m
+                .iter()
+                .zip(route.is_target)
+                .filter(|(_, t)| **t)
+                .map(|(w, _)| *w);
+            chart
+                .draw_series(targets_m.map(|t| Circle::new((t[0], t[1]), 5, c.filled())))
+                .map_err(err)?;
+            depot(chart, route.depot_m)?;
+        }
+        rings(chart, self.targets)
+    }
+
+    fn legend(&self) -> Vec<LegendEntry> {
+        let mut entries = uav_entries(self.uavs);
+        entries.push(LegendEntry {
+            label: "target".into(),
+            colour: BLACK,
+            marker: Marker::Ring,
+        });
+        entries.push(LegendEntry {
+            label: "depot".into(),
+            colour: BLACK,
+            marker: Marker::Square,
+        });
+        entries
+    }
+}
+
+fn uav_entries(uavs: usize) -> Vec<LegendEntry> {
+    (0..uavs)
+        .map(|u| LegendEntry {
+            label: format!("UAV {u}"),
+            // White on a white legend is invisible: the key draws it grey-outlined as a line.
+            colour: match UAV_COLOURS[u % UAV_COLOURS.len()] {
+                RGBColor(255, 255, 255) => RGBColor(200, 200, 200),
+                c => c,
+            },
+            marker: Marker::Line,
+        })
+        .collect()
+}
+
+fn depot<DB: DrawingBackend>(chart: &mut Chart<'_, DB>, d: [f64; 2]) -> anyhow::Result<()> {
+    chart
+        .draw_series([Rectangle::new(
+            [(d[0] - 6.0, d[1] - 6.0), (d[0] + 6.0, d[1] + 6.0)],
+            BLACK.filled(),
+        )])
+        .map_err(err)?;
+    Ok(())
+}
+
+fn rings<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    targets: &[[f64; 2]],
+) -> anyhow::Result<()> {
+    chart
+        .draw_series(
+            targets
+                .iter()
+                .map(|t| Circle::new((t[0], t[1]), 5, BLACK.stroke_width(1))),
+        )
+        .map_err(err)?;
+    Ok(())
+}
+
+/// One panel per plan (titled) over the planning map (the lower bound): each UAV's route
+/// (depot, targets and via-points) in its colour, its targets as dots of that colour, depots as
 /// black squares.
 pub fn tours(
     path: &Path,
     map: &RadioMap,
+    titles: &[String],
     plans: &[Vec<DrawnRoute<'_>>],
     targets: &[[f64; 2]],
 ) -> anyhow::Result<()> {
+    let uavs = plans.iter().map(Vec::len).max().unwrap_or(0);
     map_panels(
         path,
-        map,
-        (1, plans.len()),
-        (420 * plans.len() as u32, 420),
-        |k, chart| {
-            for (u, route) in plans[k].iter().enumerate() {
-                let c = UAV_COLOURS[u % UAV_COLOURS.len()];
-                let mut line = vec![route.depot_m];
-                line.extend(route.waypoints_m.iter().copied());
-                let targets_m = route
-                    .waypoints_m
-                    .iter()
-                    .zip(route.is_target)
-                    .filter(|(_, t)| **t)
-                    .map(|(w, _)| *w);
-                line.push(route.depot_m);
-                chart
-                    .draw_series(LineSeries::new(
-                        line.iter().map(|p| (p[0], p[1])),
-                        c.stroke_width(2),
-                    ))
-                    .map_err(err)?;
-                chart
-                    .draw_series(targets_m.map(|t| Circle::new((t[0], t[1]), 5, c.filled())))
-                    .map_err(err)?;
-                let d = route.depot_m;
-                chart
-                    .draw_series([Rectangle::new(
-                        [(d[0] - 6.0, d[1] - 6.0), (d[0] + 6.0, d[1] + 6.0)],
-                        BLACK.filled(),
-                    )])
-                    .map_err(err)?;
-            }
-            chart
-                .draw_series(
-                    targets
-                        .iter()
-                        .map(|t| Circle::new((t[0], t[1]), 5, BLACK.stroke_width(1))),
-                )
-                .map_err(err)?;
-            Ok(())
+        &MapPanels {
+            map,
+            title: "Planned routes over the planning map (lower bound)",
+            panel_titles: titles,
+            layout: (1, plans.len().max(1)),
+            bar_caption: "dBm",
+            content: &Tours {
+                plans,
+                targets,
+                uavs,
+            },
         },
     )
 }
 
-/// One panel per flight over the true map: each UAV's true trajectory in its colour, targets
-/// as black dots.
+struct Flown<'a> {
+    flights: &'a [&'a Vec<Vec<[f64; 2]>>],
+    targets: &'a [[f64; 2]],
+    uavs: usize,
+}
+
+impl PanelContent for Flown<'_> {
+    fn draw_panel<DB: DrawingBackend>(
+        &self,
+        k: usize,
+        chart: &mut Chart<'_, DB>,
+    ) -> anyhow::Result<()> {
+        for (u, trajectory) in self.flights[k].iter().enumerate() {
+            chart
+                .draw_series(LineSeries::new(
+                    trajectory.iter().map(|p| (p[0], p[1])),
+                    UAV_COLOURS[u % UAV_COLOURS.len()].stroke_width(2),
+                ))
+                .map_err(err)?;
+        }
+        chart
+            .draw_series(
+                self.targets
+                    .iter()
+                    .map(|t| Circle::new((t[0], t[1]), 4, BLACK.filled())),
+            )
+            .map_err(err)?;
+        Ok(())
+    }
+
+    fn legend(&self) -> Vec<LegendEntry> {
+        let mut entries = uav_entries(self.uavs);
+        entries.push(LegendEntry {
+            label: "target".into(),
+            colour: BLACK,
+            marker: Marker::Dot,
+        });
+        entries
+    }
+}
+
+/// One panel per flight (titled) over the true map: each UAV's true trajectory in its colour,
+/// targets as black dots.
 pub fn flown(
     path: &Path,
     truth: &RadioMap,
+    titles: &[String],
     flights: &[&Vec<Vec<[f64; 2]>>],
     targets: &[[f64; 2]],
 ) -> anyhow::Result<()> {
+    let uavs = flights.iter().map(|f| f.len()).max().unwrap_or(0);
     map_panels(
         path,
-        truth,
-        (1, flights.len()),
-        (420 * flights.len() as u32, 420),
-        |k, chart| {
-            for (u, trajectory) in flights[k].iter().enumerate() {
-                chart
-                    .draw_series(LineSeries::new(
-                        trajectory.iter().map(|p| (p[0], p[1])),
-                        UAV_COLOURS[u % UAV_COLOURS.len()].stroke_width(2),
-                    ))
-                    .map_err(err)?;
-            }
-            chart
-                .draw_series(
-                    targets
-                        .iter()
-                        .map(|t| Circle::new((t[0], t[1]), 4, BLACK.filled())),
-                )
-                .map_err(err)?;
-            Ok(())
+        &MapPanels {
+            map: truth,
+            title: "Flown trajectories over the true map (HIL, nominal disturbance)",
+            panel_titles: titles,
+            layout: (1, flights.len().max(1)),
+            bar_caption: "dBm",
+            content: &Flown {
+                flights,
+                targets,
+                uavs,
+            },
         },
     )
 }

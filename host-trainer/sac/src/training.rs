@@ -578,7 +578,12 @@ fn checkpoint(
             )
         })
         .collect();
-    ckmfly_report::curve::draw_learning_curve(&out.join("learning_curve.png"), &curve)?;
+    ckmfly_report::curve::draw_learning_curve(
+        &out.join("learning_curve.png"),
+        "SAC actor through the firmware controller and the HIL plant",
+        ("environment transitions", "mission completion (share)"),
+        &curve,
+    )?;
     Ok(point)
 }
 

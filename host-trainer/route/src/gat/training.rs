@@ -317,6 +317,8 @@ pub fn train(
             write_atomic(&log_path, serde_json::to_string_pretty(&log)?.as_bytes())?;
             ckmfly_report::curve::draw_learning_curve(
                 &out.join("learning_curve.png"),
+                "Routing GAT (REINFORCE, greedy-rollout baseline)",
+                ("training step", "normalised tour cost"),
                 &log.curve
                     .iter()
                     .map(|p| (p.step as f64, p.train_cost, p.validation_cost))
