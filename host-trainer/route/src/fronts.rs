@@ -568,7 +568,7 @@ impl NodeFronts {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use ckmfly_shared::grid::GridSpec;
 
@@ -630,8 +630,12 @@ mod tests {
     }
 
     /// Every simple 8-connected cell path between two cells of a tiny map, scored like the
-    /// grid search (no shortening): the exact Pareto front by enumeration.
-    fn brute_force_front(grid: &LegGrid<'_>, a: [f64; 2], b: [f64; 2]) -> Vec<(f64, f64)> {
+    /// grid search (no shortening): (length in cells, bottleneck), by enumeration.
+    pub(crate) fn all_simple_paths(
+        grid: &LegGrid<'_>,
+        a: [f64; 2],
+        b: [f64; 2],
+    ) -> Vec<(f64, f64)> {
         let (rows, cols) = (grid.rows, grid.cols);
         let (start, goal) = (grid.cell_of(a), grid.cell_of(b));
         let mut out = Vec::new();
@@ -672,6 +676,12 @@ mod tests {
                 }
             }
         }
+        out
+    }
+
+    /// The exact Pareto front of [`all_simple_paths`].
+    fn brute_force_front(grid: &LegGrid<'_>, a: [f64; 2], b: [f64; 2]) -> Vec<(f64, f64)> {
+        let out = all_simple_paths(grid, a, b);
         // Pareto: drop (L, B) when another has L' ≤ L and B' ≥ B, one strictly.
         let mut front: Vec<(f64, f64)> = out
             .iter()

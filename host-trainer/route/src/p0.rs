@@ -403,51 +403,8 @@ mod tests {
             let nodes: Vec<[f64; 2]> = [[0.5, 0.5], [3.5, 0.5], [1.5, 2.5]].to_vec();
             let grid = LegGrid::new(&map, 0.0).with_shortening(false);
             // Every simple cell path between two nodes: (length, bottleneck).
-            let all_paths = |a: [f64; 2], b: [f64; 2]| -> Vec<(f64, f64)> {
-                let (start, goal) = (grid.cell_of(a), grid.cell_of(b));
-                let mut out = Vec::new();
-                let mut stack = vec![(vec![start], 0.0f64)];
-                while let Some((cells, length)) = stack.pop() {
-                    let last = *cells.last().unwrap();
-                    if last == goal {
-                        let mut pts: Vec<[f64; 2]> = cells
-                            .iter()
-                            .map(|&c| [(c % cols) as f64 + 0.5, (c / cols) as f64 + 0.5])
-                            .collect();
-                        pts[0] = a;
-                        *pts.last_mut().unwrap() = b;
-                        out.push((length, grid.path_bottleneck(&pts)));
-                        continue;
-                    }
-                    let (r, c) = ((last / cols) as isize, (last % cols) as isize);
-                    for dr in -1..=1isize {
-                        for dc in -1..=1isize {
-                            let (nr, nc) = (r + dr, c + dc);
-                            if (dr, dc) == (0, 0)
-                                || nr < 0
-                                || nc < 0
-                                || nr >= rows as isize
-                                || nc >= cols as isize
-                            {
-                                continue;
-                            }
-                            let j = nr as usize * cols + nc as usize;
-                            if cells.contains(&j) {
-                                continue;
-                            }
-                            let step = if dr != 0 && dc != 0 {
-                                std::f64::consts::SQRT_2
-                            } else {
-                                1.0
-                            };
-                            let mut next = cells.clone();
-                            next.push(j);
-                            stack.push((next, length + step));
-                        }
-                    }
-                }
-                out
-            };
+            let all_paths =
+                |a: [f64; 2], b: [f64; 2]| crate::fronts::tests::all_simple_paths(&grid, a, b);
             // Only a leg's non-dominated paths can be in a best tour (length adds, the worst
             // link is a minimum), so each leg's paths are thinned to those before the product.
             let pareto = |paths: Vec<(f64, f64)>| -> Vec<(f64, f64)> {
