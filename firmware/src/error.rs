@@ -56,6 +56,20 @@ pub enum PackageError {
     ActorOutputMismatch,
     /// The tanh table is not 256 i16 values, not monotone, or not sign-preserving.
     BadTanhTable,
+    /// No signature trailer after the package, and this image does not fly unsigned packages.
+    Unsigned,
+    /// The signature trailer is cut short (fewer than 108 bytes after the payload).
+    SignatureTruncated,
+    /// The trailer's length, version or algorithm is not one this image knows.
+    SignatureUnsupported,
+    /// Signed by a key this image does not trust.
+    UnknownSigner,
+    /// The signature does not verify under the trusted key it names: the package, its header
+    /// or the trailer was changed after signing, or the signature belongs to other bytes.
+    BadSignature,
+    /// Bytes after the signature trailer (use [`crate::signature::parse_signed_slot`] for a
+    /// flash slot).
+    TrailingAfterSignature,
 }
 
 /// What is wrong with a UAV plan ([`PackageError::BadUavPlan`]); bounds in [`crate::bounds`].
@@ -164,6 +178,20 @@ impl core::fmt::Display for PackageError {
             }
             PackageError::BadTanhTable => {
                 f.write_str("tanh table not 256 monotone, sign-preserving i16 values")
+            }
+            PackageError::Unsigned => {
+                f.write_str("the package is not signed, and this image flies signed packages only")
+            }
+            PackageError::SignatureTruncated => f.write_str("the signature trailer is cut short"),
+            PackageError::SignatureUnsupported => {
+                f.write_str("the signature trailer's length, version or algorithm is unknown")
+            }
+            PackageError::UnknownSigner => f.write_str("signed by a key this image does not trust"),
+            PackageError::BadSignature => f.write_str(
+                "the signature does not verify: the package or its trailer changed after signing",
+            ),
+            PackageError::TrailingAfterSignature => {
+                f.write_str("bytes after the signature trailer")
             }
         }
     }

@@ -1,6 +1,9 @@
 //! The fuzzing property, shared by the cargo-fuzz target (`fuzz/`) and the seeded pass in the
-//! test suite: mutate a valid package, recompute its CRCs (an attacker who knows the format),
-//! parse it, and fly every accepted package with arbitrary sensor input. Feature `fuzzing`.
+//! test suite: mutate a valid package, recompute its CRCs and re-sign it with the fuzz key (an
+//! insider who knows the format and holds a trusted key), verify and parse it as the aircraft
+//! does, and fly every accepted package with arbitrary sensor input. A quarter of the mutants
+//! stay unsigned and a quarter get a corrupted signature: accepting either is a finding.
+//! Feature `fuzzing`.
 
 extern crate std;
 
@@ -9,7 +12,11 @@ use std::vec::Vec;
 use ckmfly_shared::fixed::norm2;
 use ckmfly_shared::header::{HEADER_LEN, Header};
 
-use crate::{Controller, ControllerConfig, Sensors, parse};
+use ckmfly_shared::signature::{TRAILER_LEN, Trailer};
+use ed25519_dalek::{Signer, SigningKey};
+
+use crate::signature::{PublicKey, Trust, parse_signed};
+use crate::{Controller, ControllerConfig, Sensors};
 
 /// Control ticks flown per accepted package and UAV.
 pub const TICKS: usize = 200;
@@ -21,6 +28,43 @@ const SENSOR_BYTES: usize = 19;
 pub enum Finding {
     /// A command above the package's a_max.
     AccelAboveLimit,
+    /// A package without a signature was accepted.
+    UnsignedAccepted,
+    /// A package whose signature was corrupted was accepted.
+    ForgedAccepted,
+}
+
+/// The fuzzer's operator key (fixed: its signatures must be reproducible across runs).
+pub fn fuzz_key() -> SigningKey {
+    SigningKey::from_bytes(&[0x42; 32])
+}
+
+/// The fuzz key's public half: the one key the fuzzed "image" trusts.
+pub fn fuzz_public_key() -> PublicKey {
+    fuzz_key().verifying_key().to_bytes()
+}
+
+/// `package` followed by its trailer, signed by `key` (the host's `sign_package`, without
+/// the file checks: the fuzzer signs whatever bytes it made).
+pub fn signed(package: &[u8], key: &SigningKey) -> Vec<u8> {
+    let public_key = key.verifying_key().to_bytes();
+    let mut bytes = package.to_vec();
+    bytes.extend_from_slice(&Trailer::signed_prefix(&public_key));
+    let signature = key.sign(&bytes).to_bytes();
+    bytes.extend_from_slice(&signature);
+    debug_assert_eq!(bytes.len(), package.len() + TRAILER_LEN);
+    bytes
+}
+
+/// How a mutant is signed (bits 4–5 of the first input byte).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Signing {
+    /// Re-signed with the fuzz key: must be judged on its content.
+    Signed,
+    /// No trailer: must be refused.
+    Unsigned,
+    /// Re-signed, then one signature bit flipped: must be refused.
+    Forged,
 }
 
 fn sensors_from(chunk: &[u8], now_us: u64, origin_m: [f32; 2]) -> Sensors {
@@ -55,10 +99,12 @@ fn sensors_from(chunk: &[u8], now_us: u64, origin_m: [f32; 2]) -> Sensors {
     }
 }
 
-/// Applies the edits at the start of `data` to `base`'s payload and re-signs it. Input layout:
-/// edit count (low 4 bits), then per edit a u16 LE offset (modulo the payload length) and a
-/// value. Returns the mutated package and the rest of `data` (the sensor records).
-pub fn mutated_package<'d>(base: &[u8], data: &'d [u8]) -> (Vec<u8>, &'d [u8]) {
+/// Applies the edits at the start of `data` to `base`'s payload, recomputes the CRCs and signs
+/// it as [`Signing`] says. Input layout: edit count (low 4 bits) and signing (bits 4–5: 0 and 1
+/// signed, 2 unsigned, 3 forged), then per edit a u16 LE offset (modulo the payload length)
+/// and a value. Returns the mutated slot bytes, how they were signed and the rest of `data`
+/// (the sensor records).
+pub fn mutated_package<'d>(base: &[u8], data: &'d [u8]) -> (Vec<u8>, Signing, &'d [u8]) {
     let mut payload: Vec<u8> = base.get(HEADER_LEN..).unwrap_or(&[]).to_vec();
     let edits = data.first().map_or(0, |b| (b & 0x0F) as usize);
     let mut rest = data.get(1..).unwrap_or(&[]);
@@ -76,16 +122,40 @@ pub fn mutated_package<'d>(base: &[u8], data: &'d [u8]) -> (Vec<u8>, &'d [u8]) {
     }
     let mut bytes = Header::for_payload(&payload).to_bytes().to_vec();
     bytes.extend_from_slice(&payload);
-    (bytes, rest)
+    let signing = match data.first().map_or(0, |b| (b >> 4) & 3) {
+        2 => Signing::Unsigned,
+        3 => Signing::Forged,
+        _ => Signing::Signed,
+    };
+    let bytes = match signing {
+        Signing::Unsigned => bytes,
+        Signing::Signed => signed(&bytes, &fuzz_key()),
+        Signing::Forged => {
+            let mut forged = signed(&bytes, &fuzz_key());
+            let bit = rest.first().copied().unwrap_or(0) as usize;
+            let at = forged.len() - 64 + (bit / 8) % 64;
+            if let Some(byte) = forged.get_mut(at) {
+                *byte ^= 1 << (bit % 8);
+            }
+            forged
+        }
+    };
+    (bytes, signing, rest)
 }
 
-/// Mutates `base` by [`mutated_package`], parses it, and flies every accepted package with the
-/// rest of `data` as sensor records.
+/// Mutates `base` by [`mutated_package`], verifies and parses it as an image trusting only the
+/// fuzz key, and flies every accepted package with the rest of `data` as sensor records.
 pub fn fly_mutated(base: &[u8], data: &[u8]) -> Result<(), Finding> {
-    let (bytes, rest) = mutated_package(base, data);
-    let Ok(package) = parse(&bytes) else {
+    let (bytes, signing, rest) = mutated_package(base, data);
+    let trusted = [fuzz_public_key()];
+    let Ok(package) = parse_signed(&bytes, Trust::signed_by(&trusted)) else {
         return Ok(());
     };
+    match signing {
+        Signing::Signed => {}
+        Signing::Unsigned => return Err(Finding::UnsignedAccepted),
+        Signing::Forged => return Err(Finding::ForgedAccepted),
+    }
     let grid = package.grid();
     let origin_m = [grid.x_min_mm as f32 / 1000.0, grid.y_min_mm as f32 / 1000.0];
     let records: Vec<&[u8]> = rest.chunks(SENSOR_BYTES).collect();

@@ -2,6 +2,8 @@
 //!
 //! - [`package::parse`]: header, CRCs, postcard payload, dimensions; borrows every bulk array
 //!   (waypoints, CKM cells, weights) from the input bytes.
+//! - [`signature::parse_signed_slot`]: the operator's Ed25519 signature, checked against the
+//!   image's trusted keys before anything past the fixed header is parsed.
 //! - [`ckm::CkmMap`]: quantised CKM lookup with the paper's grid mapping.
 //! - [`mlp::QuantisedActor`]: int8 MLP inference (CMSIS-NN convention), integer only.
 //! - [`control::Controller`]: `step(&Sensors) -> Command` at control rate.
@@ -48,6 +50,7 @@ pub mod fuzzing;
 pub mod mlp;
 pub mod package;
 pub mod rsslog;
+pub mod signature;
 
 pub use ckmfly_shared as shared;
 pub use control::{
@@ -56,3 +59,4 @@ pub use control::{
 };
 pub use error::{GridProblem, PackageError, PlanProblem, PointProblem};
 pub use package::{FlightPackage, parse, parse_slot};
+pub use signature::{Trust, parse_signed, parse_signed_slot};

@@ -164,7 +164,7 @@ pub fn run_campaign(
     truth: &RadioMap,
     config: &CampaignConfig,
 ) -> anyhow::Result<CampaignReport> {
-    let uavs = ckmfly_firmware::parse(package)
+    let uavs = ckmfly_firmware::signature::parse_unverified(package)
         .map_err(|e| anyhow::anyhow!("flight package rejected: {e}"))?
         .uav_count();
     let jobs: Vec<(f64, usize, u64)> = config

@@ -96,7 +96,8 @@ impl FaultRanges {
 }
 
 fn parse_package(package: &[u8]) -> anyhow::Result<ckmfly_firmware::FlightPackage<'_>> {
-    ckmfly_firmware::parse(package).map_err(|e| anyhow::anyhow!("flight package rejected: {e}"))
+    ckmfly_firmware::signature::parse_unverified(package)
+        .map_err(|e| anyhow::anyhow!("flight package rejected: {e}"))
 }
 
 /// Encodes an edited payload (CRCs recomputed) and checks the firmware still accepts it.

@@ -19,6 +19,7 @@ pub mod disturbance;
 pub mod faults;
 pub mod flight;
 pub mod map;
+pub mod panic_sites;
 pub mod plant;
 pub mod qemu;
 pub mod runner;

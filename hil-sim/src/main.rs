@@ -133,9 +133,14 @@ enum Cmd {
         /// Replay ELF image built from target-m4/.
         #[arg(long)]
         image: PathBuf,
-        /// Minimal flight ELF image (target-m4 with `--features size-probe`), for the size budget.
+        /// Minimal development flight ELF image (target-m4 with `--features
+        /// size-probe,accept-unsigned`), for the flight loop's size budget.
         #[arg(long)]
         flight_image: PathBuf,
+        /// Minimal release flight ELF image (`--features size-probe`: verifier included), for
+        /// its size budget.
+        #[arg(long)]
+        signed_flight_image: Option<PathBuf>,
         /// Scenario folder the image embeds (from `record`).
         #[arg(long)]
         scenario: PathBuf,
@@ -150,6 +155,21 @@ enum Cmd {
         #[arg(long, default_value_t = 600)]
         timeout_s: u64,
     },
+    /// Proves from a Cortex-M image's machine code that every path from its entry point to the
+    /// panic machinery runs through an allowed function (the release flight image: the
+    /// signature check). Fails otherwise, or if an allowed function reaches no panic (then the
+    /// allowance is stale and should go).
+    PanicSites {
+        /// ELF image (target-m4 `--features size-probe`).
+        #[arg(long)]
+        image: PathBuf,
+        /// Entry function.
+        #[arg(long, default_value = "main")]
+        entry: String,
+        /// Prefix of an allowed function's demangled name; repeat for each.
+        #[arg(long)]
+        allow: Vec<String>,
+    },
 }
 
 fn load_scenario(s: &Scenario) -> anyhow::Result<(Vec<u8>, RadioMap)> {
@@ -159,7 +179,7 @@ fn load_scenario(s: &Scenario) -> anyhow::Result<(Vec<u8>, RadioMap)> {
         }
         None => demo::DEMO_PACKAGE.to_vec(),
     };
-    let grid = ckmfly_firmware::parse(&package)
+    let grid = ckmfly_firmware::signature::parse_unverified(&package)
         .map_err(|e| anyhow::anyhow!("flight package rejected: {e}"))?
         .grid();
     let truth = match &s.truth {
@@ -295,9 +315,39 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
                 out.display()
             ));
         }
+        Cmd::PanicSites {
+            image,
+            entry,
+            allow,
+        } => {
+            let elf =
+                std::fs::read(&image).with_context(|| format!("reading {}", image.display()))?;
+            let allowed: Vec<&str> = allow.iter().map(String::as_str).collect();
+            let report = ckmfly_hil::panic_sites::check(&elf, &entry, &allowed)?;
+            println!(
+                "{}: {} functions, {} reachable from {entry} outside the allowed ones; panic \
+                 functions among them: {:?}; indirect branches in: {:?}; panic paths confined \
+                 to: {:?}",
+                image.display(),
+                report.functions,
+                report.reachable,
+                report.panics_reachable,
+                report.indirect_in,
+                report.confined_in
+            );
+            anyhow::ensure!(
+                report.passed(),
+                "a panic path or an indirect branch outside the allowed functions"
+            );
+            anyhow::ensure!(
+                report.confined_in.len() == allowed.len(),
+                "an allowed function reaches no panic: drop it from --allow"
+            );
+        }
         Cmd::Qemu {
             image,
             flight_image,
+            signed_flight_image,
             scenario,
             package_file,
             budgets,
@@ -307,6 +357,7 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
             let report = qemu::check(
                 &image,
                 &flight_image,
+                signed_flight_image.as_deref(),
                 &scenario,
                 &package,
                 &budgets,

@@ -30,8 +30,14 @@ pub struct Budgets {
     pub actor_step_instructions_max: u64,
     /// One 12-64-64-2 inference (instructions).
     pub inference_instructions_max: u64,
-    /// Deepest stack use of the replay run, from reset (bytes; painted-stack measurement).
+    /// Deepest stack use of the replay run's flight loop (bytes; painted-stack measurement).
     pub stack_bytes_max: u64,
+    /// `.text` of the release flight image, signature verifier included (bytes).
+    pub signed_text_bytes_max: u64,
+    /// One signature check of the flashed package at load (instructions).
+    pub verify_instructions_max: u64,
+    /// Deepest stack use of the signature check, from reset (bytes).
+    pub verify_stack_bytes_max: u64,
 }
 
 /// What the target run measured.
@@ -41,6 +47,8 @@ pub struct TargetReport {
     pub sections: BTreeMap<String, u64>,
     /// Sizes of the minimal flight image's ELF sections (bytes).
     pub flight_sections: BTreeMap<String, u64>,
+    /// Sizes of the release flight image's ELF sections (verifier included), when given.
+    pub signed_flight_sections: Option<BTreeMap<String, u64>>,
     /// Key/value lines the image printed.
     pub values: BTreeMap<String, String>,
     /// CRC-32 of the host's command stream.
@@ -60,9 +68,21 @@ impl TargetReport {
 
 impl fmt::Display for TargetReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(f, "minimal flight image sections (bytes):")?;
+        writeln!(
+            f,
+            "minimal flight image sections (bytes; development image, no verifier):"
+        )?;
         for (name, size) in &self.flight_sections {
             writeln!(f, "  {name:<14} {size}")?;
+        }
+        if let Some(sections) = &self.signed_flight_sections {
+            writeln!(
+                f,
+                "release flight image sections (bytes; Ed25519 verifier included):"
+            )?;
+            for (name, size) in sections {
+                writeln!(f, "  {name:<14} {size}")?;
+            }
         }
         writeln!(
             f,
@@ -190,6 +210,7 @@ fn parse_values(output: &str) -> BTreeMap<String, String> {
 pub fn check(
     image: &Path,
     flight_image: &Path,
+    signed_flight_image: Option<&Path>,
     scenario: &Path,
     package: &Path,
     budgets_path: &Path,
@@ -205,6 +226,12 @@ pub fn check(
     let flight_elf = std::fs::read(flight_image)
         .with_context(|| format!("reading {}", flight_image.display()))?;
     let flight_sections = section_sizes(&flight_elf)?;
+    let signed_flight_sections = signed_flight_image
+        .map(|path| {
+            let elf = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+            section_sizes(&elf)
+        })
+        .transpose()?;
     let commands =
         std::fs::read(scenario.join("commands.bin")).context("reading scenario commands.bin")?;
     let host_crc32 = commands_crc32(&commands);
@@ -273,9 +300,36 @@ pub fn check(
             budgets.stack_bytes_max
         )),
     }
+    if let Some(sections) = &signed_flight_sections {
+        let text = sections.get(".text").copied().unwrap_or(u64::MAX);
+        if text > budgets.signed_text_bytes_max {
+            failures.push(format!(
+                "release image .text {text} B > budget {} B",
+                budgets.signed_text_bytes_max
+            ));
+        }
+    }
+    // A release replay image checks the flashed package's signature first and reports its cost.
+    if values.get("signed").map(String::as_str) == Some("1") {
+        match get("verify_instr") {
+            Some(n) if n <= budgets.verify_instructions_max => {}
+            other => failures.push(format!(
+                "signature check instructions {other:?} > budget {}",
+                budgets.verify_instructions_max
+            )),
+        }
+        match get("verify_stack_bytes") {
+            Some(n) if n <= budgets.verify_stack_bytes_max => {}
+            other => failures.push(format!(
+                "signature check stack {other:?} B > budget {} B",
+                budgets.verify_stack_bytes_max
+            )),
+        }
+    }
     Ok(TargetReport {
         sections,
         flight_sections,
+        signed_flight_sections,
         values,
         host_crc32,
         budgets,

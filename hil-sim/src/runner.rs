@@ -1,6 +1,6 @@
 //! One closed-loop run of the firmware controller.
 
-use ckmfly_firmware::parse;
+use ckmfly_firmware::signature::parse_unverified as parse;
 
 use crate::flight::{ActorSource, Flight, FlightOptions};
 use crate::map::RadioMap;

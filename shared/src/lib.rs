@@ -8,6 +8,7 @@
 //! - [`fixed`]: fixed-point primitives (TFLite / gemmlowp requantisation, Q formats).
 //! - [`observation`]: the actor's input layout, built by the same code in training and flight.
 //! - [`le`]: little-endian fields at byte offsets, bounds-checked.
+//! - [`signature`]: the signature trailer after a package in its slot (layout only; no crypto).
 //! - [`rsslog`]: the flight RSS log the aircraft writes and the host folds into the next CKM.
 //!
 //! `docs/flight-package.md` is the byte-level specification.
@@ -45,3 +46,4 @@ pub mod observation;
 pub mod owned;
 pub mod rsslog;
 pub mod schema;
+pub mod signature;

@@ -2,6 +2,9 @@
 //! semihosting, whether every command equals the host's, plus instruction counts from SysTick.
 //! Both images read the flight package from its flash slot (`memory.x`), not from the image.
 //!
+//! A release image flies only packages signed by a key compiled into it (`build.rs`,
+//! `CKMFLY_TRUSTED_KEYS`); the `accept-unsigned` development image links no verifier.
+//!
 //! Output lines: `CKMFLY key=value ...`. No `core::fmt`: numbers are printed by hand so the
 //! image's `.text` is the runtime's, not a formatter's.
 #![no_std]
@@ -12,10 +15,11 @@ use core::panic::PanicInfo;
 
 use ckmfly_firmware::control::COMMAND_RECORD_LEN;
 use ckmfly_firmware::control::SENSOR_RECORD_LEN;
-use ckmfly_firmware::{Controller, ControllerConfig, Mode, Sensors, parse, parse_slot};
+use ckmfly_firmware::{Controller, ControllerConfig, Mode, PackageError, Sensors, parse};
+use core::sync::atomic::{AtomicU32, Ordering};
 use cortex_m::peripheral::SYST;
 use cortex_m::peripheral::syst::SystClkSource;
-use cortex_m_rt::entry;
+use cortex_m_rt::{entry, exception};
 use cortex_m_semihosting::{debug, hio};
 
 /// Flash placement with the alignment a real package slot has (the DSP kernel's LDM needs it).
@@ -27,6 +31,35 @@ static INPUTS: &[u8] = include_bytes!("../scenario/inputs.bin");
 static COMMANDS: &[u8] = include_bytes!("../scenario/commands.bin");
 static UAV: &[u8] = include_bytes!("../scenario/uav.bin");
 static BENCH_PACKAGE: &[u8] = &BENCH_SLOT.0;
+
+include!(concat!(env!("OUT_DIR"), "/trusted_keys.rs"));
+
+/// The package in the slot, as this image accepts it: signed by a trusted key (release), or
+/// whatever the parser accepts (the `accept-unsigned` development image; no verifier linked).
+#[cfg(feature = "size-probe")]
+fn load(slot: &'static [u8]) -> Result<ckmfly_firmware::FlightPackage<'static>, PackageError> {
+    #[cfg(feature = "accept-unsigned")]
+    {
+        ckmfly_firmware::parse_slot(slot)
+    }
+    #[cfg(not(feature = "accept-unsigned"))]
+    {
+        let trust = ckmfly_firmware::Trust::signed_by(&TRUSTED_KEYS);
+        ckmfly_firmware::parse_signed_slot(slot, trust)
+    }
+}
+
+/// The signature refusals by name, for the replay's error line.
+fn refusal(error: &PackageError) -> &'static [u8] {
+    match error {
+        PackageError::Unsigned => b"unsigned",
+        PackageError::SignatureTruncated => b"signature-truncated",
+        PackageError::SignatureUnsupported => b"signature-unsupported",
+        PackageError::UnknownSigner => b"unknown-signer",
+        PackageError::BadSignature => b"bad-signature",
+        _ => b"package",
+    }
+}
 
 /// The flight-package slot the linker script reserves (`memory.x`, region PACKAGE): the package
 /// is flashed there apart from the image, and parsed in place.
@@ -83,6 +116,16 @@ impl Out {
         self.bytes(b"=");
         self.dec(v);
     }
+}
+
+/// SysTick wraps while its interrupt is on (the signature check outlasts one 24-bit period).
+#[cfg(not(feature = "size-probe"))]
+static SYSTICK_WRAPS: AtomicU32 = AtomicU32::new(0);
+
+#[cfg(not(feature = "size-probe"))]
+#[exception]
+fn SysTick() {
+    SYSTICK_WRAPS.fetch_add(1, Ordering::Relaxed);
 }
 
 /// SysTick ticks elapsed between two reads of the down-counter (24 bit).
@@ -159,7 +202,7 @@ static mut COMMAND_MAILBOX: [u8; COMMAND_RECORD_LEN] = [0; COMMAND_RECORD_LEN];
 #[cfg(feature = "size-probe")]
 #[entry]
 fn main() -> ! {
-    let Ok(package) = parse_slot(flashed_slot()) else {
+    let Ok(package) = load(flashed_slot()) else {
         loop {
             cortex_m::asm::wfi()
         }
@@ -182,7 +225,6 @@ fn main() -> ! {
 #[cfg(not(feature = "size-probe"))]
 #[entry]
 fn main() -> ! {
-    let painted = paint_stack();
     let mut out = Out(hio::hstdout().ok());
     let Some(mut peripherals) = cortex_m::Peripherals::take() else {
         fail(&mut out, b"peripherals")
@@ -206,8 +248,33 @@ fn main() -> ! {
         core::hint::black_box(actor.infer(core::hint::black_box(&[100i16; 12])));
         debug::exit(debug::EXIT_SUCCESS);
     }
-    let Ok(package) = parse_slot(flashed_slot()) else {
-        fail(&mut out, b"package")
+    // The signature check on its own, for its instruction count and stack depth at load.
+    #[cfg(not(feature = "accept-unsigned"))]
+    let (verify_ticks, verify_stack_bytes, package_len) = {
+        let painted = paint_stack();
+        syst.enable_interrupt();
+        let (wraps, start) = (SYSTICK_WRAPS.load(Ordering::Relaxed), SYST::get_current());
+        let trust = ckmfly_firmware::Trust::signed_by(&TRUSTED_KEYS);
+        let verified = ckmfly_firmware::signature::verify_slot(flashed_slot(), trust);
+        let (end, wraps_end) = (SYST::get_current(), SYSTICK_WRAPS.load(Ordering::Relaxed));
+        syst.disable_interrupt();
+        let verified = match verified {
+            Ok(verified) => verified,
+            Err(error) => fail(&mut out, refusal(&error)),
+        };
+        let ticks = wraps_end.wrapping_sub(wraps) as u64 * (SYST_MASK as u64 + 1) + start as u64
+            - end as u64;
+        (ticks, stack_high_water(painted), verified.package_len)
+    };
+    #[cfg(feature = "accept-unsigned")]
+    let package_len = flashed_slot().len();
+    // The flight loop's stack is measured on its own, below; the package parsed as `load`
+    // does, its signature checked once above (`parse_signed_slot` = `verify_slot` + this).
+    let painted = paint_stack();
+    let slot = flashed_slot().get(..package_len).unwrap_or(&[]);
+    let package = match ckmfly_firmware::parse_slot(slot) {
+        Ok(package) => package,
+        Err(error) => fail(&mut out, refusal(&error)),
     };
     let uav = ckmfly_shared::le::u32_at(UAV, 0).unwrap_or(0) as usize;
     let Ok(mut controller) = Controller::new(&package, uav, ControllerConfig::default()) else {
@@ -285,6 +352,13 @@ fn main() -> ! {
     );
     out.kv(b"inference_check", check as u32 as u64);
     out.kv(b"stack_high_water_bytes", stack_high_water(painted));
+    #[cfg(not(feature = "accept-unsigned"))]
+    {
+        out.bytes(b"\nCKMFLY signed=1");
+        out.kv(b"trusted_keys", TRUSTED_KEYS.len() as u64);
+        out.kv(b"verify_instr", to_instr(verify_ticks));
+        out.kv(b"verify_stack_bytes", verify_stack_bytes);
+    }
     out.bytes(b"\nCKMFLY done=1\n");
     debug::exit(debug::EXIT_SUCCESS);
     loop {
@@ -303,10 +377,14 @@ fn panic(_: &PanicInfo) -> ! {
     }
 }
 
-/// Flight image: a link-time proof that no panic is reachable. The handler calls a symbol
-/// that no object defines, so if any panic path survives optimisation the link fails with
-/// `undefined symbol: ckmfly_flight_image_has_a_panic_path`.
-#[cfg(all(feature = "size-probe", not(feature = "panic-locate")))]
+/// Development flight image (no verifier): a link-time proof that no panic is reachable. The
+/// handler calls a symbol that no object defines, so if any panic path survives optimisation
+/// the link fails with `undefined symbol: ckmfly_flight_image_has_a_panic_path`.
+#[cfg(all(
+    feature = "size-probe",
+    feature = "accept-unsigned",
+    not(feature = "panic-locate")
+))]
 #[panic_handler]
 fn panic(_: &PanicInfo) -> ! {
     unsafe extern "C" {
@@ -314,4 +392,21 @@ fn panic(_: &PanicInfo) -> ! {
     }
     // Safety: never called in a correct image; in an image with a panic path it does not link.
     unsafe { ckmfly_flight_image_has_a_panic_path() }
+}
+
+/// Release flight image: the Ed25519 library keeps one bounds check the compiler cannot remove
+/// (curve25519-dalek's NAF table lookup, unreachable for width-5 NAF digits), so the link-time
+/// trick above cannot be used. `ckmfly-hil panic-sites` proves instead that every call into
+/// the panic machinery sits inside the signature check, which returns before a controller
+/// exists; a panic there leaves the aircraft on the ground, commanding nothing.
+#[cfg(all(
+    feature = "size-probe",
+    not(feature = "accept-unsigned"),
+    not(feature = "panic-locate")
+))]
+#[panic_handler]
+fn panic(_: &PanicInfo) -> ! {
+    loop {
+        cortex_m::asm::wfi()
+    }
 }

@@ -50,6 +50,7 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
         force: false,
         quiet: true,
         figure_format: Default::default(),
+        sign_key: None,
     };
     let report = run_demo(&settings).unwrap();
     assert_eq!(report.rows.len(), 5);

@@ -90,6 +90,10 @@ enum Cmd {
     /// (ArduPilot), in WGS84 through the package's origin. The package is validated by the
     /// firmware's parser first.
     Export(ExportArgs),
+    /// A new operator signing key (Ed25519): `operator.key` (PKCS#8 PEM, secret) and
+    /// `operator.pub` beside it, the key a flight image is built to trust
+    /// (`CKMFLY_TRUSTED_KEYS=operator.pub`, target-m4/build.rs).
+    Keygen(KeygenArgs),
     /// Plans a mission: logs or a completed CKM, targets, UAV starts, limits and the WGS84
     /// origin (flags or a mission file) → one validated flight package per UAV with its
     /// flash images and operator files, written whole or not at all.
@@ -272,6 +276,20 @@ struct ExportArgs {
     /// Flash address of the package slot (decimal or 0x hex).
     #[arg(long, default_value = "0x08080000", value_parser = parse_address)]
     flash_address: u32,
+    /// Sign the package with this operator key (`ckmfly keygen`) before exporting; an already
+    /// signed package is re-signed.
+    #[arg(long)]
+    sign_key: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct KeygenArgs {
+    /// Secret key to write (PKCS#8 PEM, owner-only); the public half goes beside it as `.pub`.
+    #[arg(long, default_value = "operator.key")]
+    out: PathBuf,
+    /// Replace an existing key pair.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(clap::Args)]
@@ -307,6 +325,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::Route(args) => route_cli::route(args),
         Cmd::EvalRoute(args) => ckmfly_eval::route_eval::run(&args.into()),
         Cmd::Export(args) => export(args),
+        Cmd::Keygen(args) => keygen(args),
         Cmd::Plan(args) => plan_cli::run(args),
         Cmd::ExportDemo(args) => export_demo(args),
     }
@@ -617,11 +636,33 @@ fn simulate_survey(args: SimulateSurveyArgs) -> anyhow::Result<()> {
 fn export(args: ExportArgs) -> anyhow::Result<()> {
     let bytes = std::fs::read(&args.package)
         .map_err(|e| anyhow::anyhow!("reading {}: {e}", args.package.display()))?;
+    let bytes = match &args.sign_key {
+        Some(key) => {
+            let key = ckmfly_package::signing::read_signing_key(key)?;
+            ckmfly_package::signing::sign_package(&bytes, &key)
+                .with_context(|| format!("signing {}", args.package.display()))?
+        }
+        None => bytes,
+    };
     let files = ckmfly_mission::operator::export_all(&bytes, &args.out, args.flash_address)
         .map_err(|e| anyhow::anyhow!("exporting {}: {e:#}", args.package.display()))?;
     for file in files {
         println!("wrote {}", file.display());
     }
+    Ok(())
+}
+
+fn keygen(args: KeygenArgs) -> anyhow::Result<()> {
+    let key = ckmfly_package::signing::generate()?;
+    let public = ckmfly_package::signing::write_key_pair(&key, &args.out, args.force)?;
+    println!(
+        "wrote {} (secret: keep it off the aircraft) and {} (build the flight image to trust it: \
+         CKMFLY_TRUSTED_KEYS={})\npublic key {}",
+        args.out.display(),
+        public.display(),
+        public.display(),
+        ckmfly_mission::plan::hex(&key.verifying_key().to_bytes())
+    );
     Ok(())
 }
 

@@ -4,7 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use ckmfly_mission::config::{
-    CkmSource, LimitsConfig, OriginConfig, PlanConfig, RoutingConfig, default_flash_address,
+    CkmSource, LimitsConfig, OriginConfig, PlanConfig, RoutingConfig, SigningConfig,
+    default_flash_address,
 };
 use ckmfly_mission::plan::{load_mission_actor, plan};
 
@@ -71,6 +72,10 @@ pub struct PlanArgs {
     /// Replace an existing output folder.
     #[arg(long)]
     force: bool,
+    /// Sign every package with this operator key (`ckmfly keygen`); overrides the mission
+    /// file's `[signing] key`.
+    #[arg(long)]
+    sign_key: Option<PathBuf>,
 }
 
 fn parse_point(text: &str) -> Result<[f64; 2], String> {
@@ -150,8 +155,12 @@ fn config_of(args: &PlanArgs) -> anyhow::Result<PlanConfig> {
             limits: LimitsConfig::default(),
             actor: args.actor.clone(),
             flash_address: default_flash_address(),
+            signing: None,
         },
     };
+    if let Some(key) = &args.sign_key {
+        config.signing = Some(SigningConfig { key: key.clone() });
+    }
     // Flags given on top of a mission file win.
     let l = &mut config.limits;
     for (flag, field) in [

@@ -291,6 +291,9 @@ pub struct DemoArgs {
     /// Format of the figures: png, or svg for papers and slides.
     #[arg(long, value_parser = choice::<ckmfly_report::render::FigureFormat>(), default_value_t = ckmfly_report::render::FigureFormat::Png)]
     pub figure_format: ckmfly_report::render::FigureFormat,
+    /// Sign the planned packages with this operator key (`ckmfly keygen`).
+    #[arg(long)]
+    pub sign_key: Option<PathBuf>,
 }
 
 impl From<DemoArgs> for DemoSettings {
@@ -313,6 +316,7 @@ impl From<DemoArgs> for DemoSettings {
             force: a.force,
             quiet: a.quiet,
             figure_format: a.figure_format,
+            sign_key: a.sign_key,
         }
     }
 }

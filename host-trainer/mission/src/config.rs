@@ -292,6 +292,18 @@ pub struct PlanConfig {
     /// Flash address of the package slot, for the Intel HEX files.
     #[serde(default = "default_flash_address")]
     pub flash_address: u32,
+    /// Signs every package with the operator's key (`[signing] key = "operator.key"`); an
+    /// image built to trust only signed packages flies nothing else.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub signing: Option<SigningConfig>,
+}
+
+/// Package signing.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SigningConfig {
+    /// The operator's Ed25519 key (PKCS#8 PEM, `ckmfly keygen`).
+    pub key: PathBuf,
 }
 
 fn default_actor() -> PathBuf {
@@ -337,6 +349,9 @@ impl PlanConfig {
             }
         };
         fix(&mut self.targets);
+        if let Some(signing) = &mut self.signing {
+            fix(&mut signing.key);
+        }
         self.ckm.logs.iter_mut().for_each(fix);
         for p in [
             &mut self.ckm.completed,

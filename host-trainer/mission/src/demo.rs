@@ -84,6 +84,9 @@ pub struct DemoSettings {
     /// Format of the figures.
     #[serde(default)]
     pub figure_format: ckmfly_report::render::FigureFormat,
+    /// Sign the planned packages with this operator key (`ckmfly keygen`).
+    #[serde(default)]
+    pub sign_key: Option<PathBuf>,
 }
 
 impl Default for DemoSettings {
@@ -106,6 +109,7 @@ impl Default for DemoSettings {
             force: false,
             quiet: false,
             figure_format: ckmfly_report::render::FigureFormat::Png,
+            sign_key: None,
         }
     }
 }
@@ -489,6 +493,15 @@ fn write_mission(
         limits: LimitsConfig::default(),
         actor: std::path::absolute(&settings.actor)?,
         flash_address: crate::config::default_flash_address(),
+        signing: settings
+            .sign_key
+            .as_ref()
+            .map(|key| -> anyhow::Result<_> {
+                Ok(crate::config::SigningConfig {
+                    key: std::path::absolute(key)?,
+                })
+            })
+            .transpose()?,
     };
     write_atomic(
         &work.join("mission.toml"),

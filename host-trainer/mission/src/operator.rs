@@ -240,7 +240,7 @@ pub fn export_files(
     flash_address: u32,
     uav_name: impl Fn(usize) -> String,
 ) -> anyhow::Result<Vec<(PathBuf, Vec<u8>)>> {
-    let package = ckmfly_firmware::parse(package_bytes)
+    let package = ckmfly_firmware::signature::parse_unverified(package_bytes)
         .map_err(|e| anyhow::anyhow!("the firmware refuses this package: {e}"))?;
     let mut files: Vec<(PathBuf, Vec<u8>)> = vec![
         ("package.bin".into(), package_bytes.to_vec()),

@@ -143,6 +143,9 @@ pub struct UavSummary {
     pub package_bytes: usize,
     /// Payload CRC-32 of the package (what its flight logs name).
     pub package_crc: String,
+    /// The public key (hex) that signed the package, if signed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub signer: Option<String>,
 }
 
 /// `plan.json`.
@@ -420,6 +423,11 @@ fn route_and_package(
         lon_e7: (config.origin.lon_deg * 1e7).round() as i32,
         alt_mm: (config.origin.alt_m * 1000.0).round() as i32,
     };
+    let signing_key = config
+        .signing
+        .as_ref()
+        .map(|s| ckmfly_package::signing::read_signing_key(&s.key))
+        .transpose()?;
     let mut routes = Vec::new();
     let mut packages = Vec::new();
     let mut uavs = Vec::new();
@@ -446,6 +454,10 @@ fn route_and_package(
             .map_err(|e| anyhow::anyhow!("UAV {k}: the firmware refuses its package: {e}"))?
             .header()
             .payload_crc;
+        let bytes = match &signing_key {
+            Some(key) => ckmfly_package::signing::sign_package(&bytes, key)?,
+            None => bytes,
+        };
         uavs.push(UavSummary {
             depot_m: uav.depot_m,
             target_order: uav.target_indices.clone(),
@@ -464,6 +476,9 @@ fn route_and_package(
                 }),
             package_bytes: bytes.len(),
             package_crc: format!("{package_crc:08x}"),
+            signer: signing_key
+                .as_ref()
+                .map(|key| hex(&key.verifying_key().to_bytes())),
         });
         routes.push(route);
         packages.push(bytes);
@@ -526,4 +541,9 @@ pub fn load_mission_actor(config: &PlanConfig) -> anyhow::Result<Option<OwnedAct
     let (_, actor) = ckmfly_sac::policy::load_actor(&config.actor, 0)
         .with_context(|| format!("actor {}", config.actor.display()))?;
     Ok(Some(actor))
+}
+
+/// Lower-case hex of `bytes`.
+pub fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }

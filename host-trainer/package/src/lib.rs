@@ -2,10 +2,12 @@
 //! aircraft parses.
 //!
 //! Owns: quantisation (CKM → u8 tiles, float actor → int8 with per-channel requantisation;
-//! [`quantise`]) and package assembly from a CKM, routes, limits and an actor ([`build`]).
+//! [`quantise`]), package assembly from a CKM, routes, limits and an actor ([`build`]), and
+//! operator keys and package signatures ([`signing`]).
 //!
 //! May depend on: `ckmfly-shared` (the schema and encoder), `ckmfly-radio` (maps) and
 //! `ckmfly-route` (the routes a package carries).
 
 pub mod build;
 pub mod quantise;
+pub mod signing;
