@@ -241,7 +241,7 @@ fn plan_refuses_bad_input_by_name_and_writes_nothing() {
     std::fs::write(dir.join("targets.csv"), "x_m,y_m\n20,100\n500,20\n").unwrap();
     let err = refusal(&good);
     assert!(
-        err.contains("target 2") && err.contains("outside the CKM area"),
+        err.contains("target 2 (line 3 of") && err.contains("outside the CKM area"),
         "{err}"
     );
     // The CKM and logs together, or neither.

@@ -245,24 +245,55 @@ impl CompletionMethod {
 }
 
 /// Where a shipped file named relative to the workspace (`models/ckm-geo`) is: under
-/// `$CKMFLY_MODELS` when set (which stands for `models/`), else in the working folder, else in
-/// the source tree this binary was built from; the working folder's path when none has it, so
-/// the error names what a user would look for.
+/// `$CKMFLY_MODELS` when set (which stands for `models/`), else the first of
+/// [`shipped_candidates`] that exists: the working folder, `models/` beside the binary (or
+/// `share/ckmfly/models/` next to its `bin/`, as `cargo install --root` lays it out), the
+/// source tree this binary was built from. The working folder's path when none has it, so the
+/// error names what a user would look for ([`shipped_search`] says where else it looked).
 pub fn shipped_path(relative: &str) -> PathBuf {
     if let Some(root) = std::env::var_os("CKMFLY_MODELS") {
         return PathBuf::from(root).join(relative.strip_prefix("models/").unwrap_or(relative));
     }
-    let here = PathBuf::from(relative);
-    if here.exists() {
-        return here;
+    let candidates = shipped_candidates(relative);
+    candidates
+        .iter()
+        .find(|p| p.exists())
+        .cloned()
+        .unwrap_or_else(|| PathBuf::from(relative))
+}
+
+/// The places [`shipped_path`] looks, in order (without `$CKMFLY_MODELS`).
+pub fn shipped_candidates(relative: &str) -> Vec<PathBuf> {
+    let under_models = relative.strip_prefix("models/").unwrap_or(relative);
+    let mut candidates = vec![PathBuf::from(relative)];
+    if let Some(bin) = std::env::current_exe()
+        .ok()
+        .and_then(|exe| exe.parent().map(Path::to_path_buf))
+    {
+        candidates.push(bin.join("models").join(under_models));
+        candidates.push(bin.join("../share/ckmfly/models").join(under_models));
     }
-    let source_tree = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .join(relative);
-    if source_tree.exists() {
-        return source_tree;
+    candidates.push(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../..")
+            .join(relative),
+    );
+    candidates
+}
+
+/// Where a shipped file was looked for, for an error message.
+pub fn shipped_search(relative: &str) -> String {
+    if let Some(root) = std::env::var_os("CKMFLY_MODELS") {
+        return format!("under CKMFLY_MODELS={}", PathBuf::from(root).display());
     }
-    here
+    let places: Vec<String> = shipped_candidates(relative)
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
+    format!(
+        "looked in {}; set CKMFLY_MODELS to the folder holding the shipped models",
+        places.join(", ")
+    )
 }
 
 /// A completion method with or without a spread.
@@ -324,7 +355,12 @@ impl Completer {
             CompletionMethod::GeoUnet => {
                 let geometry = needs_geometry()?;
                 let dir = model_dir();
-                let net = CkmNet::load(&dir)?;
+                let net = CkmNet::load(&dir).with_context(|| {
+                    format!(
+                        "the {method} model ({})",
+                        shipped_search(method.default_model_dir().unwrap_or_default())
+                    )
+                })?;
                 anyhow::ensure!(
                     net.objective == Objective::GeoResidual,
                     "{} holds a {:?} model, geo-unet needs a geometry model (train-ckm --objective geo)",
@@ -343,7 +379,12 @@ impl Completer {
             }
             CompletionMethod::Regression | CompletionMethod::Diffusion | CompletionMethod::Auto => {
                 Completer::Learned {
-                    net: Box::new(CkmNet::load(&model_dir())?),
+                    net: Box::new(CkmNet::load(&model_dir()).with_context(|| {
+                        format!(
+                            "the {method} model ({})",
+                            shipped_search(method.default_model_dir().unwrap_or_default())
+                        )
+                    })?),
                     sampler: Sampler::Ddim(20),
                     samples: samples.max(1),
                     seed,

@@ -6,6 +6,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
+use ckmfly_mission::flash::FlashTarget;
+use ckmfly_mission::operator::Autopilot;
 
 use ckmfly_ckm::build::CompletionMethod;
 use ckmfly_ckm::diffusion::training::Objective;
@@ -274,8 +276,17 @@ struct ExportArgs {
     #[arg(long, default_value = "out/export")]
     out: PathBuf,
     /// Flash address of the package slot (decimal or 0x hex).
-    #[arg(long, default_value = "0x08080000", value_parser = parse_address)]
+    #[arg(long, default_value = "0x08080000", value_parser = parse_address, allow_hyphen_values = true)]
     flash_address: u32,
+    /// Flight controller whose flash the slot is checked against.
+    #[arg(long, value_parser = choice::<FlashTarget>(), default_value_t = FlashTarget::Stm32f405)]
+    target: FlashTarget,
+    /// Autopilot of the `.plan` files.
+    #[arg(long, value_parser = choice::<Autopilot>(), default_value_t = Autopilot::Px4)]
+    autopilot: Autopilot,
+    /// Replace an existing output folder (it is kept if anything fails).
+    #[arg(long)]
+    force: bool,
     /// Sign the package with this operator key (`ckmfly keygen`) before exporting; an already
     /// signed package is re-signed.
     #[arg(long)]
@@ -644,7 +655,12 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
         }
         None => bytes,
     };
-    let files = ckmfly_mission::operator::export_all(&bytes, &args.out, args.flash_address)
+    let options = ckmfly_mission::operator::ExportOptions {
+        flash_address: args.flash_address,
+        target: args.target,
+        autopilot: args.autopilot,
+    };
+    let files = ckmfly_mission::operator::export_all(&bytes, &args.out, &options, args.force)
         .map_err(|e| anyhow::anyhow!("exporting {}: {e:#}", args.package.display()))?;
     for file in files {
         println!("wrote {}", file.display());

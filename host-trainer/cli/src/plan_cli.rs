@@ -7,6 +7,8 @@ use ckmfly_mission::config::{
     CkmSource, LimitsConfig, OriginConfig, PlanConfig, RoutingConfig, SigningConfig,
     default_flash_address,
 };
+use ckmfly_mission::flash::FlashTarget;
+use ckmfly_mission::operator::Autopilot;
 use ckmfly_mission::plan::{load_mission_actor, plan};
 
 use crate::choice::choice;
@@ -49,8 +51,8 @@ pub struct PlanArgs {
     station: Vec<[f64; 3]>,
     /// Trained SAC actor folder to fly the legs (e.g. models/sac); by default the firmware's
     /// proportional law flies the via-points.
-    #[arg(long, default_value = "")]
-    actor: PathBuf,
+    #[arg(long)]
+    actor: Option<PathBuf>,
     /// ξ_max (m/s).
     #[arg(long)]
     speed_max_m_s: Option<f64>,
@@ -64,8 +66,14 @@ pub struct PlanArgs {
     #[arg(long)]
     altitude_m: Option<f64>,
     /// Flash address of the package slot (decimal or 0x hex) [default: 0x08080000].
-    #[arg(long, value_parser = crate::parse_address)]
+    #[arg(long, value_parser = crate::parse_address, allow_hyphen_values = true)]
     flash_address: Option<u32>,
+    /// Flight controller whose flash the slot is checked against [default: stm32f405].
+    #[arg(long, value_parser = choice::<FlashTarget>())]
+    flash_target: Option<FlashTarget>,
+    /// Autopilot of the `.plan` files [default: px4].
+    #[arg(long, value_parser = choice::<Autopilot>())]
+    autopilot: Option<Autopilot>,
     /// Output folder, written whole or not at all.
     #[arg(long, default_value = "out/plan")]
     out: PathBuf,
@@ -101,11 +109,13 @@ fn parse_origin(text: &str) -> Result<OriginConfig, String> {
             lat_deg,
             lon_deg,
             alt_m: 0.0,
+            alt_datum: Default::default(),
         }),
         [lat_deg, lon_deg, alt_m] => Ok(OriginConfig {
             lat_deg,
             lon_deg,
             alt_m,
+            alt_datum: Default::default(),
         }),
         _ => Err(format!("{text:?}: expected lat_deg,lon_deg[,alt_m]")),
     }
@@ -153,11 +163,22 @@ fn config_of(args: &PlanArgs) -> anyhow::Result<PlanConfig> {
             },
             routing: RoutingConfig::default(),
             limits: LimitsConfig::default(),
-            actor: args.actor.clone(),
+            actor: PathBuf::new(),
             flash_address: default_flash_address(),
+            flash_target: Default::default(),
+            autopilot: Default::default(),
             signing: None,
         },
     };
+    if let Some(actor) = &args.actor {
+        config.actor = actor.clone();
+    }
+    if let Some(target) = args.flash_target {
+        config.flash_target = target;
+    }
+    if let Some(autopilot) = args.autopilot {
+        config.autopilot = autopilot;
+    }
     if let Some(key) = &args.sign_key {
         config.signing = Some(SigningConfig { key: key.clone() });
     }

@@ -5,11 +5,17 @@
 //! ```toml
 //! targets = "targets.csv"              # CSV x_m,y_m or JSON [[x, y], …]
 //! starts_m = [[30, 30], [480, 480]]    # one per UAV (its depot)
+//! autopilot = "px4"                    # or ardupilot: the .plan files' firmwareType
+//! flash_target = "stm32f405"           # or stm32f427 | stm32h743 | mps2-an386
 //!
 //! [origin]                             # WGS84 of the CKM grid's south-west corner
 //! lat_deg = 48.8738
 //! lon_deg = 2.295
 //! alt_m = 35.0
+//! alt_datum = "ellipsoid"              # or msl (EGM96); the package keeps the ellipsoid
+//!
+//! [signing]                            # optional: sign every package
+//! key = "operator.key"                 # `ckmfly keygen`
 //!
 //! [ckm]
 //! logs = ["logs/day1.csv", "flights/uav0.ckrl"]  # or: completed = "ckm/lower.npy"
@@ -113,9 +119,37 @@ pub struct OriginConfig {
     pub lat_deg: f64,
     /// Longitude (degrees).
     pub lon_deg: f64,
-    /// Altitude of the frame above the ellipsoid (m).
+    /// Altitude of the frame's ground (m), in `alt_datum`.
     #[serde(default)]
     pub alt_m: f64,
+    /// What `alt_m` is measured from: `"ellipsoid"` (WGS84, the default; what GNSS reports)
+    /// or `"msl"` (mean sea level, EGM96; what maps give). The package always carries the
+    /// ellipsoidal height; the operator files get mean sea level.
+    #[serde(default)]
+    pub alt_datum: AltitudeDatum,
+}
+
+/// The reference of an altitude.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AltitudeDatum {
+    /// Above the WGS84 ellipsoid.
+    #[default]
+    Ellipsoid,
+    /// Above mean sea level (the EGM96 geoid).
+    Msl,
+}
+
+impl OriginConfig {
+    /// The origin's height above the WGS84 ellipsoid (m).
+    pub fn ellipsoid_alt_m(&self) -> f64 {
+        match self.alt_datum {
+            AltitudeDatum::Ellipsoid => self.alt_m,
+            AltitudeDatum::Msl => {
+                self.alt_m + crate::operator::geoid_height_m(self.lat_deg, self.lon_deg)
+            }
+        }
+    }
 }
 
 /// Which form of P0 the front planner solves.
@@ -292,6 +326,12 @@ pub struct PlanConfig {
     /// Flash address of the package slot, for the Intel HEX files.
     #[serde(default = "default_flash_address")]
     pub flash_address: u32,
+    /// The flight controller whose flash the slot is checked against.
+    #[serde(default)]
+    pub flash_target: crate::flash::FlashTarget,
+    /// The autopilot the `.plan` files are for.
+    #[serde(default)]
+    pub autopilot: crate::operator::Autopilot,
     /// Signs every package with the operator's key (`[signing] key = "operator.key"`); an
     /// image built to trust only signed packages flies nothing else.
     #[serde(default, skip_serializing_if = "Option::is_none")]

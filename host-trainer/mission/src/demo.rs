@@ -464,6 +464,7 @@ fn write_mission(
             lat_deg: 48.8738,
             lon_deg: 2.295,
             alt_m: 35.0,
+            alt_datum: Default::default(),
         },
         ckm: CkmSource {
             logs: vec!["logs/day1.csv".into(), "logs/day2.csv".into()],
@@ -493,6 +494,8 @@ fn write_mission(
         limits: LimitsConfig::default(),
         actor: std::path::absolute(&settings.actor)?,
         flash_address: crate::config::default_flash_address(),
+        flash_target: Default::default(),
+        autopilot: Default::default(),
         signing: settings
             .sign_key
             .as_ref()

@@ -11,6 +11,7 @@
 pub mod assets;
 pub mod config;
 pub mod demo;
+pub mod flash;
 pub mod operator;
 pub mod plan;
 pub mod score;

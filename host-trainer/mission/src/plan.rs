@@ -18,7 +18,7 @@ use ckmfly_shared::schema::GeoOrigin;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{CkmSource, PlanConfig};
-use crate::operator::export_files;
+use crate::operator::{ExportOptions, export_files};
 use ckmfly_ckm::build::{CkmState, Completer};
 use ckmfly_ckm::calibrate::conformal_dir;
 use ckmfly_ckm::complete::Sparse;
@@ -183,6 +183,37 @@ pub struct Planned {
     pub summary: PlanSummary,
 }
 
+/// The planning grid with its no-fly cells (NaN), read without completing anything.
+fn flyable_area(source: &CkmSource) -> anyhow::Result<RadioMap> {
+    if let Some(path) = &source.completed {
+        return load_rss_npy(path, source.cell_m).context("ckm.completed");
+    }
+    if let Some(path) = &source.free_from {
+        return load_rss_npy(path, source.cell_m).context("ckm.free_from");
+    }
+    let cell_mm = (source.cell_m * 1000.0).round() as i32;
+    Ok(RadioMap {
+        grid: GridSpec::square_cells(0, 0, source.rows, source.cols, cell_mm),
+        rss_dbm: vec![0.0; source.rows as usize * source.cols as usize],
+    })
+}
+
+/// Every start and target in a flyable cell of `map`; errors name the mission field or the
+/// target's line in its file.
+fn check_points(
+    config: &PlanConfig,
+    located_targets: &[([f64; 2], String)],
+    map: &RadioMap,
+) -> anyhow::Result<()> {
+    for (k, s) in config.starts_m.iter().enumerate() {
+        check_point(map, &format!("starts_m[{k}]"), *s)?;
+    }
+    for (k, (t, place)) in located_targets.iter().enumerate() {
+        check_point(map, &format!("target {} ({place})", k + 1), *t)?;
+    }
+    Ok(())
+}
+
 fn planning_ckm(
     source: &CkmSource,
     altitude_m: f64,
@@ -281,7 +312,10 @@ fn check_point(map: &RadioMap, what: &str, p: [f64; 2]) -> anyhow::Result<()> {
 pub fn plan(config: &PlanConfig, actor: Option<&OwnedActor>) -> anyhow::Result<Planned> {
     config.validate()?;
     // The targets file is read before the (slow) completion, so its errors come first.
-    let targets = ckmfly_route::targets::read_targets(&config.targets).context("targets")?;
+    let targets =
+        ckmfly_route::targets::read_targets_located(&config.targets).context("targets")?;
+    // Starts and targets against the grid and its no-fly cells before the (slow) completion.
+    check_points(config, &targets, &flyable_area(&config.ckm)?)?;
     let (map, built, label) = planning_ckm(&config.ckm, config.limits.altitude_m)?;
     route_and_package(config, &targets, map, built, label, actor)
 }
@@ -296,7 +330,8 @@ pub fn plan_over(
     actor: Option<&OwnedActor>,
 ) -> anyhow::Result<Planned> {
     config.validate()?;
-    let targets = ckmfly_route::targets::read_targets(&config.targets).context("targets")?;
+    let targets =
+        ckmfly_route::targets::read_targets_located(&config.targets).context("targets")?;
     route_and_package(config, &targets, map, built, label, actor)
 }
 
@@ -399,29 +434,22 @@ fn name_nodes(e: anyhow::Error, config: &PlanConfig) -> anyhow::Error {
 
 fn route_and_package(
     config: &PlanConfig,
-    targets: &[[f64; 2]],
+    located_targets: &[([f64; 2], String)],
     map: RadioMap,
     built: Option<BuiltCkm>,
     label: String,
     actor: Option<&OwnedActor>,
 ) -> anyhow::Result<Planned> {
-    for (k, s) in config.starts_m.iter().enumerate() {
-        check_point(&map, &format!("starts_m[{k}]"), *s)?;
-    }
-    for (k, t) in targets.iter().enumerate() {
-        check_point(
-            &map,
-            &format!("target {} of {}", k + 1, config.targets.display()),
-            *t,
-        )?;
-    }
+    check_points(config, located_targets, &map)?;
+    let targets: Vec<[f64; 2]> = located_targets.iter().map(|(p, _)| *p).collect();
+    let targets = targets.as_slice();
     let r = &config.routing;
     let (plan, planned_routes) = route_with_planner(config, targets, &map)?;
     let limits: FlightLimits = config.limits.into();
     let origin = GeoOrigin {
         lat_e7: (config.origin.lat_deg * 1e7).round() as i32,
         lon_e7: (config.origin.lon_deg * 1e7).round() as i32,
-        alt_mm: (config.origin.alt_m * 1000.0).round() as i32,
+        alt_mm: (config.origin.ellipsoid_alt_m() * 1000.0).round() as i32,
     };
     let signing_key = config
         .signing
@@ -523,9 +551,13 @@ impl Planned {
         }
         for (k, bytes) in self.packages.iter().enumerate() {
             let dir = PathBuf::from(format!("uav{k}"));
-            for (name, data) in export_files(bytes, self.summary.config.flash_address, |_| {
-                format!("uav{k}")
-            })? {
+            let c = &self.summary.config;
+            let options = ExportOptions {
+                flash_address: c.flash_address,
+                target: c.flash_target,
+                autopilot: c.autopilot,
+            };
+            for (name, data) in export_files(bytes, &options, |_| format!("uav{k}"))? {
                 files.push((dir.join(name), data));
             }
         }

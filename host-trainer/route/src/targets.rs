@@ -56,21 +56,39 @@ pub fn draw_targets(map: &RadioMap, count: usize, seed: u64) -> Vec<[f64; 2]> {
 
 /// Reads targets from `path` (JSON when it ends in `.json`, CSV otherwise).
 pub fn read_targets(path: &Path) -> anyhow::Result<Vec<[f64; 2]>> {
+    Ok(read_targets_located(path)?
+        .into_iter()
+        .map(|(p, _)| p)
+        .collect())
+}
+
+/// [`read_targets`], each target with where it is in the file, as a user would look for it:
+/// "line 14 of targets.csv" (the file's own line, header and comments counted) or "entry 3 of
+/// targets.json" (from 0, as the JSON errors count).
+pub fn read_targets_located(path: &Path) -> anyhow::Result<Vec<([f64; 2], String)>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let parsed = if path
+    let is_json = path
         .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("json"))
-    {
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"));
+    let located: Vec<([f64; 2], String)> = if is_json {
         parse_json(&text)
+            .with_context(|| format!("in {}", path.display()))?
+            .into_iter()
+            .enumerate()
+            .map(|(i, p)| (p, format!("entry {i} of {}", path.display())))
+            .collect()
     } else {
-        parse_csv(&text)
+        parse_csv_lines(&text)
+            .with_context(|| format!("in {}", path.display()))?
+            .into_iter()
+            .map(|(p, line)| (p, format!("line {line} of {}", path.display())))
+            .collect()
     };
-    let targets = parsed.with_context(|| format!("in {}", path.display()))?;
-    if targets.is_empty() {
+    if located.is_empty() {
         bail!("{} holds no targets", path.display());
     }
-    Ok(targets)
+    Ok(located)
 }
 
 fn checked(value: f64, what: &str) -> anyhow::Result<f64> {
@@ -82,6 +100,11 @@ fn checked(value: f64, what: &str) -> anyhow::Result<f64> {
 
 /// Parses CSV text with an `x_m,y_m` header.
 pub fn parse_csv(text: &str) -> anyhow::Result<Vec<[f64; 2]>> {
+    Ok(parse_csv_lines(text)?.into_iter().map(|(p, _)| p).collect())
+}
+
+/// [`parse_csv`], each target with its 1-based line in the text.
+pub fn parse_csv_lines(text: &str) -> anyhow::Result<Vec<([f64; 2], usize)>> {
     let mut reader = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .comment(Some(b'#'))
@@ -111,7 +134,7 @@ pub fn parse_csv(text: &str) -> anyhow::Result<Vec<[f64; 2]>> {
                 .with_context(|| format!("line {line}: `{name}` = {raw:?} is not a number"))?;
             checked(v, name).with_context(|| format!("line {line}"))
         };
-        out.push([field(x, "x_m")?, field(y, "y_m")?]);
+        out.push(([field(x, "x_m")?, field(y, "y_m")?], line));
     }
     Ok(out)
 }
@@ -169,6 +192,11 @@ mod tests {
     fn csv_and_json_forms() {
         let csv = "id,x_m,y_m\n1, 10.5, 20\n# a comment\n2,30,40\n";
         assert_eq!(parse_csv(csv).unwrap(), vec![[10.5, 20.0], [30.0, 40.0]]);
+        // Each target's own line in the file: the header is line 1, the comment line 3.
+        assert_eq!(
+            parse_csv_lines(csv).unwrap(),
+            vec![([10.5, 20.0], 2), ([30.0, 40.0], 4)]
+        );
         assert_eq!(
             parse_json("[[1, 2], [3.5, 4]]").unwrap(),
             vec![[1.0, 2.0], [3.5, 4.0]]
