@@ -75,9 +75,7 @@ pub fn verify_slot(slot: &[u8], trust: Trust<'_>) -> Result<Verified, PackageErr
                 signer: None,
             });
         }
-        Err(TrailerError::Missing) => return Err(PackageError::Unsigned),
-        Err(TrailerError::Truncated) => return Err(PackageError::SignatureTruncated),
-        Err(TrailerError::Unsupported) => return Err(PackageError::SignatureUnsupported),
+        Err(e) => return Err(refusal(e, PackageError::Unsigned)),
     };
     if !trust.keys.contains(&trailer.public_key) {
         return Err(PackageError::UnknownSigner);
@@ -92,6 +90,16 @@ pub fn verify_slot(slot: &[u8], trust: Trust<'_>) -> Result<Verified, PackageErr
         package_len,
         signer: Some(trailer.public_key),
     })
+}
+
+/// The refusal for a trailer that does not decode; `missing` when there is none at all (what
+/// that means depends on whether a trailer was required).
+fn refusal(error: TrailerError, missing: PackageError) -> PackageError {
+    match error {
+        TrailerError::Missing => missing,
+        TrailerError::Truncated => PackageError::SignatureTruncated,
+        TrailerError::Unsupported => PackageError::SignatureUnsupported,
+    }
 }
 
 /// The one call into the Ed25519 library, kept out of line so the flight image's panic-site
@@ -149,12 +157,7 @@ pub fn split_signed(bytes: &[u8]) -> Result<(&[u8], Option<Trailer>), PackageErr
     if after.is_empty() {
         return Ok((package, None));
     }
-    let trailer = match Trailer::decode(after) {
-        Ok(trailer) => trailer,
-        Err(TrailerError::Missing) => return Err(PackageError::TrailingBytes),
-        Err(TrailerError::Truncated) => return Err(PackageError::SignatureTruncated),
-        Err(TrailerError::Unsupported) => return Err(PackageError::SignatureUnsupported),
-    };
+    let trailer = Trailer::decode(after).map_err(|e| refusal(e, PackageError::TrailingBytes))?;
     if after.len() != TRAILER_LEN {
         return Err(PackageError::TrailingAfterSignature);
     }

@@ -214,28 +214,17 @@ fn check_points(
     Ok(())
 }
 
+/// The planning map over `area` ([`flyable_area`]): the completed CKM itself, or the
+/// completion of the logs over its grid and free cells.
 fn planning_ckm(
     source: &CkmSource,
+    area: RadioMap,
     altitude_m: f64,
 ) -> anyhow::Result<(RadioMap, Option<BuiltCkm>, String)> {
     if let Some(path) = &source.completed {
-        let map = load_rss_npy(path, source.cell_m).context("ckm.completed")?;
-        return Ok((map, None, path.display().to_string()));
+        return Ok((area, None, path.display().to_string()));
     }
-    let cell_mm = (source.cell_m * 1000.0).round() as i32;
-    let (grid, free) = match &source.free_from {
-        Some(path) => {
-            let map = load_rss_npy(path, source.cell_m).context("ckm.free_from")?;
-            (map.grid, map.free_mask())
-        }
-        None => {
-            let grid = GridSpec::square_cells(0, 0, source.rows, source.cols, cell_mm);
-            (
-                grid,
-                vec![true; source.rows as usize * source.cols as usize],
-            )
-        }
-    };
+    let (grid, free) = (area.grid, area.free_mask());
     let geometry = source
         .heights
         .as_deref()
@@ -315,8 +304,9 @@ pub fn plan(config: &PlanConfig, actor: Option<&OwnedActor>) -> anyhow::Result<P
     let targets =
         ckmfly_route::targets::read_targets_located(&config.targets).context("targets")?;
     // Starts and targets against the grid and its no-fly cells before the (slow) completion.
-    check_points(config, &targets, &flyable_area(&config.ckm)?)?;
-    let (map, built, label) = planning_ckm(&config.ckm, config.limits.altitude_m)?;
+    let area = flyable_area(&config.ckm)?;
+    check_points(config, &targets, &area)?;
+    let (map, built, label) = planning_ckm(&config.ckm, area, config.limits.altitude_m)?;
     route_and_package(config, &targets, map, built, label, actor)
 }
 

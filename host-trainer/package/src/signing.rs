@@ -8,8 +8,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
-use ckmfly_shared::header::{HEADER_LEN, Header};
-use ckmfly_shared::signature::{SIGNED_TRAILER_LEN, TRAILER_LEN, Trailer, TrailerError};
+use ckmfly_shared::signature::{SIGNED_TRAILER_LEN, TRAILER_LEN, Trailer};
 use ed25519_dalek::pkcs8::{DecodePrivateKey, DecodePublicKey, EncodePrivateKey, EncodePublicKey};
 use ed25519_dalek::{Signer, SigningKey, VerifyingKey};
 
@@ -97,21 +96,10 @@ pub fn read_public_key(path: &Path) -> anyhow::Result<[u8; 32]> {
 /// The package part of a package file: the whole file, or the file without its trailer.
 /// Refuses anything else, so a truncated or padded file is not signed by mistake.
 pub fn unsigned_part(bytes: &[u8]) -> anyhow::Result<&[u8]> {
-    let header = Header::decode(bytes).map_err(|e| anyhow::anyhow!("package header: {e}"))?;
-    let package_len = HEADER_LEN + header.payload_len as usize;
-    let Some((package, after)) = bytes.split_at_checked(package_len) else {
-        bail!(
-            "package truncated: the header declares {package_len} bytes, {} present",
-            bytes.len()
-        );
-    };
-    match Trailer::decode(after) {
-        _ if after.is_empty() => Ok(package),
-        Ok(_) if after.len() == TRAILER_LEN => Ok(package),
-        Ok(_) => bail!("bytes after the package's signature trailer"),
-        Err(TrailerError::Missing) => bail!("bytes after the package that are not a signature"),
-        Err(e) => bail!("package signature trailer: {e}"),
-    }
+    // The aircraft's own split (header length, trailer form), without the signature check.
+    let (package, _) = ckmfly_firmware::signature::split_signed(bytes)
+        .map_err(|e| anyhow::anyhow!("package file: {e}"))?;
+    Ok(package)
 }
 
 /// Signs a package: returns the package followed by its trailer. An already signed package is
