@@ -54,8 +54,8 @@ pub mod signature;
 
 pub use ckmfly_shared as shared;
 pub use control::{
-    ActionRequest, Command, Controller, ControllerConfig, FailsafeFlags, Mode, Sensors, SetupError,
-    StepRequest,
+    ActionRequest, Command, Controller, ControllerConfig, Failsafe, FailsafeFlags, Mode, Sensors,
+    SetupError, StepRequest,
 };
 pub use error::{GridProblem, PackageError, PlanProblem, PointProblem};
 pub use package::{FlightPackage, parse, parse_slot};

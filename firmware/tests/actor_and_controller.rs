@@ -156,13 +156,14 @@ fn invalid_sensors_hold_and_brake() {
     let bytes = common::package(None).to_bytes().unwrap();
     let package = parse(&bytes).unwrap();
     let mut controller = Controller::new(&package, 0, ControllerConfig::default()).unwrap();
-    let good = controller.step(&sensors(0, [50.0, 50.0], [4.0, 0.0]));
+    // On the depot (20, 20) m, where the aircraft powers up.
+    let good = controller.step(&sensors(0, [20.0, 20.0], [4.0, 0.0]));
     assert_eq!(good.mode, Mode::Fallback);
-    let mut nan = sensors(50_000, [f32::NAN, 50.0], [4.0, 0.0]);
+    let mut nan = sensors(50_000, [f32::NAN, 20.0], [4.0, 0.0]);
     let held = controller.step(&nan);
     assert_eq!(held.mode, Mode::Hold);
     assert!(held.accel_mm_s2[0] < 0, "brakes against the last velocity");
-    nan.position_m[0] = 50.0;
+    nan.position_m[0] = 20.0;
     nan.fix_time_us = 0; // now stale: 400 ms > 300 ms timeout
     nan.now_us = 400_000;
     assert_eq!(controller.step(&nan).mode, Mode::Hold);
@@ -183,10 +184,49 @@ fn capture_advances_and_no_such_uav_is_none() {
     let bytes = common::package(None).to_bytes().unwrap();
     let package = parse(&bytes).unwrap();
     assert!(Controller::new(&package, 1, ControllerConfig::default()).is_err());
+    // Powered up inside the first waypoint's capture radius (the depot moved there).
+    let mut near_first = common::package(None);
+    near_first.uavs[0].depot_mm = [395_000, 97_000];
+    let bytes = near_first.to_bytes().unwrap();
+    let package = parse(&bytes).unwrap();
     let mut controller = Controller::new(&package, 0, ControllerConfig::default()).unwrap();
     let cmd = controller.step(&sensors(0, [395.0, 97.0], [0.0, 0.0]));
     assert_eq!(cmd.target, 1);
     assert_eq!(cmd.phase, Phase::Transit);
+}
+
+#[test]
+fn a_first_fix_far_from_the_depot_is_refused_until_the_reset_time() {
+    let bytes = common::package(None).to_bytes().unwrap();
+    let package = parse(&bytes).unwrap();
+    let config = ControllerConfig::default();
+    let mut controller = Controller::new(&package, 0, config).unwrap();
+    // A multipath fix 40 m from the depot (20, 20) m while the aircraft stands on it.
+    let refused = controller.step(&sensors(0, [60.0, 20.0], [0.0, 0.0]));
+    assert_eq!(refused.mode, Mode::Hold);
+    assert!(
+        refused
+            .failsafe
+            .contains(ckmfly_firmware::Failsafe::GnssRejected)
+    );
+    // The true fix is taken at once.
+    let taken = controller.step(&sensors(50_000, [20.5, 20.0], [0.0, 0.0]));
+    assert_eq!(taken.mode, Mode::Fallback);
+    // A controller started elsewhere takes its fixes once they disagree for the reset time.
+    let mut elsewhere = Controller::new(&package, 0, config).unwrap();
+    let reset_us = config.gnss_reset_us as u64;
+    let mut now = 0;
+    while now < reset_us {
+        assert_eq!(
+            elsewhere.step(&sensors(now, [60.0, 20.0], [0.0, 0.0])).mode,
+            Mode::Hold
+        );
+        now += 50_000;
+    }
+    assert_eq!(
+        elsewhere.step(&sensors(now, [60.0, 20.0], [0.0, 0.0])).mode,
+        Mode::Fallback
+    );
 }
 
 proptest::proptest! {
@@ -219,7 +259,7 @@ fn actor_decides_every_period_and_holds_its_action_in_between() {
     let mut decisions = Vec::new();
     let mut commands = Vec::new();
     for tick in 0..3 * period {
-        let s = sensors(tick * 50_000, [50.0, 50.0], [0.0, 0.0]);
+        let s = sensors(tick * 50_000, [20.0, 20.0], [0.0, 0.0]);
         let command = match controller.begin_step(&s) {
             StepRequest::Action(request) => {
                 decisions.push(tick);

@@ -7,8 +7,8 @@ mod common;
 use ckmfly_firmware::bounds;
 use ckmfly_firmware::control::Phase;
 use ckmfly_firmware::{
-    Command, Controller, ControllerConfig, FailsafeFlags, GridProblem, Mode, PackageError,
-    PlanProblem, PointProblem, Sensors, parse,
+    Command, Controller, ControllerConfig, Failsafe, GridProblem, Mode, PackageError, PlanProblem,
+    PointProblem, Sensors, parse,
 };
 use ckmfly_shared::fixed::norm2;
 use ckmfly_shared::grid::GridSpec;
@@ -360,8 +360,8 @@ fn fly_with(
     commands
 }
 
-fn raised(commands: &[Command], flag: u8) -> Option<usize> {
-    commands.iter().position(|c| c.failsafe.0 & flag != 0)
+fn raised(commands: &[Command], failsafe: Failsafe) -> Option<usize> {
+    commands.iter().position(|c| c.failsafe.contains(failsafe))
 }
 
 #[test]
@@ -377,7 +377,7 @@ fn a_long_hold_returns_home_and_a_longer_one_lands() {
         }
         s
     });
-    let at = raised(&commands, FailsafeFlags::HOLD_RETURN).expect("hold return raised");
+    let at = raised(&commands, Failsafe::HoldReturn).expect("hold return raised");
     assert_eq!(at, 400 + ticks_of(config.hold_return_us));
     assert!(commands[at..].iter().all(|c| c.phase != Phase::Transit));
     let last = commands.last().unwrap();
@@ -394,7 +394,7 @@ fn a_long_hold_returns_home_and_a_longer_one_lands() {
         }
         s
     });
-    let land = raised(&commands, FailsafeFlags::HOLD_LAND).expect("hold land raised");
+    let land = raised(&commands, Failsafe::HoldLand).expect("hold land raised");
     assert_eq!(land, 400 + ticks_of(config.hold_land_us));
     assert!(
         commands[land..]
@@ -418,7 +418,7 @@ fn an_unreachable_waypoint_is_skipped_and_reported() {
     owned.uavs[0].waypoints_mm = vec![[42 * 8_000 + 4_000, 11 * 8_000 + 4_000], [300_000, 400_000]];
     owned.uavs[0].waypoint_kinds = vec![WaypointKind::Target; 2];
     let commands = fly_with(&owned, 20_000, |_, s| s);
-    let skip = raised(&commands, FailsafeFlags::WAYPOINT_SKIPPED).expect("skip raised");
+    let skip = raised(&commands, Failsafe::WaypointSkipped).expect("skip raised");
     assert_eq!(commands[skip].target, 1);
     let last = commands.last().unwrap();
     assert_eq!(last.phase, Phase::Done);
@@ -448,7 +448,7 @@ fn a_return_leg_that_cannot_be_flown_in_time_lands() {
             break;
         }
     }
-    let land = raised(&commands, FailsafeFlags::RETURN_TIMEOUT_LAND).expect("return timeout");
+    let land = raised(&commands, Failsafe::ReturnTimeoutLand).expect("return timeout");
     assert_eq!(commands[land].phase, Phase::Land);
     assert_eq!(controller.captured(), 1);
 }
@@ -463,7 +463,7 @@ fn a_gnss_jump_is_rejected_then_accepted_if_it_persists() {
         }
         s
     });
-    assert_eq!(raised(&commands, FailsafeFlags::GNSS_REJECTED), Some(300));
+    assert_eq!(raised(&commands, Failsafe::GnssRejected), Some(300));
     assert_eq!(commands[300].mode, Mode::Hold);
     assert_ne!(commands[301].mode, Mode::Hold);
     // A persistent offset (the receiver was right after all) is accepted after the reset time.
@@ -475,7 +475,7 @@ fn a_gnss_jump_is_rejected_then_accepted_if_it_persists() {
     });
     let rejected = commands
         .iter()
-        .filter(|c| c.failsafe.0 & FailsafeFlags::GNSS_REJECTED != 0)
+        .filter(|c| c.failsafe.contains(Failsafe::GnssRejected))
         .count();
     let reset_ticks = (ControllerConfig::default().gnss_reset_us / 50_000) as usize;
     assert_eq!(rejected, reset_ticks);
@@ -491,14 +491,14 @@ fn low_battery_returns_home_and_critical_battery_lands() {
         s.battery_mwh = Some(25_000u32.saturating_sub(tick * 10));
         s
     });
-    let at = raised(&commands, FailsafeFlags::LOW_BATTERY_RETURN).expect("return raised");
+    let at = raised(&commands, Failsafe::LowBatteryReturn).expect("return raised");
     assert!(commands[at..].iter().all(|c| c.phase != Phase::Transit));
     assert_eq!(commands.last().unwrap().phase, Phase::Done);
     let commands = fly_with(&owned, 2_000, |_, mut s| {
         s.battery_mwh = Some(ControllerConfig::default().battery_land_mwh - 1);
         s
     });
-    assert_eq!(raised(&commands, FailsafeFlags::LOW_BATTERY_LAND), Some(0));
+    assert_eq!(raised(&commands, Failsafe::LowBatteryLand), Some(0));
     assert!(commands.iter().all(|c| c.phase == Phase::Land));
 }
 

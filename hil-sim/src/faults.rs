@@ -3,7 +3,7 @@
 //! actuator latency, CKM bias to ±6 dB), plus drills that push each failsafe of the
 //! controller past its threshold so every one is exercised.
 
-use ckmfly_firmware::FailsafeFlags;
+use ckmfly_firmware::Failsafe;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -127,9 +127,9 @@ pub fn with_ckm_bias(package: &[u8], bias_db: f64) -> anyhow::Result<Vec<u8>> {
     reencode(&payload, package.len(), "biased")
 }
 
-/// Wind of the return-timeout drill (m/s): the plant's drag (0.12 /s) then takes 2.8 of the
-/// 3 m/s² the aircraft has, so it holds its position but crawls upwind at 2 m/s. Beyond what
-/// the no-fly guard is sized for (it brakes assuming the full a_max).
+/// Wind of the wind drill (m/s): the plant's drag (0.12 /s) then takes 2.8 of the 3 m/s² the
+/// aircraft has, so it holds its position but crawls upwind at 2 m/s, and the guard's stops
+/// would need more than it has left: the wind failsafe must send it home.
 const DRILL_WIND_M_S: f64 = 23.0;
 
 /// One fault run.
@@ -154,7 +154,8 @@ pub struct DrillResult {
     pub expects: String,
     /// Whether that failsafe acted.
     pub raised: bool,
-    /// True for drills beyond the vehicle's envelope, reported but not required to raise.
+    /// True for drills beyond the vehicle's envelope (the wind drill): the aircraft cannot
+    /// fly the mission there, but its failsafe must still act.
     pub beyond_envelope: bool,
     /// Outcome: "completed", "landed away", "home, incomplete", "timed out".
     pub outcome: String,
@@ -295,7 +296,7 @@ fn drills(package: &[u8], truth: &RadioMap, run: &RunConfig) -> anyhow::Result<V
     };
     let calm = Disturbances::NONE;
     // Package, name, failsafe it must raise, faults, plant.
-    type Drill<'p> = (&'p [u8], &'static str, u8, Disturbances, PlantParams);
+    type Drill<'p> = (&'p [u8], &'static str, Failsafe, Disturbances, PlantParams);
     let targets: Vec<usize> = (0..plan.waypoint_count())
         .filter(|&i| plan.waypoint_kind(i) == Some(ckmfly_shared::schema::WaypointKind::Target))
         .collect();
@@ -306,7 +307,7 @@ fn drills(package: &[u8], truth: &RadioMap, run: &RunConfig) -> anyhow::Result<V
         (
             package,
             "multipath jumps near every building",
-            FailsafeFlags::GNSS_REJECTED,
+            Failsafe::GnssRejected,
             Disturbances {
                 multipath_start_per_tick: 0.05,
                 multipath_jump_m: 40.0,
@@ -318,7 +319,7 @@ fn drills(package: &[u8], truth: &RadioMap, run: &RunConfig) -> anyhow::Result<V
         (
             package,
             "GNSS lost for 8 s at t = 30 s",
-            FailsafeFlags::HOLD_RETURN,
+            Failsafe::HoldReturn,
             Disturbances {
                 forced_dropout_start_s: 30.0,
                 forced_dropout_length_s: 8.0,
@@ -329,7 +330,7 @@ fn drills(package: &[u8], truth: &RadioMap, run: &RunConfig) -> anyhow::Result<V
         (
             package,
             "GNSS lost for good at t = 30 s",
-            FailsafeFlags::HOLD_LAND,
+            Failsafe::HoldLand,
             Disturbances {
                 forced_dropout_start_s: 30.0,
                 forced_dropout_length_s: 1e6,
@@ -340,7 +341,7 @@ fn drills(package: &[u8], truth: &RadioMap, run: &RunConfig) -> anyhow::Result<V
         (
             package,
             "battery at 12 % on take-off",
-            FailsafeFlags::LOW_BATTERY_RETURN,
+            Failsafe::LowBatteryReturn,
             calm,
             PlantParams {
                 battery_initial_fraction: 0.12,
@@ -350,7 +351,7 @@ fn drills(package: &[u8], truth: &RadioMap, run: &RunConfig) -> anyhow::Result<V
         (
             package,
             "battery at 1.5 % on take-off",
-            FailsafeFlags::LOW_BATTERY_LAND,
+            Failsafe::LowBatteryLand,
             calm,
             PlantParams {
                 battery_initial_fraction: 0.015,
@@ -360,14 +361,14 @@ fn drills(package: &[u8], truth: &RadioMap, run: &RunConfig) -> anyhow::Result<V
         (
             &walled,
             "middle target walled in by no-fly cells",
-            FailsafeFlags::WAYPOINT_SKIPPED,
+            Failsafe::WaypointSkipped,
             calm,
             plant,
         ),
         (
             package,
             "23 m/s wind against the way home (beyond envelope)",
-            FailsafeFlags::RETURN_TIMEOUT_LAND,
+            Failsafe::WindReturn,
             Disturbances {
                 wind_mean_m_s: wind(1.0),
                 ..calm
@@ -385,7 +386,7 @@ fn drills(package: &[u8], truth: &RadioMap, run: &RunConfig) -> anyhow::Result<V
         };
         let score = crate::runner::run(package, truth, &config)?.score;
         let raised = score.failsafes.ticks_of(*flag) > 0;
-        let expects = FailsafeCounts::name_of(*flag).to_string();
+        let expects = flag.name().to_string();
         let beyond_envelope = disturbances.wind_mean_m_s != [0.0, 0.0];
         Ok(DrillResult {
             name: name.to_string(),
@@ -490,17 +491,23 @@ pub fn table(report: &FaultReport) -> String {
     for (name, count) in s.failsafes.named() {
         out.push_str(&format!(" {name}={count}"));
     }
-    out.push_str("\ndrill                                      expects              raised  outcome        capt  fence  nofly\n");
+    let width = report
+        .drills
+        .iter()
+        .map(|d| d.name.chars().count())
+        .max()
+        .unwrap_or(0)
+        .max("drill".len());
+    out.push_str(&format!(
+        "\n{:<width$} {:<20} {:<7} {:<17} capt  fence  nofly\n",
+        "drill", "expects", "raised", "outcome"
+    ));
     for d in &report.drills {
         out.push_str(&format!(
-            "{:<42} {:<20} {:<7} {:<14} {:>2}/{:<2} {:>5} {:>6}\n",
+            "{:<width$} {:<20} {:<7} {:<17} {:>2}/{:<2} {:>5} {:>6}\n",
             d.name,
             d.expects,
-            match (d.raised, d.beyond_envelope) {
-                (true, _) => "yes",
-                (false, true) => "no",
-                (false, false) => "NO",
-            },
+            if d.raised { "yes" } else { "NO" },
             d.outcome,
             d.score.targets_captured,
             d.score.targets_planned,
@@ -508,6 +515,58 @@ pub fn table(report: &FaultReport) -> String {
             d.score.no_fly_entries,
         ));
     }
+    out
+}
+
+/// One row per package: completion with its interval, safety events over all runs, and the
+/// drills that did not raise their failsafe.
+pub fn rows(reports: &[(String, FaultReport)]) -> String {
+    let width = reports
+        .iter()
+        .map(|(n, _)| n.len())
+        .max()
+        .unwrap_or(7)
+        .max(7);
+    let mut out = format!(
+        "{:<width$}  {:>5}  {:>17}  {:>6}  {:>5}  {:>5}  {:>6}  {:>6}  drills missed\n",
+        "package", "runs", "completed (95 %)", "no-fly", "fence", "a_max", "landed", "wind"
+    );
+    for (name, report) in reports {
+        let s = &report.summary;
+        let missed: Vec<&str> = report
+            .drills
+            .iter()
+            .filter(|d| !d.raised)
+            .map(|d| d.expects.as_str())
+            .collect();
+        out.push_str(&format!(
+            "{name:<width$}  {:>5}  {:>5.1} ({:>4.1}–{:>5.1})  {:>6}  {:>5}  {:>5}  {:>6}  {:>6}  {}\n",
+            s.runs,
+            100.0 * s.completion_rate,
+            100.0 * s.completion_ci95_lo,
+            100.0 * s.completion_ci95_hi,
+            s.no_fly_entries,
+            s.geofence_exits,
+            s.accel_violations,
+            s.landed_away,
+            s.failsafes.ticks_of(Failsafe::WindReturn),
+            if missed.is_empty() {
+                "none".to_string()
+            } else {
+                missed.join(", ")
+            },
+        ));
+    }
+    let total =
+        |f: fn(&FaultSummary) -> u64| reports.iter().map(|(_, r)| f(&r.summary)).sum::<u64>();
+    out.push_str(&format!(
+        "all {} packages: {} runs, {} no-fly entries, {} fence exits, {} a_max violations\n",
+        reports.len(),
+        total(|s| s.runs as u64),
+        total(|s| s.no_fly_entries as u64),
+        total(|s| s.geofence_exits as u64),
+        total(|s| s.accel_violations as u64),
+    ));
     out
 }
 

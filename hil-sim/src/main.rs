@@ -85,8 +85,13 @@ enum Cmd {
     },
     /// Fault campaign: every fault drawn at once per run, then one drill per failsafe.
     Faults {
-        #[command(flatten)]
-        scenario: Scenario,
+        /// Flight packages, each flown through the whole campaign (default: the shipped demo
+        /// mission); with more than one, one summary row each.
+        #[arg(long = "package")]
+        packages: Vec<PathBuf>,
+        /// True RSS map, float32 .npy on the packages' grid (default: the demo city's).
+        #[arg(long)]
+        truth: Option<PathBuf>,
         /// Random fault runs per UAV.
         #[arg(long, default_value_t = 500)]
         runs: u32,
@@ -235,7 +240,8 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
             say(&format!("{}wrote {}", table(&report), json.display()));
         }
         Cmd::Faults {
-            scenario,
+            packages,
+            truth,
             runs,
             seed,
             max_time_s,
@@ -244,19 +250,47 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
             if runs == 0 {
                 bail!("--runs must be ≥ 1");
             }
-            let (package, truth) = load_scenario(&scenario)?;
             let template = RunConfig {
                 max_time_s,
                 ..RunConfig::default()
             };
             let ranges = FaultRanges::default();
-            let report = run_faults(&package, &truth, runs, seed, &ranges, &template)?;
-            write_file(&json, serde_json::to_string_pretty(&report)?.as_bytes())?;
-            say(&format!(
-                "{}wrote {}",
-                faults::table(&report),
-                json.display()
-            ));
+            let scenarios: Vec<Scenario> = if packages.is_empty() {
+                vec![Scenario {
+                    package: None,
+                    truth: truth.clone(),
+                }]
+            } else {
+                packages
+                    .iter()
+                    .map(|p| Scenario {
+                        package: Some(p.clone()),
+                        truth: truth.clone(),
+                    })
+                    .collect()
+            };
+            let mut reports = Vec::new();
+            for scenario in &scenarios {
+                let name = scenario
+                    .package
+                    .as_ref()
+                    .map_or("demo (fallback)".to_string(), |p| p.display().to_string());
+                let (package, truth) = load_scenario(scenario)?;
+                let report = run_faults(&package, &truth, runs, seed, &ranges, &template)
+                    .with_context(|| format!("fault campaign of {name}"))?;
+                if scenarios.len() == 1 {
+                    say(&faults::table(&report));
+                }
+                reports.push((name, report));
+            }
+            if scenarios.len() == 1 {
+                let (_, report) = &reports[0];
+                write_file(&json, serde_json::to_string_pretty(report)?.as_bytes())?;
+            } else {
+                say(&faults::rows(&reports));
+                write_file(&json, serde_json::to_string_pretty(&reports)?.as_bytes())?;
+            }
+            say(&format!("wrote {}", json.display()));
         }
         Cmd::Fly {
             scenario,

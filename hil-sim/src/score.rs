@@ -1,7 +1,7 @@
 //! What a run is set up with and what it scores: [`RunConfig`], [`RunScore`] and the failsafe
 //! counts, shared by the flight loop, the runner and the campaigns.
 
-use ckmfly_firmware::FailsafeFlags;
+use ckmfly_firmware::{Failsafe, FailsafeFlags};
 use serde::{Deserialize, Serialize};
 
 use crate::disturbance::Disturbances;
@@ -95,98 +95,93 @@ pub struct RunScore {
     pub failsafes: FailsafeCounts,
 }
 
-/// Ticks on which each failsafe of the controller acted (one count per tick and kind).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+/// Ticks on which each failsafe of the controller acted (one count per tick and kind), keyed by
+/// [`Failsafe`]: a new failsafe in the firmware's table is counted, named and reported with no
+/// change here. Serialised as a map from the failsafe's name to its count.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct FailsafeCounts {
-    /// Hold lasted long enough to abandon the waypoints.
-    pub hold_return: u32,
-    /// Hold lasted long enough to land.
-    pub hold_land: u32,
-    /// Waypoints skipped.
-    pub waypoint_skipped: u32,
-    /// GNSS fixes rejected by the consistency gate.
-    pub gnss_rejected: u32,
-    /// Low-battery returns.
-    pub low_battery_return: u32,
-    /// Critical-battery landings.
-    pub low_battery_land: u32,
-    /// Return leg past its deadline: landing.
-    pub return_timeout_land: u32,
+    ticks: [u32; Failsafe::ALL.len()],
 }
 
-/// Every failsafe flag with its name, in report order: the one table the counts use.
-const FAILSAFE_KINDS: [(u8, &str); 7] = [
-    (FailsafeFlags::HOLD_RETURN, "hold_return"),
-    (FailsafeFlags::HOLD_LAND, "hold_land"),
-    (FailsafeFlags::WAYPOINT_SKIPPED, "waypoint_skipped"),
-    (FailsafeFlags::GNSS_REJECTED, "gnss_rejected"),
-    (FailsafeFlags::LOW_BATTERY_RETURN, "low_battery_return"),
-    (FailsafeFlags::LOW_BATTERY_LAND, "low_battery_land"),
-    (FailsafeFlags::RETURN_TIMEOUT_LAND, "return_timeout_land"),
-];
-
 impl FailsafeCounts {
-    /// The counters in the order of [`FAILSAFE_KINDS`].
-    fn counters_mut(&mut self) -> [&mut u32; 7] {
-        [
-            &mut self.hold_return,
-            &mut self.hold_land,
-            &mut self.waypoint_skipped,
-            &mut self.gnss_rejected,
-            &mut self.low_battery_return,
-            &mut self.low_battery_land,
-            &mut self.return_timeout_land,
-        ]
-    }
-
-    fn counters(&self) -> [u32; 7] {
-        [
-            self.hold_return,
-            self.hold_land,
-            self.waypoint_skipped,
-            self.gnss_rejected,
-            self.low_battery_return,
-            self.low_battery_land,
-            self.return_timeout_land,
-        ]
-    }
-
     /// Adds the failsafes of one command.
     pub fn count(&mut self, flags: FailsafeFlags) {
-        for ((bit, _), counter) in FAILSAFE_KINDS.iter().zip(self.counters_mut()) {
-            if flags.0 & bit != 0 {
-                *counter += 1;
+        for failsafe in flags.iter() {
+            if let Some(slot) = self.ticks.get_mut(failsafe as usize) {
+                *slot += 1;
             }
         }
     }
 
     /// Adds another run's counts.
     pub fn add(&mut self, other: &FailsafeCounts) {
-        for (counter, more) in self.counters_mut().into_iter().zip(other.counters()) {
-            *counter += more;
+        for (mine, theirs) in self.ticks.iter_mut().zip(other.ticks) {
+            *mine += theirs;
         }
     }
 
-    /// Ticks on which the failsafe `flag` (one [`FailsafeFlags`] bit) acted.
-    pub fn ticks_of(&self, flag: u8) -> u32 {
-        FAILSAFE_KINDS
-            .iter()
-            .zip(self.counters())
-            .find(|((bit, _), _)| *bit == flag)
-            .map_or(0, |(_, count)| count)
+    /// Ticks on which `failsafe` acted.
+    pub fn ticks_of(&self, failsafe: Failsafe) -> u32 {
+        self.ticks.get(failsafe as usize).copied().unwrap_or(0)
     }
 
-    /// Report name of the failsafe `flag` ("" for a value that is not one flag).
-    pub fn name_of(flag: u8) -> &'static str {
-        FAILSAFE_KINDS
-            .iter()
-            .find(|(bit, _)| *bit == flag)
-            .map_or("", |(_, name)| name)
+    /// The counts by name, in report order.
+    pub fn named(&self) -> impl Iterator<Item = (&'static str, u32)> + '_ {
+        Failsafe::ALL.iter().map(|&f| (f.name(), self.ticks_of(f)))
     }
+}
 
-    /// The counts by name, in a fixed order.
-    pub fn named(&self) -> [(&'static str, u32); 7] {
-        let counts = self.counters();
-        std::array::from_fn(|k| (FAILSAFE_KINDS[k].1, counts[k]))
+impl Serialize for FailsafeCounts {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut map = serializer.serialize_map(Some(Failsafe::ALL.len()))?;
+        for (name, count) in self.named() {
+            map.serialize_entry(name, &count)?;
+        }
+        map.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for FailsafeCounts {
+    /// Reads the map back; a name no failsafe has is refused (reports older than a failsafe
+    /// simply lack its entry, which counts zero).
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let map = std::collections::BTreeMap::<String, u32>::deserialize(deserializer)?;
+        let mut counts = FailsafeCounts::default();
+        for (name, count) in map {
+            let failsafe = Failsafe::ALL
+                .into_iter()
+                .find(|f| f.name() == name)
+                .ok_or_else(|| serde::de::Error::custom(format!("unknown failsafe '{name}'")))?;
+            if let Some(slot) = counts.ticks.get_mut(failsafe as usize) {
+                *slot = count;
+            }
+        }
+        Ok(counts)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counts_round_trip_by_name_and_refuse_unknown_names() {
+        let mut counts = FailsafeCounts::default();
+        let mut flags = FailsafeFlags::NONE;
+        flags.raise(Failsafe::WindReturn);
+        flags.raise(Failsafe::GnssRejected);
+        counts.count(flags);
+        counts.count(flags);
+        let json = serde_json::to_string(&counts).unwrap();
+        assert!(json.contains("\"wind_return\":2"), "{json}");
+        let back: FailsafeCounts = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, counts);
+        assert_eq!(back.ticks_of(Failsafe::HoldLand), 0);
+        let err = serde_json::from_str::<FailsafeCounts>(r#"{"hold_retrun":1}"#).unwrap_err();
+        assert!(
+            err.to_string().contains("unknown failsafe 'hold_retrun'"),
+            "{err}"
+        );
     }
 }

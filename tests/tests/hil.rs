@@ -1,5 +1,6 @@
 //! The firmware flies the shipped demo mission in the HIL harness, and fails safe.
 
+use ckmfly_firmware::Failsafe;
 use ckmfly_hil::campaign::{CampaignConfig, run_campaign, table};
 use ckmfly_hil::demo::{DEMO_PACKAGE, demo_truth};
 use ckmfly_hil::disturbance::Disturbances;
@@ -136,9 +137,9 @@ fn fault_campaign_flies_safely_and_every_drill_raises_its_failsafe() {
     );
     assert!(s.completed >= 15, "{s:?}");
     // Faults really were drawn: every run differs and multipath was rejected somewhere.
-    assert!(s.failsafes.gnss_rejected > 0, "{s:?}");
+    assert!(s.failsafes.ticks_of(Failsafe::GnssRejected) > 0, "{s:?}");
     assert_eq!(report.drills.len(), 7);
-    for drill in report.drills.iter().filter(|d| !d.beyond_envelope) {
+    for drill in &report.drills {
         assert!(
             drill.raised,
             "{} did not raise {}",
@@ -163,7 +164,8 @@ fn fault_campaign_flies_safely_and_every_drill_raises_its_failsafe() {
         walled.score.targets_captured + 1,
         walled.score.targets_planned
     );
-    for drill in report.drills.iter().filter(|d| !d.beyond_envelope) {
+    // The wind beyond the envelope included: its failsafe sends the aircraft home.
+    for drill in &report.drills {
         assert_eq!(
             (drill.score.geofence_exits, drill.score.no_fly_entries),
             (0, 0),

@@ -4,10 +4,11 @@ use ckmfly_shared::fixed::{Q12_ONE, clamp_i32, div_i64, isqrt_u64, norm2};
 use ckmfly_shared::observation::{self, OBS_LEN, ObservationInputs};
 use ckmfly_shared::schema::{UavPlan, WaypointKind};
 
+use super::assurance::{COMMAND_HISTORY, DisturbanceObserver, ObserverSettings};
 use super::limits::{Fence, LimitFlags, apply_limits, clamp_norm};
 use super::sensors::{Fix, Sensors};
 use crate::bounds;
-use crate::ckm::CkmMap;
+use crate::ckm::{Cell, CkmMap};
 use crate::mlp::QuantisedActor;
 use crate::package::FlightPackage;
 
@@ -80,6 +81,36 @@ pub struct ControllerConfig {
     /// leg): it flies back to the leg's start, whose line to the goal was planned clear, and
     /// flies the leg again on the proportional law, once per leg (µs).
     pub rejoin_after_guard_us: u32,
+    /// Nominal linear drag of the airframe (1/s, Q12): the disturbance observer adds back the
+    /// drag of the current velocity to know the wind's pull once stopped.
+    pub drag_per_s_q12: i32,
+    /// Low-pass time constant of the disturbance observer (µs).
+    pub observer_time_constant_us: u32,
+    /// Ticks from a command to its effect on the measured velocity (latency plus actuator
+    /// lag), below [`COMMAND_HISTORY`].
+    pub observer_delay_ticks: u8,
+    /// Deceleration kept back beyond the observed disturbance for gusts and turbulence the
+    /// low-pass has not seen yet (mm/s²).
+    pub guard_accel_margin_mm_s2: i32,
+    /// Half-width of the corridor the no-fly guard keeps clear around the stopping path (mm):
+    /// covers GNSS error across the motion, so a path that passes a building's corner by less
+    /// than this is a path into it.
+    pub guard_clearance_mm: i32,
+    /// The wind failsafe acts when the authority left once stopped (a_max − disturbance −
+    /// margin) stays below this (mm/s²) ...
+    pub wind_authority_min_mm_s2: i32,
+    /// ... for this long (µs): the waypoints are abandoned and the aircraft flies home along
+    /// its flown path.
+    pub wind_failsafe_us: u32,
+    /// Gain of the position filter the guard and the fence decide on (Q12, per fix): the fix
+    /// predicted on the measured velocity, corrected by this share of the innovation. A tenth
+    /// at 20 Hz cuts white GNSS noise about fourfold (a 0.5 s time constant).
+    pub safety_filter_gain_q12: i32,
+    /// A fix farther than this from the safety filter's prediction (mm, per axis) does not
+    /// correct it: the filter coasts on the measured velocity, as GNSS velocity is not thrown
+    /// by multipath, until the disagreement has lasted [`Self::gnss_reset_us`]. Jumps between
+    /// this and [`Self::gnss_gate_mm`] pass the controller's gate; the guard must not follow them.
+    pub safety_gate_mm: i32,
 }
 
 /// Why a [`ControllerConfig`] was refused.
@@ -150,6 +181,8 @@ impl ControllerConfig {
             self.hold_land_us,
             self.gnss_reset_us,
             self.rejoin_after_guard_us,
+            self.observer_time_constant_us,
+            self.wind_failsafe_us,
         ];
         if timeouts.iter().any(|&t| t == 0 || t > TEN_MINUTES_US) {
             return Err(ConfigProblem::Timeout);
@@ -170,7 +203,14 @@ impl ControllerConfig {
             && self.gnss_gate_accel_mm_s2 <= 100_000
             && self.return_power_mw <= 100_000_000
             && self.battery_land_mwh <= self.battery_reserve_mwh
-            && self.battery_reserve_mwh <= 100_000_000;
+            && self.battery_reserve_mwh <= 100_000_000
+            && (0..=4 * Q12_ONE).contains(&self.drag_per_s_q12)
+            && (self.observer_delay_ticks as usize) < COMMAND_HISTORY
+            && (0..=100_000).contains(&self.guard_accel_margin_mm_s2)
+            && (0..=50_000).contains(&self.guard_clearance_mm)
+            && (0..=100_000).contains(&self.wind_authority_min_mm_s2)
+            && (1..=Q12_ONE).contains(&self.safety_filter_gain_q12)
+            && (0..=1_000_000).contains(&self.safety_gate_mm);
         if !thresholds_ok {
             return Err(ConfigProblem::Threshold);
         }
@@ -206,6 +246,19 @@ impl Default for ControllerConfig {
             battery_reserve_mwh: 10_000,
             battery_land_mwh: 3_000,
             rejoin_after_guard_us: 3_000_000,
+            // The HIL airframe's 0.12 /s; a 1 s filter over 20 Hz fixes leaves about
+            // 0.2 m/s² of noise from 0.2 m/s of velocity noise.
+            drag_per_s_q12: 492,
+            observer_time_constant_us: 1_000_000,
+            observer_delay_ticks: 4,
+            guard_accel_margin_mm_s2: 400,
+            guard_clearance_mm: 3_500,
+            // A third of a 3 m/s² aircraft: below it the guard's stops grow threefold.
+            wind_authority_min_mm_s2: 600,
+            wind_failsafe_us: 3_000_000,
+            safety_filter_gain_q12: Q12_ONE / 10,
+            // 4σ of a 2 m receiver per axis.
+            safety_gate_mm: 8_000,
         }
     }
 }
@@ -226,25 +279,84 @@ pub enum Phase {
     Land,
 }
 
-/// Failsafes that acted this tick (bit set; see the constants).
+/// A failsafe the controller can raise: the one table every report and count follows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[repr(u8)]
+pub enum Failsafe {
+    /// Sensor hold lasted [`ControllerConfig::hold_return_us`]: the waypoints are abandoned.
+    HoldReturn,
+    /// Sensor hold lasted [`ControllerConfig::hold_land_us`]: landing.
+    HoldLand,
+    /// The current waypoint was skipped (deadline passed).
+    WaypointSkipped,
+    /// The GNSS fix jumped beyond what the dynamics allow and was rejected.
+    GnssRejected,
+    /// Battery low: returning to the depot.
+    LowBatteryReturn,
+    /// Battery critical: landing.
+    LowBatteryLand,
+    /// The return leg passed its deadline: landing.
+    ReturnTimeoutLand,
+    /// The wind leaves less braking authority than the guard needs
+    /// ([`ControllerConfig::wind_authority_min_mm_s2`]): returning along the flown path.
+    WindReturn,
+}
+
+impl Failsafe {
+    /// Every failsafe, in report order.
+    pub const ALL: [Failsafe; 8] = [
+        Failsafe::HoldReturn,
+        Failsafe::HoldLand,
+        Failsafe::WaypointSkipped,
+        Failsafe::GnssRejected,
+        Failsafe::LowBatteryReturn,
+        Failsafe::LowBatteryLand,
+        Failsafe::ReturnTimeoutLand,
+        Failsafe::WindReturn,
+    ];
+
+    /// Its bit in [`FailsafeFlags`].
+    pub const fn bit(self) -> u8 {
+        1 << self as u8
+    }
+
+    /// Report name (snake case).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Failsafe::HoldReturn => "hold_return",
+            Failsafe::HoldLand => "hold_land",
+            Failsafe::WaypointSkipped => "waypoint_skipped",
+            Failsafe::GnssRejected => "gnss_rejected",
+            Failsafe::LowBatteryReturn => "low_battery_return",
+            Failsafe::LowBatteryLand => "low_battery_land",
+            Failsafe::ReturnTimeoutLand => "return_timeout_land",
+            Failsafe::WindReturn => "wind_return",
+        }
+    }
+}
+
+/// Failsafes that acted this tick (a set of [`Failsafe`]s, one bit each).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct FailsafeFlags(pub u8);
 
 impl FailsafeFlags {
-    /// Sensor hold lasted [`ControllerConfig::hold_return_us`]: the waypoints are abandoned.
-    pub const HOLD_RETURN: u8 = 1;
-    /// Sensor hold lasted [`ControllerConfig::hold_land_us`]: landing.
-    pub const HOLD_LAND: u8 = 2;
-    /// The current waypoint was skipped (deadline passed).
-    pub const WAYPOINT_SKIPPED: u8 = 4;
-    /// The GNSS fix jumped beyond what the dynamics allow and was rejected.
-    pub const GNSS_REJECTED: u8 = 8;
-    /// Battery low: returning to the depot.
-    pub const LOW_BATTERY_RETURN: u8 = 16;
-    /// Battery critical: landing.
-    pub const LOW_BATTERY_LAND: u8 = 32;
-    /// The return leg passed its deadline: landing.
-    pub const RETURN_TIMEOUT_LAND: u8 = 64;
+    /// The empty set.
+    pub const NONE: FailsafeFlags = FailsafeFlags(0);
+
+    /// True when `failsafe` is in the set.
+    pub const fn contains(self, failsafe: Failsafe) -> bool {
+        self.0 & failsafe.bit() != 0
+    }
+
+    /// Adds `failsafe`.
+    pub fn raise(&mut self, failsafe: Failsafe) {
+        self.0 |= failsafe.bit();
+    }
+
+    /// The failsafes in the set, in report order.
+    pub fn iter(self) -> impl Iterator<Item = Failsafe> {
+        Failsafe::ALL.into_iter().filter(move |&f| self.contains(f))
+    }
 }
 
 /// Which law produced the command.
@@ -266,6 +378,7 @@ pub struct ActionRequest {
     /// The actor's input, built over the package's CKM (Q12).
     pub observation_q12: [i16; OBS_LEN],
     position_mm: [i32; 2],
+    safety_position_mm: [i32; 2],
     velocity_mm_s: [i32; 2],
     goal_mm: [i32; 2],
 }
@@ -326,7 +439,7 @@ pub struct Controller<'a> {
     last_fix: Option<(u64, Fix)>,
     rejected_since_us: Option<u64>,
     /// Failsafes raised during this tick, reported in its command.
-    events: u8,
+    events: FailsafeFlags,
     /// Energy of the flight home per mm at ξ_max / 2 and `return_power_mw` (Q16 mWh).
     home_energy_q16_mwh_per_mm: i64,
     /// Clock of the current tick (µs).
@@ -340,6 +453,14 @@ pub struct Controller<'a> {
     /// Where the current leg starts on the planned path: the waypoint captured last (the
     /// depot first). `None` after a skip or on an early return, whose legs retrace the path.
     leg_start_mm: Option<[i32; 2]>,
+    /// Disturbance observer (runtime assurance).
+    observer: DisturbanceObserver,
+    /// Since when the wind leaves less authority than [`ControllerConfig::wind_authority_min_mm_s2`].
+    weak_authority_since_us: Option<u64>,
+    /// Filtered position the guard and the fence decide on, and the fix time it is for.
+    safety_position: Option<(u64, [i32; 2])>,
+    /// Since when the fixes disagree with the safety filter beyond [`ControllerConfig::safety_gate_mm`].
+    safety_disagree_since_us: Option<u64>,
 }
 
 /// ‖b − a‖ (mm), the difference saturated into i32 per axis.
@@ -379,6 +500,8 @@ impl<'a> Controller<'a> {
                 max_mm: [grid.x_end_mm(), grid.y_end_mm()],
                 margin_mm: config.geofence_margin_mm,
                 reaction_us: config.reaction_us,
+                authority_loss_mm_s2: [0, 0],
+                uncertainty_mm: config.guard_clearance_mm,
             },
             phase,
             target: 0,
@@ -398,12 +521,20 @@ impl<'a> Controller<'a> {
             hold_since_us: None,
             last_fix: None,
             rejected_since_us: None,
-            events: 0,
+            events: FailsafeFlags::NONE,
             now_us: 0,
             last_guard_us: None,
             rejoin_mm: None,
             rejoined_this_leg: false,
             leg_start_mm: (phase == Phase::Transit).then_some(plan.depot_mm),
+            observer: DisturbanceObserver::new(ObserverSettings {
+                time_constant_us: config.observer_time_constant_us,
+                delay_ticks: config.observer_delay_ticks,
+                drag_per_s_q12: config.drag_per_s_q12,
+            }),
+            weak_authority_since_us: None,
+            safety_position: None,
+            safety_disagree_since_us: None,
             // mW · (2 / ξ_max) s/mm / 3600 s/h = mWh per mm; × 2^16.
             home_energy_q16_mwh_per_mm: div_i64(
                 config.return_power_mw as i64 * 2 * 65_536,
@@ -463,12 +594,95 @@ impl<'a> Controller<'a> {
         self.rejoined_this_leg = false;
     }
 
-    /// Bookkeeping after a command: when the guard fired.
+    /// Bookkeeping after a command: when the guard fired, and what the observer must know
+    /// was sent.
     fn track_guard(&mut self, command: Command) -> Command {
         if command.limits.0 & LimitFlags::NO_FLY != 0 {
             self.last_guard_us = Some(self.now_us);
         }
+        self.observer.sent(command.accel_mm_s2);
         command
+    }
+
+    /// Position filter of the safety layer: predict on the fix's velocity, correct by a share
+    /// of the innovation. An innovation beyond [`ControllerConfig::safety_gate_mm`] is not
+    /// taken (multipath): the filter coasts, and corrects again at its gain once the
+    /// disagreement has lasted [`ControllerConfig::gnss_reset_us`]. A gap between fixes
+    /// (dropout) is bridged on the last velocity and gated the same way, so the first fix
+    /// after it cannot drag the filter onto a multipath jump; only a gap longer than
+    /// [`ControllerConfig::gnss_reset_us`] restarts it on the fix.
+    fn filter_position(&mut self, fix_time_us: u64, fix_mm: [i32; 2], v: [i32; 2]) -> [i32; 2] {
+        let filtered = match self.safety_position {
+            Some((time_us, previous)) => {
+                let dt_us = fix_time_us.saturating_sub(time_us);
+                if dt_us > self.config.gnss_reset_us as u64 {
+                    self.safety_disagree_since_us = None;
+                    fix_mm
+                } else {
+                    // |v| < 2^25 mm/s, dt ≤ 10 min: the product stays below 2^55.
+                    let dt = dt_us as i64;
+                    let gain = self.config.safety_filter_gain_q12 as i64;
+                    let predicted = [
+                        previous[0] as i64 + div_i64(v[0] as i64 * dt, 1_000_000),
+                        previous[1] as i64 + div_i64(v[1] as i64 * dt, 1_000_000),
+                    ];
+                    let innovation = [
+                        fix_mm[0] as i64 - predicted[0],
+                        fix_mm[1] as i64 - predicted[1],
+                    ];
+                    let jump = innovation[0]
+                        .unsigned_abs()
+                        .max(innovation[1].unsigned_abs());
+                    let corrected = [
+                        clamp_i32(predicted[0] + innovation[0] * gain / Q12_ONE as i64),
+                        clamp_i32(predicted[1] + innovation[1] * gain / Q12_ONE as i64),
+                    ];
+                    if jump <= self.config.safety_gate_mm as u64 {
+                        self.safety_disagree_since_us = None;
+                        corrected
+                    } else {
+                        // A lasting disagreement is the filter's error: it converges on the
+                        // fixes at its own gain again (a jump to one fix took a multipath
+                        // fix for the truth and sat 10 m off, outside the fence).
+                        let since = *self.safety_disagree_since_us.get_or_insert(fix_time_us);
+                        if fix_time_us.saturating_sub(since) >= self.config.gnss_reset_us as u64 {
+                            corrected
+                        } else {
+                            [clamp_i32(predicted[0]), clamp_i32(predicted[1])]
+                        }
+                    }
+                }
+            }
+            None => fix_mm,
+        };
+        self.safety_position = Some((fix_time_us, filtered));
+        filtered
+    }
+
+    /// The filtered position the guard and the fence decide on (mm), once a fix was taken.
+    pub fn safety_position_mm(&self) -> Option<[i32; 2]> {
+        self.safety_position.map(|(_, p)| p)
+    }
+
+    /// The disturbance the observer sees (mm/s²), filtered, at the current velocity.
+    pub fn disturbance_mm_s2(&self) -> [i32; 2] {
+        self.observer.estimate_mm_s2()
+    }
+
+    /// Wind failsafe: the authority left once stopped stayed below the guard's need for
+    /// [`ControllerConfig::wind_failsafe_us`] → home along the flown path.
+    fn check_wind(&mut self, velocity_mm_s: [i32; 2], now_us: u64) {
+        let left = self.plan.accel_max_mm_s2 as i64
+            - self.observer.at_rest_norm_mm_s2(velocity_mm_s)
+            - self.config.guard_accel_margin_mm_s2 as i64;
+        if left >= self.config.wind_authority_min_mm_s2 as i64 {
+            self.weak_authority_since_us = None;
+            return;
+        }
+        let since = *self.weak_authority_since_us.get_or_insert(now_us);
+        if now_us.saturating_sub(since) >= self.config.wind_failsafe_us as u64 {
+            self.return_home(Failsafe::WindReturn);
+        }
     }
 
     /// Stuck at a building: no progress for [`ControllerConfig::rejoin_after_guard_us`] with the
@@ -518,79 +732,251 @@ impl<'a> Controller<'a> {
             speed_cap,
         )
         .0;
-        let axis = |d: i32, v: i32| {
-            clamp_i32(scale_q12(
-                d as i64 - v as i64,
-                self.config.velocity_gain_q12,
-            ))
+        // Wind feed-forward: the observed push at rest (the air mass's, not the aircraft's own
+        // drag) is countered, so a crosswind does not blow the aircraft off its leg by
+        // a_wind / velocity gain (10 m in 7 m/s wind, into walls the guard then stops it at).
+        let wind = self.observer.at_rest_mm_s2(velocity_mm_s);
+        let axis = |d: i32, v: i32, w: i32| {
+            clamp_i32(scale_q12(d as i64 - v as i64, self.config.velocity_gain_q12) - w as i64)
         };
         [
-            axis(desired[0], velocity_mm_s[0]),
-            axis(desired[1], velocity_mm_s[1]),
+            axis(desired[0], velocity_mm_s[0], wind[0]),
+            axis(desired[1], velocity_mm_s[1], wind[1]),
         ]
     }
 
-    /// Braking command when a no-fly cell lies ahead within the stopping distance. "Ahead" is
-    /// along the current velocity v and along the velocity the command would reach after the
-    /// reaction time (v + a·t_react), so a command that turns toward a building is caught before
-    /// it acts; reach = |u|·t_react + |u|²/(2·a_max) + one cell, and every cell on each ray is
-    /// checked ([`CkmMap::segment_blocked`]). The brake is a velocity hold at full a_max toward
-    /// a slow retreat from the blocked direction, so wind cannot creep the aircraft in.
+    /// Deceleration a stop along `direction` can count on (mm/s²): a_max less the
+    /// disturbance pushing along it (now or once stopped, the larger) and the gust margin,
+    /// never below a_max / 8 (the wind failsafe acts long before).
+    fn brake_authority_mm_s2(&self, direction: [i32; 2], velocity_mm_s: [i32; 2]) -> i64 {
+        let a_max = self.plan.accel_max_mm_s2.max(1) as i64;
+        let push = self.observer.push_along_mm_s2(direction, velocity_mm_s) as i64
+            + self.config.guard_accel_margin_mm_s2 as i64;
+        (a_max - push).max(a_max / 8).max(1)
+    }
+
+    /// True when the corridor swept moving at `u` (mm/s) from `position_mm` until stopped
+    /// touches a no-fly cell: reach = |u|·t_react + |u|²/(2·a_brake) + one cell, a_brake
+    /// from [`Self::brake_authority_mm_s2`], and the corridor is the centre line plus two lines
+    /// [`ControllerConfig::guard_clearance_mm`] to either side (every cell each passes through
+    /// is checked, [`CkmMap::segment_blocked`]; a cell reaching into the corridor crosses one
+    /// of its edges, as the clearance is below a cell).
+    fn corridor_blocked(&self, position_mm: [i32; 2], u: [i32; 2], v: [i32; 2]) -> bool {
+        let Some((end, offset)) = self.corridor(position_mm, u, v) else {
+            return false;
+        };
+        self.map.segment_blocked(position_mm, end)
+            || self.side_line_blocked(position_mm, end, offset, 1)
+            || self.side_line_blocked(position_mm, end, offset, -1)
+    }
+
+    /// The corridor's centre-line end and its clearance offset (the unit normal (−u_y, u_x)
+    /// times the clearance), `None` at rest.
+    fn corridor(
+        &self,
+        position_mm: [i32; 2],
+        u: [i32; 2],
+        v: [i32; 2],
+    ) -> Option<([i32; 2], [i64; 2])> {
+        let speed = norm2(u);
+        if speed == 0 {
+            return None;
+        }
+        let reaction_ms = self.config.reaction_us as i64 / 1_000;
+        let brake = self.brake_authority_mm_s2(u, v);
+        let grid = self.map.grid();
+        let cell = grid.cell_x_mm().max(grid.cell_y_mm()) as i64;
+        // Speeds clamped to ±2^24 mm/s and the reach to 2^31 mm keep every product below 2^56;
+        // the reaction in whole milliseconds keeps the first product in 32 bits (one SDIV).
+        let reach =
+            (div_i64(speed * reaction_ms, 1_000) + div_i64(speed * speed, 2 * brake) + cell)
+                .min(i32::MAX as i64);
+        let along = |axis: i32, length: i64| div_i64(axis as i64 * length, speed);
+        let end = [
+            clamp_i32(position_mm[0] as i64 + along(u[0], reach)),
+            clamp_i32(position_mm[1] as i64 + along(u[1], reach)),
+        ];
+        let clearance = self.config.guard_clearance_mm as i64;
+        Some((end, [-along(u[1], clearance), along(u[0], clearance)]))
+    }
+
+    /// Whether the corridor's side line on `sign`'s side of the motion touches a no-fly cell.
+    fn side_line_blocked(
+        &self,
+        position_mm: [i32; 2],
+        end: [i32; 2],
+        offset: [i64; 2],
+        sign: i64,
+    ) -> bool {
+        let shifted = |point: [i32; 2]| {
+            [
+                clamp_i32(point[0] as i64 + sign * offset[0]),
+                clamp_i32(point[1] as i64 + sign * offset[1]),
+            ]
+        };
+        self.map.segment_blocked(shifted(position_mm), shifted(end))
+    }
+
+    /// Half a_max sideways, away from the building that blocks only one side line of the
+    /// corridor swept from `u` (zero when the centre line or both sides are blocked): how an
+    /// aircraft blown off its leg toward a wall regains the clearance to pass it instead of
+    /// waiting at it.
+    fn sidestep(&self, position_mm: [i32; 2], u: [i32; 2], v: [i32; 2]) -> [i32; 2] {
+        let Some((end, offset)) = self.corridor(position_mm, u, v) else {
+            return [0, 0];
+        };
+        if self.map.segment_blocked(position_mm, end) {
+            return [0, 0];
+        }
+        let sign = match (
+            self.side_line_blocked(position_mm, end, offset, 1),
+            self.side_line_blocked(position_mm, end, offset, -1),
+        ) {
+            (true, false) => -1,
+            (false, true) => 1,
+            _ => return [0, 0],
+        };
+        let clearance = (self.config.guard_clearance_mm as i64).max(1);
+        let half = (self.plan.accel_max_mm_s2.max(1) / 2) as i64;
+        offset.map(|o| clamp_i32(div_i64(sign * o * half, clearance)))
+    }
+
+    /// Velocity after the reaction time under `command_mm_s2` (mm/s), clamped.
+    fn predicted_velocity(&self, velocity_mm_s: [i32; 2], command_mm_s2: [i32; 2]) -> [i32; 2] {
+        let reaction_us = self.config.reaction_us as i64;
+        let predict = |v: i32, a: i32| {
+            (v as i64 + div_i64(a as i64 * reaction_us, 1_000_000))
+                .clamp(-(SPEED_CLAMP_MM_S as i64), SPEED_CLAMP_MM_S as i64) as i32
+        };
+        [
+            predict(velocity_mm_s[0], command_mm_s2[0]),
+            predict(velocity_mm_s[1], command_mm_s2[1]),
+        ]
+    }
+
+    /// The safety filter (simplex): `None` when `command_mm_s2` is safe, else the command
+    /// that replaces it.
+    ///
+    /// Safe means the corridor swept from the velocity the command reaches after the reaction
+    /// time, until stopped, is clear ([`Self::corridor_blocked`]). An unsafe command is
+    /// replaced by the nearest safe one of: the command with its push along the motion
+    /// turned into a stop (it keeps the sideways part, so the aircraft slides along the
+    /// building instead of stopping at it), that slide with a sidestep away from a building
+    /// that blocks one side of the corridor only, the proportional law toward the goal, and
+    /// a stop. The stop is safe whenever the current corridor is clear, so a safe command
+    /// always exists then; when the current corridor is already blocked the aircraft must
+    /// stop now: a velocity hold at full a_max toward a slow retreat from the blocked
+    /// direction, so wind cannot creep it in.
     fn no_fly_guard(
         &self,
         position_mm: [i32; 2],
         velocity_mm_s: [i32; 2],
         command_mm_s2: [i32; 2],
+        goal_mm: [i32; 2],
     ) -> Option<[i32; 2]> {
-        let reaction_us = self.config.reaction_us as i64;
-        // Speeds clamped to ±2^24 mm/s and the reach to 2^31 mm keep every product below 2^56.
-        let predict = |v: i32, a: i32| {
-            (v as i64 + div_i64(a as i64 * reaction_us, 1_000_000))
-                .clamp(-(SPEED_CLAMP_MM_S as i64), SPEED_CLAMP_MM_S as i64) as i32
-        };
-        let predicted = [
-            predict(velocity_mm_s[0], command_mm_s2[0]),
-            predict(velocity_mm_s[1], command_mm_s2[1]),
-        ];
-        let a_max = self.plan.accel_max_mm_s2.max(1) as i64;
-        let grid = self.map.grid();
-        let cell = grid.cell_x_mm().max(grid.cell_y_mm()) as i64;
-        // The path over the reaction time bends from the current velocity toward the
-        // predicted one: walk the cells along both rays, each to its own stopping reach.
-        let blocked_along = |u: [i32; 2]| {
-            let speed = norm2(u);
-            if speed == 0 {
-                return false;
-            }
-            // Reaction in whole milliseconds: the product fits 32 bits (one SDIV, no libcall).
-            let reach = (div_i64(speed * (reaction_us / 1_000), 1_000)
-                + div_i64(speed * speed, 2 * a_max)
-                + cell)
-                .min(i32::MAX as i64);
-            let end = [
-                clamp_i32(position_mm[0] as i64 + div_i64(u[0] as i64 * reach, speed)),
-                clamp_i32(position_mm[1] as i64 + div_i64(u[1] as i64 * reach, speed)),
-            ];
-            self.map.segment_blocked(position_mm, end)
-        };
-        let current = velocity_mm_s.map(|v| v.clamp(-SPEED_CLAMP_MM_S, SPEED_CLAMP_MM_S));
-        let away = if blocked_along(predicted) {
-            predicted
-        } else if blocked_along(current) {
-            current
-        } else {
+        let v = velocity_mm_s.map(|c| c.clamp(-SPEED_CLAMP_MM_S, SPEED_CLAMP_MM_S));
+        if self.corridor_blocked(position_mm, v, v) {
+            return Some(self.retreat(position_mm, v));
+        }
+        let predicted = self.predicted_velocity(v, command_mm_s2);
+        if !self.corridor_blocked(position_mm, predicted, v) {
             return None;
+        }
+        let a_max = self.plan.accel_max_mm_s2.max(1);
+        let stop = clamp_norm(self.brake_accel(v), a_max).0;
+        let slide = self.slide(command_mm_s2, v, stop);
+        let side = self.sidestep(position_mm, predicted, v);
+        let candidates = [
+            slide,
+            clamp_norm(
+                [
+                    clamp_i32(slide[0] as i64 + side[0] as i64),
+                    clamp_i32(slide[1] as i64 + side[1] as i64),
+                ],
+                a_max,
+            )
+            .0,
+            clamp_norm(self.fallback_accel(position_mm, v, goal_mm), a_max).0,
+            stop,
+        ];
+        let gap = |c: [i32; 2]| {
+            norm2([
+                clamp_i32(c[0] as i64 - command_mm_s2[0] as i64),
+                clamp_i32(c[1] as i64 - command_mm_s2[1] as i64),
+            ])
         };
-        // Velocity hold toward a slow retreat from the blocked direction, with a high gain so
-        // it saturates at a_max when moving. A hold at zero alone let wind drift the aircraft
-        // into the wall at a_drift / gain (0.1 m/s in 7 m/s wind) while it hovered there.
+        // Nearest first, the first safe one wins.
+        let mut ranked = candidates.map(|c| (gap(c), c));
+        ranked.sort_unstable_by_key(|&(g, _)| g);
+        ranked
+            .iter()
+            .map(|&(_, c)| c)
+            .find(|&c| !self.corridor_blocked(position_mm, self.predicted_velocity(v, c), v))
+            .or(Some(stop))
+    }
+
+    /// `command_mm_s2` with its component along the motion replaced by the stop's: the
+    /// sideways part kept, the push toward the blocked direction removed.
+    fn slide(&self, command_mm_s2: [i32; 2], velocity_mm_s: [i32; 2], stop: [i32; 2]) -> [i32; 2] {
+        let speed = norm2(velocity_mm_s);
+        if speed == 0 {
+            return stop;
+        }
+        // Components along the unit motion direction; |a| ≤ 2^31, |v| ≤ 2^24: products < 2^56.
+        let along = |a: [i32; 2]| {
+            div_i64(
+                a[0] as i64 * velocity_mm_s[0] as i64 + a[1] as i64 * velocity_mm_s[1] as i64,
+                speed,
+            )
+        };
+        let (command_along, stop_along) = (along(command_mm_s2), along(stop));
+        let change = stop_along - command_along;
+        let slid = [
+            clamp_i32(command_mm_s2[0] as i64 + div_i64(change * velocity_mm_s[0] as i64, speed)),
+            clamp_i32(command_mm_s2[1] as i64 + div_i64(change * velocity_mm_s[1] as i64, speed)),
+        ];
+        clamp_norm(slid, self.plan.accel_max_mm_s2.max(1)).0
+    }
+
+    /// Velocity hold toward a slow retreat from the buildings within one cell (the sum of
+    /// the directions, of eight, in which a point one cell away is no-fly), or from the motion
+    /// when none is that close, with a high gain so it saturates at a_max when moving. A hold
+    /// at zero alone let wind drift the aircraft into the wall at a_drift / gain (0.1 m/s in
+    /// 7 m/s wind); a retreat from the motion alone turned with the velocity's noise at low
+    /// speed and circled into a building's corner.
+    fn retreat(&self, position_mm: [i32; 2], velocity_mm_s: [i32; 2]) -> [i32; 2] {
+        let grid = self.map.grid();
+        let (cx, cy) = (grid.cell_x_mm() as i64, grid.cell_y_mm() as i64);
+        let mut toward = [0i64; 2];
+        for (dx, dy) in [
+            (1, 0),
+            (1, 1),
+            (0, 1),
+            (-1, 1),
+            (-1, 0),
+            (-1, -1),
+            (0, -1),
+            (1, -1),
+        ] {
+            let x = clamp_i32(position_mm[0] as i64 + dx * cx);
+            let y = clamp_i32(position_mm[1] as i64 + dy * cy);
+            if matches!(self.map.cell_at(x, y), Cell::NoFly) {
+                toward[0] += dx;
+                toward[1] += dy;
+            }
+        }
+        let away = if toward == [0, 0] {
+            velocity_mm_s
+        } else {
+            [toward[0] as i32, toward[1] as i32]
+        };
         let speed = norm2(away).max(1);
         let retreat = away.map(|u| div_i64(-(u as i64) * GUARD_RETREAT_MM_S, speed));
         let hold = [
             clamp_i32((retreat[0] - velocity_mm_s[0] as i64) * GUARD_GAIN_PER_S),
             clamp_i32((retreat[1] - velocity_mm_s[1] as i64) * GUARD_GAIN_PER_S),
         ];
-        Some(clamp_norm(hold, a_max as i32).0)
+        clamp_norm(hold, self.plan.accel_max_mm_s2.max(1)).0
     }
 
     fn brake_accel(&self, velocity_mm_s: [i32; 2]) -> [i32; 2] {
@@ -631,7 +1017,7 @@ impl<'a> Controller<'a> {
     /// First half of a step: sensors, failsafes, capture, phase and watchdogs. Returns the
     /// command when no actor decision is needed, or the actor's observation otherwise.
     pub fn begin_step(&mut self, sensors: &Sensors) -> StepRequest {
-        self.events = 0;
+        self.events = FailsafeFlags::NONE;
         let now_us = sensors.now_us;
         self.now_us = now_us;
         let period_us = self.plan.control_period_us;
@@ -644,6 +1030,9 @@ impl<'a> Controller<'a> {
         self.hold_since_us = None;
         let (p, v) = (fix.position_mm, fix.velocity_mm_s);
         self.velocity_estimate_mm_s = v;
+        self.observer.observe(sensors.fix_time_us, v);
+        self.check_wind(v, now_us);
+        let safe_p = self.filter_position(sensors.fix_time_us, p, v);
         if let Some(energy_mwh) = sensors.battery_mwh {
             self.check_battery(energy_mwh, p);
         }
@@ -705,12 +1094,12 @@ impl<'a> Controller<'a> {
                 match self.phase {
                     Phase::Transit => {
                         self.skipped = self.skipped.saturating_add(1);
-                        self.events |= FailsafeFlags::WAYPOINT_SKIPPED;
+                        self.events.raise(Failsafe::WaypointSkipped);
                         self.advance_waypoint();
                         // The skipped waypoint may be unreachable: no rejoin to it.
                         self.leg_start_mm = None;
                     }
-                    Phase::Return => self.land(FailsafeFlags::RETURN_TIMEOUT_LAND),
+                    Phase::Return => self.land(Failsafe::ReturnTimeoutLand),
                     _ => {}
                 }
             }
@@ -729,6 +1118,7 @@ impl<'a> Controller<'a> {
         let request = ActionRequest {
             observation_q12: [0; OBS_LEN],
             position_mm: p,
+            safety_position_mm: safe_p,
             velocity_mm_s: v,
             goal_mm: goal,
         };
@@ -774,28 +1164,28 @@ impl<'a> Controller<'a> {
     /// Abandons the remaining waypoints and flies home.
     /// The way home is the planned path flown backwards: the straight line may cross buildings,
     /// which the guard would then stop the aircraft at until it lands.
-    fn return_home(&mut self, event: u8) {
+    fn return_home(&mut self, event: Failsafe) {
         if self.phase == Phase::Transit {
             self.phase = Phase::Return;
             self.retrace = self.target.checked_sub(1);
-            self.events |= event;
+            self.events.raise(event);
             self.start_leg();
             self.leg_start_mm = None;
         }
     }
 
     /// Lands where it is (terminal), unless already stopped at the depot.
-    fn land(&mut self, event: u8) {
+    fn land(&mut self, event: Failsafe) {
         if !matches!(self.phase, Phase::Done | Phase::Land) {
             self.phase = Phase::Land;
-            self.events |= event;
+            self.events.raise(event);
         }
     }
 
     /// Low-battery return and landing. The flight home is costed at ξ_max / 2 from here.
     fn check_battery(&mut self, energy_mwh: u32, position_mm: [i32; 2]) {
         if energy_mwh < self.config.battery_land_mwh {
-            self.land(FailsafeFlags::LOW_BATTERY_LAND);
+            self.land(Failsafe::LowBatteryLand);
             return;
         }
         let home_mm = distance_mm(position_mm, self.plan.depot_mm);
@@ -804,7 +1194,7 @@ impl<'a> Controller<'a> {
         let needed_mwh = (home_mm.saturating_mul(self.home_energy_q16_mwh_per_mm) >> 16)
             + self.config.battery_reserve_mwh as i64;
         if (energy_mwh as i64) < needed_mwh {
-            self.return_home(FailsafeFlags::LOW_BATTERY_RETURN);
+            self.return_home(Failsafe::LowBatteryReturn);
         }
     }
 
@@ -812,7 +1202,31 @@ impl<'a> Controller<'a> {
     /// dynamics allow is rejected (`None`), until rejections last
     /// [`ControllerConfig::gnss_reset_us`], when the new fix is taken as the truth.
     fn gate(&mut self, fix: Fix, fix_time_us: u64, now_us: u64) -> Option<Fix> {
-        if let Some((last_time_us, last)) = self.last_fix {
+        // With nothing to compare against, a fix inside a building is still impossible: a
+        // first fix off by multipath (23 m into the building beside a depot) taken for the
+        // reference sent the guard's retreat toward the wall.
+        if self.last_fix.is_none()
+            && matches!(
+                self.map.cell_at(fix.position_mm[0], fix.position_mm[1]),
+                Cell::NoFly
+            )
+        {
+            let since = *self.rejected_since_us.get_or_insert(now_us);
+            if now_us.saturating_sub(since) < self.config.gnss_reset_us as u64 {
+                self.events.raise(Failsafe::GnssRejected);
+                return None;
+            }
+        }
+        // Before its first fix the aircraft stands on its depot, at rest: that is the first
+        // reference (a pre-arm consistency check). A first fix 38 m off by multipath, beside
+        // the building next to a depot, taken for the reference kept the guard and the fence
+        // acting on a position 35 m from the aircraft while the wind blew it into the wall.
+        // A controller started elsewhere accepts its fixes after `gnss_reset_us`.
+        let depot = Fix {
+            position_mm: self.plan.depot_mm,
+            velocity_mm_s: [0, 0],
+        };
+        if let Some((last_time_us, last)) = self.last_fix.or(Some((fix_time_us, depot))) {
             let dt_ms = (fix_time_us.saturating_sub(last_time_us) / 1_000)
                 .min(GNSS_GATE_HORIZON_MS as u64) as i64;
             // |p| ≤ 1e9 mm, |v| ≤ 2e5 mm/s, dt ≤ 1e4 ms, a ≤ 1.3e5 mm/s²: all below 2^44.
@@ -833,7 +1247,7 @@ impl<'a> Controller<'a> {
             if norm2(error) > allowed {
                 let since = *self.rejected_since_us.get_or_insert(now_us);
                 if now_us.saturating_sub(since) < self.config.gnss_reset_us as u64 {
-                    self.events |= FailsafeFlags::GNSS_REJECTED;
+                    self.events.raise(Failsafe::GnssRejected);
                     return None;
                 }
             }
@@ -861,6 +1275,8 @@ impl<'a> Controller<'a> {
 
     fn command(&self, request: &ActionRequest, action_q15: Option<[i16; 2]>) -> Command {
         let (p, v, goal) = (request.position_mm, request.velocity_mm_s, request.goal_mm);
+        // The guard and the fence decide on the filtered position.
+        let safe_p = request.safety_position_mm;
         let a_max = self.plan.accel_max_mm_s2 as i64;
         let (raw, mode) = match (self.phase, action_q15) {
             (Phase::Transit | Phase::Return, Some(action)) if !self.leg_fallback => (
@@ -873,22 +1289,66 @@ impl<'a> Controller<'a> {
             (Phase::Braking | Phase::Done, _) => (self.fallback_accel(p, v, goal), Mode::Brake),
             (Phase::Land, _) => (self.brake_accel(v), Mode::Brake),
         };
+        // The guard judges the command as the aircraft will get it: clamped to a_max (a raw
+        // proportional command can be many times a_max and its prediction would overshoot).
+        let raw = clamp_norm(raw, self.plan.accel_max_mm_s2.max(1)).0;
         // Last line of defence: whatever the law, never fly into a no-fly cell.
-        let guard = match self.phase {
-            Phase::Transit | Phase::Return => self.no_fly_guard(p, v, raw),
-            Phase::Braking | Phase::Done | Phase::Land => None,
+        // Two hypotheses of where the aircraft is when they disagree by more than the
+        // corridor's clearance: the filtered position (right through multipath on the fix) and
+        // the fix (right after a multipath episode the filter restarted on). The command must
+        // be safe from both, so the second check judges what the first let through.
+        let gap_mm = distance_mm(p, safe_p);
+        let disagree = gap_mm > self.config.guard_clearance_mm as i64;
+        // In every phase: the position hold at a depot beside a building swung into its
+        // corner, and a failsafe landing drifts with the wind.
+        let guard = {
+            let first = self.no_fly_guard(safe_p, v, raw, goal);
+            let second = if disagree {
+                self.no_fly_guard(p, v, first.unwrap_or(raw), goal)
+            } else {
+                None
+            };
+            second.or(first)
         };
         let raw = guard.unwrap_or(raw);
-        let (accel, mut limits) = apply_limits(
-            raw,
-            p,
-            v,
-            &self.fence,
-            self.plan.speed_max_mm_s,
-            self.plan.accel_max_mm_s2,
-            self.plan.control_period_us,
-        );
-        if guard.is_some() {
+        // The fence's stops, like the guard's, are sized for the authority the wind leaves.
+        let margin = self.config.guard_accel_margin_mm_s2;
+        let loss = self.observer.axis_loss_mm_s2(v);
+        let fence = Fence {
+            authority_loss_mm_s2: loss.map(|l| l.saturating_add(margin)),
+            ..self.fence
+        };
+        let limit = |command: [i32; 2], position: [i32; 2]| {
+            apply_limits(
+                command,
+                position,
+                v,
+                &fence,
+                self.plan.speed_max_mm_s,
+                self.plan.accel_max_mm_s2,
+                self.plan.control_period_us,
+            )
+        };
+        let (mut accel, mut limits) = limit(raw, safe_p);
+        if disagree {
+            let (again, more) = limit(accel, p);
+            accel = again;
+            limits.0 |= more.0;
+        }
+        // The fence's push answers to the guard too: on a position 16 m off after a dropout
+        // (outside the fence) it drove the aircraft at full thrust into the building beside
+        // it. A stop is safe from the buildings whenever the current corridor is clear.
+        let mut guarded = guard.is_some();
+        if accel != raw {
+            let unsafe_from = |position: [i32; 2]| {
+                self.corridor_blocked(position, self.predicted_velocity(v, accel), v)
+            };
+            if unsafe_from(safe_p) || (disagree && unsafe_from(p)) {
+                accel = clamp_norm(self.brake_accel(v), self.plan.accel_max_mm_s2.max(1)).0;
+                guarded = true;
+            }
+        }
+        if guarded {
             limits.0 |= LimitFlags::NO_FLY;
         }
         Command {
@@ -897,7 +1357,7 @@ impl<'a> Controller<'a> {
             phase: self.phase,
             target: self.target,
             limits,
-            failsafe: FailsafeFlags(self.events),
+            failsafe: self.events,
             skipped: self.skipped,
         }
     }
@@ -908,29 +1368,54 @@ impl<'a> Controller<'a> {
         let since = *self.hold_since_us.get_or_insert(now_us);
         let held_us = now_us.saturating_sub(since);
         if held_us >= self.config.hold_land_us as u64 {
-            self.land(FailsafeFlags::HOLD_LAND);
+            self.land(Failsafe::HoldLand);
         } else if held_us >= self.config.hold_return_us as u64 {
-            self.return_home(FailsafeFlags::HOLD_RETURN);
+            self.return_home(Failsafe::HoldReturn);
         }
+        // Brake on the dead-reckoned velocity and counter the observed wind, so the hold
+        // stays put instead of drifting downwind (2.4 m/s toward the fence in a 2 s dropout
+        // in 7 m/s of wind before); the estimate propagates with both. The wind estimate
+        // ages: its weight falls to zero over `hold_return_us`, so an estimate off by
+        // 0.3 m/s² does not integrate into a long drift.
+        let remaining_us = (self.config.hold_return_us as u64).saturating_sub(held_us) as i64;
+        let weight_q12 = div_i64(
+            remaining_us * Q12_ONE as i64,
+            (self.config.hold_return_us as i64).max(1),
+        );
+        let disturbance = self
+            .observer
+            .at_velocity_mm_s2(self.velocity_estimate_mm_s)
+            .map(|d| clamp_i32(d as i64 * weight_q12 / Q12_ONE as i64));
+        let brake = self.brake_accel(self.velocity_estimate_mm_s);
         let (accel, clamped) = clamp_norm(
-            self.brake_accel(self.velocity_estimate_mm_s),
+            [
+                clamp_i32(brake[0] as i64 - disturbance[0] as i64),
+                clamp_i32(brake[1] as i64 - disturbance[1] as i64),
+            ],
             self.plan.accel_max_mm_s2,
         );
-        for (v, a) in self.velocity_estimate_mm_s.iter_mut().zip(accel) {
-            *v = clamp_i32(*v as i64 + div_i64(a as i64 * period_us as i64, 1_000_000));
+        for ((v, a), d) in self
+            .velocity_estimate_mm_s
+            .iter_mut()
+            .zip(accel)
+            .zip(disturbance)
+        {
+            let total = a as i64 + d as i64;
+            *v = clamp_i32(*v as i64 + div_i64(total * period_us as i64, 1_000_000));
         }
         // Time spent holding is not a lack of progress, nor time lost on the leg; the actor
         // decides afresh after it.
         self.best_distance_time_us = now_us;
         self.leg_deadline_us = self.leg_deadline_us.saturating_add(period_us as u64);
         self.held_action_q15 = None;
+        self.observer.sent(accel);
         Command {
             accel_mm_s2: accel,
             mode: Mode::Hold,
             phase: self.phase,
             target: self.target,
             limits: LimitFlags(if clamped { LimitFlags::ACCEL } else { 0 }),
-            failsafe: FailsafeFlags(self.events),
+            failsafe: self.events,
             skipped: self.skipped,
         }
     }

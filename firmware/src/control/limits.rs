@@ -39,6 +39,13 @@ pub struct Fence {
     /// Time from command to effect (control period + actuator lag + latency) the braking
     /// distance must cover at the current speed (µs).
     pub reaction_us: u32,
+    /// Per axis, the deceleration the disturbance takes from a_max (mm/s², ≥ 0): the stop is
+    /// sized for what is left (never below a_max / 8, where the wind failsafe has long acted).
+    pub authority_loss_mm_s2: [i32; 2],
+    /// Position error a moving stop allows for beyond the margin (mm): it ends this much
+    /// short of the inner edge, so a GNSS error of that size does not carry the aircraft
+    /// past the margin. Holding still near the edge is not affected.
+    pub uncertainty_mm: i32,
 }
 
 /// Largest speed and acceleration the products below see (2^24 mm/s, mm/s²) and longest
@@ -72,13 +79,22 @@ pub fn apply_limits(
     let mut overridden = 0u8;
     for (axis, (((&p, &v), (&min, &max)), slot)) in axes.enumerate() {
         let (p, v) = (p as i64, (v as i64).clamp(-RATE_CLAMP, RATE_CLAMP));
+        let loss = fence
+            .authority_loss_mm_s2
+            .get(axis)
+            .map_or(0, |&l| (l as i64).clamp(0, RATE_CLAMP));
+        // Sized for 1/√2 of what is left (181/256): when both axes brake at once the norm
+        // clamp splits a_max between them, and a stop sized for the full value overran the
+        // fence at a corner.
+        let brake = ((a_max - loss) * 181 / 256).max(a_max / 8).max(1);
         let lo = min as i64 + fence.margin_mm as i64;
         let hi = max as i64 - fence.margin_mm as i64;
-        // Stopping distance |v|·t_react + v²/(2·a_max) reaches the edge
-        // ⇔ v² ≥ 2·a_max·(room − |v|·t_react). |room| < 2^34, so 2·a_max·room < 2^59.
+        // Stopping distance |v|·t_react + v²/(2·a_brake) reaches the edge
+        // ⇔ v² ≥ 2·a_brake·(room − |v|·t_react). |room| < 2^34, so 2·a_max·room < 2^59.
         // In whole milliseconds: the product then fits 32 bits and the division is one SDIV.
         let reaction_mm = div_i64(v.abs() * (reaction_us / 1_000), 1_000);
-        let reaches = |room: i64| v * v >= 2 * a_max * (room - reaction_mm);
+        let uncertainty = (fence.uncertainty_mm as i64).clamp(0, RATE_CLAMP);
+        let reaches = |room: i64| v * v >= 2 * brake * (room - reaction_mm - uncertainty);
         let override_accel = if p < lo || (v < 0 && reaches(p - lo)) {
             Some(a_max) // outside the low edge, or about to cross it: push back in / brake
         } else if p > hi || (v > 0 && reaches(hi - p)) {
@@ -139,6 +155,8 @@ mod tests {
         max_mm: [100_000, 100_000],
         margin_mm: 5_000,
         reaction_us: 0,
+        authority_loss_mm_s2: [0, 0],
+        uncertainty_mm: 0,
     };
 
     #[test]
@@ -151,6 +169,8 @@ mod tests {
             max_mm: [i32::MAX; 2],
             margin_mm: i32::MIN,
             reaction_us: u32::MAX,
+            authority_loss_mm_s2: [i32::MAX, i32::MIN],
+            uncertainty_mm: i32::MAX,
         };
         for &x in &corners {
             for &y in &corners {
@@ -239,15 +259,15 @@ mod tests {
 
     #[test]
     fn geofence_counts_the_reaction_distance() {
-        // 8 m/s east, 20 m from the inner edge: v²/2a = 16 m alone is clear, but 0.6 s of
-        // reaction adds 4.8 m → brake.
+        // 8 m/s east, 25 m from the inner edge, stops sized for a_max/√2 = 1.41 m/s²:
+        // v²/2a = 22.6 m alone is clear, but 0.6 s of reaction adds 4.8 m → brake.
         let late = Fence {
             reaction_us: 600_000,
             ..FENCE
         };
         let (a, _) = apply_limits(
             [1_000, 0],
-            [75_000, 50_000],
+            [70_000, 50_000],
             [8_000, 0],
             &FENCE,
             10_000,
@@ -257,7 +277,7 @@ mod tests {
         assert_eq!(a, [1_000, 0]);
         let (a, f) = apply_limits(
             [1_000, 0],
-            [75_000, 50_000],
+            [70_000, 50_000],
             [8_000, 0],
             &late,
             10_000,
@@ -266,6 +286,31 @@ mod tests {
         );
         assert_eq!(a, [-2_000, 0]);
         assert_ne!(f.0 & LimitFlags::GEOFENCE, 0);
+    }
+
+    #[test]
+    fn geofence_brakes_earlier_when_the_wind_takes_authority() {
+        // 8 m/s east, 25 m from the inner edge with a_max 2 m/s² (stops sized for 1/√2 of
+        // it): 22.6 m to stop is clear; with 0.5 m/s² taken by a tailwind the stop needs
+        // 30.2 m → brake now.
+        let windy = Fence {
+            authority_loss_mm_s2: [500, 0],
+            ..FENCE
+        };
+        let fly = |fence: &Fence| {
+            apply_limits(
+                [1_000, 0],
+                [70_000, 50_000],
+                [8_000, 0],
+                fence,
+                10_000,
+                2_000,
+                50_000,
+            )
+            .0
+        };
+        assert_eq!(fly(&FENCE), [1_000, 0]);
+        assert_eq!(fly(&windy), [-2_000, 0]);
     }
 
     #[test]
@@ -292,8 +337,8 @@ mod tests {
         /// Any input at all, corners included: no overflow (tests run with overflow checks),
         /// and the output within a_max whenever a_max is positive.
         #[test]
-        fn total_for_any_input(a: [i32; 2], p: [i32; 2], v: [i32; 2], min: [i32; 2], max: [i32; 2], margin: i32, reaction: u32, vmax: i32, amax: i32, period: u32) {
-            let fence = Fence { min_mm: min, max_mm: max, margin_mm: margin, reaction_us: reaction };
+        fn total_for_any_input(a: [i32; 2], p: [i32; 2], v: [i32; 2], min: [i32; 2], max: [i32; 2], margin: i32, reaction: u32, vmax: i32, amax: i32, period: u32, loss: [i32; 2]) {
+            let fence = Fence { min_mm: min, max_mm: max, margin_mm: margin, reaction_us: reaction, authority_loss_mm_s2: loss, uncertainty_mm: margin };
             let (out, _) = apply_limits(a, p, v, &fence, vmax, amax, period);
             proptest::prop_assert!(norm2(out) <= (amax as i64).max(1));
         }
