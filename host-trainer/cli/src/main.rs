@@ -102,6 +102,10 @@ enum Cmd {
     Plan(plan_cli::PlanArgs),
     /// Writes the demo mission (package, true map, bench package) for the HIL harness.
     ExportDemo(ExportDemoArgs),
+    /// Writes the demo mission flown by actors built to break the flight envelope (bang-bang,
+    /// erratic, random, and a SAC actor trained against it), one package each, for
+    /// `ckmfly-hil faults`.
+    ExportAdversaries(ExportAdversariesArgs),
 }
 
 #[derive(clap::Args)]
@@ -310,6 +314,17 @@ struct ExportDemoArgs {
     out: PathBuf,
 }
 
+#[derive(clap::Args)]
+struct ExportAdversariesArgs {
+    /// Output folder (one `<name>.ckmf` per adversary).
+    #[arg(long, default_value = "out/adversaries")]
+    out: PathBuf,
+    /// SAC actor folder trained against the envelope (`train-sac --reward
+    /// models/adversarial/reward.json`), exported as `adversarial_sac.ckmf`.
+    #[arg(long)]
+    sac: Option<PathBuf>,
+}
+
 /// A 32-bit address, decimal or `0x` hexadecimal.
 pub(crate) fn parse_address(text: &str) -> Result<u32, String> {
     let parsed = match text.strip_prefix("0x").or_else(|| text.strip_prefix("0X")) {
@@ -339,6 +354,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::Keygen(args) => keygen(args),
         Cmd::Plan(args) => plan_cli::run(args),
         Cmd::ExportDemo(args) => export_demo(args),
+        Cmd::ExportAdversaries(args) => export_adversaries(args),
     }
 }
 
@@ -679,6 +695,14 @@ fn keygen(args: KeygenArgs) -> anyhow::Result<()> {
         public.display(),
         ckmfly_mission::plan::hex(&key.verifying_key().to_bytes())
     );
+    Ok(())
+}
+
+fn export_adversaries(args: ExportAdversariesArgs) -> anyhow::Result<()> {
+    for (name, size) in ckmfly_mission::adversaries::export(&args.out, args.sac.as_deref())? {
+        println!("{name}: {size} B");
+    }
+    println!("wrote {}", args.out.display());
     Ok(())
 }
 

@@ -203,6 +203,11 @@ pub struct PlanEvalArgs {
     /// Format of the figures: png, or svg for papers and slides.
     #[arg(long, value_parser = choice::<ckmfly_report::render::FigureFormat>(), default_value_t = ckmfly_report::render::FigureFormat::Png)]
     pub figure_format: ckmfly_report::render::FigureFormat,
+    /// Also write every mission's proposed plan flown by the SAC actor as a package
+    /// (`<map>_<seed>.ckmf`) and each map's truth (`<map>_truth.npy`) here, for
+    /// `ckmfly export-adversaries --base` and `ckmfly-hil faults --truth`.
+    #[arg(long)]
+    pub packages_out: Option<PathBuf>,
 }
 
 impl From<PlanEvalArgs> for PlanEvalSettings {
@@ -231,6 +236,7 @@ impl From<PlanEvalArgs> for PlanEvalSettings {
             seed: a.seed,
             out: a.out,
             figure_format: a.figure_format,
+            packages_out: a.packages_out,
         }
     }
 }

@@ -35,7 +35,7 @@ use ckmfly_ckm::geometry::{GeoInputs, LinkGeometry};
 use ckmfly_ckm::survey::random_survey;
 use ckmfly_hil::disturbance::Disturbances;
 use ckmfly_hil::score::RunConfig;
-use ckmfly_shared::owned::OwnedActor;
+use ckmfly_shared::owned::{OwnedActor, OwnedPackage};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -154,6 +154,10 @@ pub struct PlanEvalSettings {
     pub out: PathBuf,
     /// Format of the figures.
     pub figure_format: ckmfly_report::render::FigureFormat,
+    /// Where to write each mission's proposed-plan SAC package and each map's truth (none: not
+    /// written).
+    #[serde(default)]
+    pub packages_out: Option<PathBuf>,
 }
 
 impl Default for PlanEvalSettings {
@@ -177,6 +181,7 @@ impl Default for PlanEvalSettings {
             seed: 1,
             out: "out/eval_plan".into(),
             figure_format: ckmfly_report::render::FigureFormat::Png,
+            packages_out: None,
         }
     }
 }
@@ -1136,6 +1141,8 @@ struct MissionOutcome {
     record: MissionRecord,
     /// The proposed plan flown by the float actor (parity).
     float_proposed: MissionResult,
+    /// The package of the proposed plan flown by the int8 SAC actor, as the HIL flew it.
+    proposed_sac_package: OwnedPackage,
 }
 
 impl MissionOutcome {
@@ -1249,6 +1256,19 @@ fn evaluate_mission(
             &mission.targets,
         )?;
     }
+    let proposed_sac = PlanMethod::ALL
+        .iter()
+        .position(|m| *m == PlanMethod::ProposedSac)
+        .context("the proposed plan is flown by SAC")?;
+    let proposed_sac_package = build_package(
+        &mission.ckm,
+        &routes[proposed_sac],
+        &limits,
+        &QualityRange::default(),
+        Some(actor.clone()),
+        "eval-plan",
+        mission_seed,
+    );
     let bounds = oracle(&map.truth, &mission.front_plan, limits.capture_radius_m)?;
     let proposed_planned_dbm = mission
         .front_plan
@@ -1269,6 +1289,7 @@ fn evaluate_mission(
             methods,
         },
         float_proposed: float_proposed.context("the proposed plan was flown by SAC")?,
+        proposed_sac_package,
     })
 }
 
@@ -1419,6 +1440,39 @@ fn markdown(report: &PlanEvalReport) -> String {
     s
 }
 
+/// Name of the map set of the ray-traced fixtures.
+const FIXTURE_SET: &str = "ray-traced fixtures";
+
+/// Writes the mission's proposed plan flown by the trained SAC actor (`sac.ckmf`) and by every
+/// adversary of the fault campaign (`ckmfly_mission::adversaries`, with `models/adversarial`
+/// when present), and the map's truth (`truth.npy`), to `dir/<map>_<seed>/`: missions on real
+/// geometry for `ckmfly-hil faults`.
+fn write_mission_packages(
+    dir: &Path,
+    map: &EvalMap,
+    seed: u64,
+    sac: &OwnedPackage,
+) -> anyhow::Result<()> {
+    let stem: String = map
+        .name
+        .trim_end_matches(".npy")
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    let folder = dir.join(format!("{stem}_{seed}"));
+    let adversarial = Path::new(ckmfly_mission::adversaries::ADVERSARIAL_SAC_DIR);
+    ckmfly_mission::adversaries::export_with_base(
+        sac,
+        &folder,
+        adversarial.is_dir().then_some(adversarial),
+    )?;
+    let bytes = sac
+        .to_bytes()
+        .map_err(|e| anyhow::anyhow!("encoding the SAC package: {e}"))?;
+    write_atomic(&folder.join("sac.ckmf"), &bytes)?;
+    ckmfly_radio::npy::save_rss_npy(&folder.join("truth.npy"), &map.truth)
+}
+
 /// Runs the comparison and writes `eval_plan.json`, `eval_plan.md`, `missions.json` and the
 /// figures.
 pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
@@ -1461,7 +1515,7 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
                     .map(move |k| (i, settings.seed * 7_000_003 + (i * 100 + k) as u64))
             })
             .collect();
-        sets.push(("ray-traced fixtures".into(), maps, missions));
+        sets.push((FIXTURE_SET.into(), maps, missions));
     }
     let total: usize = sets.iter().map(|s| s.2.len()).sum();
     let bar = indicatif::ProgressBar::new(total as u64);
@@ -1495,6 +1549,13 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
                 )
                 .with_context(|| format!("{name}: mission {k} on {}", map.name))?,
             );
+            // The first mission on each ray-traced map, for the fault campaign.
+            if let (Some(dir), Some(outcome)) = (&settings.packages_out, outcomes.last())
+                && name == FIXTURE_SET
+                && k % settings.missions_per_fixture.max(1) == 0
+            {
+                write_mission_packages(dir, map, seed, &outcome.proposed_sac_package)?;
+            }
             bar.inc(1);
         }
         let (rows, bounds, parity) = summarise(name, &outcomes);

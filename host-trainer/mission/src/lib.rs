@@ -2,12 +2,14 @@
 //!
 //! Owns: the mission file ([`config`]), planning from logs or a completed CKM to one validated
 //! package per UAV ([`plan`]), operator files and flash images ([`operator`]), mission scores
-//! from HIL runs ([`score`]), the shipped HIL demo assets ([`assets`]) and the main job
+//! from HIL runs ([`score`]), the shipped HIL demo assets ([`assets`]), the actors built to
+//! break the flight envelope ([`adversaries`]) and the main job
 //! ([`demo`]).
 //!
 //! May depend on: every stage before it (`radio`, `report`, `ckm`, `route`, `package`, `sac`)
 //! and the flight crates (`shared`, `firmware`, `hil-sim`).
 
+pub mod adversaries;
 pub mod assets;
 pub mod config;
 pub mod demo;
