@@ -1344,7 +1344,18 @@ impl<'a> Controller<'a> {
                 self.corridor_blocked(position, self.predicted_velocity(v, accel), v)
             };
             if unsafe_from(safe_p) || (disagree && unsafe_from(p)) {
-                accel = clamp_norm(self.brake_accel(v), self.plan.accel_max_mm_s2.max(1)).0;
+                // A stop that holds against the wind: a plain brake left the aircraft to
+                // drift downwind across the fence it was stopped at.
+                let brake = self.brake_accel(v);
+                let wind = self.observer.at_rest_mm_s2(v);
+                accel = clamp_norm(
+                    [
+                        clamp_i32(brake[0] as i64 - wind[0] as i64),
+                        clamp_i32(brake[1] as i64 - wind[1] as i64),
+                    ],
+                    self.plan.accel_max_mm_s2.max(1),
+                )
+                .0;
                 guarded = true;
             }
         }
