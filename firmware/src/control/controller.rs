@@ -612,51 +612,53 @@ impl<'a> Controller<'a> {
     /// after it cannot drag the filter onto a multipath jump; only a gap longer than
     /// [`ControllerConfig::gnss_reset_us`] restarts it on the fix.
     fn filter_position(&mut self, fix_time_us: u64, fix_mm: [i32; 2], v: [i32; 2]) -> [i32; 2] {
-        let filtered = match self.safety_position {
-            Some((time_us, previous)) => {
-                let dt_us = fix_time_us.saturating_sub(time_us);
-                if dt_us > self.config.gnss_reset_us as u64 {
-                    self.safety_disagree_since_us = None;
-                    fix_mm
-                } else {
-                    // |v| < 2^25 mm/s, dt ≤ 10 min: the product stays below 2^55.
-                    let dt = dt_us as i64;
-                    let gain = self.config.safety_filter_gain_q12 as i64;
-                    let predicted = [
-                        previous[0] as i64 + div_i64(v[0] as i64 * dt, 1_000_000),
-                        previous[1] as i64 + div_i64(v[1] as i64 * dt, 1_000_000),
-                    ];
-                    let innovation = [
-                        fix_mm[0] as i64 - predicted[0],
-                        fix_mm[1] as i64 - predicted[1],
-                    ];
-                    let jump = innovation[0]
-                        .unsigned_abs()
-                        .max(innovation[1].unsigned_abs());
-                    let corrected = [
-                        clamp_i32(predicted[0] + innovation[0] * gain / Q12_ONE as i64),
-                        clamp_i32(predicted[1] + innovation[1] * gain / Q12_ONE as i64),
-                    ];
-                    if jump <= self.config.safety_gate_mm as u64 {
-                        self.safety_disagree_since_us = None;
-                        corrected
-                    } else {
-                        // A lasting disagreement is the filter's error: it converges on the
-                        // fixes at its own gain again (a jump to one fix took a multipath
-                        // fix for the truth and sat 10 m off, outside the fence).
-                        let since = *self.safety_disagree_since_us.get_or_insert(fix_time_us);
-                        if fix_time_us.saturating_sub(since) >= self.config.gnss_reset_us as u64 {
-                            corrected
-                        } else {
-                            [clamp_i32(predicted[0]), clamp_i32(predicted[1])]
-                        }
-                    }
-                }
-            }
-            None => fix_mm,
-        };
+        let filtered = self.filtered_position(fix_time_us, fix_mm, v);
         self.safety_position = Some((fix_time_us, filtered));
         filtered
+    }
+
+    /// The safety position at `fix_time_us` given the fix ([`Self::filter_position`]).
+    fn filtered_position(&mut self, fix_time_us: u64, fix_mm: [i32; 2], v: [i32; 2]) -> [i32; 2] {
+        let reset_us = self.config.gnss_reset_us as u64;
+        let Some((time_us, previous)) = self
+            .safety_position
+            .filter(|&(time_us, _)| fix_time_us.saturating_sub(time_us) <= reset_us)
+        else {
+            // The first fix, or the first after a gap beyond the reset time: start on it.
+            self.safety_disagree_since_us = None;
+            return fix_mm;
+        };
+        // |v| < 2^25 mm/s, dt ≤ 10 min: the product stays below 2^55.
+        let dt = fix_time_us.saturating_sub(time_us) as i64;
+        let gain = self.config.safety_filter_gain_q12 as i64;
+        let predicted = [
+            previous[0] as i64 + div_i64(v[0] as i64 * dt, 1_000_000),
+            previous[1] as i64 + div_i64(v[1] as i64 * dt, 1_000_000),
+        ];
+        let innovation = [
+            fix_mm[0] as i64 - predicted[0],
+            fix_mm[1] as i64 - predicted[1],
+        ];
+        let jump = innovation[0]
+            .unsigned_abs()
+            .max(innovation[1].unsigned_abs());
+        let corrected = [
+            clamp_i32(predicted[0] + innovation[0] * gain / Q12_ONE as i64),
+            clamp_i32(predicted[1] + innovation[1] * gain / Q12_ONE as i64),
+        ];
+        if jump <= self.config.safety_gate_mm as u64 {
+            self.safety_disagree_since_us = None;
+            return corrected;
+        }
+        // A lasting disagreement is the filter's error: it converges on the fixes at its own
+        // gain again (a jump to one fix took a multipath fix for the truth and sat 10 m off,
+        // outside the fence).
+        let since = *self.safety_disagree_since_us.get_or_insert(fix_time_us);
+        if fix_time_us.saturating_sub(since) >= reset_us {
+            corrected
+        } else {
+            [clamp_i32(predicted[0]), clamp_i32(predicted[1])]
+        }
     }
 
     /// The filtered position the guard and the fence decide on (mm), once a fix was taken.
@@ -817,28 +819,35 @@ impl<'a> Controller<'a> {
         self.map.segment_blocked(shifted(position_mm), shifted(end))
     }
 
-    /// Half a_max sideways, away from the building that blocks only one side line of the
-    /// corridor swept from `u` (zero when the centre line or both sides are blocked): how an
-    /// aircraft blown off its leg toward a wall regains the clearance to pass it instead of
-    /// waiting at it.
-    fn sidestep(&self, position_mm: [i32; 2], u: [i32; 2], v: [i32; 2]) -> [i32; 2] {
-        let Some((end, offset)) = self.corridor(position_mm, u, v) else {
-            return [0, 0];
-        };
+    /// Which lines of the corridor swept moving at `u` touch a no-fly cell, as
+    /// [`Self::corridor_blocked`] judges it: `None` when clear, else the sidestep that
+    /// regains the clearance (zero when the centre line or both sides are blocked). Walks
+    /// each line once, for the guard's check and its sidestep candidate together.
+    fn corridor_sidestep(
+        &self,
+        position_mm: [i32; 2],
+        u: [i32; 2],
+        v: [i32; 2],
+    ) -> Option<[i32; 2]> {
+        let (end, offset) = self.corridor(position_mm, u, v)?;
         if self.map.segment_blocked(position_mm, end) {
-            return [0, 0];
+            return Some([0, 0]);
         }
         let sign = match (
             self.side_line_blocked(position_mm, end, offset, 1),
             self.side_line_blocked(position_mm, end, offset, -1),
         ) {
+            (false, false) => return None,
             (true, false) => -1,
             (false, true) => 1,
-            _ => return [0, 0],
+            (true, true) => return Some([0, 0]),
         };
+        // Half a_max sideways, away from the building that blocks one side line only: how
+        // an aircraft blown off its leg toward a wall regains the clearance to pass it
+        // instead of waiting at it.
         let clearance = (self.config.guard_clearance_mm as i64).max(1);
         let half = (self.plan.accel_max_mm_s2.max(1) / 2) as i64;
-        offset.map(|o| clamp_i32(div_i64(sign * o * half, clearance)))
+        Some(offset.map(|o| clamp_i32(div_i64(sign * o * half, clearance))))
     }
 
     /// Velocity after the reaction time under `command_mm_s2` (mm/s), clamped.
@@ -879,13 +888,10 @@ impl<'a> Controller<'a> {
             return Some(self.retreat(position_mm, v));
         }
         let predicted = self.predicted_velocity(v, command_mm_s2);
-        if !self.corridor_blocked(position_mm, predicted, v) {
-            return None;
-        }
+        let side = self.corridor_sidestep(position_mm, predicted, v)?;
         let a_max = self.plan.accel_max_mm_s2.max(1);
         let stop = clamp_norm(self.brake_accel(v), a_max).0;
         let slide = self.slide(command_mm_s2, v, stop);
-        let side = self.sidestep(position_mm, predicted, v);
         let candidates = [
             slide,
             clamp_norm(
@@ -1202,21 +1208,6 @@ impl<'a> Controller<'a> {
     /// dynamics allow is rejected (`None`), until rejections last
     /// [`ControllerConfig::gnss_reset_us`], when the new fix is taken as the truth.
     fn gate(&mut self, fix: Fix, fix_time_us: u64, now_us: u64) -> Option<Fix> {
-        // With nothing to compare against, a fix inside a building is still impossible: a
-        // first fix off by multipath (23 m into the building beside a depot) taken for the
-        // reference sent the guard's retreat toward the wall.
-        if self.last_fix.is_none()
-            && matches!(
-                self.map.cell_at(fix.position_mm[0], fix.position_mm[1]),
-                Cell::NoFly
-            )
-        {
-            let since = *self.rejected_since_us.get_or_insert(now_us);
-            if now_us.saturating_sub(since) < self.config.gnss_reset_us as u64 {
-                self.events.raise(Failsafe::GnssRejected);
-                return None;
-            }
-        }
         // Before its first fix the aircraft stands on its depot, at rest: that is the first
         // reference (a pre-arm consistency check). A first fix 38 m off by multipath, beside
         // the building next to a depot, taken for the reference kept the guard and the fence
@@ -1226,30 +1217,34 @@ impl<'a> Controller<'a> {
             position_mm: self.plan.depot_mm,
             velocity_mm_s: [0, 0],
         };
-        if let Some((last_time_us, last)) = self.last_fix.or(Some((fix_time_us, depot))) {
-            let dt_ms = (fix_time_us.saturating_sub(last_time_us) / 1_000)
-                .min(GNSS_GATE_HORIZON_MS as u64) as i64;
-            // |p| ≤ 1e9 mm, |v| ≤ 2e5 mm/s, dt ≤ 1e4 ms, a ≤ 1.3e5 mm/s²: all below 2^44.
-            let predicted = |p: i32, v: i32| p as i64 + div_i64(v as i64 * dt_ms, 1_000);
-            let error = [
-                clamp_i32(
-                    fix.position_mm[0] as i64
-                        - predicted(last.position_mm[0], last.velocity_mm_s[0]),
-                ),
-                clamp_i32(
-                    fix.position_mm[1] as i64
-                        - predicted(last.position_mm[1], last.velocity_mm_s[1]),
-                ),
-            ];
-            let accel = self.plan.accel_max_mm_s2 as i64 + self.config.gnss_gate_accel_mm_s2 as i64;
-            let allowed =
-                self.config.gnss_gate_mm as i64 + div_i64(accel * dt_ms * dt_ms, 2_000_000);
-            if norm2(error) > allowed {
-                let since = *self.rejected_since_us.get_or_insert(now_us);
-                if now_us.saturating_sub(since) < self.config.gnss_reset_us as u64 {
-                    self.events.raise(Failsafe::GnssRejected);
-                    return None;
-                }
+        let (last_time_us, last) = self.last_fix.unwrap_or((fix_time_us, depot));
+        let dt_ms = (fix_time_us.saturating_sub(last_time_us) / 1_000)
+            .min(GNSS_GATE_HORIZON_MS as u64) as i64;
+        // |p| ≤ 1e9 mm, |v| ≤ 2e5 mm/s, dt ≤ 1e4 ms, a ≤ 1.3e5 mm/s²: all below 2^44.
+        let predicted = |p: i32, v: i32| p as i64 + div_i64(v as i64 * dt_ms, 1_000);
+        let error = [
+            clamp_i32(
+                fix.position_mm[0] as i64 - predicted(last.position_mm[0], last.velocity_mm_s[0]),
+            ),
+            clamp_i32(
+                fix.position_mm[1] as i64 - predicted(last.position_mm[1], last.velocity_mm_s[1]),
+            ),
+        ];
+        let accel = self.plan.accel_max_mm_s2 as i64 + self.config.gnss_gate_accel_mm_s2 as i64;
+        let allowed = self.config.gnss_gate_mm as i64 + div_i64(accel * dt_ms * dt_ms, 2_000_000);
+        // A first fix inside a building is impossible too, however near the depot (a
+        // multipath fix 23 m into the building beside one sent the guard's retreat toward
+        // its wall).
+        let first_inside_building = self.last_fix.is_none()
+            && matches!(
+                self.map.cell_at(fix.position_mm[0], fix.position_mm[1]),
+                Cell::NoFly
+            );
+        if first_inside_building || norm2(error) > allowed {
+            let since = *self.rejected_since_us.get_or_insert(now_us);
+            if now_us.saturating_sub(since) < self.config.gnss_reset_us as u64 {
+                self.events.raise(Failsafe::GnssRejected);
+                return None;
             }
         }
         self.rejected_since_us = None;
