@@ -326,3 +326,123 @@ stations_m = [[4, 4, 30]]
     assert!(err.contains("ckm.stations_m"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `survey-plan` as a user runs it: the mission file's logs → the next survey flight per UAV,
+/// packages the firmware parses and flies to completion, whose RSS logs `build-ckm` (the CKM
+/// state) folds and `plan` then plans on; its bad input refused by name.
+#[test]
+fn survey_plan_packages_fly_and_their_logs_fold_into_the_next_plan() {
+    use ckmfly_mission::survey::{SurveyPattern, SurveyRequest, survey_plan};
+    let dir = scratch("survey");
+    valid_mission(&dir);
+    let map = ckmfly_radio::npy::load_rss_npy(&dir.join("ckm.npy"), 8.0).unwrap();
+    // Measurements on the southern rows only: the north is what a survey can still learn.
+    let mut csv = String::from("time_s,receiver,x_m,y_m,rss_dbm\n");
+    for (i, v) in map.rss_dbm.iter().enumerate() {
+        if v.is_finite() && i % 3 == 0 && i / 16 < 5 {
+            let (r, c) = (i / 16, i % 16);
+            csv += &format!(
+                "{i},0,{},{},{v}\n",
+                c as f64 * 8.0 + 4.0,
+                r as f64 * 8.0 + 4.0
+            );
+        }
+    }
+    std::fs::write(dir.join("survey.csv"), csv).unwrap();
+    let mission = MISSION_HEAD.to_string()
+        + "[ckm]\nlogs = [\"survey.csv\"]\nfree_from = \"ckm.npy\"\nmethod = \"kriging\"\n";
+    let path = dir.join("mission.toml");
+    std::fs::write(&path, &mission).unwrap();
+    let config = PlanConfig::load(&path).unwrap();
+    let budget_m = 300.0;
+    let planned = survey_plan(&config, &SurveyRequest::active(budget_m)).unwrap();
+    assert_eq!(planned.packages.len(), 2);
+    let truth_bytes = ckmfly_radio::npy::rss_npy_bytes(&map).unwrap();
+    let mut state = CkmState::new(map.grid);
+    let before = state.add_log(&dir.join("survey.csv")).unwrap();
+    let mut logs = vec!["survey.csv".to_string()];
+    for (k, (bytes, flight)) in planned.packages.iter().zip(&planned.flights).enumerate() {
+        assert!(
+            flight.length_m <= budget_m && flight.length_m > 0.0,
+            "{}",
+            flight.length_m
+        );
+        assert!(
+            flight.value_db > 0.0,
+            "UAV {k} passes over no open interval"
+        );
+        let package = ckmfly_firmware::parse(bytes).unwrap();
+        let truth = RadioMap::from_npy_bytes(&truth_bytes, package.grid()).unwrap();
+        let flown = ckmfly_hil::runner::run_logged(
+            bytes,
+            &truth,
+            &RunConfig {
+                seed: 5,
+                disturbances: Disturbances::at_level(0.5),
+                ..RunConfig::default()
+            },
+            2.0,
+        )
+        .unwrap();
+        let s = &flown.score;
+        assert!(
+            s.completed && s.targets_captured == s.targets_planned,
+            "UAV {k}: {s:?}"
+        );
+        assert_eq!((s.geofence_exits, s.no_fly_entries), (0, 0), "{s:?}");
+        let name = format!("uav{k}.ckrl");
+        std::fs::write(dir.join(&name), &flown.rss_log).unwrap();
+        assert!(state.add_log(&dir.join(&name)).unwrap() > 0);
+        logs.push(name);
+    }
+    assert!(
+        state.accumulator.coverage() > 0.0
+            && state.accumulator.mask().iter().filter(|&&m| m).count() > before.min(1)
+    );
+    // The files an operator flashes and loads, written whole.
+    let files = planned.files().unwrap();
+    for name in [
+        "survey.json",
+        "ckm/lower.npy",
+        "uav1/package.hex",
+        "uav0/uav0.plan",
+    ] {
+        assert!(files.iter().any(|(p, _)| p == Path::new(name)), "{name}");
+    }
+    // The next plan takes the survey flights' logs.
+    let with_flights = mission.replace("logs = [\"survey.csv\"]", &format!("logs = {logs:?}"));
+    std::fs::write(&path, &with_flights).unwrap();
+    let next = plan(&PlanConfig::load(&path).unwrap(), None).unwrap();
+    let built = next.built.as_ref().unwrap();
+    assert!(
+        built.samples > before,
+        "{} samples against {before}",
+        built.samples
+    );
+    // Bad input, by name.
+    let refused = |request: SurveyRequest| match survey_plan(&config, &request) {
+        Ok(_) => panic!("accepted {request:?}"),
+        Err(e) => format!("{e:#}"),
+    };
+    let err = refused(SurveyRequest::active(10.0));
+    assert!(err.contains("shorter than the way out"), "{err}");
+    let err = refused(SurveyRequest::active(-1.0));
+    assert!(err.contains("positive length"), "{err}");
+    let completed = PlanConfig::load(&{
+        std::fs::write(&path, valid_mission(&dir)).unwrap();
+        path.clone()
+    })
+    .unwrap();
+    let err = match survey_plan(
+        &completed,
+        &SurveyRequest {
+            pattern: SurveyPattern::LawnMower,
+            ..SurveyRequest::active(budget_m)
+        },
+    ) {
+        Ok(_) => panic!("planned a survey over a completed CKM"),
+        Err(e) => format!("{e:#}"),
+    };
+    assert!(err.contains("needs the measurement logs"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -19,7 +19,7 @@ use ckmfly_radio::procedural::Cities;
 use clap::{Parser, Subcommand};
 
 use choice::choice;
-use settings::{CkmEvalArgs, DemoArgs, PlanEvalArgs, RouteEvalArgs};
+use settings::{CkmEvalArgs, DemoArgs, PlanEvalArgs, RouteEvalArgs, SurveyEvalArgs};
 
 mod choice;
 mod plan_cli;
@@ -81,6 +81,11 @@ enum Cmd {
     /// cities and ray-traced maps, flown through the firmware and the HIL plant; writes
     /// out/eval_plan/eval_plan.{json,md} and figures.
     EvalPlan(PlanEvalArgs),
+    /// What one more survey flight buys the next mission: the active survey (`survey-plan`)
+    /// against lawn-mower and random-leg surveys of the same length, each folded into the
+    /// two-day survey's CKM, re-planned and flown on held-out maps; writes
+    /// out/eval_survey/eval_survey.{md,json}.
+    EvalSurvey(SurveyEvalArgs),
     /// Orders targets: a TSPLIB instance into a `.tour` file, or a mission (CKM + targets + UAV
     /// starts) into each UAV's ordered route as JSON.
     Route(route_cli::RouteArgs),
@@ -100,6 +105,11 @@ enum Cmd {
     /// origin (flags or a mission file) → one validated flight package per UAV with its
     /// flash images and operator files, written whole or not at all.
     Plan(plan_cli::PlanArgs),
+    /// The next survey flight for a mission: from the mission file's logs, each UAV's flight of
+    /// `--budget-m` through the cells whose bound decides the mission's corridors (or a
+    /// lawn-mower / random-leg layout), as packages, flash images and operator files; its
+    /// flight RSS logs go back into `ckm.logs`.
+    SurveyPlan(plan_cli::SurveyPlanArgs),
     /// Writes the demo mission (package, true map, bench package) for the HIL harness.
     ExportDemo(ExportDemoArgs),
     /// Writes the demo mission flown by actors built to break the flight envelope (bang-bang,
@@ -348,11 +358,23 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::TrainRoute(args) => route_cli::train_route(args),
         Cmd::TrainSac(args) => sac_cli::train_sac(args),
         Cmd::EvalPlan(args) => eval_plan(args.into()),
+        Cmd::EvalSurvey(args) => {
+            let settings: ckmfly_eval::survey_eval::SurveyEvalSettings = args.into();
+            let report = ckmfly_eval::survey_eval::run(&settings)?;
+            println!(
+                "eval-survey: {} rows in {:.0} s → {}",
+                report.rows.len(),
+                report.elapsed_s,
+                settings.out.display()
+            );
+            Ok(())
+        }
         Cmd::Route(args) => route_cli::route(args),
         Cmd::EvalRoute(args) => ckmfly_eval::route_eval::run(&args.into()),
         Cmd::Export(args) => export(args),
         Cmd::Keygen(args) => keygen(args),
         Cmd::Plan(args) => plan_cli::run(args),
+        Cmd::SurveyPlan(args) => plan_cli::survey_plan(args),
         Cmd::ExportDemo(args) => export_demo(args),
         Cmd::ExportAdversaries(args) => export_adversaries(args),
     }

@@ -10,6 +10,7 @@ use ckmfly_mission::config::{
 use ckmfly_mission::flash::FlashTarget;
 use ckmfly_mission::operator::Autopilot;
 use ckmfly_mission::plan::{load_mission_actor, plan};
+use ckmfly_mission::survey::{SurveyPattern, SurveyRequest};
 
 use crate::choice::choice;
 use ckmfly_ckm::build::CompletionMethod;
@@ -238,6 +239,69 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
         } else {
             "proportional controller"
         }
+    );
+    Ok(())
+}
+
+/// `ckmfly survey-plan`.
+#[derive(clap::Args)]
+pub struct SurveyPlanArgs {
+    /// Mission file (TOML, or JSON by extension) whose `ckm.logs` hold the measurements so
+    /// far; the same file `ckmfly plan` takes.
+    #[arg(long)]
+    config: PathBuf,
+    /// Survey flight length per UAV, depot to depot (m).
+    #[arg(long, default_value_t = 1_000.0)]
+    budget_m: f64,
+    /// Layout: active (through the cells that decide the mission's corridors), lawn-mower or
+    /// random-legs over each UAV's mission area.
+    #[arg(long, value_parser = choice::<SurveyPattern>(), default_value_t = SurveyPattern::Active)]
+    pattern: SurveyPattern,
+    /// Output folder, written whole or not at all.
+    #[arg(long, default_value = "out/survey")]
+    out: PathBuf,
+    /// Replace an existing output folder.
+    #[arg(long)]
+    force: bool,
+}
+
+pub fn survey_plan(args: SurveyPlanArgs) -> anyhow::Result<()> {
+    let config = PlanConfig::load(&args.config)?;
+    if args.out.exists() && !args.force {
+        anyhow::bail!("{} exists; pass --force to replace it", args.out.display());
+    }
+    let request = SurveyRequest {
+        pattern: args.pattern,
+        ..SurveyRequest::active(args.budget_m)
+    };
+    let planned = ckmfly_mission::survey::survey_plan(&config, &request)?;
+    let files = planned.files()?;
+    write_folder_atomic(&args.out, &files, args.force)?;
+    let s = &planned.summary;
+    println!(
+        "CKM: {} samples, {:.1} % of cells observed, corridors planned on the {}",
+        s.samples,
+        100.0 * s.coverage,
+        s.planning_map
+    );
+    for (k, u) in s.uavs.iter().enumerate() {
+        println!(
+            "UAV {k}: {} survey of {:.0} m through {} sites ({} waypoints), {:.0} of {:.0} dB·cells \
+             of open interval on the mission's corridors, package {} B (CRC {})",
+            s.pattern,
+            u.length_m,
+            u.sites_m.len(),
+            u.waypoints,
+            u.value_db,
+            u.open_db,
+            u.package_bytes,
+            u.package_crc
+        );
+    }
+    println!(
+        "{} files → {}; fly them, then add the flights' RSS logs (.ckrl) to ckm.logs and plan",
+        files.len(),
+        args.out.display()
     );
     Ok(())
 }

@@ -326,3 +326,61 @@ impl From<DemoArgs> for DemoSettings {
         }
     }
 }
+
+/// `ckmfly eval-survey`.
+#[derive(clap::Args)]
+pub struct SurveyEvalArgs {
+    /// Missions on procedural cities (held-out seeds from 3,000,500, or validation seeds from
+    /// 2,501,500 with --split validation).
+    #[arg(long, default_value_t = 30)]
+    pub missions: usize,
+    /// Folder of ray-traced `.npy` maps; skipped when missing or on the validation split.
+    #[arg(long, default_value = "host-trainer/tests/fixtures/raytraced")]
+    pub fixtures: PathBuf,
+    /// Missions per fixture map.
+    #[arg(long, default_value_t = 3)]
+    pub missions_per_fixture: usize,
+    /// Targets per mission.
+    #[arg(long, default_value_t = 10)]
+    pub targets: usize,
+    /// Survey flight length per UAV, depot to depot (m).
+    #[arg(long, default_value_t = 1_000.0)]
+    pub budget_m: f64,
+    /// Side of the active survey's site blocks (cells).
+    #[arg(long, default_value_t = 3)]
+    pub block_cells: usize,
+    /// Disturbance level of every flight.
+    #[arg(long, default_value_t = 1.0)]
+    pub level: f64,
+    /// Confidence of the calibrated lower bound.
+    #[arg(long, default_value_t = 0.95)]
+    pub confidence: f64,
+    /// Which cities: test (held-out cities and every fixture) or validation (choices).
+    #[arg(long, value_parser = choice::<PlanSplit>(), default_value_t = PlanSplit::Test)]
+    pub split: PlanSplit,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output folder.
+    #[arg(long, default_value = "out/eval_survey")]
+    pub out: PathBuf,
+}
+
+impl From<SurveyEvalArgs> for ckmfly_eval::survey_eval::SurveyEvalSettings {
+    fn from(a: SurveyEvalArgs) -> Self {
+        ckmfly_eval::survey_eval::SurveyEvalSettings {
+            missions: a.missions,
+            fixtures: a.fixtures,
+            missions_per_fixture: a.missions_per_fixture,
+            targets: a.targets,
+            budget_m: a.budget_m,
+            block_cells: a.block_cells,
+            level: a.level,
+            confidence: a.confidence,
+            form: ckmfly_route::p0::P0Form::DEFAULT,
+            split: a.split,
+            seed: a.seed,
+            out: a.out,
+        }
+    }
+}

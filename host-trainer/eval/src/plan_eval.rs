@@ -405,13 +405,13 @@ pub struct PlanEvalReport {
 }
 
 /// A map to plan missions on, with what an operator knows of its geometry.
-struct EvalMap {
-    name: String,
-    truth: RadioMap,
-    geometry: Option<LinkGeometry>,
+pub(crate) struct EvalMap {
+    pub(crate) name: String,
+    pub(crate) truth: RadioMap,
+    pub(crate) geometry: Option<LinkGeometry>,
 }
 
-fn procedural_maps(seed_base: u64, count: usize) -> Vec<EvalMap> {
+pub(crate) fn procedural_maps(seed_base: u64, count: usize) -> Vec<EvalMap> {
     (0..count as u64)
         .map(|i| {
             let seed = seed_base + i;
@@ -433,7 +433,7 @@ fn procedural_maps(seed_base: u64, count: usize) -> Vec<EvalMap> {
         .collect()
 }
 
-fn fixture_maps(dir: &Path) -> anyhow::Result<Vec<EvalMap>> {
+pub(crate) fn fixture_maps(dir: &Path) -> anyhow::Result<Vec<EvalMap>> {
     let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
         .with_context(|| format!("reading {}", dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -470,7 +470,7 @@ fn fixture_maps(dir: &Path) -> anyhow::Result<Vec<EvalMap>> {
 }
 
 /// The completion models and their bounds, loaded once.
-struct Models {
+pub(crate) struct Models {
     diffusion: Option<CkmNet>,
     geo: Option<CkmNet>,
     /// The bound rule of each method the survey setting resolves to.
@@ -478,7 +478,7 @@ struct Models {
 }
 
 impl Models {
-    fn load(settings: &PlanEvalSettings) -> anyhow::Result<Self> {
+    pub(crate) fn load(settings: &PlanEvalSettings) -> anyhow::Result<Self> {
         if settings.planner_map == PlannerMap::TruthNoise {
             return Ok(Models {
                 diffusion: None,
@@ -589,6 +589,16 @@ fn complete(
     models: &Models,
     accumulator: &Accumulator,
 ) -> anyhow::Result<RadioMap> {
+    Ok(complete_with_mean(map, settings, models, accumulator)?.1)
+}
+
+/// The CKM completed from `accumulator`: its mean and its lower bound (NaN = no-fly).
+pub(crate) fn complete_with_mean(
+    map: &EvalMap,
+    settings: &PlanEvalSettings,
+    models: &Models,
+    accumulator: &Accumulator,
+) -> anyhow::Result<(RadioMap, RadioMap)> {
     let truth = &map.truth;
     let k_raw = accumulator.k_raw();
     let free = truth.free_mask();
@@ -614,28 +624,29 @@ fn complete(
         &observed,
         (truth.rows(), truth.cols()),
     )?;
-    Ok(RadioMap {
+    let masked = |values: Vec<f32>| RadioMap {
         grid: truth.grid,
-        rss_dbm: lower
+        rss_dbm: values
             .into_iter()
             .zip(&free)
             .map(|(v, &f)| if f { v } else { f32::NAN })
             .collect(),
-    })
+    };
+    Ok((masked(done.mean_dbm), masked(lower)))
 }
 
 /// One mission as the planners see it.
-struct Mission {
-    ckm: RadioMap,
+pub(crate) struct Mission {
+    pub(crate) ckm: RadioMap,
     /// The survey's accumulated measurements (survey setting).
-    accumulator: Option<Accumulator>,
-    depots: [[f64; 2]; 2],
+    pub(crate) accumulator: Option<Accumulator>,
+    pub(crate) depots: [[f64; 2]; 2],
     fly: FlyGrid,
     random_depots: bool,
-    targets: Vec<[f64; 2]>,
-    distance_plan: MissionPlan,
+    pub(crate) targets: Vec<[f64; 2]>,
+    pub(crate) distance_plan: MissionPlan,
     comm_plan: MissionPlan,
-    front_plan: FrontMissionPlan,
+    pub(crate) front_plan: FrontMissionPlan,
 }
 
 /// A random free launch site of the region, at least 24 m from the edges.
@@ -656,7 +667,7 @@ fn random_site(region: &RadioMap, rng: &mut ChaCha8Rng) -> [f64; 2] {
 /// Draws the mission of `mission_seed` on `map`: the planning CKM, depots, and targets every
 /// planner can route (a draw with a target in a pocket no depot reaches is drawn again, the same
 /// for every method).
-fn draw_mission(
+pub(crate) fn draw_mission(
     map: &EvalMap,
     settings: &PlanEvalSettings,
     models: &Models,
@@ -749,7 +760,7 @@ fn draw_mission(
     )
 }
 
-fn routes_of(plan: &MissionPlan) -> Vec<Route> {
+pub(crate) fn routes_of(plan: &MissionPlan) -> Vec<Route> {
     plan.uavs
         .iter()
         .map(|u| Route::through_targets(u.depot_m, u.targets_m.clone()))
@@ -940,7 +951,7 @@ fn point_segment_m(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
 
 /// Flies every UAV of `package` on `truth` with `pilot` and returns the mission's figures and
 /// the trajectories.
-fn flights(
+pub(crate) fn flights(
     package: &[u8],
     truth: &RadioMap,
     routes: &[Route],
@@ -1441,7 +1452,7 @@ fn markdown(report: &PlanEvalReport) -> String {
 }
 
 /// Name of the map set of the ray-traced fixtures.
-const FIXTURE_SET: &str = "ray-traced fixtures";
+pub(crate) const FIXTURE_SET: &str = "ray-traced fixtures";
 
 /// Writes the mission's proposed plan flown by the trained SAC actor (`sac.ckmf`) and by every
 /// adversary of the fault campaign (`ckmfly_mission::adversaries`, with `models/adversarial`

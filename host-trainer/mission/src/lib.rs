@@ -2,7 +2,7 @@
 //!
 //! Owns: the mission file ([`config`]), planning from logs or a completed CKM to one validated
 //! package per UAV ([`plan`]), operator files and flash images ([`operator`]), mission scores
-//! from HIL runs ([`score`]), the shipped HIL demo assets ([`assets`]), the actors built to
+//! from HIL runs ([`score`]), the next survey flight for a mission ([`survey`]), the shipped HIL demo assets ([`assets`]), the actors built to
 //! break the flight envelope ([`adversaries`]) and the main job
 //! ([`demo`]).
 //!
@@ -17,3 +17,4 @@ pub mod flash;
 pub mod operator;
 pub mod plan;
 pub mod score;
+pub mod survey;

@@ -184,7 +184,7 @@ pub struct Planned {
 }
 
 /// The planning grid with its no-fly cells (NaN), read without completing anything.
-fn flyable_area(source: &CkmSource) -> anyhow::Result<RadioMap> {
+pub(crate) fn flyable_area(source: &CkmSource) -> anyhow::Result<RadioMap> {
     if let Some(path) = &source.completed {
         return load_rss_npy(path, source.cell_m).context("ckm.completed");
     }
@@ -200,7 +200,7 @@ fn flyable_area(source: &CkmSource) -> anyhow::Result<RadioMap> {
 
 /// Every start and target in a flyable cell of `map`; errors name the mission field or the
 /// target's line in its file.
-fn check_points(
+pub(crate) fn check_points(
     config: &PlanConfig,
     located_targets: &[([f64; 2], String)],
     map: &RadioMap,
@@ -216,7 +216,7 @@ fn check_points(
 
 /// The planning map over `area` ([`flyable_area`]): the completed CKM itself, or the
 /// completion of the logs over its grid and free cells.
-fn planning_ckm(
+pub(crate) fn planning_ckm(
     source: &CkmSource,
     area: RadioMap,
     altitude_m: f64,
@@ -433,14 +433,7 @@ fn route_and_package(
     check_points(config, located_targets, &map)?;
     let targets: Vec<[f64; 2]> = located_targets.iter().map(|(p, _)| *p).collect();
     let targets = targets.as_slice();
-    let r = &config.routing;
     let (plan, planned_routes) = route_with_planner(config, targets, &map)?;
-    let limits: FlightLimits = config.limits.into();
-    let origin = GeoOrigin {
-        lat_e7: (config.origin.lat_deg * 1e7).round() as i32,
-        lon_e7: (config.origin.lon_deg * 1e7).round() as i32,
-        alt_mm: (config.origin.ellipsoid_alt_m() * 1000.0).round() as i32,
-    };
     let signing_key = config
         .signing
         .as_ref()
@@ -455,27 +448,9 @@ fn route_and_package(
             plan.uavs.len(),
             uav.targets_m.len()
         );
-        let mut owned = build_package(
-            &map,
-            std::slice::from_ref(&route),
-            &limits,
-            &QualityRange::default(),
-            actor.cloned(),
-            &notes,
-            r.seed,
-        );
-        owned.origin = origin;
-        let bytes = owned
-            .to_bytes()
-            .map_err(|e| anyhow::anyhow!("UAV {k}: encoding its package: {e}"))?;
-        let package_crc = ckmfly_firmware::parse(&bytes)
-            .map_err(|e| anyhow::anyhow!("UAV {k}: the firmware refuses its package: {e}"))?
-            .header()
-            .payload_crc;
-        let bytes = match &signing_key {
-            Some(key) => ckmfly_package::signing::sign_package(&bytes, key)?,
-            None => bytes,
-        };
+        let (bytes, package_crc) =
+            package_route(config, &map, &route, actor, &notes, signing_key.as_ref())
+                .with_context(|| format!("UAV {k}"))?;
         uavs.push(UavSummary {
             depot_m: uav.depot_m,
             target_order: uav.target_indices.clone(),
@@ -518,6 +493,46 @@ fn route_and_package(
         packages,
         summary,
     })
+}
+
+/// One UAV's validated package for `route` over `map`: the mission's limits and origin,
+/// `actor` flying it (else the proportional law), parsed by the firmware before anything else
+/// sees it, signed when a key is given. Returns the bytes and the payload CRC-32.
+pub(crate) fn package_route(
+    config: &PlanConfig,
+    map: &RadioMap,
+    route: &Route,
+    actor: Option<&OwnedActor>,
+    notes: &str,
+    signing_key: Option<&ckmfly_package::signing::SigningKey>,
+) -> anyhow::Result<(Vec<u8>, u32)> {
+    let limits: FlightLimits = config.limits.into();
+    let mut owned = build_package(
+        map,
+        std::slice::from_ref(route),
+        &limits,
+        &QualityRange::default(),
+        actor.cloned(),
+        notes,
+        config.routing.seed,
+    );
+    owned.origin = GeoOrigin {
+        lat_e7: (config.origin.lat_deg * 1e7).round() as i32,
+        lon_e7: (config.origin.lon_deg * 1e7).round() as i32,
+        alt_mm: (config.origin.ellipsoid_alt_m() * 1000.0).round() as i32,
+    };
+    let bytes = owned
+        .to_bytes()
+        .map_err(|e| anyhow::anyhow!("encoding its package: {e}"))?;
+    let package_crc = ckmfly_firmware::parse(&bytes)
+        .map_err(|e| anyhow::anyhow!("the firmware refuses its package: {e}"))?
+        .header()
+        .payload_crc;
+    let bytes = match signing_key {
+        Some(key) => ckmfly_package::signing::sign_package(&bytes, key)?,
+        None => bytes,
+    };
+    Ok((bytes, package_crc))
 }
 
 impl Planned {

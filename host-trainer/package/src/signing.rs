@@ -9,8 +9,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use ckmfly_shared::signature::{SIGNED_TRAILER_LEN, TRAILER_LEN, Trailer};
+pub use ed25519_dalek::SigningKey;
 use ed25519_dalek::pkcs8::{DecodePrivateKey, DecodePublicKey, EncodePrivateKey, EncodePublicKey};
-use ed25519_dalek::{Signer, SigningKey, VerifyingKey};
+use ed25519_dalek::{Signer, VerifyingKey};
 
 /// The public half's path for a secret key at `key`: the same name with `.pub`.
 pub fn public_key_path(key: &Path) -> PathBuf {

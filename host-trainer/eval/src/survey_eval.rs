@@ -1,0 +1,636 @@
+//! `ckmfly eval-survey`: what one more survey flight buys the next mission, by the way it is
+//! laid out.
+//!
+//! Every mission is drawn as `eval-plan` draws it in the survey setting (two days of survey
+//! logs, accumulated, completed, the calibrated lower bound). Then, for each pattern of
+//! [`SurveyPattern`], each UAV flies one survey flight of the same length budget from its
+//! depot through the firmware and the HIL plant (the proportional law; its RSS log with 2 dB of
+//! radio noise, as a real flight logs it); the logs are folded into the accumulated state,
+//! the CKM is completed again, the proposed planner (P0 over the leg fronts) plans the mission
+//! on the new lower bound, and that plan is flown on the true map. Scored: the mission's
+//! whole-flight minimum RSS, paired against the lawn-mower survey, against no survey and
+//! against the distance-only baseline (method 1 of `eval-plan`).
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use ckmfly_hil::disturbance::Disturbances;
+use ckmfly_hil::score::RunConfig;
+use ckmfly_mission::survey::{CkmView, SurveyMission, SurveyPattern, SurveyRequest, plan_survey};
+use ckmfly_package::build::{FlightLimits, QualityRange, build_package};
+use ckmfly_radio::files::write_atomic;
+use ckmfly_radio::map::RadioMap;
+use ckmfly_report::stats::mean_ci95;
+use ckmfly_route::graph::fly_grid;
+use ckmfly_route::legs::{Route, expand_with_via_points};
+use ckmfly_route::p0::P0Form;
+use ckmfly_route::plan::{FrontMissionPlan, Partition, SolveOptions, route_mission_fronts};
+use ckmfly_sac::policy::Pilot;
+use ckmfly_sac::{TEST_SEED_BASE, VALIDATION_SEED_BASE};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::plan_eval::{
+    EvalMap, FIXTURE_SET, Models, PlanEvalSettings, PlanSplit, complete_with_mean, draw_mission,
+    fixture_maps, flights, procedural_maps, routes_of,
+};
+
+/// Settings of `ckmfly eval-survey`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SurveyEvalSettings {
+    /// Missions on procedural cities (one city each).
+    pub missions: usize,
+    /// Folder of ray-traced maps (skipped when missing or on the validation split).
+    pub fixtures: PathBuf,
+    /// Missions per fixture map.
+    pub missions_per_fixture: usize,
+    /// Targets per mission.
+    pub targets: usize,
+    /// Survey flight length per UAV, depot to depot (m).
+    pub budget_m: f64,
+    /// Side of the active survey's site blocks (cells).
+    pub block_cells: usize,
+    /// Disturbance level of every flight.
+    pub level: f64,
+    /// Confidence of the calibrated lower bound.
+    pub confidence: f64,
+    /// The front planner's P0.
+    pub form: P0Form,
+    /// Which cities.
+    pub split: PlanSplit,
+    /// Seed.
+    pub seed: u64,
+    /// Output folder.
+    pub out: PathBuf,
+}
+
+impl Default for SurveyEvalSettings {
+    fn default() -> Self {
+        SurveyEvalSettings {
+            missions: 30,
+            fixtures: "host-trainer/tests/fixtures/raytraced".into(),
+            missions_per_fixture: 3,
+            targets: 10,
+            budget_m: 1_000.0,
+            block_cells: 3,
+            level: 1.0,
+            confidence: 0.95,
+            form: P0Form::DEFAULT,
+            split: PlanSplit::Test,
+            seed: 1,
+            out: "out/eval_survey".into(),
+        }
+    }
+}
+
+/// One pattern's survey and the mission flown after it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PatternOutcome {
+    /// The pattern.
+    pub pattern: SurveyPattern,
+    /// Planned survey length, summed over the UAVs (m).
+    pub survey_m: f64,
+    /// Flown survey length, summed over the UAVs (m).
+    pub survey_flown_m: f64,
+    /// Open interval of the mission's corridors the survey flew over (dB·cells).
+    pub value_db: f64,
+    /// Cells the survey's logs measured for the first time.
+    pub new_cells: usize,
+    /// The mission after it: whole-flight minimum RSS on the truth (dBm).
+    pub min_rss_dbm: f64,
+    /// Its planned worst link on the new lower bound (dBm).
+    pub planned_dbm: f64,
+    /// Its flown distance (m).
+    pub distance_m: f64,
+    /// Every UAV of the mission completed.
+    pub success: bool,
+    /// Safety events of the survey flights and the mission.
+    pub safety_events: u32,
+}
+
+/// One mission: the baselines and every pattern.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SurveyMissionRecord {
+    /// Map set.
+    pub map_set: String,
+    /// Map.
+    pub map: String,
+    /// Mission seed.
+    pub seed: u64,
+    /// Method 1 (distance-only order, shortest legs, the proportional law): min RSS (dBm).
+    pub distance_only_dbm: f64,
+    /// The proposed plan without another survey: min RSS (dBm).
+    pub no_survey_dbm: f64,
+    /// Its distance (m).
+    pub no_survey_distance_m: f64,
+    /// Per pattern.
+    pub patterns: Vec<PatternOutcome>,
+}
+
+/// One row of the table: a pattern over a map set.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SurveyRow {
+    /// Map set.
+    pub map_set: String,
+    /// "no further survey" or the pattern.
+    pub survey: String,
+    /// Missions.
+    pub missions: usize,
+    /// Mean survey length per mission (m), planned and flown.
+    pub survey_m: (f64, f64),
+    /// Mean open interval flown over (dB·cells).
+    pub value_db: f64,
+    /// Whole-flight minimum RSS (dBm): mean, 95 % t half-width.
+    pub min_rss_dbm: (f64, f64),
+    /// Paired gain over method 1 (dB).
+    pub gain_vs_distance: (f64, f64),
+    /// Paired gain over the proposed plan without another survey (dB).
+    pub gain_vs_no_survey: (f64, f64),
+    /// Paired gain over the lawn-mower survey (dB).
+    pub gain_vs_lawn_mower: (f64, f64),
+    /// Worst paired gain over the lawn-mower survey (dB).
+    pub worst_vs_lawn_mower: f64,
+    /// Distance over method 1's (ratio of means).
+    pub distance_ratio: f64,
+    /// Share of missions completed.
+    pub success: f64,
+    /// Safety events in all.
+    pub safety_events: u32,
+}
+
+/// `eval_survey.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SurveyEvalReport {
+    /// Settings.
+    pub settings: SurveyEvalSettings,
+    /// Table rows.
+    pub rows: Vec<SurveyRow>,
+    /// Wall time (s).
+    pub elapsed_s: f64,
+}
+
+fn routes_of_fronts(plan: &FrontMissionPlan) -> Vec<Route> {
+    plan.uavs
+        .iter()
+        .map(|u| Route {
+            depot_m: u.route.depot_m,
+            waypoints_m: u.waypoints_m.clone(),
+            is_target: u.is_target.clone(),
+        })
+        .collect()
+}
+
+fn package_bytes(
+    ckm: &RadioMap,
+    routes: &[Route],
+    notes: &str,
+    seed: u64,
+) -> anyhow::Result<Vec<u8>> {
+    build_package(
+        ckm,
+        routes,
+        &FlightLimits::default(),
+        &QualityRange::default(),
+        None,
+        notes,
+        seed,
+    )
+    .to_bytes()
+    .map_err(|e| anyhow::anyhow!("encoding the package: {e}"))
+}
+
+fn evaluate_mission(
+    map: &EvalMap,
+    settings: &SurveyEvalSettings,
+    plan_settings: &PlanEvalSettings,
+    models: &Models,
+    (map_set, mission_seed, random_depots): (&str, u64, bool),
+) -> anyhow::Result<SurveyMissionRecord> {
+    let mut rng = ChaCha8Rng::seed_from_u64(mission_seed);
+    let mission = draw_mission(
+        map,
+        plan_settings,
+        models,
+        &mut rng,
+        (mission_seed, random_depots),
+    )?;
+    let accumulator = mission
+        .accumulator
+        .as_ref()
+        .context("the survey setting keeps its measurements")?;
+    let (mean, lower) = complete_with_mean(map, plan_settings, models, accumulator)?;
+    let observed = accumulator.mask();
+    let limits = FlightLimits::default();
+    let run = RunConfig {
+        seed: mission_seed,
+        disturbances: Disturbances::at_level(settings.level),
+        outage_threshold_dbm: plan_settings.q_min_dbm as f32,
+        ..RunConfig::default()
+    };
+    let options = SolveOptions {
+        time_limit: None,
+        kicks_per_node: 20,
+        seed: mission_seed,
+        ..SolveOptions::default()
+    };
+    let fly_mission = |ckm: &RadioMap, routes: &[Route]| {
+        let bytes = package_bytes(ckm, routes, "eval-survey mission", mission_seed)?;
+        let (metrics, _) = flights(
+            &bytes,
+            &map.truth,
+            routes,
+            &run,
+            Pilot::Onboard,
+            plan_settings.q_min_dbm,
+        )?;
+        anyhow::Ok(metrics.result)
+    };
+    let fly = fly_grid(&mission.ckm);
+    let distance_routes = routes_of(&mission.distance_plan)
+        .iter()
+        .map(|r| expand_with_via_points(&fly, r))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let distance_only = fly_mission(&mission.ckm, &distance_routes)?;
+    let no_survey = fly_mission(&mission.ckm, &routes_of_fronts(&mission.front_plan))?;
+    let mut patterns = Vec::new();
+    for pattern in [
+        SurveyPattern::Active,
+        SurveyPattern::LawnMower,
+        SurveyPattern::RandomLegs,
+    ] {
+        let request = SurveyRequest {
+            budget_m: settings.budget_m,
+            pattern,
+            block_cells: settings.block_cells,
+            seed: mission_seed,
+        };
+        let surveys = plan_survey(
+            CkmView {
+                mean: &mean,
+                lower: &lower,
+                observed: &observed,
+            },
+            SurveyMission {
+                depots_m: &mission.depots,
+                targets_m: &mission.targets,
+                partition: Partition::Kmeans,
+                form: settings.form,
+                capture_radius_m: limits.capture_radius_m,
+            },
+            &request,
+            &options,
+        )
+        .with_context(|| format!("the {pattern} survey"))?;
+        let survey_routes: Vec<Route> = surveys.iter().map(|s| s.route.clone()).collect();
+        let survey_package = package_bytes(
+            &lower,
+            &survey_routes,
+            "eval-survey survey flight",
+            mission_seed,
+        )?;
+        let mut folded = accumulator.clone();
+        let (mut survey_flown_m, mut safety_events) = (0.0, 0);
+        for uav in 0..survey_routes.len() {
+            let flown = ckmfly_hil::runner::run_logged(
+                &survey_package,
+                &map.truth,
+                &RunConfig {
+                    uav,
+                    seed: mission_seed ^ 0x5eed,
+                    ..run
+                },
+                2.0,
+            )?;
+            survey_flown_m += flown.score.path_length_m;
+            safety_events += flown.score.geofence_exits + flown.score.no_fly_entries;
+            let log = ckmfly_shared::rsslog::RssLog::parse(&flown.rss_log)
+                .map_err(|e| anyhow::anyhow!("the survey flight's RSS log: {e}"))?;
+            for r in log.records() {
+                folded.add_mean(r.cell as usize, r.rss_cdbm as f64 / 100.0, r.samples as u32);
+            }
+        }
+        let new_cells = folded
+            .mask()
+            .iter()
+            .zip(&observed)
+            .filter(|(now, before)| **now && !**before)
+            .count();
+        let (_, new_lower) = complete_with_mean(map, plan_settings, models, &folded)?;
+        let plan = route_mission_fronts(
+            &new_lower,
+            &mission.depots,
+            &mission.targets,
+            Partition::Kmeans,
+            settings.form,
+            limits.capture_radius_m,
+            &options,
+        )
+        .with_context(|| format!("planning after the {pattern} survey"))?;
+        let result = fly_mission(&new_lower, &routes_of_fronts(&plan))?;
+        patterns.push(PatternOutcome {
+            pattern,
+            survey_m: surveys.iter().map(|s| s.length_m).sum(),
+            survey_flown_m,
+            value_db: surveys.iter().map(|s| s.value_db).sum(),
+            new_cells,
+            min_rss_dbm: result.min_rss_dbm,
+            planned_dbm: plan
+                .uavs
+                .iter()
+                .map(|u| u.route.score.worst_link_dbm)
+                .fold(f64::INFINITY, f64::min),
+            distance_m: result.distance_m,
+            success: result.success,
+            safety_events: safety_events + result.safety_events,
+        });
+    }
+    Ok(SurveyMissionRecord {
+        map_set: map_set.into(),
+        map: map.name.clone(),
+        seed: mission_seed,
+        distance_only_dbm: distance_only.min_rss_dbm,
+        no_survey_dbm: no_survey.min_rss_dbm,
+        no_survey_distance_m: no_survey.distance_m,
+        patterns,
+    })
+}
+
+/// Mean and 95 % t half-width.
+fn ci(values: &[f64]) -> (f64, f64) {
+    mean_ci95(values)
+}
+
+fn summarise(map_set: &str, records: &[SurveyMissionRecord]) -> Vec<SurveyRow> {
+    let outcome = |r: &SurveyMissionRecord, p: SurveyPattern| -> PatternOutcome {
+        r.patterns
+            .iter()
+            .find(|o| o.pattern == p)
+            .cloned()
+            .unwrap_or_else(|| unreachable!("every pattern is flown"))
+    };
+    let n = records.len();
+    let mut rows = Vec::new();
+    let base: Vec<f64> = records.iter().map(|r| r.distance_only_dbm).collect();
+    let none: Vec<f64> = records.iter().map(|r| r.no_survey_dbm).collect();
+    let lawn: Vec<f64> = records
+        .iter()
+        .map(|r| outcome(r, SurveyPattern::LawnMower).min_rss_dbm)
+        .collect();
+    let diff = |a: &[f64], b: &[f64]| -> Vec<f64> { a.iter().zip(b).map(|(x, y)| x - y).collect() };
+    let zero = (0.0, 0.0);
+    rows.push(SurveyRow {
+        map_set: map_set.into(),
+        survey: "no further survey".into(),
+        missions: n,
+        survey_m: (0.0, 0.0),
+        value_db: 0.0,
+        min_rss_dbm: ci(&none),
+        gain_vs_distance: ci(&diff(&none, &base)),
+        gain_vs_no_survey: zero,
+        gain_vs_lawn_mower: ci(&diff(&none, &lawn)),
+        worst_vs_lawn_mower: diff(&none, &lawn).into_iter().fold(f64::INFINITY, f64::min),
+        distance_ratio: f64::NAN,
+        success: f64::NAN,
+        safety_events: 0,
+    });
+    for pattern in [
+        SurveyPattern::Active,
+        SurveyPattern::LawnMower,
+        SurveyPattern::RandomLegs,
+    ] {
+        let o: Vec<PatternOutcome> = records.iter().map(|r| outcome(r, pattern)).collect();
+        let rss: Vec<f64> = o.iter().map(|o| o.min_rss_dbm).collect();
+        let mean =
+            |f: &dyn Fn(&PatternOutcome) -> f64| o.iter().map(f).sum::<f64>() / n.max(1) as f64;
+        let vs_lawn = diff(&rss, &lawn);
+        rows.push(SurveyRow {
+            map_set: map_set.into(),
+            survey: pattern.to_string(),
+            missions: n,
+            survey_m: (mean(&|o| o.survey_m), mean(&|o| o.survey_flown_m)),
+            value_db: mean(&|o| o.value_db),
+            min_rss_dbm: ci(&rss),
+            gain_vs_distance: ci(&diff(&rss, &base)),
+            gain_vs_no_survey: ci(&diff(&rss, &none)),
+            gain_vs_lawn_mower: ci(&vs_lawn),
+            worst_vs_lawn_mower: vs_lawn.into_iter().fold(f64::INFINITY, f64::min),
+            distance_ratio: mean(&|o| o.distance_m)
+                / (records.iter().map(|r| r.no_survey_distance_m).sum::<f64>() / n.max(1) as f64),
+            success: mean(&|o| f64::from(u8::from(o.success))),
+            safety_events: o.iter().map(|o| o.safety_events).sum(),
+        });
+    }
+    rows
+}
+
+fn markdown(report: &SurveyEvalReport) -> String {
+    let s = &report.settings;
+    let mut out = format!(
+        "# eval-survey\n\nOne more survey flight of {:.0} m per UAV after two days of survey logs, \
+         then the proposed planner on the new calibrated {:.0} % lower bound, flown on the truth \
+         (split {}, seed {}, {:.0} s).\n\n",
+        s.budget_m,
+        s.confidence * 100.0,
+        s.split,
+        s.seed,
+        report.elapsed_s
+    );
+    out.push_str(
+        "| map set | survey | missions | survey m (planned / flown) | open dB·cells flown | min RSS (dBm) | gain vs 1 (dB) | gain vs no survey (dB) | gain vs lawn-mower (dB) | worst vs lawn-mower (dB) | distance / no survey | success | safety |\n",
+    );
+    out.push_str(
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    let pm = |(m, h): (f64, f64)| format!("{m:+.1} ± {h:.1}");
+    for r in &report.rows {
+        out.push_str(&format!(
+            "| {} | {} | {} | {:.0} / {:.0} | {:.0} | {:.1} ± {:.1} | {} | {} | {} | {:+.1} | {:.3} | {:.2} | {} |\n",
+            r.map_set,
+            r.survey,
+            r.missions,
+            r.survey_m.0,
+            r.survey_m.1,
+            r.value_db,
+            r.min_rss_dbm.0,
+            r.min_rss_dbm.1,
+            pm(r.gain_vs_distance),
+            pm(r.gain_vs_no_survey),
+            pm(r.gain_vs_lawn_mower),
+            r.worst_vs_lawn_mower,
+            r.distance_ratio,
+            r.success,
+            r.safety_events
+        ));
+    }
+    out
+}
+
+/// Runs the comparison and writes `eval_survey.json`, `missions.json` and `eval_survey.md`.
+pub fn run(settings: &SurveyEvalSettings) -> anyhow::Result<SurveyEvalReport> {
+    anyhow::ensure!(
+        settings.budget_m.is_finite() && settings.budget_m > 0.0,
+        "survey budget {} m: expected a positive length",
+        settings.budget_m
+    );
+    let started = std::time::Instant::now();
+    std::fs::create_dir_all(&settings.out)
+        .with_context(|| format!("creating {}", settings.out.display()))?;
+    let plan_settings = PlanEvalSettings {
+        missions: settings.missions,
+        fixtures: settings.fixtures.clone(),
+        missions_per_fixture: settings.missions_per_fixture,
+        targets: settings.targets,
+        level: settings.level,
+        confidence: settings.confidence,
+        form: settings.form,
+        split: settings.split,
+        seed: settings.seed,
+        out: settings.out.clone(),
+        ..PlanEvalSettings::default()
+    };
+    let models = Models::load(&plan_settings)?;
+    type MapSet = (String, Vec<EvalMap>, Vec<(usize, u64)>);
+    let mut sets: Vec<MapSet> = Vec::new();
+    // Cities apart from eval-plan's (its test cities start at TEST_SEED_BASE, its validation
+    // cities at VALIDATION_SEED_BASE + 1,000), so neither evaluation chooses on the other's.
+    let (seed_base, set_name) = match settings.split {
+        PlanSplit::Test => (TEST_SEED_BASE + 500, "procedural (held-out)"),
+        PlanSplit::Validation => (VALIDATION_SEED_BASE + 1_500, "procedural (validation)"),
+    };
+    let procedural = procedural_maps(seed_base, settings.missions);
+    let missions = (0..procedural.len())
+        .map(|i| (i, settings.seed * 1_000_033 + i as u64))
+        .collect();
+    sets.push((set_name.into(), procedural, missions));
+    if settings.split == PlanSplit::Test && settings.fixtures.exists() {
+        let maps = fixture_maps(&settings.fixtures)?;
+        let missions = (0..maps.len())
+            .flat_map(|i| {
+                (0..settings.missions_per_fixture)
+                    .map(move |k| (i, settings.seed * 7_000_033 + (i * 100 + k) as u64))
+            })
+            .collect();
+        sets.push((FIXTURE_SET.into(), maps, missions));
+    }
+    let total: usize = sets.iter().map(|s| s.2.len()).sum();
+    let bar = indicatif::ProgressBar::new(total as u64);
+    let mut rows = Vec::new();
+    let mut records = Vec::new();
+    for (name, maps, missions) in &sets {
+        if missions.is_empty() {
+            continue;
+        }
+        let mut set_records = Vec::new();
+        for (k, &(map_index, seed)) in missions.iter().enumerate() {
+            let map = &maps[map_index];
+            set_records.push(
+                evaluate_mission(
+                    map,
+                    settings,
+                    &plan_settings,
+                    &models,
+                    (name, seed, k % 2 == 1),
+                )
+                .with_context(|| format!("{name}: mission {k} on {}", map.name))?,
+            );
+            bar.inc(1);
+        }
+        rows.extend(summarise(name, &set_records));
+        records.extend(set_records);
+    }
+    bar.finish();
+    let report = SurveyEvalReport {
+        settings: settings.clone(),
+        rows,
+        elapsed_s: started.elapsed().as_secs_f64(),
+    };
+    write_atomic(
+        &settings.out.join("eval_survey.json"),
+        serde_json::to_string_pretty(&report)?.as_bytes(),
+    )?;
+    write_atomic(
+        &settings.out.join("missions.json"),
+        serde_json::to_string_pretty(&records)?.as_bytes(),
+    )?;
+    write_atomic(
+        &settings.out.join("eval_survey.md"),
+        markdown(&report).as_bytes(),
+    )?;
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn outcome(pattern: SurveyPattern, min_rss_dbm: f64) -> PatternOutcome {
+        PatternOutcome {
+            pattern,
+            survey_m: 1_000.0,
+            survey_flown_m: 950.0,
+            value_db: 10.0,
+            new_cells: 50,
+            min_rss_dbm,
+            planned_dbm: min_rss_dbm + 1.0,
+            distance_m: 2_000.0,
+            success: true,
+            safety_events: 0,
+        }
+    }
+
+    fn record(seed: u64, base: f64, none: f64, [a, l, r]: [f64; 3]) -> SurveyMissionRecord {
+        SurveyMissionRecord {
+            map_set: "set".into(),
+            map: format!("map {seed}"),
+            seed,
+            distance_only_dbm: base,
+            no_survey_dbm: none,
+            no_survey_distance_m: 2_000.0,
+            patterns: vec![
+                outcome(SurveyPattern::Active, a),
+                outcome(SurveyPattern::LawnMower, l),
+                outcome(SurveyPattern::RandomLegs, r),
+            ],
+        }
+    }
+
+    /// Every paired column is the mean of the per-mission differences, and the worst column
+    /// their least; the lawn-mower row is zero against itself.
+    #[test]
+    fn the_summary_pairs_each_pattern_with_its_baselines_mission_by_mission() {
+        let records = [
+            record(1, -95.0, -94.0, [-90.0, -93.0, -94.0]),
+            record(2, -90.0, -90.0, [-91.0, -90.0, -89.0]),
+            record(3, -100.0, -98.0, [-94.0, -97.0, -99.0]),
+        ];
+        let rows = summarise("set", &records);
+        let row = |name: &str| rows.iter().find(|r| r.survey == name).unwrap();
+        let active = row("active");
+        assert!((active.gain_vs_lawn_mower.0 - (3.0 - 1.0 + 3.0) / 3.0).abs() < 1e-9);
+        assert!((active.worst_vs_lawn_mower - -1.0).abs() < 1e-9);
+        assert!((active.gain_vs_no_survey.0 - (4.0 - 1.0 + 4.0) / 3.0).abs() < 1e-9);
+        assert!((active.gain_vs_distance.0 - (5.0 - 1.0 + 6.0) / 3.0).abs() < 1e-9);
+        assert!((active.min_rss_dbm.0 - -275.0 / 3.0).abs() < 1e-9);
+        assert!(
+            active.min_rss_dbm.1 > 0.0,
+            "a t interval over three missions"
+        );
+        let lawn = row("lawn-mower");
+        assert_eq!(
+            (lawn.gain_vs_lawn_mower, lawn.worst_vs_lawn_mower),
+            ((0.0, 0.0), 0.0)
+        );
+        assert!(
+            (row("no further survey").gain_vs_lawn_mower.0 - (-1.0 + 0.0 - 1.0) / 3.0).abs() < 1e-9
+        );
+        assert_eq!(active.survey_m, (1_000.0, 950.0));
+        assert_eq!(active.missions, 3);
+        let md = markdown(&SurveyEvalReport {
+            settings: SurveyEvalSettings::default(),
+            rows,
+            elapsed_s: 1.0,
+        });
+        assert_eq!(md.lines().filter(|l| l.starts_with("| set |")).count(), 4);
+    }
+}

@@ -1,0 +1,1066 @@
+//! `ckmfly survey-plan`: the next survey flight, chosen for the mission it serves.
+//!
+//! The mission is planned twice on the current CKM: on its lower confidence bound (what the
+//! planner would fly now) and on the mirrored upper bound, mean + (mean − lower) (what it could
+//! fly if every unmeasured cell were as good as the data allows). A cell decides the mission
+//! when it lies on one of those corridors and the bound leaves it unproven: its value is the
+//! part of the interval [lower, min(upper, q)] still open, with q the optimistic tour's worst
+//! link. Measuring such cells is what lets the next plan prove a better corridor, or drop one
+//! that only looked good. The flight is a greedy orienteering tour from the UAV's depot through
+//! blocks of those cells, best value per metre of detour first, within the length budget, every
+//! leg planned by the leg planner (one cell clear of buildings).
+//!
+//! The lawn-mower and random-leg patterns over the same UAV's mission area, cut to the same
+//! budget, are the baselines `eval-survey` compares it against.
+
+use std::collections::HashMap;
+
+use anyhow::{Context, bail};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use ckmfly_radio::map::RadioMap;
+use ckmfly_route::astar::FlyGrid;
+use ckmfly_route::fronts::target_radius_m;
+use ckmfly_route::graph::{distance, fly_grid};
+use ckmfly_route::legs::Route;
+use ckmfly_route::p0::P0Form;
+use ckmfly_route::plan::{
+    FrontMissionPlan, Partition, SolveOptions, UavFrontRoute, route_mission_fronts,
+};
+use ckmfly_route::supercover::supercover;
+
+/// How a survey flight is laid out.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Serialize,
+    Deserialize,
+    strum::Display,
+    strum::EnumString,
+    strum::VariantArray,
+    strum::EnumMessage,
+    strum::AsRefStr,
+)]
+#[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
+pub enum SurveyPattern {
+    /// Through the cells that decide the mission's corridors (see the module's text).
+    Active,
+    /// Back-and-forth lanes over the UAV's mission area, as many as the budget allows.
+    LawnMower,
+    /// Legs between random flyable points of the UAV's mission area.
+    RandomLegs,
+}
+
+/// What a survey plan is asked for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurveyRequest {
+    /// Flight length per UAV, depot to depot (m).
+    pub budget_m: f64,
+    /// How the flight is laid out.
+    pub pattern: SurveyPattern,
+    /// Side of the blocks of cells a site stands for (cells).
+    pub block_cells: usize,
+    /// Seed of the random-leg pattern.
+    pub seed: u64,
+}
+
+impl SurveyRequest {
+    /// The active survey with `budget_m` per UAV.
+    pub fn active(budget_m: f64) -> Self {
+        SurveyRequest {
+            budget_m,
+            pattern: SurveyPattern::Active,
+            block_cells: 3,
+            seed: 0,
+        }
+    }
+}
+
+/// What the current CKM says: its mean and lower bound on one grid (dBm, NaN = no-fly), and
+/// which cells were measured.
+#[derive(Debug, Clone, Copy)]
+pub struct CkmView<'a> {
+    /// Completed mean.
+    pub mean: &'a RadioMap,
+    /// Lower confidence bound.
+    pub lower: &'a RadioMap,
+    /// Cells with a measurement (row-major).
+    pub observed: &'a [bool],
+}
+
+/// The mission a survey serves.
+#[derive(Debug, Clone, Copy)]
+pub struct SurveyMission<'a> {
+    /// UAV depots (m).
+    pub depots_m: &'a [[f64; 2]],
+    /// Inspection targets (m).
+    pub targets_m: &'a [[f64; 2]],
+    /// Partition of the targets between the UAVs.
+    pub partition: Partition,
+    /// The front planner's P0.
+    pub form: P0Form,
+    /// Capture radius (m).
+    pub capture_radius_m: f64,
+}
+
+/// One UAV's survey flight.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SurveyFlight {
+    /// The flight: depot, then the sites as required waypoints and the leg planner's
+    /// via-points between them; it ends back at the depot.
+    pub route: Route,
+    /// Flown length, depot to depot (m).
+    pub length_m: f64,
+    /// Sites visited, in order (m).
+    pub sites_m: Vec<[f64; 2]>,
+    /// Open interval the flight passes over: Σ over the cells it flies over of what the
+    /// mission's corridors leave open there (dB·cells), counted alike for every pattern.
+    pub value_db: f64,
+    /// What the mission's corridors leave open in all: the most any flight could pass over.
+    pub open_db: f64,
+}
+
+/// Survey flights for every UAV of `mission` (in the order of its depots).
+pub fn plan_survey(
+    ckm: CkmView<'_>,
+    mission: SurveyMission<'_>,
+    request: &SurveyRequest,
+    options: &SolveOptions<'_>,
+) -> anyhow::Result<Vec<SurveyFlight>> {
+    if !(request.budget_m.is_finite() && request.budget_m > 0.0) {
+        bail!(
+            "survey budget {} m: expected a positive length",
+            request.budget_m
+        );
+    }
+    let (rows, cols) = (ckm.lower.rows(), ckm.lower.cols());
+    if ckm.mean.rss_dbm.len() != rows * cols || ckm.observed.len() != rows * cols {
+        bail!("the CKM's mean, lower bound and measured cells are not on one grid");
+    }
+    let plan = |map: &RadioMap, what: &str| -> anyhow::Result<FrontMissionPlan> {
+        route_mission_fronts(
+            map,
+            mission.depots_m,
+            mission.targets_m,
+            mission.partition,
+            mission.form,
+            mission.capture_radius_m,
+            options,
+        )
+        .with_context(|| format!("planning the mission on the {what}"))
+    };
+    let fly = fly_grid(ckm.lower);
+    let cell_m = fly.cell_m;
+    // What the flight is planned against; after each round the cells flown so far count as
+    // measured at the mean (their interval closed), so the next round looks for the next
+    // corridor that is still unproven.
+    let mut lower = ckm.lower.clone();
+    let mut upper = mirrored_upper(ckm.mean, ckm.lower);
+    let mut observed = ckm.observed.to_vec();
+    let mut tours: Vec<Tour<'_>> = mission
+        .depots_m
+        .iter()
+        .map(|&d| Tour::new(&fly, d))
+        .collect();
+    let mut first_values: Vec<Vec<f64>> = Vec::new();
+    let mut areas = Vec::new();
+    let rounds = if request.pattern == SurveyPattern::Active {
+        ACTIVE_ROUNDS
+    } else {
+        1
+    };
+    for round in 0..rounds {
+        let pessimistic = plan(&lower, "lower bound")?;
+        let optimistic = plan(&upper, "upper bound")?;
+        let mut added = false;
+        for (k, tour) in tours.iter_mut().enumerate() {
+            let depot = mission.depots_m[k];
+            let view = CkmView {
+                mean: ckm.mean,
+                lower: &lower,
+                observed: &observed,
+            };
+            let value = corridor_value(
+                view,
+                &upper,
+                [&pessimistic.uavs[k], &optimistic.uavs[k]],
+                depot,
+                target_radius_m(mission.capture_radius_m),
+            );
+            if round == 0 {
+                areas.push(mission_area(&nodes_of(&pessimistic, k), cell_m, rows, cols));
+            }
+            let sites_before = tour.sites.len();
+            match request.pattern {
+                SurveyPattern::Active => {
+                    tour.orienteer(&value, request.block_cells.max(1), request.budget_m)
+                }
+                SurveyPattern::LawnMower => tour.lawn_mower(areas[k], request.budget_m),
+                SurveyPattern::RandomLegs => tour.random_legs(
+                    areas[k],
+                    request.budget_m,
+                    request.seed.wrapping_add(k as u64),
+                ),
+            }
+            added |= tour.sites.len() > sites_before;
+            if round == 0 {
+                first_values.push(value);
+            }
+        }
+        if !added {
+            break;
+        }
+        for tour in &tours {
+            for i in tour.cells_flown()? {
+                // Closed at the lower bound instead (so the next round seeks another corridor
+                // rather than trusting the mean): no better on validation (+1.2 dB either way).
+                let m = ckm.mean.rss_dbm[i];
+                if m.is_finite() {
+                    (lower.rss_dbm[i], upper.rss_dbm[i], observed[i]) = (m, m, true);
+                }
+            }
+        }
+    }
+    if request.pattern == SurveyPattern::Active {
+        // What the budget leaves once no corridor is open: the widest intervals of the UAV's
+        // mission area, then of the whole map (a UAV whose corridors are all proven still
+        // learns the map its next mission flies).
+        let whole_map = (0, rows - 1, 0, cols - 1);
+        for (k, tour) in tours.iter_mut().enumerate() {
+            for (r0, r1, c0, c1) in [areas[k], whole_map] {
+                let width: Vec<f64> = (0..rows * cols)
+                    .map(|i| {
+                        let (r, c) = (i / cols, i % cols);
+                        let inside = (r0..=r1).contains(&r) && (c0..=c1).contains(&c);
+                        let (l, u) = (lower.rss_dbm[i] as f64, upper.rss_dbm[i] as f64);
+                        if inside && !observed[i] && l.is_finite() && u.is_finite() {
+                            (u - l).max(0.0)
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect();
+                tour.orienteer(&width, request.block_cells.max(1), request.budget_m);
+            }
+        }
+    }
+    let mut flights = Vec::with_capacity(tours.len());
+    for (k, (mut tour, value)) in tours.into_iter().zip(first_values).enumerate() {
+        if tour.sites.is_empty() {
+            bail!(
+                "UAV {}: the survey budget {:.0} m is shorter than the way out to the nearest \
+                 survey site and back ({:.0} m)",
+                k + 1,
+                request.budget_m,
+                tour.shortest_out_and_back_m()
+            );
+        }
+        let route = tour.route()?;
+        flights.push(SurveyFlight {
+            length_m: tour.length_m(),
+            sites_m: tour.sites.clone(),
+            value_db: passed_value(&route, &value, cell_m, rows, cols),
+            open_db: value.iter().sum(),
+            route,
+        });
+    }
+    Ok(flights)
+}
+
+/// Rounds of the active survey: corridors planned again after each round's flight.
+const ACTIVE_ROUNDS: usize = 4;
+
+/// A UAV's depot and its targets, as the plan assigned them.
+fn nodes_of(plan: &FrontMissionPlan, k: usize) -> Vec<[f64; 2]> {
+    std::iter::once(plan.uavs[k].route.depot_m)
+        .chain(plan.uavs[k].route.targets_m.iter().copied())
+        .collect()
+}
+
+/// Per cell, the open interval of the corridors it lies on (0 elsewhere, in a target's disk,
+/// and on measured cells); the optimistic corridor's worst link caps each interval.
+fn corridor_value(
+    ckm: CkmView<'_>,
+    upper: &RadioMap,
+    corridors: [&UavFrontRoute; 2],
+    depot_m: [f64; 2],
+    exempt_m: f64,
+) -> Vec<f64> {
+    let (rows, cols) = (ckm.lower.rows(), ckm.lower.cols());
+    let cell_m = ckm.lower.grid.cell_x_mm() as f64 / 1000.0;
+    let ceiling_dbm = corridors[1].route.score.worst_link_dbm;
+    let targets = &corridors[0].route.targets_m;
+    let mut value = vec![0.0f64; rows * cols];
+    for uav in corridors {
+        let mut points = vec![depot_m];
+        points.extend_from_slice(&uav.waypoints_m);
+        points.push(depot_m);
+        for w in points.windows(2) {
+            for (r, c) in cells_of_segment(w[0], w[1], cell_m, rows, cols) {
+                let centre = [(c as f64 + 0.5) * cell_m, (r as f64 + 0.5) * cell_m];
+                // The leg model does not count a target's capture disk: nor does the survey.
+                if !targets.iter().any(|n| distance(*n, centre) < exempt_m) {
+                    let i = r * cols + c;
+                    value[i] = open_interval_db(ckm, upper, i, ceiling_dbm);
+                }
+            }
+        }
+    }
+    value
+}
+
+/// mean + (mean − lower): the upper bound at the lower bound's level, mirrored (NaN stays).
+pub fn mirrored_upper(mean: &RadioMap, lower: &RadioMap) -> RadioMap {
+    RadioMap {
+        grid: lower.grid,
+        rss_dbm: mean
+            .rss_dbm
+            .iter()
+            .zip(&lower.rss_dbm)
+            .map(|(&m, &l)| {
+                if l.is_finite() {
+                    m + (m - l).max(0.0)
+                } else {
+                    l
+                }
+            })
+            .collect(),
+    }
+}
+
+/// The part of cell `i`'s interval that decides a corridor: [lower, min(upper, ceiling)], the
+/// ceiling being the optimistic corridor's worst link (no corridor needs more). Tried on
+/// validation and not kept: only the part above the worst link the plan proves now (+1.0
+/// against +1.4 dB over the lawn-mower survey).
+fn open_interval_db(ckm: CkmView<'_>, upper: &RadioMap, i: usize, ceiling_dbm: f64) -> f64 {
+    let (l, u) = (ckm.lower.rss_dbm[i] as f64, upper.rss_dbm[i] as f64);
+    if ckm.observed[i] || !l.is_finite() || !u.is_finite() {
+        return 0.0;
+    }
+    (u.min(ceiling_dbm) - l).max(0.0)
+}
+
+/// Cells the segment a → b (m) passes over.
+fn cells_of_segment(
+    a_m: [f64; 2],
+    b_m: [f64; 2],
+    cell_m: f64,
+    rows: usize,
+    cols: usize,
+) -> Vec<(usize, usize)> {
+    let to_cells = |p: [f64; 2]| [p[0] / cell_m, p[1] / cell_m];
+    supercover(to_cells(a_m), to_cells(b_m), rows, cols)
+}
+
+/// Σ value over the distinct cells `route` flies over.
+fn passed_value(route: &Route, value: &[f64], cell_m: f64, rows: usize, cols: usize) -> f64 {
+    let mut points = vec![route.depot_m];
+    points.extend_from_slice(&route.waypoints_m);
+    points.push(route.depot_m);
+    let mut seen = vec![false; rows * cols];
+    let mut total = 0.0;
+    for w in points.windows(2) {
+        for (r, c) in cells_of_segment(w[0], w[1], cell_m, rows, cols) {
+            let i = r * cols + c;
+            if !seen[i] {
+                seen[i] = true;
+                total += value[i];
+            }
+        }
+    }
+    total
+}
+
+/// The bounding box of a UAV's depot and targets, one cell wider each side, in cells
+/// (row_min, row_max, col_min, col_max), inclusive.
+fn mission_area(
+    nodes: &[[f64; 2]],
+    cell_m: f64,
+    rows: usize,
+    cols: usize,
+) -> (usize, usize, usize, usize) {
+    let cell = |v: f64, n: usize| ((v / cell_m).floor().max(0.0) as usize).min(n - 1);
+    let (mut r0, mut r1, mut c0, mut c1) = (rows - 1, 0, cols - 1, 0);
+    for p in nodes {
+        let (r, c) = (cell(p[1], rows), cell(p[0], cols));
+        (r0, r1, c0, c1) = (r0.min(r), r1.max(r), c0.min(c), c1.max(c));
+    }
+    (
+        r0.saturating_sub(1),
+        (r1 + 1).min(rows - 1),
+        c0.saturating_sub(1),
+        (c1 + 1).min(cols - 1),
+    )
+}
+
+/// A grid cell (row, column).
+type Cell = (usize, usize);
+
+/// A closed tour from the depot through sites, every leg planned on the fly grid.
+struct Tour<'g> {
+    fly: &'g FlyGrid,
+    depot_m: [f64; 2],
+    sites: Vec<[f64; 2]>,
+    /// Leg lengths (m), cached by the cells of their ends.
+    legs: HashMap<(Cell, Cell), Option<f64>>,
+    /// The shortest way out to a site and back that was tried and did not fit (m).
+    shortest_refused_m: f64,
+}
+
+impl<'g> Tour<'g> {
+    fn new(fly: &'g FlyGrid, depot_m: [f64; 2]) -> Self {
+        Tour {
+            fly,
+            depot_m,
+            sites: Vec::new(),
+            legs: HashMap::new(),
+            shortest_refused_m: f64::INFINITY,
+        }
+    }
+
+    /// Length of the planned leg a → b (m), `None` when no clear path exists.
+    fn leg_m(&mut self, a_m: [f64; 2], b_m: [f64; 2]) -> Option<f64> {
+        let key = (self.fly.cell_of(a_m), self.fly.cell_of(b_m));
+        let fly = self.fly;
+        *self.legs.entry(key).or_insert_with(|| {
+            let via = fly.plan(a_m, b_m)?;
+            let mut here = a_m;
+            let mut length = 0.0;
+            for p in via {
+                length += distance(here, p);
+                here = p;
+            }
+            Some(length)
+        })
+    }
+
+    /// The tour's points: depot, sites, depot.
+    fn closed(&self) -> Vec<[f64; 2]> {
+        let mut points = vec![self.depot_m];
+        points.extend_from_slice(&self.sites);
+        points.push(self.depot_m);
+        points
+    }
+
+    fn length_m(&mut self) -> f64 {
+        let points = self.closed();
+        points
+            .windows(2)
+            .map(|w| self.leg_m(w[0], w[1]).unwrap_or(f64::INFINITY))
+            .sum()
+    }
+
+    fn shortest_out_and_back_m(&self) -> f64 {
+        self.shortest_refused_m
+    }
+
+    /// Cheapest insertion of `site` (position in `sites`, added length in m).
+    fn cheapest_insertion(&mut self, site: [f64; 2]) -> Option<(usize, f64)> {
+        let points = self.closed();
+        let mut best: Option<(usize, f64)> = None;
+        for (k, w) in points.windows(2).enumerate() {
+            let (Some(a), Some(b), Some(ab)) = (
+                self.leg_m(w[0], site),
+                self.leg_m(site, w[1]),
+                self.leg_m(w[0], w[1]),
+            ) else {
+                continue;
+            };
+            let added = a + b - ab;
+            if best.is_none_or(|(_, d)| added < d) {
+                best = Some((k, added));
+            }
+        }
+        best
+    }
+
+    /// Greedy orienteering over blocks of `value`: each step inserts the block whose still
+    /// unflown value per metre of detour is largest and fits the budget; the cells every new
+    /// leg passes over count as measured.
+    fn orienteer(&mut self, value: &[f64], block: usize, budget_m: f64) {
+        let (rows, cols, cell_m) = (self.fly.rows, self.fly.cols, self.fly.cell_m);
+        let mut left = value.to_vec();
+        let mut length_m = self.length_m();
+        loop {
+            // Per block: its remaining value and the clear cell holding the most of it.
+            let mut blocks: HashMap<(usize, usize), (f64, usize, f64)> = HashMap::new();
+            for (i, &v) in left.iter().enumerate() {
+                let centre = [
+                    ((i % cols) as f64 + 0.5) * cell_m,
+                    ((i / cols) as f64 + 0.5) * cell_m,
+                ];
+                // The aircraft measures around its depot anyway, on the ground and at take-off.
+                if v <= 0.0 || !self.fly.clear[i] || distance(centre, self.depot_m) < 2.0 * cell_m {
+                    continue;
+                }
+                let entry = blocks
+                    .entry((i / cols / block, i % cols / block))
+                    .or_insert((0.0, i, 0.0));
+                entry.0 += v;
+                if v > entry.2 {
+                    (entry.1, entry.2) = (i, v);
+                }
+            }
+            let mut best: Option<(f64, usize, [f64; 2], f64)> = None;
+            let mut candidates: Vec<(f64, usize)> =
+                blocks.values().map(|&(total, i, _)| (total, i)).collect();
+            candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+            for (total, i) in candidates {
+                let site = [
+                    ((i % cols) as f64 + 0.5) * cell_m,
+                    ((i / cols) as f64 + 0.5) * cell_m,
+                ];
+                // A block worth less per metre than the best so far at zero detour cannot win.
+                if let Some((ratio, ..)) = best
+                    && total < ratio
+                {
+                    break;
+                }
+                let Some((at, added)) = self.cheapest_insertion(site) else {
+                    continue;
+                };
+                if length_m + added > budget_m {
+                    if self.sites.is_empty() {
+                        self.shortest_refused_m = self.shortest_refused_m.min(added);
+                    }
+                    continue;
+                }
+                let ratio = total / added.max(1.0);
+                if best.is_none_or(|(r, ..)| ratio > r) {
+                    best = Some((ratio, at, site, added));
+                }
+            }
+            let Some((_, at, site, added)) = best else {
+                return;
+            };
+            let before = if at == 0 {
+                self.depot_m
+            } else {
+                self.sites[at - 1]
+            };
+            let after = self.sites.get(at).copied().unwrap_or(self.depot_m);
+            self.sites.insert(at, site);
+            length_m += added;
+            for (a, b) in [(before, site), (site, after)] {
+                for p in self.leg_points(a, b).windows(2) {
+                    for (r, c) in cells_of_segment(p[0], p[1], cell_m, rows, cols) {
+                        left[r * cols + c] = 0.0;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The planned leg a → b as points, `a` first.
+    fn leg_points(&self, a_m: [f64; 2], b_m: [f64; 2]) -> Vec<[f64; 2]> {
+        let mut points = vec![a_m];
+        points.extend(self.fly.plan(a_m, b_m).unwrap_or_default());
+        points
+    }
+
+    /// Appends `site` when the tour still closes within the budget.
+    fn try_append(&mut self, site: [f64; 2], length_m: &mut f64, budget_m: f64) -> bool {
+        let last = self.sites.last().copied().unwrap_or(self.depot_m);
+        let (Some(go), Some(back), Some(old_back)) = (
+            self.leg_m(last, site),
+            self.leg_m(site, self.depot_m),
+            self.leg_m(last, self.depot_m),
+        ) else {
+            return false;
+        };
+        let added = go + back - old_back;
+        if *length_m + added > budget_m {
+            if self.sites.is_empty() {
+                self.shortest_refused_m = self.shortest_refused_m.min(go + back);
+            }
+            return false;
+        }
+        self.sites.push(site);
+        *length_m += added;
+        true
+    }
+
+    /// The nearest clear cell's centre to `p_m` within the area, if any.
+    fn snap(&self, p_m: [f64; 2], area: (usize, usize, usize, usize)) -> Option<[f64; 2]> {
+        let (r0, r1, c0, c1) = area;
+        let cell_m = self.fly.cell_m;
+        let mut best: Option<(f64, [f64; 2])> = None;
+        for r in r0..=r1 {
+            for c in c0..=c1 {
+                if !self.fly.clear[r * self.fly.cols + c] {
+                    continue;
+                }
+                let centre = [(c as f64 + 0.5) * cell_m, (r as f64 + 0.5) * cell_m];
+                let d = distance(centre, p_m);
+                if best.is_none_or(|(b, _)| d < b) {
+                    best = Some((d, centre));
+                }
+            }
+        }
+        best.map(|(_, p)| p)
+    }
+
+    /// Lanes along x over the area, entered at the corner nearest the depot: the first lane
+    /// count whose whole pattern is longer than the budget, cut where the way home would no
+    /// longer fit (lanes hold a point every two cells, so the cut is fine).
+    fn lawn_mower(&mut self, area: (usize, usize, usize, usize), budget_m: f64) {
+        let (r0, r1, c0, c1) = area;
+        let cell_m = self.fly.cell_m;
+        let centre = |cell: usize| (cell as f64 + 0.5) * cell_m;
+        let lanes_max = (r1 - r0 + 1).max(2);
+        let pattern = |tour: &Tour<'_>, lanes: usize, flip_x: bool, flip_y: bool| {
+            let mut points: Vec<[f64; 2]> = Vec::new();
+            for j in 0..lanes {
+                let jj = if flip_y { lanes - 1 - j } else { j };
+                let y = centre(r0) + (centre(r1) - centre(r0)) * jj as f64 / (lanes - 1) as f64;
+                let forward = (j % 2 == 0) != flip_x;
+                let steps: Vec<usize> = (c0..=c1).step_by(2).chain([c1]).collect();
+                let xs: Vec<f64> = if forward {
+                    steps.iter().map(|&c| centre(c)).collect()
+                } else {
+                    steps.iter().rev().map(|&c| centre(c)).collect()
+                };
+                for x in xs {
+                    if let Some(s) = tour.snap([x, y], area)
+                        && points.last() != Some(&s)
+                    {
+                        points.push(s);
+                    }
+                }
+            }
+            points
+        };
+        let entry = |points: &[[f64; 2]]| {
+            points
+                .first()
+                .map_or(f64::INFINITY, |p| distance(*p, self.depot_m))
+        };
+        let oriented = |tour: &Tour<'_>, lanes: usize| -> Vec<[f64; 2]> {
+            [(false, false), (true, false), (false, true), (true, true)]
+                .into_iter()
+                .map(|(fx, fy)| pattern(tour, lanes, fx, fy))
+                .min_by(|a, b| entry(a).total_cmp(&entry(b)))
+                .unwrap_or_default()
+        };
+        // The densest pattern that fits whole, or the first that does not, cut at the budget,
+        // so the flight uses its budget like the other layouts.
+        let mut chosen = oriented(self, 2);
+        for lanes in 3..=lanes_max {
+            chosen = oriented(self, lanes);
+            let mut trial = Tour::new(self.fly, self.depot_m);
+            trial.legs = std::mem::take(&mut self.legs);
+            trial.sites = chosen.clone();
+            let fits = trial.length_m() <= budget_m;
+            self.legs = trial.legs;
+            if !fits {
+                break;
+            }
+        }
+        let mut length_m = self.length_m();
+        for p in chosen {
+            if !self.try_append(p, &mut length_m, budget_m) {
+                break;
+            }
+        }
+    }
+
+    /// Cells the tour's planned legs pass over (row-major indices).
+    fn cells_flown(&self) -> anyhow::Result<Vec<usize>> {
+        let (rows, cols, cell_m) = (self.fly.rows, self.fly.cols, self.fly.cell_m);
+        let route = self.route()?;
+        let mut points = vec![route.depot_m];
+        points.extend_from_slice(&route.waypoints_m);
+        points.push(route.depot_m);
+        let mut cells = Vec::new();
+        for w in points.windows(2) {
+            for (r, c) in cells_of_segment(w[0], w[1], cell_m, rows, cols) {
+                cells.push(r * cols + c);
+            }
+        }
+        Ok(cells)
+    }
+
+    /// Legs between uniformly drawn clear points of the area until one no longer fits (20
+    /// draws are tried for it before the flight turns home).
+    fn random_legs(&mut self, area: (usize, usize, usize, usize), budget_m: f64, seed: u64) {
+        let (r0, r1, c0, c1) = area;
+        let cols = self.fly.cols;
+        let cell_m = self.fly.cell_m;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut length_m = self.length_m();
+        let mut misses = 0;
+        while misses < 20 {
+            let (r, c) = (rng.random_range(r0..=r1), rng.random_range(c0..=c1));
+            if !self.fly.clear[r * cols + c] {
+                continue;
+            }
+            let p = [(c as f64 + 0.5) * cell_m, (r as f64 + 0.5) * cell_m];
+            if self.try_append(p, &mut length_m, budget_m) {
+                misses = 0;
+            } else {
+                misses += 1;
+            }
+        }
+    }
+
+    /// The flight as a route: sites required, the leg planner's via-points between them.
+    fn route(&self) -> anyhow::Result<Route> {
+        let points = self.closed();
+        let mut waypoints_m = Vec::new();
+        let mut is_target = Vec::new();
+        for w in points.windows(2) {
+            let via = self
+                .fly
+                .plan(w[0], w[1])
+                .with_context(|| format!("no clear leg from {:?} to {:?}", w[0], w[1]))?;
+            let n = via.len();
+            for (j, p) in via.into_iter().enumerate() {
+                waypoints_m.push(p);
+                is_target.push(j + 1 == n);
+            }
+        }
+        // The last leg ends at the depot: the controller returns there itself.
+        waypoints_m.pop();
+        is_target.pop();
+        Ok(Route {
+            depot_m: self.depot_m,
+            waypoints_m,
+            is_target,
+        })
+    }
+}
+
+/// One UAV's part of `survey.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SurveyUavSummary {
+    /// Depot (m).
+    pub depot_m: [f64; 2],
+    /// Planned length, depot to depot (m).
+    pub length_m: f64,
+    /// Sites, in flying order (m).
+    pub sites_m: Vec<[f64; 2]>,
+    /// Waypoints flown (sites and via-points).
+    pub waypoints: usize,
+    /// Open interval of the mission's corridors the flight passes over (dB·cells).
+    pub value_db: f64,
+    /// What the mission's corridors leave open in all (dB·cells).
+    pub open_db: f64,
+    /// Package size (bytes).
+    pub package_bytes: usize,
+    /// Payload CRC-32 of the package (what its flight RSS log names).
+    pub package_crc: String,
+}
+
+/// `survey.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SurveySummary {
+    /// The mission file as resolved.
+    pub config: crate::config::PlanConfig,
+    /// Length budget per UAV (m).
+    pub budget_m: f64,
+    /// Layout.
+    pub pattern: SurveyPattern,
+    /// The bound the corridors were planned on.
+    pub planning_map: String,
+    /// Fraction of cells the logs observed.
+    pub coverage: f64,
+    /// Samples the logs held.
+    pub samples: usize,
+    /// Per UAV.
+    pub uavs: Vec<SurveyUavSummary>,
+}
+
+/// Everything `survey-plan` produces, before it is written.
+pub struct PlannedSurvey {
+    /// The CKM the survey was planned on (and the packages carry).
+    pub built: crate::plan::BuiltCkm,
+    /// Per UAV: the survey flight.
+    pub flights: Vec<SurveyFlight>,
+    /// Per UAV: its validated package (the proportional law flies it).
+    pub packages: Vec<Vec<u8>>,
+    /// `survey.json`.
+    pub summary: SurveySummary,
+}
+
+/// `ckmfly survey-plan`: the mission file's logs accumulated and completed as `plan` does,
+/// then the next survey flight of `request` for each UAV, packaged for the aircraft. The
+/// flight's RSS log (`.ckrl`) goes back into the mission's `ckm.logs`.
+pub fn survey_plan(
+    config: &crate::config::PlanConfig,
+    request: &SurveyRequest,
+) -> anyhow::Result<PlannedSurvey> {
+    config.validate()?;
+    if !(request.budget_m.is_finite() && request.budget_m > 0.0) {
+        bail!(
+            "survey budget {} m: expected a positive length",
+            request.budget_m
+        );
+    }
+    if config.ckm.logs.is_empty() || config.ckm.completed.is_some() {
+        bail!(
+            "ckm: survey-plan needs the measurement logs (`logs`): a completed CKM carries no \
+             bound to find the cells that decide the mission"
+        );
+    }
+    let targets =
+        ckmfly_route::targets::read_targets_located(&config.targets).context("targets")?;
+    let area = crate::plan::flyable_area(&config.ckm)?;
+    crate::plan::check_points(config, &targets, &area)?;
+    let (lower, built, label) =
+        crate::plan::planning_ckm(&config.ckm, area, config.limits.altitude_m)?;
+    let built = built.context("the logs were completed")?;
+    let observed: Vec<bool> = built.k_raw.rss_dbm.iter().map(|v| v.is_finite()).collect();
+    let targets_m: Vec<[f64; 2]> = targets.iter().map(|(p, _)| *p).collect();
+    let options = SolveOptions {
+        time_limit: Some(std::time::Duration::from_millis(
+            config.routing.time_limit_ms,
+        )),
+        seed: config.routing.seed,
+        ..SolveOptions::default()
+    };
+    let flights = plan_survey(
+        CkmView {
+            mean: &built.mean,
+            lower: &lower,
+            observed: &observed,
+        },
+        SurveyMission {
+            depots_m: &config.starts_m,
+            targets_m: &targets_m,
+            partition: config.routing.partition,
+            form: config.routing.p0_form(),
+            capture_radius_m: config.limits.capture_radius_m,
+        },
+        request,
+        &options,
+    )
+    .with_context(|| format!("targets of {}", config.targets.display()))?;
+    let signing_key = config
+        .signing
+        .as_ref()
+        .map(|s| ckmfly_package::signing::read_signing_key(&s.key))
+        .transpose()?;
+    let mut packages = Vec::new();
+    let mut uavs = Vec::new();
+    for (k, flight) in flights.iter().enumerate() {
+        let notes = format!(
+            "ckmfly survey-plan: UAV {k} of {}, {} survey, {:.0} m, planned on the {label}",
+            flights.len(),
+            request.pattern,
+            flight.length_m
+        );
+        let (bytes, crc) = crate::plan::package_route(
+            config,
+            &lower,
+            &flight.route,
+            None,
+            &notes,
+            signing_key.as_ref(),
+        )
+        .with_context(|| format!("UAV {k}"))?;
+        uavs.push(SurveyUavSummary {
+            depot_m: flight.route.depot_m,
+            length_m: flight.length_m,
+            sites_m: flight.sites_m.clone(),
+            waypoints: flight.route.waypoints_m.len(),
+            value_db: flight.value_db,
+            open_db: flight.open_db,
+            package_bytes: bytes.len(),
+            package_crc: format!("{crc:08x}"),
+        });
+        packages.push(bytes);
+    }
+    let summary = SurveySummary {
+        config: config.clone(),
+        budget_m: request.budget_m,
+        pattern: request.pattern,
+        planning_map: label,
+        coverage: built.coverage,
+        samples: built.samples,
+        uavs,
+    };
+    Ok(PlannedSurvey {
+        built,
+        flights,
+        packages,
+        summary,
+    })
+}
+
+impl PlannedSurvey {
+    /// Every output file, relative to the output folder: `survey.json`, the CKM grids (`ckm/`)
+    /// and per UAV `uav{k}/` with package.bin, package.hex, uav{k}.plan and uav{k}.waypoints.
+    pub fn files(&self) -> anyhow::Result<Vec<(std::path::PathBuf, Vec<u8>)>> {
+        use std::path::{Path, PathBuf};
+        let mut files = vec![(
+            PathBuf::from("survey.json"),
+            serde_json::to_string_pretty(&self.summary)?.into_bytes(),
+        )];
+        let b = &self.built;
+        for (name, map) in [
+            ("k_raw.npy", &b.k_raw),
+            ("mean.npy", &b.mean),
+            ("std.npy", &b.std),
+            ("lower.npy", &b.lower),
+        ] {
+            files.push((
+                Path::new("ckm").join(name),
+                ckmfly_radio::npy::rss_npy_bytes(map)?,
+            ));
+        }
+        let c = &self.summary.config;
+        let options = crate::operator::ExportOptions {
+            flash_address: c.flash_address,
+            target: c.flash_target,
+            autopilot: c.autopilot,
+        };
+        for (k, bytes) in self.packages.iter().enumerate() {
+            let dir = PathBuf::from(format!("uav{k}"));
+            for (name, data) in
+                crate::operator::export_files(bytes, &options, |_| format!("uav{k}"))?
+            {
+                files.push((dir.join(name), data));
+            }
+        }
+        Ok(files)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ckmfly_shared::grid::GridSpec;
+
+    /// A 40 × 40 open map of 8 m cells: mean −80 dBm, a lower bound 10 dB below it except on
+    /// the measured row 5.
+    fn open_ckm() -> (RadioMap, RadioMap, Vec<bool>) {
+        let grid = GridSpec::square_cells(0, 0, 40, 40, 8_000);
+        let mean = RadioMap {
+            grid,
+            rss_dbm: vec![-80.0; 1600],
+        };
+        let observed: Vec<bool> = (0..1600).map(|i| i / 40 == 5).collect();
+        let lower = RadioMap {
+            grid,
+            rss_dbm: observed
+                .iter()
+                .map(|&o| if o { -80.5 } else { -90.0 })
+                .collect(),
+        };
+        (mean, lower, observed)
+    }
+
+    fn mission<'a>(depots: &'a [[f64; 2]], targets: &'a [[f64; 2]]) -> SurveyMission<'a> {
+        SurveyMission {
+            depots_m: depots,
+            targets_m: targets,
+            partition: Partition::Kmeans,
+            form: P0Form::DEFAULT,
+            capture_radius_m: 6.0,
+        }
+    }
+
+    #[test]
+    fn every_pattern_closes_within_the_budget_and_the_active_one_passes_over_most_open_value() {
+        let (mean, lower, observed) = open_ckm();
+        let depots = [[20.0, 20.0]];
+        let targets = [[250.0, 60.0], [260.0, 250.0], [60.0, 260.0]];
+        let ckm = CkmView {
+            mean: &mean,
+            lower: &lower,
+            observed: &observed,
+        };
+        let mut values = Vec::new();
+        for pattern in [
+            SurveyPattern::Active,
+            SurveyPattern::LawnMower,
+            SurveyPattern::RandomLegs,
+        ] {
+            let request = SurveyRequest {
+                pattern,
+                ..SurveyRequest::active(600.0)
+            };
+            let flights = plan_survey(
+                ckm,
+                mission(&depots, &targets),
+                &request,
+                &SolveOptions::default(),
+            )
+            .unwrap();
+            let f = &flights[0];
+            assert!(
+                f.length_m <= 600.0 + 1e-6 && f.length_m > 300.0,
+                "{pattern}: {}",
+                f.length_m
+            );
+            assert_eq!(f.route.waypoints_m.len(), f.route.is_target.len());
+            assert_eq!(
+                f.route.is_target.iter().filter(|&&t| t).count(),
+                f.sites_m.len(),
+                "{pattern}: one required waypoint per site"
+            );
+            assert!(f.value_db <= f.open_db + 1e-6);
+            values.push(f.value_db);
+        }
+        assert!(
+            values[0] > values[1] && values[0] > values[2],
+            "active {:.0} against lawn-mower {:.0} and random legs {:.0} dB·cells",
+            values[0],
+            values[1],
+            values[2]
+        );
+    }
+
+    #[test]
+    fn a_budget_shorter_than_the_way_out_and_back_is_a_named_error() {
+        let (mean, lower, observed) = open_ckm();
+        let depots = [[20.0, 20.0]];
+        let targets = [[250.0, 60.0], [260.0, 250.0]];
+        let ckm = CkmView {
+            mean: &mean,
+            lower: &lower,
+            observed: &observed,
+        };
+        let e = plan_survey(
+            ckm,
+            mission(&depots, &targets),
+            &SurveyRequest::active(3.0),
+            &SolveOptions::default(),
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("shorter than the way out"), "{e}");
+        for bad in [0.0, -5.0, f64::NAN] {
+            let e = plan_survey(
+                ckm,
+                mission(&depots, &targets),
+                &SurveyRequest::active(bad),
+                &SolveOptions::default(),
+            )
+            .unwrap_err();
+            assert!(e.to_string().contains("positive length"), "{e}");
+        }
+    }
+
+    #[test]
+    fn the_mirrored_upper_bound_keeps_no_fly_cells_and_never_falls_below_the_mean() {
+        let grid = GridSpec::square_cells(0, 0, 1, 3, 8_000);
+        let mean = RadioMap {
+            grid,
+            rss_dbm: vec![-80.0, f32::NAN, -70.0],
+        };
+        let lower = RadioMap {
+            grid,
+            rss_dbm: vec![-86.0, f32::NAN, -69.0],
+        };
+        let upper = mirrored_upper(&mean, &lower);
+        assert_eq!(upper.rss_dbm[0], -74.0);
+        assert!(upper.rss_dbm[1].is_nan());
+        assert_eq!(upper.rss_dbm[2], -70.0);
+    }
+}
