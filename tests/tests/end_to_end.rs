@@ -51,9 +51,10 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
         quiet: true,
         figure_format: Default::default(),
         sign_key: None,
+        survey_budget_m: 400.0,
     };
     let report = run_demo(&settings).unwrap();
-    assert_eq!(report.rows.len(), 5);
+    assert_eq!(report.rows.len(), 6);
     for row in &report.rows {
         assert_eq!(row.missions, 1, "{row:?}");
         assert_eq!(row.safety_events, 0, "{row:?}");
@@ -65,7 +66,12 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
 
     let truth_bytes = std::fs::read(out.join("truth.npy")).unwrap();
     let mut flown = 0;
-    for plan_dir in ["plan", "plan_after_flight", "plan_baseline"] {
+    for plan_dir in [
+        "plan",
+        "plan_after_flight",
+        "plan_baseline",
+        "plan_after_survey",
+    ] {
         let summary: serde_json::Value =
             serde_json::from_slice(&std::fs::read(out.join(plan_dir).join("plan.json")).unwrap())
                 .unwrap();
@@ -108,7 +114,26 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
             flown += 1;
         }
     }
-    assert_eq!(flown, 6);
+    assert_eq!(flown, 8);
+    // The survey flights: one package per UAV that the firmware parses, and their RSS logs,
+    // which the surveyed plan folded in.
+    let survey: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("survey/survey.json")).unwrap()).unwrap();
+    for k in 0..2 {
+        let bytes = std::fs::read(out.join(format!("survey/uav{k}/package.bin"))).unwrap();
+        ckmfly_firmware::parse(&bytes).unwrap();
+        assert!(survey["uavs"][k]["length_m"].as_f64().unwrap() <= 400.0);
+        assert!(out.join(format!("survey_flights/uav{k}.ckrl")).is_file());
+    }
+    let after_survey: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("plan_after_survey/plan.json")).unwrap())
+            .unwrap();
+    let logs = after_survey["config"]["ckm"]["logs"].as_array().unwrap();
+    assert!(
+        logs.iter()
+            .any(|l| l.as_str().unwrap().contains("survey_flights/uav1.ckrl")),
+        "{logs:?}"
+    );
 
     // The aircraft's RSS logs are valid flight logs of the packages flown, and the planner's
     // state takes them (on the package grid) exactly once.

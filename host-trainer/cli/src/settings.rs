@@ -300,6 +300,9 @@ pub struct DemoArgs {
     /// Sign the planned packages with this operator key (`ckmfly keygen`).
     #[arg(long)]
     pub sign_key: Option<PathBuf>,
+    /// Length of the active survey flight each UAV flies before the surveyed plan (m).
+    #[arg(long, default_value_t = 1_000.0)]
+    pub survey_budget_m: f64,
 }
 
 impl From<DemoArgs> for DemoSettings {
@@ -323,6 +326,7 @@ impl From<DemoArgs> for DemoSettings {
             quiet: a.quiet,
             figure_format: a.figure_format,
             sign_key: a.sign_key,
+            survey_budget_m: a.survey_budget_m,
         }
     }
 }

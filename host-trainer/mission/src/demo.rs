@@ -29,6 +29,7 @@ use crate::assets::DEMO_CITY_SEED;
 use crate::config::{CkmSource, LimitsConfig, OriginConfig, PlanConfig, RoutingConfig};
 use crate::plan::{Planned, plan, plan_over};
 use crate::score::MissionResult;
+use crate::survey::{PlannedSurvey, SurveyRequest, survey_plan};
 use ckmfly_ckm::build::CompletionMethod;
 use ckmfly_ckm::log::write_log;
 use ckmfly_ckm::survey::random_survey;
@@ -87,6 +88,13 @@ pub struct DemoSettings {
     /// Sign the planned packages with this operator key (`ckmfly keygen`).
     #[serde(default)]
     pub sign_key: Option<PathBuf>,
+    /// Length of the active survey flight each UAV flies before the surveyed plan (m).
+    #[serde(default = "default_survey_budget_m")]
+    pub survey_budget_m: f64,
+}
+
+fn default_survey_budget_m() -> f64 {
+    1_000.0
 }
 
 impl Default for DemoSettings {
@@ -110,6 +118,7 @@ impl Default for DemoSettings {
             quiet: false,
             figure_format: ckmfly_report::render::FigureFormat::Png,
             sign_key: None,
+            survey_budget_m: default_survey_budget_m(),
         }
     }
 }
@@ -323,9 +332,10 @@ pub fn table(report: &DemoReport) -> String {
 
 /// A plan's files with the paths in its `plan.json` made relative to the work folder (they
 /// are files of the output folder).
-fn files_relative_to(planned: &Planned, work: &Path) -> anyhow::Result<Vec<(PathBuf, Vec<u8>)>> {
-    let mut planned_summary = planned.summary.clone();
-    let c = &mut planned_summary.config;
+/// The mission file's paths as seen from a subfolder of the output (`../logs/day1.csv`), not
+/// from the work folder the demo staged them in.
+fn config_relative_to(config: &PlanConfig, work: &Path) -> PlanConfig {
+    let mut c = config.clone();
     let strip = |p: &mut PathBuf| {
         if let Ok(rel) = p.strip_prefix(work) {
             *p = Path::new("..").join(rel);
@@ -339,9 +349,31 @@ fn files_relative_to(planned: &Planned, work: &Path) -> anyhow::Result<Vec<(Path
     {
         strip(p);
     }
+    c
+}
+
+fn files_relative_to(planned: &Planned, work: &Path) -> anyhow::Result<Vec<(PathBuf, Vec<u8>)>> {
+    let mut planned_summary = planned.summary.clone();
+    planned_summary.config = config_relative_to(&planned_summary.config, work);
     let mut files = planned.files()?;
     if let Some((_, bytes)) = files.iter_mut().find(|(p, _)| p == Path::new("plan.json")) {
         *bytes = serde_json::to_string_pretty(&planned_summary)?.into_bytes();
+    }
+    Ok(files)
+}
+
+fn survey_files_relative_to(
+    survey: &PlannedSurvey,
+    work: &Path,
+) -> anyhow::Result<Vec<(PathBuf, Vec<u8>)>> {
+    let mut summary = survey.summary.clone();
+    summary.config = config_relative_to(&summary.config, work);
+    let mut files = survey.files()?;
+    if let Some((_, bytes)) = files
+        .iter_mut()
+        .find(|(p, _)| p == Path::new("survey.json"))
+    {
+        *bytes = serde_json::to_string_pretty(&summary)?.into_bytes();
     }
     Ok(files)
 }
@@ -569,7 +601,7 @@ fn output_files(
     city: &City,
     targets: &[[f64; 2]],
     plans: &Plans,
-    learned: &Planned,
+    (learned, survey, after_survey): (&Planned, &PlannedSurvey, &Planned),
     flown: [&Mission; 3],
 ) -> anyhow::Result<Vec<(PathBuf, Vec<u8>)>> {
     let truth = &city.truth;
@@ -592,6 +624,8 @@ fn output_files(
         "truth.npy",
         "flights/uav0.ckrl",
         "flights/uav1.ckrl",
+        "survey_flights/uav0.ckrl",
+        "survey_flights/uav1.ckrl",
     ] {
         let path = work.join(name);
         if path.exists() {
@@ -602,10 +636,14 @@ fn output_files(
         ("plan", &plans.proposed),
         ("plan_after_flight", learned),
         ("plan_baseline", &plans.baseline),
+        ("plan_after_survey", after_survey),
     ] {
         for (name, bytes) in files_relative_to(planned, work)? {
             files.push((Path::new(dir).join(name), bytes));
         }
+    }
+    for (name, bytes) in survey_files_relative_to(survey, work)? {
+        files.push((Path::new("survey").join(name), bytes));
     }
     let figures = work.join("figures");
     std::fs::create_dir_all(&figures)?;
@@ -681,7 +719,7 @@ fn run_in(
 
     let truth = &city.truth;
     let flights_per_plan = (settings.levels.len() * settings.runs) as u64;
-    let hil = bar(5 * flights_per_plan, "HIL Monte-Carlo", quiet)?;
+    let hil = bar(6 * flights_per_plan, "HIL Monte-Carlo", quiet)?;
     let (row_base, fly_base) = campaign(
         "distance-only order, P-controller (baseline)",
         &plans.baseline.packages,
@@ -738,11 +776,46 @@ fn run_in(
         settings,
         &hil,
     )?;
+    // Or survey first where it matters: one active survey flight per UAV (`survey-plan`), its
+    // RSS logs folded in, the mission planned again.
+    hil.set_message("survey where it matters");
+    let survey = survey_plan(&config, &SurveyRequest::active(settings.survey_budget_m))?;
+    let survey_run = RunConfig {
+        seed: 1_000,
+        disturbances: Disturbances::at_level(1.0),
+        outage_threshold_dbm: settings.q_min_dbm as f32,
+        ..RunConfig::default()
+    };
+    let surveyed = fly_mission(&survey.packages, truth, &survey_run, settings.rss_noise_db)?;
+    let mut surveyed_config = config.clone();
+    for (k, bytes) in surveyed.rss_logs.iter().enumerate() {
+        let path = work.join(format!("survey_flights/uav{k}.ckrl"));
+        write_atomic(&path, bytes)?;
+        surveyed_config.ckm.logs.push(path);
+    }
+    let after_survey = plan(&surveyed_config, None)?;
+    let (row_surveyed, _) = campaign(
+        &format!(
+            "proposed, after one {:.0} m active survey flight per UAV",
+            settings.survey_budget_m
+        ),
+        &after_survey.packages,
+        truth,
+        settings,
+        &hil,
+    )?;
     hil.finish_with_message("done");
 
     let report = DemoReport {
         settings: settings.clone(),
-        rows: vec![row_base, row_prop, row_sac, row_learned, row_perfect],
+        rows: vec![
+            row_base,
+            row_prop,
+            row_sac,
+            row_learned,
+            row_surveyed,
+            row_perfect,
+        ],
         map_before: map_error(before, truth),
         map_after: map_error(after, truth),
         flight_log_samples,
@@ -755,7 +828,7 @@ fn run_in(
         &city,
         &targets,
         &plans,
-        &learned,
+        (&learned, &survey, &after_survey),
         [&fly_base, &fly_prop, &fly_learned],
     )?;
     let replace = settings.force || is_demo_output(&settings.out);
