@@ -2,10 +2,11 @@
 //! laid out.
 //!
 //! Every mission is drawn as `eval-plan` draws it in the survey setting (two days of survey
-//! logs, accumulated, completed, the calibrated lower bound). Then, for each pattern of
-//! [`SurveyPattern`], each UAV flies one survey flight of the same length budget from its
-//! depot through the firmware and the HIL plant (the proportional law; its RSS log with 2 dB of
-//! radio noise, as a real flight logs it); the logs are folded into the accumulated state,
+//! logs, accumulated, completed, the calibrated lower bound). Then, for each layout of
+//! [`LAYOUTS`] (a pattern of [`SurveyPattern`], in one flight or in two of half the budget,
+//! the second planned on the state the first left), each UAV flies the same length budget from
+//! its depot through the firmware and the HIL plant (the proportional law; its RSS log with
+//! 2 dB of radio noise, as a real flight logs it); the logs are folded into the accumulated state,
 //! the CKM is completed again, the proposed planner (P0 over the leg fronts) plans the mission
 //! on the new lower bound, and that plan is flown on the true map. Scored: the mission's
 //! whole-flight minimum RSS, paired against the lawn-mower survey, against no survey and
@@ -84,12 +85,59 @@ impl Default for SurveyEvalSettings {
     }
 }
 
+/// How the survey budget is flown: a pattern, in one flight or in several of equal length,
+/// each planned on the state the flights before it left.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Layout {
+    /// The pattern of every flight.
+    pub pattern: SurveyPattern,
+    /// Flights the budget is split into.
+    pub flights: usize,
+}
+
+impl Layout {
+    /// The row label.
+    pub fn label(self) -> String {
+        if self.flights == 1 {
+            self.pattern.to_string()
+        } else {
+            format!(
+                "{}, {} flights of 1/{} the budget, planned again between",
+                self.pattern, self.flights, self.flights
+            )
+        }
+    }
+}
+
+/// The layouts compared, in the table's order; the lawn-mower is the paired baseline.
+pub const LAYOUTS: [Layout; 4] = [
+    Layout {
+        pattern: SurveyPattern::Active,
+        flights: 1,
+    },
+    Layout {
+        pattern: SurveyPattern::Active,
+        flights: 2,
+    },
+    Layout {
+        pattern: SurveyPattern::LawnMower,
+        flights: 1,
+    },
+    Layout {
+        pattern: SurveyPattern::RandomLegs,
+        flights: 1,
+    },
+];
+
 /// One pattern's survey and the mission flown after it.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PatternOutcome {
     /// The pattern.
     pub pattern: SurveyPattern,
-    /// Planned survey length, summed over the UAVs (m).
+    /// Flights the budget was split into.
+    #[serde(default = "one")]
+    pub flights: usize,
+    /// Planned survey length, summed over the UAVs and flights (m).
     pub survey_m: f64,
     /// Flown survey length, summed over the UAVs (m).
     pub survey_flown_m: f64,
@@ -107,6 +155,10 @@ pub struct PatternOutcome {
     pub success: bool,
     /// Safety events of the survey flights and the mission.
     pub safety_events: u32,
+}
+
+fn one() -> usize {
+    1
 }
 
 /// One mission: the baselines and every pattern.
@@ -254,66 +306,75 @@ fn evaluate_mission(
     let distance_only = fly_mission(&mission.ckm, &distance_routes)?;
     let no_survey = fly_mission(&mission.ckm, &routes_of_fronts(&mission.front_plan))?;
     let mut patterns = Vec::new();
-    for pattern in [
-        SurveyPattern::Active,
-        SurveyPattern::LawnMower,
-        SurveyPattern::RandomLegs,
-    ] {
-        let request = SurveyRequest {
-            budget_m: settings.budget_m,
-            pattern,
-            block_cells: settings.block_cells,
-            seed: mission_seed,
-        };
-        let surveys = plan_survey(
-            CkmView {
-                mean: &mean,
-                lower: &lower,
-                observed: &observed,
-            },
-            SurveyMission {
-                depots_m: &mission.depots,
-                targets_m: &mission.targets,
-                partition: Partition::Kmeans,
-                form: settings.form,
-                capture_radius_m: limits.capture_radius_m,
-            },
-            &request,
-            &options,
-        )
-        .with_context(|| format!("the {pattern} survey"))?;
-        let survey_routes: Vec<Route> = surveys.iter().map(|s| s.route.clone()).collect();
-        let survey_package = package_bytes(
-            &lower,
-            &survey_routes,
-            "eval-survey survey flight",
-            mission_seed,
-        )?;
+    for layout in LAYOUTS {
+        let pattern = layout.pattern;
         let mut folded = accumulator.clone();
-        let (mut survey_flown_m, mut safety_events) = (0.0, 0);
-        for uav in 0..survey_routes.len() {
-            let flown = ckmfly_hil::runner::run_logged(
-                &survey_package,
-                &map.truth,
-                &RunConfig {
-                    uav,
-                    seed: mission_seed ^ 0x5eed,
-                    ..run
+        let (mut mean, mut lower, mut observed) = (mean.clone(), lower.clone(), observed.clone());
+        let (mut survey_m, mut survey_flown_m, mut value_db, mut safety_events) =
+            (0.0, 0.0, 0.0, 0);
+        for flight in 0..layout.flights {
+            if flight > 0 {
+                // The next survey flight is planned on the state the last one left.
+                (mean, lower) = complete_with_mean(map, plan_settings, models, &folded)?;
+                observed = folded.mask();
+            }
+            let request = SurveyRequest {
+                budget_m: settings.budget_m / layout.flights as f64,
+                pattern,
+                block_cells: settings.block_cells,
+                seed: mission_seed + flight as u64,
+            };
+            let surveys = plan_survey(
+                CkmView {
+                    mean: &mean,
+                    lower: &lower,
+                    observed: &observed,
                 },
-                2.0,
+                SurveyMission {
+                    depots_m: &mission.depots,
+                    targets_m: &mission.targets,
+                    partition: Partition::Kmeans,
+                    form: settings.form,
+                    capture_radius_m: limits.capture_radius_m,
+                },
+                &request,
+                &options,
+            )
+            .with_context(|| format!("the {} survey", layout.label()))?;
+            survey_m += surveys.iter().map(|s| s.length_m).sum::<f64>();
+            value_db += surveys.iter().map(|s| s.value_db).sum::<f64>();
+            let survey_routes: Vec<Route> = surveys.iter().map(|s| s.route.clone()).collect();
+            let survey_package = package_bytes(
+                &lower,
+                &survey_routes,
+                "eval-survey survey flight",
+                mission_seed,
             )?;
-            survey_flown_m += flown.score.path_length_m;
-            safety_events += flown.score.geofence_exits + flown.score.no_fly_entries;
-            let log = ckmfly_shared::rsslog::RssLog::parse(&flown.rss_log)
-                .map_err(|e| anyhow::anyhow!("the survey flight's RSS log: {e}"))?;
-            for r in log.records() {
-                folded.add_mean(r.cell as usize, r.rss_cdbm as f64 / 100.0, r.samples as u32);
+            for uav in 0..survey_routes.len() {
+                let flown = ckmfly_hil::runner::run_logged(
+                    &survey_package,
+                    &map.truth,
+                    &RunConfig {
+                        uav,
+                        seed: (mission_seed ^ 0x5eed) + flight as u64,
+                        ..run
+                    },
+                    2.0,
+                )?;
+                survey_flown_m += flown.score.path_length_m;
+                safety_events += flown.score.geofence_exits + flown.score.no_fly_entries;
+                let log = ckmfly_shared::rsslog::RssLog::parse(&flown.rss_log)
+                    .map_err(|e| anyhow::anyhow!("the survey flight's RSS log: {e}"))?;
+                for r in log.records() {
+                    folded.add_mean(r.cell as usize, r.rss_cdbm as f64 / 100.0, r.samples as u32);
+                }
             }
         }
+        let before = accumulator.mask();
         let new_cells = folded
             .mask()
             .iter()
-            .zip(&observed)
+            .zip(&before)
             .filter(|(now, before)| **now && !**before)
             .count();
         let (_, new_lower) = complete_with_mean(map, plan_settings, models, &folded)?;
@@ -326,13 +387,14 @@ fn evaluate_mission(
             limits.capture_radius_m,
             &options,
         )
-        .with_context(|| format!("planning after the {pattern} survey"))?;
+        .with_context(|| format!("planning after the {} survey", layout.label()))?;
         let result = fly_mission(&new_lower, &routes_of_fronts(&plan))?;
         patterns.push(PatternOutcome {
             pattern,
-            survey_m: surveys.iter().map(|s| s.length_m).sum(),
+            flights: layout.flights,
+            survey_m,
             survey_flown_m,
-            value_db: surveys.iter().map(|s| s.value_db).sum(),
+            value_db,
             new_cells,
             min_rss_dbm: result.min_rss_dbm,
             planned_dbm: plan
@@ -362,12 +424,16 @@ fn ci(values: &[f64]) -> (f64, f64) {
 }
 
 fn summarise(map_set: &str, records: &[SurveyMissionRecord]) -> Vec<SurveyRow> {
-    let outcome = |r: &SurveyMissionRecord, p: SurveyPattern| -> PatternOutcome {
+    let outcome = |r: &SurveyMissionRecord, layout: Layout| -> PatternOutcome {
         r.patterns
             .iter()
-            .find(|o| o.pattern == p)
+            .find(|o| o.pattern == layout.pattern && o.flights == layout.flights)
             .cloned()
-            .unwrap_or_else(|| unreachable!("every pattern is flown"))
+            .unwrap_or_else(|| unreachable!("every layout is flown"))
+    };
+    let lawn_mower = Layout {
+        pattern: SurveyPattern::LawnMower,
+        flights: 1,
     };
     let n = records.len();
     let mut rows = Vec::new();
@@ -375,7 +441,7 @@ fn summarise(map_set: &str, records: &[SurveyMissionRecord]) -> Vec<SurveyRow> {
     let none: Vec<f64> = records.iter().map(|r| r.no_survey_dbm).collect();
     let lawn: Vec<f64> = records
         .iter()
-        .map(|r| outcome(r, SurveyPattern::LawnMower).min_rss_dbm)
+        .map(|r| outcome(r, lawn_mower).min_rss_dbm)
         .collect();
     let diff = |a: &[f64], b: &[f64]| -> Vec<f64> { a.iter().zip(b).map(|(x, y)| x - y).collect() };
     let zero = (0.0, 0.0);
@@ -394,19 +460,23 @@ fn summarise(map_set: &str, records: &[SurveyMissionRecord]) -> Vec<SurveyRow> {
         success: f64::NAN,
         safety_events: 0,
     });
-    for pattern in [
-        SurveyPattern::Active,
-        SurveyPattern::LawnMower,
-        SurveyPattern::RandomLegs,
-    ] {
-        let o: Vec<PatternOutcome> = records.iter().map(|r| outcome(r, pattern)).collect();
+    for layout in LAYOUTS {
+        // Only the layouts every record flew (records written before a layout existed lack it).
+        if !records.iter().all(|r| {
+            r.patterns
+                .iter()
+                .any(|o| o.pattern == layout.pattern && o.flights == layout.flights)
+        }) {
+            continue;
+        }
+        let o: Vec<PatternOutcome> = records.iter().map(|r| outcome(r, layout)).collect();
         let rss: Vec<f64> = o.iter().map(|o| o.min_rss_dbm).collect();
         let mean =
             |f: &dyn Fn(&PatternOutcome) -> f64| o.iter().map(f).sum::<f64>() / n.max(1) as f64;
         let vs_lawn = diff(&rss, &lawn);
         rows.push(SurveyRow {
             map_set: map_set.into(),
-            survey: pattern.to_string(),
+            survey: layout.label(),
             missions: n,
             survey_m: (mean(&|o| o.survey_m), mean(&|o| o.survey_flown_m)),
             value_db: mean(&|o| o.value_db),
@@ -567,6 +637,7 @@ mod tests {
     fn outcome(pattern: SurveyPattern, min_rss_dbm: f64) -> PatternOutcome {
         PatternOutcome {
             pattern,
+            flights: 1,
             survey_m: 1_000.0,
             survey_flown_m: 950.0,
             value_db: 10.0,

@@ -316,6 +316,8 @@ fn corridor_value(
 }
 
 /// mean + (mean − lower): the upper bound at the lower bound's level, mirrored (NaN stays).
+/// Half as optimistic, mean + (mean − lower)/2, flew the same on validation (+1.6 dB over the
+/// lawn-mower survey either way).
 pub fn mirrored_upper(mean: &RadioMap, lower: &RadioMap) -> RadioMap {
     RadioMap {
         grid: lower.grid,
