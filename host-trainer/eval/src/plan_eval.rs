@@ -411,7 +411,7 @@ pub(crate) struct EvalMap {
     pub(crate) geometry: Option<LinkGeometry>,
 }
 
-pub(crate) fn procedural_maps(seed_base: u64, count: usize) -> Vec<EvalMap> {
+fn procedural_maps(seed_base: u64, count: usize) -> Vec<EvalMap> {
     (0..count as u64)
         .map(|i| {
             let seed = seed_base + i;
@@ -433,7 +433,7 @@ pub(crate) fn procedural_maps(seed_base: u64, count: usize) -> Vec<EvalMap> {
         .collect()
 }
 
-pub(crate) fn fixture_maps(dir: &Path) -> anyhow::Result<Vec<EvalMap>> {
+fn fixture_maps(dir: &Path) -> anyhow::Result<Vec<EvalMap>> {
     let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
         .with_context(|| format!("reading {}", dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -1452,7 +1452,7 @@ fn markdown(report: &PlanEvalReport) -> String {
 }
 
 /// Name of the map set of the ray-traced fixtures.
-pub(crate) const FIXTURE_SET: &str = "ray-traced fixtures";
+const FIXTURE_SET: &str = "ray-traced fixtures";
 
 /// Writes the mission's proposed plan flown by the trained SAC actor (`sac.ckmf`) and by every
 /// adversary of the fault campaign (`ckmfly_mission::adversaries`, with `models/adversarial`
@@ -1486,6 +1486,41 @@ fn write_mission_packages(
 
 /// Runs the comparison and writes `eval_plan.json`, `eval_plan.md`, `missions.json` and the
 /// figures.
+/// A map set: its name, its maps and its missions (map index, mission seed).
+pub(crate) type MapSet = (String, Vec<EvalMap>, Vec<(usize, u64)>);
+
+/// The map sets of `settings.split`: one mission per procedural city (seeds from the split's
+/// base in `city_bases`, test then validation), and on the test split `missions_per_fixture`
+/// per ray-traced map; mission seeds are `settings.seed` times the set's multiplier plus the
+/// mission's index.
+pub(crate) fn map_sets(
+    settings: &PlanEvalSettings,
+    city_bases: (u64, u64),
+    seed_multipliers: (u64, u64),
+) -> anyhow::Result<Vec<MapSet>> {
+    let mut sets: Vec<MapSet> = Vec::new();
+    let (seed_base, set_name) = match settings.split {
+        PlanSplit::Test => (city_bases.0, "procedural (held-out)"),
+        PlanSplit::Validation => (city_bases.1, "procedural (validation)"),
+    };
+    let procedural = procedural_maps(seed_base, settings.missions);
+    let missions = (0..procedural.len())
+        .map(|i| (i, settings.seed * seed_multipliers.0 + i as u64))
+        .collect();
+    sets.push((set_name.into(), procedural, missions));
+    if settings.split == PlanSplit::Test && settings.fixtures.exists() {
+        let maps = fixture_maps(&settings.fixtures)?;
+        let missions = (0..maps.len())
+            .flat_map(|i| {
+                (0..settings.missions_per_fixture)
+                    .map(move |k| (i, settings.seed * seed_multipliers.1 + (i * 100 + k) as u64))
+            })
+            .collect();
+        sets.push((FIXTURE_SET.into(), maps, missions));
+    }
+    Ok(sets)
+}
+
 pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
     let started = std::time::Instant::now();
     std::fs::create_dir_all(&settings.out)
@@ -1506,28 +1541,11 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
     .to_bytes()
     .map_err(|e| anyhow::anyhow!("encoding the demo package: {e}"))?;
     write_atomic(&settings.out.join("demo_sac.ckmf"), &demo_package)?;
-    // Per map set: its maps and its missions (map index, seed).
-    type MapSet = (String, Vec<EvalMap>, Vec<(usize, u64)>);
-    let mut sets: Vec<MapSet> = Vec::new();
-    let (seed_base, set_name) = match settings.split {
-        PlanSplit::Test => (TEST_SEED_BASE, "procedural (held-out)"),
-        PlanSplit::Validation => (VALIDATION_SEED_BASE + 1_000, "procedural (validation)"),
-    };
-    let procedural = procedural_maps(seed_base, settings.missions);
-    let missions = (0..procedural.len())
-        .map(|i| (i, settings.seed * 1_000_003 + i as u64))
-        .collect();
-    sets.push((set_name.into(), procedural, missions));
-    if settings.split == PlanSplit::Test && settings.fixtures.exists() {
-        let maps = fixture_maps(&settings.fixtures)?;
-        let missions = (0..maps.len())
-            .flat_map(|i| {
-                (0..settings.missions_per_fixture)
-                    .map(move |k| (i, settings.seed * 7_000_003 + (i * 100 + k) as u64))
-            })
-            .collect();
-        sets.push((FIXTURE_SET.into(), maps, missions));
-    }
+    let sets = map_sets(
+        settings,
+        (TEST_SEED_BASE, VALIDATION_SEED_BASE + 1_000),
+        (1_000_003, 7_000_003),
+    )?;
     let total: usize = sets.iter().map(|s| s.2.len()).sum();
     let bar = indicatif::ProgressBar::new(total as u64);
     let mut report = PlanEvalReport {

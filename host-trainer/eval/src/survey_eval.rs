@@ -33,8 +33,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::plan_eval::{
-    EvalMap, FIXTURE_SET, Models, PlanEvalSettings, PlanSplit, complete_with_mean, draw_mission,
-    fixture_maps, flights, procedural_maps, routes_of,
+    EvalMap, Models, PlanEvalSettings, PlanSplit, complete_with_mean, draw_mission, flights,
+    map_sets, routes_of,
 };
 
 /// Settings of `ckmfly eval-survey`.
@@ -560,29 +560,13 @@ pub fn run(settings: &SurveyEvalSettings) -> anyhow::Result<SurveyEvalReport> {
         ..PlanEvalSettings::default()
     };
     let models = Models::load(&plan_settings)?;
-    type MapSet = (String, Vec<EvalMap>, Vec<(usize, u64)>);
-    let mut sets: Vec<MapSet> = Vec::new();
     // Cities apart from eval-plan's (its test cities start at TEST_SEED_BASE, its validation
     // cities at VALIDATION_SEED_BASE + 1,000), so neither evaluation chooses on the other's.
-    let (seed_base, set_name) = match settings.split {
-        PlanSplit::Test => (TEST_SEED_BASE + 500, "procedural (held-out)"),
-        PlanSplit::Validation => (VALIDATION_SEED_BASE + 1_500, "procedural (validation)"),
-    };
-    let procedural = procedural_maps(seed_base, settings.missions);
-    let missions = (0..procedural.len())
-        .map(|i| (i, settings.seed * 1_000_033 + i as u64))
-        .collect();
-    sets.push((set_name.into(), procedural, missions));
-    if settings.split == PlanSplit::Test && settings.fixtures.exists() {
-        let maps = fixture_maps(&settings.fixtures)?;
-        let missions = (0..maps.len())
-            .flat_map(|i| {
-                (0..settings.missions_per_fixture)
-                    .map(move |k| (i, settings.seed * 7_000_033 + (i * 100 + k) as u64))
-            })
-            .collect();
-        sets.push((FIXTURE_SET.into(), maps, missions));
-    }
+    let sets = map_sets(
+        &plan_settings,
+        (TEST_SEED_BASE + 500, VALIDATION_SEED_BASE + 1_500),
+        (1_000_033, 7_000_033),
+    )?;
     let total: usize = sets.iter().map(|s| s.2.len()).sum();
     let bar = indicatif::ProgressBar::new(total as u64);
     let mut rows = Vec::new();
