@@ -555,13 +555,13 @@ impl Models {
 }
 
 /// The planner's CKM for one mission, and (survey setting) the accumulated measurements it was
-/// completed from.
+/// completed from with the completed mean.
 fn planning_map(
     map: &EvalMap,
     settings: &PlanEvalSettings,
     models: &Models,
     rng: &mut ChaCha8Rng,
-) -> anyhow::Result<(RadioMap, Option<Accumulator>)> {
+) -> anyhow::Result<(RadioMap, Option<(Accumulator, RadioMap)>)> {
     let truth = &map.truth;
     if settings.planner_map == PlannerMap::TruthNoise {
         return Ok((noisy_ckm(truth, settings.ckm_noise_db, rng), None));
@@ -578,8 +578,8 @@ fn planning_map(
             rng.random(),
         ));
     }
-    let ckm = complete(map, settings, models, &accumulator)?;
-    Ok((ckm, Some(accumulator)))
+    let (mean, lower) = complete_with_mean(map, settings, models, &accumulator)?;
+    Ok((lower, Some((accumulator, mean))))
 }
 
 /// The lower bound of the CKM completed from `accumulator`.
@@ -640,8 +640,10 @@ pub(crate) struct Mission {
     pub(crate) ckm: RadioMap,
     /// The survey's accumulated measurements (survey setting).
     pub(crate) accumulator: Option<Accumulator>,
+    /// The mean of their completion, whose lower bound is `ckm` (survey setting).
+    pub(crate) survey_mean: Option<RadioMap>,
     pub(crate) depots: [[f64; 2]; 2],
-    fly: FlyGrid,
+    pub(crate) fly: FlyGrid,
     random_depots: bool,
     pub(crate) targets: Vec<[f64; 2]>,
     pub(crate) distance_plan: MissionPlan,
@@ -675,7 +677,8 @@ pub(crate) fn draw_mission(
     (mission_seed, random_depots): (u64, bool),
 ) -> anyhow::Result<Mission> {
     let truth = &map.truth;
-    let (ckm, accumulator) = planning_map(map, settings, models, rng)?;
+    let (ckm, survey) = planning_map(map, settings, models, rng)?;
+    let (accumulator, survey_mean) = survey.unzip();
     let size_m = truth.cols() as f64 * truth.grid.cell_x_mm() as f64 / 1000.0;
     // Depots and targets on the largest connected region the leg planner can fly (fixture maps
     // at 25 m have walled-in pockets).
@@ -743,6 +746,7 @@ pub(crate) fn draw_mission(
             return Ok(Mission {
                 ckm,
                 accumulator,
+                survey_mean,
                 depots,
                 fly,
                 random_depots,
@@ -832,16 +836,9 @@ impl PlanMethod {
                     .collect(),
             ),
             PlanMethod::OrderOnlyP => with_via(routes_of(&mission.comm_plan)),
-            PlanMethod::Proposed | PlanMethod::ProposedSac | PlanMethod::Replanned => Ok(mission
-                .front_plan
-                .uavs
-                .iter()
-                .map(|u| Route {
-                    depot_m: u.route.depot_m,
-                    waypoints_m: u.waypoints_m.clone(),
-                    is_target: u.is_target.clone(),
-                })
-                .collect()),
+            PlanMethod::Proposed | PlanMethod::ProposedSac | PlanMethod::Replanned => {
+                Ok(mission.front_plan.routes())
+            }
         }
     }
 }
@@ -879,9 +876,7 @@ fn track_figures(
             .chain(route.targets_m().iter())
             .any(|n| (p[0] - n[0]).hypot(p[1] - n[1]) < capture_m)
     };
-    let mut planned = vec![route.depot_m];
-    planned.extend_from_slice(&route.waypoints_m);
-    planned.push(route.depot_m);
+    let planned = route.closed_polyline_m();
     let off_plan = |p: [f64; 2]| {
         planned
             .windows(2)
@@ -1010,9 +1005,7 @@ fn p0_value(routes: &[Route], ckm: &RadioMap, lambda_m_per_db: f64) -> f64 {
     let mut length = 0.0;
     let mut worst = f64::INFINITY;
     for r in routes {
-        let mut points = vec![r.depot_m];
-        points.extend_from_slice(&r.waypoints_m);
-        points.push(r.depot_m);
+        let points = r.closed_polyline_m();
         // Leg by leg: from a stop (depot or target) through the via-points to the next stop;
         // the depot is flown to its centre, targets to the edge of their disks.
         let end = |k: usize, p: [f64; 2]| {
@@ -1104,18 +1097,8 @@ fn replan(
     run: &RunConfig,
     mission_seed: u64,
 ) -> anyhow::Result<Vec<Route>> {
-    let routes_of_plan = |plan: &FrontMissionPlan| -> Vec<Route> {
-        plan.uavs
-            .iter()
-            .map(|u| Route {
-                depot_m: u.route.depot_m,
-                waypoints_m: u.waypoints_m.clone(),
-                is_target: u.is_target.clone(),
-            })
-            .collect()
-    };
     let Some(survey) = &mission.accumulator else {
-        return Ok(routes_of_plan(&mission.front_plan));
+        return Ok(mission.front_plan.routes());
     };
     let mut accumulator = survey.clone();
     for uav in 0..mission.front_plan.uavs.len() {
@@ -1144,7 +1127,7 @@ fn replan(
         FlightLimits::default().capture_radius_m,
         &options,
     )?;
-    Ok(routes_of_plan(&plan))
+    Ok(plan.routes())
 }
 
 /// Per-mission outcome of every method, with the mission's bounds.
@@ -1190,18 +1173,14 @@ fn evaluate_mission(
         .map(|m| m.routes(&mission, settings, &mut rng))
         .collect::<anyhow::Result<_>>()?;
     let limits = FlightLimits::default();
-    let package = |routes: &[Route], law: FlightLaw| -> anyhow::Result<Vec<u8>> {
-        build_package(
+    let package = |routes: &[Route], law: FlightLaw| {
+        package_bytes(
             &mission.ckm,
             routes,
-            &limits,
-            &QualityRange::default(),
-            (law == FlightLaw::Sac).then(|| actor.clone()),
+            (law == FlightLaw::Sac).then_some(actor),
             "eval-plan",
             mission_seed,
         )
-        .to_bytes()
-        .map_err(|e| anyhow::anyhow!("encoding package: {e}"))
     };
     let run = RunConfig {
         seed: mission_seed,
@@ -1302,6 +1281,28 @@ fn evaluate_mission(
         float_proposed: float_proposed.context("the proposed plan was flown by SAC")?,
         proposed_sac_package,
     })
+}
+
+/// The encoded package of `routes` over `ckm` at the default limits, flown by `actor` (else the
+/// proportional law).
+pub(crate) fn package_bytes(
+    ckm: &RadioMap,
+    routes: &[Route],
+    actor: Option<&OwnedActor>,
+    notes: &str,
+    seed: u64,
+) -> anyhow::Result<Vec<u8>> {
+    build_package(
+        ckm,
+        routes,
+        &FlightLimits::default(),
+        &QualityRange::default(),
+        actor.cloned(),
+        notes,
+        seed,
+    )
+    .to_bytes()
+    .map_err(|e| anyhow::anyhow!("encoding package: {e}"))
 }
 
 /// Mean and t interval of `values` as an [`Interval`].

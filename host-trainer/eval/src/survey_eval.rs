@@ -18,14 +18,13 @@ use anyhow::Context;
 use ckmfly_hil::disturbance::Disturbances;
 use ckmfly_hil::score::RunConfig;
 use ckmfly_mission::survey::{CkmView, SurveyMission, SurveyPattern, SurveyRequest, plan_survey};
-use ckmfly_package::build::{FlightLimits, QualityRange, build_package};
+use ckmfly_package::build::FlightLimits;
 use ckmfly_radio::files::write_atomic;
 use ckmfly_radio::map::RadioMap;
 use ckmfly_report::stats::mean_ci95;
-use ckmfly_route::graph::fly_grid;
 use ckmfly_route::legs::{Route, expand_with_via_points};
 use ckmfly_route::p0::P0Form;
-use ckmfly_route::plan::{FrontMissionPlan, Partition, SolveOptions, route_mission_fronts};
+use ckmfly_route::plan::{Partition, SolveOptions, route_mission_fronts};
 use ckmfly_sac::policy::Pilot;
 use ckmfly_sac::{TEST_SEED_BASE, VALIDATION_SEED_BASE};
 use rand::SeedableRng;
@@ -34,7 +33,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::plan_eval::{
     EvalMap, Models, PlanEvalSettings, PlanSplit, complete_with_mean, draw_mission, flights,
-    map_sets, routes_of,
+    map_sets, package_bytes, routes_of,
 };
 
 /// Settings of `ckmfly eval-survey`.
@@ -222,36 +221,6 @@ pub struct SurveyEvalReport {
     pub elapsed_s: f64,
 }
 
-fn routes_of_fronts(plan: &FrontMissionPlan) -> Vec<Route> {
-    plan.uavs
-        .iter()
-        .map(|u| Route {
-            depot_m: u.route.depot_m,
-            waypoints_m: u.waypoints_m.clone(),
-            is_target: u.is_target.clone(),
-        })
-        .collect()
-}
-
-fn package_bytes(
-    ckm: &RadioMap,
-    routes: &[Route],
-    notes: &str,
-    seed: u64,
-) -> anyhow::Result<Vec<u8>> {
-    build_package(
-        ckm,
-        routes,
-        &FlightLimits::default(),
-        &QualityRange::default(),
-        None,
-        notes,
-        seed,
-    )
-    .to_bytes()
-    .map_err(|e| anyhow::anyhow!("encoding the package: {e}"))
-}
-
 fn evaluate_mission(
     map: &EvalMap,
     settings: &SurveyEvalSettings,
@@ -271,7 +240,11 @@ fn evaluate_mission(
         .accumulator
         .as_ref()
         .context("the survey setting keeps its measurements")?;
-    let (mean, lower) = complete_with_mean(map, plan_settings, models, accumulator)?;
+    let mean = mission
+        .survey_mean
+        .as_ref()
+        .context("the survey setting keeps its completed mean")?;
+    let lower = &mission.ckm;
     let observed = accumulator.mask();
     let limits = FlightLimits::default();
     let run = RunConfig {
@@ -287,7 +260,7 @@ fn evaluate_mission(
         ..SolveOptions::default()
     };
     let fly_mission = |ckm: &RadioMap, routes: &[Route]| {
-        let bytes = package_bytes(ckm, routes, "eval-survey mission", mission_seed)?;
+        let bytes = package_bytes(ckm, routes, None, "eval-survey mission", mission_seed)?;
         let (metrics, _) = flights(
             &bytes,
             &map.truth,
@@ -298,13 +271,12 @@ fn evaluate_mission(
         )?;
         anyhow::Ok(metrics.result)
     };
-    let fly = fly_grid(&mission.ckm);
     let distance_routes = routes_of(&mission.distance_plan)
         .iter()
-        .map(|r| expand_with_via_points(&fly, r))
+        .map(|r| expand_with_via_points(&mission.fly, r))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let distance_only = fly_mission(&mission.ckm, &distance_routes)?;
-    let no_survey = fly_mission(&mission.ckm, &routes_of_fronts(&mission.front_plan))?;
+    let no_survey = fly_mission(&mission.ckm, &mission.front_plan.routes())?;
     let mut patterns = Vec::new();
     for layout in LAYOUTS {
         let pattern = layout.pattern;
@@ -347,6 +319,7 @@ fn evaluate_mission(
             let survey_package = package_bytes(
                 &lower,
                 &survey_routes,
+                None,
                 "eval-survey survey flight",
                 mission_seed,
             )?;
@@ -388,7 +361,7 @@ fn evaluate_mission(
             &options,
         )
         .with_context(|| format!("planning after the {} survey", layout.label()))?;
-        let result = fly_mission(&new_lower, &routes_of_fronts(&plan))?;
+        let result = fly_mission(&new_lower, &plan.routes())?;
         patterns.push(PatternOutcome {
             pattern,
             flights: layout.flights,
@@ -416,11 +389,6 @@ fn evaluate_mission(
         no_survey_distance_m: no_survey.distance_m,
         patterns,
     })
-}
-
-/// Mean and 95 % t half-width.
-fn ci(values: &[f64]) -> (f64, f64) {
-    mean_ci95(values)
 }
 
 fn summarise(map_set: &str, records: &[SurveyMissionRecord]) -> Vec<SurveyRow> {
@@ -451,10 +419,10 @@ fn summarise(map_set: &str, records: &[SurveyMissionRecord]) -> Vec<SurveyRow> {
         missions: n,
         survey_m: (0.0, 0.0),
         value_db: 0.0,
-        min_rss_dbm: ci(&none),
-        gain_vs_distance: ci(&diff(&none, &base)),
+        min_rss_dbm: mean_ci95(&none),
+        gain_vs_distance: mean_ci95(&diff(&none, &base)),
         gain_vs_no_survey: zero,
-        gain_vs_lawn_mower: ci(&diff(&none, &lawn)),
+        gain_vs_lawn_mower: mean_ci95(&diff(&none, &lawn)),
         worst_vs_lawn_mower: diff(&none, &lawn).into_iter().fold(f64::INFINITY, f64::min),
         distance_ratio: f64::NAN,
         success: f64::NAN,
@@ -480,10 +448,10 @@ fn summarise(map_set: &str, records: &[SurveyMissionRecord]) -> Vec<SurveyRow> {
             missions: n,
             survey_m: (mean(&|o| o.survey_m), mean(&|o| o.survey_flown_m)),
             value_db: mean(&|o| o.value_db),
-            min_rss_dbm: ci(&rss),
-            gain_vs_distance: ci(&diff(&rss, &base)),
-            gain_vs_no_survey: ci(&diff(&rss, &none)),
-            gain_vs_lawn_mower: ci(&vs_lawn),
+            min_rss_dbm: mean_ci95(&rss),
+            gain_vs_distance: mean_ci95(&diff(&rss, &base)),
+            gain_vs_no_survey: mean_ci95(&diff(&rss, &none)),
+            gain_vs_lawn_mower: mean_ci95(&vs_lawn),
             worst_vs_lawn_mower: vs_lawn.into_iter().fold(f64::INFINITY, f64::min),
             distance_ratio: mean(&|o| o.distance_m)
                 / (records.iter().map(|r| r.no_survey_distance_m).sum::<f64>() / n.max(1) as f64),

@@ -353,12 +353,10 @@ fn config_relative_to(config: &PlanConfig, work: &Path) -> PlanConfig {
 }
 
 fn files_relative_to(planned: &Planned, work: &Path) -> anyhow::Result<Vec<(PathBuf, Vec<u8>)>> {
-    let mut planned_summary = planned.summary.clone();
-    planned_summary.config = config_relative_to(&planned_summary.config, work);
+    let mut summary = planned.summary.clone();
+    summary.config = config_relative_to(&summary.config, work);
     let mut files = planned.files()?;
-    if let Some((_, bytes)) = files.iter_mut().find(|(p, _)| p == Path::new("plan.json")) {
-        *bytes = serde_json::to_string_pretty(&planned_summary)?.into_bytes();
-    }
+    replace_json(&mut files, "plan.json", &summary)?;
     Ok(files)
 }
 
@@ -369,13 +367,20 @@ fn survey_files_relative_to(
     let mut summary = survey.summary.clone();
     summary.config = config_relative_to(&summary.config, work);
     let mut files = survey.files()?;
-    if let Some((_, bytes)) = files
-        .iter_mut()
-        .find(|(p, _)| p == Path::new("survey.json"))
-    {
-        *bytes = serde_json::to_string_pretty(&summary)?.into_bytes();
-    }
+    replace_json(&mut files, "survey.json", &summary)?;
     Ok(files)
+}
+
+/// Writes `value` as the pretty JSON of the file `name` among `files`.
+fn replace_json(
+    files: &mut [(PathBuf, Vec<u8>)],
+    name: &str,
+    value: &impl Serialize,
+) -> anyhow::Result<()> {
+    if let Some((_, bytes)) = files.iter_mut().find(|(p, _)| p == Path::new(name)) {
+        *bytes = serde_json::to_string_pretty(value)?.into_bytes();
+    }
+    Ok(())
 }
 
 /// True when `dir` holds a demo's report (so re-running the demo may replace it).

@@ -362,15 +362,7 @@ fn route_with_planner(
         )
         .map_err(|e| name_nodes(e, config))
         .context(context)?;
-        let routes = plan
-            .uavs
-            .iter()
-            .map(|u| Route {
-                depot_m: u.route.depot_m,
-                waypoints_m: u.waypoints_m.clone(),
-                is_target: u.is_target.clone(),
-            })
-            .collect();
+        let routes = plan.routes();
         return Ok((
             RoutedMission {
                 uavs: plan.uavs.iter().map(|u| u.route.clone()).collect(),
@@ -434,11 +426,7 @@ fn route_and_package(
     let targets: Vec<[f64; 2]> = located_targets.iter().map(|(p, _)| *p).collect();
     let targets = targets.as_slice();
     let (plan, planned_routes) = route_with_planner(config, targets, &map)?;
-    let signing_key = config
-        .signing
-        .as_ref()
-        .map(|s| ckmfly_package::signing::read_signing_key(&s.key))
-        .transpose()?;
+    let signing_key = signing_key(config)?;
     let mut routes = Vec::new();
     let mut packages = Vec::new();
     let mut uavs = Vec::new();
@@ -493,6 +481,17 @@ fn route_and_package(
         packages,
         summary,
     })
+}
+
+/// The operator key the mission file names under `[signing]`, if any.
+pub(crate) fn signing_key(
+    config: &PlanConfig,
+) -> anyhow::Result<Option<ckmfly_package::signing::SigningKey>> {
+    config
+        .signing
+        .as_ref()
+        .map(|s| ckmfly_package::signing::read_signing_key(&s.key))
+        .transpose()
 }
 
 /// One UAV's validated package for `route` over `map`: the mission's limits and origin,

@@ -24,7 +24,7 @@ use ckmfly_radio::map::RadioMap;
 use ckmfly_route::astar::FlyGrid;
 use ckmfly_route::fronts::target_radius_m;
 use ckmfly_route::graph::{distance, fly_grid};
-use ckmfly_route::legs::Route;
+use ckmfly_route::legs::{Route, expand_with_via_points};
 use ckmfly_route::p0::P0Form;
 use ckmfly_route::plan::{
     FrontMissionPlan, Partition, SolveOptions, UavFrontRoute, route_mission_fronts,
@@ -180,7 +180,6 @@ pub fn plan_survey(
         let optimistic = plan(&upper, "upper bound")?;
         let mut added = false;
         for (k, tour) in tours.iter_mut().enumerate() {
-            let depot = mission.depots_m[k];
             let view = CkmView {
                 mean: ckm.mean,
                 lower: &lower,
@@ -190,7 +189,6 @@ pub fn plan_survey(
                 view,
                 &upper,
                 [&pessimistic.uavs[k], &optimistic.uavs[k]],
-                depot,
                 target_radius_m(mission.capture_radius_m),
             );
             if round == 0 {
@@ -213,7 +211,9 @@ pub fn plan_survey(
                 first_values.push(value);
             }
         }
-        if !added {
+        // The other layouts fly one round and leave nothing to read the closed intervals; the
+        // active one's last round closes them for the left-budget phase below.
+        if !added || request.pattern != SurveyPattern::Active {
             break;
         }
         for tour in &tours {
@@ -288,27 +288,28 @@ fn nodes_of(plan: &FrontMissionPlan, k: usize) -> Vec<[f64; 2]> {
 fn corridor_value(
     ckm: CkmView<'_>,
     upper: &RadioMap,
-    corridors: [&UavFrontRoute; 2],
-    depot_m: [f64; 2],
+    [pessimistic, optimistic]: [&UavFrontRoute; 2],
     exempt_m: f64,
 ) -> Vec<f64> {
     let (rows, cols) = (ckm.lower.rows(), ckm.lower.cols());
     let cell_m = ckm.lower.grid.cell_x_mm() as f64 / 1000.0;
-    let ceiling_dbm = corridors[1].route.score.worst_link_dbm;
-    let targets = &corridors[0].route.targets_m;
+    let ceiling_dbm = optimistic.route.score.worst_link_dbm;
+    let targets = &pessimistic.route.targets_m;
     let mut value = vec![0.0f64; rows * cols];
-    for uav in corridors {
-        let mut points = vec![depot_m];
-        points.extend_from_slice(&uav.waypoints_m);
-        points.push(depot_m);
-        for w in points.windows(2) {
-            for (r, c) in cells_of_segment(w[0], w[1], cell_m, rows, cols) {
-                let centre = [(c as f64 + 0.5) * cell_m, (r as f64 + 0.5) * cell_m];
-                // The leg model does not count a target's capture disk: nor does the survey.
-                if !targets.iter().any(|n| distance(*n, centre) < exempt_m) {
-                    let i = r * cols + c;
-                    value[i] = open_interval_db(ckm, upper, i, ceiling_dbm);
-                }
+    for uav in [pessimistic, optimistic] {
+        let corridor = Route {
+            depot_m: uav.route.depot_m,
+            waypoints_m: uav.waypoints_m.clone(),
+            is_target: uav.is_target.clone(),
+        };
+        for i in cells_of_polyline(&corridor.closed_polyline_m(), cell_m, rows, cols) {
+            let centre = [
+                ((i % cols) as f64 + 0.5) * cell_m,
+                ((i / cols) as f64 + 0.5) * cell_m,
+            ];
+            // The leg model does not count a target's capture disk: nor does the survey.
+            if !targets.iter().any(|n| distance(*n, centre) < exempt_m) {
+                value[i] = open_interval_db(ckm, upper, i, ceiling_dbm);
             }
         }
     }
@@ -348,35 +349,25 @@ fn open_interval_db(ckm: CkmView<'_>, upper: &RadioMap, i: usize, ceiling_dbm: f
     (u.min(ceiling_dbm) - l).max(0.0)
 }
 
-/// Cells the segment a → b (m) passes over.
-fn cells_of_segment(
-    a_m: [f64; 2],
-    b_m: [f64; 2],
-    cell_m: f64,
-    rows: usize,
-    cols: usize,
-) -> Vec<(usize, usize)> {
+/// Cells (row-major) the polyline `points_m` passes over, segment by segment (a cell where two
+/// segments meet appears twice).
+fn cells_of_polyline(points_m: &[[f64; 2]], cell_m: f64, rows: usize, cols: usize) -> Vec<usize> {
     let to_cells = |p: [f64; 2]| [p[0] / cell_m, p[1] / cell_m];
-    supercover(to_cells(a_m), to_cells(b_m), rows, cols)
+    points_m
+        .windows(2)
+        .flat_map(|w| supercover(to_cells(w[0]), to_cells(w[1]), rows, cols))
+        .map(|(r, c)| r * cols + c)
+        .collect()
 }
 
 /// Σ value over the distinct cells `route` flies over.
 fn passed_value(route: &Route, value: &[f64], cell_m: f64, rows: usize, cols: usize) -> f64 {
-    let mut points = vec![route.depot_m];
-    points.extend_from_slice(&route.waypoints_m);
-    points.push(route.depot_m);
     let mut seen = vec![false; rows * cols];
-    let mut total = 0.0;
-    for w in points.windows(2) {
-        for (r, c) in cells_of_segment(w[0], w[1], cell_m, rows, cols) {
-            let i = r * cols + c;
-            if !seen[i] {
-                seen[i] = true;
-                total += value[i];
-            }
-        }
-    }
-    total
+    cells_of_polyline(&route.closed_polyline_m(), cell_m, rows, cols)
+        .into_iter()
+        .filter(|&i| !std::mem::replace(&mut seen[i], true))
+        .map(|i| value[i])
+        .sum()
 }
 
 /// The bounding box of a UAV's depot and targets, one cell wider each side, in cells
@@ -451,7 +442,14 @@ impl<'g> Tour<'g> {
     }
 
     fn length_m(&mut self) -> f64 {
-        let points = self.closed();
+        self.closed_length_m(&self.sites.clone())
+    }
+
+    /// Length of the closed tour depot → `sites` → depot (m; ∞ when a leg has no clear path).
+    fn closed_length_m(&mut self, sites: &[[f64; 2]]) -> f64 {
+        let mut points = vec![self.depot_m];
+        points.extend_from_slice(sites);
+        points.push(self.depot_m);
         points
             .windows(2)
             .map(|w| self.leg_m(w[0], w[1]).unwrap_or(f64::INFINITY))
@@ -550,10 +548,8 @@ impl<'g> Tour<'g> {
             self.sites.insert(at, site);
             length_m += added;
             for (a, b) in [(before, site), (site, after)] {
-                for p in self.leg_points(a, b).windows(2) {
-                    for (r, c) in cells_of_segment(p[0], p[1], cell_m, rows, cols) {
-                        left[r * cols + c] = 0.0;
-                    }
+                for i in cells_of_polyline(&self.leg_points(a, b), cell_m, rows, cols) {
+                    left[i] = 0.0;
                 }
             }
         }
@@ -638,10 +634,11 @@ impl<'g> Tour<'g> {
             }
             points
         };
+        let depot_m = self.depot_m;
         let entry = |points: &[[f64; 2]]| {
             points
                 .first()
-                .map_or(f64::INFINITY, |p| distance(*p, self.depot_m))
+                .map_or(f64::INFINITY, |p| distance(*p, depot_m))
         };
         let oriented = |tour: &Tour<'_>, lanes: usize| -> Vec<[f64; 2]> {
             [(false, false), (true, false), (false, true), (true, true)]
@@ -655,12 +652,7 @@ impl<'g> Tour<'g> {
         let mut chosen = oriented(self, 2);
         for lanes in 3..=lanes_max {
             chosen = oriented(self, lanes);
-            let mut trial = Tour::new(self.fly, self.depot_m);
-            trial.legs = std::mem::take(&mut self.legs);
-            trial.sites = chosen.clone();
-            let fits = trial.length_m() <= budget_m;
-            self.legs = trial.legs;
-            if !fits {
+            if self.closed_length_m(&chosen) > budget_m {
                 break;
             }
         }
@@ -675,25 +667,24 @@ impl<'g> Tour<'g> {
     /// Cells the tour's planned legs pass over (row-major indices).
     fn cells_flown(&self) -> anyhow::Result<Vec<usize>> {
         let (rows, cols, cell_m) = (self.fly.rows, self.fly.cols, self.fly.cell_m);
-        let route = self.route()?;
-        let mut points = vec![route.depot_m];
-        points.extend_from_slice(&route.waypoints_m);
-        points.push(route.depot_m);
-        let mut cells = Vec::new();
-        for w in points.windows(2) {
-            for (r, c) in cells_of_segment(w[0], w[1], cell_m, rows, cols) {
-                cells.push(r * cols + c);
-            }
-        }
-        Ok(cells)
+        Ok(cells_of_polyline(
+            &self.route()?.closed_polyline_m(),
+            cell_m,
+            rows,
+            cols,
+        ))
     }
 
     /// Legs between uniformly drawn clear points of the area until one no longer fits (20
     /// draws are tried for it before the flight turns home).
     fn random_legs(&mut self, area: (usize, usize, usize, usize), budget_m: f64, seed: u64) {
         let (r0, r1, c0, c1) = area;
-        let cols = self.fly.cols;
-        let cell_m = self.fly.cell_m;
+        let (cols, cell_m) = (self.fly.cols, self.fly.cell_m);
+        // Draws land on clear cells only; an area without one would never end.
+        let any_clear = (r0..=r1).any(|r| (c0..=c1).any(|c| self.fly.clear[r * cols + c]));
+        if !any_clear {
+            return;
+        }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut length_m = self.length_m();
         let mut misses = 0;
@@ -713,28 +704,10 @@ impl<'g> Tour<'g> {
 
     /// The flight as a route: sites required, the leg planner's via-points between them.
     fn route(&self) -> anyhow::Result<Route> {
-        let points = self.closed();
-        let mut waypoints_m = Vec::new();
-        let mut is_target = Vec::new();
-        for w in points.windows(2) {
-            let via = self
-                .fly
-                .plan(w[0], w[1])
-                .with_context(|| format!("no clear leg from {:?} to {:?}", w[0], w[1]))?;
-            let n = via.len();
-            for (j, p) in via.into_iter().enumerate() {
-                waypoints_m.push(p);
-                is_target.push(j + 1 == n);
-            }
-        }
-        // The last leg ends at the depot: the controller returns there itself.
-        waypoints_m.pop();
-        is_target.pop();
-        Ok(Route {
-            depot_m: self.depot_m,
-            waypoints_m,
-            is_target,
-        })
+        expand_with_via_points(
+            self.fly,
+            &Route::through_targets(self.depot_m, self.sites.clone()),
+        )
     }
 }
 
@@ -798,6 +771,7 @@ pub fn survey_plan(
     request: &SurveyRequest,
 ) -> anyhow::Result<PlannedSurvey> {
     config.validate()?;
+    // Checked again by plan_survey, but here before the (slow) completion.
     if !(request.budget_m.is_finite() && request.budget_m > 0.0) {
         bail!(
             "survey budget {} m: expected a positive length",
@@ -843,11 +817,7 @@ pub fn survey_plan(
         &options,
     )
     .with_context(|| format!("targets of {}", config.targets.display()))?;
-    let signing_key = config
-        .signing
-        .as_ref()
-        .map(|s| ckmfly_package::signing::read_signing_key(&s.key))
-        .transpose()?;
+    let signing_key = crate::plan::signing_key(config)?;
     let mut packages = Vec::new();
     let mut uavs = Vec::new();
     for (k, flight) in flights.iter().enumerate() {

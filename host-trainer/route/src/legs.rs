@@ -28,6 +28,15 @@ impl Route {
         }
     }
 
+    /// The closed polyline flown: depot, every waypoint, depot (m).
+    pub fn closed_polyline_m(&self) -> Vec<[f64; 2]> {
+        let mut points = Vec::with_capacity(self.waypoints_m.len() + 2);
+        points.push(self.depot_m);
+        points.extend_from_slice(&self.waypoints_m);
+        points.push(self.depot_m);
+        points
+    }
+
     /// The inspection targets, in order.
     pub fn targets_m(&self) -> Vec<[f64; 2]> {
         self.waypoints_m
@@ -42,9 +51,7 @@ impl Route {
 /// Expands a closed tour into the waypoints the aircraft flies: A* via-points on every leg
 /// (depot → targets → depot), the final depot left out (the controller returns there itself).
 pub fn expand_with_via_points(grid: &FlyGrid, route: &Route) -> anyhow::Result<Route> {
-    let mut stops = vec![route.depot_m];
-    stops.extend(route.waypoints_m.iter().copied());
-    stops.push(route.depot_m);
+    let stops = route.closed_polyline_m();
     let mut waypoints = Vec::new();
     let mut is_target = Vec::new();
     for leg in stops.windows(2) {

@@ -359,6 +359,20 @@ pub struct FrontMissionPlan {
     pub makespan_m: f64,
 }
 
+impl FrontMissionPlan {
+    /// What each UAV flies: its depot and every waypoint (targets and via-points).
+    pub fn routes(&self) -> Vec<crate::legs::Route> {
+        self.uavs
+            .iter()
+            .map(|u| crate::legs::Route {
+                depot_m: u.route.depot_m,
+                waypoints_m: u.waypoints_m.clone(),
+                is_target: u.is_target.clone(),
+            })
+            .collect()
+    }
+}
+
 /// Splits `targets_m` between the UAVs of `starts_m` (`partition`; the makespan variant
 /// rebalances on tour lengths over `map`).
 fn assign(
