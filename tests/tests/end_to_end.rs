@@ -286,15 +286,16 @@ fn plan_refuses_bad_input_by_name_and_writes_nothing() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-#[test]
-fn plan_completes_logs_with_the_city_geometry() {
-    let dir = scratch("trend");
-    valid_mission(&dir);
-    // The survey: every fourth free cell of the map `valid_mission` wrote, as a measurement log.
-    let map = ckmfly_radio::npy::load_rss_npy(&dir.join("ckm.npy"), 8.0).unwrap();
+/// A measurement log (CSV) of the free cells of the 16 × 16 map `valid_mission` wrote that
+/// `keep` picks (by row-major index), one sample at each cell's centre.
+fn write_measurements(
+    map: &ckmfly_radio::map::RadioMap,
+    path: &Path,
+    keep: impl Fn(usize) -> bool,
+) {
     let mut csv = String::from("time_s,receiver,x_m,y_m,rss_dbm\n");
     for (i, v) in map.rss_dbm.iter().enumerate() {
-        if v.is_finite() && i % 4 == 0 {
+        if v.is_finite() && keep(i) {
             let (r, c) = (i / 16, i % 16);
             csv += &format!(
                 "{i},0,{},{},{v}\n",
@@ -303,7 +304,16 @@ fn plan_completes_logs_with_the_city_geometry() {
             );
         }
     }
-    std::fs::write(dir.join("survey.csv"), csv).unwrap();
+    std::fs::write(path, csv).unwrap();
+}
+
+#[test]
+fn plan_completes_logs_with_the_city_geometry() {
+    let dir = scratch("trend");
+    valid_mission(&dir);
+    // The survey: every fourth free cell of the map `valid_mission` wrote, as a measurement log.
+    let map = ckmfly_radio::npy::load_rss_npy(&dir.join("ckm.npy"), 8.0).unwrap();
+    write_measurements(&map, &dir.join("survey.csv"), |i| i % 4 == 0);
     let heights = ckmfly_radio::map::RadioMap {
         grid: map.grid,
         rss_dbm: map
@@ -362,18 +372,7 @@ fn survey_plan_packages_fly_and_their_logs_fold_into_the_next_plan() {
     valid_mission(&dir);
     let map = ckmfly_radio::npy::load_rss_npy(&dir.join("ckm.npy"), 8.0).unwrap();
     // Measurements on the southern rows only: the north is what a survey can still learn.
-    let mut csv = String::from("time_s,receiver,x_m,y_m,rss_dbm\n");
-    for (i, v) in map.rss_dbm.iter().enumerate() {
-        if v.is_finite() && i % 3 == 0 && i / 16 < 5 {
-            let (r, c) = (i / 16, i % 16);
-            csv += &format!(
-                "{i},0,{},{},{v}\n",
-                c as f64 * 8.0 + 4.0,
-                r as f64 * 8.0 + 4.0
-            );
-        }
-    }
-    std::fs::write(dir.join("survey.csv"), csv).unwrap();
+    write_measurements(&map, &dir.join("survey.csv"), |i| i % 3 == 0 && i / 16 < 5);
     let mission = MISSION_HEAD.to_string()
         + "[ckm]\nlogs = [\"survey.csv\"]\nfree_from = \"ckm.npy\"\nmethod = \"kriging\"\n";
     let path = dir.join("mission.toml");
