@@ -7,6 +7,7 @@ use anyhow::Context;
 use ckmfly_radio::map::RadioMap;
 use ckmfly_radio::npy::load_rss_npy;
 use ckmfly_radio::procedural::procedural_city;
+use ckmfly_radio::speckle::{DespeckleReport, Truth, despeckle_map};
 
 use crate::diffusion::data::EVAL_SEED_BASE;
 use crate::geometry::LinkGeometry;
@@ -36,6 +37,65 @@ impl Case {
     }
 }
 
+/// A ray-traced map of a fixtures folder.
+pub struct FixtureMap {
+    /// File name.
+    pub name: String,
+    /// Scene: the part of the file name before its first `_`.
+    pub scene: String,
+    /// The truth, de-speckled or raw as asked.
+    pub map: RadioMap,
+    /// Heights and station, where the folder has `heights/`.
+    pub geometry: Option<LinkGeometry>,
+    /// What de-speckling found and did (`None` for the raw truth).
+    pub speckle: Option<DespeckleReport>,
+}
+
+/// Every `.npy` map of a fixtures folder (8 m cells), in file-name order, its truth taken as
+/// `truth` says: de-speckled by `ckmfly_radio::speckle` (cells inside buildings at the flight
+/// altitude, where the heights are known, never filled), or raw.
+pub fn load_fixtures(dir: &Path, truth: Truth) -> anyhow::Result<Vec<FixtureMap>> {
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .with_context(|| format!("reading {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "npy"))
+        .collect();
+    files.sort();
+    files
+        .into_iter()
+        .map(|path| {
+            let mut map = load_rss_npy(&path, 8.0)?;
+            let name = path
+                .file_name()
+                .map(|f| f.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let geometry = if dir.join("heights").is_dir() {
+                Some(LinkGeometry::load_fixture(dir, &name)?)
+            } else {
+                None
+            };
+            let speckle = (truth == Truth::Despeckled).then(|| {
+                let blocked: Option<Vec<bool>> = geometry.as_ref().map(|g| {
+                    g.city
+                        .heights_m
+                        .iter()
+                        .map(|h| f64::from(*h) > g.altitude_m)
+                        .collect()
+                });
+                despeckle_map(&mut map, blocked.as_deref())
+            });
+            let scene = name.split('_').next().unwrap_or("raytraced").to_string();
+            Ok(FixtureMap {
+                name,
+                scene,
+                map,
+                geometry,
+                speckle,
+            })
+        })
+        .collect()
+}
+
 /// The cases' sources ("procedural", each fixture scene) in order of first appearance.
 pub fn sources(cases: &[Case]) -> Vec<&str> {
     let mut sources: Vec<&str> = Vec::new();
@@ -58,6 +118,16 @@ pub fn cases_from(
     procedural: usize,
     fixtures: Option<&Path>,
 ) -> anyhow::Result<Vec<Case>> {
+    cases_with_truth(seed_base, procedural, fixtures, Truth::default())
+}
+
+/// [`cases_from`] with the ray-traced truth taken as `truth` says.
+pub fn cases_with_truth(
+    seed_base: u64,
+    procedural: usize,
+    fixtures: Option<&Path>,
+    truth: Truth,
+) -> anyhow::Result<Vec<Case>> {
     let mut out: Vec<Case> = (0..procedural as u64)
         .map(|k| {
             let seed = seed_base + k;
@@ -74,29 +144,12 @@ pub fn cases_from(
         })
         .collect();
     if let Some(dir) = fixtures {
-        let mut files: Vec<_> = std::fs::read_dir(dir)
-            .with_context(|| format!("reading {}", dir.display()))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|x| x == "npy"))
-            .collect();
-        files.sort();
-        for path in files {
-            let map = load_rss_npy(&path, 8.0)?;
-            let name = path
-                .file_name()
-                .map(|f| f.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            let geometry = if dir.join("heights").is_dir() {
-                Some(LinkGeometry::load_fixture(dir, &name)?)
-            } else {
-                None
-            };
-            let scene = name.split('_').next().unwrap_or("raytraced").to_string();
+        for f in load_fixtures(dir, truth)? {
             out.push(Case {
-                name,
-                source: scene,
-                map,
-                geometry,
+                name: f.name,
+                source: f.scene,
+                map: f.map,
+                geometry: f.geometry,
             });
         }
     }

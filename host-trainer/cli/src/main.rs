@@ -22,6 +22,7 @@ use choice::choice;
 use settings::{CkmEvalArgs, DemoArgs, PlanEvalArgs, RouteEvalArgs, SurveyEvalArgs};
 
 mod choice;
+mod corpus_cli;
 mod plan_cli;
 mod route_cli;
 mod sac_cli;
@@ -44,6 +45,12 @@ enum Cmd {
     /// HIL Monte-Carlo on the true map against the distance-only baseline → one round of
     /// learning from the flight's RSS logs; table, figures and every file in --out.
     Demo(DemoArgs),
+    /// Plans the ray-traced city corpus: synthetic cities of five styles as Sionna RT scenes
+    /// (Mitsuba XML + PLY), their height rasters and stations, the render jobs split by city.
+    GenCorpus(corpus_cli::GenCorpusArgs),
+    /// Checks a rendered corpus (split by city, grids, stations) and measures every map's
+    /// speckle before and after de-speckling: `<corpus>/speckle.json`.
+    CorpusCheck(corpus_cli::CorpusCheckArgs),
     /// Evaluates CKM completion (baselines and trained networks) on maps training never saw.
     EvalCkm(CkmEvalArgs),
     /// Trains the CKM completion UNet on procedural cities (seeded, resumable).
@@ -347,6 +354,8 @@ pub(crate) fn parse_address(text: &str) -> Result<u32, String> {
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Cmd::Demo(args) => demo_cmd(args.into()),
+        Cmd::GenCorpus(args) => corpus_cli::gen_corpus(args),
+        Cmd::CorpusCheck(args) => corpus_cli::corpus_check(args),
         Cmd::EvalCkm(args) => ckmfly_eval::ckm_eval::run(&args.into()),
         Cmd::TrainCkm(args) => train_ckm(args),
         Cmd::BuildCkm(args) => build_ckm(args),

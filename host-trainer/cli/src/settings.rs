@@ -28,6 +28,10 @@ pub struct CkmEvalArgs {
     /// Folder of ray-traced `.npy` maps (8 m cells).
     #[arg(long, default_value = "host-trainer/tests/fixtures/raytraced")]
     pub fixtures: PathBuf,
+    /// Score on the ray-traced maps as the ray tracer wrote them, speckle and all, instead of
+    /// the de-speckled truth (to measure what de-speckling changes).
+    #[arg(long)]
+    pub raw_truth: bool,
     /// Observed fractions of the free cells.
     #[arg(long, value_delimiter = ',', default_value = "0.01,0.05,0.1")]
     pub coverages: Vec<f64>,
@@ -75,6 +79,7 @@ impl From<CkmEvalArgs> for CkmEvalSettings {
             selection_scene: a.selection_scene,
             noise_db: a.noise_db,
             gnss_sigma_m: a.gnss_sigma_m,
+            truth: truth_of(a.raw_truth),
         }
     }
 }
@@ -150,6 +155,10 @@ pub struct PlanEvalArgs {
     /// when missing or on the validation split.
     #[arg(long, default_value = "host-trainer/tests/fixtures/raytraced")]
     pub fixtures: PathBuf,
+    /// Score on the ray-traced maps as the ray tracer wrote them, speckle and all, instead of
+    /// the de-speckled truth (to measure what de-speckling changes).
+    #[arg(long)]
+    pub raw_truth: bool,
     /// Missions per fixture map.
     #[arg(long, default_value_t = 5)]
     pub missions_per_fixture: usize,
@@ -210,6 +219,15 @@ pub struct PlanEvalArgs {
     pub packages_out: Option<PathBuf>,
 }
 
+/// The ray-traced truth a `--raw-truth` flag asks for.
+fn truth_of(raw_truth: bool) -> ckmfly_radio::speckle::Truth {
+    if raw_truth {
+        ckmfly_radio::speckle::Truth::Raw
+    } else {
+        ckmfly_radio::speckle::Truth::Despeckled
+    }
+}
+
 impl From<PlanEvalArgs> for PlanEvalSettings {
     fn from(a: PlanEvalArgs) -> Self {
         let form = match (a.max_detour, a.lambda) {
@@ -220,6 +238,7 @@ impl From<PlanEvalArgs> for PlanEvalSettings {
         PlanEvalSettings {
             missions: a.missions,
             fixtures: a.fixtures,
+            truth: truth_of(a.raw_truth),
             missions_per_fixture: a.missions_per_fixture,
             targets: a.targets,
             actor: a.actor,

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use rand::SeedableRng;
 
-use ckmfly_ckm::cases::{Case, cases_from, sources};
+use ckmfly_ckm::cases::{Case, sources};
 use ckmfly_ckm::complete::{
     Completion, GeoCompletion, InverseDistance, NearestNeighbour, OrdinaryKriging, rmse_unobserved,
 };
@@ -54,6 +54,8 @@ pub struct CkmEvalSettings {
     pub noise_db: Vec<f64>,
     /// GNSS error per axis (m, 1 σ).
     pub gnss_sigma_m: f64,
+    /// How the ray-traced maps' truth is taken (de-speckled unless measuring the raw one).
+    pub truth: ckmfly_radio::speckle::Truth,
 }
 
 impl Default for CkmEvalSettings {
@@ -72,6 +74,7 @@ impl Default for CkmEvalSettings {
             selection_scene: "etoile".into(),
             noise_db: vec![1.0, 3.0],
             gnss_sigma_m: 1.5,
+            truth: ckmfly_radio::speckle::Truth::Despeckled,
         }
     }
 }
@@ -113,6 +116,7 @@ pub fn run(settings: &CkmEvalSettings) -> anyhow::Result<()> {
         selection_scene,
         noise_db,
         gnss_sigma_m,
+        truth,
     } = settings;
     anyhow::ensure!(noise_db.len() == 2, "--noise-db takes LOW,HIGH");
     let noise = MeasurementNoise {
@@ -129,7 +133,12 @@ pub fn run(settings: &CkmEvalSettings) -> anyhow::Result<()> {
         Split::Test => EVAL_SEED_BASE,
         Split::Validation => VALIDATION_SEED_BASE,
     };
-    let mut cases = cases_from(seed_base, test_maps, fixtures.exists().then_some(fixtures))?;
+    let mut cases = ckmfly_ckm::cases::cases_with_truth(
+        seed_base,
+        test_maps,
+        fixtures.exists().then_some(fixtures),
+        *truth,
+    )?;
     if *split == Split::Validation {
         cases.retain(|c| c.source == "procedural" || &c.source == selection_scene);
     }

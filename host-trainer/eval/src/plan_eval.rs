@@ -46,6 +46,7 @@ use ckmfly_package::build::{FlightLimits, QualityRange, build_package};
 use ckmfly_package::quantise::FloatMlp;
 use ckmfly_radio::files::write_atomic;
 use ckmfly_radio::map::RadioMap;
+use ckmfly_radio::speckle::Truth;
 use ckmfly_report::plan_figure::Bar;
 use ckmfly_report::stats::{Interval, interval, mean_ci95};
 use ckmfly_route::astar::FlyGrid;
@@ -122,6 +123,9 @@ pub struct PlanEvalSettings {
     /// Folder of ray-traced `.npy` maps (64 × 64, 8 m cells; heights in `heights/`); skipped
     /// when missing or on the validation split.
     pub fixtures: PathBuf,
+    /// How the ray-traced maps' truth is taken (de-speckled unless measuring the raw one).
+    #[serde(default)]
+    pub truth: Truth,
     /// Missions per fixture map.
     pub missions_per_fixture: usize,
     /// Targets per mission.
@@ -165,6 +169,7 @@ impl Default for PlanEvalSettings {
         PlanEvalSettings {
             missions: 50,
             fixtures: "host-trainer/tests/fixtures/raytraced".into(),
+            truth: Truth::Despeckled,
             missions_per_fixture: 5,
             targets: 10,
             actor: "models/sac".into(),
@@ -433,37 +438,21 @@ fn procedural_maps(seed_base: u64, count: usize) -> Vec<EvalMap> {
         .collect()
 }
 
-fn fixture_maps(dir: &Path) -> anyhow::Result<Vec<EvalMap>> {
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("reading {}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == "npy"))
-        .collect();
-    paths.sort();
-    paths
+fn fixture_maps(dir: &Path, truth: Truth) -> anyhow::Result<Vec<EvalMap>> {
+    ckmfly_ckm::cases::load_fixtures(dir, truth)?
         .into_iter()
-        .map(|p| {
-            let truth = ckmfly_radio::npy::load_rss_npy(&p, 8.0)?;
+        .map(|f| {
             anyhow::ensure!(
-                truth.rows() == 64 && truth.cols() == 64,
+                f.map.rows() == 64 && f.map.cols() == 64,
                 "{}: expected a 64 × 64 map, got {} × {}",
-                p.display(),
-                truth.rows(),
-                truth.cols()
+                dir.join(&f.name).display(),
+                f.map.rows(),
+                f.map.cols()
             );
-            let name = p
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            let geometry = if dir.join("heights").is_dir() {
-                Some(LinkGeometry::load_fixture(dir, &name)?)
-            } else {
-                None
-            };
             Ok(EvalMap {
-                name,
-                truth,
-                geometry,
+                name: f.name,
+                truth: f.map,
+                geometry: f.geometry,
             })
         })
         .collect()
@@ -1510,7 +1499,7 @@ pub(crate) fn map_sets(
         .collect();
     sets.push((set_name.into(), procedural, missions));
     if settings.split == PlanSplit::Test && settings.fixtures.exists() {
-        let maps = fixture_maps(&settings.fixtures)?;
+        let maps = fixture_maps(&settings.fixtures, settings.truth)?;
         let missions = (0..maps.len())
             .flat_map(|i| {
                 (0..settings.missions_per_fixture)

@@ -3,7 +3,8 @@
 //!
 //! Owns: procedural cities ([`city`], [`procedural`]), 3GPP path loss ([`pathloss`]), line of
 //! sight ([`los`]), knife-edge diffraction ([`diffraction`]), correlated shadowing
-//! ([`shadowing`]), the RSS map of a city ([`map`]), `.npy` grids ([`npy`]) and atomic file
+//! ([`shadowing`]), the RSS map of a city ([`map`]), `.npy` grids ([`npy`]), ray-tracer speckle
+//! and its removal ([`speckle`]) and atomic file
 //! writes ([`files`]).
 //!
 //! May depend on: `ckmfly-shared` (grid mapping) and `ckmfly-hil` (the one [`RadioMap`] type the
@@ -18,6 +19,7 @@ pub mod npy;
 pub mod pathloss;
 pub mod procedural;
 pub mod shadowing;
+pub mod speckle;
 
 pub use city::{BaseStation, City, CityConfig};
 pub use map::{RadioConfig, RadioMap};
