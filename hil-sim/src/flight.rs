@@ -78,6 +78,7 @@ pub struct Flight<'a> {
     tick: u64,
     score: RunScore,
     outage_s: f64,
+    window: PowerWindow,
     was_inside: bool,
     was_free: bool,
     finished: bool,
@@ -144,6 +145,7 @@ impl<'a> Flight<'a> {
                 path_length_m: 0.0,
                 mission_time_s: config.max_time_s,
                 min_rss_dbm: f64::INFINITY,
+                min_rss_1s_dbm: f64::INFINITY,
                 outage_fraction: 0.0,
                 max_speed_m_s: 0.0,
                 max_command_accel_m_s2: 0.0,
@@ -160,6 +162,11 @@ impl<'a> Flight<'a> {
                 failsafes: FailsafeCounts::default(),
             },
             outage_s: 0.0,
+            window: PowerWindow::new(
+                (1.0 / (period_s / config.substeps.max(1) as f64))
+                    .round()
+                    .max(1.0) as usize,
+            ),
             was_inside: true,
             was_free,
             finished: false,
@@ -362,12 +369,14 @@ impl<'a> Flight<'a> {
             match self.truth.rss_at_mm(p.x.round() as i32, p.y.round() as i32) {
                 Some(rss) => {
                     score.min_rss_dbm = score.min_rss_dbm.min(rss as f64);
+                    self.window.push(10f64.powf(rss as f64 / 10.0));
                     if rss < self.config.outage_threshold_dbm {
                         self.outage_s += self.dt_s;
                     }
                     self.was_free = true;
                 }
                 None => {
+                    self.window.push(0.0);
                     self.outage_s += self.dt_s;
                     if self.was_free {
                         score.no_fly_entries += 1;
@@ -404,11 +413,90 @@ impl<'a> Flight<'a> {
         if !score.min_rss_dbm.is_finite() {
             score.min_rss_dbm = f64::NEG_INFINITY;
         }
+        score.min_rss_1s_dbm = self.window.min_mean_dbm();
         score
     }
 
     /// The recorded trace (empty unless recording was asked for).
     pub fn into_trace(self) -> Vec<TraceTick> {
         self.trace.unwrap_or_default()
+    }
+}
+
+/// The lowest mean of a sliding window of power samples (mW), one sample per plant substep.
+#[derive(Debug, Clone)]
+struct PowerWindow {
+    samples: VecDeque<f64>,
+    len: usize,
+    sum_mw: f64,
+    min_mean_mw: f64,
+    pushed: u64,
+}
+
+impl PowerWindow {
+    fn new(len: usize) -> Self {
+        PowerWindow {
+            samples: VecDeque::with_capacity(len + 1),
+            len,
+            sum_mw: 0.0,
+            min_mean_mw: f64::INFINITY,
+            pushed: 0,
+        }
+    }
+
+    fn push(&mut self, mw: f64) {
+        self.samples.push_back(mw);
+        self.sum_mw += mw;
+        if self.samples.len() > self.len {
+            self.sum_mw -= self.samples.pop_front().unwrap_or(0.0);
+        }
+        self.pushed += 1;
+        // The running sum drifts by rounding where strong and weak cells meet: recomputed once
+        // per window length.
+        if self.pushed % self.len as u64 == 0 {
+            self.sum_mw = self.samples.iter().sum();
+        }
+        if self.samples.len() == self.len {
+            self.min_mean_mw = self.min_mean_mw.min(self.sum_mw.max(0.0) / self.len as f64);
+        }
+    }
+
+    /// The lowest full-window mean (dBm), or the mean of a flight shorter than one window;
+    /// −∞ for no power, NaN before any sample.
+    fn min_mean_dbm(&self) -> f64 {
+        let mw = if self.min_mean_mw.is_finite() {
+            self.min_mean_mw
+        } else if !self.samples.is_empty() {
+            self.samples.iter().sum::<f64>() / self.samples.len() as f64
+        } else {
+            return f64::NAN;
+        };
+        10.0 * mw.log10()
+    }
+}
+
+#[cfg(test)]
+mod window_tests {
+    use super::PowerWindow;
+
+    #[test]
+    fn the_window_minimum_averages_power_not_decibels_and_ignores_a_short_dip() {
+        // 4-sample window: −60 dBm (1e-6 mW) throughout but for one sample of no power.
+        let mut w = PowerWindow::new(4);
+        for k in 0..20 {
+            w.push(if k == 10 { 0.0 } else { 1e-6 });
+        }
+        // The worst window holds three samples of 1e-6 and one of 0: −61.25 dBm, where a mean
+        // of decibels would be −∞ and the whole-flight minimum is −∞ too.
+        assert!(
+            (w.min_mean_dbm() + 61.249).abs() < 1e-3,
+            "{}",
+            w.min_mean_dbm()
+        );
+        let mut short = PowerWindow::new(100);
+        short.push(1e-9);
+        short.push(1e-9);
+        assert!((short.min_mean_dbm() + 90.0).abs() < 1e-9);
+        assert!(PowerWindow::new(3).min_mean_dbm().is_nan());
     }
 }

@@ -61,6 +61,11 @@ pub struct RunScore {
     pub mission_time_s: f64,
     /// Lowest true RSS along the flown path (dBm); no-fly cells count as −∞ and are counted apart.
     pub min_rss_dbm: f64,
+    /// Lowest mean true RSS over any 1 s of the flight, averaged in linear power as a receiver
+    /// reports it (dBm; no-fly cells count as no power); the whole flight's mean if it lasted
+    /// under 1 s. Unlike [`Self::min_rss_dbm`], one cell crossed in a few ticks cannot set it.
+    #[serde(default)]
+    pub min_rss_1s_dbm: f64,
     /// Fraction of time with true RSS below the threshold (or in an unknown cell).
     pub outage_fraction: f64,
     /// Highest true speed (m/s).

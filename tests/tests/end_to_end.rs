@@ -39,9 +39,10 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
         survey_legs: 2,
         runs: 1,
         levels: vec![0.5],
-        method: ckmfly_ckm::build::CompletionMethod::Diffusion,
+        // The default: the geometry model over the city's heights and station.
+        method: ckmfly_ckm::build::CompletionMethod::Auto,
         samples: 2,
-        model: Some(root().join("models/ckm-diffusion")),
+        model: None,
         actor: root().join("models/sac"),
         objective: ckmfly_route::objective::ObjectiveKind::Bottleneck,
         lambda_m_per_db: 10.0,
@@ -54,6 +55,14 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
         survey_budget_m: 400.0,
     };
     let report = run_demo(&settings).unwrap();
+    // The mission file carries the city's geometry, so `plan --config` completes as the demo did.
+    let mission = ckmfly_mission::config::PlanConfig::load(&out.join("mission.toml")).unwrap();
+    assert_eq!(
+        mission.ckm.heights.as_deref(),
+        Some(out.join("heights.npy").as_path())
+    );
+    assert!(!mission.ckm.stations_m.is_empty());
+    assert!(out.join("heights.npy").is_file());
     assert_eq!(report.rows.len(), 6);
     for row in &report.rows {
         assert_eq!(row.missions, 1, "{row:?}");

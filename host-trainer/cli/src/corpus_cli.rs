@@ -79,7 +79,8 @@ struct MapCheck {
     despeckle: ckmfly_radio::speckle::DespeckleReport,
 }
 
-/// Runs `corpus-check`: the split's disjointness, every rendered map's grid and station, and
+/// Runs `corpus-check`: the split's disjointness, every rendered map's grid and its city's
+/// stations (against the city regenerated from the plan's settings), and
 /// its speckle before and after de-speckling; writes the report.
 pub fn corpus_check(args: CorpusCheckArgs) -> anyhow::Result<()> {
     use anyhow::Context;
@@ -96,6 +97,7 @@ pub fn corpus_check(args: CorpusCheckArgs) -> anyhow::Result<()> {
         .zip(&plan.jobs)
         .collect();
     let mut rows = Vec::new();
+    let mut checked_cities = std::collections::BTreeSet::new();
     for split in Split::ALL {
         let dir = args.corpus.join(split.name());
         let meta_path = dir.join("meta.json");
@@ -127,18 +129,26 @@ pub fn corpus_check(args: CorpusCheckArgs) -> anyhow::Result<()> {
                 map.rows(),
                 map.cols()
             );
-            let [x, y, z] = job.station.position_m;
-            let cell_m = plan.settings.cell_m;
-            let (r, c) = ((y / cell_m) as usize, (x / cell_m) as usize);
-            anyhow::ensure!(
-                r < cells && c < cells,
-                "{file}: station ({x}, {y}) m is off the map"
-            );
-            anyhow::ensure!(
-                z > heights[r * cells + c] as f64,
-                "{file}: station at {z} m is below the roof of its cell ({} m)",
-                heights[r * cells + c]
-            );
+            // The station against the exact geometry: the city regenerated from the plan.
+            if !checked_cities.contains(&city.name) {
+                let index: usize = city
+                    .name
+                    .trim_start_matches("city_")
+                    .parse()
+                    .with_context(|| format!("{}: not a corpus city name", city.name))?;
+                let (scene, regenerated) = ckmfly_scenes::corpus::city(&plan.settings, index)?;
+                anyhow::ensure!(
+                    regenerated.stations.len() == city.stations.len()
+                        && regenerated.style == city.style,
+                    "{}: corpus.json does not match the city its settings generate",
+                    city.name
+                );
+                for s in &city.stations {
+                    ckmfly_scenes::station::validate(&scene, s)
+                        .with_context(|| format!("{}", city.name))?;
+                }
+                checked_cities.insert(city.name.clone());
+            }
             let blocked: Vec<bool> = heights.iter().map(|h| *h as f64 > job.alt).collect();
             let free = blocked.iter().filter(|b| !**b).count().max(1);
             let unreached = map

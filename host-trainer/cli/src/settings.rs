@@ -281,8 +281,9 @@ pub struct DemoArgs {
     /// Disturbance levels (multiples of the nominal profile).
     #[arg(long, value_delimiter = ',', default_value = "0.5,1,1.5")]
     pub levels: Vec<f64>,
-    /// Completion method of the CKM.
-    #[arg(long, value_parser = choice::<CompletionMethod>(), default_value_t = CompletionMethod::Diffusion)]
+    /// Completion method of the CKM: auto (the geometry model over the city's heights and
+    /// station), or any other (diffusion: the data alone, the earlier default).
+    #[arg(long, value_parser = choice::<CompletionMethod>(), default_value_t = CompletionMethod::Auto)]
     pub method: CompletionMethod,
     /// Diffusion samples.
     #[arg(long, default_value_t = 8)]

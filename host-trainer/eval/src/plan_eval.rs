@@ -315,6 +315,13 @@ pub struct MethodRow {
     pub distance_m: Interval,
     /// Whole-flight minimum true RSS (dBm).
     pub min_rss_dbm: Interval,
+    /// Lowest 1 s mean of the flown RSS, averaged in linear power (dBm): a minimum one
+    /// ray-tracer cell cannot set.
+    #[serde(default)]
+    pub min_rss_1s_dbm: Interval,
+    /// The 1 s minimum minus method 1's, per mission (dB, t interval).
+    #[serde(default)]
+    pub min_rss_1s_gain_db: Interval,
     /// Transit minimum (dBm).
     pub transit_min_dbm: Interval,
     /// Time below −90 / −95 / −100 dBm (s).
@@ -1324,6 +1331,11 @@ fn summarise(set: &str, outcomes: &[MissionOutcome]) -> (Vec<MethodRow>, BoundRo
                 success_rate: col(&|r| r.result.success as u8 as f64),
                 distance_m: col(&|r| r.result.distance_m),
                 min_rss_dbm: col(&|r| r.result.min_rss_dbm),
+                min_rss_1s_dbm: col(&|r| r.result.min_rss_1s_dbm),
+                min_rss_1s_gain_db: t_interval(&per_mission(&|o| {
+                    o.metrics(m).result.min_rss_1s_dbm
+                        - o.metrics(PlanMethod::BASELINE).result.min_rss_1s_dbm
+                })),
                 transit_min_dbm: col(&|r| r.transit_min_dbm),
                 time_below_s: std::array::from_fn(|j| col(&|r| r.time_below_s[j])),
                 longest_outage_s: col(&|r| r.longest_outage_s),
@@ -1391,13 +1403,13 @@ fn markdown(report: &PlanEvalReport) -> String {
         report.settings.level,
         report.settings.q_min_dbm
     ));
-    s.push_str("| map set | method | missions | success | distance (m) | ratio to 1 | min RSS (dBm) | gain vs 1 (dB, 95 % CI) | worst gain (dB) | headroom share | transit min (dBm) | time < −95 (s) | longest outage (s) | safety |\n");
+    s.push_str("| map set | method | missions | success | distance (m) | ratio to 1 | min RSS (dBm) | gain vs 1 (dB, 95 % CI) | worst gain (dB) | headroom share | 1 s min RSS (dBm) | 1 s gain vs 1 (dB) | transit min (dBm) | time < −95 (s) | longest outage (s) | safety |\n");
     s.push_str(
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
     for r in &report.rows {
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.1} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.1} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.map_set,
             r.method,
             r.missions,
@@ -1408,6 +1420,8 @@ fn markdown(report: &PlanEvalReport) -> String {
             f(&r.min_rss_gain_db, 1),
             r.worst_gain_db,
             f(&r.headroom_share, 2),
+            f(&r.min_rss_1s_dbm, 1),
+            f(&r.min_rss_1s_gain_db, 1),
             f(&r.transit_min_dbm, 1),
             f(&r.time_below_s[1], 1),
             f(&r.longest_outage_s, 1),

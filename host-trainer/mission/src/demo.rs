@@ -106,7 +106,7 @@ impl Default for DemoSettings {
             survey_legs: 4,
             runs: 20,
             levels: vec![0.5, 1.0, 1.5],
-            method: CompletionMethod::Diffusion,
+            method: CompletionMethod::Auto,
             samples: 8,
             model: None,
             actor: "models/sac".into(),
@@ -439,6 +439,8 @@ pub fn run(settings: &DemoSettings) -> anyhow::Result<DemoReport> {
 struct City {
     truth: RadioMap,
     buildings: RadioMap,
+    /// The base stations (x, y, z m), as the operator knows them.
+    stations_m: Vec<[f64; 3]>,
 }
 
 fn survey_city(settings: &DemoSettings, work: &Path) -> anyhow::Result<City> {
@@ -456,12 +458,28 @@ fn survey_city(settings: &DemoSettings, work: &Path) -> anyhow::Result<City> {
     };
     save_rss_npy(&work.join("buildings_free.npy"), &buildings)?;
     save_rss_npy(&work.join("truth.npy"), &truth)?;
+    // The city's geometry as an operator has it (a surface model and the stations it relies
+    // on): the geometry-aware completion plans on it.
+    let heights = RadioMap {
+        grid: truth.grid,
+        rss_dbm: city.heights_m.clone(),
+    };
+    save_rss_npy(&work.join("heights.npy"), &heights)?;
+    let stations_m = city
+        .base_stations
+        .iter()
+        .map(|b| [b.position_m[0], b.position_m[1], b.height_m])
+        .collect();
     let mut rng = ChaCha8Rng::seed_from_u64(settings.city_seed);
     for (day, t0_s) in [(1, 0.0), (2, 86_400.0)] {
         let samples = random_survey(&truth, 2, settings.survey_legs, 1.0, t0_s, rng.random());
         write_log(&work.join(format!("logs/day{day}.csv")), &samples)?;
     }
-    Ok(City { truth, buildings })
+    Ok(City {
+        truth,
+        buildings,
+        stations_m,
+    })
 }
 
 /// Depots and targets on the largest region the leg planner can fly between (a pocket walled
@@ -511,8 +529,8 @@ fn write_mission(
             cols: truth.grid.cols,
             cell_m: truth.grid.cell_x_mm() as f64 / 1000.0,
             method: settings.method,
-            heights: None,
-            stations_m: Vec::new(),
+            heights: Some("heights.npy".into()),
+            stations_m: city.stations_m.clone(),
             model: settings
                 .model
                 .as_ref()
@@ -626,6 +644,7 @@ fn output_files(
         "logs/day1.csv",
         "logs/day2.csv",
         "buildings_free.npy",
+        "heights.npy",
         "truth.npy",
         "flights/uav0.ckrl",
         "flights/uav1.ckrl",

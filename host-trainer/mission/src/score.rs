@@ -12,6 +12,9 @@ pub struct MissionResult {
     pub distance_m: f64,
     /// Lowest true RSS flown by any UAV (dBm).
     pub min_rss_dbm: f64,
+    /// Lowest 1 s mean RSS flown by any UAV, averaged in linear power (dBm).
+    #[serde(default)]
+    pub min_rss_1s_dbm: f64,
     /// Time-weighted fraction of flight below q_min.
     pub outage_fraction: f64,
     /// Longest UAV flight (s).
@@ -29,6 +32,7 @@ impl MissionResult {
             success: true,
             distance_m: 0.0,
             min_rss_dbm: f64::INFINITY,
+            min_rss_1s_dbm: f64::INFINITY,
             outage_fraction: 0.0,
             mission_time_s: 0.0,
             safety_events: 0,
@@ -38,6 +42,7 @@ impl MissionResult {
             result.success &= s.completed && s.targets_captured == s.targets_planned;
             result.distance_m += s.path_length_m;
             result.min_rss_dbm = result.min_rss_dbm.min(s.min_rss_dbm);
+            result.min_rss_1s_dbm = result.min_rss_1s_dbm.min(s.min_rss_1s_dbm);
             outage_s += s.outage_fraction * s.mission_time_s;
             total_s += s.mission_time_s;
             result.mission_time_s = result.mission_time_s.max(s.mission_time_s);

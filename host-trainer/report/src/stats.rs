@@ -37,7 +37,7 @@ pub fn mean_ci95(values: &[f64]) -> (f64, f64) {
 }
 
 /// Mean with a normal 95 % interval half-width.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Interval {
     /// Mean.
     pub mean: f64,

@@ -77,8 +77,8 @@ pub enum SceneError {
     /// The output folder exists and replacing it was not asked for.
     #[error("{0} exists: give another folder, or --force to replace it")]
     OutputExists(PathBuf),
-    /// A file-system error, with the path it concerns.
-    #[error("{path}: {source}")]
+    /// A file-system error, with the path it concerns (the cause follows as its source).
+    #[error("{path}")]
     Io {
         /// The path.
         path: PathBuf,
