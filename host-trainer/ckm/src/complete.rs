@@ -128,6 +128,29 @@ pub fn rmse_unobserved(estimate: &[f32], truth: &RadioMap, sparse: &Sparse<'_>) 
     }
 }
 
+/// Median absolute error (dB) of `estimate` on the unobserved free cells of `truth`: the
+/// typical cell's error, which a few cells far off (shadow edges, ray-tracer speckle) cannot
+/// move as they move the RMSE.
+pub fn median_abs_error_unobserved(estimate: &[f32], truth: &RadioMap, sparse: &Sparse<'_>) -> f64 {
+    let mut errors: Vec<f64> = estimate
+        .iter()
+        .zip(&truth.rss_dbm)
+        .zip(sparse.observed_dbm)
+        .filter(|((_, t), o)| t.is_finite() && !o.is_finite())
+        .map(|((&e, &t), _)| (e as f64 - t as f64).abs())
+        .collect();
+    if errors.is_empty() {
+        return f64::NAN;
+    }
+    errors.sort_by(f64::total_cmp);
+    let n = errors.len();
+    if n % 2 == 1 {
+        errors[n / 2]
+    } else {
+        0.5 * (errors[n / 2 - 1] + errors[n / 2])
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -158,6 +181,8 @@ mod tests {
         // Unobserved cols 1..=3: NN errors 4, 10, 4 → RMSE √(132/3).
         let nn = NearestNeighbour.complete(&s);
         assert!((rmse_unobserved(&nn, &truth, &s) - (132.0f64 / 3.0).sqrt()).abs() < 1e-9);
+        // Errors 4, 10, 4: the median is 4 where the RMSE is 6.6.
+        assert_eq!(median_abs_error_unobserved(&nn, &truth, &s), 4.0);
     }
 
     #[test]

@@ -10,7 +10,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::cases::{Case, sources};
-use crate::complete::{Completion, GeoCompletion, Sparse, rmse_unobserved};
+use crate::complete::{
+    Completion, GeoCompletion, Sparse, median_abs_error_unobserved, rmse_unobserved,
+};
 use crate::diffusion::data::{MaskKind, VALIDATION_SEED_BASE, draw_mask};
 use crate::diffusion::inference::{CkmNet, Sampler, SpreadCalibration};
 use crate::geometry::GeoInputs;
@@ -245,6 +247,9 @@ pub struct Row {
     /// Half-width of the 95 % interval of `rmse_db` over maps (dB; t quantile).
     #[serde(default)]
     pub rmse_ci95_db: f64,
+    /// Median absolute error on the same cells (dB), mean over maps.
+    #[serde(default)]
+    pub median_abs_error_db: f64,
     /// Mean over maps of this method's RMSE minus kriging's on the same map and masks (dB;
     /// negative = better), when kriging is among the methods.
     #[serde(default)]
@@ -264,6 +269,7 @@ pub struct Row {
 #[derive(Default, Clone)]
 struct Scores {
     rmse: Vec<f64>,
+    median_abs: Vec<f64>,
     nmse: Vec<f64>,
     ssim: Vec<f64>,
     ms: Vec<f64>,
@@ -273,6 +279,11 @@ impl Scores {
     fn add(&mut self, estimate: &[f32], case: &Case, obs: &Observation, ms: f64) {
         self.rmse
             .push(rmse_unobserved(estimate, &case.map, &obs.sparse()));
+        self.median_abs.push(median_abs_error_unobserved(
+            estimate,
+            &case.map,
+            &obs.sparse(),
+        ));
         self.nmse
             .push(nmse_unobserved(estimate, &case.map, &obs.observed_dbm));
         self.ssim.push(ssim(estimate, &case.map));
@@ -357,6 +368,7 @@ pub fn evaluate(
                         maps: subset.len(),
                         rmse_db: rmse,
                         rmse_ci95_db: ci,
+                        median_abs_error_db: mean(&s.median_abs),
                         vs_kriging_db: paired.map(|p| p.0),
                         vs_kriging_ci95_db: paired.map(|p| p.1),
                         nmse: mean(&s.nmse),
@@ -373,7 +385,7 @@ pub fn evaluate(
 /// Markdown table of the rows.
 pub fn table(rows: &[Row]) -> String {
     let mut out = String::from(
-        "| maps | coverage | mask | method | RMSE dB (95 % CI) | vs kriging dB (95 % CI) | NMSE | SSIM | ms/map |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+        "| maps | coverage | mask | method | RMSE dB (95 % CI) | median abs. error dB | vs kriging dB (95 % CI) | NMSE | SSIM | ms/map |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
     for r in rows {
         let vs = match (r.vs_kriging_db, r.vs_kriging_ci95_db) {
@@ -381,7 +393,7 @@ pub fn table(rows: &[Row]) -> String {
             _ => "–".into(),
         };
         out.push_str(&format!(
-            "| {} ×{} | {:.0} % | {:?} | {} | {:.2} ± {:.2} | {vs} | {:.3} | {:.3} | {:.1} |\n",
+            "| {} ×{} | {:.0} % | {:?} | {} | {:.2} ± {:.2} | {:.2} | {vs} | {:.3} | {:.3} | {:.1} |\n",
             r.source,
             r.maps,
             100.0 * r.coverage,
@@ -389,6 +401,7 @@ pub fn table(rows: &[Row]) -> String {
             r.method,
             r.rmse_db,
             r.rmse_ci95_db,
+            r.median_abs_error_db,
             r.nmse,
             r.ssim,
             r.time_ms

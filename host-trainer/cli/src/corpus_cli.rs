@@ -11,8 +11,12 @@ pub struct GenCorpusArgs {
     #[arg(long, default_value = "corpus/raytraced")]
     pub out: PathBuf,
     /// Replace an existing folder (its rendered maps too).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "scenes_only")]
     pub force: bool,
+    /// Only write the scenes of the existing corpus in --out again, from its corpus.json (the
+    /// scenes are not kept in the repository; the renderer needs them to resume).
+    #[arg(long)]
+    pub scenes_only: bool,
     /// Number of cities (five styles in turn; split 14 : 3 : 3 by groups of five).
     #[arg(long, default_value_t = CorpusSettings::default().cities)]
     pub cities: usize,
@@ -32,6 +36,16 @@ pub struct GenCorpusArgs {
 
 /// Runs `gen-corpus`.
 pub fn gen_corpus(args: GenCorpusArgs) -> anyhow::Result<()> {
+    if args.scenes_only {
+        let t0 = std::time::Instant::now();
+        let cities = ckmfly_scenes::corpus::write_scenes(&args.out)?;
+        println!(
+            "gen-corpus: the scenes of {cities} cities → {}/scenes ({:.1} s)",
+            args.out.display(),
+            t0.elapsed().as_secs_f64()
+        );
+        return Ok(());
+    }
     let settings = CorpusSettings {
         cities: args.cities,
         stations_per_city: args.stations,

@@ -40,8 +40,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
-    /// The main job: procedural city → survey flights → time-accumulated CKM → diffusion
-    /// completion → K-means → communication-aware order → SAC actor → one package per UAV →
+    /// The main job: procedural city → survey flights → time-accumulated CKM → geometry-aware
+    /// completion → K-means → communication-aware order and legs → one package per UAV →
     /// HIL Monte-Carlo on the true map against the distance-only baseline → one round of
     /// learning from the flight's RSS logs; table, figures and every file in --out.
     Demo(DemoArgs),

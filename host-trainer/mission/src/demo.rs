@@ -1,11 +1,11 @@
 //! `ckmfly demo`, the main job: a procedural city → simulated survey flights on two days →
-//! time-accumulated CKM → diffusion completion → K-means → P0 over the leg fronts (the order
-//! and every leg's corridor, on the lower confidence bound) → one quantised package per UAV,
-//! flown by the firmware's proportional law along the corridors' via-points (and, as a second
-//! row, by the SAC actor) → HIL Monte-Carlo scored on the *true* map, against the distance-only
-//! baseline and the same planner on a perfect map; then one round of learning from the flight:
-//! the aircraft's RSS logs are folded into the CKM, which is completed and planned again, and
-//! the second mission flown.
+//! time-accumulated CKM → geometry-aware completion (heights and station) → K-means → P0 over
+//! the leg fronts (the order and every leg's corridor, on the lower confidence bound) → one
+//! quantised package per UAV, flown by the firmware's proportional law along the corridors'
+//! via-points (and, as a second row, by the SAC actor) → HIL Monte-Carlo scored on the *true*
+//! map, against the distance-only baseline and the same planner on a perfect map; then one
+//! round of learning from the flight: the aircraft's RSS logs are folded into the CKM, which is
+//! completed and planned again, and the second mission flown.
 //!
 //! Everything goes through the paths a user takes: the logs, the mission file and the
 //! packages are files in the output folder, planned by [`crate::plan::plan`], flown by the

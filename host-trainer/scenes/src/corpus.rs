@@ -415,6 +415,34 @@ pub fn write(settings: &CorpusSettings, out: &Path, force: bool) -> Result<Corpu
     Ok(plan)
 }
 
+/// Writes the scenes of an existing corpus again (`scenes/` is not kept in the repository), from
+/// the settings its `corpus.json` records, after checking that they regenerate every city as
+/// recorded; rendered maps, rasters and the plan are left untouched.
+pub fn write_scenes(dir: &Path) -> Result<usize, SceneError> {
+    let plan = read_plan(dir)?;
+    for (i, entry) in plan.cities.iter().enumerate() {
+        let (scene, regenerated) = city(&plan.settings, i)?;
+        let same_stations = regenerated.stations.len() == entry.stations.len()
+            && regenerated
+                .stations
+                .iter()
+                .zip(&entry.stations)
+                .all(|(a, b)| {
+                    a.kind == b.kind
+                        && (0..3).all(|k| (a.position_m[k] - b.position_m[k]).abs() < 1e-6)
+                });
+        if regenerated.name != entry.name || regenerated.style != entry.style || !same_stations {
+            return Err(SceneError::Settings(format!(
+                "{}: the recorded settings no longer generate city {} as recorded (generator changed?)",
+                dir.join("corpus.json").display(),
+                entry.name
+            )));
+        }
+        write_scene(&scene, &dir.join("scenes").join(&entry.name), 100.0)?;
+    }
+    Ok(plan.cities.len())
+}
+
 /// Reads `corpus.json` and checks its split.
 pub fn read_plan(dir: &Path) -> Result<CorpusPlan, SceneError> {
     let file = dir.join("corpus.json");
