@@ -453,7 +453,7 @@ impl PowerWindow {
         self.pushed += 1;
         // The running sum drifts by rounding where strong and weak cells meet: recomputed once
         // per window length.
-        if self.pushed % self.len as u64 == 0 {
+        if self.pushed.is_multiple_of(self.len as u64) {
             self.sum_mw = self.samples.iter().sum();
         }
         if self.samples.len() == self.len {

@@ -204,9 +204,13 @@ fn a_calibration_of_other_weights_is_refused() {
 /// +8.27); geometry model −5.15 on the cities, 0.48 below trend+kriging there (random weights
 /// 1.81 above it), −0.77 on florence (random weights −0.32). On florence trend+kriging alone
 /// measured −1.48: along flights on the held-out scene the network does not add to it.
+/// Since the ray-traced truth is de-speckled (2026-12-20), florence measures −0.36 for the
+/// geometry model (random weights +0.11) and −1.25 for trend+kriging: 1.5–2 dB of every
+/// method's error there was speckle, and what is left separates the network from kriging by
+/// less, so its margin is 0.2 dB (random weights still fail it by 0.3 dB).
 const REGRESSION_MARGIN_DB: f64 = 1.0;
 const GEO_MARGIN_PROCEDURAL_DB: f64 = 3.0;
-const GEO_MARGIN_FLORENCE_DB: f64 = 0.5;
+const GEO_MARGIN_FLORENCE_DB: f64 = 0.2;
 const GEO_OVER_TREND_DB: f64 = 0.3;
 
 /// A copy of a shipped model folder with its weights replaced by a fresh random draw of the

@@ -159,7 +159,7 @@ pub fn corpus_check(args: CorpusCheckArgs) -> anyhow::Result<()> {
                 );
                 for s in &city.stations {
                     ckmfly_scenes::station::validate(&scene, s)
-                        .with_context(|| format!("{}", city.name))?;
+                        .with_context(|| city.name.clone())?;
                 }
                 checked_cities.insert(city.name.clone());
             }

@@ -155,10 +155,10 @@ pub fn despeckle(
     while passes < MAX_PASSES && (now.fraction() > TARGET_FRACTION || now.holes > 0) {
         let snapshot = rss_dbm.to_vec();
         let mut changed = 0;
-        for i in 0..snapshot.len() {
+        for (i, cell) in rss_dbm.iter_mut().enumerate() {
             if is_speckle(&snapshot, rows, cols, i) || is_hole(&snapshot, rows, cols, i, blocked) {
                 let (v, n) = finite_neighbours(&snapshot, rows, cols, i);
-                rss_dbm[i] = power_mean_dbm(&v[..n]);
+                *cell = power_mean_dbm(&v[..n]);
                 changed += 1;
             }
         }
