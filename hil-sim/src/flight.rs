@@ -118,6 +118,7 @@ impl<'a> Flight<'a> {
         let depot = DVec2::new(plan.depot_mm[0] as f64, plan.depot_mm[1] as f64) / 1000.0;
         let plant = Plant::at_rest(depot, config.plant);
         let period_s = plan.control_period_us as f64 * 1e-6;
+        let dt_s = period_s / config.substeps.max(1) as f64;
         let latency = std::iter::repeat_n(DVec2::ZERO, d.latency_ticks as usize).collect();
         let was_free = truth
             .rss_at_mm(plan.depot_mm[0], plan.depot_mm[1])
@@ -133,7 +134,7 @@ impl<'a> Flight<'a> {
             plant,
             latency,
             period_s,
-            dt_s: period_s / config.substeps.max(1) as f64,
+            dt_s,
             max_ticks: (config.max_time_s / period_s).ceil() as u64,
             tick: 0,
             score: RunScore {
@@ -162,11 +163,7 @@ impl<'a> Flight<'a> {
                 failsafes: FailsafeCounts::default(),
             },
             outage_s: 0.0,
-            window: PowerWindow::new(
-                (1.0 / (period_s / config.substeps.max(1) as f64))
-                    .round()
-                    .max(1.0) as usize,
-            ),
+            window: PowerWindow::new((1.0 / dt_s).round().max(1.0) as usize),
             was_inside: true,
             was_free,
             finished: false,

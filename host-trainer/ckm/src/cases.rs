@@ -7,7 +7,7 @@ use anyhow::Context;
 use ckmfly_radio::map::RadioMap;
 use ckmfly_radio::npy::load_rss_npy;
 use ckmfly_radio::procedural::procedural_city;
-use ckmfly_radio::speckle::{DespeckleReport, Truth, despeckle_map};
+use ckmfly_radio::speckle::{Truth, despeckle_map};
 
 use crate::diffusion::data::EVAL_SEED_BASE;
 use crate::geometry::LinkGeometry;
@@ -47,8 +47,6 @@ pub struct FixtureMap {
     pub map: RadioMap,
     /// Heights and station, where the folder has `heights/`.
     pub geometry: Option<LinkGeometry>,
-    /// What de-speckling found and did (`None` for the raw truth).
-    pub speckle: Option<DespeckleReport>,
 }
 
 /// Every `.npy` map of a fixtures folder (8 m cells), in file-name order, its truth taken as
@@ -74,7 +72,7 @@ pub fn load_fixtures(dir: &Path, truth: Truth) -> anyhow::Result<Vec<FixtureMap>
             } else {
                 None
             };
-            let speckle = (truth == Truth::Despeckled).then(|| {
+            if truth == Truth::Despeckled {
                 let blocked: Option<Vec<bool>> = geometry.as_ref().map(|g| {
                     g.city
                         .heights_m
@@ -82,15 +80,14 @@ pub fn load_fixtures(dir: &Path, truth: Truth) -> anyhow::Result<Vec<FixtureMap>
                         .map(|h| f64::from(*h) > g.altitude_m)
                         .collect()
                 });
-                despeckle_map(&mut map, blocked.as_deref())
-            });
+                despeckle_map(&mut map, blocked.as_deref());
+            }
             let scene = name.split('_').next().unwrap_or("raytraced").to_string();
             Ok(FixtureMap {
                 name,
                 scene,
                 map,
                 geometry,
-                speckle,
             })
         })
         .collect()

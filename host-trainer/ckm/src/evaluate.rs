@@ -277,13 +277,11 @@ struct Scores {
 
 impl Scores {
     fn add(&mut self, estimate: &[f32], case: &Case, obs: &Observation, ms: f64) {
+        let sparse = obs.sparse();
         self.rmse
-            .push(rmse_unobserved(estimate, &case.map, &obs.sparse()));
-        self.median_abs.push(median_abs_error_unobserved(
-            estimate,
-            &case.map,
-            &obs.sparse(),
-        ));
+            .push(rmse_unobserved(estimate, &case.map, &sparse));
+        self.median_abs
+            .push(median_abs_error_unobserved(estimate, &case.map, &sparse));
         self.nmse
             .push(nmse_unobserved(estimate, &case.map, &obs.observed_dbm));
         self.ssim.push(ssim(estimate, &case.map));

@@ -143,25 +143,14 @@ pub fn corpus_check(args: CorpusCheckArgs) -> anyhow::Result<()> {
                 map.rows(),
                 map.cols()
             );
-            // The station against the exact geometry: the city regenerated from the plan.
-            if !checked_cities.contains(&city.name) {
-                let index: usize = city
-                    .name
-                    .trim_start_matches("city_")
-                    .parse()
-                    .with_context(|| format!("{}: not a corpus city name", city.name))?;
-                let (scene, regenerated) = ckmfly_scenes::corpus::city(&plan.settings, index)?;
-                anyhow::ensure!(
-                    regenerated.stations.len() == city.stations.len()
-                        && regenerated.style == city.style,
-                    "{}: corpus.json does not match the city its settings generate",
-                    city.name
-                );
-                for s in &city.stations {
-                    ckmfly_scenes::station::validate(&scene, s)
-                        .with_context(|| city.name.clone())?;
-                }
-                checked_cities.insert(city.name.clone());
+            // The stations against the exact geometry: the city regenerated from the plan.
+            if checked_cities.insert(city.name.clone()) {
+                let index = plan
+                    .cities
+                    .iter()
+                    .position(|c| c.name == city.name)
+                    .with_context(|| format!("{}: not a city of the plan", city.name))?;
+                ckmfly_scenes::corpus::regenerate(&plan, index)?;
             }
             let blocked: Vec<bool> = heights.iter().map(|h| *h as f64 > job.alt).collect();
             let free = blocked.iter().filter(|b| !**b).count().max(1);

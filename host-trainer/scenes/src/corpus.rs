@@ -18,8 +18,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use rand::SeedableRng;
 use rand::seq::SliceRandom;
-use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -309,7 +309,6 @@ pub fn city(settings: &CorpusSettings, i: usize) -> Result<(CityScene, CityEntry
         stations,
         altitudes_m,
     };
-    let _ = rng.random::<u8>();
     Ok((scene, entry))
 }
 
@@ -421,26 +420,46 @@ pub fn write(settings: &CorpusSettings, out: &Path, force: bool) -> Result<Corpu
 pub fn write_scenes(dir: &Path) -> Result<usize, SceneError> {
     let plan = read_plan(dir)?;
     for (i, entry) in plan.cities.iter().enumerate() {
-        let (scene, regenerated) = city(&plan.settings, i)?;
-        let same_stations = regenerated.stations.len() == entry.stations.len()
-            && regenerated
-                .stations
-                .iter()
-                .zip(&entry.stations)
-                .all(|(a, b)| {
-                    a.kind == b.kind
-                        && (0..3).all(|k| (a.position_m[k] - b.position_m[k]).abs() < 1e-6)
-                });
-        if regenerated.name != entry.name || regenerated.style != entry.style || !same_stations {
-            return Err(SceneError::Settings(format!(
-                "{}: the recorded settings no longer generate city {} as recorded (generator changed?)",
-                dir.join("corpus.json").display(),
-                entry.name
-            )));
-        }
+        let scene = regenerate(&plan, i).map_err(|e| match e {
+            SceneError::Settings(what) => {
+                SceneError::Settings(format!("{}: {what}", dir.join("corpus.json").display()))
+            }
+            other => other,
+        })?;
         write_scene(&scene, &dir.join("scenes").join(&entry.name), 100.0)?;
     }
     Ok(plan.cities.len())
+}
+
+/// The scene of the plan's city `index`, regenerated from the plan's settings, after checking
+/// that it is the city the plan records (name, style, every station) and that every station
+/// obeys the placement rules.
+pub fn regenerate(plan: &CorpusPlan, index: usize) -> Result<CityScene, SceneError> {
+    let entry = plan.cities.get(index).ok_or_else(|| {
+        SceneError::Settings(format!(
+            "city index {index}: the plan has {} cities",
+            plan.cities.len()
+        ))
+    })?;
+    let (scene, regenerated) = city(&plan.settings, index)?;
+    let same_stations = regenerated.stations.len() == entry.stations.len()
+        && regenerated
+            .stations
+            .iter()
+            .zip(&entry.stations)
+            .all(|(a, b)| {
+                a.kind == b.kind && (0..3).all(|k| (a.position_m[k] - b.position_m[k]).abs() < 1e-6)
+            });
+    if regenerated.name != entry.name || regenerated.style != entry.style || !same_stations {
+        return Err(SceneError::Settings(format!(
+            "the recorded settings no longer generate city {} as recorded (generator changed?)",
+            entry.name
+        )));
+    }
+    for s in &entry.stations {
+        crate::station::validate(&scene, s)?;
+    }
+    Ok(scene)
 }
 
 /// Reads `corpus.json` and checks its split.
@@ -539,6 +558,18 @@ mod tests {
                 crate::station::validate(scene, s).unwrap();
             }
         }
+    }
+
+    #[test]
+    fn a_plan_the_settings_no_longer_generate_is_refused() {
+        let (mut plan, scenes) = plan(&small()).unwrap();
+        assert_eq!(regenerate(&plan, 3).unwrap(), scenes[3]);
+        plan.cities[3].stations[1].position_m[0] += 0.5;
+        assert!(matches!(regenerate(&plan, 3), Err(SceneError::Settings(_))));
+        assert!(matches!(
+            regenerate(&plan, 99),
+            Err(SceneError::Settings(_))
+        ));
     }
 
     #[test]
