@@ -32,9 +32,8 @@ fn shipped_gat_is_within_a_few_percent_of_the_optimum() {
     let shipped = GatSolver::load(&dir).unwrap();
     let trained = mean_greedy_gap(&shipped);
     let device = burn::tensor::Device::flex();
-    device.seed(7);
     let fresh = GatSolver::from_network(
-        shipped.config.model.init(&device),
+        ckmfly_nn::seeded::init_seeded(&device, 7, || shipped.config.model.init(&device)),
         GatTrainingConfig::new(GatConfig::new()),
     );
     let untrained = mean_greedy_gap(&fresh);

@@ -241,8 +241,8 @@ mod tests {
         // log π against the change of variables computed independently, and the density's
         // integral over a fine grid of a against 1.
         let device = Device::flex();
-        device.seed(3);
-        let actor = SacModelConfig::new().actor(&device);
+        let actor =
+            ckmfly_nn::seeded::init_seeded(&device, 3, || SacModelConfig::new().actor(&device));
         let obs = Tensor::<2>::from_data(
             TensorData::new(vec![0.3f32; OBS_LEN], [1, OBS_LEN]),
             &device,
@@ -297,10 +297,10 @@ mod tests {
     #[test]
     fn soft_update_moves_tau_of_the_way() {
         let device = Device::flex();
-        device.seed(1);
         let config = SacModelConfig::new().with_critic_hidden(8);
-        let online = config.critic(&device);
-        let target = config.critic(&device);
+        let (online, target) = ckmfly_nn::seeded::init_seeded(&device, 1, || {
+            (config.critic(&device), config.critic(&device))
+        });
         let before = values(target.q1.hidden1.weight.val());
         let theta = values(online.q1.hidden1.weight.val());
         let updated = target.soft_update(&online, 0.25);
@@ -319,8 +319,8 @@ mod tests {
     #[test]
     fn float_export_matches_the_mean_path() {
         let device = Device::flex();
-        device.seed(5);
-        let actor = SacModelConfig::new().actor(&device);
+        let actor =
+            ckmfly_nn::seeded::init_seeded(&device, 5, || SacModelConfig::new().actor(&device));
         let mlp = actor.to_float_mlp().unwrap();
         assert_eq!(
             mlp.layers.iter().map(|l| l.outputs).collect::<Vec<_>>(),

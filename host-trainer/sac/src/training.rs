@@ -454,10 +454,11 @@ fn open_run(
         let (learner, buffer, rng) = load_resume_state(&model, out, (device, inference))?;
         return Ok((learner, buffer, rng, log));
     }
-    device.seed(config.seed);
-    let critic = model.critic(device);
+    let (actor, critic) = ckmfly_nn::seeded::init_seeded(device, config.seed, || {
+        (model.actor(device), model.critic(device))
+    });
     let learner = Learner {
-        actor: model.actor(device),
+        actor,
         target: critic.valid(),
         critic,
         actor_optim: AdamConfig::new().init(),
@@ -817,8 +818,11 @@ mod tests {
         config.env.episode_time_s = 60.0;
         let (train_pool, validation_pool) = (open_field_pool(16, 1), open_field_pool(6, 2));
         let device = Device::flex();
-        device.seed(config.seed);
-        let untrained = SacModelConfig::new().actor(&device).to_float_mlp().unwrap();
+        let untrained = ckmfly_nn::seeded::init_seeded(&device, config.seed, || {
+            SacModelConfig::new().actor(&device)
+        })
+        .to_float_mlp()
+        .unwrap();
         let (_, _, _, untrained_share) = validate(&untrained, &validation_pool, 1).unwrap();
         let log = train_on(
             &config,

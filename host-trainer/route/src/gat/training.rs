@@ -219,8 +219,8 @@ pub fn train(
         let baseline = load_weights(&config.model, &baseline_path, &Device::flex())?;
         (net, baseline, log)
     } else {
-        device.seed(config.seed);
-        let net = config.model.init(&device);
+        let net =
+            ckmfly_nn::seeded::init_seeded(&device, config.seed, || config.model.init(&device));
         let baseline = net.valid();
         (
             net,
