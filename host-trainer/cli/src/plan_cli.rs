@@ -38,7 +38,8 @@ pub struct PlanArgs {
     #[arg(long, value_parser = parse_point)]
     start: Vec<[f64; 2]>,
     /// WGS84 of the local frame's origin (the CKM grid's south-west corner): lat,lon[,alt_m].
-    #[arg(long, value_parser = parse_origin)]
+    // A southern latitude starts with a hyphen: take it as the value, not as a flag.
+    #[arg(long, value_parser = parse_origin, allow_hyphen_values = true)]
     origin: Option<OriginConfig>,
     /// Completion method; auto is the geometry model with --heights and --station, else
     /// diffusion.

@@ -2,10 +2,11 @@
 //! ArduPilot `.waypoints` of each UAV's route in WGS84 through the package's origin, and the
 //! package as a raw `.bin` and as Intel HEX at a flash address.
 //!
-//! Local frame: x east, y north (m) on the tangent plane at the origin, mapped to latitude and
-//! longitude with the WGS84 meridian and prime-vertical radii of curvature there. Over 1.1 km
-//! from the origin this differs from the WGS84 geodesic by 0.09 m (test below), well inside
-//! a capture radius.
+//! Local frame: x east, y north (m), the east-north-up frame of the WGS84 ellipsoid at the
+//! origin, mapped to latitude and longitude exactly (through Earth-centred coordinates, the
+//! `map_3d` crate, a port of pymap3d): within 1 mm of pymap3d's `enu2geodetic` at 1, 5 and 20 km
+//! in five bearings and both hemispheres (test below). A point of the plane is taken at the
+//! latitude and longitude under it; mission altitudes stay relative to home.
 //!
 //! Heights: the package's origin altitude is above the WGS84 ellipsoid; the operator files'
 //! absolute altitudes (QGroundControl's `plannedHomePosition`, the `.waypoints` home line,
@@ -24,11 +25,6 @@ use ckmfly_radio::files::write_folder_atomic;
 use serde::{Deserialize, Serialize};
 
 use crate::flash::FlashTarget;
-
-/// WGS84 semi-major axis (m).
-const WGS84_A_M: f64 = 6_378_137.0;
-/// WGS84 flattening.
-const WGS84_F: f64 = 1.0 / 298.257_223_563;
 
 /// MAVLink commands used in the route files.
 const MAV_CMD_NAV_WAYPOINT: u32 = 16;
@@ -97,19 +93,14 @@ pub fn geoid_height_m(lat_deg: f64, lon_deg: f64) -> f64 {
     egm96::egm96_compute_altitude_offset(lat_deg, lon_deg)
 }
 
-/// Latitude and longitude (degrees) of local point (x east, y north) m.
+/// Latitude and longitude (degrees) of local point (x east, y north) m, on the origin's
+/// east-north plane.
 pub fn local_to_wgs84(origin: &GeoOrigin, x_m: f64, y_m: f64) -> (f64, f64) {
-    let lat0 = origin.lat_e7 as f64 * 1e-7;
-    let lon0 = origin.lon_e7 as f64 * 1e-7;
-    let e2 = WGS84_F * (2.0 - WGS84_F);
-    let (sin, cos) = lat0.to_radians().sin_cos();
-    let w = 1.0 - e2 * sin * sin;
-    let meridian_m = WGS84_A_M * (1.0 - e2) / (w * w.sqrt());
-    let prime_vertical_m = WGS84_A_M / w.sqrt();
-    (
-        lat0 + (y_m / meridian_m).to_degrees(),
-        lon0 + (x_m / (prime_vertical_m * cos)).to_degrees(),
-    )
+    let lat0 = (origin.lat_e7 as f64 * 1e-7).to_radians();
+    let lon0 = (origin.lon_e7 as f64 * 1e-7).to_radians();
+    let (lat, lon, _) =
+        map_3d::enu2geodetic(x_m, y_m, 0.0, lat0, lon0, 0.0, map_3d::Ellipsoid::WGS84);
+    (lat.to_degrees(), lon.to_degrees())
 }
 
 /// One UAV's route in WGS84: take-off at the depot, every waypoint, return to launch.
@@ -235,8 +226,15 @@ pub fn ardupilot_waypoints(package: &FlightPackage<'_>, uav: usize) -> anyhow::R
                     lon: f64,
                     alt: f64| {
         let current = u8::from(index == 0);
+        // DO_CHANGE_SPEED's third parameter is the throttle, −1 for "no change" (as in the
+        // .plan); the others' is 0.
+        let p3 = if command == MAV_CMD_DO_CHANGE_SPEED {
+            -1
+        } else {
+            0
+        };
         out.push_str(&format!(
-            "{index}\t{current}\t{frame}\t{command}\t{p1}\t{p2}\t0\t0\t{lat:.8}\t{lon:.8}\t{alt:.3}\t1\n"
+            "{index}\t{current}\t{frame}\t{command}\t{p1}\t{p2}\t{p3}\t0\t{lat:.8}\t{lon:.8}\t{alt:.3}\t1\n"
         ));
     };
     let (home_lat, home_lon) = route.home;
@@ -408,23 +406,60 @@ pub fn export_all(
 mod tests {
     use super::*;
 
-    const PARIS: GeoOrigin = GeoOrigin {
-        lat_e7: 488_566_000,
-        lon_e7: 23_522_000,
-        alt_mm: 35_000,
-    };
-
     #[test]
-    fn a_known_point_lands_where_the_ellipsoid_puts_it() {
-        // 1 km east, 500 m south of (48.8566°, 2.3522°). Radii of curvature there, by hand:
-        // M = a(1 − e²)/(1 − e² sin²φ)^{3/2} = 6,371,689.39 m, N = a/√(1 − e² sin²φ) =
-        // 6,390,278.66 m; Δφ = −500/M rad, Δλ = 1000/(N cos φ) rad.
-        let (lat, lon) = local_to_wgs84(&PARIS, 1000.0, -500.0);
-        assert!((lat - 48.852_103_878).abs() < 1e-9, "{lat}");
-        assert!((lon - 2.365_827_390).abs() < 1e-9, "{lon}");
-        // The WGS84 geodesic from the origin, 1,118.03 m at azimuth 116.565° (GeographicLib
-        // Direct), ends 0.09 m away: the tangent-plane error at this range.
-        assert!((lat - 48.852_103_072).abs() < 2e-6 && (lon - 2.365_826_169).abs() < 2e-6);
+    fn local_points_land_where_pymap3d_puts_them() {
+        // pymap3d 3.2.0 `enu2geodetic(e, n, 0, lat0, lon0, 0, deg=True)` (its own ECEF path, run in
+        // Python): origin lat, lon (°), range (m), bearing (° from north), then lat, lon (°).
+        #[rustfmt::skip]
+        let reference: [(f64, f64, f64, f64, f64, f64); 30] = [
+            (48.8566, 2.3522, 1000.0, 0.000, 48.86559223590903, 2.3522),
+            (48.8566, 2.3522, 1000.0, 45.000, 48.86295806973277, 2.361837240155636),
+            (48.8566, 2.3522, 1000.0, 116.565, 48.85257790828903, 2.364387736922985),
+            (48.8566, 2.3522, 1000.0, 200.000, 48.84814995524163, 2.3475399425556143),
+            (48.8566, 2.3522, 1000.0, 300.000, 48.861095515670094, 2.3403972774797053),
+            (48.8566, 2.3522, 5000.0, 0.000, 48.901561029730416, 2.3522),
+            (48.8566, 2.3522, 5000.0, 45.000, 48.8883822112453, 2.4004106165902512),
+            (48.8566, 2.3522, 5000.0, 116.565, 48.83647664002801, 2.4131191454445133),
+            (48.8566, 2.3522, 5000.0, 200.000, 48.81434777835576, 2.3289153874512016),
+            (48.8566, 2.3522, 5000.0, 300.000, 48.879065451021106, 2.2931652579911472),
+            (48.8566, 2.3522, 20000.0, 0.000, 49.03644145150733, 2.3522),
+            (48.8566, 2.3522, 20000.0, 45.000, 48.98360612432271, 2.54540906448995),
+            (48.8566, 2.3522, 20000.0, 116.565, 48.775913594605576, 2.5955828975521875),
+            (48.8566, 2.3522, 20000.0, 200.000, 48.68756165279457, 2.2592959784338977),
+            (48.8566, 2.3522, 20000.0, 300.000, 48.946279301047404, 2.11574450808311),
+            (-33.8688, 151.2093, 1000.0, 0.000, -33.8597844882977, 151.2093),
+            (-33.8688, 151.2093, 1000.0, 45.000, -33.8624248350052, 151.2169416337933),
+            (-33.8688, 151.2093, 1000.0, 116.565, -33.872831468803184, 151.21896716438644),
+            (-33.8688, 151.2093, 1000.0, 200.000, -33.87727174233867, 151.2056031818334),
+            (-33.8688, 151.2093, 1000.0, 300.000, -33.86429189043355, 151.19994074448024),
+            (-33.8688, 151.2093, 5000.0, 0.000, -33.823722318345645, 151.2093),
+            (-33.8688, 151.2093, 5000.0, 45.000, -33.83691938029079, 151.2474968073003),
+            (-33.8688, 151.2093, 5000.0, 116.565, -33.88894972807302, 151.25764490250933),
+            (-33.8688, 151.2093, 5000.0, 200.000, -33.911157476858264, 151.1908086025504),
+            (-33.8688, 151.2093, 5000.0, 300.000, -33.846252319500216, 151.1625135684557),
+            (-33.8688, 151.2093, 20000.0, 0.000, -33.6884878519762, 151.2093),
+            (-33.8688, 151.2093, 20000.0, 45.000, -33.74120607370719, 151.36191678760105),
+            (-33.8688, 151.2093, 20000.0, 116.565, -33.9492843091986, 151.40281541589405),
+            (-33.8688, 151.2093, 20000.0, 200.000, -34.038210931269575, 151.13522463428234),
+            (-33.8688, 151.2093, 20000.0, 300.000, -33.778502684352446, 151.02230229007648),
+        ];
+        for (lat0, lon0, range_m, bearing_deg, lat_ref, lon_ref) in reference {
+            let origin = GeoOrigin {
+                lat_e7: (lat0 * 1e7_f64).round() as i32,
+                lon_e7: (lon0 * 1e7_f64).round() as i32,
+                alt_mm: 0,
+            };
+            let (sin, cos) = bearing_deg.to_radians().sin_cos();
+            let (lat, lon) = local_to_wgs84(&origin, range_m * sin, range_m * cos);
+            // Angles to metres on the ground: 1° of latitude ≈ 111.1 km.
+            let north_mm = (lat - lat_ref) * 111_132_000.0;
+            let east_mm = (lon - lon_ref) * 111_320_000.0 * lat_ref.to_radians().cos();
+            let off_mm = north_mm.hypot(east_mm);
+            assert!(
+                off_mm <= 1.0,
+                "{range_m} m at {bearing_deg}° from ({lat0}, {lon0}): {off_mm:.3} mm off"
+            );
+        }
     }
 
     #[test]
@@ -534,6 +569,7 @@ mod tests {
             assert_eq!(items[1]["frame"], MAV_FRAME_MISSION);
             assert_eq!(items[1]["params"][0], SPEED_TYPE_GROUND);
             assert_eq!(items[1]["params"][1].as_f64().unwrap(), speed_m_s);
+            assert_eq!(items[1]["params"][2], -1, "throttle: no change");
             assert_eq!(
                 *commands.last().unwrap(),
                 MAV_CMD_NAV_RETURN_TO_LAUNCH as u64
@@ -584,8 +620,15 @@ mod tests {
             (22.0, plan.altitude_mm as f64 / 1000.0)
         );
         assert_eq!(
-            (items[2][2], items[2][3], items[2][4], items[2][5]),
-            (MAV_FRAME_MISSION as f64, 178.0, 1.0, speed_m_s)
+            (
+                items[2][2],
+                items[2][3],
+                items[2][4],
+                items[2][5],
+                items[2][6]
+            ),
+            (MAV_FRAME_MISSION as f64, 178.0, 1.0, speed_m_s, -1.0),
+            "speed line, throttle −1 (no change) as in the .plan"
         );
         let w = plan.waypoint_mm(3).unwrap();
         let (lat, lon) = local_to_wgs84(&origin, w[0] as f64 / 1000.0, w[1] as f64 / 1000.0);
