@@ -13,7 +13,6 @@ use serde::{Deserialize, Serialize};
 use crate::accumulate::Accumulator;
 use crate::complete::{Completion, InverseDistance, NearestNeighbour, OrdinaryKriging, Sparse};
 use crate::diffusion::inference::{CkmNet, Completed, GEO_VIEWS, Sampler};
-use crate::diffusion::training::Objective;
 use crate::geometry::{GeoInputs, LinkGeometry};
 use crate::log::parse_log;
 use crate::trend::{GeometryTrend, TrendKriging};
@@ -362,7 +361,7 @@ impl Completer {
                     )
                 })?;
                 anyhow::ensure!(
-                    net.objective == Objective::GeoResidual,
+                    net.objective.is_geo(),
                     "{} holds a {:?} model, geo-unet needs a geometry model (train-ckm --objective geo)",
                     dir.display(),
                     net.objective

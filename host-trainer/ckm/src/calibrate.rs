@@ -175,11 +175,17 @@ pub fn weights_crc(method: CompletionMethod, dir: &std::path::Path) -> anyhow::R
     }
 }
 
+/// The fixture scene design choices and calibrations are made on, unless told otherwise; the
+/// evaluations hold every other scene out.
+pub const SELECTION_SCENE: &str = "etoile";
+
 /// The calibration maps: `maps` validation cities (seeds from 500,000, with their geometry)
-/// and the selection scene's fixture maps (`etoile`) when `fixtures` holds them.
+/// and the maps of `fixtures` whose scene is `selection_scene` (the corpus's validation split
+/// names its scene `city`).
 pub fn calibration_cases(
     maps: usize,
     fixtures: Option<&std::path::Path>,
+    selection_scene: &str,
 ) -> anyhow::Result<Vec<Case>> {
     let mut cases =
         crate::cases::cases_from(crate::diffusion::data::VALIDATION_SEED_BASE, maps, None)?;
@@ -187,7 +193,7 @@ pub fn calibration_cases(
         cases.extend(
             crate::cases::cases_from(0, 0, Some(dir))?
                 .into_iter()
-                .filter(|c| c.source == "etoile"),
+                .filter(|c| c.source == selection_scene),
         );
     }
     Ok(cases)
@@ -201,6 +207,7 @@ pub fn fit_conformal(
     model: Option<&std::path::Path>,
     maps: usize,
     fixtures: Option<&std::path::Path>,
+    selection_scene: &str,
     seed: u64,
 ) -> anyhow::Result<(crate::conformal::Conformal, std::path::PathBuf)> {
     anyhow::ensure!(
@@ -209,7 +216,7 @@ pub fn fit_conformal(
     );
     let dir = conformal_dir(method, model);
     let crc = weights_crc(method, &dir)?;
-    let cases = calibration_cases(maps, fixtures)?;
+    let cases = calibration_cases(maps, fixtures, selection_scene)?;
     anyhow::ensure!(!cases.is_empty(), "no calibration maps");
     let grid = &cases[0].map.grid;
     let grid = (grid.rows, grid.cols, grid.cell_x_mm() as f64 / 1000.0);
@@ -226,7 +233,7 @@ pub fn fit_conformal(
         seed,
     )?;
     let fitted_on = format!(
-        "{} validation cities (seeds from {}) and {} maps of the selection scene; masks {}",
+        "{} validation cities (seeds from {}) and {} maps of the selection scene {selection_scene}; masks {}",
         cases.iter().filter(|c| c.source == "procedural").count(),
         crate::diffusion::data::VALIDATION_SEED_BASE,
         cases.iter().filter(|c| c.source != "procedural").count(),

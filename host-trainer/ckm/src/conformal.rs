@@ -183,7 +183,7 @@ pub fn normalised_score(mean: f64, spread: f64, truth: f64) -> f64 {
     (mean - truth) / effective_spread(spread)
 }
 
-fn effective_spread(spread: f64) -> f64 {
+pub(crate) fn effective_spread(spread: f64) -> f64 {
     if spread.is_finite() {
         spread.max(SPREAD_FLOOR_DB)
     } else {

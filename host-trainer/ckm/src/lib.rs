@@ -15,6 +15,7 @@ pub mod cases;
 pub mod complete;
 pub mod conformal;
 pub mod diffusion;
+pub mod draws;
 pub mod evaluate;
 pub mod geometry;
 pub mod log;

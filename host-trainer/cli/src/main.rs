@@ -186,6 +186,10 @@ struct TrainCkmArgs {
     /// Procedural city distribution (varied: geo only).
     #[arg(long, value_parser = choice::<Cities>(), default_value_t = Cities::Classic)]
     cities: Cities,
+    /// Share of the training examples drawn from the procedural cities when
+    /// --train-fixtures adds ray-traced maps (default: every map equally likely).
+    #[arg(long)]
+    procedural_share: Option<f64>,
 }
 
 #[derive(clap::Args)]
@@ -215,9 +219,12 @@ struct CalibrateBoundArgs {
     /// Validation cities (seeds from 500,000).
     #[arg(long, default_value_t = 24)]
     maps: usize,
-    /// Folder of ray-traced maps whose selection scene (etoile) joins the calibration maps.
+    /// Folder of ray-traced maps whose selection scene joins the calibration maps.
     #[arg(long, default_value = "host-trainer/tests/fixtures/raytraced")]
     fixtures: PathBuf,
+    /// The scene of --fixtures calibrated on (`city` for the corpus's validation split).
+    #[arg(long, default_value = ckmfly_ckm::calibrate::SELECTION_SCENE)]
+    selection_scene: String,
     /// Seed of the masks.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -240,9 +247,16 @@ struct EvalBoundArgs {
     /// Held-out procedural cities (seeds from 1,000,000).
     #[arg(long, default_value_t = 24)]
     cities: usize,
-    /// Ray-traced maps (every scene but etoile is held out).
+    /// Ray-traced maps (every scene but the selection scene is held out).
     #[arg(long, default_value = "host-trainer/tests/fixtures/raytraced")]
     fixtures: PathBuf,
+    /// The scene the calibrations were fitted on, left out.
+    #[arg(long, default_value = ckmfly_ckm::calibrate::SELECTION_SCENE)]
+    selection_scene: String,
+    /// Training folder of the learned methods [default: their shipped folders]; its
+    /// conformal.json is the calibration used.
+    #[arg(long)]
+    model: Option<PathBuf>,
     /// Confidence level of the bound.
     #[arg(long, default_value_t = 0.95)]
     confidence: f64,
@@ -427,7 +441,7 @@ fn train_ckm(args: TrainCkmArgs) -> anyhow::Result<()> {
         "--final-lr-fraction must lie in [0, 1]"
     );
     let objective = args.objective;
-    let geo = objective == Objective::GeoResidual;
+    let geo = objective.is_geo();
     anyhow::ensure!(
         (0.0..=1.0).contains(&args.path_share),
         "--path-share must lie in [0, 1]"
@@ -436,8 +450,10 @@ fn train_ckm(args: TrainCkmArgs) -> anyhow::Result<()> {
         objective,
         UnetConfig::new()
             .with_base_channels(args.width)
-            .with_in_channels(objective.input_channels()),
+            .with_in_channels(objective.input_channels())
+            .with_out_channels(Some(objective.output_channels())),
     )
+    .with_procedural_share(args.procedural_share)
     .with_noise_db(if geo {
         [args.noise_db[0], args.noise_db[1]]
     } else {
@@ -612,6 +628,8 @@ fn eval_bound(args: EvalBoundArgs) -> anyhow::Result<()> {
         },
         cities: args.cities,
         fixtures: Some(args.fixtures),
+        selection_scene: args.selection_scene,
+        model: args.model,
         confidence: args.confidence,
         samples: args.samples,
         seed: args.seed,
@@ -632,6 +650,7 @@ fn calibrate_bound(args: CalibrateBoundArgs) -> anyhow::Result<()> {
         args.model.as_deref(),
         args.maps,
         Some(&args.fixtures),
+        &args.selection_scene,
         args.seed,
     )?;
     std::fs::create_dir_all(&dir)

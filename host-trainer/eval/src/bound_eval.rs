@@ -23,8 +23,13 @@ pub struct BoundEvalSettings {
     pub methods: Vec<CompletionMethod>,
     /// Held-out procedural cities (seeds from 1,000,000).
     pub cities: usize,
-    /// Ray-traced fixture folder (every scene but the selection scene `etoile` is held out).
+    /// Ray-traced fixture folder (every scene but `selection_scene` is held out).
     pub fixtures: Option<PathBuf>,
+    /// The scene calibrations were fitted on, left out of the evaluation.
+    pub selection_scene: String,
+    /// Training folder of the learned methods evaluated (None: their shipped folders); its
+    /// `conformal.json` is the calibration used.
+    pub model: Option<PathBuf>,
     /// Confidence level of the bound.
     pub confidence: f64,
     /// Diffusion samples.
@@ -49,6 +54,8 @@ impl Default for BoundEvalSettings {
             ],
             cities: 24,
             fixtures: Some("host-trainer/tests/fixtures/raytraced".into()),
+            selection_scene: ckmfly_ckm::calibrate::SELECTION_SCENE.into(),
+            model: None,
             confidence: 0.95,
             samples: 8,
             seed: 7,
@@ -168,13 +175,17 @@ fn pearson(pairs: &[(f64, f64)]) -> f64 {
 }
 
 /// The held-out maps: `cities` test cities and the fixtures' scenes other than `etoile`.
-pub fn held_out_cases(cities: usize, fixtures: Option<&Path>) -> anyhow::Result<Vec<Case>> {
+pub fn held_out_cases(
+    cities: usize,
+    fixtures: Option<&Path>,
+    selection_scene: &str,
+) -> anyhow::Result<Vec<Case>> {
     let mut cases = ckmfly_ckm::cases::cases(cities, None)?;
     if let Some(dir) = fixtures.filter(|d| d.is_dir()) {
         cases.extend(
             ckmfly_ckm::cases::cases_from(0, 0, Some(dir))?
                 .into_iter()
-                .filter(|c| c.source != "etoile"),
+                .filter(|c| c.source != selection_scene),
         );
     }
     Ok(cases)
@@ -183,19 +194,30 @@ pub fn held_out_cases(cities: usize, fixtures: Option<&Path>) -> anyhow::Result<
 /// Evaluates every method of `settings` on [`held_out_cases`]; writes the report.
 pub fn run(settings: &BoundEvalSettings) -> anyhow::Result<Vec<BoundRow>> {
     ckmfly_ckm::conformal::check_confidence(settings.confidence)?;
-    let cases = held_out_cases(settings.cities, settings.fixtures.as_deref())?;
+    let cases = held_out_cases(
+        settings.cities,
+        settings.fixtures.as_deref(),
+        &settings.selection_scene,
+    )?;
     anyhow::ensure!(!cases.is_empty(), "no maps to evaluate on");
     let grid = &cases[0].map.grid;
     let grid = (grid.rows, grid.cols, grid.cell_x_mm() as f64 / 1000.0);
     let started = std::time::Instant::now();
     let mut rows = Vec::new();
     for &method in &settings.methods {
-        let dir = conformal_dir(method, None);
+        let learned_model = settings
+            .model
+            .as_deref()
+            .filter(|_| method.default_model_dir().is_some());
+        let dir = conformal_dir(method, learned_model);
         let bound = BoundRule::calibrated(method, &dir, grid, settings.confidence)
             .with_context(|| format!("{method}'s calibration"))?;
-        let model = method
-            .default_model_dir()
-            .map(ckmfly_ckm::build::shipped_path);
+        let model = method.default_model_dir().map(|default| {
+            learned_model.map_or_else(
+                || ckmfly_ckm::build::shipped_path(default),
+                Path::to_path_buf,
+            )
+        });
         // Per (family, kind): one score per map.
         let mut scores: Vec<(String, ObservationKind, MapScore)> = Vec::new();
         for (k, case) in cases.iter().enumerate() {

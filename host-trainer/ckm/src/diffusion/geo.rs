@@ -27,6 +27,27 @@ use ckmfly_radio::procedural::{Cities, procedural_city_in};
 /// Input channels of the geometry model.
 pub const GEO_CHANNELS: usize = 9;
 
+/// The spread head's spread at a zero output (dB): an untrained head says 4 dB everywhere.
+pub const SPREAD_BASE_DB: f32 = 4.0;
+
+/// The log-spread is bounded to ±this (a spread between 0.2 and 80 dB at the base of 4 dB), so
+/// a few cells the correction cannot fit do not drive it to infinity.
+pub const SPREAD_LOG_RANGE: f32 = 3.0;
+
+/// Weight of the spread's likelihood beside the correction's squared error (normalised units;
+/// the likelihood is of order 1, the squared error of order 0.03).
+pub const SPREAD_LOSS_WEIGHT: f32 = 0.05;
+
+/// The log-spread from the head's raw output: ±[`SPREAD_LOG_RANGE`], the identity near zero.
+pub fn log_spread(raw: burn::tensor::Tensor<4>) -> burn::tensor::Tensor<4> {
+    (raw / SPREAD_LOG_RANGE).tanh() * SPREAD_LOG_RANGE
+}
+
+/// The spread (dB) of the head's raw output `raw`, as [`log_spread`] computes it in training.
+pub fn spread_db(raw: f32) -> f32 {
+    SPREAD_BASE_DB * ((raw / SPREAD_LOG_RANGE).tanh() * SPREAD_LOG_RANGE).exp()
+}
+
 /// Cells at which the distance-to-data channel saturates.
 const DISTANCE_SATURATION_CELLS: f32 = 16.0;
 
@@ -175,6 +196,9 @@ pub struct PoolSettings {
     pub path_share: f64,
     /// Measurement model.
     pub noise: MeasurementNoise,
+    /// `(n, share)`: the first `n` maps are procedural and `share` of the examples come from
+    /// them (None: every map equally likely).
+    pub procedural: Option<(usize, f64)>,
 }
 
 impl GeoPool {
@@ -192,7 +216,16 @@ impl GeoPool {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
                 seed.wrapping_mul(0x9E37_79B9).wrapping_add(k as u64),
             );
-            let m = rng.random_range(0..maps.len());
+            let m = match settings.procedural {
+                Some((n, share)) if n > 0 && n < maps.len() => {
+                    if rng.random_bool(share.clamp(0.0, 1.0)) {
+                        rng.random_range(0..n)
+                    } else {
+                        rng.random_range(n..maps.len())
+                    }
+                }
+                _ => rng.random_range(0..maps.len()),
+            };
             let (map, inputs) = &maps[m];
             let kind = if rng.random_bool(settings.path_share.clamp(0.0, 1.0)) {
                 MaskKind::Path

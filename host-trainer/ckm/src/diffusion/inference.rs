@@ -14,7 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use super::data::{RSS_CENTRE_DBM, RSS_SCALE_DB, add_undihedral, condition, denormalise, dihedral};
-use super::geo::{GEO_CHANNELS, GeoObservation};
+use super::geo::{GEO_CHANNELS, GeoObservation, spread_db};
 use super::model::Unet;
 use super::schedule::Schedule;
 use super::training::{Objective, TrainingConfig, load_weights};
@@ -248,7 +248,7 @@ impl CkmNet {
         let observed: Vec<bool> = sparse.observed_dbm.iter().map(|v| v.is_finite()).collect();
         // `b` draws of every cell, draw-major, in dBm.
         let (draws_dbm, b) = match self.objective {
-            Objective::GeoResidual => anyhow::bail!(
+            Objective::GeoResidual | Objective::GeoSpread => anyhow::bail!(
                 "this is a geometry model: it needs the surface heights and the stations \
                  (`complete_geo`, `--method geo-unet --heights … --station …`)"
             ),
@@ -305,8 +305,10 @@ impl CkmNet {
         Ok(self.complete_geo_with_std(sparse, inputs, views)?.0)
     }
 
-    /// The geometry model's map and its spread: the deviation of the trend+kriging it corrects
-    /// (dB), which the conformal calibration scales per distance to the data.
+    /// The geometry model's map and its spread (dB), which the conformal calibration scales per
+    /// distance to the data: a spread model's own head on unobserved cells, otherwise (and on
+    /// observed cells) the deviation of the trend+kriging it corrects. Under several views the
+    /// corrections are averaged and so are the spreads' variances.
     pub fn complete_geo_with_std(
         &self,
         sparse: &Sparse<'_>,
@@ -314,7 +316,7 @@ impl CkmNet {
         views: GeoViews,
     ) -> anyhow::Result<(Vec<f32>, Vec<f32>)> {
         anyhow::ensure!(
-            self.objective == Objective::GeoResidual,
+            self.objective.is_geo(),
             "complete_geo needs a geometry model, this is {:?}",
             self.objective
         );
@@ -346,17 +348,42 @@ impl CkmNet {
             .into_data()
             .try_to_vec::<f32>()
             .map_err(|e| anyhow::anyhow!("reading the output: {e:?}"))?;
-        let correction = if batch == 1 {
-            turned
-        } else {
-            let mut sum = vec![0.0f32; n];
-            for (view, &k) in turned.chunks(n).zip(&symmetries) {
-                add_undihedral(view, h, k, &mut sum);
+        let outputs = self.objective.output_channels();
+        // The identity view also serves rectangular grids, which the dihedral maps cannot turn.
+        let add_back = |view: &[f32], k: u8, sum: &mut [f32]| {
+            if k == 0 {
+                sum.iter_mut().zip(view).for_each(|(s, v)| *s += v);
+            } else {
+                add_undihedral(view, h, k, sum);
             }
-            sum.iter().map(|v| v / batch as f32).collect()
         };
+        // Output o of view v is the chunk v·outputs + o: turned back and averaged over views.
+        let mut correction = vec![0.0f32; n];
+        let mut variance_db2 = vec![0.0f32; n];
+        for (v, &k) in symmetries.iter().enumerate() {
+            let at = |o: usize| &turned[(v * outputs + o) * n..(v * outputs + o + 1) * n];
+            add_back(at(0), k, &mut correction);
+            if outputs == 2 {
+                let variance: Vec<f32> = at(1).iter().map(|&r| spread_db(r).powi(2)).collect();
+                add_back(&variance, k, &mut variance_db2);
+            }
+        }
+        correction.iter_mut().for_each(|c| *c /= batch as f32);
         let mean = obs.apply(&correction, sparse.fill);
-        Ok((mean, obs.std_db))
+        let std_db = if outputs == 2 {
+            (0..n)
+                .map(|i| {
+                    if obs.observed[i] {
+                        obs.std_db[i]
+                    } else {
+                        (variance_db2[i] / batch as f32).sqrt()
+                    }
+                })
+                .collect()
+        } else {
+            obs.std_db
+        };
+        Ok((mean, std_db))
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -504,7 +531,7 @@ impl Completion for ResidualKriging {
 
 /// The geometry model as a [`GeoCompletion`].
 pub struct GeoUnet {
-    /// A [`Objective::GeoResidual`] model.
+    /// A geometry model ([`Objective::is_geo`]).
     pub net: CkmNet,
     /// Views averaged.
     pub views: GeoViews,

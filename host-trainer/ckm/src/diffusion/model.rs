@@ -26,6 +26,18 @@ pub struct UnetConfig {
     /// Input channels.
     #[config(default = 4)]
     pub in_channels: usize,
+    /// Output channels: None or 1 (the map, ε, v or the correction), 2 for the geometry model
+    /// with a spread head (correction, log-spread). An option so that configs saved before the
+    /// field existed still load.
+    #[config(default = "None")]
+    pub out_channels: Option<usize>,
+}
+
+impl UnetConfig {
+    /// Output channels (1 unless set).
+    pub fn outputs(&self) -> usize {
+        self.out_channels.unwrap_or(1)
+    }
 }
 
 /// Residual block: GN → SiLU → conv3 → +time → GN → SiLU → conv3, plus a 1×1 skip if widths differ.
@@ -89,6 +101,16 @@ fn negated_leaf<const D: usize>(x: Tensor<D>) -> Tensor<D> {
     } else {
         negated
     }
+}
+
+/// x with one more row of zeros along the first axis, as a fresh leaf tracked if x was.
+fn zero_row_appended<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    let tracked = x.is_require_grad();
+    let mut shape = x.dims();
+    shape[0] = 1;
+    let zeros = Tensor::zeros(shape, &x.device());
+    let grown = Tensor::cat(vec![x, zeros], 0).detach();
+    if tracked { grown.require_grad() } else { grown }
 }
 
 /// Zeros of x's shape as a fresh leaf, tracked if x was (see [`negated_leaf`]).
@@ -162,7 +184,7 @@ impl UnetConfig {
             dec3: ResBlock::new(8 * c, 4 * c, tw, device),
             dec2: ResBlock::new(6 * c, 2 * c, tw, device),
             dec1: ResBlock::new(3 * c, c, tw, device),
-            out: Conv2dConfig::new([c, 1], [1, 1]).init(device),
+            out: Conv2dConfig::new([c, self.outputs()], [1, 1]).init(device),
             time_features: self.time_features,
         }
     }
@@ -184,10 +206,24 @@ impl Unet {
         self
     }
 
+    /// The same network with a second output channel, the log-spread, whose weights start at
+    /// zero; the first channel keeps this network's weights. A one-output geometry model becomes
+    /// the start of a spread model that predicts what it did, with a constant spread.
+    pub fn with_spread_head(mut self) -> Self {
+        self.out.weight = self.out.weight.map(zero_row_appended);
+        self.out.bias = self.out.bias.map(|b| b.map(zero_row_appended));
+        self
+    }
+
+    /// Output channels.
+    pub fn out_channels(&self) -> usize {
+        self.out.weight.dims()[0]
+    }
+
     /// ε̂ (diffusion) or the map (regression).
     /// # Shapes
     /// `x: [batch, in_channels, h, w]` with h, w divisible by 8; `t: [batch]` (timesteps as floats)
-    /// → `[batch, 1, h, w]`.
+    /// → `[batch, out_channels, h, w]`.
     pub fn forward(&self, x: Tensor<4>, t: Tensor<1>) -> Tensor<4> {
         let temb = silu(self.time_mlp.forward(time_features(t, self.time_features)));
         let e1 = self.enc1.forward(x, temb.clone());

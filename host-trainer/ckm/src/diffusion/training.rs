@@ -18,7 +18,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::data::{Batch, VALIDATION_SEED_BASE, draw_batch};
+use super::data::{Batch, RSS_SCALE_DB, VALIDATION_SEED_BASE, draw_batch};
 use super::geo::{GeoPool, PoolSettings, procedural_map_with_geometry};
 use super::model::{Unet, UnetConfig};
 use super::schedule::{Schedule, T};
@@ -58,15 +58,34 @@ pub enum Objective {
     /// ([`super::geo`]): t = 0, [`super::geo::GEO_CHANNELS`] inputs, output layer zero at start.
     #[strum(serialize = "geo")]
     GeoResidual,
+    /// [`Objective::GeoResidual`] with a second output, a per-cell spread (heteroscedastic
+    /// head): the correction trained on squared error as before, the spread on the Gaussian
+    /// likelihood of the correction's error ([`super::geo::spread_db`]).
+    #[strum(serialize = "geo-spread")]
+    GeoSpread,
 }
 
 impl Objective {
     /// Network input channels.
     pub fn input_channels(self) -> usize {
-        match self {
-            Objective::GeoResidual => super::geo::GEO_CHANNELS,
-            _ => super::model::IN_CHANNELS,
+        if self.is_geo() {
+            super::geo::GEO_CHANNELS
+        } else {
+            super::model::IN_CHANNELS
         }
+    }
+
+    /// Network output channels.
+    pub fn output_channels(self) -> usize {
+        match self {
+            Objective::GeoSpread => 2,
+            _ => 1,
+        }
+    }
+
+    /// Whether the model corrects trend+kriging given the city's geometry.
+    pub fn is_geo(self) -> bool {
+        matches!(self, Objective::GeoResidual | Objective::GeoSpread)
     }
 }
 
@@ -137,6 +156,10 @@ pub struct TrainingConfig {
     /// fixtures) whose maps join the procedural ones in the geometry model's training pool.
     #[config(default = "None")]
     pub train_fixtures: Option<String>,
+    /// Share of the pool's examples drawn from the procedural cities when `train_fixtures` adds
+    /// ray-traced maps (None: every map equally likely, so the larger set dominates).
+    #[config(default = "None")]
+    pub procedural_share: Option<f64>,
     /// Procedural city distribution of the training maps.
     #[config(default = "Cities::Classic")]
     pub cities: Cities,
@@ -248,6 +271,20 @@ pub fn batch_loss(
             let pred = net.forward(cond, Tensor::zeros([b], device));
             ((pred - x0).powf_scalar(2.0) * free).sum() / free_total.clamp_min(1.0)
         }
+        Objective::GeoSpread => {
+            let pred = net.forward(cond, Tensor::zeros([b], device));
+            let correction = pred.clone().narrow(1, 0, 1);
+            let log_spread = super::geo::log_spread(pred.narrow(1, 1, 1));
+            let squared = (correction.clone() - x0.clone()).powf_scalar(2.0);
+            // The spread learns the error of the correction as it is: no gradient from the
+            // likelihood into the correction, which keeps the squared-error objective.
+            let residual = x0 - correction.detach();
+            let spread = log_spread.clone().exp() * (super::geo::SPREAD_BASE_DB / RSS_SCALE_DB);
+            let nll = (residual / spread).powf_scalar(2.0) * 0.5 + log_spread;
+            let total = free_total.clamp_min(1.0);
+            (squared * free.clone()).sum() / total.clone()
+                + (nll * free).sum() / total * super::geo::SPREAD_LOSS_WEIGHT
+        }
     }
 }
 
@@ -274,8 +311,8 @@ pub fn learning_rate_at(config: &TrainingConfig, step: usize) -> f64 {
 /// features carry over with the sign the new target needs.
 fn initial_network(config: &TrainingConfig, device: &Device) -> anyhow::Result<Unet> {
     let Some(source) = &config.init_from else {
-        let net = config.model.init(device);
-        return Ok(if config.objective == Objective::GeoResidual {
+        let net = ckmfly_nn::seeded::init_seeded(device, config.seed, || config.model.init(device));
+        return Ok(if config.objective.is_geo() {
             net.with_zero_output()
         } else {
             net
@@ -296,10 +333,24 @@ fn initial_network(config: &TrainingConfig, device: &Device) -> anyhow::Result<U
             config.model.time_features
         );
     }
-    let net = load_weights(&config.model, &source.join("model.safetensors"), device)?;
+    let net = load_weights(&saved.model, &source.join("model.safetensors"), device)?;
+    let grows_a_spread_head =
+        saved.objective == Objective::GeoResidual && config.objective == Objective::GeoSpread;
+    anyhow::ensure!(
+        saved.objective == config.objective
+            || grows_a_spread_head
+            || (saved.objective == Objective::Regression
+                && config.objective == Objective::VDiffusion),
+        "--init-from {}: a {} model cannot start a {} run",
+        source.display(),
+        saved.objective,
+        config.objective
+    );
     Ok(
         if saved.objective == Objective::Regression && config.objective == Objective::VDiffusion {
             net.with_negated_output()
+        } else if grows_a_spread_head {
+            net.with_spread_head()
         } else {
             net
         },
@@ -350,7 +401,7 @@ enum Data {
 impl Data {
     fn for_config(config: &TrainingConfig) -> anyhow::Result<Self> {
         Ok(match config.objective {
-            Objective::GeoResidual => Data::Pool(GeoPool::build(
+            Objective::GeoResidual | Objective::GeoSpread => Data::Pool(GeoPool::build(
                 {
                     let mut maps = training_maps_with_geometry(config.train_maps, config.cities);
                     maps.extend(fixture_maps(config.train_fixtures.as_deref())?);
@@ -361,6 +412,9 @@ impl Data {
                     coverage: [0.005, 0.12],
                     path_share: config.path_share,
                     noise: config.measurement_noise(),
+                    procedural: config
+                        .procedural_share
+                        .map(|share| (config.train_maps, share)),
                 },
                 config.seed,
                 std::thread::available_parallelism().map_or(1, |n| n.get()),
@@ -450,13 +504,26 @@ pub fn train_on(
         config.objective.input_channels(),
         config.model.in_channels
     );
+    anyhow::ensure!(
+        config.model.outputs() == config.objective.output_channels(),
+        "a {:?} model has {} output channels, the config says {}",
+        config.objective,
+        config.objective.output_channels(),
+        config.model.outputs()
+    );
+    if let Some(share) = config.procedural_share {
+        anyhow::ensure!(
+            config.objective.is_geo() && (0.0..=1.0).contains(&share),
+            "--procedural-share is for the geometry models and lies in [0, 1], not {share}"
+        );
+    }
     config.measurement_noise().validate()?;
     anyhow::ensure!(
-        config.objective == Objective::GeoResidual || config.cities == Cities::Classic,
+        config.objective.is_geo() || config.cities == Cities::Classic,
         "the sparse-only models train on the classic cities; --cities varied is for the geometry model"
     );
     anyhow::ensure!(
-        config.objective == Objective::GeoResidual || config.train_fixtures.is_none(),
+        config.objective.is_geo() || config.train_fixtures.is_none(),
         "--train-fixtures is for the geometry model"
     );
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -497,11 +564,7 @@ pub fn train_on(
         (net, log)
     } else {
         (
-            {
-                // Seeds burn's initialiser (globally, on some backends).
-                device.seed(config.seed);
-                initial_network(config, &device)?
-            },
+            initial_network(config, &device)?,
             TrainingLog {
                 step: 0,
                 loss_curve: Vec::new(),
@@ -625,11 +688,13 @@ mod tests {
         // The files' headers list tensors in hash order; compare what the networks compute on a
         // fixed input instead, bit for bit.
         let device = Device::flex();
-        let input = Tensor::<4>::random(
-            [1, 4, 16, 16],
-            burn::tensor::Distribution::Normal(0.0, 1.0),
-            &device,
-        );
+        let input = ckmfly_nn::seeded::draw_seeded(&device, 17, || {
+            Tensor::<4>::random(
+                [1, 4, 16, 16],
+                burn::tensor::Distribution::Normal(0.0, 1.0),
+                &device,
+            )
+        });
         let output = |d: &Path| -> Vec<f32> {
             load_weights(&config.model, &d.join("model.safetensors"), &device)
                 .unwrap()
@@ -713,6 +778,120 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
     }
 
+    /// A spread model grown from a geometry model starts as that model with a constant 4 dB
+    /// spread; trained, its spread explains the correction's errors better than any constant
+    /// would (held-out Gaussian likelihood), and it is refused a start from a sparse-only model.
+    #[test]
+    fn a_spread_head_grows_from_a_geometry_model_and_learns_its_errors() {
+        let source_dir = scratch_dir("spread-source");
+        let geo_model = |objective: Objective| {
+            UnetConfig::new()
+                .with_base_channels(8)
+                .with_in_channels(objective.input_channels())
+                .with_out_channels(Some(objective.output_channels()))
+        };
+        let source = TrainingConfig::new(Objective::GeoResidual, geo_model(Objective::GeoResidual))
+            .with_steps(10)
+            .with_batch(2)
+            .with_train_maps(3)
+            .with_pool_samples(24)
+            .with_checkpoint_every(10)
+            .with_learning_rate(3e-3)
+            .with_noise_db([1.0, 3.0]);
+        train(&source, &source_dir, false, |_, _| {}).unwrap();
+        let config = TrainingConfig {
+            objective: Objective::GeoSpread,
+            model: geo_model(Objective::GeoSpread),
+            steps: 60,
+            checkpoint_every: 60,
+            init_from: Some(source_dir.display().to_string()),
+            ..source.clone()
+        };
+        let device = Device::flex();
+        let grown = initial_network(&config, &device).unwrap();
+        let parent = load_weights(
+            &source.model,
+            &source_dir.join("model.safetensors"),
+            &device,
+        )
+        .unwrap();
+        let Ok(Data::Pool(pool)) = Data::for_config(&config) else {
+            panic!("the geometry model trains from a pool");
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let batch = pool.draw_batch(1, &mut rng);
+        let run = |net: &Unet| -> Vec<f32> {
+            net.forward(
+                tensor4(batch.condition.clone(), [1, 9, 64, 64], &device),
+                Tensor::zeros([1], &device),
+            )
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap()
+        };
+        let (grown_out, parent_out) = (run(&grown), run(&parent));
+        assert_eq!(
+            grown_out[..64 * 64],
+            parent_out[..],
+            "the correction is the parent's"
+        );
+        assert!(
+            grown_out[64 * 64..].iter().all(|v| *v == 0.0),
+            "the spread starts flat"
+        );
+
+        let dir = scratch_dir("spread");
+        train(&config, &dir, false, |_, _| {}).unwrap();
+        let trained = load_weights(&config.model, &dir.join("model.safetensors"), &device).unwrap();
+        // Gaussian negative log-likelihood (dB units, constants dropped) of the correction's
+        // errors on held batches, under the learned spread and under the best constant one.
+        let (mut errors_db, mut spreads_db) = (Vec::new(), Vec::new());
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for _ in 0..6 {
+            let batch = pool.draw_batch(1, &mut rng);
+            let out = trained
+                .forward(
+                    tensor4(batch.condition.clone(), [1, 9, 64, 64], &device),
+                    Tensor::zeros([1], &device),
+                )
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap();
+            for i in (0..64 * 64).filter(|&i| batch.free[i] > 0.0) {
+                errors_db.push(f64::from((batch.x0[i] - out[i]) * RSS_SCALE_DB));
+                spreads_db.push(f64::from(super::super::geo::spread_db(out[64 * 64 + i])));
+            }
+        }
+        let nll = |e: f64, s: f64| 0.5 * (e / s).powi(2) + s.ln();
+        let learned: f64 = errors_db
+            .iter()
+            .zip(&spreads_db)
+            .map(|(e, s)| nll(*e, *s))
+            .sum();
+        let rms = (errors_db.iter().map(|e| e * e).sum::<f64>() / errors_db.len() as f64).sqrt();
+        let constant: f64 = errors_db.iter().map(|e| nll(*e, rms)).sum();
+        let cells = errors_db.len() as f64;
+        eprintln!(
+            "held-out NLL per cell: learned spread {:.4}, best constant {:.4}",
+            learned / cells,
+            constant / cells
+        );
+        assert!(learned < constant, "the spread learned nothing");
+
+        let refused = TrainingConfig {
+            init_from: Some(source_dir.display().to_string()),
+            ..tiny_config(Objective::Regression)
+        };
+        let error = initial_network(&refused, &device)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(error.contains("cannot start"), "{error}");
+        for d in [source_dir, dir] {
+            let _ = std::fs::remove_dir_all(d);
+        }
+    }
+
     #[test]
     fn ray_traced_training_maps_come_with_their_geometry() {
         let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/fixtures/raytraced");
@@ -764,11 +943,13 @@ mod tests {
         let v_config = TrainingConfig::new(Objective::VDiffusion, model.clone())
             .with_init_from(Some(dir.display().to_string()));
         let v_model = initial_network(&v_config, &device).unwrap();
-        let input = Tensor::<4>::random(
-            [1, 4, 16, 16],
-            burn::tensor::Distribution::Normal(0.0, 1.0),
-            &device,
-        );
+        let input = ckmfly_nn::seeded::draw_seeded(&device, 17, || {
+            Tensor::<4>::random(
+                [1, 4, 16, 16],
+                burn::tensor::Distribution::Normal(0.0, 1.0),
+                &device,
+            )
+        });
         let t = Tensor::<1>::from_floats([500.0], &device);
         let a: Vec<f32> = regressor
             .forward(input.clone(), t.clone())
