@@ -15,7 +15,7 @@ use std::time::Duration;
 use serde::{Deserialize, Serialize};
 
 use crate::exact::{self, MAX_EXACT_NODES};
-use crate::fronts::{LegPath, NodeFronts};
+use crate::fronts::{LegGrid, LegPath, NodeFronts};
 use crate::graph::MissionGraph;
 use crate::ils::{Budget, iterated_local_search};
 use crate::objective::{Objective, TourCost, rotate_to};
@@ -241,6 +241,226 @@ pub fn solve(
     })
 }
 
+/// Scenario P0: the tour chosen on joint draws of the map, not on a per-cell bound.
+///
+/// Candidates are the tours P0 finds at the thresholds of one or more sets of fronts (on the
+/// bound and on the mean), within the length budget. Each candidate's worst link is measured on
+/// every draw; the plan is the candidate whose `quantile`-quantile of that worst link is
+/// highest, among those at least as good as the shortest tour on `1 − regret_alpha` of the
+/// draws (the no-regret rule: a detour is taken only where it is likely to pay), ties to the
+/// shorter. The shortest tour always qualifies, so the rule never leaves a mission unplanned.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ScenarioRule {
+    /// The quantile of the worst link over the draws that ranks candidates, in (0, 1).
+    pub quantile: f64,
+    /// A detour must beat the shortest tour on at least 1 − this share of the draws, in [0, 1).
+    pub regret_alpha: f64,
+}
+
+impl ScenarioRule {
+    /// The shipped rule, chosen on validation cities (BENCHMARKS.md, "Scenario P0").
+    pub const DEFAULT: ScenarioRule = ScenarioRule {
+        quantile: 0.2,
+        regret_alpha: 0.2,
+    };
+
+    /// Refuses a rule out of range, by name.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        anyhow::ensure!(
+            self.quantile > 0.0 && self.quantile < 1.0,
+            "the scenario quantile must lie in (0, 1), not {}",
+            self.quantile
+        );
+        anyhow::ensure!(
+            (0.0..1.0).contains(&self.regret_alpha),
+            "the no-regret α must lie in [0, 1), not {}",
+            self.regret_alpha
+        );
+        Ok(())
+    }
+}
+
+/// What scenario P0 chose and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScenarioTour {
+    /// The chosen tour (its bottleneck as planned on the fronts' map it came from).
+    pub tour: P0Tour,
+    /// Its worst link on each draw (dBm).
+    pub draw_minima_dbm: Vec<f64>,
+    /// The shortest tour's worst link on each draw (dBm).
+    pub shortest_draw_minima_dbm: Vec<f64>,
+    /// Distinct candidates scored.
+    pub candidates: usize,
+}
+
+/// Most thresholds tried per set of fronts: spread evenly over the feasible ones.
+const SCENARIO_THRESHOLDS: usize = 48;
+
+/// The candidate tours of `fronts` within `budget_m`: the shortest, then P0's tour at up to
+/// [`SCENARIO_THRESHOLDS`] thresholds, as (order, threshold, length).
+fn candidate_tours(
+    fronts: &NodeFronts,
+    budget_m: f64,
+    time_limit: Option<Duration>,
+    seed: u64,
+) -> Vec<(Vec<usize>, f64, f64)> {
+    let thresholds: Vec<f64> = fronts
+        .thresholds()
+        .into_iter()
+        .filter(|q| q.is_finite())
+        .collect();
+    let stride = thresholds.len().div_ceil(SCENARIO_THRESHOLDS).max(1);
+    let mut out = Vec::new();
+    let (order, length) = tour_at(fronts, f64::NEG_INFINITY, time_limit, seed);
+    if length <= budget_m + 1e-9 {
+        out.push((order, f64::NEG_INFINITY, length));
+    }
+    for q in thresholds.iter().step_by(stride) {
+        let (order, length) = tour_at(fronts, *q, time_limit, seed);
+        if !length.is_finite() {
+            break;
+        }
+        if length <= budget_m + 1e-9 {
+            out.push((order, *q, length));
+        }
+    }
+    out
+}
+
+/// The worst link of `legs` (flown in `order` over `nodes_m`, node 0 the depot) on `grid`.
+fn tour_minimum_on(
+    grid: &LegGrid<'_>,
+    nodes_m: &[[f64; 2]],
+    order: &[usize],
+    legs: &[LegPath],
+) -> f64 {
+    let end = |i: usize| {
+        if i == 0 {
+            (nodes_m[0], 0.0)
+        } else {
+            grid.target(nodes_m[i])
+        }
+    };
+    let n = order.len();
+    legs.iter()
+        .enumerate()
+        .map(|(k, leg)| {
+            grid.leg_bottleneck(&leg.points_m, [end(order[k]), end(order[(k + 1) % n])])
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The `quantile`-quantile of `values` (the lower order statistic at rank ⌊q·n⌋).
+pub fn lower_quantile(values: &[f64], quantile: f64) -> f64 {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    sorted
+        .get(((quantile * sorted.len() as f64) as usize).min(sorted.len().saturating_sub(1)))
+        .copied()
+        .unwrap_or(f64::NEG_INFINITY)
+}
+
+/// Scenario P0 over the fronts `sets` (each on its own planning map, all over the same nodes,
+/// node 0 the depot) with at most `max_detour` extra length over the shortest tour, judged on
+/// the `draws` grids under `rule`.
+pub fn solve_scenario(
+    sets: &[&NodeFronts],
+    max_detour: f64,
+    draws: &[LegGrid<'_>],
+    rule: ScenarioRule,
+    time_limit: Option<Duration>,
+    seed: u64,
+) -> anyhow::Result<ScenarioTour> {
+    rule.validate()?;
+    anyhow::ensure!(
+        !draws.is_empty(),
+        "scenario P0 needs at least one draw of the map"
+    );
+    anyhow::ensure!(
+        max_detour.is_finite() && max_detour >= 0.0,
+        "the allowed detour must be ≥ 0, not {max_detour}"
+    );
+    let first = *sets
+        .first()
+        .ok_or_else(|| anyhow::anyhow!("no fronts to plan on"))?;
+    anyhow::ensure!(
+        sets.iter().all(|f| f.nodes_m == first.nodes_m),
+        "the fronts were built over different nodes"
+    );
+    let shortest = solve(first, P0Form::Budget { max_detour: 0.0 }, time_limit, seed)?;
+    let budget_m = shortest.length_m * (1.0 + max_detour);
+    let nodes = &first.nodes_m;
+    let minima = |order: &[usize], legs: &[LegPath]| -> Vec<f64> {
+        draws
+            .iter()
+            .map(|g| tour_minimum_on(g, nodes, order, legs))
+            .collect()
+    };
+    let shortest_minima = minima(&shortest.order, &shortest.legs);
+    // (score, length, order, threshold, legs, minima) of the best so far.
+    let mut best: Option<(f64, f64, Vec<usize>, f64, Vec<LegPath>, Vec<f64>)> = None;
+    let mut seen: Vec<Vec<Vec<[f64; 2]>>> = Vec::new();
+    for fronts in sets {
+        for (order, q, length) in candidate_tours(fronts, budget_m, time_limit, seed) {
+            let Some((legs, _)) = legs_of(fronts, &order, q) else {
+                continue;
+            };
+            let key: Vec<Vec<[f64; 2]>> = legs.iter().map(|l| l.points_m.clone()).collect();
+            if seen.contains(&key) {
+                continue;
+            }
+            seen.push(key);
+            let m = minima(&order, &legs);
+            let not_worse = m
+                .iter()
+                .zip(&shortest_minima)
+                .filter(|(a, b)| a >= b)
+                .count() as f64
+                / m.len() as f64;
+            if not_worse < 1.0 - rule.regret_alpha - 1e-12 {
+                continue;
+            }
+            let score = lower_quantile(&m, rule.quantile);
+            let better = best.as_ref().is_none_or(|(s, l, ..)| {
+                score > *s + 1e-9 || ((score - *s).abs() <= 1e-9 && length < *l - 1e-9)
+            });
+            if better {
+                best = Some((score, length, order, q, legs, m));
+            }
+        }
+    }
+    let candidates = seen.len();
+    let Some((_, length_m, order, threshold_dbm, legs, draw_minima_dbm)) = best else {
+        // Only when the budget admitted nothing at all: the shortest tour is the plan.
+        return Ok(ScenarioTour {
+            draw_minima_dbm: shortest_minima.clone(),
+            shortest_draw_minima_dbm: shortest_minima,
+            tour: shortest,
+            candidates,
+        });
+    };
+    let bottleneck_dbm = legs
+        .iter()
+        .map(|l| l.bottleneck_dbm)
+        .fold(f64::INFINITY, f64::min);
+    Ok(ScenarioTour {
+        tour: P0Tour {
+            order,
+            legs,
+            length_m,
+            bottleneck_dbm,
+            threshold_dbm,
+            shortest_length_m: shortest.length_m,
+            shortest_bottleneck_dbm: shortest.bottleneck_dbm,
+            value: length_m,
+            thresholds_tried: candidates,
+        },
+        draw_minima_dbm,
+        shortest_draw_minima_dbm: shortest_minima,
+        candidates,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -382,6 +602,105 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// With the planning map itself as the only draw and a rule that lets every candidate
+    /// compete, scenario P0 reaches the best bottleneck within the budget that enumeration of
+    /// every order and every front path finds.
+    #[test]
+    fn scenario_p0_on_the_map_itself_equals_enumeration() {
+        for seed in 0..8u64 {
+            let n = 3 + (seed as usize % 4);
+            let (map, nodes) = instance(seed, n);
+            let grid = LegGrid::new(&map, 0.0);
+            let fronts = NodeFronts::build(&grid, &nodes).unwrap();
+            let form = P0Form::Budget { max_detour: 0.25 };
+            let (_, _, best_b) = enumerate(&fronts, form);
+            let lenient = ScenarioRule {
+                quantile: 0.5,
+                regret_alpha: 0.999,
+            };
+            let chosen = solve_scenario(
+                &[&fronts],
+                0.25,
+                std::slice::from_ref(&grid),
+                lenient,
+                None,
+                0,
+            )
+            .unwrap();
+            assert_eq!(chosen.draw_minima_dbm, vec![best_b], "seed {seed}");
+            assert!(chosen.tour.length_m <= chosen.tour.shortest_length_m * 1.25 + 1e-6);
+        }
+    }
+
+    /// A planted trap: on the bound the ring around the block is a clear −60 dBm against the
+    /// straight street's −90, so P0 on the bound takes the ring; in 7 of 10 draws the ring's
+    /// far side is at −120. The no-regret rule (α = 0.2) keeps the straight street; a rule that
+    /// tolerates regret takes the ring. Out-of-range rules are refused by name.
+    #[test]
+    fn the_no_regret_rule_refuses_a_detour_that_is_a_trap() {
+        let (rows, cols) = (7usize, 9usize);
+        let ring_far_dbm = |far: f32| -> RadioMap {
+            let rss = (0..rows * cols)
+                .map(|i| {
+                    let (r, c) = (i / cols, i % cols);
+                    if (c == 0 || c == cols - 1) && r <= 3 {
+                        -60.0
+                    } else if r == 0 {
+                        far
+                    } else if r == 3 {
+                        -90.0
+                    } else {
+                        -100.0
+                    }
+                })
+                .collect();
+            RadioMap {
+                grid: GridSpec::square_cells(0, 0, rows as u16, cols as u16, 1000),
+                rss_dbm: rss,
+            }
+        };
+        let bound = ring_far_dbm(-60.0);
+        let nodes = [[0.5, 3.5], [8.5, 3.5]];
+        let grid = LegGrid::new(&bound, 0.0);
+        let fronts = NodeFronts::build(&grid, &nodes).unwrap();
+        let on_bound = solve(&fronts, P0Form::Budget { max_detour: 1.5 }, None, 0).unwrap();
+        assert_eq!(
+            on_bound.bottleneck_dbm, -60.0,
+            "P0 on the bound takes the ring"
+        );
+        let maps: Vec<RadioMap> = (0..10)
+            .map(|k| ring_far_dbm(if k < 7 { -120.0 } else { -60.0 }))
+            .collect();
+        let draws: Vec<LegGrid<'_>> = maps.iter().map(|m| LegGrid::new(m, 0.0)).collect();
+        let cautious =
+            solve_scenario(&[&fronts], 1.5, &draws, ScenarioRule::DEFAULT, None, 0).unwrap();
+        assert_eq!(cautious.tour.length_m, cautious.tour.shortest_length_m);
+        assert!(cautious.draw_minima_dbm.iter().all(|&m| m == -90.0));
+        let tolerant = ScenarioRule {
+            quantile: 0.9,
+            regret_alpha: 0.8,
+        };
+        let bold = solve_scenario(&[&fronts], 1.5, &draws, tolerant, None, 0).unwrap();
+        assert!(bold.tour.length_m > bold.tour.shortest_length_m);
+        assert_eq!(lower_quantile(&bold.draw_minima_dbm, 0.9), -60.0);
+        for (quantile, regret_alpha, named) in [(0.0, 0.2, "quantile"), (0.5, 1.0, "α")] {
+            let error = solve_scenario(
+                &[&fronts],
+                1.5,
+                &draws,
+                ScenarioRule {
+                    quantile,
+                    regret_alpha,
+                },
+                None,
+                0,
+            )
+            .unwrap_err()
+            .to_string();
+            assert!(error.contains(named), "{error}");
         }
     }
 
