@@ -442,3 +442,51 @@ fn every_method_ships_a_calibration_for_its_weights() {
         assert!(lower[8] < -80.0, "{method}: {lower:?}");
     }
 }
+
+/// The spread-head model (`models/ckm-geo-spread`) loads with the calibration fitted for its
+/// weights; on a held-out city its spread is its own (not trend+kriging's deviation), varies
+/// across the map, grows away from the data, and its bound lies below its mean.
+#[test]
+fn the_spread_head_model_gives_a_spread_that_grows_away_from_the_data() {
+    use ckmfly_ckm::build::CompletionMethod;
+    use ckmfly_ckm::conformal::BoundRule;
+    use ckmfly_ckm::diffusion::geo::{
+        GeoObservation, distance_to_nearest, procedural_map_with_geometry,
+    };
+    use ckmfly_ckm::diffusion::inference::GeoViews;
+    use ckmfly_radio::procedural::Cities;
+    let dir = model("ckm-geo-spread");
+    let net = CkmNet::load(&dir).unwrap();
+    assert_eq!(net.objective, Objective::GeoSpread);
+    let rule = BoundRule::calibrated(CompletionMethod::GeoUnet, &dir, (64, 64, 8.0), 0.95).unwrap();
+    let (map, inputs) = procedural_map_with_geometry(Cities::Varied, EVAL_SEED_BASE + 7);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+    let obs = Observation::draw(&map, 0.03, MaskKind::Path, &mut rng);
+    let (mean, spread) = net
+        .complete_geo_with_std(&obs.sparse(), &inputs, GeoViews::Dihedral)
+        .unwrap();
+    let kriging = GeoObservation::new(&obs.sparse(), &inputs).std_db;
+    let observed: Vec<bool> = obs.observed_dbm.iter().map(|v| v.is_finite()).collect();
+    let distance = distance_to_nearest(&observed, 64, 64);
+    let unobserved: Vec<usize> = (0..64 * 64)
+        .filter(|&i| obs.free[i] && !observed[i] && mean[i].is_finite())
+        .collect();
+    assert!(
+        unobserved
+            .iter()
+            .any(|&i| (spread[i] - kriging[i]).abs() > 0.5)
+    );
+    let band = |lo: f32, hi: f32| -> f32 {
+        let cells: Vec<f32> = unobserved
+            .iter()
+            .filter(|&&i| distance[i] >= lo && distance[i] < hi)
+            .map(|&i| spread[i])
+            .collect();
+        cells.iter().sum::<f32>() / cells.len().max(1) as f32
+    };
+    let (near, far) = (band(1.0, 3.0), band(12.0, f32::INFINITY));
+    eprintln!("mean spread 1–3 cells from the data {near:.2} dB, ≥ 12 cells {far:.2} dB");
+    assert!(far > near, "spread near {near} dB, far {far} dB");
+    let lower = rule.lower(&mean, &spread, &observed, (64, 64)).unwrap();
+    assert!(unobserved.iter().all(|&i| lower[i] < mean[i]));
+}

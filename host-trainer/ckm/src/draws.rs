@@ -26,9 +26,36 @@ use crate::diffusion::geo::distance_to_nearest;
 /// its quantiles at this count (test below).
 pub const FEATURES: usize = 256;
 
-/// The correlation range the planner's draws use (cells), chosen on validation (BENCHMARKS.md,
-/// "Joint draws").
-pub const DEFAULT_RANGE_CELLS: f64 = 4.0;
+/// The correlation range the planner's draws use (cells), chosen with scenario P0's rule on
+/// validation cities (2, 4 and 8 tried; BENCHMARKS.md, "Scenario P0 on joint draws"). Not
+/// fitted per map: the per-map variogram of the data describes the field, not the completion's
+/// error.
+pub const DEFAULT_RANGE_CELLS: f64 = 8.0;
+
+/// The per-cell distribution of a draw's score (mean − truth) / spread.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    serde::Serialize,
+    serde::Deserialize,
+    strum::Display,
+    strum::EnumString,
+    strum::VariantArray,
+    strum::EnumMessage,
+    strum::AsRefStr,
+)]
+#[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
+pub enum Marginal {
+    /// The calibration's own scores in the cell's distance bin (heavy-tailed: the rare cells a
+    /// completion misses by 20 dB and more come back in every large draw).
+    Empirical,
+    /// A normal of the bin's calibrated scale, q₉₅ / 1.645: the bound's level, light tails.
+    Gaussian,
+}
 
 /// Draws of a completed map.
 pub struct JointDraws<'a> {
@@ -39,7 +66,13 @@ pub struct JointDraws<'a> {
     rows: usize,
     cols: usize,
     range_cells: f64,
+    marginal: Marginal,
+    /// Per bin, q₉₅ / z₉₅ (the Gaussian marginal's scale).
+    gaussian_scale: Vec<f64>,
 }
+
+/// z of the normal's 95 % quantile.
+const Z95: f64 = 1.644_853_6;
 
 /// Why draws cannot be made.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -102,7 +135,23 @@ impl<'a> JointDraws<'a> {
             rows,
             cols,
             range_cells,
+            marginal: Marginal::Empirical,
+            gaussian_scale: conformal
+                .bins
+                .iter()
+                .map(|b| {
+                    b.quantile(0.95)
+                        .min(b.order_statistics[b.order_statistics.len() - 1])
+                        / Z95
+                })
+                .collect(),
         })
+    }
+
+    /// The same draws with scores from `marginal`.
+    pub fn with_marginal(mut self, marginal: Marginal) -> Self {
+        self.marginal = marginal;
+        self
     }
 
     /// Draw `seed` of the map (dBm; the mean's NaN cells stay NaN).
@@ -115,8 +164,13 @@ impl<'a> JointDraws<'a> {
                 if !m.is_finite() || d < 1.0 {
                     return m;
                 }
-                let u = standard_normal_cdf(field[i] as f64);
-                let score = empirical_quantile(&self.bins[bin_of(d as f64)], u);
+                let bin = bin_of(d as f64);
+                let score = match self.marginal {
+                    Marginal::Empirical => {
+                        empirical_quantile(&self.bins[bin], standard_normal_cdf(field[i] as f64))
+                    }
+                    Marginal::Gaussian => field[i] as f64 * self.gaussian_scale[bin],
+                };
                 (m as f64 - score * effective_spread(self.spread[i] as f64)) as f32
             })
             .collect()
@@ -254,7 +308,9 @@ mod tests {
             let mean = vec![-80.0f32; n];
             let spread = vec![2.0f32; n];
             let truth: Vec<f32> = (0..n)
-                .map(|_| -80.0 - 2.0 * Distribution::<f64>::sample(&StandardNormal, &mut rng) as f32)
+                .map(|_| {
+                    -80.0 - 2.0 * Distribution::<f64>::sample(&StandardNormal, &mut rng) as f32
+                })
                 .collect();
             let unobserved: Vec<bool> = observed.iter().map(|o| !o).collect();
             set.add(&mean, &spread, &truth, &distance, &unobserved);

@@ -253,6 +253,10 @@ struct EvalBoundArgs {
     /// The scene the calibrations were fitted on, left out.
     #[arg(long, default_value = ckmfly_ckm::calibrate::SELECTION_SCENE)]
     selection_scene: String,
+    /// Validation cities (where choices are made) instead of the held-out test cities; give
+    /// a validation --fixtures folder with it.
+    #[arg(long)]
+    validation: bool,
     /// Training folder of the learned methods [default: their shipped folders]; its
     /// conformal.json is the calibration used.
     #[arg(long)]
@@ -629,6 +633,7 @@ fn eval_bound(args: EvalBoundArgs) -> anyhow::Result<()> {
         cities: args.cities,
         fixtures: Some(args.fixtures),
         selection_scene: args.selection_scene,
+        validation: args.validation,
         model: args.model,
         confidence: args.confidence,
         samples: args.samples,

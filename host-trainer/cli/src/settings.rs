@@ -200,6 +200,23 @@ pub struct PlanEvalArgs {
     /// λ of the front planner's P0 (m/dB).
     #[arg(long)]
     pub lambda: Option<f64>,
+    /// Scenario P0 (the robust row): the quantile of a tour's worst link over the draws that
+    /// ranks the candidates, in (0, 1).
+    #[arg(long, default_value_t = ckmfly_route::p0::ScenarioRule::DEFAULT.quantile)]
+    pub scenario_quantile: f64,
+    /// Scenario P0's no-regret α: a detour must not lose to the shortest tour on more than
+    /// this share of the draws, in [0, 1).
+    #[arg(long, default_value_t = ckmfly_route::p0::ScenarioRule::DEFAULT.regret_alpha)]
+    pub scenario_alpha: f64,
+    /// Joint draws of the map per mission (0: no robust plan, the row repeats the proposed).
+    #[arg(long, default_value_t = 32)]
+    pub scenario_draws: usize,
+    /// Correlation range of the draws' errors (cells).
+    #[arg(long, default_value_t = ckmfly_ckm::draws::DEFAULT_RANGE_CELLS)]
+    pub draw_range_cells: f64,
+    /// The draws' per-cell score distribution.
+    #[arg(long, value_parser = choice::<ckmfly_ckm::draws::Marginal>(), default_value_t = ckmfly_ckm::draws::Marginal::Empirical)]
+    pub draw_marginal: ckmfly_ckm::draws::Marginal,
     /// Which cities: test (held-out cities and every fixture) or validation (choices).
     #[arg(long, value_parser = choice::<PlanSplit>(), default_value_t = PlanSplit::Test)]
     pub split: PlanSplit,
@@ -251,6 +268,15 @@ impl From<PlanEvalArgs> for PlanEvalSettings {
             confidence: a.confidence,
             z: a.z,
             form,
+            scenario: ckmfly_eval::plan_eval::ScenarioSettings {
+                rule: ckmfly_route::p0::ScenarioRule {
+                    quantile: a.scenario_quantile,
+                    regret_alpha: a.scenario_alpha,
+                },
+                draws: a.scenario_draws,
+                range_cells: a.draw_range_cells,
+                marginal: a.draw_marginal,
+            },
             split: a.split,
             seed: a.seed,
             out: a.out,

@@ -27,6 +27,10 @@ pub struct BoundEvalSettings {
     pub fixtures: Option<PathBuf>,
     /// The scene calibrations were fitted on, left out of the evaluation.
     pub selection_scene: String,
+    /// Choose on validation cities (seeds from [`VALIDATION_EVAL_SEED_BASE`], past the
+    /// calibration's) instead of the held-out test cities; pair with a validation fixtures
+    /// folder.
+    pub validation: bool,
     /// Training folder of the learned methods evaluated (None: their shipped folders); its
     /// `conformal.json` is the calibration used.
     pub model: Option<PathBuf>,
@@ -55,6 +59,7 @@ impl Default for BoundEvalSettings {
             cities: 24,
             fixtures: Some("host-trainer/tests/fixtures/raytraced".into()),
             selection_scene: ckmfly_ckm::calibrate::SELECTION_SCENE.into(),
+            validation: false,
             model: None,
             confidence: 0.95,
             samples: 8,
@@ -174,13 +179,23 @@ fn pearson(pairs: &[(f64, f64)]) -> f64 {
     sab / (saa * sbb).sqrt()
 }
 
+/// Validation cities of `eval-bound --validation`: seeds from here, clear of the 24–100
+/// calibration cities that start at the validation base.
+pub const VALIDATION_EVAL_SEED_BASE: u64 =
+    ckmfly_ckm::diffusion::data::VALIDATION_SEED_BASE + 1_000;
+
 /// The held-out maps: `cities` test cities and the fixtures' scenes other than `etoile`.
 pub fn held_out_cases(
     cities: usize,
     fixtures: Option<&Path>,
     selection_scene: &str,
+    validation: bool,
 ) -> anyhow::Result<Vec<Case>> {
-    let mut cases = ckmfly_ckm::cases::cases(cities, None)?;
+    let mut cases = if validation {
+        ckmfly_ckm::cases::cases_from(VALIDATION_EVAL_SEED_BASE, cities, None)?
+    } else {
+        ckmfly_ckm::cases::cases(cities, None)?
+    };
     if let Some(dir) = fixtures.filter(|d| d.is_dir()) {
         cases.extend(
             ckmfly_ckm::cases::cases_from(0, 0, Some(dir))?
@@ -198,6 +213,7 @@ pub fn run(settings: &BoundEvalSettings) -> anyhow::Result<Vec<BoundRow>> {
         settings.cities,
         settings.fixtures.as_deref(),
         &settings.selection_scene,
+        settings.validation,
     )?;
     anyhow::ensure!(!cases.is_empty(), "no maps to evaluate on");
     let grid = &cases[0].map.grid;

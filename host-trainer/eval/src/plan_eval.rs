@@ -56,10 +56,10 @@ use ckmfly_route::gat::data::largest_clear_region;
 use ckmfly_route::graph::{MissionGraph, fly_grid};
 use ckmfly_route::legs::{Route, expand_with_via_points};
 use ckmfly_route::objective::{Objective, TourCost};
-use ckmfly_route::p0::{self, P0Form};
+use ckmfly_route::p0::{self, P0Form, ScenarioRule};
 use ckmfly_route::plan::{
-    FrontMissionPlan, Method, MissionPlan, Partition, SolveOptions, route_mission,
-    route_mission_fronts,
+    FrontMissionPlan, Method, MissionPlan, Partition, ScenarioMaps, SolveOptions, route_mission,
+    route_mission_fronts, route_mission_scenario,
 };
 use ckmfly_route::targets::{draw_targets, nearest_free};
 use ckmfly_route::three_opt::nearest_neighbour;
@@ -115,6 +115,35 @@ pub enum PlanSplit {
     Validation,
 }
 
+/// How the robust method draws and chooses.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ScenarioSettings {
+    /// The choice among the candidate tours.
+    pub rule: ScenarioRule,
+    /// Joint draws of the map per mission.
+    pub draws: usize,
+    /// Correlation range of the draws' errors (cells).
+    pub range_cells: f64,
+    /// The draws' per-cell score distribution.
+    #[serde(default = "empirical")]
+    pub marginal: ckmfly_ckm::draws::Marginal,
+}
+
+fn empirical() -> ckmfly_ckm::draws::Marginal {
+    ckmfly_ckm::draws::Marginal::Empirical
+}
+
+impl Default for ScenarioSettings {
+    fn default() -> Self {
+        ScenarioSettings {
+            rule: ScenarioRule::DEFAULT,
+            draws: 32,
+            range_cells: ckmfly_ckm::draws::DEFAULT_RANGE_CELLS,
+            marginal: ckmfly_ckm::draws::Marginal::Empirical,
+        }
+    }
+}
+
 /// Settings of `ckmfly eval-plan`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlanEvalSettings {
@@ -150,6 +179,8 @@ pub struct PlanEvalSettings {
     pub z: Option<f32>,
     /// The front planner's P0.
     pub form: P0Form,
+    /// Scenario P0 of the robust method (survey setting).
+    pub scenario: ScenarioSettings,
     /// Which cities.
     pub split: PlanSplit,
     /// Seed.
@@ -182,6 +213,7 @@ impl Default for PlanEvalSettings {
             confidence: 0.95,
             z: None,
             form: P0Form::DEFAULT,
+            scenario: ScenarioSettings::default(),
             split: PlanSplit::Test,
             seed: 1,
             out: "out/eval_plan".into(),
@@ -222,6 +254,11 @@ pub enum PlanMethod {
     Proposed,
     /// The proposed plan flown by SAC.
     ProposedSac,
+    /// Scenario P0 on joint draws of the survey's CKM (candidates from the fronts on the bound
+    /// and the mean, chosen by a low quantile of the tour's worst link with the no-regret
+    /// rule), the proportional law; on the truth-noise setting, which has no draws, the
+    /// proposed plan.
+    Robust,
     /// The proposed planner again after the proposed flight's RSS logs (the firmware's ring,
     /// 2 dB radio noise) are folded into the survey's CKM, flown by the proportional law: what
     /// a user who flies once and plans again gets (survey setting; the proposed plan itself on
@@ -231,7 +268,7 @@ pub enum PlanMethod {
 
 impl PlanMethod {
     /// Every method, in the tables' order.
-    pub const ALL: [PlanMethod; 9] = [
+    pub const ALL: [PlanMethod; 10] = [
         PlanMethod::DistanceP,
         PlanMethod::DistanceSac,
         PlanMethod::CostAstarP,
@@ -240,6 +277,7 @@ impl PlanMethod {
         PlanMethod::OrderOnlyP,
         PlanMethod::Proposed,
         PlanMethod::ProposedSac,
+        PlanMethod::Robust,
         PlanMethod::Replanned,
     ];
     /// The method every other is paired against.
@@ -256,6 +294,7 @@ impl PlanMethod {
             PlanMethod::OrderOnlyP => "comm-aware order, shortest legs + P-controller",
             PlanMethod::Proposed => "6 P0 over leg fronts + P-controller (proposed)",
             PlanMethod::ProposedSac => "P0 over leg fronts + SAC",
+            PlanMethod::Robust => "scenario P0 on joint draws + P-controller",
             PlanMethod::Replanned => "proposed, re-planned after one flight's RSS logs",
         }
     }
@@ -267,6 +306,7 @@ impl PlanMethod {
             | PlanMethod::CostAstarP
             | PlanMethod::OrderOnlyP
             | PlanMethod::Proposed
+            | PlanMethod::Robust
             | PlanMethod::Replanned => FlightLaw::Proportional,
             _ => FlightLaw::Sac,
         }
@@ -363,6 +403,31 @@ pub struct BoundRow {
     /// The proposed plan's planned worst link on the planning map minus its flown minimum on
     /// the truth (dB): what the map's errors cost.
     pub planned_minus_flown_db: Interval,
+    /// Scenario P0's stated 95 % bound minus the robust method's flown minimum (dB; NaN
+    /// without draws).
+    #[serde(default)]
+    pub robust_promised_minus_flown_db: Interval,
+    /// Share of missions whose flown minimum holds scenario P0's stated 95 % bound (NaN
+    /// without draws).
+    #[serde(default)]
+    pub robust_promise_held: f64,
+}
+
+/// Per-mission gains over method 1 as a distribution: the tails a mean hides.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TailRow {
+    /// Map set.
+    pub map_set: String,
+    /// Method.
+    pub method: String,
+    /// 5, 25, 50, 75 and 95 % quantiles of the gain (dB).
+    pub quantiles_db: [f64; 5],
+    /// Share of missions more than 1 dB below method 1.
+    pub below_1db: f64,
+    /// Share more than 3 dB below.
+    pub below_3db: f64,
+    /// The worst mission: gain (dB), map and seed.
+    pub worst: (f64, String, u64),
 }
 
 /// int8 against the float actor on the same seeds (the proposed plan).
@@ -397,6 +462,10 @@ pub struct MissionRecord {
     pub bound_at_length_dbm: f64,
     /// The proposed plan's planned worst link (dBm, planning map).
     pub proposed_planned_dbm: f64,
+    /// Scenario P0's stated 95 % bound on the mission's worst link, from the joint draws (dBm;
+    /// None without draws).
+    #[serde(default)]
+    pub robust_promised_dbm: Option<f64>,
     /// Per method, in [`PlanMethod::ALL`] order.
     pub methods: Vec<(PlanMethod, FlightMetrics)>,
 }
@@ -412,6 +481,9 @@ pub struct PlanEvalReport {
     pub bounds: Vec<BoundRow>,
     /// Parity per map set.
     pub parity: Vec<ParityRow>,
+    /// The per-mission gains' tails, per map set and planner.
+    #[serde(default)]
+    pub tails: Vec<TailRow>,
     /// Wall time (s).
     pub elapsed_s: f64,
 }
@@ -557,7 +629,7 @@ fn planning_map(
     settings: &PlanEvalSettings,
     models: &Models,
     rng: &mut ChaCha8Rng,
-) -> anyhow::Result<(RadioMap, Option<(Accumulator, RadioMap)>)> {
+) -> anyhow::Result<(RadioMap, Option<(Accumulator, RadioMap, Vec<RadioMap>)>)> {
     let truth = &map.truth;
     if settings.planner_map == PlannerMap::TruthNoise {
         return Ok((noisy_ckm(truth, settings.ckm_noise_db, rng), None));
@@ -574,8 +646,15 @@ fn planning_map(
             rng.random(),
         ));
     }
-    let (mean, lower) = complete_with_mean(map, settings, models, &accumulator)?;
-    Ok((lower, Some((accumulator, mean))))
+    let (mean, lower, draws) = complete_with_draws(
+        map,
+        settings,
+        models,
+        &accumulator,
+        settings.scenario.draws,
+        rng.random(),
+    )?;
+    Ok((lower, Some((accumulator, mean, draws))))
 }
 
 /// The lower bound of the CKM completed from `accumulator`.
@@ -595,6 +674,20 @@ pub(crate) fn complete_with_mean(
     models: &Models,
     accumulator: &Accumulator,
 ) -> anyhow::Result<(RadioMap, RadioMap)> {
+    let (mean, lower, _) = complete_with_draws(map, settings, models, accumulator, 0, 0)?;
+    Ok((mean, lower))
+}
+
+/// [`complete_with_mean`] and `draws` joint draws of the map given the data
+/// ([`ckmfly_ckm::draws`], seeded `seed`; none when the bound is not calibrated).
+pub(crate) fn complete_with_draws(
+    map: &EvalMap,
+    settings: &PlanEvalSettings,
+    models: &Models,
+    accumulator: &Accumulator,
+    draws: usize,
+    seed: u64,
+) -> anyhow::Result<(RadioMap, RadioMap, Vec<RadioMap>)> {
     let truth = &map.truth;
     let k_raw = accumulator.k_raw();
     let free = truth.free_mask();
@@ -628,7 +721,22 @@ pub(crate) fn complete_with_mean(
             .map(|(v, &f)| if f { v } else { f32::NAN })
             .collect(),
     };
-    Ok((masked(done.mean_dbm), masked(lower)))
+    let joint = match rule {
+        BoundRule::Calibrated { conformal, .. } if draws > 0 => ckmfly_ckm::draws::JointDraws::new(
+            &done.mean_dbm,
+            &done.std_db,
+            &observed,
+            (truth.rows(), truth.cols()),
+            conformal,
+            settings.scenario.range_cells,
+        )?
+        .draws(draws, seed)
+        .into_iter()
+        .map(masked)
+        .collect(),
+        _ => Vec::new(),
+    };
+    Ok((masked(done.mean_dbm), masked(lower), joint))
 }
 
 /// One mission as the planners see it.
@@ -645,6 +753,8 @@ pub(crate) struct Mission {
     pub(crate) distance_plan: MissionPlan,
     comm_plan: MissionPlan,
     pub(crate) front_plan: FrontMissionPlan,
+    /// Scenario P0's plan (the proposed plan where there are no draws).
+    pub(crate) robust_plan: FrontMissionPlan,
 }
 
 /// A random free launch site of the region, at least 24 m from the edges.
@@ -674,7 +784,10 @@ pub(crate) fn draw_mission(
 ) -> anyhow::Result<Mission> {
     let truth = &map.truth;
     let (ckm, survey) = planning_map(map, settings, models, rng)?;
-    let (accumulator, survey_mean) = survey.unzip();
+    let (accumulator, survey_mean, draws) = match survey {
+        Some((a, m, d)) => (Some(a), Some(m), d),
+        None => (None, None, Vec::new()),
+    };
     let size_m = truth.cols() as f64 * truth.grid.cell_x_mm() as f64 / 1000.0;
     // Depots and targets on the largest connected region the leg planner can fly (fixture maps
     // at 25 m have walled-in pockets).
@@ -736,9 +849,31 @@ pub(crate) fn draw_mission(
                 capture_m,
                 &options,
             )?;
-            Ok((d, c, f))
+            let r = match &survey_mean {
+                Some(mean) if !draws.is_empty() => {
+                    let P0Form::Budget { max_detour } = settings.form else {
+                        anyhow::bail!("scenario P0 plans within a length budget (--max-detour)");
+                    };
+                    route_mission_scenario(
+                        &ckm,
+                        &ScenarioMaps {
+                            mean,
+                            draws: &draws,
+                            rule: settings.scenario.rule,
+                        },
+                        &depots,
+                        &targets,
+                        Partition::Kmeans,
+                        max_detour,
+                        capture_m,
+                        &options,
+                    )?
+                }
+                _ => f.clone(),
+            };
+            Ok((d, c, f, r))
         });
-        if let Ok((distance_plan, comm_plan, front_plan)) = plans {
+        if let Ok((distance_plan, comm_plan, front_plan, robust_plan)) = plans {
             return Ok(Mission {
                 ckm,
                 accumulator,
@@ -750,6 +885,7 @@ pub(crate) fn draw_mission(
                 distance_plan,
                 comm_plan,
                 front_plan,
+                robust_plan,
             });
         }
     }
@@ -835,6 +971,7 @@ impl PlanMethod {
             PlanMethod::Proposed | PlanMethod::ProposedSac | PlanMethod::Replanned => {
                 Ok(mission.front_plan.routes())
             }
+            PlanMethod::Robust => Ok(mission.robust_plan.routes()),
         }
     }
 }
@@ -1272,6 +1409,7 @@ fn evaluate_mission(
             bound_dbm: bounds.at_budget,
             bound_at_length_dbm: bounds.at_length,
             proposed_planned_dbm,
+            robust_promised_dbm: mission.robust_plan.promised_minimum_dbm(0.95),
             methods,
         },
         float_proposed: float_proposed.context("the proposed plan was flown by SAC")?,
@@ -1309,6 +1447,42 @@ fn t_interval(values: &[f64]) -> Interval {
         mean,
         ci95: if v.len() == 1 { 0.0 } else { ci95 },
     }
+}
+
+/// The methods whose tails are reported: the planners on the survey's map.
+const TAIL_METHODS: [PlanMethod; 3] = [
+    PlanMethod::Proposed,
+    PlanMethod::Robust,
+    PlanMethod::Replanned,
+];
+
+fn tails(set: &str, outcomes: &[MissionOutcome]) -> Vec<TailRow> {
+    TAIL_METHODS
+        .iter()
+        .filter(|_| !outcomes.is_empty())
+        .map(|&m| {
+            let mut gains: Vec<(f64, &MissionOutcome)> = outcomes
+                .iter()
+                .map(|o| {
+                    let flown = |k: PlanMethod| o.metrics(k).result.min_rss_dbm;
+                    (flown(m) - flown(PlanMethod::BASELINE), o)
+                })
+                .collect();
+            gains.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let n = gains.len();
+            let at = |p: f64| gains[((p * n as f64) as usize).min(n - 1)].0;
+            let share = |below: f64| gains.iter().filter(|g| g.0 < below).count() as f64 / n as f64;
+            let (worst, o) = gains[0];
+            TailRow {
+                map_set: set.into(),
+                method: m.label().into(),
+                quantiles_db: [at(0.05), at(0.25), at(0.5), at(0.75), at(0.95)],
+                below_1db: share(-1.0),
+                below_3db: share(-3.0),
+                worst: (worst, o.record.map.clone(), o.record.seed),
+            }
+        })
+        .collect()
 }
 
 fn summarise(set: &str, outcomes: &[MissionOutcome]) -> (Vec<MethodRow>, BoundRow, ParityRow) {
@@ -1377,6 +1551,20 @@ fn summarise(set: &str, outcomes: &[MissionOutcome]) -> (Vec<MethodRow>, BoundRo
         planned_minus_flown_db: interval(&per_mission(&|o| {
             o.record.proposed_planned_dbm - proposed(o).min_rss_dbm
         })),
+        robust_promised_minus_flown_db: interval(&per_mission(&|o| {
+            o.record.robust_promised_dbm.unwrap_or(f64::NAN)
+                - o.metrics(PlanMethod::Robust).result.min_rss_dbm
+        })),
+        robust_promise_held: {
+            let promised: Vec<bool> = outcomes
+                .iter()
+                .filter_map(|o| {
+                    let flown = o.metrics(PlanMethod::Robust).result.min_rss_dbm;
+                    o.record.robust_promised_dbm.map(|p| flown >= p)
+                })
+                .collect();
+            promised.iter().filter(|h| **h).count() as f64 / promised.len() as f64
+        },
     };
     let sac = |o: &MissionOutcome| o.metrics(PlanMethod::ProposedSac).result;
     let parity = ParityRow {
@@ -1440,6 +1628,23 @@ fn markdown(report: &PlanEvalReport) -> String {
             b.no_headroom_share,
             f(&b.proposed_gap_to_bound_db, 1),
             f(&b.planned_minus_flown_db, 1)
+        ));
+    }
+    s.push_str("\n| map set | scenario P0's stated 95 % bound − flown (dB) | missions holding it |\n| --- | --- | --- |\n");
+    for b in &report.bounds {
+        s.push_str(&format!(
+            "| {} | {} | {:.2} |\n",
+            b.map_set,
+            f(&b.robust_promised_minus_flown_db, 1),
+            b.robust_promise_held
+        ));
+    }
+    s.push_str("\n| map set | method | gain vs 1, quantiles 5 / 25 / 50 / 75 / 95 % (dB) | below −1 dB | below −3 dB | worst mission (dB, map, seed) |\n| --- | --- | --- | --- | --- | --- |\n");
+    for t in &report.tails {
+        let q = t.quantiles_db.map(|v| format!("{v:+.1}")).join(" / ");
+        s.push_str(&format!(
+            "| {} | {} | {q} | {:.2} | {:.2} | {:+.1}, {}, {} |\n",
+            t.map_set, t.method, t.below_1db, t.below_3db, t.worst.0, t.worst.1, t.worst.2
         ));
     }
     s.push_str("\n| map set | SAC on the fronts, int8 vs f32 distance (rel.) | int8 vs f32 min RSS (dB) | f32 success |\n| --- | --- | --- | --- |\n");
@@ -1527,6 +1732,12 @@ pub(crate) fn map_sets(
 
 pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
     let started = std::time::Instant::now();
+    settings.scenario.rule.validate()?;
+    anyhow::ensure!(
+        settings.scenario.range_cells.is_finite() && settings.scenario.range_cells > 0.0,
+        "--draw-range-cells must be a positive number of cells, not {}",
+        settings.scenario.range_cells
+    );
     std::fs::create_dir_all(&settings.out)
         .with_context(|| format!("creating {}", settings.out.display()))?;
     let (mlp, actor) = load_actor(&settings.actor, settings.seed)?;
@@ -1557,6 +1768,7 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
         rows: Vec::new(),
         bounds: Vec::new(),
         parity: Vec::new(),
+        tails: Vec::new(),
         elapsed_s: 0.0,
     };
     let mut records = Vec::new();
@@ -1595,6 +1807,7 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
         report.rows.extend(rows);
         report.bounds.push(bounds);
         report.parity.push(parity);
+        report.tails.extend(tails(name, &outcomes));
         records.extend(outcomes.into_iter().map(|o| o.record));
     }
     bar.finish();

@@ -2,9 +2,9 @@
 //! legs between them, in the order of the pipeline: [`kmeans`] partition, [`graph`] features
 //! over a CKM, [`objective`], solvers ([`three_opt`], [`ils`], [`exact`], [`gat`]), [`plan`] to
 //! pick one and route a mission, leg planning ([`astar`], [`comm_astar`], [`legs`]), the leg
-//! fronts of length against bottleneck RSS ([`fronts`]) and P0 solved over them ([`p0`]), targets
-//! ([`targets`]), the oracle front ([`oracle`]) and [`tsplib`] files for checking against
-//! published instances.
+//! fronts of length against bottleneck RSS ([`fronts`]) and P0 solved over them ([`p0`], with
+//! scenario P0 on joint draws of the map), targets ([`targets`]) and [`tsplib`] files for
+//! checking against published instances.
 //!
 //! May depend on: `ckmfly-radio` (maps), `ckmfly-nn` and `ckmfly-report` (the GAT's training
 //! curve) and `ckmfly-shared`. Not on the CKM stage: routing works over any map.
@@ -20,7 +20,6 @@ pub mod kmeans;
 pub mod legs;
 pub mod makespan;
 pub mod objective;
-pub mod oracle;
 pub mod p0;
 pub mod plan;
 pub mod supercover;

@@ -258,10 +258,11 @@ pub struct ScenarioRule {
 }
 
 impl ScenarioRule {
-    /// The shipped rule, chosen on validation cities (BENCHMARKS.md, "Scenario P0").
+    /// The shipped rule, chosen on 40 validation cities among ten (quantile, α, range)
+    /// settings (BENCHMARKS.md, "Scenario P0 on joint draws").
     pub const DEFAULT: ScenarioRule = ScenarioRule {
-        quantile: 0.2,
-        regret_alpha: 0.2,
+        quantile: 0.5,
+        regret_alpha: 0.3,
     };
 
     /// Refuses a rule out of range, by name.
@@ -637,7 +638,7 @@ mod tests {
 
     /// A planted trap: on the bound the ring around the block is a clear −60 dBm against the
     /// straight street's −90, so P0 on the bound takes the ring; in 7 of 10 draws the ring's
-    /// far side is at −120. The no-regret rule (α = 0.2) keeps the straight street; a rule that
+    /// far side is at −120. The shipped no-regret rule (α = 0.3) keeps the straight street; a rule that
     /// tolerates regret takes the ring. Out-of-range rules are refused by name.
     #[test]
     fn the_no_regret_rule_refuses_a_detour_that_is_a_trap() {

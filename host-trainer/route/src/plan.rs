@@ -342,6 +342,10 @@ pub struct UavFrontRoute {
     pub thresholds_tried: usize,
     /// Front points over all pairs of its nodes.
     pub front_points: usize,
+    /// Scenario P0: the tour's worst link on each joint draw of the map (dBm; empty for the
+    /// other planners).
+    #[serde(default)]
+    pub draw_minima_dbm: Vec<f64>,
 }
 
 /// Every UAV's route from the front planner.
@@ -360,6 +364,25 @@ pub struct FrontMissionPlan {
 }
 
 impl FrontMissionPlan {
+    /// Scenario P0's statement of the mission's worst link: the `1 − confidence` quantile
+    /// over the joint draws of the least of the UAVs' worst links on each draw (both UAVs
+    /// judged together, as the mission's minimum is over both); None without draws.
+    pub fn promised_minimum_dbm(&self, confidence: f64) -> Option<f64> {
+        let draws = self.uavs.first()?.draw_minima_dbm.len();
+        if draws == 0 || self.uavs.iter().any(|u| u.draw_minima_dbm.len() != draws) {
+            return None;
+        }
+        let mission: Vec<f64> = (0..draws)
+            .map(|s| {
+                self.uavs
+                    .iter()
+                    .map(|u| u.draw_minima_dbm[s])
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect();
+        Some(p0::lower_quantile(&mission, 1.0 - confidence))
+    }
+
     /// What each UAV flies: its depot and every waypoint (targets and via-points).
     pub fn routes(&self) -> Vec<crate::legs::Route> {
         self.uavs
@@ -411,6 +434,97 @@ pub fn route_mission_fronts(
     capture_radius_m: f64,
     options: &SolveOptions<'_>,
 ) -> anyhow::Result<FrontMissionPlan> {
+    route_each_uav(
+        map,
+        starts_m,
+        targets_m,
+        partition,
+        form,
+        capture_radius_m,
+        |grid, nodes| {
+            let fronts = NodeFronts::build(grid, nodes)?;
+            let tour = p0::solve(&fronts, form, options.time_limit, options.seed)?;
+            Ok((tour, fronts.points(), Vec::new()))
+        },
+    )
+}
+
+/// What scenario P0 plans on: joint draws of the map, and the mean beside the bound whose
+/// fronts give the candidate corridors.
+pub struct ScenarioMaps<'a> {
+    /// The completed map's mean (its fronts add candidates beside the bound's).
+    pub mean: &'a RadioMap,
+    /// Joint draws of the truth given the data, on the bound's grid.
+    pub draws: &'a [RadioMap],
+    /// The choice among the candidates.
+    pub rule: p0::ScenarioRule,
+}
+
+/// [`route_mission_fronts`] with scenario P0 ([`p0::solve_scenario`]): candidates from the
+/// fronts on `bound` and on `scenario.mean`, chosen on the draws within `max_detour`.
+#[allow(clippy::too_many_arguments)]
+pub fn route_mission_scenario(
+    bound: &RadioMap,
+    scenario: &ScenarioMaps<'_>,
+    starts_m: &[[f64; 2]],
+    targets_m: &[[f64; 2]],
+    partition: Partition,
+    max_detour: f64,
+    capture_radius_m: f64,
+    options: &SolveOptions<'_>,
+) -> anyhow::Result<FrontMissionPlan> {
+    scenario.rule.validate()?;
+    let same_grid = |m: &RadioMap| m.grid == bound.grid && m.rss_dbm.len() == bound.rss_dbm.len();
+    anyhow::ensure!(
+        same_grid(scenario.mean) && scenario.draws.iter().all(same_grid),
+        "the mean and every draw must lie on the bound's grid"
+    );
+    let radius = target_radius_m(capture_radius_m);
+    let mean_grid = LegGrid::new(scenario.mean, radius);
+    let draw_grids: Vec<LegGrid<'_>> = scenario
+        .draws
+        .iter()
+        .map(|d| LegGrid::new(d, radius))
+        .collect();
+    route_each_uav(
+        bound,
+        starts_m,
+        targets_m,
+        partition,
+        P0Form::Budget { max_detour },
+        capture_radius_m,
+        |grid, nodes| {
+            let on_bound = NodeFronts::build(grid, nodes)?;
+            // The mean may lack a path the bound has (no-fly cells are the same, so it should
+            // not): then the bound's fronts alone.
+            let on_mean = NodeFronts::build(&mean_grid, nodes).ok();
+            let mut sets = vec![&on_bound];
+            sets.extend(on_mean.as_ref());
+            let chosen = p0::solve_scenario(
+                &sets,
+                max_detour,
+                &draw_grids,
+                scenario.rule,
+                options.time_limit,
+                options.seed,
+            )?;
+            Ok((chosen.tour, on_bound.points(), chosen.draw_minima_dbm))
+        },
+    )
+}
+
+/// Assigns the targets, checks every node, and routes each UAV's nodes (depot first) with
+/// `solve_uav`, which returns the tour, the size of the fronts it used and the tour's worst link
+/// on each draw (scenario P0).
+fn route_each_uav(
+    map: &RadioMap,
+    starts_m: &[[f64; 2]],
+    targets_m: &[[f64; 2]],
+    partition: Partition,
+    form: P0Form,
+    capture_radius_m: f64,
+    solve_uav: impl Fn(&LegGrid<'_>, &[[f64; 2]]) -> anyhow::Result<(p0::P0Tour, usize, Vec<f64>)>,
+) -> anyhow::Result<FrontMissionPlan> {
     let assignment = assign(map, starts_m, targets_m, partition)?;
     // Every node in a flyable cell, named for the error.
     let fly = fly_grid(map);
@@ -439,10 +553,14 @@ pub fn route_mission_fronts(
             .collect();
         let mut nodes = vec![depot];
         nodes.extend(indices.iter().map(|&i| targets_m[i]));
-        let fronts =
-            NodeFronts::build(&grid, &nodes).with_context(|| format!("UAV {}'s legs", k + 1))?;
-        let tour = p0::solve(&fronts, form, options.time_limit, options.seed)
-            .with_context(|| format!("ordering UAV {}'s {} targets", k + 1, indices.len()))?;
+        let (tour, front_points, draw_minima_dbm) =
+            solve_uav(&grid, &nodes).with_context(|| {
+                format!(
+                    "UAV {}'s legs and order of its {} targets",
+                    k + 1,
+                    indices.len()
+                )
+            })?;
         let order: Vec<usize> = tour.order[1..].iter().map(|&v| indices[v - 1]).collect();
         let mut waypoints_m = Vec::new();
         let mut is_target = Vec::new();
@@ -488,7 +606,8 @@ pub fn route_mission_fronts(
             shortest_length_m: tour.shortest_length_m,
             shortest_bottleneck_dbm: tour.shortest_bottleneck_dbm,
             thresholds_tried: tour.thresholds_tried,
-            front_points: fronts.points(),
+            front_points,
+            draw_minima_dbm,
         });
     }
     let makespan_m = uavs
