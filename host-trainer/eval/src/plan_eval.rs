@@ -622,6 +622,10 @@ impl Models {
     }
 }
 
+/// What the survey setting's planner knows: the survey's accumulated measurements, the completed
+/// mean and joint draws of the map.
+type SurveyCkm = (Accumulator, RadioMap, Vec<RadioMap>);
+
 /// The planner's CKM for one mission, and (survey setting) the accumulated measurements it was
 /// completed from with the completed mean.
 fn planning_map(
@@ -629,7 +633,7 @@ fn planning_map(
     settings: &PlanEvalSettings,
     models: &Models,
     rng: &mut ChaCha8Rng,
-) -> anyhow::Result<(RadioMap, Option<(Accumulator, RadioMap, Vec<RadioMap>)>)> {
+) -> anyhow::Result<(RadioMap, Option<SurveyCkm>)> {
     let truth = &map.truth;
     if settings.planner_map == PlannerMap::TruthNoise {
         return Ok((noisy_ckm(truth, settings.ckm_noise_db, rng), None));

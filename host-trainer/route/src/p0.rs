@@ -294,6 +294,17 @@ pub struct ScenarioTour {
     pub candidates: usize,
 }
 
+/// A scored candidate of scenario P0.
+struct Scored {
+    /// The quantile of its worst link over the draws (dBm).
+    score: f64,
+    length_m: f64,
+    order: Vec<usize>,
+    threshold_dbm: f64,
+    legs: Vec<LegPath>,
+    draw_minima_dbm: Vec<f64>,
+}
+
 /// Most thresholds tried per set of fronts: spread evenly over the feasible ones.
 const SCENARIO_THRESHOLDS: usize = 48;
 
@@ -398,8 +409,7 @@ pub fn solve_scenario(
             .collect()
     };
     let shortest_minima = minima(&shortest.order, &shortest.legs);
-    // (score, length, order, threshold, legs, minima) of the best so far.
-    let mut best: Option<(f64, f64, Vec<usize>, f64, Vec<LegPath>, Vec<f64>)> = None;
+    let mut best: Option<Scored> = None;
     let mut seen: Vec<Vec<Vec<[f64; 2]>>> = Vec::new();
     for fronts in sets {
         for (order, q, length) in candidate_tours(fronts, budget_m, time_limit, seed) {
@@ -422,16 +432,32 @@ pub fn solve_scenario(
                 continue;
             }
             let score = lower_quantile(&m, rule.quantile);
-            let better = best.as_ref().is_none_or(|(s, l, ..)| {
-                score > *s + 1e-9 || ((score - *s).abs() <= 1e-9 && length < *l - 1e-9)
+            let better = best.as_ref().is_none_or(|b| {
+                score > b.score + 1e-9
+                    || ((score - b.score).abs() <= 1e-9 && length < b.length_m - 1e-9)
             });
             if better {
-                best = Some((score, length, order, q, legs, m));
+                best = Some(Scored {
+                    score,
+                    length_m: length,
+                    order,
+                    threshold_dbm: q,
+                    legs,
+                    draw_minima_dbm: m,
+                });
             }
         }
     }
     let candidates = seen.len();
-    let Some((_, length_m, order, threshold_dbm, legs, draw_minima_dbm)) = best else {
+    let Some(Scored {
+        length_m,
+        order,
+        threshold_dbm,
+        legs,
+        draw_minima_dbm,
+        ..
+    }) = best
+    else {
         // Only when the budget admitted nothing at all: the shortest tour is the plan.
         return Ok(ScenarioTour {
             draw_minima_dbm: shortest_minima.clone(),
