@@ -67,6 +67,10 @@ pub struct PlanArgs {
     /// Altitude (m).
     #[arg(long)]
     altitude_m: Option<f64>,
+    /// The front planner's length budget: the best worst link within this fraction over the
+    /// shortest tour (the budget form of P0, 0..=2; overrides the mission file's routing).
+    #[arg(long)]
+    max_detour: Option<f64>,
     /// Flash address of the package slot (decimal or 0x hex) [default: 0x08080000].
     #[arg(long, value_parser = crate::parse_address, allow_hyphen_values = true)]
     flash_address: Option<u32>,
@@ -198,6 +202,10 @@ fn config_of(args: &PlanArgs) -> anyhow::Result<PlanConfig> {
     }
     if let Some(a) = args.flash_address {
         config.flash_address = a;
+    }
+    if let Some(max_detour) = args.max_detour {
+        config.routing.p0 = ckmfly_mission::config::P0FormName::Budget;
+        config.routing.max_detour = max_detour;
     }
     config.validate()?;
     Ok(config)

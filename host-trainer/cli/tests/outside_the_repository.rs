@@ -150,5 +150,29 @@ fn plan_and_export_run_from_a_folder_outside_the_repository() {
         .unwrap();
     let err = String::from_utf8_lossy(&negative.stderr);
     assert!(err.contains("is not a 32-bit address"), "{err}");
+    // --max-detour overrides the mission file's budget, checked as the file's field is.
+    let budget = |value: &str, out: &str| {
+        Command::new(env!("CARGO_BIN_EXE_ckmfly"))
+            .args([
+                "plan",
+                "--config",
+                "mission.toml",
+                "--max-detour",
+                value,
+                "--out",
+                out,
+            ])
+            .current_dir(&dir)
+            .output()
+            .unwrap()
+    };
+    let too_long = budget("5", "plan-too-long");
+    let err = String::from_utf8_lossy(&too_long.stderr);
+    assert!(
+        !too_long.status.success() && err.contains("routing.max_detour"),
+        "{err}"
+    );
+    assert!(!dir.join("plan-too-long").exists());
+    assert!(budget("0", "plan-shortest").status.success());
     let _ = std::fs::remove_dir_all(&dir);
 }
