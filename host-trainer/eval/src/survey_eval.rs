@@ -146,6 +146,10 @@ pub struct PatternOutcome {
     pub new_cells: usize,
     /// The mission after it: whole-flight minimum RSS on the truth (dBm).
     pub min_rss_dbm: f64,
+    /// Its minimum over 1 s windows of the flown RSS, averaged in linear power as a receiver
+    /// reports it (dBm; NaN in records written before the field).
+    #[serde(default = "not_recorded")]
+    pub min_rss_1s_dbm: f64,
     /// Its planned worst link on the new lower bound (dBm).
     pub planned_dbm: f64,
     /// Its flown distance (m).
@@ -154,6 +158,10 @@ pub struct PatternOutcome {
     pub success: bool,
     /// Safety events of the survey flights and the mission.
     pub safety_events: u32,
+}
+
+fn not_recorded() -> f64 {
+    f64::NAN
 }
 
 fn one() -> usize {
@@ -173,6 +181,9 @@ pub struct SurveyMissionRecord {
     pub distance_only_dbm: f64,
     /// The proposed plan without another survey: min RSS (dBm).
     pub no_survey_dbm: f64,
+    /// Its 1 s window minimum (dBm; NaN in records written before the field).
+    #[serde(default = "not_recorded")]
+    pub no_survey_1s_dbm: f64,
     /// Its distance (m).
     pub no_survey_distance_m: f64,
     /// Per pattern.
@@ -194,6 +205,9 @@ pub struct SurveyRow {
     pub value_db: f64,
     /// Whole-flight minimum RSS (dBm): mean, 95 % t half-width.
     pub min_rss_dbm: (f64, f64),
+    /// Minimum over 1 s windows of the flown RSS (dBm): mean, 95 % t half-width.
+    #[serde(default)]
+    pub min_rss_1s_dbm: (f64, f64),
     /// Paired gain over method 1 (dB).
     pub gain_vs_distance: (f64, f64),
     /// Paired gain over the proposed plan without another survey (dB).
@@ -370,6 +384,7 @@ fn evaluate_mission(
             value_db,
             new_cells,
             min_rss_dbm: result.min_rss_dbm,
+            min_rss_1s_dbm: result.min_rss_1s_dbm,
             planned_dbm: plan
                 .uavs
                 .iter()
@@ -386,6 +401,7 @@ fn evaluate_mission(
         seed: mission_seed,
         distance_only_dbm: distance_only.min_rss_dbm,
         no_survey_dbm: no_survey.min_rss_dbm,
+        no_survey_1s_dbm: no_survey.min_rss_1s_dbm,
         no_survey_distance_m: no_survey.distance_m,
         patterns,
     })
@@ -420,6 +436,12 @@ fn summarise(map_set: &str, records: &[SurveyMissionRecord]) -> Vec<SurveyRow> {
         survey_m: (0.0, 0.0),
         value_db: 0.0,
         min_rss_dbm: mean_ci95(&none),
+        min_rss_1s_dbm: mean_ci95(
+            &records
+                .iter()
+                .map(|r| r.no_survey_1s_dbm)
+                .collect::<Vec<_>>(),
+        ),
         gain_vs_distance: mean_ci95(&diff(&none, &base)),
         gain_vs_no_survey: zero,
         gain_vs_lawn_mower: mean_ci95(&diff(&none, &lawn)),
@@ -449,6 +471,7 @@ fn summarise(map_set: &str, records: &[SurveyMissionRecord]) -> Vec<SurveyRow> {
             survey_m: (mean(&|o| o.survey_m), mean(&|o| o.survey_flown_m)),
             value_db: mean(&|o| o.value_db),
             min_rss_dbm: mean_ci95(&rss),
+            min_rss_1s_dbm: mean_ci95(&o.iter().map(|o| o.min_rss_1s_dbm).collect::<Vec<_>>()),
             gain_vs_distance: mean_ci95(&diff(&rss, &base)),
             gain_vs_no_survey: mean_ci95(&diff(&rss, &none)),
             gain_vs_lawn_mower: mean_ci95(&vs_lawn),
@@ -475,15 +498,15 @@ fn markdown(report: &SurveyEvalReport) -> String {
         report.elapsed_s
     );
     out.push_str(
-        "| map set | survey | missions | survey m (planned / flown) | open dB·cells flown | min RSS (dBm) | gain vs 1 (dB) | gain vs no survey (dB) | gain vs lawn-mower (dB) | worst vs lawn-mower (dB) | distance / no survey | success | safety |\n",
+        "| map set | survey | missions | survey m (planned / flown) | open dB·cells flown | min RSS (dBm) | 1 s min RSS (dBm) | gain vs 1 (dB) | gain vs no survey (dB) | gain vs lawn-mower (dB) | worst vs lawn-mower (dB) | distance / no survey | success | safety |\n",
     );
     out.push_str(
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
     let pm = |(m, h): (f64, f64)| format!("{m:+.1} ± {h:.1}");
     for r in &report.rows {
         out.push_str(&format!(
-            "| {} | {} | {} | {:.0} / {:.0} | {:.0} | {:.1} ± {:.1} | {} | {} | {} | {:+.1} | {:.3} | {:.2} | {} |\n",
+            "| {} | {} | {} | {:.0} / {:.0} | {:.0} | {:.1} ± {:.1} | {:.1} ± {:.1} | {} | {} | {} | {:+.1} | {:.3} | {:.2} | {} |\n",
             r.map_set,
             r.survey,
             r.missions,
@@ -492,6 +515,8 @@ fn markdown(report: &SurveyEvalReport) -> String {
             r.value_db,
             r.min_rss_dbm.0,
             r.min_rss_dbm.1,
+            r.min_rss_1s_dbm.0,
+            r.min_rss_1s_dbm.1,
             pm(r.gain_vs_distance),
             pm(r.gain_vs_no_survey),
             pm(r.gain_vs_lawn_mower),
@@ -595,6 +620,7 @@ mod tests {
             value_db: 10.0,
             new_cells: 50,
             min_rss_dbm,
+            min_rss_1s_dbm: min_rss_dbm + 0.5,
             planned_dbm: min_rss_dbm + 1.0,
             distance_m: 2_000.0,
             success: true,
@@ -609,6 +635,7 @@ mod tests {
             seed,
             distance_only_dbm: base,
             no_survey_dbm: none,
+            no_survey_1s_dbm: none + 0.5,
             no_survey_distance_m: 2_000.0,
             patterns: vec![
                 outcome(SurveyPattern::Active, a),
@@ -635,6 +662,9 @@ mod tests {
         assert!((active.gain_vs_no_survey.0 - (4.0 - 1.0 + 4.0) / 3.0).abs() < 1e-9);
         assert!((active.gain_vs_distance.0 - (5.0 - 1.0 + 6.0) / 3.0).abs() < 1e-9);
         assert!((active.min_rss_dbm.0 - -275.0 / 3.0).abs() < 1e-9);
+        // The 1 s window minimum is averaged over the same missions (0.5 dB above each here).
+        assert!((active.min_rss_1s_dbm.0 - (-275.0 / 3.0 + 0.5)).abs() < 1e-9);
+        assert!((row("no further survey").min_rss_1s_dbm.0 - (-282.0 / 3.0 + 0.5)).abs() < 1e-9);
         assert!(
             active.min_rss_dbm.1 > 0.0,
             "a t interval over three missions"
