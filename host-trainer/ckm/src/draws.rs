@@ -219,21 +219,10 @@ fn empirical_quantile(bin: &ScoreBin, u: f64) -> f64 {
     stats[k]
 }
 
-/// Φ(x), the standard normal distribution function (Abramowitz & Stegun 7.1.26 through erf,
-/// within 1.5e-7).
+/// Φ(x), the standard normal distribution function, through libm's erfc (accurate in both
+/// tails, where 1 + erf would cancel).
 pub fn standard_normal_cdf(x: f64) -> f64 {
-    let z = x.abs() / std::f64::consts::SQRT_2;
-    let t = 1.0 / (1.0 + 0.327_591_1 * z);
-    let poly = t
-        * (0.254_829_592
-            + t * (-0.284_496_736
-                + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
-    let erf = 1.0 - poly * (-z * z).exp();
-    if x >= 0.0 {
-        0.5 * (1.0 + erf)
-    } else {
-        0.5 * (1.0 - erf)
-    }
+    0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
 }
 
 #[cfg(test)]

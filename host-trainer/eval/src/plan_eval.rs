@@ -853,11 +853,9 @@ pub(crate) fn draw_mission(
                 capture_m,
                 &options,
             )?;
-            let r = match &survey_mean {
-                Some(mean) if !draws.is_empty() => {
-                    let P0Form::Budget { max_detour } = settings.form else {
-                        anyhow::bail!("scenario P0 plans within a length budget (--max-detour)");
-                    };
+            // `run` refuses draws with the λ form, so a budget is there whenever draws are.
+            let r = match (&survey_mean, settings.form) {
+                (Some(mean), P0Form::Budget { max_detour }) if !draws.is_empty() => {
                     route_mission_scenario(
                         &ckm,
                         &ScenarioMaps {
@@ -1461,29 +1459,34 @@ const TAIL_METHODS: [PlanMethod; 3] = [
 ];
 
 fn tails(set: &str, outcomes: &[MissionOutcome]) -> Vec<TailRow> {
+    if outcomes.is_empty() {
+        return Vec::new();
+    }
     TAIL_METHODS
         .iter()
-        .filter(|_| !outcomes.is_empty())
         .map(|&m| {
-            let mut gains: Vec<(f64, &MissionOutcome)> = outcomes
+            let gains: Vec<f64> = outcomes
                 .iter()
                 .map(|o| {
                     let flown = |k: PlanMethod| o.metrics(k).result.min_rss_dbm;
-                    (flown(m) - flown(PlanMethod::BASELINE), o)
+                    flown(m) - flown(PlanMethod::BASELINE)
                 })
                 .collect();
-            gains.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let n = gains.len();
-            let at = |p: f64| gains[((p * n as f64) as usize).min(n - 1)].0;
-            let share = |below: f64| gains.iter().filter(|g| g.0 < below).count() as f64 / n as f64;
-            let (worst, o) = gains[0];
+            let share = |below: f64| {
+                gains.iter().filter(|&&g| g < below).count() as f64 / gains.len() as f64
+            };
+            let (worst, o) = gains
+                .iter()
+                .zip(outcomes)
+                .min_by(|a, b| a.0.total_cmp(b.0))
+                .unwrap_or_else(|| unreachable!("outcomes is not empty"));
             TailRow {
                 map_set: set.into(),
                 method: m.label().into(),
-                quantiles_db: [at(0.05), at(0.25), at(0.5), at(0.75), at(0.95)],
+                quantiles_db: [0.05, 0.25, 0.5, 0.75, 0.95].map(|q| p0::lower_quantile(&gains, q)),
                 below_1db: share(-1.0),
                 below_3db: share(-3.0),
-                worst: (worst, o.record.map.clone(), o.record.seed),
+                worst: (*worst, o.record.map.clone(), o.record.seed),
             }
         })
         .collect()
@@ -1737,6 +1740,14 @@ pub(crate) fn map_sets(
 pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
     let started = std::time::Instant::now();
     settings.scenario.rule.validate()?;
+    // Checked here, not per mission: a failed plan inside the mission loop is taken for an
+    // unplannable draw of targets and redrawn, which would hide the reason.
+    anyhow::ensure!(
+        settings.planner_map == PlannerMap::TruthNoise
+            || settings.scenario.draws == 0
+            || matches!(settings.form, P0Form::Budget { .. }),
+        "scenario P0 (the robust row) plans within a length budget: give --max-detour, or --scenario-draws 0 with --lambda"
+    );
     anyhow::ensure!(
         settings.scenario.range_cells.is_finite() && settings.scenario.range_cells > 0.0,
         "--draw-range-cells must be a positive number of cells, not {}",

@@ -18,19 +18,17 @@ static GLOBAL_RNG: Mutex<()> = Mutex::new(());
 /// Builds `init()`'s module from `seed`, every parameter drawn before the lock is released, so the
 /// result depends on `seed` alone.
 pub fn init_seeded<M: Module>(device: &Device, seed: u64, init: impl FnOnce() -> M) -> M {
-    // A panicking holder left nothing half-drawn that matters: the next caller reseeds.
-    let _guard = GLOBAL_RNG
-        .lock()
-        .unwrap_or_else(|poisoned| poisoned.into_inner());
-    device.seed(seed);
-    let module = init();
-    module.visit(&mut Materialise);
-    module
+    draw_seeded(device, seed, || {
+        let module = init();
+        module.visit(&mut Materialise);
+        module
+    })
 }
 
 /// Runs `draw` with the backend's generator seeded by `seed`, under the same lock, for the few
 /// tensors drawn with burn's own random ops.
 pub fn draw_seeded<T>(device: &Device, seed: u64, draw: impl FnOnce() -> T) -> T {
+    // A panicking holder left nothing half-drawn that matters: the next caller reseeds.
     let _guard = GLOBAL_RNG
         .lock()
         .unwrap_or_else(|poisoned| poisoned.into_inner());

@@ -246,6 +246,16 @@ impl<'m> LegGrid<'m> {
         (p, self.target_radius_m)
     }
 
+    /// The end of node `i` of a tour's `nodes_m`: node 0 the depot (flown to its centre), the
+    /// others targets.
+    pub fn node_end(&self, nodes_m: &[[f64; 2]], i: usize) -> End {
+        if i == 0 {
+            (nodes_m[0], 0.0)
+        } else {
+            self.target(nodes_m[i])
+        }
+    }
+
     /// The bottleneck of a leg between two targets: a polyline from its first to its last
     /// point.
     pub fn path_bottleneck(&self, points_m: &[[f64; 2]]) -> f64 {
@@ -484,13 +494,7 @@ impl NodeFronts {
     /// between them.
     pub fn build(grid: &LegGrid<'_>, nodes_m: &[[f64; 2]]) -> anyhow::Result<Self> {
         let n = nodes_m.len();
-        let end = |i: usize| {
-            if i == 0 {
-                (nodes_m[0], 0.0)
-            } else {
-                grid.target(nodes_m[i])
-            }
-        };
+        let end = |i: usize| grid.node_end(nodes_m, i);
         let mut fronts = vec![Vec::new(); n];
         for i in 0..n {
             fronts[i] = vec![Vec::new(); n];

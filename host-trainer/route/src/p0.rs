@@ -302,6 +302,8 @@ struct Scored {
     order: Vec<usize>,
     threshold_dbm: f64,
     legs: Vec<LegPath>,
+    /// The least planned bottleneck of its legs (dBm).
+    bottleneck_dbm: f64,
     draw_minima_dbm: Vec<f64>,
 }
 
@@ -346,18 +348,12 @@ fn tour_minimum_on(
     order: &[usize],
     legs: &[LegPath],
 ) -> f64 {
-    let end = |i: usize| {
-        if i == 0 {
-            (nodes_m[0], 0.0)
-        } else {
-            grid.target(nodes_m[i])
-        }
-    };
     let n = order.len();
     legs.iter()
         .enumerate()
         .map(|(k, leg)| {
-            grid.leg_bottleneck(&leg.points_m, [end(order[k]), end(order[(k + 1) % n])])
+            let ends = [order[k], order[(k + 1) % n]].map(|i| grid.node_end(nodes_m, i));
+            grid.leg_bottleneck(&leg.points_m, ends)
         })
         .fold(f64::INFINITY, f64::min)
 }
@@ -413,7 +409,7 @@ pub fn solve_scenario(
     let mut seen: Vec<Vec<Vec<[f64; 2]>>> = Vec::new();
     for fronts in sets {
         for (order, q, length) in candidate_tours(fronts, budget_m, time_limit, seed) {
-            let Some((legs, _)) = legs_of(fronts, &order, q) else {
+            let Some((legs, bottleneck_dbm)) = legs_of(fronts, &order, q) else {
                 continue;
             };
             let key: Vec<Vec<[f64; 2]>> = legs.iter().map(|l| l.points_m.clone()).collect();
@@ -443,6 +439,7 @@ pub fn solve_scenario(
                     order,
                     threshold_dbm: q,
                     legs,
+                    bottleneck_dbm,
                     draw_minima_dbm: m,
                 });
             }
@@ -454,6 +451,7 @@ pub fn solve_scenario(
         order,
         threshold_dbm,
         legs,
+        bottleneck_dbm,
         draw_minima_dbm,
         ..
     }) = best
@@ -466,10 +464,6 @@ pub fn solve_scenario(
             candidates,
         });
     };
-    let bottleneck_dbm = legs
-        .iter()
-        .map(|l| l.bottleneck_dbm)
-        .fold(f64::INFINITY, f64::min);
     Ok(ScenarioTour {
         tour: P0Tour {
             order,

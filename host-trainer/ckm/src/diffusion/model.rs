@@ -91,33 +91,39 @@ impl ResBlock {
     }
 }
 
-/// −x as a fresh leaf (tracked for gradients if x was): a plain `neg` would be a graph node
-/// that every training step backs into, and burn consumes the tape on the first.
-fn negated_leaf<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+/// `change(x)` as a fresh leaf, tracked for gradients if x was: a plain op on a parameter would
+/// be a graph node that every training step backs into, and burn consumes the tape on the first.
+fn replaced_leaf<const D: usize>(
+    x: Tensor<D>,
+    change: impl FnOnce(Tensor<D>) -> Tensor<D>,
+) -> Tensor<D> {
     let tracked = x.is_require_grad();
-    let negated = x.neg().detach();
+    let replaced = change(x).detach();
     if tracked {
-        negated.require_grad()
+        replaced.require_grad()
     } else {
-        negated
+        replaced
     }
 }
 
-/// x with one more row of zeros along the first axis, as a fresh leaf tracked if x was.
-fn zero_row_appended<const D: usize>(x: Tensor<D>) -> Tensor<D> {
-    let tracked = x.is_require_grad();
-    let mut shape = x.dims();
-    shape[0] = 1;
-    let zeros = Tensor::zeros(shape, &x.device());
-    let grown = Tensor::cat(vec![x, zeros], 0).detach();
-    if tracked { grown.require_grad() } else { grown }
+/// −x as a fresh leaf.
+fn negated_leaf<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    replaced_leaf(x, |x| x.neg())
 }
 
-/// Zeros of x's shape as a fresh leaf, tracked if x was (see [`negated_leaf`]).
+/// x with one more row of zeros along the first axis, as a fresh leaf.
+fn zero_row_appended<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    replaced_leaf(x, |x| {
+        let mut shape = x.dims();
+        shape[0] = 1;
+        let zeros = Tensor::zeros(shape, &x.device());
+        Tensor::cat(vec![x, zeros], 0)
+    })
+}
+
+/// Zeros of x's shape as a fresh leaf.
 fn zeroed_leaf<const D: usize>(x: Tensor<D>) -> Tensor<D> {
-    let tracked = x.is_require_grad();
-    let zeros = x.zeros_like().detach();
-    if tracked { zeros.require_grad() } else { zeros }
+    replaced_leaf(x, |x| x.zeros_like())
 }
 
 /// The denoiser.
