@@ -24,10 +24,6 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 /// The workspace root: the shipped weights are named from there, as the README runs them.
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
 #[test]
 fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
     let dir = scratch("demo");
@@ -43,7 +39,8 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
         method: ckmfly_ckm::build::CompletionMethod::Auto,
         samples: 2,
         model: None,
-        actor: root().join("models/sac"),
+        // The shipped actor, found by the shipped-model search.
+        actor: None,
         objective: ckmfly_route::objective::ObjectiveKind::Bottleneck,
         lambda_m_per_db: 10.0,
         rss_noise_db: 2.0,
@@ -166,9 +163,30 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
     let err = format!("{:#}", other.add_log(&log_path).unwrap_err());
     assert!(err.contains("uav0.ckrl") && err.contains("32×32"), "{err}");
 
-    // The mission file the demo wrote plans again from the command line's reader.
+    // The mission file the demo wrote is the demo: read back as `ckmfly plan --config` reads
+    // it, it plans `plan/` again byte for byte (packages, exports, CKM grids, plan.json), with
+    // no actor on board, as plan.json says.
     let again = PlanConfig::load(&out.join("mission.toml")).unwrap();
     assert_eq!(again.starts_m.len(), 2);
+    assert!(again.actor.as_os_str().is_empty(), "{:?}", again.actor);
+    let actor = ckmfly_mission::plan::load_mission_actor(&again).unwrap();
+    let replanned = ckmfly_mission::plan::plan(&again, actor.as_ref()).unwrap();
+    let files = replanned.files(&out.join("replan")).unwrap();
+    let mut written: Vec<PathBuf> = walk(&out.join("plan"));
+    written.sort();
+    let mut names: Vec<PathBuf> = files.iter().map(|(p, _)| p.clone()).collect();
+    names.sort();
+    assert_eq!(names, written);
+    for (name, bytes) in &files {
+        let demo = std::fs::read(out.join("plan").join(name)).unwrap();
+        assert!(demo == *bytes, "plan/{} differs from its re-plan", name.display());
+    }
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("plan/plan.json")).unwrap()).unwrap();
+    assert_eq!(summary["actor"], false);
+    assert_eq!(summary["config"]["actor"], "");
+    assert_eq!(summary["config"]["ckm"]["heights"], "../heights.npy");
+    assert_eq!(summary["config"]["targets"], "../targets.csv");
     // Without --force the demo replaces its own earlier output, and nothing else.
     let other = dir.join("not-a-demo");
     std::fs::create_dir_all(&other).unwrap();
@@ -182,6 +200,23 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
     assert!(err.contains("--force"), "{err}");
     assert_eq!(std::fs::read(other.join("notes.txt")).unwrap(), b"keep");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Every file under `dir`, relative to it.
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut files = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+            } else {
+                files.push(path.strip_prefix(dir).unwrap().to_path_buf());
+            }
+        }
+    }
+    files
 }
 
 /// Targets, starts and origin of the small test missions (the `[ckm]` table follows).
@@ -236,7 +271,7 @@ fn plan_refuses_bad_input_by_name_and_writes_nothing() {
         // The origin is the mission's, not a default.
         assert_eq!(p.payload().origin.lat_e7, 488_500_000);
     }
-    let files = planned.files().unwrap();
+    let files = planned.files(&dir.join("plan")).unwrap();
     assert!(
         files
             .iter()
@@ -433,7 +468,7 @@ fn survey_plan_packages_fly_and_their_logs_fold_into_the_next_plan() {
             && state.accumulator.mask().iter().filter(|&&m| m).count() > before.min(1)
     );
     // The files an operator flashes and loads, written whole.
-    let files = planned.files().unwrap();
+    let files = planned.files(&dir.join("survey")).unwrap();
     for name in [
         "survey.json",
         "ckm/lower.npy",

@@ -243,56 +243,10 @@ impl CompletionMethod {
     }
 }
 
-/// Where a shipped file named relative to the workspace (`models/ckm-geo`) is: under
-/// `$CKMFLY_MODELS` when set (which stands for `models/`), else the first of
-/// [`shipped_candidates`] that exists: the working folder, `models/` beside the binary (or
-/// `share/ckmfly/models/` next to its `bin/`, as `cargo install --root` lays it out), the
-/// source tree this binary was built from. The working folder's path when none has it, so the
-/// error names what a user would look for ([`shipped_search`] says where else it looked).
+/// Where the shipped file `relative` (`models/ckm-geo`) is, or where a command that creates it
+/// writes it: the one search of [`ckmfly_radio::shipped`].
 pub fn shipped_path(relative: &str) -> PathBuf {
-    if let Some(root) = std::env::var_os("CKMFLY_MODELS") {
-        return PathBuf::from(root).join(relative.strip_prefix("models/").unwrap_or(relative));
-    }
-    let candidates = shipped_candidates(relative);
-    candidates
-        .iter()
-        .find(|p| p.exists())
-        .cloned()
-        .unwrap_or_else(|| PathBuf::from(relative))
-}
-
-/// The places [`shipped_path`] looks, in order (without `$CKMFLY_MODELS`).
-pub fn shipped_candidates(relative: &str) -> Vec<PathBuf> {
-    let under_models = relative.strip_prefix("models/").unwrap_or(relative);
-    let mut candidates = vec![PathBuf::from(relative)];
-    if let Some(bin) = std::env::current_exe()
-        .ok()
-        .and_then(|exe| exe.parent().map(Path::to_path_buf))
-    {
-        candidates.push(bin.join("models").join(under_models));
-        candidates.push(bin.join("../share/ckmfly/models").join(under_models));
-    }
-    candidates.push(
-        Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../..")
-            .join(relative),
-    );
-    candidates
-}
-
-/// Where a shipped file was looked for, for an error message.
-pub fn shipped_search(relative: &str) -> String {
-    if let Some(root) = std::env::var_os("CKMFLY_MODELS") {
-        return format!("under CKMFLY_MODELS={}", PathBuf::from(root).display());
-    }
-    let places: Vec<String> = shipped_candidates(relative)
-        .iter()
-        .map(|p| p.display().to_string())
-        .collect();
-    format!(
-        "looked in {}; set CKMFLY_MODELS to the folder holding the shipped models",
-        places.join(", ")
-    )
+    ckmfly_radio::shipped::path_or_source_tree(relative)
 }
 
 /// A completion method with or without a spread.
@@ -331,11 +285,12 @@ impl Completer {
         geometry: Option<&LinkGeometry>,
     ) -> anyhow::Result<Completer> {
         let method = method.resolve(geometry.is_some());
-        let model_dir = || {
-            model.map_or_else(
-                || shipped_path(method.default_model_dir().unwrap_or_default()),
-                Path::to_path_buf,
-            )
+        // An explicit folder as given, else the shipped one (an error lists where it looked).
+        let model_dir = || -> anyhow::Result<PathBuf> {
+            Ok(ckmfly_radio::shipped::resolve(
+                model,
+                method.default_model_dir().unwrap_or_default(),
+            )?)
         };
         let needs_geometry = || {
             geometry.with_context(|| {
@@ -353,13 +308,9 @@ impl Completer {
             })),
             CompletionMethod::GeoUnet => {
                 let geometry = needs_geometry()?;
-                let dir = model_dir();
-                let net = CkmNet::load(&dir).with_context(|| {
-                    format!(
-                        "the {method} model ({})",
-                        shipped_search(method.default_model_dir().unwrap_or_default())
-                    )
-                })?;
+                let dir = model_dir()?;
+                let net = CkmNet::load(&dir)
+                    .with_context(|| format!("the {method} model in {}", dir.display()))?;
                 anyhow::ensure!(
                     net.objective.is_geo(),
                     "{} holds a {:?} model, geo-unet needs a geometry model (train-ckm --objective geo)",
@@ -377,13 +328,12 @@ impl Completer {
                 Completer::Classical(Box::new(OrdinaryKriging { max_points: 600 }))
             }
             CompletionMethod::Regression | CompletionMethod::Diffusion | CompletionMethod::Auto => {
+                let dir = model_dir()?;
                 Completer::Learned {
-                    net: Box::new(CkmNet::load(&model_dir()).with_context(|| {
-                        format!(
-                            "the {method} model ({})",
-                            shipped_search(method.default_model_dir().unwrap_or_default())
-                        )
-                    })?),
+                    net: Box::new(
+                        CkmNet::load(&dir)
+                            .with_context(|| format!("the {method} model in {}", dir.display()))?,
+                    ),
                     sampler: Sampler::Ddim(20),
                     samples: samples.max(1),
                     seed,

@@ -153,7 +153,7 @@ pub fn scores(
 
 /// Where the calibration of `method` lives: beside its weights (`model`, or the method's default
 /// training folder) for the learned methods, `models/conformal-<method>/` for the others (the
-/// shipped folders found by [`crate::build::shipped_path`]).
+/// shipped folders found by [`ckmfly_radio::shipped`]).
 pub fn conformal_dir(
     method: CompletionMethod,
     model: Option<&std::path::Path>,

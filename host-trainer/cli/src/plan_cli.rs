@@ -218,7 +218,7 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
     }
     let actor = load_mission_actor(&config)?;
     let planned = plan(&config, actor.as_ref())?;
-    let files = planned.files()?;
+    let files = planned.files(&args.out)?;
     write_folder_atomic(&args.out, &files, args.force)?;
     let s = &planned.summary;
     if let (Some(c), Some(n)) = (s.coverage, s.samples) {
@@ -284,7 +284,7 @@ pub fn survey_plan(args: SurveyPlanArgs) -> anyhow::Result<()> {
         ..SurveyRequest::active(args.budget_m)
     };
     let planned = ckmfly_mission::survey::survey_plan(&config, &request)?;
-    let files = planned.files()?;
+    let files = planned.files(&args.out)?;
     write_folder_atomic(&args.out, &files, args.force)?;
     let s = &planned.summary;
     println!(

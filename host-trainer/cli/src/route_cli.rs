@@ -162,9 +162,9 @@ pub struct RouteArgs {
     /// Double-bridge kicks of the iterated local search per node.
     #[arg(long, default_value_t = 20)]
     kicks_per_node: usize,
-    /// GAT weights, for the gat methods.
-    #[arg(long, default_value = DEFAULT_MODEL_DIR)]
-    gat_model: PathBuf,
+    /// GAT weights, for the gat methods [default: the shipped models/route-gat].
+    #[arg(long)]
+    gat_model: Option<PathBuf>,
     /// Seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -194,7 +194,8 @@ pub fn route(args: RouteArgs) -> anyhow::Result<()> {
         "--lambda must be ≥ 0"
     );
     let gat = if method.needs_gat() {
-        Some(GatSolver::load(&args.gat_model)?)
+        let dir = ckmfly_radio::shipped::resolve(args.gat_model.as_deref(), DEFAULT_MODEL_DIR)?;
+        Some(GatSolver::load(&dir)?)
     } else {
         None
     };

@@ -87,9 +87,9 @@ impl From<CkmEvalArgs> for CkmEvalSettings {
 /// What `eval-route` evaluates and where it writes.
 #[derive(Debug, Clone, clap::Args)]
 pub struct RouteEvalArgs {
-    /// GAT weights (GAT rows are skipped when missing).
-    #[arg(long, default_value = "models/route-gat")]
-    pub gat_model: PathBuf,
+    /// GAT weights (GAT rows are skipped when missing) [default: the shipped models/route-gat].
+    #[arg(long)]
+    pub gat_model: Option<PathBuf>,
     /// Uniform instances per size.
     #[arg(long, default_value_t = 100)]
     pub instances: usize,
@@ -165,9 +165,10 @@ pub struct PlanEvalArgs {
     /// Targets per mission.
     #[arg(long, default_value_t = 10)]
     pub targets: usize,
-    /// Trained actor folder (`actor_float.json`, from `ckmfly train-sac`).
-    #[arg(long, default_value = "models/sac")]
-    pub actor: PathBuf,
+    /// Trained actor folder (`actor_float.json`, from `ckmfly train-sac`) [default: the shipped
+    /// models/sac].
+    #[arg(long)]
+    pub actor: Option<PathBuf>,
     /// Disturbance level of every flight (multiple of the nominal profile).
     #[arg(long, default_value_t = 1.0)]
     pub level: f64,
@@ -318,9 +319,10 @@ pub struct DemoArgs {
     /// models/ckm-regression].
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// Trained actor folder.
-    #[arg(long, default_value = "models/sac")]
-    pub actor: PathBuf,
+    /// Trained actor folder, flown in the comparison's SAC row [default: the shipped
+    /// models/sac].
+    #[arg(long)]
+    pub actor: Option<PathBuf>,
     /// Objective of the proposed order: bottleneck (P0), mean-link or distance.
     #[arg(long, value_parser = choice::<ObjectiveKind>(), default_value_t = ObjectiveKind::Bottleneck)]
     pub objective: ObjectiveKind,

@@ -159,8 +159,10 @@ pub struct PlanEvalSettings {
     pub missions_per_fixture: usize,
     /// Targets per mission.
     pub targets: usize,
-    /// Trained actor folder (`actor_float.json`, from `ckmfly train-sac`).
-    pub actor: PathBuf,
+    /// Trained actor folder (`actor_float.json`, from `ckmfly train-sac`); `None`: the shipped
+    /// `models/sac`.
+    #[serde(default)]
+    pub actor: Option<PathBuf>,
     /// Disturbance level of every flight (multiple of the nominal profile).
     pub level: f64,
     /// Outage threshold q_min (dBm): outage time, the longest outage, the CKM-cost A*.
@@ -203,7 +205,7 @@ impl Default for PlanEvalSettings {
             truth: Truth::Despeckled,
             missions_per_fixture: 5,
             targets: 10,
-            actor: "models/sac".into(),
+            actor: None,
             level: 1.0,
             q_min_dbm: -95.0,
             planner_map: PlannerMap::Survey,
@@ -1755,7 +1757,8 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
     );
     std::fs::create_dir_all(&settings.out)
         .with_context(|| format!("creating {}", settings.out.display()))?;
-    let (mlp, actor) = load_actor(&settings.actor, settings.seed)?;
+    let actor_dir = ckmfly_radio::shipped::resolve(settings.actor.as_deref(), "models/sac")?;
+    let (mlp, actor) = load_actor(&actor_dir, settings.seed)?;
     let models = Models::load(settings)?;
     // The demo mission with the trained int8 actor, for `ckmfly-hil campaign`.
     let demo = ckmfly_mission::assets::build()?;
@@ -1851,7 +1854,7 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
         })
         .collect();
     ckmfly_report::plan_figure::bars(&settings.figure_format.file(&settings.out, "bars"), &bars)?;
-    let curve = settings.actor.join("learning_curve.png");
+    let curve = actor_dir.join("learning_curve.png");
     if curve.exists() {
         std::fs::copy(&curve, settings.out.join("learning_curve.png"))
             .context("copying the learning curve")?;
@@ -1883,7 +1886,7 @@ mod tests {
             fixtures: dir.join("no-fixtures"),
             missions_per_fixture: 1,
             targets: 4,
-            actor: dir.join("actor"),
+            actor: Some(dir.join("actor")),
             level: 0.5,
             planner_map: PlannerMap::TruthNoise,
             seed: 5,

@@ -30,8 +30,8 @@ use ckmfly_route::tsplib::read_tsp;
 /// What `eval-route` evaluates and where it writes.
 #[derive(Debug, Clone)]
 pub struct RouteEvalSettings {
-    /// GAT weights (GAT rows are skipped when missing).
-    pub gat_model: PathBuf,
+    /// GAT weights (GAT rows are skipped when missing); `None`: the shipped `models/route-gat`.
+    pub gat_model: Option<PathBuf>,
     /// Uniform instances per size.
     pub instances: usize,
     /// Sizes (nodes, the depot one of them) solved exactly; at most 14.
@@ -59,7 +59,7 @@ pub struct RouteEvalSettings {
 impl Default for RouteEvalSettings {
     fn default() -> Self {
         RouteEvalSettings {
-            gat_model: "models/route-gat".into(),
+            gat_model: None,
             instances: 100,
             exact_sizes: vec![8, 10, 12],
             large_sizes: vec![20, 25, 50, 100],
@@ -314,7 +314,13 @@ pub fn run(settings: &RouteEvalSettings) -> anyhow::Result<()> {
         exact::MAX_EXACT_NODES
     );
     let mut notes = Vec::new();
-    let gat = match GatSolver::load(&settings.gat_model) {
+    let gat = match ckmfly_radio::shipped::resolve(
+        settings.gat_model.as_deref(),
+        ckmfly_route::gat::inference::DEFAULT_MODEL_DIR,
+    )
+    .map_err(anyhow::Error::from)
+    .and_then(|dir| GatSolver::load(&dir))
+    {
         Ok(g) => Some(g),
         Err(e) => {
             notes.push(format!("GAT rows skipped: {e:#}"));
@@ -694,7 +700,7 @@ mod tests {
     fn tiny_evaluation_writes_its_report() {
         let out = std::env::temp_dir().join(format!("ckmfly-route-eval-{}", std::process::id()));
         let settings = RouteEvalSettings {
-            gat_model: out.join("no-model"),
+            gat_model: Some(out.join("no-model")),
             instances: 4,
             exact_sizes: vec![8],
             large_sizes: vec![20],

@@ -411,6 +411,40 @@ impl PlanConfig {
         }
     }
 
+    /// The same mission with every path written relative to `dir` (the folder a record such
+    /// as `plan.json` is written to), so the record names the mission's files wherever the
+    /// folders are moved together and holds no working folder of the machine that planned it.
+    /// A path with no common ancestor below the filesystem root stays absolute.
+    pub fn relative_to(&self, dir: &Path) -> PlanConfig {
+        let mut c = self.clone();
+        let dir = std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf());
+        let fix = |p: &mut PathBuf| {
+            if let Some(rel) = relative_path(p, &dir) {
+                *p = rel;
+            }
+        };
+        fix(&mut c.targets);
+        if let Some(signing) = &mut c.signing {
+            fix(&mut signing.key);
+        }
+        c.ckm.logs.iter_mut().for_each(fix);
+        for p in [
+            &mut c.ckm.completed,
+            &mut c.ckm.free_from,
+            &mut c.ckm.model,
+            &mut c.ckm.heights,
+        ]
+        .into_iter()
+        .flatten()
+        {
+            fix(p);
+        }
+        if !c.actor.as_os_str().is_empty() {
+            fix(&mut c.actor);
+        }
+        c
+    }
+
     /// Checks every field against what the pipeline and the aircraft accept; the error names
     /// the field.
     pub fn validate(&self) -> anyhow::Result<()> {
@@ -508,5 +542,73 @@ impl PlanConfig {
             "s",
         )?;
         Ok(())
+    }
+}
+
+/// `p`'s components with `.` dropped and `name/..` folded (lexically, as `absolute` leaves them).
+fn normal_components(p: &Path) -> Vec<std::path::Component<'_>> {
+    use std::path::Component;
+    let mut parts: Vec<Component<'_>> = Vec::new();
+    for c in p.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir if matches!(parts.last(), Some(Component::Normal(_))) => {
+                parts.pop();
+            }
+            c => parts.push(c),
+        }
+    }
+    parts
+}
+
+/// `path` relative to the absolute folder `base` (lexically: `..` steps up from `base` to the
+/// deepest common ancestor), or `None` when they share nothing below the filesystem root or
+/// `path` is empty.
+fn relative_path(path: &Path, base: &Path) -> Option<PathBuf> {
+    use std::path::Component;
+    if path.as_os_str().is_empty() {
+        return None;
+    }
+    let path = std::path::absolute(path).ok()?;
+    let (to, from) = (normal_components(&path), normal_components(base));
+    let common = to.iter().zip(&from).take_while(|(a, b)| a == b).count();
+    // Only the root (and a Windows prefix) in common: an unrelated place, kept absolute.
+    let roots = to
+        .iter()
+        .take_while(|c| matches!(c, Component::RootDir | Component::Prefix(_)))
+        .count();
+    if common <= roots {
+        return None;
+    }
+    let mut rel = PathBuf::new();
+    for _ in common..from.len() {
+        rel.push("..");
+    }
+    for c in &to[common..] {
+        rel.push(c.as_os_str());
+    }
+    Some(rel)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paths_are_written_relative_to_the_record_folder() {
+        let rel = |p: &str, base: &str| relative_path(Path::new(p), Path::new(base));
+        assert_eq!(
+            rel("/a/demo/targets.csv", "/a/demo/plan"),
+            Some("../targets.csv".into())
+        );
+        assert_eq!(
+            rel("/a/demo/logs/./day1.csv", "/a/demo/plan"),
+            Some("../logs/day1.csv".into())
+        );
+        assert_eq!(rel("/a/b/c", "/a/x/y"), Some("../../b/c".into()));
+        assert_eq!(rel("/a/demo/plan/k", "/a/demo/plan"), Some("k".into()));
+        // Nothing in common below the root: kept absolute.
+        assert_eq!(rel("/home/op/operator.key", "/tmp/out/plan"), None);
+        assert_eq!(rel("", "/tmp/out"), None);
     }
 }

@@ -67,8 +67,11 @@ pub struct DemoSettings {
     pub samples: usize,
     /// Training folder of the completion model (None: the method's default folder).
     pub model: Option<PathBuf>,
-    /// Trained actor folder.
-    pub actor: PathBuf,
+    /// Trained actor folder flown in the comparison's SAC row (None: the shipped `models/sac`).
+    /// The planned packages carry no actor (the proportional law flies them), so neither does
+    /// the mission file.
+    #[serde(default)]
+    pub actor: Option<PathBuf>,
     /// Objective of the proposed order: bottleneck (P0), mean-link or distance.
     pub objective: ObjectiveKind,
     /// λ of the objective (m/dB).
@@ -109,7 +112,7 @@ impl Default for DemoSettings {
             method: CompletionMethod::Auto,
             samples: 8,
             model: None,
-            actor: "models/sac".into(),
+            actor: None,
             objective: ObjectiveKind::Bottleneck,
             lambda_m_per_db: 10.0,
             rss_noise_db: 2.0,
@@ -334,55 +337,6 @@ pub fn table(report: &DemoReport) -> String {
 /// are files of the output folder).
 /// The mission file's paths as seen from a subfolder of the output (`../logs/day1.csv`), not
 /// from the work folder the demo staged them in.
-fn config_relative_to(config: &PlanConfig, work: &Path) -> PlanConfig {
-    let mut c = config.clone();
-    let strip = |p: &mut PathBuf| {
-        if let Ok(rel) = p.strip_prefix(work) {
-            *p = Path::new("..").join(rel);
-        }
-    };
-    strip(&mut c.targets);
-    c.ckm.logs.iter_mut().for_each(strip);
-    for p in [&mut c.ckm.completed, &mut c.ckm.free_from]
-        .into_iter()
-        .flatten()
-    {
-        strip(p);
-    }
-    c
-}
-
-fn files_relative_to(planned: &Planned, work: &Path) -> anyhow::Result<Vec<(PathBuf, Vec<u8>)>> {
-    let mut summary = planned.summary.clone();
-    summary.config = config_relative_to(&summary.config, work);
-    let mut files = planned.files()?;
-    replace_json(&mut files, "plan.json", &summary)?;
-    Ok(files)
-}
-
-fn survey_files_relative_to(
-    survey: &PlannedSurvey,
-    work: &Path,
-) -> anyhow::Result<Vec<(PathBuf, Vec<u8>)>> {
-    let mut summary = survey.summary.clone();
-    summary.config = config_relative_to(&summary.config, work);
-    let mut files = survey.files()?;
-    replace_json(&mut files, "survey.json", &summary)?;
-    Ok(files)
-}
-
-/// Writes `value` as the pretty JSON of the file `name` among `files`.
-fn replace_json(
-    files: &mut [(PathBuf, Vec<u8>)],
-    name: &str,
-    value: &impl Serialize,
-) -> anyhow::Result<()> {
-    if let Some((_, bytes)) = files.iter_mut().find(|(p, _)| p == Path::new(name)) {
-        *bytes = serde_json::to_string_pretty(value)?.into_bytes();
-    }
-    Ok(())
-}
-
 /// True when `dir` holds a demo's report (so re-running the demo may replace it).
 /// A plan's routes as the tours figure draws them.
 fn drawn(planned: &Planned) -> Vec<DrawnRoute<'_>> {
@@ -547,7 +501,9 @@ fn write_mission(
             ..RoutingConfig::default()
         },
         limits: LimitsConfig::default(),
-        actor: std::path::absolute(&settings.actor)?,
+        // The proposed plan is flown by the proportional law: the mission file says so, and
+        // `ckmfly plan --config mission.toml` rebuilds `plan/` as the demo wrote it.
+        actor: PathBuf::new(),
         flash_address: crate::config::default_flash_address(),
         flash_target: Default::default(),
         autopilot: Default::default(),
@@ -662,11 +618,11 @@ fn output_files(
         ("plan_baseline", &plans.baseline),
         ("plan_after_survey", after_survey),
     ] {
-        for (name, bytes) in files_relative_to(planned, work)? {
+        for (name, bytes) in planned.files(&work.join(dir))? {
             files.push((Path::new(dir).join(name), bytes));
         }
     }
-    for (name, bytes) in survey_files_relative_to(survey, work)? {
+    for (name, bytes) in survey.files(&work.join("survey"))? {
         files.push((Path::new("survey").join(name), bytes));
     }
     let figures = work.join("figures");
@@ -734,7 +690,8 @@ fn run_in(
     let (config, targets) = write_mission(settings, &city, work)?;
     step.inc(1);
     step.set_message("loading the SAC actor");
-    let actor: OwnedActor = load_actor(&config.actor, 0)?.1;
+    let actor_dir = ckmfly_radio::shipped::resolve(settings.actor.as_deref(), "models/sac")?;
+    let actor: OwnedActor = load_actor(&actor_dir, 0)?.1;
     step.inc(1);
     step.set_message("completing the CKM");
     let plans = plan_all(&config, &actor, work)?;

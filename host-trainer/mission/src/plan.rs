@@ -537,11 +537,14 @@ pub(crate) fn package_route(
 impl Planned {
     /// Every output file, relative to the output folder: `plan.json`, the CKM grids (`ckm/`,
     /// from logs), and per UAV `uav{k}/` with package.bin, package.hex (at the mission's flash
-    /// address), uav{k}.plan (QGroundControl) and uav{k}.waypoints (ArduPilot).
-    pub fn files(&self) -> anyhow::Result<Vec<(PathBuf, Vec<u8>)>> {
+    /// address), uav{k}.plan (QGroundControl) and uav{k}.waypoints (ArduPilot). `plan.json`
+    /// names the mission's files relative to `out`, the folder they are written to.
+    pub fn files(&self, out: &Path) -> anyhow::Result<Vec<(PathBuf, Vec<u8>)>> {
+        let mut summary = self.summary.clone();
+        summary.config = summary.config.relative_to(out);
         let mut files = vec![(
             PathBuf::from("plan.json"),
-            serde_json::to_string_pretty(&self.summary)?.into_bytes(),
+            serde_json::to_string_pretty(&summary)?.into_bytes(),
         )];
         if let Some(b) = &self.built {
             for (name, map) in [

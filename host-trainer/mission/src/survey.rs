@@ -868,11 +868,17 @@ pub fn survey_plan(
 impl PlannedSurvey {
     /// Every output file, relative to the output folder: `survey.json`, the CKM grids (`ckm/`)
     /// and per UAV `uav{k}/` with package.bin, package.hex, uav{k}.plan and uav{k}.waypoints.
-    pub fn files(&self) -> anyhow::Result<Vec<(std::path::PathBuf, Vec<u8>)>> {
+    /// `survey.json` names the mission's files relative to `out`, the folder they go to.
+    pub fn files(
+        &self,
+        out: &std::path::Path,
+    ) -> anyhow::Result<Vec<(std::path::PathBuf, Vec<u8>)>> {
         use std::path::{Path, PathBuf};
+        let mut summary = self.summary.clone();
+        summary.config = summary.config.relative_to(out);
         let mut files = vec![(
             PathBuf::from("survey.json"),
-            serde_json::to_string_pretty(&self.summary)?.into_bytes(),
+            serde_json::to_string_pretty(&summary)?.into_bytes(),
         )];
         let b = &self.built;
         for (name, map) in [

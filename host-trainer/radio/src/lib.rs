@@ -4,8 +4,8 @@
 //! Owns: procedural cities ([`city`], [`procedural`]), 3GPP path loss ([`pathloss`]), line of
 //! sight ([`los`]), knife-edge diffraction ([`diffraction`]), correlated shadowing
 //! ([`shadowing`]), the RSS map of a city ([`map`]), `.npy` grids ([`npy`]), ray-tracer speckle
-//! and its removal ([`speckle`]) and atomic file
-//! writes ([`files`]).
+//! and its removal ([`speckle`]), atomic file writes ([`files`]) and the search for the shipped
+//! models ([`shipped`]).
 //!
 //! May depend on: `ckmfly-shared` (grid mapping) and `ckmfly-hil` (the one [`RadioMap`] type the
 //! HIL scores on). Nothing else of the host.
@@ -19,6 +19,7 @@ pub mod npy;
 pub mod pathloss;
 pub mod procedural;
 pub mod shadowing;
+pub mod shipped;
 pub mod speckle;
 
 pub use city::{BaseStation, City, CityConfig};
