@@ -179,7 +179,11 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
     assert_eq!(names, written);
     for (name, bytes) in &files {
         let demo = std::fs::read(out.join("plan").join(name)).unwrap();
-        assert!(demo == *bytes, "plan/{} differs from its re-plan", name.display());
+        assert!(
+            demo == *bytes,
+            "plan/{} differs from its re-plan",
+            name.display()
+        );
     }
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("plan/plan.json")).unwrap()).unwrap();

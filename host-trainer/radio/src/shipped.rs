@@ -68,7 +68,12 @@ pub fn candidates(relative: &str) -> Vec<PathBuf> {
 
 /// The workspace this crate was built in.
 fn source_tree() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
+    // host-trainer/radio → the workspace root.
+    manifest
+        .ancestors()
+        .nth(2)
+        .map_or_else(|| manifest.join("../.."), Path::to_path_buf)
 }
 
 /// The first place holding `relative`, or an error listing every place searched.
@@ -145,6 +150,10 @@ mod tests {
         assert_eq!(resolve(Some(mine), "models/sac").unwrap(), mine);
         // The repository ships the actor: found in the source tree at the least.
         let found = resolve(None, "models/sac").unwrap();
-        assert!(found.join("actor_float.json").exists(), "{}", found.display());
+        assert!(
+            found.join("actor_float.json").exists(),
+            "{}",
+            found.display()
+        );
     }
 }
