@@ -53,6 +53,27 @@ fn default_initial_fraction() -> f64 {
 /// Standard gravity (m/s²).
 pub const GRAVITY_M_S2: f64 = 9.806_65;
 
+impl PlantParams {
+    /// The farthest the aircraft flies in still air on `usable_wh` at a steady speed of at
+    /// most `speed_max_m_s` (m): range = E·v / P(v) with P(v) = hover + k·v², best at
+    /// v* = √(hover / k) (or the speed limit below it). An upper bound on any flight: turns,
+    /// captures and wind only cost more.
+    pub fn still_air_range_m(&self, usable_wh: f64, speed_max_m_s: f64) -> f64 {
+        let k = self.airspeed_power_w_s2_m2;
+        let best = if k > 0.0 {
+            (self.hover_power_w / k).sqrt()
+        } else {
+            f64::INFINITY
+        };
+        let v = best.min(speed_max_m_s).max(0.0);
+        let power_w = self.hover_power_w + k * v * v;
+        if power_w <= 0.0 {
+            return f64::INFINITY;
+        }
+        usable_wh.max(0.0) * 3600.0 * v / power_w
+    }
+}
+
 impl Default for PlantParams {
     fn default() -> Self {
         PlantParams {
@@ -182,6 +203,26 @@ mod tests {
         );
         plant.step(DVec2::new(30.0, 0.0), DVec2::ZERO, 0.001);
         assert!((plant.accel_m_s2.x - GRAVITY_M_S2).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_still_air_range_is_the_best_steady_speed_s() {
+        let p = PlantParams::default();
+        // 180 W hover, 0.9 W·s²/m²: best at √200 ≈ 14.1 m/s, so a 10 m/s limit binds.
+        let range = p.still_air_range_m(140.0, 10.0);
+        assert!(
+            (range - 140.0 * 3600.0 * 10.0 / 270.0).abs() < 1e-6,
+            "{range}"
+        );
+        // No speed on the grid of steady speeds up to the limit goes farther.
+        for v in (1..=100).map(|k| k as f64 * 0.1) {
+            let power_w = p.hover_power_w + p.airspeed_power_w_s2_m2 * v * v;
+            assert!(140.0 * 3600.0 * v / power_w <= range + 1e-6, "{v} m/s");
+        }
+        let unlimited = p.still_air_range_m(140.0, 100.0);
+        let v_best = (p.hover_power_w / p.airspeed_power_w_s2_m2).sqrt();
+        assert!((unlimited - 140.0 * 3600.0 * v_best / 360.0).abs() < 1e-6);
+        assert_eq!(p.still_air_range_m(-1.0, 10.0), 0.0);
     }
 
     #[test]

@@ -500,6 +500,12 @@ fn survey_plan_packages_fly_and_their_logs_fold_into_the_next_plan() {
     assert!(err.contains("shorter than the way out"), "{err}");
     let err = refused(SurveyRequest::active(-1.0));
     assert!(err.contains("positive length"), "{err}");
+    // Longer than one battery flies: refused before anything is completed, with the numbers.
+    let err = refused(SurveyRequest::active(100_000.0));
+    assert!(
+        err.contains("beyond the aircraft's endurance, 18667 m") && err.contains("150 Wh"),
+        "{err}"
+    );
     let completed = PlanConfig::load(&{
         std::fs::write(&path, valid_mission(&dir)).unwrap();
         path.clone()

@@ -272,6 +272,9 @@ pub struct SurveyPlanArgs {
     /// Replace an existing output folder.
     #[arg(long)]
     force: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
 }
 
 pub fn survey_plan(args: SurveyPlanArgs) -> anyhow::Result<()> {
@@ -283,7 +286,19 @@ pub fn survey_plan(args: SurveyPlanArgs) -> anyhow::Result<()> {
         pattern: args.pattern,
         ..SurveyRequest::active(args.budget_m)
     };
-    let planned = ckmfly_mission::survey::survey_plan(&config, &request)?;
+    let progress = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(0)
+    };
+    progress.set_style(
+        indicatif::ProgressStyle::with_template(
+            "survey-plan [{bar:30}] {pos}/{len} {elapsed:>4} {msg}",
+        )
+        .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
+    );
+    let planned = ckmfly_mission::survey::survey_plan_reporting(&config, &request, &progress)?;
+    progress.finish_and_clear();
     let files = planned.files(&args.out)?;
     write_folder_atomic(&args.out, &files, args.force)?;
     let s = &planned.summary;

@@ -231,8 +231,30 @@ pub struct SurveyEvalReport {
     pub settings: SurveyEvalSettings,
     /// Table rows.
     pub rows: Vec<SurveyRow>,
+    /// Missions left out of the rows because no survey flight could be planned for them.
+    #[serde(default)]
+    pub skipped: Vec<SkippedMission>,
     /// Wall time (s).
     pub elapsed_s: f64,
+}
+
+/// A mission no survey flight could be planned for (the named cases of
+/// [`ckmfly_mission::survey::SurveyError`]); every other error stops the run.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SkippedMission {
+    /// Map set.
+    pub map_set: String,
+    /// Map.
+    pub map: String,
+    /// Mission seed.
+    pub seed: u64,
+    /// Why, as the planner said it.
+    pub reason: String,
+}
+
+/// The survey planner's named refusal inside `e`, if that is what stopped the mission.
+fn survey_refusal(e: &anyhow::Error) -> Option<&ckmfly_mission::survey::SurveyError> {
+    e.chain().find_map(|c| c.downcast_ref())
 }
 
 fn evaluate_mission(
@@ -526,6 +548,18 @@ fn markdown(report: &SurveyEvalReport) -> String {
             r.safety_events
         ));
     }
+    if !report.skipped.is_empty() {
+        out.push_str(&format!(
+            "\n{} missions skipped (no survey flight could be planned; not in the rows):\n\n",
+            report.skipped.len()
+        ));
+        for m in &report.skipped {
+            out.push_str(&format!(
+                "- {} / {} (seed {}): {}\n",
+                m.map_set, m.map, m.seed, m.reason
+            ));
+        }
+    }
     out
 }
 
@@ -564,6 +598,7 @@ pub fn run(settings: &SurveyEvalSettings) -> anyhow::Result<SurveyEvalReport> {
     let bar = indicatif::ProgressBar::new(total as u64);
     let mut rows = Vec::new();
     let mut records = Vec::new();
+    let mut skipped = Vec::new();
     for (name, maps, missions) in &sets {
         if missions.is_empty() {
             continue;
@@ -571,16 +606,30 @@ pub fn run(settings: &SurveyEvalSettings) -> anyhow::Result<SurveyEvalReport> {
         let mut set_records = Vec::new();
         for (k, &(map_index, seed)) in missions.iter().enumerate() {
             let map = &maps[map_index];
-            set_records.push(
-                evaluate_mission(
-                    map,
-                    settings,
-                    &plan_settings,
-                    &models,
-                    (name, seed, k % 2 == 1),
-                )
-                .with_context(|| format!("{name}: mission {k} on {}", map.name))?,
-            );
+            match evaluate_mission(
+                map,
+                settings,
+                &plan_settings,
+                &models,
+                (name, seed, k % 2 == 1),
+            ) {
+                Ok(record) => set_records.push(record),
+                Err(e) if survey_refusal(&e).is_some() => {
+                    bar.println(format!(
+                        "{name}: mission {k} on {} skipped: {e:#}",
+                        map.name
+                    ));
+                    skipped.push(SkippedMission {
+                        map_set: name.to_string(),
+                        map: map.name.clone(),
+                        seed,
+                        reason: format!("{e:#}"),
+                    });
+                }
+                Err(e) => {
+                    return Err(e.context(format!("{name}: mission {k} on {}", map.name)));
+                }
+            }
             bar.inc(1);
         }
         rows.extend(summarise(name, &set_records));
@@ -590,6 +639,7 @@ pub fn run(settings: &SurveyEvalSettings) -> anyhow::Result<SurveyEvalReport> {
     let report = SurveyEvalReport {
         settings: settings.clone(),
         rows,
+        skipped,
         elapsed_s: started.elapsed().as_secs_f64(),
     };
     write_atomic(
@@ -682,8 +732,34 @@ mod tests {
         let md = markdown(&SurveyEvalReport {
             settings: SurveyEvalSettings::default(),
             rows,
+            skipped: vec![SkippedMission {
+                map_set: "set".into(),
+                map: "walled".into(),
+                seed: 9,
+                reason: "UAV 2: no survey site is reachable".into(),
+            }],
             elapsed_s: 1.0,
         });
         assert_eq!(md.lines().filter(|l| l.starts_with("| set |")).count(), 4);
+        assert!(md.contains("1 missions skipped"), "{md}");
+        assert!(
+            md.contains("- set / walled (seed 9): UAV 2: no survey site"),
+            "{md}"
+        );
+    }
+
+    #[test]
+    fn only_the_survey_planner_s_named_refusals_skip_a_mission() {
+        use ckmfly_mission::survey::SurveyError;
+        let refusal: anyhow::Error = SurveyError::NothingToSurvey { uav: 1 }.into();
+        let wrapped = refusal
+            .context("the lawn-mower survey")
+            .context("mission 20");
+        assert_eq!(
+            survey_refusal(&wrapped),
+            Some(&SurveyError::NothingToSurvey { uav: 1 })
+        );
+        let other = anyhow::anyhow!("the completion failed").context("mission 3");
+        assert!(survey_refusal(&other).is_none());
     }
 }

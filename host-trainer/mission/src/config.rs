@@ -273,6 +273,24 @@ pub struct LimitsConfig {
     pub accel_max_m_s2: f64,
     /// Control period (s).
     pub control_period_s: f64,
+    /// Battery capacity at take-off (Wh): with the firmware's landing reserve and the
+    /// airframe's power model it bounds how far one flight can go (`survey-plan --budget-m`).
+    pub battery_wh: f64,
+}
+
+impl LimitsConfig {
+    /// Energy the firmware keeps in reserve at the depot (Wh): its low-battery return starts
+    /// above it.
+    pub fn reserve_wh() -> f64 {
+        ckmfly_firmware::control::ControllerConfig::default().battery_reserve_mwh as f64 / 1000.0
+    }
+
+    /// The farthest one flight goes on the battery in still air (m), at the best steady speed
+    /// up to ξ_max by the HIL's power model.
+    pub fn endurance_m(&self) -> f64 {
+        ckmfly_hil::plant::PlantParams::default()
+            .still_air_range_m(self.battery_wh - Self::reserve_wh(), self.speed_max_m_s)
+    }
 }
 
 impl Default for LimitsConfig {
@@ -284,6 +302,7 @@ impl Default for LimitsConfig {
             speed_max_m_s: d.speed_max_m_s,
             accel_max_m_s2: d.accel_max_m_s2,
             control_period_s: d.control_period_s,
+            battery_wh: ckmfly_hil::plant::PlantParams::default().battery_capacity_wh,
         }
     }
 }
@@ -540,6 +559,14 @@ impl PlanConfig {
             lo as f64 * 1e-6,
             hi as f64 * 1e-6,
             "s",
+        )?;
+        // Above the reserve, and no more than a large multirotor carries.
+        in_range(
+            "limits.battery_wh",
+            l.battery_wh,
+            LimitsConfig::reserve_wh() + 1.0,
+            5_000.0,
+            "Wh",
         )?;
         Ok(())
     }

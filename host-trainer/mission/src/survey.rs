@@ -133,6 +133,24 @@ pub fn plan_survey(
     request: &SurveyRequest,
     options: &SolveOptions<'_>,
 ) -> anyhow::Result<Vec<SurveyFlight>> {
+    plan_survey_reporting(
+        ckm,
+        mission,
+        request,
+        options,
+        &indicatif::ProgressBar::hidden(),
+    )
+}
+
+/// [`plan_survey`], advancing `progress` by one step per corridor plan and per UAV's
+/// orienteering (its length grows by the steps this takes), the message saying which.
+pub fn plan_survey_reporting(
+    ckm: CkmView<'_>,
+    mission: SurveyMission<'_>,
+    request: &SurveyRequest,
+    options: &SolveOptions<'_>,
+    progress: &indicatif::ProgressBar,
+) -> anyhow::Result<Vec<SurveyFlight>> {
     if !(request.budget_m.is_finite() && request.budget_m > 0.0) {
         bail!(
             "survey budget {} m: expected a positive length",
@@ -175,9 +193,21 @@ pub fn plan_survey(
     } else {
         1
     };
+    let uavs = mission.depots_m.len() as u64;
+    let leftover_steps = if request.pattern == SurveyPattern::Active {
+        2 * uavs
+    } else {
+        0
+    };
+    progress.inc_length(rounds as u64 * (2 + uavs) + leftover_steps);
+    let mut done_rounds = 0;
     for round in 0..rounds {
+        progress.set_message(format!("round {}: the mission's corridors", round + 1));
         let pessimistic = plan(&lower, "lower bound")?;
+        progress.inc(1);
         let optimistic = plan(&upper, "upper bound")?;
+        progress.inc(1);
+        progress.set_message(format!("round {}: survey sites", round + 1));
         let mut added = false;
         for (k, tour) in tours.iter_mut().enumerate() {
             let view = CkmView {
@@ -197,7 +227,8 @@ pub fn plan_survey(
             let sites_before = tour.sites.len();
             match request.pattern {
                 SurveyPattern::Active => {
-                    tour.orienteer(&value, request.block_cells.max(1), request.budget_m)
+                    let kept = first_values.get(k).unwrap_or(&value);
+                    tour.orienteer(&value, kept, request.block_cells.max(1), request.budget_m)
                 }
                 SurveyPattern::LawnMower => tour.lawn_mower(areas[k], request.budget_m),
                 SurveyPattern::RandomLegs => tour.random_legs(
@@ -210,10 +241,19 @@ pub fn plan_survey(
             if round == 0 {
                 first_values.push(value);
             }
+            progress.inc(1);
         }
+        done_rounds += 1;
         // The other layouts fly one round and leave nothing to read the closed intervals; the
         // active one's last round closes them for the left-budget phase below.
         if !added || request.pattern != SurveyPattern::Active {
+            // The rounds not flown are steps not taken.
+            progress.set_length(
+                progress
+                    .length()
+                    .unwrap_or(0)
+                    .saturating_sub((rounds - done_rounds) as u64 * (2 + uavs)),
+            );
             break;
         }
         for tour in &tours {
@@ -232,6 +272,7 @@ pub fn plan_survey(
         // mission area, then of the whole map (a UAV whose corridors are all proven still
         // learns the map its next mission flies).
         let whole_map = (0, rows - 1, 0, cols - 1);
+        progress.set_message("the budget left: the widest intervals");
         for (k, tour) in tours.iter_mut().enumerate() {
             for (r0, r1, c0, c1) in [areas[k], whole_map] {
                 let width: Vec<f64> = (0..rows * cols)
@@ -246,20 +287,20 @@ pub fn plan_survey(
                         }
                     })
                     .collect();
-                tour.orienteer(&width, request.block_cells.max(1), request.budget_m);
+                tour.orienteer(
+                    &width,
+                    &first_values[k],
+                    request.block_cells.max(1),
+                    request.budget_m,
+                );
+                progress.inc(1);
             }
         }
     }
     let mut flights = Vec::with_capacity(tours.len());
     for (k, (mut tour, value)) in tours.into_iter().zip(first_values).enumerate() {
         if tour.sites.is_empty() {
-            bail!(
-                "UAV {}: the survey budget {:.0} m is shorter than the way out to the nearest \
-                 survey site and back ({:.0} m)",
-                k + 1,
-                request.budget_m,
-                tour.shortest_out_and_back_m()
-            );
+            return Err(tour.no_flight_error(k + 1, request.budget_m).into());
         }
         let route = tour.route()?;
         flights.push(SurveyFlight {
@@ -271,6 +312,64 @@ pub fn plan_survey(
         });
     }
     Ok(flights)
+}
+
+/// Why no survey flight could be planned for a mission (the cases an evaluation skips a
+/// mission for, rather than stopping).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SurveyError {
+    /// Every site tried fits no flight of this length.
+    #[error(
+        "UAV {uav}: the survey budget {budget_m:.0} m is shorter than the way out to the nearest \
+         survey site and back ({needed_m:.0} m)"
+    )]
+    BudgetTooShort {
+        /// UAV, from 1.
+        uav: usize,
+        /// The budget asked for (m).
+        budget_m: f64,
+        /// The shortest flight out to a site and back (m).
+        needed_m: f64,
+    },
+    /// Sites were tried, and none has a clear path to and from the depot.
+    #[error(
+        "UAV {uav}: no survey site is reachable from the depot at ({x:.0}, {y:.0}) m: none of the \
+         {tried} sites tried has a clear path there and back (the depot is walled in by \
+         buildings or no-fly cells)",
+        x = depot_m[0],
+        y = depot_m[1]
+    )]
+    NoSiteReachable {
+        /// UAV, from 1.
+        uav: usize,
+        /// Its depot (m).
+        depot_m: [f64; 2],
+        /// Sites tried.
+        tried: usize,
+    },
+    /// Nothing left that a flight could measure: every cell the pattern would visit is
+    /// measured already or no-fly.
+    #[error("UAV {uav}: no survey site: every cell the survey could visit is measured or no-fly")]
+    NothingToSurvey {
+        /// UAV, from 1.
+        uav: usize,
+    },
+    /// Longer than the aircraft's battery can fly.
+    #[error(
+        "survey budget {budget_m:.0} m: beyond the aircraft's endurance, {endurance_m:.0} m in \
+         still air ({battery_wh} Wh battery less the firmware's {reserve_wh} Wh reserve, at the \
+         best speed up to limits.speed_max_m_s); a longer survey is several flights"
+    )]
+    BeyondEndurance {
+        /// The budget asked for (m).
+        budget_m: f64,
+        /// The farthest the aircraft flies on its battery (m).
+        endurance_m: f64,
+        /// Battery (Wh).
+        battery_wh: f64,
+        /// Reserve kept for landing (Wh).
+        reserve_wh: f64,
+    },
 }
 
 /// Rounds of the active survey: corridors planned again after each round's flight.
@@ -392,18 +491,39 @@ fn mission_area(
     )
 }
 
+/// What became of a point a pattern tried to append.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Append {
+    /// Appended.
+    Added,
+    /// The tour is already in its cell: nothing to add.
+    Here,
+    /// No clear path to it or from it home.
+    Unreachable,
+    /// It does not fit what the budget leaves.
+    OverBudget,
+}
+
 /// A grid cell (row, column).
 type Cell = (usize, usize);
+
+/// A planned leg: its length and the cells it passes over.
+struct Leg {
+    length_m: f64,
+    cells: Vec<usize>,
+}
 
 /// A closed tour from the depot through sites, every leg planned on the fly grid.
 struct Tour<'g> {
     fly: &'g FlyGrid,
     depot_m: [f64; 2],
     sites: Vec<[f64; 2]>,
-    /// Leg lengths (m), cached by the cells of their ends.
-    legs: HashMap<(Cell, Cell), Option<f64>>,
+    /// Legs (`None`: no clear path), cached by the cells of their ends.
+    legs: HashMap<(Cell, Cell), Option<std::rc::Rc<Leg>>>,
     /// The shortest way out to a site and back that was tried and did not fit (m).
     shortest_refused_m: f64,
+    /// Candidate sites tried at all.
+    sites_tried: usize,
 }
 
 impl<'g> Tour<'g> {
@@ -414,23 +534,45 @@ impl<'g> Tour<'g> {
             sites: Vec::new(),
             legs: HashMap::new(),
             shortest_refused_m: f64::INFINITY,
+            sites_tried: 0,
         }
+    }
+
+    /// The planned leg a → b, `None` when no clear path exists.
+    fn leg(&mut self, a_m: [f64; 2], b_m: [f64; 2]) -> Option<std::rc::Rc<Leg>> {
+        let key = (self.fly.cell_of(a_m), self.fly.cell_of(b_m));
+        let fly = self.fly;
+        self.legs
+            .entry(key)
+            .or_insert_with(|| {
+                let mut points = vec![a_m];
+                points.extend(fly.plan(a_m, b_m)?);
+                let length_m = points.windows(2).map(|w| distance(w[0], w[1])).sum();
+                let mut cells = cells_of_polyline(&points, fly.cell_m, fly.rows, fly.cols);
+                cells.sort_unstable();
+                cells.dedup();
+                Some(std::rc::Rc::new(Leg { length_m, cells }))
+            })
+            .clone()
     }
 
     /// Length of the planned leg a → b (m), `None` when no clear path exists.
     fn leg_m(&mut self, a_m: [f64; 2], b_m: [f64; 2]) -> Option<f64> {
-        let key = (self.fly.cell_of(a_m), self.fly.cell_of(b_m));
-        let fly = self.fly;
-        *self.legs.entry(key).or_insert_with(|| {
-            let via = fly.plan(a_m, b_m)?;
-            let mut here = a_m;
-            let mut length = 0.0;
-            for p in via {
-                length += distance(here, p);
-                here = p;
+        self.leg(a_m, b_m).map(|l| l.length_m)
+    }
+
+    /// Per cell, how many of the tour's legs fly over it.
+    fn leg_counts(&mut self) -> Vec<u16> {
+        let mut counts = vec![0u16; self.fly.rows * self.fly.cols];
+        let points = self.closed();
+        for w in points.windows(2) {
+            if let Some(leg) = self.leg(w[0], w[1]) {
+                for &i in &leg.cells {
+                    counts[i] = counts[i].saturating_add(1);
+                }
             }
-            Some(length)
-        })
+        }
+        counts
     }
 
     /// The tour's points: depot, sites, depot.
@@ -460,43 +602,100 @@ impl<'g> Tour<'g> {
         self.shortest_refused_m
     }
 
-    /// Cheapest insertion of `site` (position in `sites`, added length in m).
-    fn cheapest_insertion(&mut self, site: [f64; 2]) -> Option<(usize, f64)> {
+    /// The best place to insert `site`, worth `gain` (dB·cells): the position whose net gain
+    /// per metre of detour is highest, net of the `kept` value only the replaced leg flew over
+    /// (an insertion replaces the leg a → b by a → site → b, which may no longer pass cells an
+    /// earlier step flew for). A later phase (`kept_is_other`: `kept` is not its own value)
+    /// may lose none of it. Returns (position in `sites`, added length in m, net gain per
+    /// metre), or `None` when no position has clear legs, fits `budget_left_m` and beats
+    /// `beat_per_m`. Planned legs are never shorter than the straight line, so the straight
+    /// detour bounds each position's from below: positions are planned in that order, and the
+    /// search stops once even that bound cannot fit or beat the best found.
+    fn best_insertion(
+        &mut self,
+        site: [f64; 2],
+        gain: f64,
+        (kept, counts, kept_is_other): (&[f64], &[u16], bool),
+        beat_per_m: f64,
+        budget_left_m: f64,
+    ) -> Option<(usize, f64, f64)> {
         let points = self.closed();
-        let mut best: Option<(usize, f64)> = None;
+        let mut bounds: Vec<(f64, usize)> = Vec::with_capacity(points.len());
         for (k, w) in points.windows(2).enumerate() {
-            let (Some(a), Some(b), Some(ab)) = (
-                self.leg_m(w[0], site),
-                self.leg_m(site, w[1]),
-                self.leg_m(w[0], w[1]),
-            ) else {
+            let Some(ab) = self.leg_m(w[0], w[1]) else {
                 continue;
             };
-            let added = a + b - ab;
-            if best.is_none_or(|(_, d)| added < d) {
-                best = Some((k, added));
+            bounds.push((distance(w[0], site) + distance(site, w[1]) - ab, k));
+        }
+        bounds.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut best: Option<(usize, f64, f64)> = None;
+        for (bound, k) in bounds {
+            let to_beat = best.map_or(beat_per_m, |(.., r)| r);
+            if gain / bound.max(1.0) <= to_beat || bound > budget_left_m {
+                if self.sites.is_empty() && bound > budget_left_m {
+                    self.shortest_refused_m = self.shortest_refused_m.min(bound);
+                }
+                break;
+            }
+            let (a_m, b_m) = (points[k], points[k + 1]);
+            let (Some(to), Some(from), Some(old)) =
+                (self.leg(a_m, site), self.leg(site, b_m), self.leg(a_m, b_m))
+            else {
+                continue;
+            };
+            let added = to.length_m + from.length_m - old.length_m;
+            if added > budget_left_m {
+                if self.sites.is_empty() {
+                    self.shortest_refused_m = self.shortest_refused_m.min(added);
+                }
+                continue;
+            }
+            let lost: f64 = old
+                .cells
+                .iter()
+                .filter(|&&i| {
+                    counts[i] == 1
+                        && to.cells.binary_search(&i).is_err()
+                        && from.cells.binary_search(&i).is_err()
+                })
+                .map(|&i| kept[i])
+                .sum();
+            if lost > 0.0 && kept_is_other {
+                // A later phase spends what the budget leaves; it does not trade the
+                // corridors' value it was given for its own.
+                continue;
+            }
+            let per_m = (gain - lost) / added.max(1.0);
+            if gain > lost && per_m > to_beat {
+                best = Some((k, added, per_m));
             }
         }
         best
     }
 
     /// Greedy orienteering over blocks of `value`: each step inserts the block whose still
-    /// unflown value per metre of detour is largest and fits the budget; the cells every new
-    /// leg passes over count as measured.
-    fn orienteer(&mut self, value: &[f64], block: usize, budget_m: f64) {
-        let (rows, cols, cell_m) = (self.fly.rows, self.fly.cols, self.fly.cell_m);
-        let mut left = value.to_vec();
+    /// unflown value per metre of detour is largest and fits the budget. The cells the tour
+    /// flies over count as measured; an insertion is charged the `kept` value it stops flying
+    /// over, so a later phase does not undo what an earlier one flew for.
+    fn orienteer(&mut self, value: &[f64], kept: &[f64], block: usize, budget_m: f64) {
+        let (cols, cell_m) = (self.fly.cols, self.fly.cell_m);
         let mut length_m = self.length_m();
         loop {
-            // Per block: its remaining value and the clear cell holding the most of it.
+            let counts = self.leg_counts();
+            // Per block: its value the tour does not fly over yet, and the clear cell holding
+            // the most of it.
             let mut blocks: HashMap<(usize, usize), (f64, usize, f64)> = HashMap::new();
-            for (i, &v) in left.iter().enumerate() {
+            for (i, (&v, &n)) in value.iter().zip(&counts).enumerate() {
                 let centre = [
                     ((i % cols) as f64 + 0.5) * cell_m,
                     ((i / cols) as f64 + 0.5) * cell_m,
                 ];
                 // The aircraft measures around its depot anyway, on the ground and at take-off.
-                if v <= 0.0 || !self.fly.clear[i] || distance(centre, self.depot_m) < 2.0 * cell_m {
+                if n > 0
+                    || v <= 0.0
+                    || !self.fly.clear[i]
+                    || distance(centre, self.depot_m) < 2.0 * cell_m
+                {
                     continue;
                 }
                 let entry = blocks
@@ -517,71 +716,78 @@ impl<'g> Tour<'g> {
                     ((i / cols) as f64 + 0.5) * cell_m,
                 ];
                 // A block worth less per metre than the best so far at zero detour cannot win.
-                if let Some((ratio, ..)) = best
-                    && total < ratio
-                {
+                let to_beat = best.map_or(0.0, |(per_m, ..)| per_m);
+                if total <= to_beat {
                     break;
                 }
-                let Some((at, added)) = self.cheapest_insertion(site) else {
+                self.sites_tried += 1;
+                let Some((at, added, per_m)) = self.best_insertion(
+                    site,
+                    total,
+                    (kept, &counts, !std::ptr::eq(kept, value)),
+                    to_beat,
+                    budget_m - length_m,
+                ) else {
                     continue;
                 };
-                if length_m + added > budget_m {
-                    if self.sites.is_empty() {
-                        self.shortest_refused_m = self.shortest_refused_m.min(added);
-                    }
-                    continue;
-                }
-                let ratio = total / added.max(1.0);
-                if best.is_none_or(|(r, ..)| ratio > r) {
-                    best = Some((ratio, at, site, added));
-                }
+                best = Some((per_m, at, site, added));
             }
             let Some((_, at, site, added)) = best else {
                 return;
             };
-            let before = if at == 0 {
-                self.depot_m
-            } else {
-                self.sites[at - 1]
-            };
-            let after = self.sites.get(at).copied().unwrap_or(self.depot_m);
             self.sites.insert(at, site);
             length_m += added;
-            for (a, b) in [(before, site), (site, after)] {
-                for i in cells_of_polyline(&self.leg_points(a, b), cell_m, rows, cols) {
-                    left[i] = 0.0;
-                }
-            }
         }
     }
 
-    /// The planned leg a → b as points, `a` first.
-    fn leg_points(&self, a_m: [f64; 2], b_m: [f64; 2]) -> Vec<[f64; 2]> {
-        let mut points = vec![a_m];
-        points.extend(self.fly.plan(a_m, b_m).unwrap_or_default());
-        points
-    }
-
     /// Appends `site` when the tour still closes within the budget.
-    fn try_append(&mut self, site: [f64; 2], length_m: &mut f64, budget_m: f64) -> bool {
+    fn try_append(&mut self, site: [f64; 2], length_m: &mut f64, budget_m: f64) -> Append {
         let last = self.sites.last().copied().unwrap_or(self.depot_m);
+        let cell = self.fly.cell_of(site);
+        if cell == self.fly.cell_of(last) || cell == self.fly.cell_of(self.depot_m) {
+            // Already there (or where the flight ends): a second waypoint in the same cell is
+            // a zero-length leg.
+            return Append::Here;
+        }
+        self.sites_tried += 1;
         let (Some(go), Some(back), Some(old_back)) = (
             self.leg_m(last, site),
             self.leg_m(site, self.depot_m),
             self.leg_m(last, self.depot_m),
         ) else {
-            return false;
+            return Append::Unreachable;
         };
         let added = go + back - old_back;
         if *length_m + added > budget_m {
             if self.sites.is_empty() {
                 self.shortest_refused_m = self.shortest_refused_m.min(go + back);
             }
-            return false;
+            return Append::OverBudget;
         }
         self.sites.push(site);
         *length_m += added;
-        true
+        Append::Added
+    }
+
+    /// Why this tour got no site: the budget, no clear path to any site tried, or nothing to
+    /// try.
+    fn no_flight_error(&self, uav: usize, budget_m: f64) -> SurveyError {
+        let needed_m = self.shortest_out_and_back_m();
+        if needed_m.is_finite() {
+            SurveyError::BudgetTooShort {
+                uav,
+                budget_m,
+                needed_m,
+            }
+        } else if self.sites_tried == 0 {
+            SurveyError::NothingToSurvey { uav }
+        } else {
+            SurveyError::NoSiteReachable {
+                uav,
+                depot_m: self.depot_m,
+                tried: self.sites_tried,
+            }
+        }
     }
 
     /// The nearest clear cell's centre to `p_m` within the area, if any.
@@ -649,17 +855,31 @@ impl<'g> Tour<'g> {
         };
         // The densest pattern that fits whole, or the first that does not, cut at the budget,
         // so the flight uses its budget like the other layouts.
-        let mut chosen = oriented(self, 2);
+        // Points in a pocket the aircraft cannot reach are left out of the pattern (and so of
+        // its length).
+        let depot_m = self.depot_m;
+        let reachable = |tour: &mut Tour<'_>, points: Vec<[f64; 2]>| -> Vec<[f64; 2]> {
+            points
+                .into_iter()
+                .filter(|&p| tour.leg_m(depot_m, p).is_some())
+                .collect()
+        };
+        let first = oriented(self, 2);
+        let mut chosen = reachable(self, first);
         for lanes in 3..=lanes_max {
-            chosen = oriented(self, lanes);
+            let pattern = oriented(self, lanes);
+            chosen = reachable(self, pattern);
             if self.closed_length_m(&chosen) > budget_m {
                 break;
             }
         }
         let mut length_m = self.length_m();
         for p in chosen {
-            if !self.try_append(p, &mut length_m, budget_m) {
-                break;
+            match self.try_append(p, &mut length_m, budget_m) {
+                Append::Added | Append::Here => {}
+                // A point in a pocket the aircraft cannot reach: the lane goes on past it.
+                Append::Unreachable => continue,
+                Append::OverBudget => break,
             }
         }
     }
@@ -694,10 +914,9 @@ impl<'g> Tour<'g> {
                 continue;
             }
             let p = [(c as f64 + 0.5) * cell_m, (r as f64 + 0.5) * cell_m];
-            if self.try_append(p, &mut length_m, budget_m) {
-                misses = 0;
-            } else {
-                misses += 1;
+            match self.try_append(p, &mut length_m, budget_m) {
+                Append::Added => misses = 0,
+                Append::Here | Append::Unreachable | Append::OverBudget => misses += 1,
             }
         }
     }
@@ -770,6 +989,15 @@ pub fn survey_plan(
     config: &crate::config::PlanConfig,
     request: &SurveyRequest,
 ) -> anyhow::Result<PlannedSurvey> {
+    survey_plan_reporting(config, request, &indicatif::ProgressBar::hidden())
+}
+
+/// [`survey_plan`] with its progress on `progress`: the completion, then the survey's steps.
+pub fn survey_plan_reporting(
+    config: &crate::config::PlanConfig,
+    request: &SurveyRequest,
+    progress: &indicatif::ProgressBar,
+) -> anyhow::Result<PlannedSurvey> {
     config.validate()?;
     // Checked again by plan_survey, but here before the (slow) completion.
     if !(request.budget_m.is_finite() && request.budget_m > 0.0) {
@@ -777,6 +1005,16 @@ pub fn survey_plan(
             "survey budget {} m: expected a positive length",
             request.budget_m
         );
+    }
+    let endurance_m = config.limits.endurance_m();
+    if request.budget_m > endurance_m {
+        return Err(SurveyError::BeyondEndurance {
+            budget_m: request.budget_m,
+            endurance_m,
+            battery_wh: config.limits.battery_wh,
+            reserve_wh: crate::config::LimitsConfig::reserve_wh(),
+        }
+        .into());
     }
     if config.ckm.logs.is_empty() || config.ckm.completed.is_some() {
         bail!(
@@ -788,8 +1026,11 @@ pub fn survey_plan(
         ckmfly_route::targets::read_targets_located(&config.targets).context("targets")?;
     let area = crate::plan::flyable_area(&config.ckm)?;
     crate::plan::check_points(config, &targets, &area)?;
+    progress.inc_length(1);
+    progress.set_message("completing the CKM");
     let (lower, built, label) =
         crate::plan::planning_ckm(&config.ckm, area, config.limits.altitude_m)?;
+    progress.inc(1);
     let built = built.context("the logs were completed")?;
     let observed: Vec<bool> = built.k_raw.rss_dbm.iter().map(|v| v.is_finite()).collect();
     let targets_m: Vec<[f64; 2]> = targets.iter().map(|(p, _)| *p).collect();
@@ -800,7 +1041,7 @@ pub fn survey_plan(
         seed: config.routing.seed,
         ..SolveOptions::default()
     };
-    let flights = plan_survey(
+    let flights = plan_survey_reporting(
         CkmView {
             mean: &built.mean,
             lower: &lower,
@@ -815,6 +1056,7 @@ pub fn survey_plan(
         },
         request,
         &options,
+        progress,
     )
     .with_context(|| format!("targets of {}", config.targets.display()))?;
     let signing_key = crate::plan::signing_key(config)?;
@@ -1040,5 +1282,182 @@ mod tests {
         assert_eq!(upper.rss_dbm[0], -74.0);
         assert!(upper.rss_dbm[1].is_nan());
         assert_eq!(upper.rss_dbm[2], -70.0);
+    }
+
+    /// [`open_ckm`] with a walled pocket: a one-cell wall around rows and columns 4..=12
+    /// (the inside clear but out of reach from anywhere else), and a 6 × 6 building in the
+    /// middle of the map.
+    fn walled_ckm() -> (RadioMap, RadioMap, Vec<bool>) {
+        let (mut mean, mut lower, observed) = open_ckm();
+        for r in 0..40 {
+            for c in 0..40 {
+                let ring = (4..=12).contains(&r)
+                    && (4..=12).contains(&c)
+                    && (r == 4 || r == 12 || c == 4 || c == 12);
+                let block = (17..23).contains(&r) && (17..23).contains(&c);
+                if ring || block {
+                    mean.rss_dbm[r * 40 + c] = f32::NAN;
+                    lower.rss_dbm[r * 40 + c] = f32::NAN;
+                }
+            }
+        }
+        (mean, lower, observed)
+    }
+
+    /// Inside the walled pocket of [`walled_ckm`].
+    fn in_pocket(p: [f64; 2]) -> bool {
+        let (r, c) = ((p[1] / 8.0) as usize, (p[0] / 8.0) as usize);
+        (5..=11).contains(&r) && (5..=11).contains(&c)
+    }
+
+    #[test]
+    fn coverage_never_falls_as_the_budget_grows_and_no_leg_has_zero_length() {
+        let (mean, lower, observed) = walled_ckm();
+        let depots = [[20.0, 300.0], [300.0, 20.0]];
+        let targets = [
+            [250.0, 60.0],
+            [260.0, 250.0],
+            [60.0, 260.0],
+            [200.0, 300.0],
+            [300.0, 200.0],
+            [120.0, 200.0],
+        ];
+        let ckm = CkmView {
+            mean: &mean,
+            lower: &lower,
+            observed: &observed,
+        };
+        let mut previous = [0.0f64; 2];
+        for budget_m in [150.0, 300.0, 500.0, 800.0, 1_200.0, 2_000.0, 3_000.0] {
+            for pattern in [
+                SurveyPattern::Active,
+                SurveyPattern::LawnMower,
+                SurveyPattern::RandomLegs,
+            ] {
+                let request = SurveyRequest {
+                    pattern,
+                    ..SurveyRequest::active(budget_m)
+                };
+                let flights = plan_survey(
+                    ckm,
+                    mission(&depots, &targets),
+                    &request,
+                    &SolveOptions::default(),
+                )
+                .unwrap();
+                for (k, f) in flights.iter().enumerate() {
+                    assert!(f.length_m <= budget_m + 1e-6, "{pattern} {budget_m}");
+                    let mut points = vec![f.route.depot_m];
+                    points.extend_from_slice(&f.route.waypoints_m);
+                    points.push(f.route.depot_m);
+                    for w in points.windows(2) {
+                        assert!(
+                            distance(w[0], w[1]) > 0.5,
+                            "{pattern} {budget_m} m, UAV {k}: a zero-length leg at {:?}",
+                            w[0]
+                        );
+                    }
+                    assert!(!f.sites_m.iter().any(|&p| in_pocket(p)), "{pattern}");
+                    if pattern == SurveyPattern::Active {
+                        assert!(
+                            f.value_db >= previous[k] - 1e-9,
+                            "UAV {k}: {:.1} dB·cells at {budget_m} m, {:.1} with less",
+                            f.value_db,
+                            previous[k]
+                        );
+                        previous[k] = f.value_db;
+                    }
+                }
+            }
+        }
+        // The largest budget flies over every open cell the corridors leave.
+        let flights = plan_survey(
+            ckm,
+            mission(&depots, &targets),
+            &SurveyRequest::active(3_000.0),
+            &SolveOptions::default(),
+        )
+        .unwrap();
+        for f in &flights {
+            assert!(
+                f.value_db >= 0.99 * f.open_db,
+                "{} of {}",
+                f.value_db,
+                f.open_db
+            );
+        }
+    }
+
+    #[test]
+    fn a_lawn_mower_goes_on_past_a_pocket_it_cannot_reach() {
+        let (mean, lower, observed) = walled_ckm();
+        let depots = [[20.0, 20.0]];
+        let targets = [[250.0, 60.0], [260.0, 250.0], [60.0, 260.0]];
+        let flights = plan_survey(
+            CkmView {
+                mean: &mean,
+                lower: &lower,
+                observed: &observed,
+            },
+            mission(&depots, &targets),
+            &SurveyRequest {
+                pattern: SurveyPattern::LawnMower,
+                ..SurveyRequest::active(3_000.0)
+            },
+            &SolveOptions::default(),
+        )
+        .unwrap();
+        // Lanes cross the pocket: the points snapped inside it are skipped, and the pattern
+        // goes on to its lanes beyond (rows past the pocket's wall).
+        let f = &flights[0];
+        assert!(f.length_m > 0.8 * 3_000.0, "{} m", f.length_m);
+        assert!(!f.sites_m.iter().any(|&p| in_pocket(p)));
+        assert!(
+            f.sites_m.iter().any(|p| p[1] > 13.0 * 8.0),
+            "{:?}",
+            f.sites_m
+        );
+    }
+
+    #[test]
+    fn a_depot_no_site_can_be_reached_from_is_named() {
+        let (_, lower, _) = walled_ckm();
+        let fly = fly_grid(&lower);
+        let depot = [68.0, 68.0];
+        assert!(in_pocket(depot));
+        let mut tour = Tour::new(&fly, depot);
+        // Value only outside the pocket.
+        let value: Vec<f64> = (0..1600)
+            .map(|i| {
+                let p = [((i % 40) as f64 + 0.5) * 8.0, ((i / 40) as f64 + 0.5) * 8.0];
+                if in_pocket(p) { 0.0 } else { 1.0 }
+            })
+            .collect();
+        tour.orienteer(&value, &value, 3, 2_000.0);
+        assert!(tour.sites.is_empty());
+        let err = tour.no_flight_error(2, 2_000.0);
+        assert!(
+            matches!(err, SurveyError::NoSiteReachable { uav: 2, tried, .. } if tried > 0),
+            "{err:?}"
+        );
+        let text = err.to_string();
+        assert!(
+            text.contains("no survey site is reachable from the depot at (68, 68) m"),
+            "{text}"
+        );
+        assert!(!text.contains("inf"), "{text}");
+        // Nothing to measure is its own case, and a short budget stays the budget's.
+        let mut idle = Tour::new(&fly, [300.0, 300.0]);
+        idle.orienteer(&vec![0.0; 1600], &vec![0.0; 1600], 3, 2_000.0);
+        assert_eq!(
+            idle.no_flight_error(1, 2_000.0),
+            SurveyError::NothingToSurvey { uav: 1 }
+        );
+        let mut short = Tour::new(&fly, [300.0, 300.0]);
+        short.orienteer(&value, &value, 3, 5.0);
+        assert!(matches!(
+            short.no_flight_error(1, 5.0),
+            SurveyError::BudgetTooShort { .. }
+        ));
     }
 }
