@@ -5,7 +5,8 @@
 //! for:
 //! 1. under `$CKMFLY_MODELS` (a folder standing for `models/`);
 //! 2. beside the executable: `<bin>/models/`, then `<bin>/../share/ckmfly/models/` (the layout
-//!    `cargo install --root <prefix>` plus copying `models/` to `<prefix>/share/ckmfly/` gives);
+//!    `cargo install --root <prefix>` plus copying `models/` to `<prefix>/share/ckmfly/` gives),
+//!    then `<bin>/../../models/` (a clone's `target/release/`, wherever the clone now is);
 //! 3. in the source tree the executable was built from.
 //!
 //! A path the user gives explicitly is used as it is; the search is for defaults only.
@@ -45,6 +46,8 @@ pub fn candidates_from(
     if let Some(bin) = exe_dir {
         places.push(bin.join("models").join(under_models));
         places.push(bin.join("../share/ckmfly/models").join(under_models));
+        // `target/release/ckmfly` inside a clone that was moved after the build.
+        places.push(bin.join("../../models").join(under_models));
     }
     places.push(source_tree.join(relative));
     places
@@ -122,6 +125,7 @@ mod tests {
                 "/env/models/sac",
                 "/opt/ckmfly/bin/models/sac",
                 "/opt/ckmfly/bin/../share/ckmfly/models/sac",
+                "/opt/ckmfly/bin/../../models/sac",
                 "/src/ckmfly/models/sac",
             ]
             .map(PathBuf::from)
