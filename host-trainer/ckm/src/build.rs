@@ -243,12 +243,6 @@ impl CompletionMethod {
     }
 }
 
-/// Where the shipped file `relative` (`models/ckm-geo`) is, or where a command that creates it
-/// writes it: the one search of [`ckmfly_radio::shipped`].
-pub fn shipped_path(relative: &str) -> PathBuf {
-    ckmfly_radio::shipped::path_or_source_tree(relative)
-}
-
 /// A completion method with or without a spread.
 pub enum Completer {
     /// Classical method (its spread: the kriging deviation, else 0).

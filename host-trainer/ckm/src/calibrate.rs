@@ -160,8 +160,10 @@ pub fn conformal_dir(
 ) -> std::path::PathBuf {
     match (method.default_model_dir(), model) {
         (Some(_), Some(dir)) => dir.to_path_buf(),
-        (Some(default), None) => crate::build::shipped_path(default),
-        (None, _) => crate::build::shipped_path(&format!("models/conformal-{method}")),
+        (Some(default), None) => ckmfly_radio::shipped::path_or_source_tree(default),
+        (None, _) => {
+            ckmfly_radio::shipped::path_or_source_tree(&format!("models/conformal-{method}"))
+        }
     }
 }
 

@@ -360,6 +360,16 @@ struct ExportAdversariesArgs {
     sac: Option<PathBuf>,
 }
 
+/// A progress bar of `len` steps drawn with indicatif's `template`.
+pub(crate) fn styled_bar(len: u64, template: &str) -> anyhow::Result<indicatif::ProgressBar> {
+    let bar = indicatif::ProgressBar::new(len);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(template)
+            .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
+    );
+    Ok(bar)
+}
+
 /// A 32-bit address, decimal or `0x` hexadecimal.
 pub(crate) fn parse_address(text: &str) -> Result<u32, String> {
     let parsed = match text.strip_prefix("0x").or_else(|| text.strip_prefix("0X")) {
@@ -476,13 +486,10 @@ fn train_ckm(args: TrainCkmArgs) -> anyhow::Result<()> {
     .with_train_maps(args.train_maps)
     .with_final_lr_fraction(args.final_lr_fraction)
     .with_init_from(args.init_from.map(|p| p.display().to_string()));
-    let bar = indicatif::ProgressBar::new(args.steps as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:40}] {pos}/{len} loss {msg} ({eta} left)",
-        )
-        .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
-    );
+    let bar = styled_bar(
+        args.steps as u64,
+        "{elapsed_precise} [{bar:40}] {pos}/{len} loss {msg} ({eta} left)",
+    )?;
     let mut smoothed = None::<f64>;
     let log = train_on(
         &config,
@@ -544,11 +551,12 @@ fn learning_curves(args: LearningCurvesArgs) -> anyhow::Result<()> {
             "models/ckm-diffusion",
             "models/ckm-geo-procedural",
             "models/ckm-geo",
-            "models/route-gat",
-            "models/sac",
+            ckmfly_route::gat::inference::DEFAULT_MODEL_DIR,
+            ckmfly_sac::policy::DEFAULT_ACTOR_DIR,
         ]
-        .map(ckmfly_ckm::build::shipped_path)
-        .to_vec()
+        .iter()
+        .map(|dir| ckmfly_radio::shipped::find(dir))
+        .collect::<Result<Vec<_>, _>>()?
     } else {
         args.folders
     };

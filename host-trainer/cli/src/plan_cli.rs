@@ -286,17 +286,10 @@ pub fn survey_plan(args: SurveyPlanArgs) -> anyhow::Result<()> {
         pattern: args.pattern,
         ..SurveyRequest::active(args.budget_m)
     };
-    let progress = if args.quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        indicatif::ProgressBar::new(0)
-    };
-    progress.set_style(
-        indicatif::ProgressStyle::with_template(
-            "survey-plan [{bar:30}] {pos}/{len} {elapsed:>4} {msg}",
-        )
-        .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
-    );
+    let progress = crate::styled_bar(0, "survey-plan [{bar:30}] {pos}/{len} {elapsed:>4} {msg}")?;
+    if args.quiet {
+        progress.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
     let planned = ckmfly_mission::survey::survey_plan_reporting(&config, &request, &progress)?;
     progress.finish_and_clear();
     let files = planned.files(&args.out)?;

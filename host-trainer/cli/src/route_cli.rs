@@ -83,13 +83,10 @@ pub fn train_route(args: TrainRouteArgs) -> anyhow::Result<()> {
     .with_seed(args.seed)
     .with_train_maps(args.train_maps)
     .with_epoch_steps(args.epoch_steps);
-    let bar = indicatif::ProgressBar::new(args.steps as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:40}] {pos}/{len} cost {msg} ({eta} left)",
-        )
-        .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
-    );
+    let bar = crate::styled_bar(
+        args.steps as u64,
+        "{elapsed_precise} [{bar:40}] {pos}/{len} cost {msg} ({eta} left)",
+    )?;
     let mut smoothed = None::<f64>;
     let log = train(&config, &args.out, args.resume, |step, cost| {
         let s = smoothed.map_or(cost, |s| 0.95 * s + 0.05 * cost);

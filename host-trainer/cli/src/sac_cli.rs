@@ -9,7 +9,7 @@ use ckmfly_sac::training::{SacConfig, train};
 #[derive(clap::Args)]
 pub struct TrainSacArgs {
     /// Output folder (config, weights, training log, learning curve).
-    #[arg(long, default_value = "models/sac")]
+    #[arg(long, default_value = ckmfly_sac::policy::DEFAULT_ACTOR_DIR)]
     pub out: PathBuf,
     /// Transitions to collect in total.
     #[arg(long, default_value_t = SacConfig::default().transitions)]
@@ -70,13 +70,10 @@ pub fn train_sac(args: TrainSacArgs) -> anyhow::Result<()> {
     if let Some(path) = &args.reward {
         config.env.reward = RewardConfig::load(path)?;
     }
-    let bar = indicatif::ProgressBar::new(args.transitions as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:40}] {pos}/{len} transitions {msg} ({eta} left)",
-        )
-        .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
-    );
+    let bar = crate::styled_bar(
+        args.transitions as u64,
+        "{elapsed_precise} [{bar:40}] {pos}/{len} transitions {msg} ({eta} left)",
+    )?;
     let log = train(&config, &args.out, args.resume, |transitions, point| {
         bar.set_position(transitions as u64);
         if let Some(p) = point {

@@ -228,12 +228,8 @@ pub fn run(settings: &BoundEvalSettings) -> anyhow::Result<Vec<BoundRow>> {
         let dir = conformal_dir(method, learned_model);
         let bound = BoundRule::calibrated(method, &dir, grid, settings.confidence)
             .with_context(|| format!("{method}'s calibration"))?;
-        let model = method.default_model_dir().map(|default| {
-            learned_model.map_or_else(
-                || ckmfly_ckm::build::shipped_path(default),
-                Path::to_path_buf,
-            )
-        });
+        // A learned method's calibration sits beside its weights: the same folder.
+        let model = method.default_model_dir().map(|_| dir.clone());
         // Per (family, kind): one score per map.
         let mut scores: Vec<(String, ObservationKind, MapScore)> = Vec::new();
         for (k, case) in cases.iter().enumerate() {

@@ -577,7 +577,7 @@ impl Models {
             .collect::<anyhow::Result<_>>()?;
         let load = |m: CompletionMethod| -> anyhow::Result<Option<CkmNet>> {
             match m.default_model_dir() {
-                Some(dir) => Ok(Some(CkmNet::load(&ckmfly_ckm::build::shipped_path(dir))?)),
+                Some(dir) => Ok(Some(CkmNet::load(&ckmfly_radio::shipped::find(dir)?)?)),
                 None => Ok(None),
             }
         };
@@ -1757,7 +1757,7 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
     );
     std::fs::create_dir_all(&settings.out)
         .with_context(|| format!("creating {}", settings.out.display()))?;
-    let actor_dir = ckmfly_radio::shipped::resolve(settings.actor.as_deref(), "models/sac")?;
+    let actor_dir = ckmfly_sac::policy::actor_dir(settings.actor.as_deref())?;
     let (mlp, actor) = load_actor(&actor_dir, settings.seed)?;
     let models = Models::load(settings)?;
     // The demo mission with the trained int8 actor, for `ckmfly-hil campaign`.

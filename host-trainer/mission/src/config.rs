@@ -400,34 +400,38 @@ impl PlanConfig {
         Ok(config)
     }
 
-    /// Makes every relative path relative to `base`.
+    /// Calls `f` on every file path the mission names (empty ones, such as `actor = ""`, are
+    /// not paths and are skipped).
+    fn for_each_path(&mut self, mut f: impl FnMut(&mut PathBuf)) {
+        let signing = self.signing.as_mut().map(|s| &mut s.key);
+        let ckm = &mut self.ckm;
+        std::iter::once(&mut self.targets)
+            .chain(signing)
+            .chain(ckm.logs.iter_mut())
+            .chain(
+                [
+                    &mut ckm.completed,
+                    &mut ckm.free_from,
+                    &mut ckm.model,
+                    &mut ckm.heights,
+                ]
+                .into_iter()
+                .flatten(),
+            )
+            .chain(std::iter::once(&mut self.actor))
+            .filter(|p| !p.as_os_str().is_empty())
+            .for_each(&mut f);
+    }
+
+    /// Makes every relative path relative to `base`. The actor and the models are named from
+    /// the working folder by default (`models/…`, found by the shipped-model search); a
+    /// mission file that names its own keeps them relative to itself.
     pub fn rebase(&mut self, base: &Path) {
-        let fix = |p: &mut PathBuf| {
-            if p.is_relative() && !p.as_os_str().is_empty() {
+        self.for_each_path(|p| {
+            if p.is_relative() {
                 *p = base.join(&*p);
             }
-        };
-        fix(&mut self.targets);
-        if let Some(signing) = &mut self.signing {
-            fix(&mut signing.key);
-        }
-        self.ckm.logs.iter_mut().for_each(fix);
-        for p in [
-            &mut self.ckm.completed,
-            &mut self.ckm.free_from,
-            &mut self.ckm.model,
-            &mut self.ckm.heights,
-        ]
-        .into_iter()
-        .flatten()
-        {
-            fix(p);
-        }
-        // The actor and the models are named from the working folder by default (`models/…`);
-        // a mission file that names its own keeps them relative to itself.
-        if !self.actor.as_os_str().is_empty() {
-            fix(&mut self.actor);
-        }
+        });
     }
 
     /// The same mission with every path written relative to `dir` (the folder a record such
@@ -437,30 +441,11 @@ impl PlanConfig {
     pub fn relative_to(&self, dir: &Path) -> PlanConfig {
         let mut c = self.clone();
         let dir = std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf());
-        let fix = |p: &mut PathBuf| {
+        c.for_each_path(|p| {
             if let Some(rel) = relative_path(p, &dir) {
                 *p = rel;
             }
-        };
-        fix(&mut c.targets);
-        if let Some(signing) = &mut c.signing {
-            fix(&mut signing.key);
-        }
-        c.ckm.logs.iter_mut().for_each(fix);
-        for p in [
-            &mut c.ckm.completed,
-            &mut c.ckm.free_from,
-            &mut c.ckm.model,
-            &mut c.ckm.heights,
-        ]
-        .into_iter()
-        .flatten()
-        {
-            fix(p);
-        }
-        if !c.actor.as_os_str().is_empty() {
-            fix(&mut c.actor);
-        }
+        });
         c
     }
 

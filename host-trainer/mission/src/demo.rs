@@ -333,11 +333,6 @@ pub fn table(report: &DemoReport) -> String {
     s
 }
 
-/// A plan's files with the paths in its `plan.json` made relative to the work folder (they
-/// are files of the output folder).
-/// The mission file's paths as seen from a subfolder of the output (`../logs/day1.csv`), not
-/// from the work folder the demo staged them in.
-/// True when `dir` holds a demo's report (so re-running the demo may replace it).
 /// A plan's routes as the tours figure draws them.
 fn drawn(planned: &Planned) -> Vec<DrawnRoute<'_>> {
     planned
@@ -351,6 +346,7 @@ fn drawn(planned: &Planned) -> Vec<DrawnRoute<'_>> {
         .collect()
 }
 
+/// True when `dir` holds a demo's report (so re-running the demo may replace it).
 fn is_demo_output(dir: &Path) -> bool {
     std::fs::read(dir.join("demo.json"))
         .ok()
@@ -690,7 +686,7 @@ fn run_in(
     let (config, targets) = write_mission(settings, &city, work)?;
     step.inc(1);
     step.set_message("loading the SAC actor");
-    let actor_dir = ckmfly_radio::shipped::resolve(settings.actor.as_deref(), "models/sac")?;
+    let actor_dir = ckmfly_sac::policy::actor_dir(settings.actor.as_deref())?;
     let actor: OwnedActor = load_actor(&actor_dir, 0)?.1;
     step.inc(1);
     step.set_message("completing the CKM");

@@ -200,7 +200,6 @@ pub fn plan_survey_reporting(
         0
     };
     progress.inc_length(rounds as u64 * (2 + uavs) + leftover_steps);
-    let mut done_rounds = 0;
     for round in 0..rounds {
         progress.set_message(format!("round {}: the mission's corridors", round + 1));
         let pessimistic = plan(&lower, "lower bound")?;
@@ -226,10 +225,12 @@ pub fn plan_survey_reporting(
             }
             let sites_before = tour.sites.len();
             match request.pattern {
-                SurveyPattern::Active => {
-                    let kept = first_values.get(k).unwrap_or(&value);
-                    tour.orienteer(&value, kept, request.block_cells.max(1), request.budget_m)
-                }
+                SurveyPattern::Active => tour.orienteer(
+                    &value,
+                    first_values.get(k).map(Vec::as_slice),
+                    request.block_cells.max(1),
+                    request.budget_m,
+                ),
                 SurveyPattern::LawnMower => tour.lawn_mower(areas[k], request.budget_m),
                 SurveyPattern::RandomLegs => tour.random_legs(
                     areas[k],
@@ -243,7 +244,6 @@ pub fn plan_survey_reporting(
             }
             progress.inc(1);
         }
-        done_rounds += 1;
         // The other layouts fly one round and leave nothing to read the closed intervals; the
         // active one's last round closes them for the left-budget phase below.
         if !added || request.pattern != SurveyPattern::Active {
@@ -252,7 +252,7 @@ pub fn plan_survey_reporting(
                 progress
                     .length()
                     .unwrap_or(0)
-                    .saturating_sub((rounds - done_rounds) as u64 * (2 + uavs)),
+                    .saturating_sub((rounds - round - 1) as u64 * (2 + uavs)),
             );
             break;
         }
@@ -289,7 +289,7 @@ pub fn plan_survey_reporting(
                     .collect();
                 tour.orienteer(
                     &width,
-                    &first_values[k],
+                    Some(&first_values[k]),
                     request.block_cells.max(1),
                     request.budget_m,
                 );
@@ -504,6 +504,23 @@ enum Append {
     OverBudget,
 }
 
+/// The value an insertion is charged for the cells it stops flying over.
+#[derive(Debug, Clone, Copy)]
+enum Kept<'a> {
+    /// The phase's own value: traded against the gain.
+    Own(&'a [f64]),
+    /// An earlier phase's value: a later phase may lose none of it.
+    Earlier(&'a [f64]),
+}
+
+impl<'a> Kept<'a> {
+    fn value(self) -> &'a [f64] {
+        match self {
+            Kept::Own(v) | Kept::Earlier(v) => v,
+        }
+    }
+}
+
 /// A grid cell (row, column).
 type Cell = (usize, usize);
 
@@ -603,10 +620,9 @@ impl<'g> Tour<'g> {
     }
 
     /// The best place to insert `site`, worth `gain` (dB·cells): the position whose net gain
-    /// per metre of detour is highest, net of the `kept` value only the replaced leg flew over
-    /// (an insertion replaces the leg a → b by a → site → b, which may no longer pass cells an
-    /// earlier step flew for). A later phase (`kept_is_other`: `kept` is not its own value)
-    /// may lose none of it. Returns (position in `sites`, added length in m, net gain per
+    /// per metre of detour is highest, net of the [`Kept`] value only the replaced leg flew
+    /// over (an insertion replaces the leg a → b by a → site → b, which may no longer pass
+    /// cells an earlier step flew for). Returns (position in `sites`, added length in m, net gain per
     /// metre), or `None` when no position has clear legs, fits `budget_left_m` and beats
     /// `beat_per_m`. Planned legs are never shorter than the straight line, so the straight
     /// detour bounds each position's from below: positions are planned in that order, and the
@@ -615,7 +631,8 @@ impl<'g> Tour<'g> {
         &mut self,
         site: [f64; 2],
         gain: f64,
-        (kept, counts, kept_is_other): (&[f64], &[u16], bool),
+        kept: Kept<'_>,
+        counts: &[u16],
         beat_per_m: f64,
         budget_left_m: f64,
     ) -> Option<(usize, f64, f64)> {
@@ -658,9 +675,9 @@ impl<'g> Tour<'g> {
                         && to.cells.binary_search(&i).is_err()
                         && from.cells.binary_search(&i).is_err()
                 })
-                .map(|&i| kept[i])
+                .map(|&i| kept.value()[i])
                 .sum();
-            if lost > 0.0 && kept_is_other {
+            if lost > 0.0 && matches!(kept, Kept::Earlier(_)) {
                 // A later phase spends what the budget leaves; it does not trade the
                 // corridors' value it was given for its own.
                 continue;
@@ -675,9 +692,11 @@ impl<'g> Tour<'g> {
 
     /// Greedy orienteering over blocks of `value`: each step inserts the block whose still
     /// unflown value per metre of detour is largest and fits the budget. The cells the tour
-    /// flies over count as measured; an insertion is charged the `kept` value it stops flying
-    /// over, so a later phase does not undo what an earlier one flew for.
-    fn orienteer(&mut self, value: &[f64], kept: &[f64], block: usize, budget_m: f64) {
+    /// flies over count as measured; an insertion is charged the value it stops flying over:
+    /// of `value` itself, or, in a later phase, of the `earlier` phase's value (which it may
+    /// not lose at all), so a later phase does not undo what an earlier one flew for.
+    fn orienteer(&mut self, value: &[f64], earlier: Option<&[f64]>, block: usize, budget_m: f64) {
+        let kept = earlier.map_or(Kept::Own(value), Kept::Earlier);
         let (cols, cell_m) = (self.fly.cols, self.fly.cell_m);
         let mut length_m = self.length_m();
         loop {
@@ -721,13 +740,9 @@ impl<'g> Tour<'g> {
                     break;
                 }
                 self.sites_tried += 1;
-                let Some((at, added, per_m)) = self.best_insertion(
-                    site,
-                    total,
-                    (kept, &counts, !std::ptr::eq(kept, value)),
-                    to_beat,
-                    budget_m - length_m,
-                ) else {
+                let Some((at, added, per_m)) =
+                    self.best_insertion(site, total, kept, &counts, to_beat, budget_m - length_m)
+                else {
                     continue;
                 };
                 best = Some((per_m, at, site, added));
@@ -1186,16 +1201,31 @@ mod tests {
         }
     }
 
+    /// [`plan_survey`] of `request` over `maps` (mean, lower bound, measured cells) for the
+    /// mission of `depots` and `targets`, with the default solver options.
+    fn survey(
+        (mean, lower, observed): &(RadioMap, RadioMap, Vec<bool>),
+        depots: &[[f64; 2]],
+        targets: &[[f64; 2]],
+        request: &SurveyRequest,
+    ) -> anyhow::Result<Vec<SurveyFlight>> {
+        plan_survey(
+            CkmView {
+                mean,
+                lower,
+                observed,
+            },
+            mission(depots, targets),
+            request,
+            &SolveOptions::default(),
+        )
+    }
+
     #[test]
     fn every_pattern_closes_within_the_budget_and_the_active_one_passes_over_most_open_value() {
-        let (mean, lower, observed) = open_ckm();
+        let maps = open_ckm();
         let depots = [[20.0, 20.0]];
         let targets = [[250.0, 60.0], [260.0, 250.0], [60.0, 260.0]];
-        let ckm = CkmView {
-            mean: &mean,
-            lower: &lower,
-            observed: &observed,
-        };
         let mut values = Vec::new();
         for pattern in [
             SurveyPattern::Active,
@@ -1206,13 +1236,7 @@ mod tests {
                 pattern,
                 ..SurveyRequest::active(600.0)
             };
-            let flights = plan_survey(
-                ckm,
-                mission(&depots, &targets),
-                &request,
-                &SolveOptions::default(),
-            )
-            .unwrap();
+            let flights = survey(&maps, &depots, &targets, &request).unwrap();
             let f = &flights[0];
             assert!(
                 f.length_m <= 600.0 + 1e-6 && f.length_m > 300.0,
@@ -1239,30 +1263,13 @@ mod tests {
 
     #[test]
     fn a_budget_shorter_than_the_way_out_and_back_is_a_named_error() {
-        let (mean, lower, observed) = open_ckm();
+        let maps = open_ckm();
         let depots = [[20.0, 20.0]];
         let targets = [[250.0, 60.0], [260.0, 250.0]];
-        let ckm = CkmView {
-            mean: &mean,
-            lower: &lower,
-            observed: &observed,
-        };
-        let e = plan_survey(
-            ckm,
-            mission(&depots, &targets),
-            &SurveyRequest::active(3.0),
-            &SolveOptions::default(),
-        )
-        .unwrap_err();
+        let e = survey(&maps, &depots, &targets, &SurveyRequest::active(3.0)).unwrap_err();
         assert!(e.to_string().contains("shorter than the way out"), "{e}");
         for bad in [0.0, -5.0, f64::NAN] {
-            let e = plan_survey(
-                ckm,
-                mission(&depots, &targets),
-                &SurveyRequest::active(bad),
-                &SolveOptions::default(),
-            )
-            .unwrap_err();
+            let e = survey(&maps, &depots, &targets, &SurveyRequest::active(bad)).unwrap_err();
             assert!(e.to_string().contains("positive length"), "{e}");
         }
     }
@@ -1312,7 +1319,7 @@ mod tests {
 
     #[test]
     fn coverage_never_falls_as_the_budget_grows_and_no_leg_has_zero_length() {
-        let (mean, lower, observed) = walled_ckm();
+        let maps = walled_ckm();
         let depots = [[20.0, 300.0], [300.0, 20.0]];
         let targets = [
             [250.0, 60.0],
@@ -1322,11 +1329,6 @@ mod tests {
             [300.0, 200.0],
             [120.0, 200.0],
         ];
-        let ckm = CkmView {
-            mean: &mean,
-            lower: &lower,
-            observed: &observed,
-        };
         let mut previous = [0.0f64; 2];
         for budget_m in [150.0, 300.0, 500.0, 800.0, 1_200.0, 2_000.0, 3_000.0] {
             for pattern in [
@@ -1338,13 +1340,7 @@ mod tests {
                     pattern,
                     ..SurveyRequest::active(budget_m)
                 };
-                let flights = plan_survey(
-                    ckm,
-                    mission(&depots, &targets),
-                    &request,
-                    &SolveOptions::default(),
-                )
-                .unwrap();
+                let flights = survey(&maps, &depots, &targets, &request).unwrap();
                 for (k, f) in flights.iter().enumerate() {
                     assert!(f.length_m <= budget_m + 1e-6, "{pattern} {budget_m}");
                     let mut points = vec![f.route.depot_m];
@@ -1371,13 +1367,7 @@ mod tests {
             }
         }
         // The largest budget flies over every open cell the corridors leave.
-        let flights = plan_survey(
-            ckm,
-            mission(&depots, &targets),
-            &SurveyRequest::active(3_000.0),
-            &SolveOptions::default(),
-        )
-        .unwrap();
+        let flights = survey(&maps, &depots, &targets, &SurveyRequest::active(3_000.0)).unwrap();
         for f in &flights {
             assert!(
                 f.value_db >= 0.99 * f.open_db,
@@ -1390,21 +1380,17 @@ mod tests {
 
     #[test]
     fn a_lawn_mower_goes_on_past_a_pocket_it_cannot_reach() {
-        let (mean, lower, observed) = walled_ckm();
+        let maps = walled_ckm();
         let depots = [[20.0, 20.0]];
         let targets = [[250.0, 60.0], [260.0, 250.0], [60.0, 260.0]];
-        let flights = plan_survey(
-            CkmView {
-                mean: &mean,
-                lower: &lower,
-                observed: &observed,
-            },
-            mission(&depots, &targets),
+        let flights = survey(
+            &maps,
+            &depots,
+            &targets,
             &SurveyRequest {
                 pattern: SurveyPattern::LawnMower,
                 ..SurveyRequest::active(3_000.0)
             },
-            &SolveOptions::default(),
         )
         .unwrap();
         // Lanes cross the pocket: the points snapped inside it are skipped, and the pattern
@@ -1433,7 +1419,7 @@ mod tests {
                 if in_pocket(p) { 0.0 } else { 1.0 }
             })
             .collect();
-        tour.orienteer(&value, &value, 3, 2_000.0);
+        tour.orienteer(&value, None, 3, 2_000.0);
         assert!(tour.sites.is_empty());
         let err = tour.no_flight_error(2, 2_000.0);
         assert!(
@@ -1448,13 +1434,13 @@ mod tests {
         assert!(!text.contains("inf"), "{text}");
         // Nothing to measure is its own case, and a short budget stays the budget's.
         let mut idle = Tour::new(&fly, [300.0, 300.0]);
-        idle.orienteer(&vec![0.0; 1600], &vec![0.0; 1600], 3, 2_000.0);
+        idle.orienteer(&[0.0; 1600], None, 3, 2_000.0);
         assert_eq!(
             idle.no_flight_error(1, 2_000.0),
             SurveyError::NothingToSurvey { uav: 1 }
         );
         let mut short = Tour::new(&fly, [300.0, 300.0]);
-        short.orienteer(&value, &value, 3, 5.0);
+        short.orienteer(&value, None, 3, 5.0);
         assert!(matches!(
             short.no_flight_error(1, 5.0),
             SurveyError::BudgetTooShort { .. }

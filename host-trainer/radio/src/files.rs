@@ -24,10 +24,8 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
         .with_context(|| format!("writing {}", tmp.display()))?;
     drop(file);
     std::fs::rename(tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
-    // The rename itself is durable once the folder is synced (POSIX; a no-op elsewhere).
-    if let Ok(folder) = std::fs::File::open(dir.unwrap_or(Path::new("."))) {
-        let _ = folder.sync_all();
-    }
+    // The rename itself is durable once the folder is synced.
+    sync_folder(dir.unwrap_or(Path::new(".")));
     Ok(())
 }
 

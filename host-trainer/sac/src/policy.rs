@@ -109,6 +109,14 @@ pub fn quantise_from_rollouts(
     quantise_actor(mlp, rollout_observations, WeightFormat::I16RowPairs)
 }
 
+/// Where the shipped actor is named in the repository (found by [`ckmfly_radio::shipped`]).
+pub const DEFAULT_ACTOR_DIR: &str = "models/sac";
+
+/// The actor folder `explicit` names, else the shipped one.
+pub fn actor_dir(explicit: Option<&Path>) -> anyhow::Result<std::path::PathBuf> {
+    Ok(ckmfly_radio::shipped::resolve(explicit, DEFAULT_ACTOR_DIR)?)
+}
+
 /// The trained float actor and its int8 export, calibrated on its own flights over
 /// validation cities (never the test maps).
 pub fn load_actor(dir: &Path, seed: u64) -> anyhow::Result<(FloatMlp, OwnedActor)> {

@@ -617,6 +617,17 @@ pub fn train_on(
 mod tests {
     use super::*;
 
+    /// `net`'s output on one 64 × 64 geometry example (time 0), all its channels flattened.
+    fn forward_one(net: &Unet, batch: &Batch, device: &Device) -> Vec<f32> {
+        net.forward(
+            tensor4(batch.condition.clone(), [1, 9, 64, 64], device),
+            Tensor::zeros([1], device),
+        )
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap()
+    }
+
     /// An empty scratch folder unique to this process and `name`.
     fn scratch_dir(name: &str) -> std::path::PathBuf {
         let dir = std::env::temp_dir().join(format!("ckmfly-{name}-{}", std::process::id()));
@@ -758,14 +769,7 @@ mod tests {
         };
         let mut rng = ChaCha8Rng::seed_from_u64(6);
         let batch = pool.draw_batch(1, &mut rng);
-        let out: Vec<f32> = fresh
-            .forward(
-                tensor4(batch.condition.clone(), [1, 9, 64, 64], &device),
-                Tensor::zeros([1], &device),
-            )
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap();
+        let out = forward_one(&fresh, &batch, &device);
         assert!(
             out.iter().all(|v| *v == 0.0),
             "a fresh geometry model corrects nothing"
@@ -820,15 +824,7 @@ mod tests {
         };
         let mut rng = ChaCha8Rng::seed_from_u64(8);
         let batch = pool.draw_batch(1, &mut rng);
-        let run = |net: &Unet| -> Vec<f32> {
-            net.forward(
-                tensor4(batch.condition.clone(), [1, 9, 64, 64], &device),
-                Tensor::zeros([1], &device),
-            )
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap()
-        };
+        let run = |net: &Unet| forward_one(net, &batch, &device);
         let (grown_out, parent_out) = (run(&grown), run(&parent));
         assert_eq!(
             grown_out[..64 * 64],
@@ -849,14 +845,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(9);
         for _ in 0..6 {
             let batch = pool.draw_batch(1, &mut rng);
-            let out = trained
-                .forward(
-                    tensor4(batch.condition.clone(), [1, 9, 64, 64], &device),
-                    Tensor::zeros([1], &device),
-                )
-                .into_data()
-                .try_to_vec::<f32>()
-                .unwrap();
+            let out = forward_one(&trained, &batch, &device);
             for i in (0..64 * 64).filter(|&i| batch.free[i] > 0.0) {
                 errors_db.push(f64::from((batch.x0[i] - out[i]) * RSS_SCALE_DB));
                 spreads_db.push(f64::from(super::super::geo::spread_db(out[64 * 64 + i])));
