@@ -1,9 +1,11 @@
-//! Puts memory.x on the linker path, rebuilds when the recorded scenario changes, and compiles
-//! the operator keys the image trusts into it.
+//! Gives each image its memory layout (the flight image `flight-memory.x`, the boot stage
+//! `boot-memory.x`, each as `memory.x` in a folder of its own on that binary's linker path),
+//! rebuilds when the recorded scenario changes, and compiles the operator keys the boot stage
+//! trusts on a blank aircraft into it.
 //!
-//! `CKMFLY_TRUSTED_KEYS`: one or more public-key files (`ckmfly keygen` writes `operator.pub`,
-//! SubjectPublicKeyInfo PEM), separated by `:`. A release image needs at least one; only the
-//! `accept-unsigned` development image may be built without.
+//! `CKMFLY_TRUSTED_KEYS`: one to four public-key files (`ckmfly keygen` writes `operator.pub`,
+//! SubjectPublicKeyInfo PEM), separated by `:`. A release boot stage needs at least one; only
+//! the `accept-unsigned` development boot stage may be built without.
 use std::path::PathBuf;
 
 use ed25519_dalek::VerifyingKey;
@@ -11,9 +13,16 @@ use ed25519_dalek::pkcs8::DecodePublicKey;
 
 fn main() {
     let out = PathBuf::from(std::env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
-    std::fs::copy("memory.x", out.join("memory.x")).expect("copy memory.x");
-    println!("cargo:rustc-link-search={}", out.display());
-    println!("cargo:rerun-if-changed=memory.x");
+    for (bin, layout) in [
+        ("ckmfly-target-m4", "flight-memory.x"),
+        ("ckmfly-boot", "boot-memory.x"),
+    ] {
+        let dir = out.join(bin);
+        std::fs::create_dir_all(&dir).expect("create the layout folder");
+        std::fs::copy(layout, dir.join("memory.x")).expect("copy the memory layout");
+        println!("cargo:rustc-link-arg-bin={bin}=-L{}", dir.display());
+        println!("cargo:rerun-if-changed={layout}");
+    }
     for file in ["inputs.bin", "commands.bin", "uav.bin", "bench_actor.ckmf"] {
         println!("cargo:rerun-if-changed=scenario/{file}");
     }
@@ -30,6 +39,12 @@ fn main() {
         });
         keys.push(key.to_bytes());
     }
+    if keys.len() > 4 {
+        panic!(
+            "CKMFLY_TRUSTED_KEYS: {} keys; the boot stage trusts at most 4",
+            keys.len()
+        );
+    }
     if keys.is_empty() && !development {
         panic!(
             "no trusted operator key: build with CKMFLY_TRUSTED_KEYS=path/to/operator.pub \
@@ -39,7 +54,8 @@ fn main() {
     }
     let rows: Vec<String> = keys.iter().map(|k| format!("    {k:?},\n")).collect();
     let source = format!(
-        "/// Operator keys this image flies packages from (build.rs, CKMFLY_TRUSTED_KEYS).\n\
+        "/// Operator keys a blank aircraft trusts (build.rs, CKMFLY_TRUSTED_KEYS); key updates\n\
+         /// change the set from there (ckmfly_firmware::boot).\n\
          pub static TRUSTED_KEYS: [[u8; 32]; {}] = [\n{}];\n",
         keys.len(),
         rows.concat()

@@ -58,18 +58,57 @@ pub enum PackageError {
     BadTanhTable,
     /// No signature trailer after the package, and this image does not fly unsigned packages.
     Unsigned,
-    /// The signature trailer is cut short (fewer than 108 bytes after the payload).
+    /// The signature trailer is cut short (fewer than 132 bytes after the payload).
     SignatureTruncated,
     /// The trailer's length, version or algorithm is not one this image knows.
     SignatureUnsupported,
+    /// A version 1 trailer: no sequence number or validity window, so it cannot be checked
+    /// against rollback or expiry.
+    SignatureVersion1,
+    /// The trailer's validity window ends before it starts.
+    BadWindow,
     /// Signed by a key this image does not trust.
     UnknownSigner,
+    /// Signed by a key a key update retired.
+    RetiredSigner,
+    /// Its sequence number is below the highest this aircraft accepted: an older mission.
+    RolledBack {
+        /// The package's sequence number.
+        sequence: u64,
+        /// The highest accepted so far.
+        highest: u64,
+    },
+    /// Its validity window ended before the aircraft's (GNSS) time.
+    Expired,
+    /// Its validity window starts after the aircraft's (GNSS) time.
+    NotYetValid,
     /// The signature does not verify under the trusted key it names: the package, its header
     /// or the trailer was changed after signing, or the signature belongs to other bytes.
     BadSignature,
     /// Bytes after the signature trailer (use [`crate::signature::parse_signed_slot`] for a
     /// flash slot).
     TrailingAfterSignature,
+}
+
+impl PackageError {
+    /// The short name an image reports a refusal by (`error=…` on its console): the signature,
+    /// rollback and window refusals by their own name, every content refusal as `package`.
+    pub fn code(&self) -> &'static str {
+        match self {
+            PackageError::Unsigned => "unsigned",
+            PackageError::SignatureTruncated => "signature-truncated",
+            PackageError::SignatureUnsupported => "signature-unsupported",
+            PackageError::SignatureVersion1 => "signature-version-1",
+            PackageError::BadWindow => "bad-window",
+            PackageError::UnknownSigner => "unknown-signer",
+            PackageError::RetiredSigner => "retired-signer",
+            PackageError::BadSignature => "bad-signature",
+            PackageError::RolledBack { .. } => "rolled-back",
+            PackageError::Expired => "expired",
+            PackageError::NotYetValid => "not-yet-valid",
+            _ => "package",
+        }
+    }
 }
 
 /// What is wrong with a UAV plan ([`PackageError::BadUavPlan`]); bounds in [`crate::bounds`].
@@ -186,7 +225,24 @@ impl core::fmt::Display for PackageError {
             PackageError::SignatureUnsupported => {
                 f.write_str("the signature trailer's length, version or algorithm is unknown")
             }
+            PackageError::SignatureVersion1 => f.write_str(
+                "the signature trailer is version 1 (no sequence number or validity window); \
+                 sign the package again with this ckmfly",
+            ),
+            PackageError::BadWindow => {
+                f.write_str("the signature trailer's validity window ends before it starts")
+            }
             PackageError::UnknownSigner => f.write_str("signed by a key this image does not trust"),
+            PackageError::RetiredSigner => f.write_str("signed by a key that has been retired"),
+            PackageError::RolledBack { sequence, highest } => write!(
+                f,
+                "sequence number {sequence} is below {highest}, the highest this aircraft \
+                 accepted: an older mission"
+            ),
+            PackageError::Expired => f.write_str("the package's validity window has ended"),
+            PackageError::NotYetValid => {
+                f.write_str("the package's validity window has not started yet")
+            }
             PackageError::BadSignature => f.write_str(
                 "the signature does not verify: the package or its trailer changed after signing",
             ),

@@ -12,7 +12,7 @@ use std::vec::Vec;
 use ckmfly_shared::fixed::norm2;
 use ckmfly_shared::header::{HEADER_LEN, Header};
 
-use ckmfly_shared::signature::{TRAILER_LEN, Trailer};
+use ckmfly_shared::signature::{Stamp, TRAILER_LEN, Trailer, Validity};
 use ed25519_dalek::{Signer, SigningKey};
 
 use crate::signature::{PublicKey, Trust, parse_signed};
@@ -49,7 +49,15 @@ pub fn fuzz_public_key() -> PublicKey {
 pub fn signed(package: &[u8], key: &SigningKey) -> Vec<u8> {
     let public_key = key.verifying_key().to_bytes();
     let mut bytes = package.to_vec();
-    bytes.extend_from_slice(&Trailer::signed_prefix(&public_key));
+    // Sequence and window do not matter to the signature check the fuzzer drives.
+    let stamp = Stamp {
+        sequence: 1,
+        validity: Validity {
+            not_before_s: 0,
+            not_after_s: u64::MAX,
+        },
+    };
+    bytes.extend_from_slice(&Trailer::signed_prefix(&public_key, &stamp));
     let signature = key.sign(&bytes).to_bytes();
     bytes.extend_from_slice(&signature);
     debug_assert_eq!(bytes.len(), package.len() + TRAILER_LEN);

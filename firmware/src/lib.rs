@@ -4,6 +4,8 @@
 //!   (waypoints, CKM cells, weights) from the input bytes.
 //! - [`signature::parse_signed_slot`]: the operator's Ed25519 signature, checked against the
 //!   image's trusted keys before anything past the fixed header is parsed.
+//! - [`boot`]: the boot stage's decision: trusted and retired keys, the highest mission number
+//!   accepted (a power-loss-safe two-slot record), the validity window, key updates.
 //! - [`ckm::CkmMap`]: quantised CKM lookup with the paper's grid mapping.
 //! - [`mlp::QuantisedActor`]: int8 MLP inference (CMSIS-NN convention), integer only.
 //! - [`control::Controller`]: `step(&Sensors) -> Command` at control rate.
@@ -41,6 +43,7 @@
 #[cfg(test)]
 extern crate std;
 
+pub mod boot;
 pub mod bounds;
 pub mod ckm;
 pub mod control;

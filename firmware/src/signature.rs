@@ -8,7 +8,7 @@
 
 use ckmfly_shared::header::{HEADER_LEN, Header};
 use ckmfly_shared::signature::{
-    PUBLIC_KEY_LEN, SIGNATURE_LEN, SIGNED_TRAILER_LEN, TRAILER_LEN, Trailer, TrailerError,
+    PUBLIC_KEY_LEN, SIGNATURE_LEN, SIGNED_TRAILER_LEN, Stamp, TRAILER_LEN, Trailer, TrailerError,
 };
 
 use crate::error::PackageError;
@@ -22,6 +22,9 @@ pub type PublicKey = [u8; PUBLIC_KEY_LEN];
 pub struct Trust<'k> {
     /// Keys whose signatures the image flies.
     pub keys: &'k [PublicKey],
+    /// Keys once trusted and since retired (a key update): their packages are refused by that
+    /// name, not as a stranger's.
+    pub retired: &'k [PublicKey],
     /// Fly a package that carries no signature at all (development images, behind the
     /// `accept-unsigned` feature of the flight image; never in a release image).
     pub accept_unsigned: bool,
@@ -32,6 +35,7 @@ impl<'k> Trust<'k> {
     pub const fn signed_by(keys: &'k [PublicKey]) -> Self {
         Trust {
             keys,
+            retired: &[],
             accept_unsigned: false,
         }
     }
@@ -44,6 +48,9 @@ pub struct Verified {
     pub package_len: usize,
     /// The trusted key that signed it; `None` for an unsigned package a development image let in.
     pub signer: Option<PublicKey>,
+    /// The sequence number and window the signature vouches for (`None` when unsigned). The
+    /// signature alone does not check them: [`crate::boot::admit`] does.
+    pub stamp: Option<Stamp>,
 }
 
 impl Verified {
@@ -73,10 +80,14 @@ pub fn verify_slot(slot: &[u8], trust: Trust<'_>) -> Result<Verified, PackageErr
             return Ok(Verified {
                 package_len,
                 signer: None,
+                stamp: None,
             });
         }
         Err(e) => return Err(refusal(e, PackageError::Unsigned)),
     };
+    if trust.retired.contains(&trailer.public_key) {
+        return Err(PackageError::RetiredSigner);
+    }
     if !trust.keys.contains(&trailer.public_key) {
         return Err(PackageError::UnknownSigner);
     }
@@ -89,6 +100,7 @@ pub fn verify_slot(slot: &[u8], trust: Trust<'_>) -> Result<Verified, PackageErr
     Ok(Verified {
         package_len,
         signer: Some(trailer.public_key),
+        stamp: Some(trailer.stamp),
     })
 }
 
@@ -99,13 +111,15 @@ fn refusal(error: TrailerError, missing: PackageError) -> PackageError {
         TrailerError::Missing => missing,
         TrailerError::Truncated => PackageError::SignatureTruncated,
         TrailerError::Unsupported => PackageError::SignatureUnsupported,
+        TrailerError::Version1 => PackageError::SignatureVersion1,
+        TrailerError::BadWindow => PackageError::BadWindow,
     }
 }
 
 /// The one call into the Ed25519 library, kept out of line so the flight image's panic-site
 /// check can confine the library's unprovable bounds check to it (`ckmfly-hil panic-sites`).
 #[inline(never)]
-fn verify_ed25519(
+pub(crate) fn verify_ed25519(
     message: &[u8],
     public_key: &[u8; PUBLIC_KEY_LEN],
     signature: &[u8; SIGNATURE_LEN],

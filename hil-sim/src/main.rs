@@ -133,31 +133,63 @@ enum Cmd {
         #[arg(long, default_value_t = 900.0)]
         max_time_s: f64,
     },
-    /// Runs the Cortex-M4 image under QEMU and checks bit-exactness, sizes and instruction budgets.
+    /// Boots the Cortex-M4 images under QEMU (boot stage, then the replay flight image) and
+    /// checks bit-exactness, sizes and instruction budgets.
     Qemu {
-        /// Replay ELF image built from target-m4/.
+        /// Replay flight ELF image built from target-m4/ (`ckmfly-target-m4`).
         #[arg(long)]
         image: PathBuf,
-        /// Minimal development flight ELF image (target-m4 with `--features
-        /// size-probe,accept-unsigned`), for the flight loop's size budget.
+        /// Minimal flight ELF image (target-m4 with `--features size-probe`), for the flight
+        /// loop's size budget.
         #[arg(long)]
         flight_image: PathBuf,
-        /// Minimal release flight ELF image (`--features size-probe`: verifier included), for
-        /// its size budget.
-        #[arg(long)]
-        signed_flight_image: Option<PathBuf>,
+        #[command(flatten)]
+        aircraft: Aircraft,
         /// Scenario folder the image embeds (from `record`).
         #[arg(long)]
         scenario: PathBuf,
-        /// Package file flashed into the slot before the run (`ckmfly export`'s `package.hex`,
-        /// or a raw `.bin`, loaded at the slot address); default: the scenario's package.bin.
-        #[arg(long)]
-        package_file: Option<PathBuf>,
         /// Budgets JSON.
         #[arg(long, default_value = "ci/budgets.json")]
         budgets: PathBuf,
         /// Seconds before QEMU is stopped.
         #[arg(long, default_value_t = 600)]
+        timeout_s: u64,
+    },
+    /// Boots the emulated aircraft once and prints what it says: the boot stage's decision
+    /// (`CKMFLY boot=ok ...` or `CKMFLY error=NAME`) and the flight image's lines. Fails when
+    /// the images do.
+    Boot {
+        /// Flight ELF image the boot stage starts.
+        #[arg(long)]
+        flight_image: PathBuf,
+        #[command(flatten)]
+        aircraft: Aircraft,
+        /// Seconds before QEMU is stopped.
+        #[arg(long, default_value_t = 120)]
+        timeout_s: u64,
+    },
+    /// Power-cut trials of the security record's write under QEMU: per package (each numbered
+    /// above the last) one round that cuts the power at each of --cuts flash byte operations
+    /// and boots again on what the flash kept, which must be the record before or after the
+    /// write, never neither.
+    PowerCuts {
+        /// Flight ELF image the release boot stage starts at the end of each round.
+        #[arg(long)]
+        flight_image: PathBuf,
+        /// Boot stage built with `--features power-cut-trials`.
+        #[arg(long)]
+        trial_boot: PathBuf,
+        #[command(flatten)]
+        aircraft: Aircraft,
+        /// One package per round (`--package-file` is unused).
+        #[arg(long, required = true, num_args = 1..)]
+        round: Vec<PathBuf>,
+        /// Cut points: byte operations done before the power goes (erase 1..=288, program
+        /// 289..=576, the last completing the write): a list, `every-N`, or `all`.
+        #[arg(long, default_value = "all")]
+        cuts: String,
+        /// Seconds before one QEMU run is stopped.
+        #[arg(long, default_value_t = 60)]
         timeout_s: u64,
     },
     /// Proves from a Cortex-M image's machine code that every path from its entry point to the
@@ -174,7 +206,108 @@ enum Cmd {
         /// Prefix of an allowed function's demangled name; repeat for each.
         #[arg(long)]
         allow: Vec<String>,
+        /// Prefix of a function whose indirect branch starts another image (the boot stage's
+        /// jump into the flight image); repeat for each.
+        #[arg(long)]
+        hand_off: Vec<String>,
     },
+}
+
+/// The emulated aircraft's boot stage, flash and receiver.
+#[derive(clap::Args)]
+struct Aircraft {
+    /// Boot stage ELF image (`ckmfly-boot`), started from reset.
+    #[arg(long)]
+    boot: PathBuf,
+    /// Package flashed into the slot (`ckmfly export`'s `package.hex`, or a raw `.bin` loaded at
+    /// the slot address).
+    #[arg(long)]
+    package_file: Option<PathBuf>,
+    /// Key-update record flashed into its slot (`ckmfly key-update`).
+    #[arg(long)]
+    key_update: Option<PathBuf>,
+    /// File behind the security record's flash, kept across runs (one file is one aircraft);
+    /// default: a blank aircraft that forgets.
+    #[arg(long)]
+    record_flash: Option<PathBuf>,
+    /// GNSS time the receiver reports: Unix seconds, `now`, or `none` (no fix).
+    #[arg(long, default_value = "now")]
+    time: String,
+}
+
+impl Aircraft {
+    fn gnss_time_s(&self) -> anyhow::Result<Option<u64>> {
+        Ok(match self.time.as_str() {
+            "none" => None,
+            "now" => Some(
+                std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)?
+                    .as_secs(),
+            ),
+            text => Some(text.parse().map_err(|e| {
+                anyhow::anyhow!("--time {text:?}: {e} (Unix seconds, now or none)")
+            })?),
+        })
+    }
+
+    fn machine<'a>(
+        &'a self,
+        flight: &'a Path,
+        package: &'a Path,
+    ) -> anyhow::Result<qemu::Machine<'a>> {
+        Ok(qemu::Machine {
+            boot: &self.boot,
+            flight,
+            package,
+            key_update: self.key_update.as_deref(),
+            record_flash: self.record_flash.as_deref(),
+            gnss_time_s: self.gnss_time_s()?,
+            power_cut_after: None,
+        })
+    }
+}
+
+/// Cut points: numbers of byte operations done before the power goes, 1 ..= one write's
+/// (erase and program: 2 × the record's length; the last one leaves the write complete).
+fn parse_cuts(text: &str) -> anyhow::Result<Vec<u32>> {
+    let all = 2 * ckmfly_firmware::boot::RECORD_LEN as u32;
+    let cuts: Vec<u32> = if text == "all" {
+        (1..=all).collect()
+    } else if let Some(step) = text.strip_prefix("every-") {
+        let step: u32 = step
+            .parse()
+            .map_err(|e| anyhow::anyhow!("--cuts {text:?}: {e}"))?;
+        anyhow::ensure!(step > 0, "--cuts {text:?}: the step must be at least 1");
+        let mut cuts: Vec<u32> = (step..=all).step_by(step as usize).collect();
+        // The edges where the write changes phase: erase → program, and the CRC's bytes.
+        let half = all / 2;
+        cuts.extend([
+            1,
+            half - 1,
+            half,
+            half + 1,
+            all - 4,
+            all - 3,
+            all - 2,
+            all - 1,
+            all,
+        ]);
+        cuts.sort_unstable();
+        cuts.dedup();
+        cuts
+    } else {
+        text.split(',')
+            .map(|c| {
+                c.trim()
+                    .parse()
+                    .map_err(|e| anyhow::anyhow!("--cuts {c:?}: {e} (numbers, every-N or all)"))
+            })
+            .collect::<anyhow::Result<_>>()?
+    };
+    if let Some(bad) = cuts.iter().find(|&&c| c == 0 || c > all) {
+        anyhow::bail!("--cuts: {bad} is not a byte operation of one record write (1..={all})");
+    }
+    Ok(cuts)
 }
 
 fn load_scenario(s: &Scenario) -> anyhow::Result<(Vec<u8>, RadioMap)> {
@@ -353,21 +486,24 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
             image,
             entry,
             allow,
+            hand_off,
         } => {
             let elf =
                 std::fs::read(&image).with_context(|| format!("reading {}", image.display()))?;
             let allowed: Vec<&str> = allow.iter().map(String::as_str).collect();
-            let report = ckmfly_hil::panic_sites::check(&elf, &entry, &allowed)?;
+            let hand_offs: Vec<&str> = hand_off.iter().map(String::as_str).collect();
+            let report = ckmfly_hil::panic_sites::check(&elf, &entry, &allowed, &hand_offs)?;
             println!(
                 "{}: {} functions, {} reachable from {entry} outside the allowed ones; panic \
                  functions among them: {:?}; indirect branches in: {:?}; panic paths confined \
-                 to: {:?}",
+                 to: {:?}; hand-offs: {:?}",
                 image.display(),
                 report.functions,
                 report.reachable,
                 report.panics_reachable,
                 report.indirect_in,
-                report.confined_in
+                report.confined_in,
+                report.hand_offs
             );
             anyhow::ensure!(
                 report.passed(),
@@ -377,26 +513,26 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
                 report.confined_in.len() == allowed.len(),
                 "an allowed function reaches no panic: drop it from --allow"
             );
+            anyhow::ensure!(
+                report.hand_offs.len() == hand_offs.len(),
+                "a hand-off function holds no indirect branch reachable from {entry}: drop it \
+                 from --hand-off"
+            );
         }
         Cmd::Qemu {
             image,
             flight_image,
-            signed_flight_image,
+            aircraft,
             scenario,
-            package_file,
             budgets,
             timeout_s,
         } => {
-            let package = package_file.unwrap_or_else(|| scenario.join("package.bin"));
-            let report = qemu::check(
-                &image,
-                &flight_image,
-                signed_flight_image.as_deref(),
-                &scenario,
-                &package,
-                &budgets,
-                timeout_s,
-            )?;
+            let package = aircraft
+                .package_file
+                .clone()
+                .unwrap_or_else(|| scenario.join("package.bin"));
+            let machine = aircraft.machine(&image, &package)?;
+            let report = qemu::check(&machine, &flight_image, &scenario, &budgets, timeout_s)?;
             say(&format!(
                 "flashed {} into the package slot",
                 package.display()
@@ -404,6 +540,67 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
             say(&report.to_string());
             if !report.passed() {
                 bail!("target check failed");
+            }
+        }
+        Cmd::Boot {
+            flight_image,
+            aircraft,
+            timeout_s,
+        } => {
+            let package = aircraft
+                .package_file
+                .clone()
+                .context("--package-file: the package to flash")?;
+            let machine = aircraft.machine(&flight_image, &package)?;
+            let console = qemu::boot(&machine, std::time::Duration::from_secs(timeout_s))?;
+            print!("{}", console.output);
+            if !console.success {
+                bail!(
+                    "the aircraft stays on the ground: error={}",
+                    console.error().unwrap_or_else(|| "unnamed".into())
+                );
+            }
+        }
+        Cmd::PowerCuts {
+            flight_image,
+            trial_boot,
+            aircraft,
+            round,
+            cuts,
+            timeout_s,
+        } => {
+            let cuts = parse_cuts(&cuts)?;
+            let first = round.first().context("--round: at least one package")?;
+            let machine = aircraft.machine(&flight_image, first)?;
+            let started = std::time::Instant::now();
+            let trials = qemu::power_cut_trials(
+                &machine,
+                &trial_boot,
+                &round,
+                &cuts,
+                std::time::Duration::from_secs(timeout_s),
+            )?;
+            let mut tally = std::collections::BTreeMap::<(usize, &str), usize>::new();
+            for trial in &trials {
+                *tally.entry((trial.round, trial.recovered)).or_default() += 1;
+            }
+            for ((round, recovered), n) in &tally {
+                say(&format!("round {round}: {n} cuts recovered {recovered}"));
+            }
+            say(&format!(
+                "{} power-cut trials in {:.0} s",
+                trials.len(),
+                started.elapsed().as_secs_f64()
+            ));
+            let bad: Vec<_> = trials
+                .iter()
+                .filter(|t| !matches!(t.recovered, "old" | "new"))
+                .collect();
+            if !bad.is_empty() {
+                bail!(
+                    "{} cuts left the record in neither state: {bad:?}",
+                    bad.len()
+                );
             }
         }
     }

@@ -7,7 +7,9 @@
 //! `CBZ`/`CBNZ`), every path from the entry point to a `core::panicking` function passes
 //! through one allowed function (the signature check, which returns before a controller
 //! exists). Indirect calls (`BLX Rm`, `BX Rm` other than `BX LR`) reachable from the entry
-//! are reported, since the graph cannot follow them; the check fails on any.
+//! are reported, since the graph cannot follow them; the check fails on any but those in the
+//! named hand-off functions (the boot stage's jump into the flight image, which is another
+//! image, checked on its own).
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -27,6 +29,8 @@ pub struct PanicReport {
     pub indirect_in: Vec<String>,
     /// Allowed functions from which a panic function is reachable (the confined paths).
     pub confined_in: Vec<String>,
+    /// Hand-off functions reached that hold an indirect branch (the allowed ones).
+    pub hand_offs: Vec<String>,
 }
 
 impl PanicReport {
@@ -117,8 +121,14 @@ fn branches(code: &[u8], address: u64, data: &[(u64, u64)]) -> (Vec<u64>, bool) 
 }
 
 /// Checks `elf`: from `entry`, every path to the panic machinery passes through a function
-/// whose name starts with one of `allowed`.
-pub fn check(elf: &[u8], entry: &str, allowed: &[&str]) -> anyhow::Result<PanicReport> {
+/// whose name starts with one of `allowed`, and every indirect branch sits in a function whose
+/// name starts with one of `hand_offs`.
+pub fn check(
+    elf: &[u8],
+    entry: &str,
+    allowed: &[&str],
+    hand_offs: &[&str],
+) -> anyhow::Result<PanicReport> {
     let file = object::File::parse(elf).context("not an ELF image")?;
     let mut functions: Vec<Function> = Vec::new();
     let mut data_ranges = Vec::new();
@@ -191,6 +201,7 @@ pub fn check(elf: &[u8], entry: &str, allowed: &[&str]) -> anyhow::Result<PanicR
         .position(|f| f.name == entry)
         .with_context(|| format!("no function named {entry} in the image"))?;
     let is_allowed = |k: usize| allowed.iter().any(|a| functions[k].name.starts_with(a));
+    let is_hand_off = |k: usize| hand_offs.iter().any(|a| functions[k].name.starts_with(a));
     let mut seen = BTreeSet::from([entry_index]);
     let mut stack = vec![entry_index];
     let mut confined = BTreeSet::new();
@@ -231,8 +242,19 @@ pub fn check(elf: &[u8], entry: &str, allowed: &[&str]) -> anyhow::Result<PanicR
                 .copied()
                 .filter(|&k| is_panic(&functions[k].name)),
         ),
-        indirect_in: names(&mut seen.iter().copied().filter(|k| indirect.contains(k))),
+        indirect_in: names(
+            &mut seen
+                .iter()
+                .copied()
+                .filter(|k| indirect.contains(k) && !is_hand_off(*k)),
+        ),
         confined_in: names(&mut confined.iter().copied().filter(|&k| reaches_panic(k))),
+        hand_offs: names(
+            &mut seen
+                .iter()
+                .copied()
+                .filter(|k| indirect.contains(k) && is_hand_off(*k)),
+        ),
     })
 }
 

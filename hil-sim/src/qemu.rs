@@ -1,10 +1,15 @@
-//! Runs the Cortex-M4 replay image under QEMU and checks it against the host run.
+//! Runs the Cortex-M4 images under QEMU and checks them against the host run.
 //!
-//! The image (`target-m4/`) embeds a recorded scenario, replays its sensor records through the
-//! firmware controller, compares each command record with the host's, and prints `CKMFLY key=value`
-//! lines over semihosting. Instruction counts come from SysTick, which under `-icount shift=0`
-//! advances deterministically; the image calibrates instructions per SysTick tick on a loop of
-//! known length.
+//! The machine boots as an aircraft does: the boot stage from reset (`target-m4/src/bin/boot.rs`:
+//! signature, sequence number against the security record, validity window against GNSS time,
+//! record write), then the flight image it starts. The replay flight image embeds a recorded
+//! scenario, replays its sensor records through the firmware controller, compares each command
+//! record with the host's, and prints `CKMFLY key=value` lines over semihosting. Instruction
+//! counts come from SysTick, which under `-icount shift=0` advances deterministically; the
+//! images calibrate instructions per SysTick tick on a loop of known length.
+//!
+//! The security record lives in the machine's PSRAM, backed by a file ([`Machine::record_flash`])
+//! that outlives QEMU as flash outlives a power cycle: one file is one aircraft.
 
 use std::collections::BTreeMap;
 use std::fmt;
@@ -21,6 +26,7 @@ use crate::trace::commands_crc32;
 
 /// Limits kept in the repository (`ci/budgets.json`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Budgets {
     /// `.text` of the minimal flight image (`--features size-probe`) (bytes).
     pub text_bytes_max: u64,
@@ -32,12 +38,110 @@ pub struct Budgets {
     pub inference_instructions_max: u64,
     /// Deepest stack use of the replay run's flight loop (bytes; painted-stack measurement).
     pub stack_bytes_max: u64,
-    /// `.text` of the release flight image, signature verifier included (bytes).
-    pub signed_text_bytes_max: u64,
-    /// One signature check of the flashed package at load (instructions).
-    pub verify_instructions_max: u64,
-    /// Deepest stack use of the signature check, from reset (bytes).
-    pub verify_stack_bytes_max: u64,
+    /// `.text` of the boot stage, Ed25519 verifier included (bytes).
+    pub boot_text_bytes_max: u64,
+    /// The boot stage from reset to the flight image: record read, signature check, record
+    /// write (instructions; the wait for GNSS time not counted).
+    pub boot_instructions_max: u64,
+    /// Deepest stack use of the boot stage (bytes).
+    pub boot_stack_bytes_max: u64,
+}
+
+/// One boot of the emulated aircraft: what is flashed, what the receiver says, and the flash
+/// that keeps the security record.
+#[derive(Debug, Clone, Copy)]
+pub struct Machine<'a> {
+    /// Boot stage ELF (`ckmfly-boot`), started from reset.
+    pub boot: &'a Path,
+    /// Flight image ELF the boot stage starts (at `0x0002_0000`).
+    pub flight: &'a Path,
+    /// Package flashed into its slot: Intel HEX with its addresses, or raw bytes.
+    pub package: &'a Path,
+    /// Key-update record flashed into its slot (raw bytes), if any.
+    pub key_update: Option<&'a Path>,
+    /// File that backs the security record's flash; `None`: a blank aircraft that forgets.
+    pub record_flash: Option<&'a Path>,
+    /// GNSS time the receiver reports (Unix seconds); `None`: no fix.
+    pub gnss_time_s: Option<u64>,
+    /// Power lost after this many flash byte operations (a `power-cut-trials` boot stage).
+    pub power_cut_after: Option<u32>,
+}
+
+/// What one QEMU run printed and how it ended.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Console {
+    /// The images exited through semihosting with success.
+    pub success: bool,
+    /// What they printed.
+    pub output: String,
+}
+
+impl Console {
+    /// The `key=value` pairs of the `CKMFLY` lines (a later line's value wins).
+    pub fn values(&self) -> BTreeMap<String, String> {
+        parse_values(&self.output)
+    }
+
+    /// The value of the first `CKMFLY` line that has `key`.
+    pub fn first(&self, key: &str) -> Option<u64> {
+        self.output
+            .lines()
+            .filter_map(|line| line.strip_prefix("CKMFLY "))
+            .flat_map(|rest| rest.split_whitespace())
+            .filter_map(|kv| kv.split_once('='))
+            .find(|(k, _)| *k == key)
+            .and_then(|(_, v)| v.parse().ok())
+    }
+
+    /// The refusal the boot stage or the flight image named, if any.
+    pub fn error(&self) -> Option<String> {
+        self.values().get("error").cloned()
+    }
+}
+
+/// Runs the machine until the images exit (or `timeout`).
+pub fn boot(machine: &Machine<'_>, timeout: Duration) -> anyhow::Result<Console> {
+    let flight_flash = FlashImage::of_elf(machine.flight)?;
+    let mut qemu = Command::new("qemu-system-arm");
+    match machine.record_flash {
+        Some(file) => {
+            let backend = format!(
+                "memory-backend-file,id=record-flash,size=16M,mem-path={},share=on",
+                file.display()
+            );
+            qemu.args(["-machine", "mps2-an386,memory-backend=record-flash"])
+                .args(["-object", &backend]);
+        }
+        None => {
+            qemu.args(["-machine", "mps2-an386"]);
+        }
+    }
+    qemu.args(["-cpu", "cortex-m4", "-nographic", "-monitor", "none"])
+        .args(["-semihosting-config", "enable=on,target=native"])
+        .args(["-icount", "shift=0", "-kernel"])
+        .arg(machine.boot)
+        .arg("-device")
+        .arg(format!(
+            "loader,file={},addr={:#x},force-raw=on",
+            flight_flash.path.display(),
+            flight_flash.address
+        ))
+        .arg("-device")
+        .arg(loader_arg(machine.package, PACKAGE_SLOT_ADDRESS));
+    if let Some(update) = machine.key_update {
+        qemu.arg("-device")
+            .arg(loader_arg(update, KEY_UPDATE_SLOT_ADDRESS));
+    }
+    for (address, value) in [
+        (GNSS_TIME_ADDRESS, machine.gnss_time_s),
+        (POWER_CUT_ADDRESS, machine.power_cut_after.map(u64::from)),
+    ] {
+        if let Some(value) = value {
+            qemu.arg("-device")
+                .arg(format!("loader,addr={address:#x},data={value},data-len=8"));
+        }
+    }
+    run_qemu(qemu, timeout)
 }
 
 /// What the target run measured.
@@ -47,9 +151,9 @@ pub struct TargetReport {
     pub sections: BTreeMap<String, u64>,
     /// Sizes of the minimal flight image's ELF sections (bytes).
     pub flight_sections: BTreeMap<String, u64>,
-    /// Sizes of the release flight image's ELF sections (verifier included), when given.
-    pub signed_flight_sections: Option<BTreeMap<String, u64>>,
-    /// Key/value lines the image printed.
+    /// Sizes of the boot stage's ELF sections (verifier included).
+    pub boot_sections: BTreeMap<String, u64>,
+    /// Key/value lines the images printed.
     pub values: BTreeMap<String, String>,
     /// CRC-32 of the host's command stream.
     pub host_crc32: u32,
@@ -70,19 +174,14 @@ impl fmt::Display for TargetReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
             f,
-            "minimal flight image sections (bytes; development image, no verifier):"
+            "minimal flight image sections (bytes; no verifier, the boot stage holds it):"
         )?;
         for (name, size) in &self.flight_sections {
             writeln!(f, "  {name:<14} {size}")?;
         }
-        if let Some(sections) = &self.signed_flight_sections {
-            writeln!(
-                f,
-                "release flight image sections (bytes; Ed25519 verifier included):"
-            )?;
-            for (name, size) in sections {
-                writeln!(f, "  {name:<14} {size}")?;
-            }
+        writeln!(f, "boot stage sections (bytes; Ed25519 verifier included):")?;
+        for (name, size) in &self.boot_sections {
+            writeln!(f, "  {name:<14} {size}")?;
         }
         writeln!(
             f,
@@ -121,46 +220,92 @@ pub fn section_sizes(elf: &[u8]) -> anyhow::Result<BTreeMap<String, u64>> {
     Ok(out)
 }
 
-/// Flash address of the package slot in `target-m4/memory.x` (region PACKAGE).
-pub const PACKAGE_SLOT_ADDRESS: u32 = 0x0030_0000;
+/// What a flashing tool writes of an ELF image: its loaded bytes below RAM, as one raw run
+/// from the lowest address (gaps erased, 0xFF), in a temporary file removed on drop. (QEMU's
+/// loader given the ELF itself would also "load" its RAM segments, which overlap the boot
+/// stage's.)
+struct FlashImage {
+    path: std::path::PathBuf,
+    address: u64,
+}
 
-/// QEMU's generic-loader argument that flashes `package` into the slot, as a flashing tool
-/// would: an Intel HEX file carries its own addresses, a raw `.bin` goes to the slot address.
-fn loader_arg(package: &Path) -> String {
-    let is_hex = package
+impl FlashImage {
+    fn of_elf(elf_path: &Path) -> anyhow::Result<FlashImage> {
+        use object::ObjectSegment;
+        let elf =
+            std::fs::read(elf_path).with_context(|| format!("reading {}", elf_path.display()))?;
+        let file = object::File::parse(&*elf)
+            .with_context(|| format!("{} is not an ELF image", elf_path.display()))?;
+        let mut runs = Vec::new();
+        for segment in file.segments() {
+            let data = segment.data().context("segment data")?;
+            if !data.is_empty() && segment.address() < 0x2000_0000 {
+                runs.push((segment.address(), data));
+            }
+        }
+        let start = runs
+            .iter()
+            .map(|r| r.0)
+            .min()
+            .with_context(|| format!("{}: nothing to flash", elf_path.display()))?;
+        let end = runs
+            .iter()
+            .map(|(a, d)| a + d.len() as u64)
+            .max()
+            .unwrap_or(start);
+        let mut bytes = vec![0xFF; (end - start) as usize];
+        for (address, data) in runs {
+            let at = (address - start) as usize;
+            bytes[at..at + data.len()].copy_from_slice(data);
+        }
+        let path = std::env::temp_dir().join(format!(
+            "ckmfly-flash-{}-{}.bin",
+            std::process::id(),
+            FLASH_IMAGES.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+        ));
+        std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))?;
+        Ok(FlashImage {
+            path,
+            address: start,
+        })
+    }
+}
+
+impl Drop for FlashImage {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+static FLASH_IMAGES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// Flash address of the package slot in `target-m4/flight-memory.x` (region PACKAGE).
+pub const PACKAGE_SLOT_ADDRESS: u32 = 0x0030_0000;
+/// Flash address of the key-update slot (`target-m4/boot-memory.x`, region KEY_UPDATE).
+pub const KEY_UPDATE_SLOT_ADDRESS: u32 = 0x0001_8000;
+/// GNSS time mailbox in RAM (`target-m4/src/lib.rs`).
+pub const GNSS_TIME_ADDRESS: u32 = 0x2000_0000;
+/// Power-cut trial mailbox in RAM (`target-m4/src/lib.rs`).
+pub const POWER_CUT_ADDRESS: u32 = 0x2000_0008;
+
+/// QEMU's generic-loader argument that flashes `file` at `address`, as a flashing tool would:
+/// an Intel HEX file carries its own addresses, a raw file goes to `address`.
+fn loader_arg(file: &Path, address: u32) -> String {
+    let is_hex = file
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("hex"));
     if is_hex {
-        format!("loader,file={}", package.display())
+        format!("loader,file={}", file.display())
     } else {
         format!(
-            "loader,file={},addr={PACKAGE_SLOT_ADDRESS:#x},force-raw=on",
-            package.display()
+            "loader,file={},addr={address:#x},force-raw=on",
+            file.display()
         )
     }
 }
 
-fn run_qemu(image: &Path, package: &Path, timeout: Duration) -> anyhow::Result<String> {
-    let mut child = Command::new("qemu-system-arm")
-        .args([
-            "-machine",
-            "mps2-an386",
-            "-cpu",
-            "cortex-m4",
-            "-nographic",
-            "-monitor",
-            "none",
-        ])
-        .args([
-            "-semihosting-config",
-            "enable=on,target=native",
-            "-icount",
-            "shift=0",
-            "-kernel",
-        ])
-        .arg(image)
-        .arg("-device")
-        .arg(loader_arg(package))
+fn run_qemu(mut qemu: Command, timeout: Duration) -> anyhow::Result<Console> {
+    let mut child = qemu
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -169,28 +314,34 @@ fn run_qemu(image: &Path, package: &Path, timeout: Duration) -> anyhow::Result<S
     let start = Instant::now();
     loop {
         if let Some(status) = child.try_wait()? {
-            let mut out = String::new();
+            let mut output = String::new();
             child
                 .stdout
                 .take()
                 .context("qemu stdout")?
-                .read_to_string(&mut out)?;
+                .read_to_string(&mut output)?;
             let mut err = String::new();
             child
                 .stderr
                 .take()
                 .context("qemu stderr")?
                 .read_to_string(&mut err)?;
-            if !status.success() {
-                bail!("qemu exited with {status}: {err}\n{out}");
+            // Semihosting's failure exit is 1, after the image printed why; anything else is
+            // QEMU itself failing (it exits 1 too when it cannot start).
+            let printed = output.contains("CKMFLY ");
+            if !status.success() && (status.code() != Some(1) || !printed) {
+                bail!("qemu exited with {status}: {err}\n{output}");
             }
-            return Ok(out);
+            return Ok(Console {
+                success: status.success(),
+                output,
+            });
         }
         if start.elapsed() > timeout {
             child.kill().ok();
             bail!("qemu did not finish within {} s", timeout.as_secs());
         }
-        std::thread::sleep(Duration::from_millis(50));
+        std::thread::sleep(Duration::from_millis(20));
     }
 }
 
@@ -204,15 +355,14 @@ fn parse_values(output: &str) -> BTreeMap<String, String> {
         .collect()
 }
 
-/// Runs the image and checks: every command identical to the host's (count, per-tick compare,
-/// CRC), `.text` and static RAM within budget, instructions per actor step and per inference
-/// within budget.
+/// Boots the machine (boot stage, then `machine.flight`, the replay image) and checks: every
+/// command identical to the host's (count, per-tick compare, CRC), the minimal flight image's
+/// `.text` and static RAM, the boot stage's `.text`, instructions and stack, instructions per
+/// actor step and per inference, all within budget.
 pub fn check(
-    image: &Path,
-    flight_image: &Path,
-    signed_flight_image: Option<&Path>,
+    machine: &Machine<'_>,
+    size_probe: &Path,
     scenario: &Path,
-    package: &Path,
     budgets_path: &Path,
     timeout_s: u64,
 ) -> anyhow::Result<TargetReport> {
@@ -221,23 +371,20 @@ pub fn check(
             .with_context(|| format!("reading {}", budgets_path.display()))?,
     )
     .with_context(|| format!("parsing {}", budgets_path.display()))?;
-    let elf = std::fs::read(image).with_context(|| format!("reading {}", image.display()))?;
-    let sections = section_sizes(&elf)?;
-    let flight_elf = std::fs::read(flight_image)
-        .with_context(|| format!("reading {}", flight_image.display()))?;
-    let flight_sections = section_sizes(&flight_elf)?;
-    let signed_flight_sections = signed_flight_image
-        .map(|path| {
-            let elf = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-            section_sizes(&elf)
-        })
-        .transpose()?;
+    let sizes = |path: &Path| -> anyhow::Result<BTreeMap<String, u64>> {
+        let elf = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+        section_sizes(&elf).with_context(|| path.display().to_string())
+    };
+    let sections = sizes(machine.flight)?;
+    let flight_sections = sizes(size_probe)?;
+    let boot_sections = sizes(machine.boot)?;
     let commands =
         std::fs::read(scenario.join("commands.bin")).context("reading scenario commands.bin")?;
     let host_crc32 = commands_crc32(&commands);
     let host_ticks = commands.len() / ckmfly_firmware::control::COMMAND_RECORD_LEN;
-    let output = run_qemu(image, package, Duration::from_secs(timeout_s))?;
-    let values = parse_values(&output);
+    let console = boot(machine, Duration::from_secs(timeout_s))?;
+    let output = &console.output;
+    let values = console.values();
     let mut failures = Vec::new();
     let get = |key: &str| values.get(key).and_then(|v| v.parse::<u64>().ok());
     if values.get("done").map(String::as_str) != Some("1") {
@@ -300,39 +447,206 @@ pub fn check(
             budgets.stack_bytes_max
         )),
     }
-    if let Some(sections) = &signed_flight_sections {
-        let text = sections.get(".text").copied().unwrap_or(u64::MAX);
-        if text > budgets.signed_text_bytes_max {
-            failures.push(format!(
-                "release image .text {text} B > budget {} B",
-                budgets.signed_text_bytes_max
-            ));
-        }
+    let boot_text = boot_sections.get(".text").copied().unwrap_or(u64::MAX);
+    if boot_text > budgets.boot_text_bytes_max {
+        failures.push(format!(
+            "boot stage .text {boot_text} B > budget {} B",
+            budgets.boot_text_bytes_max
+        ));
     }
-    // A release replay image checks the flashed package's signature first and reports its cost.
-    if values.get("signed").map(String::as_str) == Some("1") {
-        match get("verify_instr") {
-            Some(n) if n <= budgets.verify_instructions_max => {}
-            other => failures.push(format!(
-                "signature check instructions {other:?} > budget {}",
-                budgets.verify_instructions_max
-            )),
-        }
-        match get("verify_stack_bytes") {
-            Some(n) if n <= budgets.verify_stack_bytes_max => {}
-            other => failures.push(format!(
-                "signature check stack {other:?} B > budget {} B",
-                budgets.verify_stack_bytes_max
-            )),
-        }
+    if values.get("boot").map(String::as_str) != Some("ok") {
+        failures.push(format!(
+            "the boot stage did not start the flight image:\n{output}"
+        ));
+    }
+    match get("boot_instr") {
+        Some(n) if n <= budgets.boot_instructions_max => {}
+        other => failures.push(format!(
+            "boot stage instructions {other:?} > budget {}",
+            budgets.boot_instructions_max
+        )),
+    }
+    match get("boot_stack_bytes") {
+        Some(n) if n <= budgets.boot_stack_bytes_max => {}
+        other => failures.push(format!(
+            "boot stage stack {other:?} B > budget {} B",
+            budgets.boot_stack_bytes_max
+        )),
     }
     Ok(TargetReport {
         sections,
         flight_sections,
-        signed_flight_sections,
+        boot_sections,
         values,
         host_crc32,
         budgets,
         failures,
     })
+}
+
+/// The security record as a host reads it from the file behind the record flash (slot A at
+/// offset 0, slot B one sector later), with the boot stage's own rules; a blank flash reads as
+/// the factory state of `built_in`, the keys the boot stage was built with.
+pub fn read_record_flash(
+    file: &Path,
+    built_in: &[[u8; 32]],
+) -> anyhow::Result<ckmfly_firmware::boot::Stored> {
+    use ckmfly_firmware::boot::{RECORD_LEN, RecordFlash, Slot};
+    struct FileFlash(Vec<u8>);
+    impl RecordFlash for FileFlash {
+        fn read(&self, slot: Slot) -> [u8; RECORD_LEN] {
+            let at = match slot {
+                Slot::A => 0,
+                Slot::B => RECORD_SECTOR_LEN,
+            };
+            let mut out = [0xFF; RECORD_LEN];
+            if let Some(bytes) = self.0.get(at..at + RECORD_LEN) {
+                out.copy_from_slice(bytes);
+            }
+            out
+        }
+        // The host only reads the record.
+        fn erase(&mut self, _: Slot) {}
+        fn program(&mut self, _: Slot, _: &[u8; RECORD_LEN]) {}
+    }
+    let bytes = match std::fs::read(file) {
+        Ok(bytes) => bytes,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+        Err(e) => return Err(e).with_context(|| format!("reading {}", file.display())),
+    };
+    Ok(ckmfly_firmware::boot::load(&FileFlash(bytes), built_in))
+}
+
+/// Distance between the record's two slots in the record flash (`target-m4/src/lib.rs`).
+pub const RECORD_SECTOR_LEN: usize = 0x1000;
+
+/// One power-cut trial: power lost right after `after_ops` flash byte operations of the record
+/// write (erase, then program), then the aircraft booted again on what the flash kept.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CutTrial {
+    /// Round (one record write each: blank → slot A, then A → B, ...).
+    pub round: usize,
+    /// Byte operations (erase, then program) before the cut.
+    pub after_ops: u32,
+    /// The state the next boot read: `old`, `new`, or what else it was (a failure).
+    pub recovered: &'static str,
+}
+
+/// Power-cut trials of the security record's write, under QEMU on a file-backed flash kept
+/// across restarts. For each package in `packages` (each numbered above the last) one round:
+/// for every cut in `cuts`, a copy of the aircraft's flash is booted with `trial_boot` (a
+/// `power-cut-trials` boot stage: the release stage's code plus the cut, and it stops where
+/// the release stage would start the flight image) and loses power after that many byte
+/// operations; it is then booted again, uncut, and must read the record before the write or
+/// after it, never neither, and still let the package through. The round ends with a boot of
+/// `machine` itself (release stage and flight image) on the aircraft's flash, so the next
+/// round writes the other slot.
+pub fn power_cut_trials(
+    machine: &Machine<'_>,
+    trial_boot: &Path,
+    packages: &[std::path::PathBuf],
+    cuts: &[u32],
+    timeout: Duration,
+) -> anyhow::Result<Vec<CutTrial>> {
+    let flash = machine
+        .record_flash
+        .context("power-cut trials need a record flash file")?;
+    let scratch = flash.with_extension("trial");
+    let mut trials = Vec::new();
+    for (round, package) in packages.iter().enumerate() {
+        let old = read_record_flash(flash, &[])?;
+        // The state after an uncut write, on a copy.
+        copy_flash(flash, &scratch)?;
+        let uncut = boot(
+            &Machine {
+                boot: trial_boot,
+                package,
+                record_flash: Some(&scratch),
+                ..*machine
+            },
+            timeout,
+        )?;
+        anyhow::ensure!(
+            uncut.values().get("boot").map(String::as_str) == Some("ok"),
+            "round {round}: {} does not boot uncut:\n{}",
+            package.display(),
+            uncut.output
+        );
+        let new = read_record_flash(&scratch, &[])?;
+        anyhow::ensure!(
+            new.state.generation() == old.state.generation() + 1,
+            "round {round}: the package's boot wrote no record (is its number above {}?)",
+            old.state.highest_sequence()
+        );
+        for &after_ops in cuts {
+            copy_flash(flash, &scratch)?;
+            let cut = boot(
+                &Machine {
+                    boot: trial_boot,
+                    package,
+                    record_flash: Some(&scratch),
+                    power_cut_after: Some(after_ops),
+                    ..*machine
+                },
+                timeout,
+            )?;
+            let was_cut = cut.first("power_cut") == Some(1);
+            let again = boot(
+                &Machine {
+                    boot: trial_boot,
+                    package,
+                    record_flash: Some(&scratch),
+                    ..*machine
+                },
+                timeout,
+            )?;
+            let read = (
+                again.first("record_generation"),
+                again.first("highest_sequence"),
+            );
+            let state_of = |s: &ckmfly_firmware::boot::Stored| {
+                (Some(s.state.generation()), Some(s.state.highest_sequence()))
+            };
+            let recovered = if read == state_of(&old) {
+                "old"
+            } else if read == state_of(&new) {
+                "new"
+            } else {
+                "neither"
+            };
+            let flew = again.values().get("boot").map(String::as_str) == Some("ok");
+            trials.push(CutTrial {
+                round,
+                after_ops,
+                recovered: if !was_cut {
+                    "not cut (the write has fewer byte operations)"
+                } else if !flew {
+                    "refused after the cut"
+                } else {
+                    recovered
+                },
+            });
+        }
+        // Advance the aircraft: the round's package boots uncut on the real flash.
+        let advanced = boot(
+            &Machine {
+                package,
+                ..*machine
+            },
+            timeout,
+        )?;
+        anyhow::ensure!(advanced.success, "round {round}: {}", advanced.output);
+    }
+    let _ = std::fs::remove_file(&scratch);
+    Ok(trials)
+}
+
+fn copy_flash(from: &Path, to: &Path) -> anyhow::Result<()> {
+    if from.exists() {
+        std::fs::copy(from, to)
+            .with_context(|| format!("copying {} to {}", from.display(), to.display()))?;
+    } else {
+        let _ = std::fs::remove_file(to);
+    }
+    Ok(())
 }

@@ -27,6 +27,12 @@ pub fn u32_at(bytes: &[u8], at: usize) -> Option<u32> {
     array_at(bytes, at).map(u32::from_le_bytes)
 }
 
+/// `u64` at byte offset `at`.
+#[inline]
+pub fn u64_at(bytes: &[u8], at: usize) -> Option<u64> {
+    array_at(bytes, at).map(u64::from_le_bytes)
+}
+
 /// `i32` at byte offset `at`.
 #[inline]
 pub fn i32_at(bytes: &[u8], at: usize) -> Option<i32> {

@@ -9,6 +9,7 @@
 //! - [`observation`]: the actor's input layout, built by the same code in training and flight.
 //! - [`le`]: little-endian fields at byte offsets, bounds-checked.
 //! - [`signature`]: the signature trailer after a package in its slot (layout only; no crypto).
+//! - [`keyupdate`]: the signed record that trusts or retires an operator key on the aircraft.
 //! - [`rsslog`]: the flight RSS log the aircraft writes and the host folds into the next CKM.
 //!
 //! `docs/flight-package.md` is the byte-level specification.
@@ -40,6 +41,7 @@ pub mod encode;
 pub mod fixed;
 pub mod grid;
 pub mod header;
+pub mod keyupdate;
 pub mod le;
 pub mod observation;
 #[cfg(feature = "alloc")]

@@ -27,6 +27,7 @@ mod plan_cli;
 mod route_cli;
 mod sac_cli;
 mod settings;
+mod signing_cli;
 
 #[derive(Parser)]
 #[command(
@@ -104,10 +105,17 @@ enum Cmd {
     /// (ArduPilot), in WGS84 through the package's origin. The package is validated by the
     /// firmware's parser first.
     Export(ExportArgs),
-    /// A new operator signing key (Ed25519): `operator.key` (PKCS#8 PEM, secret) and
-    /// `operator.pub` beside it, the key a flight image is built to trust
-    /// (`CKMFLY_TRUSTED_KEYS=operator.pub`, target-m4/build.rs).
-    Keygen(KeygenArgs),
+    /// A new operator signing key (Ed25519): `operator.key` (PKCS#8 PEM, secret),
+    /// `operator.pub` beside it, the key a boot stage is built to trust
+    /// (`CKMFLY_TRUSTED_KEYS=operator.pub`, target-m4/build.rs), and `operator.counter`, the
+    /// sequence numbers its packages get.
+    Keygen(signing_cli::KeygenArgs),
+    /// A signed key-update record that makes aircraft trust a new operator key or retire one,
+    /// flashed into their key-update slot; signed by a key they trust now.
+    KeyUpdate(signing_cli::KeyUpdateArgs),
+    /// What an aircraft would say about a package: signature, retired signer, sequence number
+    /// against its record, validity window at a GNSS time; the same checks as its boot stage.
+    Verify(signing_cli::VerifyArgs),
     /// Plans a mission: logs or a completed CKM, targets, UAV starts, limits and the WGS84
     /// origin (flags or a mission file) → one validated flight package per UAV with its
     /// flash images and operator files, written whole or not at all.
@@ -326,20 +334,12 @@ struct ExportArgs {
     /// Replace an existing output folder (it is kept if anything fails).
     #[arg(long)]
     force: bool,
-    /// Sign the package with this operator key (`ckmfly keygen`) before exporting; an already
-    /// signed package is re-signed.
+    /// Sign the package with this operator key (`ckmfly keygen`) before exporting, with its
+    /// counter's next number; an already signed package is re-signed.
     #[arg(long)]
     sign_key: Option<PathBuf>,
-}
-
-#[derive(clap::Args)]
-struct KeygenArgs {
-    /// Secret key to write (PKCS#8 PEM, owner-only); the public half goes beside it as `.pub`.
-    #[arg(long, default_value = "operator.key")]
-    out: PathBuf,
-    /// Replace an existing key pair.
-    #[arg(long)]
-    force: bool,
+    #[command(flatten)]
+    validity: signing_cli::ValidityArgs,
 }
 
 #[derive(clap::Args)]
@@ -409,7 +409,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::Route(args) => route_cli::route(args),
         Cmd::EvalRoute(args) => ckmfly_eval::route_eval::run(&args.into()),
         Cmd::Export(args) => export(args),
-        Cmd::Keygen(args) => keygen(args),
+        Cmd::Keygen(args) => signing_cli::keygen(args),
+        Cmd::KeyUpdate(args) => signing_cli::key_update(args),
+        Cmd::Verify(args) => signing_cli::verify(args),
         Cmd::Plan(args) => plan_cli::run(args),
         Cmd::SurveyPlan(args) => plan_cli::survey_plan(args),
         Cmd::ExportDemo(args) => export_demo(args),
@@ -728,9 +730,28 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
         .map_err(|e| anyhow::anyhow!("reading {}: {e}", args.package.display()))?;
     let bytes = match &args.sign_key {
         Some(key) => {
-            let key = ckmfly_package::signing::read_signing_key(key)?;
-            ckmfly_package::signing::sign_package(&bytes, &key)
-                .with_context(|| format!("signing {}", args.package.display()))?
+            // The package is checked before a number is taken for it.
+            let package = ckmfly_package::signing::unsigned_part(&bytes)
+                .with_context(|| args.package.display().to_string())?;
+            ckmfly_firmware::parse(package).map_err(|e| {
+                anyhow::anyhow!("{}: the firmware refuses it: {e}", args.package.display())
+            })?;
+            let signer = args.validity.signing(key).signer()?;
+            let (signed, stamp) = signer
+                .sign(&bytes)
+                .with_context(|| format!("signing {}", args.package.display()))?;
+            println!(
+                "signed: sequence {}, valid {} to {}",
+                stamp.sequence,
+                ckmfly_package::signing::utc(stamp.validity.not_before_s),
+                ckmfly_package::signing::utc(stamp.validity.not_after_s)
+            );
+            signed
+        }
+        None if args.validity.given() => {
+            anyhow::bail!(
+                "--valid-for and --valid-from need --sign-key: an unsigned package has no window"
+            )
         }
         None => bytes,
     };
@@ -744,20 +765,6 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
     for file in files {
         println!("wrote {}", file.display());
     }
-    Ok(())
-}
-
-fn keygen(args: KeygenArgs) -> anyhow::Result<()> {
-    let key = ckmfly_package::signing::generate()?;
-    let public = ckmfly_package::signing::write_key_pair(&key, &args.out, args.force)?;
-    println!(
-        "wrote {} (secret: keep it off the aircraft) and {} (build the flight image to trust it: \
-         CKMFLY_TRUSTED_KEYS={})\npublic key {}",
-        args.out.display(),
-        public.display(),
-        public.display(),
-        ckmfly_mission::plan::hex(&key.verifying_key().to_bytes())
-    );
     Ok(())
 }
 

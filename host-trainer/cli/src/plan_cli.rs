@@ -4,8 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use ckmfly_mission::config::{
-    CkmSource, LimitsConfig, OriginConfig, PlanConfig, RoutingConfig, SigningConfig,
-    default_flash_address,
+    CkmSource, LimitsConfig, OriginConfig, PlanConfig, RoutingConfig, default_flash_address,
 };
 use ckmfly_mission::flash::FlashTarget;
 use ckmfly_mission::operator::Autopilot;
@@ -90,6 +89,8 @@ pub struct PlanArgs {
     /// file's `[signing] key`.
     #[arg(long)]
     sign_key: Option<PathBuf>,
+    #[command(flatten)]
+    validity: crate::signing_cli::ValidityArgs,
 }
 
 fn parse_point(text: &str) -> Result<[f64; 2], String> {
@@ -185,9 +186,7 @@ fn config_of(args: &PlanArgs) -> anyhow::Result<PlanConfig> {
     if let Some(autopilot) = args.autopilot {
         config.autopilot = autopilot;
     }
-    if let Some(key) = &args.sign_key {
-        config.signing = Some(SigningConfig { key: key.clone() });
-    }
+    crate::signing_cli::apply_signing(&mut config, args.sign_key.as_deref(), &args.validity)?;
     // Flags given on top of a mission file win.
     let l = &mut config.limits;
     for (flag, field) in [
@@ -238,6 +237,12 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
             u.package_bytes,
             u.package_crc
         );
+        if let Some(signed) = &u.signed {
+            println!(
+                "       signed: sequence {}, valid {} to {}",
+                signed.sequence, signed.valid_from, signed.valid_until
+            );
+        }
     }
     println!(
         "{} files → {} ({})",
@@ -275,10 +280,16 @@ pub struct SurveyPlanArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Sign every package with this operator key; overrides the mission file's `[signing] key`.
+    #[arg(long)]
+    sign_key: Option<PathBuf>,
+    #[command(flatten)]
+    validity: crate::signing_cli::ValidityArgs,
 }
 
 pub fn survey_plan(args: SurveyPlanArgs) -> anyhow::Result<()> {
-    let config = PlanConfig::load(&args.config)?;
+    let mut config = PlanConfig::load(&args.config)?;
+    crate::signing_cli::apply_signing(&mut config, args.sign_key.as_deref(), &args.validity)?;
     if args.out.exists() && !args.force {
         anyhow::bail!("{} exists; pass --force to replace it", args.out.display());
     }

@@ -21,8 +21,8 @@ fn ckmfly(dir: &Path, args: &[&str]) -> std::process::Output {
     output
 }
 
-fn mission_folder() -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("ckmfly-outside-{}", std::process::id()));
+fn mission_folder(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("ckmfly-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     // 16 × 16 cells of 8 m, a 4 × 4 building, a survey of every third free cell.
@@ -80,7 +80,7 @@ key = "operator.key"
 
 #[test]
 fn plan_and_export_run_from_a_folder_outside_the_repository() {
-    let dir = mission_folder();
+    let dir = mission_folder("outside");
     ckmfly(&dir, &["keygen", "--out", "operator.key"]);
     let out = ckmfly(&dir, &["plan", "--config", "mission.toml", "--out", "plan"]);
     let said = String::from_utf8_lossy(&out.stdout);
@@ -174,5 +174,251 @@ fn plan_and_export_run_from_a_folder_outside_the_repository() {
     );
     assert!(!dir.join("plan-too-long").exists());
     assert!(budget("0", "plan-shortest").status.success());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn ckmfly_refused(dir: &Path, args: &[&str]) -> String {
+    let output = Command::new(env!("CARGO_BIN_EXE_ckmfly"))
+        .args(args)
+        .current_dir(dir)
+        .env_remove("CKMFLY_MODELS")
+        .output()
+        .unwrap();
+    assert!(!output.status.success(), "ckmfly {args:?} succeeded");
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    )
+}
+
+/// The operator's day with numbered, windowed packages: every package gets its own number
+/// from the counter beside the key, `verify` says what the aircraft would, a re-plan numbers
+/// on, a key rotation hands the numbers on, and bad input writes nothing.
+#[test]
+fn signed_packages_are_numbered_windowed_and_verified_as_the_aircraft_would() {
+    let dir = mission_folder("signed");
+    ckmfly(&dir, &["keygen", "--out", "operator.key"]);
+    ckmfly(
+        &dir,
+        &[
+            "plan",
+            "--config",
+            "mission.toml",
+            "--out",
+            "plan",
+            "--valid-for",
+            "2h",
+        ],
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("plan/plan.json")).unwrap()).unwrap();
+    let sequences: Vec<u64> = (0..2)
+        .map(|k| summary["uavs"][k]["signed"]["sequence"].as_u64().unwrap())
+        .collect();
+    assert_eq!(sequences, [1, 2]);
+    let from = summary["uavs"][0]["signed"]["valid_from"].as_str().unwrap();
+    let until = summary["uavs"][0]["signed"]["valid_until"]
+        .as_str()
+        .unwrap();
+    let said = ckmfly(
+        &dir,
+        &[
+            "verify",
+            "plan/uav0/package.bin",
+            "--trusted-keys",
+            "operator.pub",
+        ],
+    );
+    let said = String::from_utf8_lossy(&said.stdout);
+    assert!(
+        said.contains("would fly it") && said.contains(until),
+        "{said}"
+    );
+    let parse = |t: &str| {
+        std::time::SystemTime::UNIX_EPOCH
+            + std::time::Duration::from_secs(
+                ckmfly_package::signing::parse_valid_from(t)
+                    .unwrap()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .unwrap()
+                    .as_secs(),
+            )
+    };
+    assert_eq!(
+        parse(until).duration_since(parse(from)).unwrap().as_secs(),
+        2 * 3600
+    );
+    for (args, error) in [
+        (
+            vec!["--time", "2000-01-01T00:00:00Z"],
+            "error=not-yet-valid",
+        ),
+        (vec!["--time", "2100-01-01T00:00:00Z"], "error=expired"),
+        (vec!["--highest-sequence", "2"], "error=rolled-back"),
+        (
+            vec!["--retired-keys", "operator.pub"],
+            "error=retired-signer",
+        ),
+    ] {
+        let mut all = vec![
+            "verify",
+            "plan/uav0/package.bin",
+            "--trusted-keys",
+            "operator.pub",
+        ];
+        all.extend(args);
+        let said = ckmfly_refused(&dir, &all);
+        assert!(said.contains(error), "{all:?}: {said}");
+    }
+    // A re-plan numbers on; the old packages are then older than the aircraft's highest.
+    ckmfly(
+        &dir,
+        &[
+            "plan",
+            "--config",
+            "mission.toml",
+            "--out",
+            "plan",
+            "--force",
+        ],
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("plan/plan.json")).unwrap()).unwrap();
+    assert_eq!(summary["uavs"][1]["signed"]["sequence"], 4);
+    // Rotation: the new key goes on from the old counter, with a trust record the aircraft
+    // applies; the old key signs nothing more.
+    ckmfly(
+        &dir,
+        &[
+            "keygen",
+            "--out",
+            "operator2.key",
+            "--continue-from",
+            "operator.key",
+        ],
+    );
+    let said = ckmfly(
+        &dir,
+        &[
+            "export",
+            "--package",
+            "plan/uav0/package.bin",
+            "--out",
+            "export2",
+            "--sign-key",
+            "operator2.key",
+        ],
+    );
+    assert!(String::from_utf8_lossy(&said.stdout).contains("sequence 6"));
+    let said = ckmfly(
+        &dir,
+        &[
+            "verify",
+            "export2/package.bin",
+            "--trusted-keys",
+            "operator.pub",
+            "--key-update",
+            "operator2.trust.bin",
+            "--highest-sequence",
+            "4",
+        ],
+    );
+    assert!(
+        String::from_utf8_lossy(&said.stdout).contains("key update operator2.trust.bin: applied")
+    );
+    let said = ckmfly_refused(
+        &dir,
+        &[
+            "export",
+            "--package",
+            "plan/uav0/package.bin",
+            "--out",
+            "export3",
+            "--sign-key",
+            "operator.key",
+        ],
+    );
+    assert!(said.contains("was replaced by"), "{said}");
+    assert!(!dir.join("export3").exists());
+    // Bad input: a window that ends before it starts, a missing or corrupt counter, a key
+    // others can read. Named, and nothing written, no number taken.
+    let counter = std::fs::read(dir.join("operator2.counter")).unwrap();
+    let said = ckmfly_refused(
+        &dir,
+        &[
+            "plan",
+            "--config",
+            "mission.toml",
+            "--out",
+            "plan-bad",
+            "--sign-key",
+            "operator2.key",
+            "--valid-from",
+            "2026-12-21T06:00:00Z",
+            "--valid-for",
+            "0s",
+        ],
+    );
+    assert!(said.contains("at least one second"), "{said}");
+    std::fs::rename(dir.join("operator2.counter"), dir.join("kept.counter")).unwrap();
+    let said = ckmfly_refused(
+        &dir,
+        &[
+            "plan",
+            "--config",
+            "mission.toml",
+            "--out",
+            "plan-bad",
+            "--sign-key",
+            "operator2.key",
+        ],
+    );
+    assert!(said.contains("operator2.counter is missing"), "{said}");
+    std::fs::write(dir.join("operator2.counter"), "next = 7").unwrap();
+    let said = ckmfly_refused(
+        &dir,
+        &[
+            "plan",
+            "--config",
+            "mission.toml",
+            "--out",
+            "plan-bad",
+            "--sign-key",
+            "operator2.key",
+        ],
+    );
+    assert!(said.contains("is not a ckmfly sequence counter"), "{said}");
+    std::fs::rename(dir.join("kept.counter"), dir.join("operator2.counter")).unwrap();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let key = dir.join("operator2.key");
+        std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o640)).unwrap();
+        let said = ckmfly_refused(
+            &dir,
+            &[
+                "plan",
+                "--config",
+                "mission.toml",
+                "--out",
+                "plan-bad",
+                "--sign-key",
+                "operator2.key",
+            ],
+        );
+        assert!(said.contains("readable by others"), "{said}");
+        std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o600)).unwrap();
+    }
+    assert!(!dir.join("plan-bad").exists());
+    assert_eq!(
+        std::fs::read(dir.join("operator2.counter")).unwrap(),
+        counter
+    );
+    // The secret is never printed: no command's output holds the key file's base64 body.
+    let secret = std::fs::read_to_string(dir.join("operator2.key")).unwrap();
+    let body = secret.lines().nth(1).unwrap();
+    let said = ckmfly(&dir, &["keygen", "--out", "operator3.key"]);
+    assert!(!String::from_utf8_lossy(&said.stdout).contains(body));
     let _ = std::fs::remove_dir_all(&dir);
 }

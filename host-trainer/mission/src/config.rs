@@ -15,7 +15,9 @@
 //! alt_datum = "ellipsoid"              # or msl (EGM96); the package keeps the ellipsoid
 //!
 //! [signing]                            # optional: sign every package
-//! key = "operator.key"                 # `ckmfly keygen`
+//! key = "operator.key"                 # `ckmfly keygen`; numbers from operator.counter
+//! valid_for = "6h"                     # the packages' validity window (default 6h)
+//! valid_from = "2026-12-21T06:00:00Z"  # its start (default: when planned)
 //!
 //! [ckm]
 //! logs = ["logs/day1.csv", "flights/uav0.ckrl"]  # or: completed = "ckm/lower.npy"
@@ -361,8 +363,46 @@ pub struct PlanConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SigningConfig {
-    /// The operator's Ed25519 key (PKCS#8 PEM, `ckmfly keygen`).
+    /// The operator's Ed25519 key (PKCS#8 PEM, `ckmfly keygen`); its sequence counter is the
+    /// `.counter` file beside it.
     pub key: PathBuf,
+    /// How long the packages may fly, from `valid_from` (`6h`, `90m`, `2days`) [default: 6h].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub valid_for: Option<String>,
+    /// When the window starts, RFC 3339 UTC (`2026-12-21T06:00:00Z`) [default: when planned].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub valid_from: Option<String>,
+}
+
+impl SigningConfig {
+    /// Signing with `key` and the default window.
+    pub fn with_key(key: PathBuf) -> Self {
+        SigningConfig {
+            key,
+            valid_for: None,
+            valid_from: None,
+        }
+    }
+
+    /// The validity window the packages get (refused by name if it cannot be read).
+    pub fn validity(&self) -> anyhow::Result<ckmfly_shared::signature::Validity> {
+        use ckmfly_package::signing;
+        let valid_for = match &self.valid_for {
+            Some(text) => signing::parse_valid_for(text)?,
+            None => signing::DEFAULT_VALID_FOR,
+        };
+        let from = self
+            .valid_from
+            .as_deref()
+            .map(signing::parse_valid_from)
+            .transpose()?;
+        Ok(signing::window(from, valid_for)?)
+    }
+
+    /// The key, its counter checked, ready to sign with this window.
+    pub fn signer(&self) -> anyhow::Result<ckmfly_package::signing::Signer> {
+        ckmfly_package::signing::Signer::open(&self.key, self.validity()?)
+    }
 }
 
 fn default_actor() -> PathBuf {
@@ -453,6 +493,9 @@ impl PlanConfig {
     /// the field.
     pub fn validate(&self) -> anyhow::Result<()> {
         use ckmfly_firmware::bounds;
+        if let Some(signing) = &self.signing {
+            signing.validity().context("[signing]")?;
+        }
         if self.starts_m.is_empty() {
             bail!("starts_m: give one start per UAV, none given");
         }

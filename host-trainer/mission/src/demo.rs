@@ -507,9 +507,9 @@ fn write_mission(
             .sign_key
             .as_ref()
             .map(|key| -> anyhow::Result<_> {
-                Ok(crate::config::SigningConfig {
-                    key: std::path::absolute(key)?,
-                })
+                Ok(crate::config::SigningConfig::with_key(std::path::absolute(
+                    key,
+                )?))
             })
             .transpose()?,
     };

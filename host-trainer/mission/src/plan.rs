@@ -146,6 +146,32 @@ pub struct UavSummary {
     /// The public key (hex) that signed the package, if signed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub signer: Option<String>,
+    /// The signed package's sequence number and validity window, if signed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub signed: Option<SignedSummary>,
+}
+
+/// What a package's signature vouches for beside its bytes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SignedSummary {
+    /// Mission sequence number (the aircraft refuses one below the highest it accepted).
+    pub sequence: u64,
+    /// First time it may fly (UTC, RFC 3339).
+    pub valid_from: String,
+    /// First time it may no longer fly (UTC, RFC 3339).
+    pub valid_until: String,
+}
+
+impl SignedSummary {
+    /// From a trailer's stamp.
+    pub fn of(stamp: &ckmfly_shared::signature::Stamp) -> Self {
+        use ckmfly_package::signing::utc;
+        SignedSummary {
+            sequence: stamp.sequence,
+            valid_from: utc(stamp.validity.not_before_s),
+            valid_until: utc(stamp.validity.not_after_s),
+        }
+    }
 }
 
 /// `plan.json`.
@@ -426,7 +452,7 @@ fn route_and_package(
     let targets: Vec<[f64; 2]> = located_targets.iter().map(|(p, _)| *p).collect();
     let targets = targets.as_slice();
     let (plan, planned_routes) = route_with_planner(config, targets, &map)?;
-    let signing_key = signing_key(config)?;
+    let signer = signer(config)?;
     let mut routes = Vec::new();
     let mut packages = Vec::new();
     let mut uavs = Vec::new();
@@ -436,8 +462,8 @@ fn route_and_package(
             plan.uavs.len(),
             uav.targets_m.len()
         );
-        let (bytes, package_crc) =
-            package_route(config, &map, &route, actor, &notes, signing_key.as_ref())
+        let (bytes, package_crc, stamp) =
+            package_route(config, &map, &route, actor, &notes, signer.as_ref())
                 .with_context(|| format!("UAV {k}"))?;
         uavs.push(UavSummary {
             depot_m: uav.depot_m,
@@ -457,9 +483,8 @@ fn route_and_package(
                 }),
             package_bytes: bytes.len(),
             package_crc: format!("{package_crc:08x}"),
-            signer: signing_key
-                .as_ref()
-                .map(|key| hex(&key.verifying_key().to_bytes())),
+            signer: signer.as_ref().map(|s| hex(&s.public_key())),
+            signed: stamp.as_ref().map(SignedSummary::of),
         });
         routes.push(route);
         packages.push(bytes);
@@ -483,28 +508,30 @@ fn route_and_package(
     })
 }
 
-/// The operator key the mission file names under `[signing]`, if any.
-pub(crate) fn signing_key(
+/// The operator key the mission file names under `[signing]`, if any, with its counter and
+/// window checked before anything is planned or numbered.
+pub(crate) fn signer(
     config: &PlanConfig,
-) -> anyhow::Result<Option<ckmfly_package::signing::SigningKey>> {
+) -> anyhow::Result<Option<ckmfly_package::signing::Signer>> {
     config
         .signing
         .as_ref()
-        .map(|s| ckmfly_package::signing::read_signing_key(&s.key))
+        .map(|s| s.signer().context("[signing]"))
         .transpose()
 }
 
 /// One UAV's validated package for `route` over `map`: the mission's limits and origin,
 /// `actor` flying it (else the proportional law), parsed by the firmware before anything else
-/// sees it, signed when a key is given. Returns the bytes and the payload CRC-32.
+/// sees it, signed when a key is given (with the counter's next number). Returns the bytes,
+/// the payload CRC-32 and what the signature vouches for.
 pub(crate) fn package_route(
     config: &PlanConfig,
     map: &RadioMap,
     route: &Route,
     actor: Option<&OwnedActor>,
     notes: &str,
-    signing_key: Option<&ckmfly_package::signing::SigningKey>,
-) -> anyhow::Result<(Vec<u8>, u32)> {
+    signer: Option<&ckmfly_package::signing::Signer>,
+) -> anyhow::Result<(Vec<u8>, u32, Option<ckmfly_shared::signature::Stamp>)> {
     let limits: FlightLimits = config.limits.into();
     let mut owned = build_package(
         map,
@@ -527,11 +554,13 @@ pub(crate) fn package_route(
         .map_err(|e| anyhow::anyhow!("the firmware refuses its package: {e}"))?
         .header()
         .payload_crc;
-    let bytes = match signing_key {
-        Some(key) => ckmfly_package::signing::sign_package(&bytes, key)?,
-        None => bytes,
-    };
-    Ok((bytes, package_crc))
+    Ok(match signer {
+        Some(signer) => {
+            let (signed, stamp) = signer.sign(&bytes)?;
+            (signed, package_crc, Some(stamp))
+        }
+        None => (bytes, package_crc, None),
+    })
 }
 
 impl Planned {

@@ -964,6 +964,9 @@ pub struct SurveyUavSummary {
     pub package_bytes: usize,
     /// Payload CRC-32 of the package (what its flight RSS log names).
     pub package_crc: String,
+    /// The signed package's sequence number and validity window, if signed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub signed: Option<crate::plan::SignedSummary>,
 }
 
 /// `survey.json`.
@@ -1074,7 +1077,7 @@ pub fn survey_plan_reporting(
         progress,
     )
     .with_context(|| format!("targets of {}", config.targets.display()))?;
-    let signing_key = crate::plan::signing_key(config)?;
+    let signer = crate::plan::signer(config)?;
     let mut packages = Vec::new();
     let mut uavs = Vec::new();
     for (k, flight) in flights.iter().enumerate() {
@@ -1084,13 +1087,13 @@ pub fn survey_plan_reporting(
             request.pattern,
             flight.length_m
         );
-        let (bytes, crc) = crate::plan::package_route(
+        let (bytes, crc, stamp) = crate::plan::package_route(
             config,
             &lower,
             &flight.route,
             None,
             &notes,
-            signing_key.as_ref(),
+            signer.as_ref(),
         )
         .with_context(|| format!("UAV {k}"))?;
         uavs.push(SurveyUavSummary {
@@ -1102,6 +1105,7 @@ pub fn survey_plan_reporting(
             open_db: flight.open_db,
             package_bytes: bytes.len(),
             package_crc: format!("{crc:08x}"),
+            signed: stamp.as_ref().map(crate::plan::SignedSummary::of),
         });
         packages.push(bytes);
     }

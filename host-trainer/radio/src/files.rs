@@ -9,6 +9,16 @@ use anyhow::Context;
 /// disk before the rename and the folder after it, so a power cut leaves either the old file
 /// or the whole new one, never an empty or partial file under the final name.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    write_atomic_with(path, bytes, false)
+}
+
+/// [`write_atomic`] for a secret: the file is created readable and writable by its owner only
+/// (mode 0600 on Unix) before any byte is written, so no other user can open it at any point.
+pub fn write_secret_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    write_atomic_with(path, bytes, true)
+}
+
+fn write_atomic_with(path: &Path, bytes: &[u8], owner_only: bool) -> anyhow::Result<()> {
     use std::io::Write;
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
     if let Some(dir) = dir {
@@ -17,8 +27,20 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".tmp");
     let tmp = Path::new(&tmp);
-    let mut file =
-        std::fs::File::create(tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    let mut options = std::fs::OpenOptions::new();
+    options.write(true).create(true).truncate(true);
+    #[cfg(unix)]
+    if owner_only {
+        use std::os::unix::fs::OpenOptionsExt;
+        // A leftover .tmp keeps its old mode when opened: remove it first.
+        let _ = std::fs::remove_file(tmp);
+        options.mode(0o600);
+    }
+    #[cfg(not(unix))]
+    let _ = owner_only;
+    let mut file = options
+        .open(tmp)
+        .with_context(|| format!("creating {}", tmp.display()))?;
     file.write_all(bytes)
         .and_then(|()| file.sync_all())
         .with_context(|| format!("writing {}", tmp.display()))?;
