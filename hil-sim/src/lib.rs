@@ -18,7 +18,8 @@ pub mod demo;
 pub mod disturbance;
 pub mod faults;
 pub mod flight;
-pub mod map;
+/// The RSS map flights are scored on: `ckmfly_types::map`, where every stage meets it.
+pub use ckmfly_types::map;
 pub mod panic_sites;
 pub mod plant;
 pub mod qemu;

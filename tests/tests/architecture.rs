@@ -9,7 +9,7 @@ use std::process::Command;
 /// stage never depend on each other.
 const STAGES: &[&[&str]] = &[
     &["ckmfly-shared"],
-    &["ckmfly-firmware"],
+    &["ckmfly-firmware", "ckmfly-types"],
     &["ckmfly-hil"],
     &["ckmfly-scenes", "ckmfly-radio"],
     &["ckmfly-report"],
@@ -67,12 +67,59 @@ const MUST_NOT_LINK: &[(&str, &str, &str)] = &[
         "burn",
         "figures and statistics need no learning framework",
     ),
+    (
+        "ckmfly-types",
+        "ckmfly-stage",
+        "the types the stages meet at depend on no stage",
+    ),
+    (
+        "ckmfly-radio",
+        "ckmfly-hil",
+        "the radio stage uses no flight crate (its RadioMap is ckmfly-types')",
+    ),
+    (
+        "ckmfly-radio",
+        "ckmfly-firmware",
+        "the radio stage uses no flight crate",
+    ),
+    (
+        "ckmfly-package",
+        "ckmfly-route",
+        "packaging takes a route (ckmfly-types), not the router",
+    ),
+    (
+        "ckmfly-package",
+        "burn",
+        "packaging quantises and encodes; it links no learning framework",
+    ),
+    (
+        "ckmfly-ckm",
+        "ckmfly-report",
+        "training writes its curve's data; the CLI draws it",
+    ),
+    (
+        "ckmfly-route",
+        "ckmfly-report",
+        "training writes its curve's data; the CLI draws it",
+    ),
+    (
+        "ckmfly-ckm",
+        "plotters",
+        "the completion stage links no plotting",
+    ),
+    (
+        "ckmfly-route",
+        "plotters",
+        "the routing stage links no plotting",
+    ),
 ];
 
 /// Library names that stand for a group ("std-only": crates that need std).
 fn in_group(group: &str, name: &str) -> bool {
     match group {
         "std-only" => ["serde_json", "clap", "burn", "plotters", "rand", "anyhow"].contains(&name),
+        // Any of the workspace's stages (the no_std formats crate is not a stage).
+        "ckmfly-stage" => name.starts_with("ckmfly-") && name != "ckmfly-shared",
         other => other == name,
     }
 }
@@ -214,6 +261,27 @@ fn the_check_fails_when_a_forbidden_edge_is_added() {
             .any(|v| v.starts_with("ckmfly-radio links burn")),
         "{found:?}"
     );
+    // The radio stage reaching the HIL again, packaging the router: the meaning rules.
+    let mut flight = workspace_graph();
+    flight
+        .get_mut("ckmfly-radio")
+        .unwrap()
+        .insert("ckmfly-hil".into());
+    flight
+        .get_mut("ckmfly-package")
+        .unwrap()
+        .insert("ckmfly-route".into());
+    let found = violations(&flight);
+    for rule in [
+        "ckmfly-radio links ckmfly-hil",
+        "ckmfly-package links ckmfly-route",
+        "ckmfly-package links burn",
+    ] {
+        assert!(
+            found.iter().any(|v| v.starts_with(rule)),
+            "{rule}: {found:?}"
+        );
+    }
     // A crate of the same stage is a forbidden edge as well.
     let mut sideways = workspace_graph();
     sideways

@@ -19,7 +19,7 @@ use crate::geometry::GeoInputs;
 use crate::measure::MeasurementNoise;
 use ckmfly_radio::map::RadioMap;
 use ckmfly_radio::procedural::procedural_map;
-use ckmfly_report::stats::mean_ci95;
+use ckmfly_types::stats::mean_ci95;
 
 /// A map with some cells observed: the mask, K_raw (NaN where unobserved) and the free cells.
 pub struct Observation {

@@ -6,7 +6,8 @@
 //! diffusion and geometry models in [`diffusion`]), measurement noise ([`measure`]), map
 //! statistics ([`stats`]), the evaluation maps ([`cases`]) and scores ([`evaluate`]).
 //!
-//! May depend on: `ckmfly-radio`, `ckmfly-nn`, `ckmfly-report` and `ckmfly-shared`.
+//! May depend on: `ckmfly-radio`, `ckmfly-nn`, `ckmfly-types` and `ckmfly-shared` (not
+//! `ckmfly-report`: training writes its curve's data, the CLI draws it).
 
 pub mod accumulate;
 pub mod build;

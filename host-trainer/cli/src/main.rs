@@ -506,6 +506,7 @@ fn train_ckm(args: TrainCkmArgs) -> anyhow::Result<()> {
         },
     )?;
     bar.finish();
+    draw_training_curve(&args.out, ckmfly_report::render::FigureFormat::Png)?;
     println!(
         "trained {} steps in {:.0} s → {}",
         log.step,
@@ -563,72 +564,83 @@ fn learning_curves(args: LearningCurvesArgs) -> anyhow::Result<()> {
         args.folders
     };
     for dir in &folders {
-        let path = dir.join("training.json");
-        let log: serde_json::Value = serde_json::from_slice(
-            &std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?,
-        )
-        .with_context(|| format!("parsing {}", path.display()))?;
-        let number = |v: &serde_json::Value, key: &str| v[key].as_f64().unwrap_or(f64::NAN);
-        // Which trainer wrote it, by its curve's fields.
-        type Curve = (
-            &'static str,
-            (&'static str, &'static str),
-            Vec<(f64, f64, f64)>,
-        );
-        let (title, axes, points): Curve = if let Some(curve) = log["loss_curve"].as_array() {
-            // (step, loss) pairs; no validation pass.
-            let at = |p: &serde_json::Value, k: usize| p[k].as_f64().unwrap_or(f64::NAN);
-            let points = curve
-                .iter()
-                .map(|p| (at(p, 0), at(p, 1), f64::NAN))
-                .collect();
-            (
-                "CKM completion network",
-                ("training step", "training loss (mean over the interval)"),
-                points,
-            )
-        } else if let Some(curve) = log["curve"]
-            .as_array()
-            .filter(|c| c.first().is_some_and(|p| p.get("transitions").is_some()))
-        {
-            (
-                "SAC actor through the firmware controller and the HIL plant",
-                ("environment transitions", "mission completion (share)"),
-                curve
-                    .iter()
-                    .map(|p| {
-                        (
-                            number(p, "transitions"),
-                            number(p, "train_completion"),
-                            number(p, "validation_completion"),
-                        )
-                    })
-                    .collect(),
-            )
-        } else if let Some(curve) = log["curve"].as_array() {
-            (
-                "Routing GAT (REINFORCE, greedy-rollout baseline)",
-                ("training step", "normalised tour cost"),
-                curve
-                    .iter()
-                    .map(|p| {
-                        (
-                            number(p, "step"),
-                            number(p, "train_cost"),
-                            number(p, "validation_cost"),
-                        )
-                    })
-                    .collect(),
-            )
-        } else {
-            anyhow::bail!("{}: no learning curve in it", path.display());
-        };
-        let figure = args.figure_format.file(dir, "learning_curve");
-        let title = format!("{title}: {}", dir.display());
-        ckmfly_report::curve::draw_learning_curve(&figure, &title, axes, &points)?;
-        println!("{}: {} points", figure.display(), points.len());
+        let (figure, points) = draw_training_curve(dir, args.figure_format)?;
+        println!("{}: {points} points", figure.display());
     }
     Ok(())
+}
+
+/// Draws the learning curve of a training folder (CKM, GAT or SAC) from its `training.json`:
+/// `learning_curve.<png|svg>` beside it. The trainers write the curve's data; drawing it is the
+/// CLI's, so the learning stages link no plotting. Returns the figure and its point count.
+pub(crate) fn draw_training_curve(
+    dir: &std::path::Path,
+    format: ckmfly_report::render::FigureFormat,
+) -> anyhow::Result<(PathBuf, usize)> {
+    let path = dir.join("training.json");
+    let log: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?,
+    )
+    .with_context(|| format!("parsing {}", path.display()))?;
+    let number = |v: &serde_json::Value, key: &str| v[key].as_f64().unwrap_or(f64::NAN);
+    // Which trainer wrote it, by its curve's fields.
+    type Curve = (
+        &'static str,
+        (&'static str, &'static str),
+        Vec<(f64, f64, f64)>,
+    );
+    let (title, axes, points): Curve = if let Some(curve) = log["loss_curve"].as_array() {
+        // (step, loss) pairs; no validation pass.
+        let at = |p: &serde_json::Value, k: usize| p[k].as_f64().unwrap_or(f64::NAN);
+        let points = curve
+            .iter()
+            .map(|p| (at(p, 0), at(p, 1), f64::NAN))
+            .collect();
+        (
+            "CKM completion network",
+            ("training step", "training loss (mean over the interval)"),
+            points,
+        )
+    } else if let Some(curve) = log["curve"]
+        .as_array()
+        .filter(|c| c.first().is_some_and(|p| p.get("transitions").is_some()))
+    {
+        (
+            "SAC actor through the firmware controller and the HIL plant",
+            ("environment transitions", "mission completion (share)"),
+            curve
+                .iter()
+                .map(|p| {
+                    (
+                        number(p, "transitions"),
+                        number(p, "train_completion"),
+                        number(p, "validation_completion"),
+                    )
+                })
+                .collect(),
+        )
+    } else if let Some(curve) = log["curve"].as_array() {
+        (
+            "Routing GAT (REINFORCE, greedy-rollout baseline)",
+            ("training step", "normalised tour cost"),
+            curve
+                .iter()
+                .map(|p| {
+                    (
+                        number(p, "step"),
+                        number(p, "train_cost"),
+                        number(p, "validation_cost"),
+                    )
+                })
+                .collect(),
+        )
+    } else {
+        anyhow::bail!("{}: no learning curve in it", path.display())
+    };
+    let figure = format.file(dir, "learning_curve");
+    let title = format!("{title}: {}", dir.display());
+    ckmfly_report::curve::draw_learning_curve(&figure, &title, axes, &points)?;
+    Ok((figure, points.len()))
 }
 
 fn eval_bound(args: EvalBoundArgs) -> anyhow::Result<()> {

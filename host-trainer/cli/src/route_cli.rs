@@ -95,6 +95,7 @@ pub fn train_route(args: TrainRouteArgs) -> anyhow::Result<()> {
         bar.set_message(format!("{s:.4}"));
     })?;
     bar.finish();
+    crate::draw_training_curve(&args.out, ckmfly_report::render::FigureFormat::Png)?;
     let last = log.curve.last();
     println!(
         "trained {} steps in {:.0} s → {} (validation greedy cost {:.4}, baseline {:.4})",

@@ -4,7 +4,7 @@ use ckmfly_shared::owned::{OwnedActor, OwnedCkm, OwnedPackage, OwnedUavPlan};
 use ckmfly_shared::schema::{GeoOrigin, WaypointKind};
 use serde::{Deserialize, Serialize};
 
-use ckmfly_route::legs::Route;
+use ckmfly_types::route::Route;
 
 use crate::quantise::CkmCoding;
 use ckmfly_radio::map::RadioMap;

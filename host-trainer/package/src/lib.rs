@@ -5,8 +5,9 @@
 //! [`quantise`]), package assembly from a CKM, routes, limits and an actor ([`build`]), and
 //! operator keys and package signatures ([`signing`]).
 //!
-//! May depend on: `ckmfly-shared` (the schema and encoder), `ckmfly-radio` (maps) and
-//! `ckmfly-route` (the routes a package carries).
+//! May depend on: `ckmfly-shared` (the schema and encoder), `ckmfly-firmware` (the parser
+//! every package passes before it is written), `ckmfly-radio` (maps) and `ckmfly-types` (the
+//! routes a package carries). Not the router, and no learning framework.
 
 pub mod build;
 pub mod quantise;

@@ -7,8 +7,8 @@
 //! and its removal ([`speckle`]), atomic file writes ([`files`]) and the search for the shipped
 //! models ([`shipped`]).
 //!
-//! May depend on: `ckmfly-shared` (grid mapping) and `ckmfly-hil` (the one [`RadioMap`] type the
-//! HIL scores on). Nothing else of the host.
+//! May depend on: `ckmfly-shared` (grid mapping) and `ckmfly-types` (the one [`RadioMap`] type
+//! every stage and the HIL use). Nothing else of the host, and no flight crate.
 
 pub mod city;
 pub mod diffraction;

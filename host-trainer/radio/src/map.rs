@@ -35,7 +35,7 @@ impl Default for RadioConfig {
     }
 }
 
-pub use ckmfly_hil::map::RadioMap;
+pub use ckmfly_types::map::RadioMap;
 
 /// Computes the map of `city` (shadowing drawn from `seed`).
 pub fn compute(city: &City, config: &RadioConfig, seed: u64) -> RadioMap {

@@ -51,7 +51,7 @@ pub fn rss_from_npy_bytes(bytes: &[u8], cell_m: f64) -> anyhow::Result<RadioMap>
     if npy.order() != npyz::Order::C {
         bail!("Fortran-order arrays are not supported");
     }
-    ckmfly_hil::map::require_f32(&npy)?;
+    ckmfly_types::map::require_f32(&npy)?;
     let values: Vec<f32> = npy.into_vec().context("expected float32 values")?;
     if let Some(at) = values.iter().position(|v| *v == f32::INFINITY) {
         bail!(

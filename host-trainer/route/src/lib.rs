@@ -6,8 +6,9 @@
 //! scenario P0 on joint draws of the map), targets ([`targets`]) and [`tsplib`] files for
 //! checking against published instances.
 //!
-//! May depend on: `ckmfly-radio` (maps), `ckmfly-nn` and `ckmfly-report` (the GAT's training
-//! curve) and `ckmfly-shared`. Not on the CKM stage: routing works over any map.
+//! May depend on: `ckmfly-radio` (maps), `ckmfly-nn`, `ckmfly-types` (the [`legs::Route`] it
+//! plans) and `ckmfly-shared`. Not on the CKM stage (routing works over any map), nor on
+//! `ckmfly-report` (the GAT's training writes its curve's data; the CLI draws it).
 
 pub mod astar;
 pub mod comm_astar;

@@ -191,21 +191,6 @@ pub struct TrainingLog {
     pub elapsed_s: f64,
 }
 
-/// `learning_curve.png` of a CKM training folder from its log.
-pub fn draw_curve(out: &Path, log: &TrainingLog) -> anyhow::Result<()> {
-    let points: Vec<(f64, f64, f64)> = log
-        .loss_curve
-        .iter()
-        .map(|&(step, loss)| (step as f64, loss, f64::NAN))
-        .collect();
-    ckmfly_report::curve::draw_learning_curve(
-        &out.join("learning_curve.png"),
-        "CKM completion network",
-        ("training step", "training loss (mean over the interval)"),
-        &points,
-    )
-}
-
 fn tensor4(values: Vec<f32>, shape: [usize; 4], device: &Device) -> Tensor<4> {
     Tensor::from_data(TensorData::new(values, shape), device)
 }
@@ -606,8 +591,8 @@ pub fn train_on(
             log.elapsed_s = elapsed_before + started.elapsed().as_secs_f64();
             save_weights(&net, &weights)?;
             save_resume_state(&net, &optimizer, out)?;
+            // The curve is in training.json; the CLI draws it (this crate links no plotting).
             write_atomic(&log_path, serde_json::to_string_pretty(&log)?.as_bytes())?;
-            draw_curve(out, &log)?;
         }
     }
     Ok(log)

@@ -11,7 +11,8 @@
 //! paired t-test at 5 %.
 //!
 //! The artifact folder holds `config.json`, `model.safetensors`, `baseline.safetensors`,
-//! `training.json` (steps, wall time, learning curve) and `learning_curve.png`. Resuming reloads
+//! `training.json` (steps, wall time, learning curve; `ckmfly train-route` draws it as
+//! `learning_curve.png`). Resuming reloads
 //! both networks and the step count; Adam's moments restart.
 
 use std::path::Path;
@@ -315,15 +316,6 @@ pub fn train(
             save_weights(&net, &weights)?;
             save_weights(&baseline, &baseline_path)?;
             write_atomic(&log_path, serde_json::to_string_pretty(&log)?.as_bytes())?;
-            ckmfly_report::curve::draw_learning_curve(
-                &out.join("learning_curve.png"),
-                "Routing GAT (REINFORCE, greedy-rollout baseline)",
-                ("training step", "normalised tour cost"),
-                &log.curve
-                    .iter()
-                    .map(|p| (p.step as f64, p.train_cost, p.validation_cost))
-                    .collect::<Vec<_>>(),
-            )?;
         }
     }
     Ok(log)
