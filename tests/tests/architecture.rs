@@ -15,7 +15,7 @@ const STAGES: &[&[&str]] = &[
     &["ckmfly-report"],
     &["ckmfly-nn"],
     &["ckmfly-ckm", "ckmfly-route"],
-    &["ckmfly-package"],
+    &["ckmfly-package", "ckmfly-gat"],
     &["ckmfly-sac"],
     &["ckmfly-mission"],
     &["ckmfly-eval"],
@@ -101,6 +101,16 @@ const MUST_NOT_LINK: &[(&str, &str, &str)] = &[
         "ckmfly-route",
         "ckmfly-report",
         "training writes its curve's data; the CLI draws it",
+    ),
+    (
+        "ckmfly-route",
+        "burn",
+        "the router links no learning framework (the GAT is ckmfly-gat, behind LearnedOrdering)",
+    ),
+    (
+        "ckmfly-mission",
+        "ckmfly-gat",
+        "planning a mission runs no GAT: only the CLI's route commands and eval-route do",
     ),
     (
         "ckmfly-ckm",
@@ -271,10 +281,17 @@ fn the_check_fails_when_a_forbidden_edge_is_added() {
         .get_mut("ckmfly-package")
         .unwrap()
         .insert("ckmfly-route".into());
+    // The router reaching its learned backend directly again: burn comes back with it.
+    flight
+        .get_mut("ckmfly-route")
+        .unwrap()
+        .insert("ckmfly-gat".into());
     let found = violations(&flight);
     for rule in [
         "ckmfly-radio links ckmfly-hil",
         "ckmfly-package links ckmfly-route",
+        "ckmfly-route (stage 6) depends on ckmfly-gat",
+        "ckmfly-route links burn",
         "ckmfly-package links burn",
     ] {
         assert!(

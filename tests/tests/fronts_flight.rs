@@ -9,7 +9,7 @@ use ckmfly_hil::runner::run;
 use ckmfly_hil::score::RunConfig;
 use ckmfly_package::build::{FlightLimits, QualityRange, build_package};
 use ckmfly_radio::procedural::procedural_map;
-use ckmfly_route::gat::data::draw_points;
+use ckmfly_route::instances::draw_points;
 use ckmfly_route::legs::Route;
 use ckmfly_route::p0::P0Form;
 use ckmfly_route::plan::{Partition, SolveOptions, route_mission_fronts};

@@ -554,7 +554,7 @@ fn learning_curves(args: LearningCurvesArgs) -> anyhow::Result<()> {
             "models/ckm-diffusion",
             "models/ckm-geo-procedural",
             "models/ckm-geo",
-            ckmfly_route::gat::inference::DEFAULT_MODEL_DIR,
+            ckmfly_gat::inference::DEFAULT_MODEL_DIR,
             ckmfly_sac::policy::DEFAULT_ACTOR_DIR,
         ]
         .iter()

@@ -4,11 +4,11 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, bail};
+use ckmfly_gat::inference::{DEFAULT_MODEL_DIR, GatSolver};
+use ckmfly_gat::model::GatConfig;
+use ckmfly_gat::training::{GatTrainingConfig, train};
 use ckmfly_radio::files::write_atomic;
 use ckmfly_radio::npy::load_rss_npy;
-use ckmfly_route::gat::inference::{DEFAULT_MODEL_DIR, GatSolver};
-use ckmfly_route::gat::model::GatConfig;
-use ckmfly_route::gat::training::{GatTrainingConfig, train};
 use ckmfly_route::objective::{Objective, ObjectiveKind, TourCost};
 use ckmfly_route::p0::P0Form;
 use ckmfly_route::plan::{
@@ -206,7 +206,9 @@ pub fn route(args: RouteArgs) -> anyhow::Result<()> {
     let options = SolveOptions {
         time_limit: time_limit(0),
         kicks_per_node: args.kicks_per_node,
-        gat: gat.as_ref(),
+        gat: gat
+            .as_ref()
+            .map(|g| g as &dyn ckmfly_route::plan::LearnedOrdering),
         seed: args.seed,
         ..SolveOptions::default()
     };

@@ -16,13 +16,13 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use ckmfly_ckm::cases::{Case, cases};
+use ckmfly_gat::inference::GatSolver;
 use ckmfly_radio::files::write_atomic;
 use ckmfly_radio::map::RadioMap;
 use ckmfly_report::route_figure::DrawnTour;
 use ckmfly_route::exact;
-use ckmfly_route::gat::data::{draw_points, uniform_instance};
-use ckmfly_route::gat::inference::GatSolver;
 use ckmfly_route::graph::{MissionGraph, fly_grid};
+use ckmfly_route::instances::{draw_points, uniform_instance};
 use ckmfly_route::objective::{Objective, TourCost};
 use ckmfly_route::plan::{Method, Partition, SolveOptions, route_mission, solve};
 use ckmfly_route::tsplib::read_tsp;
@@ -111,7 +111,7 @@ struct Solver<'a> {
 fn solvers<'a>(gat: Option<&'a GatSolver>) -> Vec<Solver<'a>> {
     let base = SolveOptions {
         time_limit: None,
-        gat,
+        gat: gat.map(|g| g as &dyn ckmfly_route::plan::LearnedOrdering),
         ..SolveOptions::default()
     };
     let mut out = vec![
@@ -316,7 +316,7 @@ pub fn run(settings: &RouteEvalSettings) -> anyhow::Result<()> {
     let mut notes = Vec::new();
     let gat = match ckmfly_radio::shipped::resolve(
         settings.gat_model.as_deref(),
-        ckmfly_route::gat::inference::DEFAULT_MODEL_DIR,
+        ckmfly_gat::inference::DEFAULT_MODEL_DIR,
     )
     .map_err(anyhow::Error::from)
     .and_then(|dir| GatSolver::load(&dir))
@@ -536,7 +536,7 @@ fn tsplib_section(
                 "GAT + 3-opt".into(),
                 Method::GatThreeOpt,
                 SolveOptions {
-                    gat,
+                    gat: gat.map(|g| g as &dyn ckmfly_route::plan::LearnedOrdering),
                     ..SolveOptions::default()
                 },
             ));

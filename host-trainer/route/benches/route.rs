@@ -7,8 +7,8 @@ use std::hint::black_box;
 
 use ckmfly_radio::procedural::procedural_map;
 use ckmfly_route::exact;
-use ckmfly_route::gat::data::{draw_points, uniform_instance};
 use ckmfly_route::graph::MissionGraph;
+use ckmfly_route::instances::{draw_points, uniform_instance};
 use ckmfly_route::objective::{Objective, TourCost};
 use ckmfly_route::p0::P0Form;
 use ckmfly_route::plan::{Method, Partition, SolveOptions, route_mission_fronts, solve};

@@ -1,22 +1,23 @@
 //! `ckmfly-route`: splitting targets between UAVs, ordering each UAV's targets and shaping the
 //! legs between them, in the order of the pipeline: [`kmeans`] partition, [`graph`] features
-//! over a CKM, [`objective`], solvers ([`three_opt`], [`ils`], [`exact`], [`gat`]), [`plan`] to
-//! pick one and route a mission, leg planning ([`astar`], [`comm_astar`], [`legs`]), the leg
+//! over a CKM, [`objective`], solvers ([`three_opt`], [`ils`], [`exact`]; the learned one behind
+//! [`plan::LearnedOrdering`], in `ckmfly-gat`), [`plan`] to pick one and route a mission, leg planning ([`astar`], [`comm_astar`], [`legs`]), the leg
 //! fronts of length against bottleneck RSS ([`fronts`]) and P0 solved over them ([`p0`], with
-//! scenario P0 on joint draws of the map), targets ([`targets`]) and [`tsplib`] files for
-//! checking against published instances.
+//! scenario P0 on joint draws of the map), targets ([`targets`]), the random [`instances`] routing is trained and
+//! evaluated on, and [`tsplib`] files for checking against published instances.
 //!
-//! May depend on: `ckmfly-radio` (maps), `ckmfly-nn`, `ckmfly-types` (the [`legs::Route`] it
-//! plans) and `ckmfly-shared`. Not on the CKM stage (routing works over any map), nor on
-//! `ckmfly-report` (the GAT's training writes its curve's data; the CLI draws it).
+//! May depend on: `ckmfly-radio` (maps), `ckmfly-types` (the [`legs::Route`] it plans) and
+//! `ckmfly-shared`. Not on the CKM stage (routing works over any map), not on `ckmfly-report`,
+//! and no learning framework: the GAT is `ckmfly-gat`, which implements
+//! [`plan::LearnedOrdering`].
 
 pub mod astar;
 pub mod comm_astar;
 pub mod exact;
 pub mod fronts;
-pub mod gat;
 pub mod graph;
 pub mod ils;
+pub mod instances;
 pub mod kmeans;
 pub mod legs;
 pub mod makespan;

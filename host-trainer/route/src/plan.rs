@@ -11,7 +11,6 @@ use serde::{Deserialize, Serialize};
 
 use crate::exact::{self, MAX_EXACT_NODES};
 use crate::fronts::{LegGrid, NodeFronts, target_radius_m};
-use crate::gat::inference::GatSolver;
 use crate::graph::{MissionGraph, fly_grid};
 use crate::ils::{Budget, iterated_local_search};
 use crate::objective::{Objective, TourCost, TourScore, rotate_to};
@@ -67,6 +66,21 @@ impl Method {
     }
 }
 
+/// A learned ordering policy (the paper's GAT, `ckmfly-gat`): what the `Gat*` methods ask of it.
+/// Behind a trait so that routing links no learning framework.
+pub trait LearnedOrdering {
+    /// The tour decoded greedily (node 0 first).
+    fn greedy(&self, graph: &MissionGraph, objective: Objective) -> Vec<usize>;
+    /// The best of `samples` sampled tours under `objective`.
+    fn best_of_samples(
+        &self,
+        graph: &MissionGraph,
+        objective: Objective,
+        samples: usize,
+        seed: u64,
+    ) -> Vec<usize>;
+}
+
 /// Settings shared by the methods.
 #[derive(Clone, Copy)]
 pub struct SolveOptions<'a> {
@@ -76,8 +90,8 @@ pub struct SolveOptions<'a> {
     pub kicks_per_node: usize,
     /// GAT samples for `GatSample`.
     pub samples: usize,
-    /// Trained GAT, for the methods that need one.
-    pub gat: Option<&'a GatSolver>,
+    /// Trained GAT (`ckmfly_gat::inference::GatSolver`), for the methods that need one.
+    pub gat: Option<&'a dyn LearnedOrdering>,
     /// Seed of the random parts.
     pub seed: u64,
 }
@@ -626,7 +640,7 @@ fn route_each_uav(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gat::data::draw_points;
+    use crate::instances::draw_points;
     use crate::objective::is_permutation;
     use ckmfly_radio::procedural::procedural_map;
 

@@ -3,11 +3,11 @@
 
 use std::path::Path;
 
+use ckmfly_gat::inference::GatSolver;
+use ckmfly_gat::model::GatConfig;
+use ckmfly_gat::training::GatTrainingConfig;
 use ckmfly_route::exact;
-use ckmfly_route::gat::data::uniform_instance;
-use ckmfly_route::gat::inference::GatSolver;
-use ckmfly_route::gat::model::GatConfig;
-use ckmfly_route::gat::training::GatTrainingConfig;
+use ckmfly_route::instances::uniform_instance;
 use ckmfly_route::objective::{Objective, TourCost};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

@@ -8,11 +8,13 @@ use burn::tensor::Device;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::data::feature_batch;
-use super::model::{Decode, Gat};
-use super::training::{GatTrainingConfig, load_weights};
-use crate::graph::MissionGraph;
-use crate::objective::{Objective, TourCost};
+use ckmfly_route::graph::MissionGraph;
+use ckmfly_route::objective::{Objective, TourCost};
+use ckmfly_route::plan::LearnedOrdering;
+
+use crate::features::feature_batch;
+use crate::model::{Decode, Gat};
+use crate::training::{GatTrainingConfig, load_weights};
 
 /// Where the shipped weights live, relative to the workspace root.
 pub const DEFAULT_MODEL_DIR: &str = "models/route-gat";
@@ -87,5 +89,21 @@ impl GatSolver {
             .into_iter()
             .min_by(|a, b| cost.value(a).total_cmp(&cost.value(b)))
             .unwrap_or_default()
+    }
+}
+
+impl LearnedOrdering for GatSolver {
+    fn greedy(&self, graph: &MissionGraph, objective: Objective) -> Vec<usize> {
+        GatSolver::greedy(self, graph, objective)
+    }
+
+    fn best_of_samples(
+        &self,
+        graph: &MissionGraph,
+        objective: Objective,
+        samples: usize,
+        seed: u64,
+    ) -> Vec<usize> {
+        GatSolver::best_of_samples(self, graph, objective, samples, seed)
     }
 }

@@ -4,7 +4,7 @@
 //! procedural training cities, random symmetry, random objective), samples one tour per
 //! instance from the policy and one greedy tour from the frozen baseline network, and descends
 //! mean((cost − baseline cost)·log p(tour)). Costs are the objective divided by the instance's
-//! side (see [`super::data`]). Until the first baseline update an exponential moving average of
+//! side (see `ckmfly_route::instances` and [`crate::features`]). Until the first baseline update an exponential moving average of
 //! the batch cost stands in for the rollout (Kool et al.'s warm-up). Every `epoch_steps` steps
 //! the policy's greedy tours on a fixed validation set (cities from seed 500,000) are compared
 //! with the baseline's; the baseline takes the policy's weights when it is better by a one-sided
@@ -28,14 +28,15 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::data::{
-    VALIDATION_SEED_BASE, feature_batch, graph_pool, node_side_m, sample_instance, sample_objective,
-};
-use super::model::{Decode, Gat, GatConfig};
-use crate::graph::MissionGraph;
-use crate::objective::{Objective, TourCost};
+use crate::features::{feature_batch, node_side_m};
+use crate::model::{Decode, Gat, GatConfig};
 use ckmfly_nn::weights::{code_commit, load_safetensors, save_safetensors};
 use ckmfly_radio::files::write_atomic;
+use ckmfly_route::graph::MissionGraph;
+use ckmfly_route::instances::{
+    VALIDATION_SEED_BASE, graph_pool, sample_instance, sample_objective,
+};
+use ckmfly_route::objective::{Objective, TourCost};
 
 /// Training settings; every field is saved with the weights.
 #[derive(Config, Debug)]
@@ -324,7 +325,7 @@ pub fn train(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gat::data::uniform_instance;
+    use ckmfly_route::instances::uniform_instance;
     use rand::seq::SliceRandom;
 
     #[test]

@@ -370,7 +370,7 @@ mod tests {
         let (sampled, slogp) = net.rollout(&features, Decode::Sample(&mut rng), &device);
         for tour in tours.iter().chain(&sampled) {
             assert_eq!(tour[0], 0);
-            assert!(crate::objective::is_permutation(tour, 6), "{tour:?}");
+            assert!(ckmfly_route::objective::is_permutation(tour, 6), "{tour:?}");
         }
         for v in logp
             .into_data()
