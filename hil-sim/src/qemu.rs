@@ -84,11 +84,7 @@ impl Console {
 
     /// The value of the first `CKMFLY` line that has `key`.
     pub fn first(&self, key: &str) -> Option<u64> {
-        self.output
-            .lines()
-            .filter_map(|line| line.strip_prefix("CKMFLY "))
-            .flat_map(|rest| rest.split_whitespace())
-            .filter_map(|kv| kv.split_once('='))
+        pairs(&self.output)
             .find(|(k, _)| *k == key)
             .and_then(|(_, v)| v.parse().ok())
     }
@@ -345,12 +341,17 @@ fn run_qemu(mut qemu: Command, timeout: Duration) -> anyhow::Result<Console> {
     }
 }
 
-fn parse_values(output: &str) -> BTreeMap<String, String> {
+/// The `key=value` pairs of the `CKMFLY` lines, in the order printed.
+fn pairs(output: &str) -> impl Iterator<Item = (&str, &str)> {
     output
         .lines()
         .filter_map(|line| line.strip_prefix("CKMFLY "))
         .flat_map(|rest| rest.split_whitespace())
         .filter_map(|kv| kv.split_once('='))
+}
+
+fn parse_values(output: &str) -> BTreeMap<String, String> {
+    pairs(output)
         .map(|(k, v)| (k.to_string(), v.to_string()))
         .collect()
 }
@@ -411,67 +412,64 @@ pub fn check(
             values.get("crc32")
         ));
     }
-    let text = flight_sections.get(".text").copied().unwrap_or(u64::MAX);
-    if text > budgets.text_bytes_max {
-        failures.push(format!(
-            ".text {text} B > budget {} B",
-            budgets.text_bytes_max
-        ));
-    }
     let ram = flight_sections.get(".data").copied().unwrap_or(0)
         + flight_sections.get(".bss").copied().unwrap_or(0);
-    if ram > budgets.static_ram_bytes_max {
-        failures.push(format!(
-            "static RAM {ram} B > budget {} B",
-            budgets.static_ram_bytes_max
-        ));
-    }
-    match get("actor_step_instr_max") {
-        Some(n) if n <= budgets.actor_step_instructions_max => {}
-        other => failures.push(format!(
-            "actor step instructions {other:?} > budget {}",
-            budgets.actor_step_instructions_max
-        )),
-    }
-    match get("inference_instr") {
-        Some(n) if n <= budgets.inference_instructions_max => {}
-        other => failures.push(format!(
-            "inference instructions {other:?} > budget {}",
-            budgets.inference_instructions_max
-        )),
-    }
-    match get("stack_high_water_bytes") {
-        Some(n) if n <= budgets.stack_bytes_max => {}
-        other => failures.push(format!(
-            "stack high-water mark {other:?} B > budget {} B",
-            budgets.stack_bytes_max
-        )),
-    }
-    let boot_text = boot_sections.get(".text").copied().unwrap_or(u64::MAX);
-    if boot_text > budgets.boot_text_bytes_max {
-        failures.push(format!(
-            "boot stage .text {boot_text} B > budget {} B",
-            budgets.boot_text_bytes_max
-        ));
+    // Every size and measurement against its budget: (value, budget, what, unit).
+    let limits = [
+        (
+            flight_sections.get(".text").copied(),
+            budgets.text_bytes_max,
+            ".text",
+            " B",
+        ),
+        (Some(ram), budgets.static_ram_bytes_max, "static RAM", " B"),
+        (
+            boot_sections.get(".text").copied(),
+            budgets.boot_text_bytes_max,
+            "boot stage .text",
+            " B",
+        ),
+        (
+            get("actor_step_instr_max"),
+            budgets.actor_step_instructions_max,
+            "actor step instructions",
+            "",
+        ),
+        (
+            get("inference_instr"),
+            budgets.inference_instructions_max,
+            "inference instructions",
+            "",
+        ),
+        (
+            get("stack_high_water_bytes"),
+            budgets.stack_bytes_max,
+            "stack high-water mark",
+            " B",
+        ),
+        (
+            get("boot_instr"),
+            budgets.boot_instructions_max,
+            "boot stage instructions",
+            "",
+        ),
+        (
+            get("boot_stack_bytes"),
+            budgets.boot_stack_bytes_max,
+            "boot stage stack",
+            " B",
+        ),
+    ];
+    for (value, max, what, unit) in limits {
+        if value.is_none_or(|v| v > max) {
+            let shown = value.map_or_else(|| "missing".to_string(), |v| v.to_string());
+            failures.push(format!("{what} {shown}{unit} > budget {max}{unit}"));
+        }
     }
     if values.get("boot").map(String::as_str) != Some("ok") {
         failures.push(format!(
             "the boot stage did not start the flight image:\n{output}"
         ));
-    }
-    match get("boot_instr") {
-        Some(n) if n <= budgets.boot_instructions_max => {}
-        other => failures.push(format!(
-            "boot stage instructions {other:?} > budget {}",
-            budgets.boot_instructions_max
-        )),
-    }
-    match get("boot_stack_bytes") {
-        Some(n) if n <= budgets.boot_stack_bytes_max => {}
-        other => failures.push(format!(
-            "boot stage stack {other:?} B > budget {} B",
-            budgets.boot_stack_bytes_max
-        )),
     }
     Ok(TargetReport {
         sections,
@@ -578,6 +576,11 @@ pub fn power_cut_trials(
             "round {round}: the package's boot wrote no record (is its number above {}?)",
             old.state.highest_sequence()
         );
+        // What a boot prints of the record it read: generation and highest number.
+        let printed = |s: &ckmfly_firmware::boot::Stored| {
+            (Some(s.state.generation()), Some(s.state.highest_sequence()))
+        };
+        let (old_printed, new_printed) = (printed(&old), printed(&new));
         for &after_ops in cuts {
             copy_flash(flash, &scratch)?;
             let cut = boot(
@@ -604,12 +607,9 @@ pub fn power_cut_trials(
                 again.first("record_generation"),
                 again.first("highest_sequence"),
             );
-            let state_of = |s: &ckmfly_firmware::boot::Stored| {
-                (Some(s.state.generation()), Some(s.state.highest_sequence()))
-            };
-            let recovered = if read == state_of(&old) {
+            let recovered = if read == old_printed {
                 "old"
-            } else if read == state_of(&new) {
+            } else if read == new_printed {
                 "new"
             } else {
                 "neither"

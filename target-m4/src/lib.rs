@@ -179,8 +179,19 @@ pub fn elapsed(start: u32, end: u32) -> u32 {
     start.wrapping_sub(end) & SYST_MASK
 }
 
+/// Starts SysTick free-running on the core clock over its 24-bit range and returns its
+/// instructions per tick (× 1000), as both images measure with it.
+pub fn start_instruction_meter(syst: &mut cortex_m::peripheral::SYST) -> u64 {
+    use cortex_m::peripheral::syst::SystClkSource;
+    syst.set_clock_source(SystClkSource::Core);
+    syst.set_reload(SYST_MASK);
+    syst.clear_current();
+    syst.enable_counter();
+    calibrate()
+}
+
 /// Instructions per SysTick tick (× 1000), from a loop of known length: `subs` + `bne` per pass.
-pub fn calibrate() -> u64 {
+fn calibrate() -> u64 {
     let passes: u32 = 20_000;
     let start = SYST::get_current();
     // Safety: a register-only countdown loop; touches no memory.

@@ -19,10 +19,10 @@ use ckmfly_firmware::control::COMMAND_RECORD_LEN;
 use ckmfly_firmware::control::SENSOR_RECORD_LEN;
 use ckmfly_firmware::{Controller, ControllerConfig, Mode, Sensors, parse};
 use ckmfly_target_m4::{
-    Handoff, Out, SYST_MASK, calibrate, elapsed, fail, package_slot, paint_stack, stack_high_water,
+    Handoff, Out, elapsed, fail, package_slot, paint_stack, stack_high_water,
+    start_instruction_meter,
 };
 use cortex_m::peripheral::SYST;
-use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::debug;
 
@@ -80,11 +80,7 @@ fn main() -> ! {
         fail(&mut out, b"peripherals")
     };
     let syst = &mut peripherals.SYST;
-    syst.set_clock_source(SystClkSource::Core);
-    syst.set_reload(SYST_MASK);
-    syst.clear_current();
-    syst.enable_counter();
-    let milli_instr_per_tick = calibrate();
+    let milli_instr_per_tick = start_instruction_meter(syst);
     let to_instr = |ticks: u64| ticks * milli_instr_per_tick / 1000;
 
     #[cfg(feature = "profile-inference")]

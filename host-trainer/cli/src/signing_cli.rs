@@ -294,9 +294,12 @@ pub fn verify(args: VerifyArgs) -> anyhow::Result<()> {
     if let Err(e) = admitted.check_time(now_s) {
         return refuse(e.code(), format!("{e}; GNSS time {}", signing::utc(now_s)));
     }
-    // What the package itself holds, checked by the same parser the flight image runs.
-    let package = ckmfly_firmware::parse_signed(&bytes, state.trust(false))
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    // What the package itself holds, by the parser the flight image runs on what the boot
+    // stage verified (the signature is not checked a second time).
+    let verified = bytes
+        .get(..admitted.verified.package_len)
+        .unwrap_or_default();
+    let package = ckmfly_firmware::parse_slot(verified).map_err(|e| anyhow::anyhow!("{e}"))?;
     println!(
         "the aircraft would fly it: {} UAV(s), payload CRC-32 {:08x}; record written with \
          highest sequence {}",

@@ -344,9 +344,9 @@ fn signed_packages_are_numbered_windowed_and_verified_as_the_aircraft_would() {
     // Bad input: a window that ends before it starts, a missing or corrupt counter, a key
     // others can read. Named, and nothing written, no number taken.
     let counter = std::fs::read(dir.join("operator2.counter")).unwrap();
-    let said = ckmfly_refused(
-        &dir,
-        &[
+    // A signed plan that must be refused with `why`, writing nothing.
+    let plan_refused = |extra: &[&str], why: &str| {
+        let mut args = vec![
             "plan",
             "--config",
             "mission.toml",
@@ -354,60 +354,26 @@ fn signed_packages_are_numbered_windowed_and_verified_as_the_aircraft_would() {
             "plan-bad",
             "--sign-key",
             "operator2.key",
-            "--valid-from",
-            "2026-12-21T06:00:00Z",
-            "--valid-for",
-            "0s",
-        ],
+        ];
+        args.extend_from_slice(extra);
+        let said = ckmfly_refused(&dir, &args);
+        assert!(said.contains(why), "{args:?}: {said}");
+    };
+    plan_refused(
+        &["--valid-from", "2026-12-21T06:00:00Z", "--valid-for", "0s"],
+        "at least one second",
     );
-    assert!(said.contains("at least one second"), "{said}");
     std::fs::rename(dir.join("operator2.counter"), dir.join("kept.counter")).unwrap();
-    let said = ckmfly_refused(
-        &dir,
-        &[
-            "plan",
-            "--config",
-            "mission.toml",
-            "--out",
-            "plan-bad",
-            "--sign-key",
-            "operator2.key",
-        ],
-    );
-    assert!(said.contains("operator2.counter is missing"), "{said}");
+    plan_refused(&[], "operator2.counter is missing");
     std::fs::write(dir.join("operator2.counter"), "next = 7").unwrap();
-    let said = ckmfly_refused(
-        &dir,
-        &[
-            "plan",
-            "--config",
-            "mission.toml",
-            "--out",
-            "plan-bad",
-            "--sign-key",
-            "operator2.key",
-        ],
-    );
-    assert!(said.contains("is not a ckmfly sequence counter"), "{said}");
+    plan_refused(&[], "is not a ckmfly sequence counter");
     std::fs::rename(dir.join("kept.counter"), dir.join("operator2.counter")).unwrap();
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
         let key = dir.join("operator2.key");
         std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o640)).unwrap();
-        let said = ckmfly_refused(
-            &dir,
-            &[
-                "plan",
-                "--config",
-                "mission.toml",
-                "--out",
-                "plan-bad",
-                "--sign-key",
-                "operator2.key",
-            ],
-        );
-        assert!(said.contains("readable by others"), "{said}");
+        plan_refused(&[], "readable by others");
         std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o600)).unwrap();
     }
     assert!(!dir.join("plan-bad").exists());

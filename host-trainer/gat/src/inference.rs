@@ -54,9 +54,12 @@ impl GatSolver {
             device: Device::flex(),
         }
     }
+}
 
+/// What the router asks of the GAT (`ckmfly_route::plan::LearnedOrdering`).
+impl LearnedOrdering for GatSolver {
     /// Greedy tour of `graph` (node 0 first).
-    pub fn greedy(&self, graph: &MissionGraph, objective: Objective) -> Vec<usize> {
+    fn greedy(&self, graph: &MissionGraph, objective: Objective) -> Vec<usize> {
         if graph.len() < 3 {
             return (0..graph.len()).collect();
         }
@@ -68,7 +71,7 @@ impl GatSolver {
     }
 
     /// Best of `samples` sampled tours under `objective` (one batch), seeded.
-    pub fn best_of_samples(
+    fn best_of_samples(
         &self,
         graph: &MissionGraph,
         objective: Objective,
@@ -89,21 +92,5 @@ impl GatSolver {
             .into_iter()
             .min_by(|a, b| cost.value(a).total_cmp(&cost.value(b)))
             .unwrap_or_default()
-    }
-}
-
-impl LearnedOrdering for GatSolver {
-    fn greedy(&self, graph: &MissionGraph, objective: Objective) -> Vec<usize> {
-        GatSolver::greedy(self, graph, objective)
-    }
-
-    fn best_of_samples(
-        &self,
-        graph: &MissionGraph,
-        objective: Objective,
-        samples: usize,
-        seed: u64,
-    ) -> Vec<usize> {
-        GatSolver::best_of_samples(self, graph, objective, samples, seed)
     }
 }

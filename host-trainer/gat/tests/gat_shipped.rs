@@ -9,6 +9,7 @@ use ckmfly_gat::training::GatTrainingConfig;
 use ckmfly_route::exact;
 use ckmfly_route::instances::uniform_instance;
 use ckmfly_route::objective::{Objective, TourCost};
+use ckmfly_route::plan::LearnedOrdering;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 

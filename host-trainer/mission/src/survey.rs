@@ -1175,6 +1175,7 @@ impl PlannedSurvey {
 mod tests {
     use super::*;
     use ckmfly_shared::grid::GridSpec;
+    use strum::VariantArray;
 
     /// A 40 × 40 open map of 8 m cells: mean −80 dBm, a lower bound 10 dB below it except on
     /// the measured row 5.
@@ -1231,11 +1232,7 @@ mod tests {
         let depots = [[20.0, 20.0]];
         let targets = [[250.0, 60.0], [260.0, 250.0], [60.0, 260.0]];
         let mut values = Vec::new();
-        for pattern in [
-            SurveyPattern::Active,
-            SurveyPattern::LawnMower,
-            SurveyPattern::RandomLegs,
-        ] {
+        for &pattern in SurveyPattern::VARIANTS {
             let request = SurveyRequest {
                 pattern,
                 ..SurveyRequest::active(600.0)
@@ -1335,11 +1332,7 @@ mod tests {
         ];
         let mut previous = [0.0f64; 2];
         for budget_m in [150.0, 300.0, 500.0, 800.0, 1_200.0, 2_000.0, 3_000.0] {
-            for pattern in [
-                SurveyPattern::Active,
-                SurveyPattern::LawnMower,
-                SurveyPattern::RandomLegs,
-            ] {
+            for &pattern in SurveyPattern::VARIANTS {
                 let request = SurveyRequest {
                     pattern,
                     ..SurveyRequest::active(budget_m)

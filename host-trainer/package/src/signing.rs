@@ -376,6 +376,7 @@ impl Signer {
 
     /// Signs `bytes` (a package, signed or not) with the next sequence number.
     pub fn sign(&self, bytes: &[u8]) -> anyhow::Result<(Vec<u8>, Stamp)> {
+        // A file that is not a package is refused before a number is taken for it.
         unsigned_part(bytes)?;
         let sequence = reserve_sequences(&self.key_path, &self.public_key(), 1)?.start;
         let stamp = Stamp {

@@ -22,11 +22,10 @@ use ckmfly_firmware::boot::{self, RECORD_LEN, RecordFlash, Slot};
 use ckmfly_firmware::shared::keyupdate::KeyUpdateFormatError;
 use ckmfly_target_m4::{
     FLIGHT_IMAGE_ADDRESS, GNSS_TIME_ADDRESS, HANDOFF_MAGIC, Handoff, Out, RECORD_SECTOR_LEN,
-    RECORD_SLOT_A_ADDRESS, SYST_MASK, calibrate, fail, key_update_slot, package_slot, paint_stack,
-    read_mailbox_u64, stack_high_water,
+    RECORD_SLOT_A_ADDRESS, SYST_MASK, fail, key_update_slot, package_slot, paint_stack,
+    read_mailbox_u64, stack_high_water, start_instruction_meter,
 };
 use cortex_m::peripheral::SYST;
-use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::{entry, exception};
 use cortex_m_semihosting::debug;
 
@@ -127,11 +126,7 @@ fn main() -> ! {
         fail(&mut out, b"peripherals")
     };
     let syst = &mut peripherals.SYST;
-    syst.set_clock_source(SystClkSource::Core);
-    syst.set_reload(SYST_MASK);
-    syst.clear_current();
-    syst.enable_counter();
-    let milli_instr_per_tick = calibrate();
+    let milli_instr_per_tick = start_instruction_meter(syst);
     let to_instr = |ticks: u64| ticks * milli_instr_per_tick / 1000;
     let painted = paint_stack();
     syst.enable_interrupt();
