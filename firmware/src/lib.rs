@@ -48,7 +48,8 @@ pub mod bounds;
 pub mod ckm;
 pub mod control;
 pub mod error;
-#[cfg(feature = "fuzzing")]
+// The cargo-fuzz target turns the feature on; the unit tests run its seeded pass.
+#[cfg(any(test, feature = "fuzzing"))]
 pub mod fuzzing;
 pub mod mlp;
 pub mod package;

@@ -15,7 +15,7 @@ const STAGES: &[&[&str]] = &[
     &["ckmfly-report"],
     &["ckmfly-nn"],
     &["ckmfly-ckm", "ckmfly-route"],
-    &["ckmfly-package", "ckmfly-gat"],
+    &["ckmfly-package", "ckmfly-gat", "ckmfly-unet"],
     &["ckmfly-sac"],
     &["ckmfly-mission"],
     &["ckmfly-eval"],
@@ -106,6 +106,11 @@ const MUST_NOT_LINK: &[(&str, &str, &str)] = &[
         "ckmfly-route",
         "burn",
         "the router links no learning framework (the GAT is ckmfly-gat, behind LearnedOrdering)",
+    ),
+    (
+        "ckmfly-ckm",
+        "burn",
+        "the completion stage links no learning framework (the networks are ckmfly-unet, behind CompletionNetworks)",
     ),
     (
         "ckmfly-mission",
@@ -242,11 +247,11 @@ fn the_workspace_keeps_its_arrows_and_its_heavy_libraries_where_they_belong() {
 #[test]
 fn the_check_fails_when_a_forbidden_edge_is_added() {
     let mut graph = workspace_graph();
-    // radio (stage 3) reaching up to the CKM stage, and the firmware linking burn.
+    // radio (stage 3) reaching up to the CKM's networks, and the firmware linking burn.
     graph
         .get_mut("ckmfly-radio")
         .unwrap()
-        .insert("ckmfly-ckm".into());
+        .insert("ckmfly-unet".into());
     graph
         .get_mut("ckmfly-firmware")
         .unwrap()
@@ -255,7 +260,7 @@ fn the_check_fails_when_a_forbidden_edge_is_added() {
     assert!(
         found
             .iter()
-            .any(|v| v.starts_with("ckmfly-radio (stage 3) depends on ckmfly-ckm")),
+            .any(|v| v.starts_with("ckmfly-radio (stage 3) depends on ckmfly-unet")),
         "{found:?}"
     );
     assert!(
@@ -264,7 +269,7 @@ fn the_check_fails_when_a_forbidden_edge_is_added() {
             .any(|v| v.starts_with("ckmfly-firmware links burn")),
         "{found:?}"
     );
-    // radio now reaches burn through ckm, and the rule says so too.
+    // radio now reaches burn through the networks, and the rule says so too.
     assert!(
         found
             .iter()
@@ -286,6 +291,11 @@ fn the_check_fails_when_a_forbidden_edge_is_added() {
         .get_mut("ckmfly-route")
         .unwrap()
         .insert("ckmfly-gat".into());
+    // The completion stage reaching its networks directly again, likewise.
+    flight
+        .get_mut("ckmfly-ckm")
+        .unwrap()
+        .insert("ckmfly-unet".into());
     let found = violations(&flight);
     for rule in [
         "ckmfly-radio links ckmfly-hil",
@@ -293,6 +303,8 @@ fn the_check_fails_when_a_forbidden_edge_is_added() {
         "ckmfly-route (stage 6) depends on ckmfly-gat",
         "ckmfly-route links burn",
         "ckmfly-package links burn",
+        "ckmfly-ckm (stage 6) depends on ckmfly-unet",
+        "ckmfly-ckm links burn",
     ] {
         assert!(
             found.iter().any(|v| v.starts_with(rule)),
@@ -311,4 +323,115 @@ fn the_check_fails_when_a_forbidden_edge_is_added() {
             .any(|v| v.contains("ckmfly-ckm (stage 6) depends on ckmfly-route (stage 6)")),
         "same-stage edges are refused"
     );
+}
+
+/// Each workspace crate's declared dependencies (name as the code spells it, and the kind) with
+/// the Rust sources of the crate (its folder, nested crates excluded).
+struct Declared {
+    package: String,
+    dependencies: Vec<(String, String)>,
+    sources: String,
+}
+
+fn declared() -> Vec<Declared> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = Command::new(cargo)
+        .args(["metadata", "--no-deps", "--format-version", "1"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("cargo metadata runs");
+    assert!(out.status.success());
+    let meta: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    meta["packages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            let manifest = std::path::Path::new(p["manifest_path"].as_str().unwrap());
+            let mut sources = String::new();
+            read_sources(manifest.parent().unwrap(), true, &mut sources);
+            Declared {
+                package: p["name"].as_str().unwrap().to_owned(),
+                dependencies: p["dependencies"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|d| {
+                        let name = d["rename"].as_str().or(d["name"].as_str()).unwrap();
+                        let kind = d["kind"].as_str().unwrap_or("normal");
+                        (name.replace('-', "_"), kind.to_owned())
+                    })
+                    .collect(),
+                sources,
+            }
+        })
+        .collect()
+}
+
+fn read_sources(dir: &std::path::Path, top: bool, into: &mut String) {
+    if !top && dir.join("Cargo.toml").exists() || dir.ends_with("target") {
+        return;
+    }
+    for entry in std::fs::read_dir(dir).unwrap().flatten() {
+        let path = entry.path();
+        if path.is_dir() {
+            read_sources(&path, false, into);
+        } else if path.extension().is_some_and(|e| e == "rs") {
+            into.push_str(&std::fs::read_to_string(&path).unwrap());
+            into.push('\n');
+        }
+    }
+}
+
+/// Whether `ident` occurs in `text` as a whole identifier.
+fn mentions(text: &str, ident: &str) -> bool {
+    let word = |c: char| c.is_alphanumeric() || c == '_';
+    text.match_indices(ident)
+        .any(|(at, _)| !text[..at].ends_with(word) && !text[at + ident.len()..].starts_with(word))
+}
+
+/// Dependencies no source of their crate names, as sentences.
+fn unused(crates: &[Declared]) -> Vec<String> {
+    crates
+        .iter()
+        .flat_map(|c| {
+            c.dependencies
+                .iter()
+                .filter(|(name, _)| !mentions(&c.sources, name))
+                .map(|(name, kind)| {
+                    format!("{} declares {kind} dependency {name}, unused", c.package)
+                })
+        })
+        .collect()
+}
+
+/// A `cargo machete`-style check: every dependency a workspace crate declares is named in its
+/// code (a `use`, a path, a derive). A dependency kept only for a feature or a link would be
+/// listed here with its reason; there is none.
+#[test]
+fn every_declared_dependency_is_used() {
+    let crates = declared();
+    assert!(crates.len() >= 15, "{} crates", crates.len());
+    let found = unused(&crates);
+    assert!(
+        found.is_empty(),
+        "unused dependencies:\n{}",
+        found.join("\n")
+    );
+    // The check fails on the dependency issue 34 found: micromath declared by the firmware.
+    let mut planted = declared();
+    let firmware = planted
+        .iter_mut()
+        .find(|c| c.package == "ckmfly-firmware")
+        .unwrap();
+    firmware
+        .dependencies
+        .push(("micromath".into(), "normal".into()));
+    assert_eq!(
+        unused(&planted),
+        ["ckmfly-firmware declares normal dependency micromath, unused"]
+    );
+    // A name inside a longer identifier does not count as a use.
+    assert!(!mentions("use ckmfly_shared_extra::x;", "ckmfly_shared"));
+    assert!(mentions("ckmfly_shared::grid::GridSpec", "ckmfly_shared"));
 }

@@ -3,13 +3,14 @@
 use std::path::Path;
 
 use ckmfly_ckm::complete::{Completion, OrdinaryKriging};
-use ckmfly_ckm::diffusion::data::{EVAL_SEED_BASE, MaskKind};
-use ckmfly_ckm::diffusion::inference::{
+use ckmfly_ckm::data::{EVAL_SEED_BASE, MaskKind};
+use ckmfly_ckm::evaluate::Observation;
+use ckmfly_radio::procedural::procedural_map;
+use ckmfly_unet::calibration::fit_spread_scale;
+use ckmfly_unet::inference::{
     CALIBRATION_FILE, CkmNet, ResidualKriging, Sampler, SpreadCalibration,
 };
-use ckmfly_ckm::diffusion::training::Objective;
-use ckmfly_ckm::evaluate::{Observation, fit_spread_scale};
-use ckmfly_radio::procedural::procedural_map;
+use ckmfly_unet::training::Objective;
 use rand::SeedableRng;
 
 fn model(name: &str) -> std::path::PathBuf {
@@ -217,7 +218,7 @@ const GEO_OVER_TREND_DB: f64 = 0.3;
 /// same network: what the gates below must reject.
 fn with_random_weights(name: &str, tag: &str) -> std::path::PathBuf {
     use burn::config::Config;
-    use ckmfly_ckm::diffusion::training::{TrainingConfig, save_weights};
+    use ckmfly_unet::training::{TrainingConfig, save_weights};
     let dir = std::env::temp_dir().join(format!("ckmfly-random-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
@@ -242,10 +243,10 @@ fn with_random_weights(name: &str, tag: &str) -> std::path::PathBuf {
 fn the_shipped_learned_models_beat_kriging_where_random_weights_do_not() {
     use ckmfly_ckm::cases::cases;
     use ckmfly_ckm::complete::GeoCompletion;
-    use ckmfly_ckm::diffusion::geo::inner_trend_kriging;
-    use ckmfly_ckm::diffusion::inference::{GeoUnet, LearnedCompletion};
     use ckmfly_ckm::evaluate::{Row, evaluate};
+    use ckmfly_ckm::geo_pool::inner_trend_kriging;
     use ckmfly_ckm::measure::MeasurementNoise;
+    use ckmfly_unet::inference::{GeoUnet, LearnedCompletion};
     let fixtures =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-trainer/tests/fixtures/raytraced");
     let mut maps = cases(6, Some(&fixtures)).unwrap();
@@ -350,11 +351,11 @@ fn the_shipped_learned_models_beat_kriging_where_random_weights_do_not() {
 #[test]
 fn the_eight_view_geometry_model_turns_with_the_city() {
     use ckmfly_ckm::complete::Sparse;
-    use ckmfly_ckm::diffusion::data::dihedral;
-    use ckmfly_ckm::diffusion::inference::GeoViews;
-    use ckmfly_ckm::diffusion::training::training_maps_with_geometry;
+    use ckmfly_ckm::data::dihedral;
     use ckmfly_ckm::geometry::GeoInputs;
     use ckmfly_radio::procedural::Cities;
+    use ckmfly_unet::inference::GeoViews;
+    use ckmfly_unet::training::training_maps_with_geometry;
     let random = with_random_weights("ckm-geo", "equivariance");
     let net = CkmNet::load(&random).unwrap();
     let (map, inputs) = training_maps_with_geometry(1, Cities::Varied).remove(0);
@@ -450,11 +451,9 @@ fn every_method_ships_a_calibration_for_its_weights() {
 fn the_spread_head_model_gives_a_spread_that_grows_away_from_the_data() {
     use ckmfly_ckm::build::CompletionMethod;
     use ckmfly_ckm::conformal::BoundRule;
-    use ckmfly_ckm::diffusion::geo::{
-        GeoObservation, distance_to_nearest, procedural_map_with_geometry,
-    };
-    use ckmfly_ckm::diffusion::inference::GeoViews;
+    use ckmfly_ckm::geo_pool::{GeoObservation, distance_to_nearest, procedural_map_with_geometry};
     use ckmfly_radio::procedural::Cities;
+    use ckmfly_unet::inference::GeoViews;
     let dir = model("ckm-geo-spread");
     let net = CkmNet::load(&dir).unwrap();
     assert_eq!(net.objective, Objective::GeoSpread);

@@ -2,7 +2,7 @@
 //! logs already folded in (by CRC-64), so a new log updates the map without re-reading old ones,
 //! and the same log is never counted twice.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{Context, bail};
 use ckmfly_shared::grid::GridSpec;
@@ -11,9 +11,10 @@ use crc::{CRC_64_ECMA_182, Crc};
 use serde::{Deserialize, Serialize};
 
 use crate::accumulate::Accumulator;
-use crate::complete::{Completion, InverseDistance, NearestNeighbour, OrdinaryKriging, Sparse};
-use crate::diffusion::inference::{CkmNet, Completed, GEO_VIEWS, Sampler};
-use crate::geometry::{GeoInputs, LinkGeometry};
+use crate::complete::{
+    Completed, Completion, InverseDistance, NearestNeighbour, OrdinaryKriging, Sparse,
+};
+use crate::geometry::LinkGeometry;
 use crate::log::parse_log;
 use crate::trend::{GeometryTrend, TrendKriging};
 use ckmfly_radio::files::write_atomic;
@@ -243,49 +244,69 @@ impl CompletionMethod {
     }
 }
 
+/// A trained completion network, loaded: what `ckmfly-unet` gives the stage (the stage itself
+/// links no learning framework).
+pub trait NetworkCompletion: Send + Sync {
+    /// Refuses a grid whose cells differ from the network's training maps'.
+    fn check_cell_m(&self, cell_m: f64) -> anyhow::Result<()>;
+    /// Completes `sparse` with the network's mean and spread.
+    fn complete(&self, sparse: &Sparse<'_>) -> anyhow::Result<Completed>;
+}
+
+/// Loads the network a learned method names: `ckmfly_unet::Networks` in the product; a build
+/// without networks hands [`NoNetworks`].
+pub trait CompletionNetworks: Sync {
+    /// The network of `method` (regression, diffusion or geo-unet) from training folder `dir`;
+    /// diffusion draws `samples` with `seed`; geo-unet completes on `geometry`'s grid.
+    fn load(
+        &self,
+        method: CompletionMethod,
+        dir: &Path,
+        samples: usize,
+        seed: u64,
+        geometry: Option<&LinkGeometry>,
+    ) -> anyhow::Result<Box<dyn NetworkCompletion>>;
+}
+
+/// No networks: the classical methods only; a learned method is refused by name.
+pub struct NoNetworks;
+
+impl CompletionNetworks for NoNetworks {
+    fn load(
+        &self,
+        method: CompletionMethod,
+        dir: &Path,
+        _samples: usize,
+        _seed: u64,
+        _geometry: Option<&LinkGeometry>,
+    ) -> anyhow::Result<Box<dyn NetworkCompletion>> {
+        bail!(
+            "{method} is a learned method ({}), and this caller runs no networks",
+            dir.display()
+        )
+    }
+}
+
 /// A completion method with or without a spread.
 pub enum Completer {
     /// Classical method (its spread: the kriging deviation, else 0).
     Classical(Box<dyn Completion>),
-    /// The geometry model (trend+kriging corrected by a UNet that sees the city; the spread is
-    /// the kriging deviation of the residuals).
-    Geometry {
-        /// A geometry model.
-        net: Box<CkmNet>,
-        /// The per-cell geometry of the grid it completes.
-        inputs: Box<GeoInputs>,
-    },
-    /// A trained UNet; diffusion models average `samples` draws and report their spread.
-    Learned {
-        /// Network (boxed: it is large beside a trait object).
-        net: Box<CkmNet>,
-        /// Sampler (diffusion only).
-        sampler: Sampler,
-        /// Samples (diffusion only).
-        samples: usize,
-        /// Seed of the samples.
-        seed: u64,
-    },
+    /// A trained network (regression, diffusion, geometry model) with its spread.
+    Network(Box<dyn NetworkCompletion>),
 }
 
 impl Completer {
-    /// `method` (resolved against the geometry given), loading its weights from `model` or the
-    /// method's default folder; learned methods draw `samples` with `seed`.
+    /// `method` (resolved against the geometry given), loading its weights through `networks`
+    /// from `model` or the method's default folder; learned methods draw `samples` with `seed`.
     pub fn for_method(
         method: CompletionMethod,
         model: Option<&Path>,
         samples: usize,
         seed: u64,
         geometry: Option<&LinkGeometry>,
+        networks: &dyn CompletionNetworks,
     ) -> anyhow::Result<Completer> {
         let method = method.resolve(geometry.is_some());
-        // An explicit folder as given, else the shipped one (an error lists where it looked).
-        let model_dir = || -> anyhow::Result<PathBuf> {
-            Ok(ckmfly_radio::shipped::resolve(
-                model,
-                method.default_model_dir().unwrap_or_default(),
-            )?)
-        };
         let needs_geometry = || {
             geometry.with_context(|| {
                 format!(
@@ -300,38 +321,30 @@ impl Completer {
                 },
                 links: needs_geometry()?.cell_links(),
             })),
-            CompletionMethod::GeoUnet => {
-                let geometry = needs_geometry()?;
-                let dir = model_dir()?;
-                let net = CkmNet::load(&dir)
-                    .with_context(|| format!("the {method} model in {}", dir.display()))?;
-                anyhow::ensure!(
-                    net.objective.is_geo(),
-                    "{} holds a {:?} model, geo-unet needs a geometry model (train-ckm --objective geo)",
-                    dir.display(),
-                    net.objective
-                );
-                Completer::Geometry {
-                    net: Box::new(net),
-                    inputs: Box::new(GeoInputs::new(geometry)),
-                }
-            }
             CompletionMethod::Nearest => Completer::Classical(Box::new(NearestNeighbour)),
             CompletionMethod::Idw => Completer::Classical(Box::new(InverseDistance { power: 2.0 })),
             CompletionMethod::Kriging => {
                 Completer::Classical(Box::new(OrdinaryKriging { max_points: 600 }))
             }
-            CompletionMethod::Regression | CompletionMethod::Diffusion | CompletionMethod::Auto => {
-                let dir = model_dir()?;
-                Completer::Learned {
-                    net: Box::new(
-                        CkmNet::load(&dir)
-                            .with_context(|| format!("the {method} model in {}", dir.display()))?,
-                    ),
-                    sampler: Sampler::Ddim(20),
-                    samples: samples.max(1),
-                    seed,
-                }
+            CompletionMethod::GeoUnet
+            | CompletionMethod::Regression
+            | CompletionMethod::Diffusion
+            | CompletionMethod::Auto => {
+                let geometry = if method.needs_geometry() {
+                    Some(needs_geometry()?)
+                } else {
+                    None
+                };
+                // An explicit folder as given, else the shipped one (an error lists where it
+                // looked).
+                let dir = ckmfly_radio::shipped::resolve(
+                    model,
+                    method.default_model_dir().unwrap_or_default(),
+                )?;
+                let net = networks
+                    .load(method, &dir, samples.max(1), seed, geometry)
+                    .with_context(|| format!("the {method} model in {}", dir.display()))?;
+                Completer::Network(net)
             }
         })
     }
@@ -340,9 +353,7 @@ impl Completer {
     pub fn check_cell_m(&self, cell_m: f64) -> anyhow::Result<()> {
         match self {
             Completer::Classical(_) => Ok(()),
-            Completer::Learned { net, .. } | Completer::Geometry { net, .. } => {
-                net.check_cell_m(cell_m)
-            }
+            Completer::Network(net) => net.check_cell_m(cell_m),
         }
     }
 
@@ -353,16 +364,7 @@ impl Completer {
                 let (mean_dbm, std_db) = method.complete_with_std(sparse);
                 Ok(Completed { mean_dbm, std_db })
             }
-            Completer::Learned {
-                net,
-                sampler,
-                samples,
-                seed,
-            } => net.complete(sparse, *sampler, *samples, *seed),
-            Completer::Geometry { net, inputs } => {
-                let (mean_dbm, std_db) = net.complete_geo_with_std(sparse, inputs, GEO_VIEWS)?;
-                Ok(Completed { mean_dbm, std_db })
-            }
+            Completer::Network(net) => net.complete(sparse),
         }
     }
 }
@@ -379,12 +381,31 @@ mod tests {
         assert_eq!(Kriging.resolve(true), Kriging);
         // The geometry methods named without the geometry say what is missing.
         for method in [GeoUnet, TrendKriging] {
-            let err = Completer::for_method(method, None, 1, 0, None)
+            let err = Completer::for_method(method, None, 1, 0, None, &NoNetworks)
                 .err()
                 .unwrap()
                 .to_string();
             assert!(err.contains("surface-height raster"), "{err}");
         }
+        // A learned method without the networks is refused by name, not completed otherwise.
+        for method in [Regression, Diffusion] {
+            let err = Completer::for_method(
+                method,
+                Some(Path::new("models/some-net")),
+                1,
+                0,
+                None,
+                &NoNetworks,
+            )
+            .err()
+            .unwrap();
+            let err = format!("{err:#}");
+            assert!(
+                err.contains(&format!("{method} is a learned method")) && err.contains("some-net"),
+                "{err}"
+            );
+        }
+        assert!(Completer::for_method(Kriging, None, 1, 0, None, &NoNetworks).is_ok());
     }
 
     #[test]

@@ -7,16 +7,19 @@
 //! cells (5 %, exact). Each map is completed once per kind and every unobserved free cell
 //! scores.
 
+use std::path::Path;
+
+use anyhow::Context;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::accumulate::Accumulator;
-use crate::build::{Completer, CompletionMethod};
+use crate::build::{Completer, CompletionMethod, CompletionNetworks};
 use crate::cases::Case;
 use crate::complete::Sparse;
 use crate::conformal::ScoreSet;
-use crate::diffusion::geo::distance_to_nearest;
+use crate::geo_pool::distance_to_nearest;
 use crate::survey::{SurveyConfig, fly_survey, random_survey};
 use ckmfly_radio::map::RadioMap;
 
@@ -167,12 +170,17 @@ pub fn conformal_dir(
     }
 }
 
+/// CRC-64/ECMA-182 of a weights file, as a calibration records it (`Conformal::weights_crc64`, the
+/// networks' spread calibration).
+pub fn weights_crc64(path: &Path) -> anyhow::Result<u64> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(crc::Crc::<u64>::new(&crc::CRC_64_ECMA_182).checksum(&bytes))
+}
+
 /// CRC-64 of the weights a learned method loads from `dir` (None for the others).
 pub fn weights_crc(method: CompletionMethod, dir: &std::path::Path) -> anyhow::Result<Option<u64>> {
     match method.default_model_dir() {
-        Some(_) => Ok(Some(crate::diffusion::inference::weights_crc64(
-            &dir.join("model.safetensors"),
-        )?)),
+        Some(_) => Ok(Some(weights_crc64(&dir.join("model.safetensors"))?)),
         None => Ok(None),
     }
 }
@@ -189,8 +197,7 @@ pub fn calibration_cases(
     fixtures: Option<&std::path::Path>,
     selection_scene: &str,
 ) -> anyhow::Result<Vec<Case>> {
-    let mut cases =
-        crate::cases::cases_from(crate::diffusion::data::VALIDATION_SEED_BASE, maps, None)?;
+    let mut cases = crate::cases::cases_from(crate::data::VALIDATION_SEED_BASE, maps, None)?;
     if let Some(dir) = fixtures.filter(|d| d.is_dir()) {
         cases.extend(
             crate::cases::cases_from(0, 0, Some(dir))?
@@ -211,6 +218,7 @@ pub fn fit_conformal(
     fixtures: Option<&std::path::Path>,
     selection_scene: &str,
     seed: u64,
+    networks: &dyn CompletionNetworks,
 ) -> anyhow::Result<(crate::conformal::Conformal, std::path::PathBuf)> {
     anyhow::ensure!(
         method != CompletionMethod::Auto,
@@ -231,13 +239,22 @@ pub fn fit_conformal(
     let set = scores(
         &cases,
         &kinds,
-        |case| Completer::for_method(method, model_dir.as_deref(), 8, 0, case.geometry.as_ref()),
+        |case| {
+            Completer::for_method(
+                method,
+                model_dir.as_deref(),
+                8,
+                0,
+                case.geometry.as_ref(),
+                networks,
+            )
+        },
         seed,
     )?;
     let fitted_on = format!(
         "{} validation cities (seeds from {}) and {} maps of the selection scene {selection_scene}; masks {}",
         cases.iter().filter(|c| c.source == "procedural").count(),
-        crate::diffusion::data::VALIDATION_SEED_BASE,
+        crate::data::VALIDATION_SEED_BASE,
         cases.iter().filter(|c| c.source != "procedural").count(),
         kinds.map(|k| k.to_string()).join(", ")
     );

@@ -9,7 +9,7 @@ use ckmfly_radio::npy::load_rss_npy;
 use ckmfly_radio::procedural::procedural_city;
 use ckmfly_radio::speckle::{Truth, despeckle_map};
 
-use crate::diffusion::data::EVAL_SEED_BASE;
+use crate::data::EVAL_SEED_BASE;
 use crate::geometry::LinkGeometry;
 
 /// One map to evaluate on.

@@ -1,5 +1,5 @@
 //! CKM completion from sparse observations: one interface, classical baselines. The learned
-//! methods (regression UNet, conditional diffusion) implement it in `diffusion::inference`.
+//! methods (regression UNet, conditional diffusion) implement it in `ckmfly-unet` (`ckmfly_unet::inference`).
 
 use ckmfly_radio::map::RadioMap;
 
@@ -17,6 +17,25 @@ pub struct Sparse<'a> {
 }
 
 /// A method that completes a sparse CKM.
+/// Dense map with its per-cell spread (dB; zero for deterministic methods and observed cells).
+pub struct Completed {
+    /// Mean RSS (dBm), NaN on no-fly cells.
+    pub mean_dbm: Vec<f32>,
+    /// Standard deviation across samples (dB).
+    pub std_db: Vec<f32>,
+}
+
+impl Completed {
+    /// Lower confidence bound mean − `z`·spread (dBm), what a cautious planner should assume.
+    pub fn lower_bound_dbm(&self, z: f32) -> Vec<f32> {
+        self.mean_dbm
+            .iter()
+            .zip(&self.std_db)
+            .map(|(m, s)| m - z * s)
+            .collect()
+    }
+}
+
 pub trait Completion {
     /// Short name for tables.
     fn name(&self) -> &'static str;

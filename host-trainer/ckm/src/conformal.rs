@@ -318,7 +318,7 @@ impl BoundRule {
                 conformal,
                 confidence,
             } => {
-                let distance = crate::diffusion::geo::distance_to_nearest(observed, rows, cols);
+                let distance = crate::geo_pool::distance_to_nearest(observed, rows, cols);
                 conformal.lower_bound(mean, spread, &distance, *confidence)
             }
         }

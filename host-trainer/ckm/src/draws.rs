@@ -20,7 +20,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use crate::conformal::{Conformal, ScoreBin, bin_of, effective_spread};
-use crate::diffusion::geo::distance_to_nearest;
+use crate::geo_pool::distance_to_nearest;
 
 /// Fourier features per field: the field's marginal is within a few per cent of Gaussian in
 /// its quantiles at this count (test below).

@@ -13,12 +13,10 @@ use crate::cases::{Case, sources};
 use crate::complete::{
     Completion, GeoCompletion, Sparse, median_abs_error_unobserved, rmse_unobserved,
 };
-use crate::diffusion::data::{MaskKind, VALIDATION_SEED_BASE, draw_mask};
-use crate::diffusion::inference::{CkmNet, Sampler, SpreadCalibration};
+use crate::data::{MaskKind, draw_mask};
 use crate::geometry::GeoInputs;
 use crate::measure::MeasurementNoise;
 use ckmfly_radio::map::RadioMap;
-use ckmfly_radio::procedural::procedural_map;
 use ckmfly_types::stats::mean_ci95;
 
 /// A map with some cells observed: the mask, K_raw (NaN where unobserved) and the free cells.
@@ -138,48 +136,6 @@ pub fn calibration(
             f64::NAN
         },
     }
-}
-
-/// Fits the factor that makes a diffusion model's spread match its error, on `maps` validation
-/// cities (never trained or evaluated on), random and path masks at each coverage, pooling the
-/// unobserved free cells. `net.spread_scale` is ignored (the fit is of the raw spread).
-pub fn fit_spread_scale(
-    net: &CkmNet,
-    maps: usize,
-    samples: usize,
-    coverages: &[f64],
-) -> anyhow::Result<SpreadCalibration> {
-    let seeds: Vec<u64> = (0..maps as u64).map(|k| VALIDATION_SEED_BASE + k).collect();
-    let (mut err2, mut spread2, mut cells) = (0.0f64, 0.0f64, 0usize);
-    for &seed in &seeds {
-        let map = procedural_map(seed);
-        for (c, &coverage) in coverages.iter().enumerate() {
-            for mask in [MaskKind::Random, MaskKind::Path] {
-                let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (c as u64) << 32 ^ mask as u64);
-                let obs = Observation::draw(&map, coverage, mask, &mut rng);
-                let done = net.complete(&obs.sparse(), Sampler::Ddim(20), samples, seed)?;
-                let c = calibration(&done.mean_dbm, &done.std_db, &map, &obs.observed_dbm, 0.0);
-                let raw_spread_db = c.rms_spread_db / net.spread_scale as f64;
-                err2 += c.rmse_db.powi(2) * c.cells as f64;
-                spread2 += raw_spread_db.powi(2) * c.cells as f64;
-                cells += c.cells;
-            }
-        }
-    }
-    anyhow::ensure!(
-        cells > 0 && spread2 > 0.0,
-        "no spread to calibrate (regression model, or a single sample?)"
-    );
-    Ok(SpreadCalibration {
-        spread_scale: (err2 / spread2).sqrt() as f32,
-        seeds,
-        coverages: coverages.to_vec(),
-        samples,
-        rmse_db: (err2 / cells as f64).sqrt(),
-        rms_spread_db: (spread2 / cells as f64).sqrt(),
-        cells,
-        weights_crc64: None,
-    })
 }
 
 /// Mean SSIM over 7×7 windows wholly on free cells.

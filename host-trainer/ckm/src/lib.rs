@@ -2,12 +2,15 @@
 //!
 //! Owns: measurement logs ([`log`]) and survey flights ([`survey`]), time accumulation
 //! ([`accumulate`], [`build`]), the city's geometry as per-cell features ([`geometry`]),
-//! completion (nearest, IDW, kriging in [`complete`]; trend+kriging in [`trend`]; the UNet,
-//! diffusion and geometry models in [`diffusion`]), measurement noise ([`measure`]), map
-//! statistics ([`stats`]), the evaluation maps ([`cases`]) and scores ([`evaluate`]).
+//! completion (nearest, IDW, kriging in [`complete`]; trend+kriging in [`trend`]; the learned
+//! networks behind [`build::CompletionNetworks`], which `ckmfly-unet` implements), the
+//! networks' data (masks and normalisation in [`data`], the geometry model's inputs and
+//! training pool in [`geo_pool`]), calibration ([`conformal`], [`calibrate`]), joint draws
+//! ([`draws`]), measurement noise ([`measure`]), map statistics ([`stats`]), the evaluation
+//! maps ([`cases`]) and scores ([`evaluate`]).
 //!
-//! May depend on: `ckmfly-radio`, `ckmfly-nn`, `ckmfly-types` and `ckmfly-shared` (not
-//! `ckmfly-report`: training writes its curve's data, the CLI draws it).
+//! May depend on: `ckmfly-radio`, `ckmfly-types` and `ckmfly-shared`. Not on burn (the
+//! networks are `ckmfly-unet`'s) nor `ckmfly-report` (the CLI draws the figures).
 
 pub mod accumulate;
 pub mod build;
@@ -15,9 +18,10 @@ pub mod calibrate;
 pub mod cases;
 pub mod complete;
 pub mod conformal;
-pub mod diffusion;
+pub mod data;
 pub mod draws;
 pub mod evaluate;
+pub mod geo_pool;
 pub mod geometry;
 pub mod log;
 pub mod measure;

@@ -10,12 +10,12 @@ use ckmfly_mission::flash::FlashTarget;
 use ckmfly_mission::operator::Autopilot;
 
 use ckmfly_ckm::build::CompletionMethod;
-use ckmfly_ckm::diffusion::training::Objective;
 use ckmfly_mission::assets as demo;
 use ckmfly_nn::device::ComputeDevice;
 use ckmfly_radio::files::write_atomic;
 use ckmfly_radio::npy::save_rss_npy;
 use ckmfly_radio::procedural::Cities;
+use ckmfly_unet::training::Objective;
 use clap::{Parser, Subcommand};
 
 use choice::choice;
@@ -442,8 +442,8 @@ fn eval_plan(settings: ckmfly_eval::plan_eval::PlanEvalSettings) -> anyhow::Resu
 }
 
 fn train_ckm(args: TrainCkmArgs) -> anyhow::Result<()> {
-    use ckmfly_ckm::diffusion::model::UnetConfig;
-    use ckmfly_ckm::diffusion::training::{TrainingConfig, train_on};
+    use ckmfly_unet::model::UnetConfig;
+    use ckmfly_unet::training::{TrainingConfig, train_on};
     anyhow::ensure!(
         args.steps > 0 && args.batch > 0 && args.train_maps > 0 && args.width >= 4,
         "--steps, --batch, --train-maps must be ≥ 1 and --width ≥ 4"
@@ -517,8 +517,8 @@ fn train_ckm(args: TrainCkmArgs) -> anyhow::Result<()> {
 }
 
 fn calibrate_ckm(args: CalibrateCkmArgs) -> anyhow::Result<()> {
-    use ckmfly_ckm::diffusion::inference::{CALIBRATION_FILE, CkmNet};
-    use ckmfly_ckm::evaluate::fit_spread_scale;
+    use ckmfly_unet::calibration::fit_spread_scale;
+    use ckmfly_unet::inference::{CALIBRATION_FILE, CkmNet};
     anyhow::ensure!(
         args.maps >= 1 && args.samples >= 2,
         "--maps must be ≥ 1 and --samples ≥ 2"
@@ -529,7 +529,7 @@ fn calibrate_ckm(args: CalibrateCkmArgs) -> anyhow::Result<()> {
     );
     let net = CkmNet::load_uncalibrated(&args.model)?;
     let mut fit = fit_spread_scale(&net, args.maps, args.samples, &args.coverages)?;
-    fit.weights_crc64 = Some(ckmfly_ckm::diffusion::inference::weights_crc64(
+    fit.weights_crc64 = Some(ckmfly_ckm::calibrate::weights_crc64(
         &args.model.join("model.safetensors"),
     )?);
     write_atomic(
@@ -679,6 +679,7 @@ fn calibrate_bound(args: CalibrateBoundArgs) -> anyhow::Result<()> {
         Some(&args.fixtures),
         &args.selection_scene,
         args.seed,
+        &ckmfly_unet::Networks,
     )?;
     std::fs::create_dir_all(&dir)
         .map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
@@ -958,6 +959,7 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
         args.samples,
         args.seed,
         geometry.as_ref(),
+        &ckmfly_unet::Networks,
     )?;
     completer.check_cell_m(args.cell_m)?;
     let done = completer.complete(&Sparse {

@@ -181,8 +181,7 @@ fn pearson(pairs: &[(f64, f64)]) -> f64 {
 
 /// Validation cities of `eval-bound --validation`: seeds from here, clear of the 24–100
 /// calibration cities that start at the validation base.
-pub const VALIDATION_EVAL_SEED_BASE: u64 =
-    ckmfly_ckm::diffusion::data::VALIDATION_SEED_BASE + 1_000;
+pub const VALIDATION_EVAL_SEED_BASE: u64 = ckmfly_ckm::data::VALIDATION_SEED_BASE + 1_000;
 
 /// The held-out maps: `cities` test cities and the fixtures' scenes other than `etoile`.
 pub fn held_out_cases(
@@ -242,6 +241,7 @@ pub fn run(settings: &BoundEvalSettings) -> anyhow::Result<Vec<BoundRow>> {
                 settings.samples,
                 settings.seed,
                 case.geometry.as_ref(),
+                &ckmfly_unet::Networks,
             )?;
             for (j, &kind) in ObservationKind::VARIANTS.iter().enumerate() {
                 let seed = settings.seed ^ ((k * 31 + j) as u64).wrapping_mul(0x9E37_79B9);

@@ -10,18 +10,18 @@ use ckmfly_ckm::cases::{Case, sources};
 use ckmfly_ckm::complete::{
     Completion, GeoCompletion, InverseDistance, NearestNeighbour, OrdinaryKriging, rmse_unobserved,
 };
-use ckmfly_ckm::diffusion::data::{EVAL_SEED_BASE, MaskKind, VALIDATION_SEED_BASE};
-use ckmfly_ckm::diffusion::geo::procedural_map_with_geometry;
-use ckmfly_ckm::diffusion::inference::{
-    CkmNet, GEO_VIEWS, GeoUnet, GeoViews, LearnedCompletion, ResidualKriging, Sampler,
-};
+use ckmfly_ckm::data::{EVAL_SEED_BASE, MaskKind, VALIDATION_SEED_BASE};
 use ckmfly_ckm::evaluate::{Observation, calibration, evaluate, table};
+use ckmfly_ckm::geo_pool::procedural_map_with_geometry;
 use ckmfly_ckm::geometry::GeoInputs;
 use ckmfly_ckm::measure::MeasurementNoise;
 use ckmfly_ckm::stats::{map_stats, mean_stats};
 use ckmfly_radio::files::write_atomic;
 use ckmfly_radio::procedural::Cities;
 use ckmfly_report::figure::{Panel, draw, finite_range};
+use ckmfly_unet::inference::{
+    CkmNet, GEO_VIEWS, GeoUnet, GeoViews, LearnedCompletion, ResidualKriging, Sampler,
+};
 
 /// What `eval-ckm` evaluates and where it writes.
 #[derive(Debug, Clone)]
@@ -177,7 +177,7 @@ pub fn run(settings: &CkmEvalSettings) -> anyhow::Result<()> {
     }
     let refs: Vec<&dyn Completion> = methods.iter().map(|m| m.as_ref()).collect();
     let mut geo_methods: Vec<Box<dyn GeoCompletion>> =
-        vec![Box::new(ckmfly_ckm::diffusion::geo::inner_trend_kriging())];
+        vec![Box::new(ckmfly_ckm::geo_pool::inner_trend_kriging())];
     match CkmNet::load(geo) {
         Ok(net) => {
             // The other views beside the shipped ones where the choice between them is made.

@@ -26,16 +26,17 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use ckmfly_ckm::accumulate::Accumulator;
-use ckmfly_ckm::build::{Completer, CompletionMethod};
+use ckmfly_ckm::build::{Completer, CompletionMethod, NoNetworks};
 use ckmfly_ckm::calibrate::conformal_dir;
 use ckmfly_ckm::complete::Sparse;
 use ckmfly_ckm::conformal::BoundRule;
-use ckmfly_ckm::diffusion::inference::{CkmNet, Sampler};
 use ckmfly_ckm::geometry::{GeoInputs, LinkGeometry};
 use ckmfly_ckm::survey::random_survey;
 use ckmfly_hil::disturbance::Disturbances;
 use ckmfly_hil::score::RunConfig;
 use ckmfly_shared::owned::{OwnedActor, OwnedPackage};
+use ckmfly_unet::inference::{CkmNet, Sampler};
+use ckmfly_unet::{GeometryNetwork, SampledNetwork};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -609,17 +610,19 @@ impl Models {
         let method = method.resolve(geometry.is_some());
         let net = |n: &Option<CkmNet>| n.clone().context("model not loaded");
         Ok(match method {
-            CompletionMethod::GeoUnet => Completer::Geometry {
-                net: Box::new(net(&self.geo)?),
-                inputs: Box::new(GeoInputs::new(geometry.context("geo-unet needs geometry")?)),
-            },
-            CompletionMethod::Diffusion | CompletionMethod::Regression => Completer::Learned {
-                net: Box::new(net(&self.diffusion)?),
-                sampler: Sampler::Ddim(20),
-                samples: 8,
-                seed: 0,
-            },
-            other => Completer::for_method(other, None, 8, 0, geometry)?,
+            CompletionMethod::GeoUnet => Completer::Network(Box::new(GeometryNetwork::new(
+                net(&self.geo)?,
+                GeoInputs::new(geometry.context("geo-unet needs geometry")?),
+            )?)),
+            CompletionMethod::Diffusion | CompletionMethod::Regression => {
+                Completer::Network(Box::new(SampledNetwork {
+                    net: net(&self.diffusion)?,
+                    sampler: Sampler::Ddim(20),
+                    samples: 8,
+                    seed: 0,
+                }))
+            }
+            other => Completer::for_method(other, None, 8, 0, geometry, &NoNetworks)?,
         })
     }
 }

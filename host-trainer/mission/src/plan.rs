@@ -265,6 +265,7 @@ pub(crate) fn planning_ckm(
         source.samples,
         source.seed,
         geometry.as_ref(),
+        &ckmfly_unet::Networks,
     )
     .context("ckm.method")?;
     completer

@@ -13,13 +13,17 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use super::data::{RSS_CENTRE_DBM, RSS_SCALE_DB, add_undihedral, condition, denormalise, dihedral};
-use super::geo::{GEO_CHANNELS, GeoObservation, spread_db};
-use super::model::Unet;
-use super::schedule::Schedule;
-use super::training::{Objective, TrainingConfig, load_weights};
-use crate::complete::{Completion, GeoCompletion, OrdinaryKriging, Sparse};
-use crate::geometry::GeoInputs;
+use crate::model::Unet;
+use crate::schedule::Schedule;
+use crate::spread::spread_db;
+use crate::training::{Objective, TrainingConfig, load_weights};
+use ckmfly_ckm::calibrate::weights_crc64;
+use ckmfly_ckm::complete::{Completed, Completion, GeoCompletion, OrdinaryKriging, Sparse};
+use ckmfly_ckm::data::{
+    RSS_CENTRE_DBM, RSS_SCALE_DB, add_undihedral, condition, denormalise, dihedral,
+};
+use ckmfly_ckm::geo_pool::{GEO_CHANNELS, GeoObservation};
+use ckmfly_ckm::geometry::GeoInputs;
 
 /// How to sample a diffusion model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -71,12 +75,6 @@ pub struct SpreadCalibration {
     pub weights_crc64: Option<u64>,
 }
 
-/// CRC-64/ECMA-182 of a weights file, as [`SpreadCalibration::weights_crc64`] records it.
-pub fn weights_crc64(path: &Path) -> anyhow::Result<u64> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    Ok(crc::Crc::<u64>::new(&crc::CRC_64_ECMA_182).checksum(&bytes))
-}
-
 /// A trained network ready for inference (CPU, no autodiff).
 #[derive(Clone)]
 pub struct CkmNet {
@@ -89,25 +87,6 @@ pub struct CkmNet {
     device: Device,
     /// Grid (rows, cols) and cell size (m) of the training maps.
     pub trained_grid: (usize, usize, f64),
-}
-
-/// Dense map with its per-cell spread (dB; zero for deterministic methods and observed cells).
-pub struct Completed {
-    /// Mean RSS (dBm), NaN on no-fly cells.
-    pub mean_dbm: Vec<f32>,
-    /// Standard deviation across samples (dB).
-    pub std_db: Vec<f32>,
-}
-
-impl Completed {
-    /// Lower confidence bound mean − `z`·spread (dBm), what a cautious planner should assume.
-    pub fn lower_bound_dbm(&self, z: f32) -> Vec<f32> {
-        self.mean_dbm
-            .iter()
-            .zip(&self.std_db)
-            .map(|(m, s)| m - z * s)
-            .collect()
-    }
 }
 
 impl CkmNet {

@@ -11,7 +11,7 @@ use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
 use burn::tensor::{Device, Tensor};
 
 /// Input channels of the sparse-only models: x_t (noisy map, zeros for regression), sparse
-/// map, observed mask, free mask. The geometry model takes [`super::geo::GEO_CHANNELS`].
+/// map, observed mask, free mask. The geometry model takes [`ckmfly_ckm::geo_pool::GEO_CHANNELS`].
 pub const IN_CHANNELS: usize = 4;
 
 /// Network size.

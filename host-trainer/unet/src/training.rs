@@ -18,12 +18,12 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::data::{Batch, RSS_SCALE_DB, VALIDATION_SEED_BASE, draw_batch};
-use super::geo::{GeoPool, PoolSettings, procedural_map_with_geometry};
-use super::model::{Unet, UnetConfig};
-use super::schedule::{Schedule, T};
-use crate::geometry::GeoInputs;
-use crate::measure::MeasurementNoise;
+use crate::model::{Unet, UnetConfig};
+use crate::schedule::{Schedule, T};
+use ckmfly_ckm::data::{Batch, RSS_SCALE_DB, VALIDATION_SEED_BASE, draw_batch};
+use ckmfly_ckm::geo_pool::{GeoPool, PoolSettings, procedural_map_with_geometry};
+use ckmfly_ckm::geometry::GeoInputs;
+use ckmfly_ckm::measure::MeasurementNoise;
 use ckmfly_nn::weights::{code_commit, load_safetensors, save_safetensors};
 use ckmfly_radio::files::write_atomic;
 use ckmfly_radio::map::RadioMap;
@@ -55,12 +55,12 @@ pub enum Objective {
     /// The clean map from the condition alone (t = 0, x_t channel zero).
     Regression,
     /// The correction to trend+kriging from the measurements and the city's geometry
-    /// ([`super::geo`]): t = 0, [`super::geo::GEO_CHANNELS`] inputs, output layer zero at start.
+    /// ([`ckmfly_ckm::geo_pool`]): t = 0, [`ckmfly_ckm::geo_pool::GEO_CHANNELS`] inputs, output layer zero at start.
     #[strum(serialize = "geo")]
     GeoResidual,
     /// [`Objective::GeoResidual`] with a second output, a per-cell spread (heteroscedastic
     /// head): the correction trained on squared error as before, the spread on the Gaussian
-    /// likelihood of the correction's error ([`super::geo::spread_db`]).
+    /// likelihood of the correction's error ([`crate::spread::spread_db`]).
     #[strum(serialize = "geo-spread")]
     GeoSpread,
 }
@@ -69,9 +69,9 @@ impl Objective {
     /// Network input channels.
     pub fn input_channels(self) -> usize {
         if self.is_geo() {
-            super::geo::GEO_CHANNELS
+            ckmfly_ckm::geo_pool::GEO_CHANNELS
         } else {
-            super::model::IN_CHANNELS
+            crate::model::IN_CHANNELS
         }
     }
 
@@ -259,16 +259,16 @@ pub fn batch_loss(
         Objective::GeoSpread => {
             let pred = net.forward(cond, Tensor::zeros([b], device));
             let correction = pred.clone().narrow(1, 0, 1);
-            let log_spread = super::geo::log_spread(pred.narrow(1, 1, 1));
+            let log_spread = crate::spread::log_spread(pred.narrow(1, 1, 1));
             let squared = (correction.clone() - x0.clone()).powf_scalar(2.0);
             // The spread learns the error of the correction as it is: no gradient from the
             // likelihood into the correction, which keeps the squared-error objective.
             let residual = x0 - correction.detach();
-            let spread = log_spread.clone().exp() * (super::geo::SPREAD_BASE_DB / RSS_SCALE_DB);
+            let spread = log_spread.clone().exp() * (crate::spread::SPREAD_BASE_DB / RSS_SCALE_DB);
             let nll = (residual / spread).powf_scalar(2.0) * 0.5 + log_spread;
             let total = free_total.clamp_min(1.0);
             (squared * free.clone()).sum() / total.clone()
-                + (nll * free).sum() / total * super::geo::SPREAD_LOSS_WEIGHT
+                + (nll * free).sum() / total * crate::spread::SPREAD_LOSS_WEIGHT
         }
     }
 }
@@ -359,7 +359,7 @@ fn fixture_maps(dir: Option<&str>) -> anyhow::Result<Vec<(RadioMap, GeoInputs)>>
     let Some(dir) = dir else {
         return Ok(Vec::new());
     };
-    let cases = crate::cases::cases_from(0, 0, Some(Path::new(dir)))?;
+    let cases = ckmfly_ckm::cases::cases_from(0, 0, Some(Path::new(dir)))?;
     anyhow::ensure!(!cases.is_empty(), "--train-fixtures {dir}: no .npy maps");
     cases
         .into_iter()
@@ -833,7 +833,7 @@ mod tests {
             let out = forward_one(&trained, &batch, &device);
             for i in (0..64 * 64).filter(|&i| batch.free[i] > 0.0) {
                 errors_db.push(f64::from((batch.x0[i] - out[i]) * RSS_SCALE_DB));
-                spreads_db.push(f64::from(super::super::geo::spread_db(out[64 * 64 + i])));
+                spreads_db.push(f64::from(crate::spread::spread_db(out[64 * 64 + i])));
             }
         }
         let nll = |e: f64, s: f64| 0.5 * (e / s).powi(2) + s.ln();

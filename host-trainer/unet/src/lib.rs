@@ -1,0 +1,167 @@
+//! `ckmfly-unet`: the CKM's learned completion, a small conditional UNet trained as a DDPM
+//! denoiser (ε-prediction, T = 1000, DDIM-20 sampling with the measured cells re-imposed at
+//! every step), by plain regression (t = 0, the map directly), or as the geometry model that
+//! corrects trend+kriging given the city (with an optional spread head).
+//!
+//! Owns: the network and its config ([`model`]), the noise schedule ([`schedule`]), the seeded,
+//! resumable training loop writing weights, config and learning curve into one folder
+//! ([`training`]), loading and sampling ([`inference`]), the spread head's parameterisation
+//! ([`spread`]) and the diffusion spread's calibration ([`calibration`]). [`Networks`] is what
+//! the CKM stage loads a learned method through (`ckmfly_ckm::build::CompletionNetworks`).
+//! Files follow burn's example layout.
+//!
+//! May depend on: `ckmfly-ckm` (the data, the geometry inputs, the trait it implements),
+//! `ckmfly-nn`, `ckmfly-radio`. It is where the CKM links burn; nothing below it does.
+
+pub mod calibration;
+pub mod inference;
+pub mod model;
+pub mod schedule;
+pub mod spread;
+pub mod training;
+
+use std::path::Path;
+
+use ckmfly_ckm::build::{CompletionMethod, CompletionNetworks, NetworkCompletion};
+use ckmfly_ckm::complete::{Completed, Sparse};
+use ckmfly_ckm::geometry::{GeoInputs, LinkGeometry};
+
+use inference::{CkmNet, GEO_VIEWS, Sampler};
+
+/// The shipped networks, as `build-ckm`, `plan`, calibration and the evaluations load them.
+pub struct Networks;
+
+impl CompletionNetworks for Networks {
+    fn load(
+        &self,
+        method: CompletionMethod,
+        dir: &Path,
+        samples: usize,
+        seed: u64,
+        geometry: Option<&LinkGeometry>,
+    ) -> anyhow::Result<Box<dyn NetworkCompletion>> {
+        let net = CkmNet::load(dir)?;
+        Ok(match (method, geometry) {
+            (CompletionMethod::GeoUnet, Some(geometry)) => {
+                Box::new(GeometryNetwork::new(net, GeoInputs::new(geometry))?)
+            }
+            (CompletionMethod::GeoUnet, None) => {
+                anyhow::bail!("geo-unet needs the city's geometry")
+            }
+            (CompletionMethod::Regression | CompletionMethod::Diffusion, _) => {
+                Box::new(SampledNetwork {
+                    net,
+                    sampler: Sampler::Ddim(20),
+                    samples: samples.max(1),
+                    seed,
+                })
+            }
+            (other, _) => anyhow::bail!("{other} is not a learned method"),
+        })
+    }
+}
+
+/// The geometry model on one grid's geometry (trend+kriging corrected by the UNet; the spread
+/// is its head's, or the kriging deviation of the residuals).
+pub struct GeometryNetwork {
+    net: CkmNet,
+    inputs: GeoInputs,
+}
+
+impl GeometryNetwork {
+    /// `net` on the grid of `inputs`; refuses a network that is not a geometry model.
+    pub fn new(net: CkmNet, inputs: GeoInputs) -> anyhow::Result<Self> {
+        anyhow::ensure!(
+            net.objective.is_geo(),
+            "a {:?} model, geo-unet needs a geometry model (train-ckm --objective geo)",
+            net.objective
+        );
+        Ok(Self { net, inputs })
+    }
+}
+
+impl NetworkCompletion for GeometryNetwork {
+    fn check_cell_m(&self, cell_m: f64) -> anyhow::Result<()> {
+        self.net.check_cell_m(cell_m)
+    }
+    fn complete(&self, sparse: &Sparse<'_>) -> anyhow::Result<Completed> {
+        let (mean_dbm, std_db) = self
+            .net
+            .complete_geo_with_std(sparse, &self.inputs, GEO_VIEWS)?;
+        Ok(Completed { mean_dbm, std_db })
+    }
+}
+
+/// A regression or diffusion network; diffusion averages `samples` draws and reports their
+/// spread.
+pub struct SampledNetwork {
+    /// Network.
+    pub net: CkmNet,
+    /// Sampler (diffusion only).
+    pub sampler: Sampler,
+    /// Samples (diffusion only).
+    pub samples: usize,
+    /// Seed of the samples.
+    pub seed: u64,
+}
+
+impl NetworkCompletion for SampledNetwork {
+    fn check_cell_m(&self, cell_m: f64) -> anyhow::Result<()> {
+        self.net.check_cell_m(cell_m)
+    }
+    fn complete(&self, sparse: &Sparse<'_>) -> anyhow::Result<Completed> {
+        self.net
+            .complete(sparse, self.sampler, self.samples, self.seed)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ckmfly_ckm::geo_pool::procedural_map_with_geometry;
+    use ckmfly_radio::procedural::Cities;
+
+    fn shipped(name: &str) -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../models")
+            .join(name)
+    }
+
+    #[test]
+    fn the_geometry_method_takes_only_a_geometry_model() {
+        let (map, inputs) = procedural_map_with_geometry(Cities::Varied, 3);
+        let regression = CkmNet::load(&shipped("ckm-regression")).unwrap();
+        let err = GeometryNetwork::new(regression, inputs.clone())
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(err.contains("needs a geometry model"), "{err}");
+        // The shipped geometry model completes the map it is given, with a spread.
+        let geo = GeometryNetwork::new(CkmNet::load(&shipped("ckm-geo")).unwrap(), inputs).unwrap();
+        let (rows, cols) = (usize::from(map.grid.rows), usize::from(map.grid.cols));
+        let n = rows * cols;
+        let mut observed = vec![f32::NAN; n];
+        for i in (0..n).step_by(17).filter(|&i| map.rss_dbm[i].is_finite()) {
+            observed[i] = map.rss_dbm[i];
+        }
+        let fill = map.free_mask();
+        let done = geo
+            .complete(&Sparse {
+                rows,
+                cols,
+                observed_dbm: &observed,
+                fill: &fill,
+            })
+            .unwrap();
+        assert_eq!((done.mean_dbm.len(), done.std_db.len()), (n, n));
+        assert!((0..n).all(|i| done.mean_dbm[i].is_finite() == fill[i]));
+        assert!(done.std_db.iter().any(|&s| s > 0.0));
+        // Networks hands the geometry model out only with the city's geometry.
+        let err = Networks
+            .load(CompletionMethod::GeoUnet, &shipped("ckm-geo"), 1, 0, None)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(err.contains("needs the city's geometry"), "{err}");
+    }
+}
