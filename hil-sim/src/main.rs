@@ -343,6 +343,265 @@ fn say(text: &str) {
     let _ = writeln!(std::io::stdout(), "{text}");
 }
 
+fn campaign(
+    scenario: Scenario,
+    runs: u32,
+    seed: u64,
+    levels: Vec<f64>,
+    outage_dbm: f32,
+    max_time_s: f64,
+    json: PathBuf,
+) -> anyhow::Result<()> {
+    if runs == 0 || levels.is_empty() || levels.iter().any(|l| !l.is_finite() || *l < 0.0) {
+        bail!("--runs must be ≥ 1 and --levels finite and ≥ 0");
+    }
+    let (package, truth) = load_scenario(&scenario)?;
+    let config = CampaignConfig {
+        runs,
+        seed,
+        levels,
+        run: RunConfig {
+            outage_threshold_dbm: outage_dbm,
+            max_time_s,
+            ..RunConfig::default()
+        },
+    };
+    let report = run_campaign(&package, &truth, &config)?;
+    write_file(&json, serde_json::to_string_pretty(&report)?.as_bytes())?;
+    say(&format!("{}wrote {}", table(&report), json.display()));
+    Ok(())
+}
+
+fn faults(
+    packages: Vec<PathBuf>,
+    truth: Option<PathBuf>,
+    runs: u32,
+    seed: u64,
+    max_time_s: f64,
+    json: PathBuf,
+) -> anyhow::Result<()> {
+    if runs == 0 {
+        bail!("--runs must be ≥ 1");
+    }
+    let template = RunConfig {
+        max_time_s,
+        ..RunConfig::default()
+    };
+    let ranges = FaultRanges::default();
+    let scenarios: Vec<Scenario> = if packages.is_empty() {
+        vec![Scenario {
+            package: None,
+            truth: truth.clone(),
+        }]
+    } else {
+        packages
+            .iter()
+            .map(|p| Scenario {
+                package: Some(p.clone()),
+                truth: truth.clone(),
+            })
+            .collect()
+    };
+    let mut reports = Vec::new();
+    for scenario in &scenarios {
+        let name = scenario
+            .package
+            .as_ref()
+            .map_or("demo (fallback)".to_string(), |p| p.display().to_string());
+        let (package, truth) = load_scenario(scenario)?;
+        let report = run_faults(&package, &truth, runs, seed, &ranges, &template)
+            .with_context(|| format!("fault campaign of {name}"))?;
+        if scenarios.len() == 1 {
+            say(&faults::table(&report));
+        }
+        reports.push((name, report));
+    }
+    if scenarios.len() == 1 {
+        let (_, report) = &reports[0];
+        write_file(&json, serde_json::to_string_pretty(report)?.as_bytes())?;
+    } else {
+        say(&faults::rows(&reports));
+        write_file(&json, serde_json::to_string_pretty(&reports)?.as_bytes())?;
+    }
+    say(&format!("wrote {}", json.display()));
+    Ok(())
+}
+
+fn fly(scenario: Scenario, rss_log: PathBuf, one: OneRun, rss_noise_db: f64) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        rss_noise_db.is_finite() && rss_noise_db >= 0.0,
+        "--rss-noise-db must be ≥ 0"
+    );
+    let (package, truth) = load_scenario(&scenario)?;
+    let config = one.config();
+    let uav = one.uav;
+    let flown = ckmfly_hil::runner::run_logged(&package, &truth, &config, rss_noise_db)?;
+    write_file(&rss_log, &flown.rss_log)?;
+    let s = flown.score;
+    say(&format!(
+        "UAV {uav}: completed {}, targets {}/{}, {:.0} m in {:.1} s, min RSS {:.1} dBm; RSS log ({} B) → {}",
+        s.completed,
+        s.targets_captured,
+        s.targets_planned,
+        s.path_length_m,
+        s.mission_time_s,
+        s.min_rss_dbm,
+        flown.rss_log.len(),
+        rss_log.display()
+    ));
+    Ok(())
+}
+
+fn record(scenario: Scenario, out: PathBuf, one: OneRun, max_time_s: f64) -> anyhow::Result<()> {
+    let (package, truth) = load_scenario(&scenario)?;
+    let uav = one.uav;
+    let config = RunConfig {
+        max_time_s,
+        ..one.config()
+    };
+    let output = run(&package, &truth, &config)?;
+    write_file(&out.join("package.bin"), &package)?;
+    write_file(&out.join("inputs.bin"), &trace::inputs_bytes(&output.trace))?;
+    write_file(
+        &out.join("commands.bin"),
+        &trace::commands_bytes(&output.trace),
+    )?;
+    let uav_bytes = (uav as u32).to_le_bytes();
+    write_file(&out.join("uav.bin"), &uav_bytes)?;
+    say(&format!(
+        "recorded {} ticks (completed: {}, actor ticks: {}) into {}",
+        output.trace.len(),
+        output.score.completed,
+        output.score.actor_ticks,
+        out.display()
+    ));
+    Ok(())
+}
+
+fn panic_sites(
+    image: PathBuf,
+    entry: String,
+    allow: Vec<String>,
+    hand_off: Vec<String>,
+) -> anyhow::Result<()> {
+    let elf = std::fs::read(&image).with_context(|| format!("reading {}", image.display()))?;
+    let allowed: Vec<&str> = allow.iter().map(String::as_str).collect();
+    let hand_offs: Vec<&str> = hand_off.iter().map(String::as_str).collect();
+    let report = ckmfly_hil::panic_sites::check(&elf, &entry, &allowed, &hand_offs)?;
+    println!(
+        "{}: {} functions, {} reachable from {entry} outside the allowed ones; panic \
+         functions among them: {:?}; indirect branches in: {:?}; panic paths confined \
+         to: {:?}; hand-offs: {:?}",
+        image.display(),
+        report.functions,
+        report.reachable,
+        report.panics_reachable,
+        report.indirect_in,
+        report.confined_in,
+        report.hand_offs
+    );
+    anyhow::ensure!(
+        report.passed(),
+        "a panic path or an indirect branch outside the allowed functions"
+    );
+    anyhow::ensure!(
+        report.confined_in.len() == allowed.len(),
+        "an allowed function reaches no panic: drop it from --allow"
+    );
+    anyhow::ensure!(
+        report.hand_offs.len() == hand_offs.len(),
+        "a hand-off function holds no indirect branch reachable from {entry}: drop it \
+         from --hand-off"
+    );
+    Ok(())
+}
+
+fn qemu(
+    image: PathBuf,
+    flight_image: PathBuf,
+    aircraft: Aircraft,
+    scenario: PathBuf,
+    budgets: PathBuf,
+    timeout_s: u64,
+) -> anyhow::Result<()> {
+    let package = aircraft
+        .package_file
+        .clone()
+        .unwrap_or_else(|| scenario.join("package.bin"));
+    let machine = aircraft.machine(&image, &package)?;
+    let report = qemu::check(&machine, &flight_image, &scenario, &budgets, timeout_s)?;
+    say(&format!(
+        "flashed {} into the package slot",
+        package.display()
+    ));
+    say(&report.to_string());
+    if !report.passed() {
+        bail!("target check failed");
+    }
+    Ok(())
+}
+
+fn boot(flight_image: PathBuf, aircraft: Aircraft, timeout_s: u64) -> anyhow::Result<()> {
+    let package = aircraft
+        .package_file
+        .clone()
+        .context("--package-file: the package to flash")?;
+    let machine = aircraft.machine(&flight_image, &package)?;
+    let console = qemu::boot(&machine, std::time::Duration::from_secs(timeout_s))?;
+    print!("{}", console.output);
+    if !console.success {
+        bail!(
+            "the aircraft stays on the ground: error={}",
+            console.error().unwrap_or_else(|| "unnamed".into())
+        );
+    }
+    Ok(())
+}
+
+fn power_cuts(
+    flight_image: PathBuf,
+    trial_boot: PathBuf,
+    aircraft: Aircraft,
+    round: Vec<PathBuf>,
+    cuts: String,
+    timeout_s: u64,
+) -> anyhow::Result<()> {
+    let cuts = parse_cuts(&cuts)?;
+    let first = round.first().context("--round: at least one package")?;
+    let machine = aircraft.machine(&flight_image, first)?;
+    let started = std::time::Instant::now();
+    let trials = qemu::power_cut_trials(
+        &machine,
+        &trial_boot,
+        &round,
+        &cuts,
+        std::time::Duration::from_secs(timeout_s),
+    )?;
+    let mut tally = std::collections::BTreeMap::<(usize, &str), usize>::new();
+    for trial in &trials {
+        *tally.entry((trial.round, trial.recovered)).or_default() += 1;
+    }
+    for ((round, recovered), n) in &tally {
+        say(&format!("round {round}: {n} cuts recovered {recovered}"));
+    }
+    say(&format!(
+        "{} power-cut trials in {:.0} s",
+        trials.len(),
+        started.elapsed().as_secs_f64()
+    ));
+    let bad: Vec<_> = trials
+        .iter()
+        .filter(|t| !matches!(t.recovered, "old" | "new"))
+        .collect();
+    if !bad.is_empty() {
+        bail!(
+            "{} cuts left the record in neither state: {bad:?}",
+            bad.len()
+        );
+    }
+    Ok(())
+}
+
 fn main_inner(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Cmd::Campaign {
@@ -353,25 +612,7 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
             outage_dbm,
             max_time_s,
             json,
-        } => {
-            if runs == 0 || levels.is_empty() || levels.iter().any(|l| !l.is_finite() || *l < 0.0) {
-                bail!("--runs must be ≥ 1 and --levels finite and ≥ 0");
-            }
-            let (package, truth) = load_scenario(&scenario)?;
-            let config = CampaignConfig {
-                runs,
-                seed,
-                levels,
-                run: RunConfig {
-                    outage_threshold_dbm: outage_dbm,
-                    max_time_s,
-                    ..RunConfig::default()
-                },
-            };
-            let report = run_campaign(&package, &truth, &config)?;
-            write_file(&json, serde_json::to_string_pretty(&report)?.as_bytes())?;
-            say(&format!("{}wrote {}", table(&report), json.display()));
-        }
+        } => campaign(scenario, runs, seed, levels, outage_dbm, max_time_s, json)?,
         Cmd::Faults {
             packages,
             truth,
@@ -379,146 +620,25 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
             seed,
             max_time_s,
             json,
-        } => {
-            if runs == 0 {
-                bail!("--runs must be ≥ 1");
-            }
-            let template = RunConfig {
-                max_time_s,
-                ..RunConfig::default()
-            };
-            let ranges = FaultRanges::default();
-            let scenarios: Vec<Scenario> = if packages.is_empty() {
-                vec![Scenario {
-                    package: None,
-                    truth: truth.clone(),
-                }]
-            } else {
-                packages
-                    .iter()
-                    .map(|p| Scenario {
-                        package: Some(p.clone()),
-                        truth: truth.clone(),
-                    })
-                    .collect()
-            };
-            let mut reports = Vec::new();
-            for scenario in &scenarios {
-                let name = scenario
-                    .package
-                    .as_ref()
-                    .map_or("demo (fallback)".to_string(), |p| p.display().to_string());
-                let (package, truth) = load_scenario(scenario)?;
-                let report = run_faults(&package, &truth, runs, seed, &ranges, &template)
-                    .with_context(|| format!("fault campaign of {name}"))?;
-                if scenarios.len() == 1 {
-                    say(&faults::table(&report));
-                }
-                reports.push((name, report));
-            }
-            if scenarios.len() == 1 {
-                let (_, report) = &reports[0];
-                write_file(&json, serde_json::to_string_pretty(report)?.as_bytes())?;
-            } else {
-                say(&faults::rows(&reports));
-                write_file(&json, serde_json::to_string_pretty(&reports)?.as_bytes())?;
-            }
-            say(&format!("wrote {}", json.display()));
-        }
+        } => faults(packages, truth, runs, seed, max_time_s, json)?,
         Cmd::Fly {
             scenario,
             rss_log,
             one,
             rss_noise_db,
-        } => {
-            anyhow::ensure!(
-                rss_noise_db.is_finite() && rss_noise_db >= 0.0,
-                "--rss-noise-db must be ≥ 0"
-            );
-            let (package, truth) = load_scenario(&scenario)?;
-            let config = one.config();
-            let uav = one.uav;
-            let flown = ckmfly_hil::runner::run_logged(&package, &truth, &config, rss_noise_db)?;
-            write_file(&rss_log, &flown.rss_log)?;
-            let s = flown.score;
-            say(&format!(
-                "UAV {uav}: completed {}, targets {}/{}, {:.0} m in {:.1} s, min RSS {:.1} dBm; RSS log ({} B) → {}",
-                s.completed,
-                s.targets_captured,
-                s.targets_planned,
-                s.path_length_m,
-                s.mission_time_s,
-                s.min_rss_dbm,
-                flown.rss_log.len(),
-                rss_log.display()
-            ));
-        }
+        } => fly(scenario, rss_log, one, rss_noise_db)?,
         Cmd::Record {
             scenario,
             out,
             one,
             max_time_s,
-        } => {
-            let (package, truth) = load_scenario(&scenario)?;
-            let uav = one.uav;
-            let config = RunConfig {
-                max_time_s,
-                ..one.config()
-            };
-            let output = run(&package, &truth, &config)?;
-            write_file(&out.join("package.bin"), &package)?;
-            write_file(&out.join("inputs.bin"), &trace::inputs_bytes(&output.trace))?;
-            write_file(
-                &out.join("commands.bin"),
-                &trace::commands_bytes(&output.trace),
-            )?;
-            let uav_bytes = (uav as u32).to_le_bytes();
-            write_file(&out.join("uav.bin"), &uav_bytes)?;
-            say(&format!(
-                "recorded {} ticks (completed: {}, actor ticks: {}) into {}",
-                output.trace.len(),
-                output.score.completed,
-                output.score.actor_ticks,
-                out.display()
-            ));
-        }
+        } => record(scenario, out, one, max_time_s)?,
         Cmd::PanicSites {
             image,
             entry,
             allow,
             hand_off,
-        } => {
-            let elf =
-                std::fs::read(&image).with_context(|| format!("reading {}", image.display()))?;
-            let allowed: Vec<&str> = allow.iter().map(String::as_str).collect();
-            let hand_offs: Vec<&str> = hand_off.iter().map(String::as_str).collect();
-            let report = ckmfly_hil::panic_sites::check(&elf, &entry, &allowed, &hand_offs)?;
-            println!(
-                "{}: {} functions, {} reachable from {entry} outside the allowed ones; panic \
-                 functions among them: {:?}; indirect branches in: {:?}; panic paths confined \
-                 to: {:?}; hand-offs: {:?}",
-                image.display(),
-                report.functions,
-                report.reachable,
-                report.panics_reachable,
-                report.indirect_in,
-                report.confined_in,
-                report.hand_offs
-            );
-            anyhow::ensure!(
-                report.passed(),
-                "a panic path or an indirect branch outside the allowed functions"
-            );
-            anyhow::ensure!(
-                report.confined_in.len() == allowed.len(),
-                "an allowed function reaches no panic: drop it from --allow"
-            );
-            anyhow::ensure!(
-                report.hand_offs.len() == hand_offs.len(),
-                "a hand-off function holds no indirect branch reachable from {entry}: drop it \
-                 from --hand-off"
-            );
-        }
+        } => panic_sites(image, entry, allow, hand_off)?,
         Cmd::Qemu {
             image,
             flight_image,
@@ -526,41 +646,12 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
             scenario,
             budgets,
             timeout_s,
-        } => {
-            let package = aircraft
-                .package_file
-                .clone()
-                .unwrap_or_else(|| scenario.join("package.bin"));
-            let machine = aircraft.machine(&image, &package)?;
-            let report = qemu::check(&machine, &flight_image, &scenario, &budgets, timeout_s)?;
-            say(&format!(
-                "flashed {} into the package slot",
-                package.display()
-            ));
-            say(&report.to_string());
-            if !report.passed() {
-                bail!("target check failed");
-            }
-        }
+        } => qemu(image, flight_image, aircraft, scenario, budgets, timeout_s)?,
         Cmd::Boot {
             flight_image,
             aircraft,
             timeout_s,
-        } => {
-            let package = aircraft
-                .package_file
-                .clone()
-                .context("--package-file: the package to flash")?;
-            let machine = aircraft.machine(&flight_image, &package)?;
-            let console = qemu::boot(&machine, std::time::Duration::from_secs(timeout_s))?;
-            print!("{}", console.output);
-            if !console.success {
-                bail!(
-                    "the aircraft stays on the ground: error={}",
-                    console.error().unwrap_or_else(|| "unnamed".into())
-                );
-            }
-        }
+        } => boot(flight_image, aircraft, timeout_s)?,
         Cmd::PowerCuts {
             flight_image,
             trial_boot,
@@ -568,41 +659,7 @@ fn main_inner(cli: Cli) -> anyhow::Result<()> {
             round,
             cuts,
             timeout_s,
-        } => {
-            let cuts = parse_cuts(&cuts)?;
-            let first = round.first().context("--round: at least one package")?;
-            let machine = aircraft.machine(&flight_image, first)?;
-            let started = std::time::Instant::now();
-            let trials = qemu::power_cut_trials(
-                &machine,
-                &trial_boot,
-                &round,
-                &cuts,
-                std::time::Duration::from_secs(timeout_s),
-            )?;
-            let mut tally = std::collections::BTreeMap::<(usize, &str), usize>::new();
-            for trial in &trials {
-                *tally.entry((trial.round, trial.recovered)).or_default() += 1;
-            }
-            for ((round, recovered), n) in &tally {
-                say(&format!("round {round}: {n} cuts recovered {recovered}"));
-            }
-            say(&format!(
-                "{} power-cut trials in {:.0} s",
-                trials.len(),
-                started.elapsed().as_secs_f64()
-            ));
-            let bad: Vec<_> = trials
-                .iter()
-                .filter(|t| !matches!(t.recovered, "old" | "new"))
-                .collect();
-            if !bad.is_empty() {
-                bail!(
-                    "{} cuts left the record in neither state: {bad:?}",
-                    bad.len()
-                );
-            }
-        }
+        } => power_cuts(flight_image, trial_boot, aircraft, round, cuts, timeout_s)?,
     }
     Ok(())
 }
