@@ -93,6 +93,27 @@ struct MapCheck {
     despeckle: ckmfly_radio::speckle::DespeckleReport,
 }
 
+/// The corpus's speckle and reach, over every map checked.
+fn summary(rows: &[MapCheck]) -> serde_json::Value {
+    use ckmfly_scenes::Split;
+    let n = rows.len() as f64;
+    let mean = |f: &dyn Fn(&MapCheck) -> f64| rows.iter().map(f).sum::<f64>() / n;
+    let max = |f: &dyn Fn(&MapCheck) -> f64| rows.iter().map(f).fold(0.0, f64::max);
+    serde_json::json!({
+        "maps": rows.len(),
+        "per_split": Split::ALL.iter().map(|s| (s.name(), rows.iter().filter(|r| r.split == s.name()).count())).collect::<std::collections::BTreeMap<_, _>>(),
+        "speckle_fraction_raw_mean": mean(&|r| r.despeckle.before.fraction()),
+        "speckle_fraction_raw_max": max(&|r| r.despeckle.before.fraction()),
+        "speckle_fraction_despeckled_mean": mean(&|r| r.despeckle.after.fraction()),
+        "speckle_fraction_despeckled_max": max(&|r| r.despeckle.after.fraction()),
+        "maps_above_0.1_percent_after": rows.iter().filter(|r| r.despeckle.after.fraction() > ckmfly_radio::speckle::TARGET_FRACTION).count(),
+        "holes_raw_mean": mean(&|r| r.despeckle.before.holes as f64),
+        "finite_fraction_mean": mean(&|r| r.finite_fraction),
+        "unreached_free_fraction_mean": mean(&|r| r.unreached_free_fraction),
+        "unreached_free_fraction_max": max(&|r| r.unreached_free_fraction),
+    })
+}
+
 /// Runs `corpus-check`: the split's disjointness, every rendered map's grid and its city's
 /// stations (against the city regenerated from the plan's settings), and
 /// its speckle before and after de-speckling; writes the report.
@@ -179,22 +200,7 @@ pub fn corpus_check(args: CorpusCheckArgs) -> anyhow::Result<()> {
         "{}: no rendered map yet",
         args.corpus.display()
     );
-    let n = rows.len() as f64;
-    let mean = |f: &dyn Fn(&MapCheck) -> f64| rows.iter().map(f).sum::<f64>() / n;
-    let max = |f: &dyn Fn(&MapCheck) -> f64| rows.iter().map(f).fold(0.0, f64::max);
-    let summary = serde_json::json!({
-        "maps": rows.len(),
-        "per_split": Split::ALL.iter().map(|s| (s.name(), rows.iter().filter(|r| r.split == s.name()).count())).collect::<std::collections::BTreeMap<_, _>>(),
-        "speckle_fraction_raw_mean": mean(&|r| r.despeckle.before.fraction()),
-        "speckle_fraction_raw_max": max(&|r| r.despeckle.before.fraction()),
-        "speckle_fraction_despeckled_mean": mean(&|r| r.despeckle.after.fraction()),
-        "speckle_fraction_despeckled_max": max(&|r| r.despeckle.after.fraction()),
-        "maps_above_0.1_percent_after": rows.iter().filter(|r| r.despeckle.after.fraction() > ckmfly_radio::speckle::TARGET_FRACTION).count(),
-        "holes_raw_mean": mean(&|r| r.despeckle.before.holes as f64),
-        "finite_fraction_mean": mean(&|r| r.finite_fraction),
-        "unreached_free_fraction_mean": mean(&|r| r.unreached_free_fraction),
-        "unreached_free_fraction_max": max(&|r| r.unreached_free_fraction),
-    });
+    let summary = summary(&rows);
     let out = args.out.unwrap_or_else(|| args.corpus.join("speckle.json"));
     let report = serde_json::json!({ "summary": summary, "maps": rows });
     ckmfly_radio::files::write_atomic(&out, serde_json::to_string_pretty(&report)?.as_bytes())?;

@@ -394,7 +394,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::SimulateSurvey(args) => simulate_survey(args),
         Cmd::TrainRoute(args) => route_cli::train_route(args),
         Cmd::TrainSac(args) => sac_cli::train_sac(args),
-        Cmd::EvalPlan(args) => eval_plan(args.into()),
+        Cmd::EvalPlan(args) => eval_plan(args.try_into()?),
         Cmd::EvalSurvey(args) => {
             let settings: ckmfly_eval::survey_eval::SurveyEvalSettings = args.into();
             let report = ckmfly_eval::survey_eval::run(&settings)?;
@@ -877,10 +877,11 @@ struct BuildCkmArgs {
     altitude_m: f64,
 }
 
-fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
-    use ckmfly_ckm::build::{CkmState, Completer};
-    use ckmfly_ckm::complete::Sparse;
-    use ckmfly_radio::map::RadioMap;
+/// The grid `build-ckm` builds on (from `--free-from`'s map, else the flags) and the flyable
+/// cells, each flag checked by name.
+fn build_ckm_grid(
+    args: &BuildCkmArgs,
+) -> anyhow::Result<(ckmfly_shared::grid::GridSpec, Vec<bool>)> {
     use ckmfly_radio::npy::load_rss_npy;
     use ckmfly_shared::grid::GridSpec;
     anyhow::ensure!(
@@ -893,12 +894,6 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
             .all(|v| v.is_finite() && v.abs() < 2.0e6),
         "--origin-x-m / --origin-y-m must be finite and within ±2,000 km"
     );
-    if let Some(z) = args.z {
-        anyhow::ensure!(z.is_finite() && z >= 0.0, "--z must be ≥ 0");
-    } else {
-        ckmfly_ckm::conformal::check_confidence(args.confidence)
-            .map_err(|e| e.context("--confidence"))?;
-    }
     let free = match &args.free_from {
         Some(path) => Some(load_rss_npy(path, args.cell_m)?),
         None => None,
@@ -920,6 +915,23 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
         "grid {rows}×{cols} of {} m cells does not fit in ±2,147 km",
         args.cell_m
     );
+    let fill = match &free {
+        Some(map) => map.free_mask(),
+        None => vec![true; usize::from(rows) * usize::from(cols)],
+    };
+    Ok((grid, fill))
+}
+
+fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
+    use ckmfly_ckm::build::{CkmState, Completer};
+    if let Some(z) = args.z {
+        anyhow::ensure!(z.is_finite() && z >= 0.0, "--z must be ≥ 0");
+    } else {
+        ckmfly_ckm::conformal::check_confidence(args.confidence)
+            .map_err(|e| e.context("--confidence"))?;
+    }
+    let (grid, fill) = build_ckm_grid(&args)?;
+    let (rows, cols) = (grid.rows, grid.cols);
     let state_path = args
         .state
         .clone()
@@ -930,15 +942,12 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
         "no --log given and {} holds none: nothing to build from",
         state_path.display()
     );
+    let mut added = 0;
     for log in &args.logs {
         let n = state.add_log(log)?;
         println!("{}: {n} samples", log.display());
+        added += n;
     }
-    let k_raw = state.accumulator.k_raw();
-    let fill: Vec<bool> = match &free {
-        Some(map) => map.free_mask(),
-        None => vec![true; k_raw.len()],
-    };
     let geometry = args
         .heights
         .as_deref()
@@ -962,12 +971,6 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
         &ckmfly_unet::Networks,
     )?;
     completer.check_cell_m(args.cell_m)?;
-    let done = completer.complete(&Sparse {
-        rows: rows as usize,
-        cols: cols as usize,
-        observed_dbm: &k_raw,
-        fill: &fill,
-    })?;
     let bound = match args.z {
         Some(z) => ckmfly_ckm::conformal::BoundRule::Sigma(z),
         None => {
@@ -980,31 +983,16 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
             )?
         }
     };
-    let observed: Vec<bool> = k_raw.iter().map(|v| v.is_finite()).collect();
-    let lower = bound.lower(
-        &done.mean_dbm,
-        &done.std_db,
-        &observed,
-        (rows as usize, cols as usize),
-    )?;
-    let spread: Vec<f32> = done
-        .std_db
-        .iter()
-        .zip(&done.mean_dbm)
-        .map(|(&s, m)| if m.is_finite() { s } else { f32::NAN })
-        .collect();
+    // The bounded completion `plan` runs, on the state accumulated so far.
+    let built = ckmfly_mission::plan::complete_state(&state, &fill, &completer, &bound, added)?;
     // Every grid is written before the state, so a failed run leaves the old state to retry.
-    for (name, values) in [
-        ("k_raw.npy", &k_raw),
-        ("mean.npy", &done.mean_dbm),
-        ("std.npy", &spread),
-        ("lower.npy", &lower),
+    for (name, map) in [
+        ("k_raw.npy", &built.k_raw),
+        ("mean.npy", &built.mean),
+        ("std.npy", &built.std),
+        ("lower.npy", &built.lower),
     ] {
-        let map = RadioMap {
-            grid,
-            rss_dbm: values.clone(),
-        };
-        save_rss_npy(&args.out.join(name), &map)?;
+        save_rss_npy(&args.out.join(name), map)?;
     }
     state.save(&state_path)?;
     println!(

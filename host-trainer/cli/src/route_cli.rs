@@ -185,6 +185,46 @@ fn parse_point(text: &str) -> Result<[f64; 2], String> {
     Ok([parse(x)?, parse(y)?])
 }
 
+/// `route --tsp`: a TSPLIB instance solved on distance, its tour written in TSPLIB's format.
+fn route_tsp(
+    args: &RouteArgs,
+    path: &std::path::Path,
+    options: SolveOptions<'_>,
+    time_limit: impl Fn(usize) -> Option<Duration>,
+) -> anyhow::Result<()> {
+    let method = args.method;
+    let instance = read_tsp(path)?;
+    let graph = instance.graph()?;
+    let started = std::time::Instant::now();
+    let options = SolveOptions {
+        time_limit: time_limit(graph.len()),
+        ..options
+    };
+    let tour = solve(&graph, Objective::Distance, method, &options)?;
+    let elapsed = started.elapsed();
+    let length = TourCost::new(&graph, Objective::Distance).value(&tour);
+    let name = if instance.name.is_empty() {
+        "tour".to_string()
+    } else {
+        instance.name.clone()
+    };
+    let comment = format!(
+        "length {length} by ckmfly {method:?} in {:.1} ms",
+        elapsed.as_secs_f64() * 1e3
+    );
+    write_atomic(
+        &args.out,
+        tour_text(&format!("{name}.tour"), &comment, &tour).as_bytes(),
+    )?;
+    println!(
+        "{}: {} nodes, {comment} → {}",
+        path.display(),
+        graph.len(),
+        args.out.display()
+    );
+    Ok(())
+}
+
 pub fn route(args: RouteArgs) -> anyhow::Result<()> {
     let method = args.method;
     anyhow::ensure!(
@@ -213,36 +253,7 @@ pub fn route(args: RouteArgs) -> anyhow::Result<()> {
         ..SolveOptions::default()
     };
     if let Some(path) = &args.tsp {
-        let instance = read_tsp(path)?;
-        let graph = instance.graph()?;
-        let started = std::time::Instant::now();
-        let options = SolveOptions {
-            time_limit: time_limit(graph.len()),
-            ..options
-        };
-        let tour = solve(&graph, Objective::Distance, method, &options)?;
-        let elapsed = started.elapsed();
-        let length = TourCost::new(&graph, Objective::Distance).value(&tour);
-        let name = if instance.name.is_empty() {
-            "tour".to_string()
-        } else {
-            instance.name.clone()
-        };
-        let comment = format!(
-            "length {length} by ckmfly {method:?} in {:.1} ms",
-            elapsed.as_secs_f64() * 1e3
-        );
-        write_atomic(
-            &args.out,
-            tour_text(&format!("{name}.tour"), &comment, &tour).as_bytes(),
-        )?;
-        println!(
-            "{}: {} nodes, {comment} → {}",
-            path.display(),
-            graph.len(),
-            args.out.display()
-        );
-        return Ok(());
+        return route_tsp(&args, path, options, time_limit);
     }
     let (Some(ckm), Some(targets)) = (&args.ckm, &args.targets) else {
         bail!("give --tsp FILE, or --ckm FILE with --targets FILE and --start x,y");
@@ -254,23 +265,8 @@ pub fn route(args: RouteArgs) -> anyhow::Result<()> {
     let map = load_rss_npy(ckm, args.cell_m)?;
     let targets_m = read_targets(targets)?;
     if args.planner == Planner::Fronts {
-        let form = match (args.max_detour, args.p0_lambda) {
-            (Some(max_detour), _) => {
-                anyhow::ensure!(
-                    max_detour.is_finite() && (0.0..=2.0).contains(&max_detour),
-                    "--max-detour {max_detour}: must lie in 0..=2 (a budget below the shortest tour cannot be flown)"
-                );
-                P0Form::Budget { max_detour }
-            }
-            (None, Some(lambda_m_per_db)) => {
-                anyhow::ensure!(
-                    lambda_m_per_db.is_finite() && lambda_m_per_db >= 0.0,
-                    "--p0-lambda must be ≥ 0"
-                );
-                P0Form::Lambda { lambda_m_per_db }
-            }
-            (None, None) => P0Form::DEFAULT,
-        };
+        let form = P0Form::from_options(args.max_detour, args.p0_lambda)
+            .context("--max-detour / --p0-lambda")?;
         let plan = route_mission_fronts(
             &map,
             &args.start,

@@ -246,14 +246,13 @@ fn truth_of(raw_truth: bool) -> ckmfly_radio::speckle::Truth {
     }
 }
 
-impl From<PlanEvalArgs> for PlanEvalSettings {
-    fn from(a: PlanEvalArgs) -> Self {
-        let form = match (a.max_detour, a.lambda) {
-            (Some(max_detour), _) => P0Form::Budget { max_detour },
-            (None, Some(lambda_m_per_db)) => P0Form::Lambda { lambda_m_per_db },
-            (None, None) => P0Form::DEFAULT,
-        };
-        PlanEvalSettings {
+impl TryFrom<PlanEvalArgs> for PlanEvalSettings {
+    type Error = anyhow::Error;
+    fn try_from(a: PlanEvalArgs) -> anyhow::Result<Self> {
+        use anyhow::Context;
+        let form =
+            P0Form::from_options(a.max_detour, a.lambda).context("--max-detour / --lambda")?;
+        Ok(PlanEvalSettings {
             missions: a.missions,
             fixtures: a.fixtures,
             truth: truth_of(a.raw_truth),
@@ -283,7 +282,7 @@ impl From<PlanEvalArgs> for PlanEvalSettings {
             out: a.out,
             figure_format: a.figure_format,
             packages_out: a.packages_out,
-        }
+        })
     }
 }
 

@@ -549,15 +549,10 @@ impl PlanConfig {
             }
         }
         let r = &self.routing;
-        in_range(
-            "routing.lambda_m_per_db",
-            r.lambda_m_per_db,
-            0.0,
-            1e4,
-            "m/dB",
-        )?;
-        // A budget below the shortest tour cannot be flown: refused, not relaxed.
-        in_range("routing.max_detour", r.max_detour, 0.0, 2.0, "")?;
+        // Both forms' settings are checked, whichever is chosen: a budget below the shortest
+        // tour cannot be flown, and is refused, not relaxed.
+        P0Form::lambda(r.lambda_m_per_db).map_err(|e| anyhow::anyhow!("routing.{e}"))?;
+        P0Form::budget(r.max_detour).map_err(|e| anyhow::anyhow!("routing.{e}"))?;
         if r.method.needs_gat() {
             bail!(
                 "routing.method = {}: needs the GAT weights; the planner takes ils, exact, greedy, distance-only or random",

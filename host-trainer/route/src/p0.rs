@@ -43,6 +43,65 @@ impl P0Form {
     /// and 0.50 tried, the flown minimum saturates at 0.20, whose flights stay 2–4 % longer
     /// than the distance-only ones).
     pub const DEFAULT: P0Form = P0Form::Budget { max_detour: 0.20 };
+
+    /// Allowed `max_detour`: a budget below the shortest tour cannot be flown, and one beyond
+    /// three times its length is no inspection plan.
+    pub const MAX_DETOUR_RANGE: std::ops::RangeInclusive<f64> = 0.0..=2.0;
+
+    /// Allowed λ (m/dB).
+    pub const LAMBDA_RANGE_M_PER_DB: std::ops::RangeInclusive<f64> = 0.0..=1.0e4;
+
+    /// The budget form, refused outside [`Self::MAX_DETOUR_RANGE`].
+    pub fn budget(max_detour: f64) -> Result<P0Form, P0FormError> {
+        P0Form::Budget { max_detour }.checked()
+    }
+
+    /// The λ form, refused outside [`Self::LAMBDA_RANGE_M_PER_DB`].
+    pub fn lambda(lambda_m_per_db: f64) -> Result<P0Form, P0FormError> {
+        P0Form::Lambda { lambda_m_per_db }.checked()
+    }
+
+    /// From the two optional settings every front planner takes (`plan`, `route`,
+    /// `eval-plan`): the budget form when `max_detour` is given, else the λ form when
+    /// `lambda_m_per_db` is, else [`Self::DEFAULT`]; each range checked.
+    pub fn from_options(
+        max_detour: Option<f64>,
+        lambda_m_per_db: Option<f64>,
+    ) -> Result<P0Form, P0FormError> {
+        match (max_detour, lambda_m_per_db) {
+            (Some(max_detour), _) => Self::budget(max_detour),
+            (None, Some(lambda)) => Self::lambda(lambda),
+            (None, None) => Ok(Self::DEFAULT),
+        }
+    }
+
+    /// `self` if its parameter lies in its range.
+    pub fn checked(self) -> Result<P0Form, P0FormError> {
+        match self {
+            P0Form::Budget { max_detour } if !Self::MAX_DETOUR_RANGE.contains(&max_detour) => {
+                Err(P0FormError::MaxDetour(max_detour))
+            }
+            P0Form::Lambda { lambda_m_per_db }
+                if !Self::LAMBDA_RANGE_M_PER_DB.contains(&lambda_m_per_db) =>
+            {
+                Err(P0FormError::Lambda(lambda_m_per_db))
+            }
+            form => Ok(form),
+        }
+    }
+}
+
+/// A P0 setting outside its range (NaN included).
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum P0FormError {
+    /// `max_detour` outside [`P0Form::MAX_DETOUR_RANGE`].
+    #[error(
+        "max_detour = {0}: must lie in 0..=2 (a budget below the shortest tour cannot be flown)"
+    )]
+    MaxDetour(f64),
+    /// λ outside [`P0Form::LAMBDA_RANGE_M_PER_DB`].
+    #[error("lambda_m_per_db = {0}: must lie in 0..=10000 m/dB")]
+    Lambda(f64),
 }
 
 /// One UAV's tour from the solve.
@@ -485,6 +544,31 @@ pub fn solve_scenario(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_p0_form_out_of_range_is_refused_by_name() {
+        assert_eq!(P0Form::from_options(None, None), Ok(P0Form::DEFAULT));
+        assert_eq!(
+            P0Form::from_options(Some(0.1), Some(5.0)),
+            Ok(P0Form::Budget { max_detour: 0.1 })
+        );
+        assert_eq!(
+            P0Form::from_options(None, Some(5.0)),
+            Ok(P0Form::Lambda {
+                lambda_m_per_db: 5.0
+            })
+        );
+        for bad in [-0.01, 2.01, f64::NAN, f64::INFINITY] {
+            assert!(matches!(
+                P0Form::budget(bad),
+                Err(P0FormError::MaxDetour(v)) if v.to_bits() == bad.to_bits()
+            ));
+        }
+        for bad in [-1.0, 1.0e5, f64::NAN] {
+            assert!(matches!(P0Form::lambda(bad), Err(P0FormError::Lambda(_))));
+        }
+        assert!(P0Form::budget(2.0).is_ok() && P0Form::budget(0.0).is_ok());
+    }
     use crate::fronts::LegGrid;
     use ckmfly_radio::map::RadioMap;
     use ckmfly_shared::grid::GridSpec;
