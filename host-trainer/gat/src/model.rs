@@ -244,15 +244,7 @@ impl Gat {
                 .map(|&v| if v { MASKED } else { 0.0 })
                 .collect();
             let mask = Tensor::<3>::from_data(TensorData::new(mask, [b, 1, n]), device);
-            let last_rows = Tensor::<3, Int>::from_data(
-                TensorData::new(
-                    last.iter()
-                        .flat_map(|&l| std::iter::repeat_n(l as i32, d))
-                        .collect::<Vec<i32>>(),
-                    [b, 1, d],
-                ),
-                device,
-            );
+            let last_rows = repeated_index(&last, d, device);
             let h_last = h.clone().gather(1, last_rows);
             let context = Tensor::cat(
                 vec![mean.clone(), h_depot.clone(), h_last, lambda.clone()],
@@ -265,15 +257,7 @@ impl Gat {
             let glimpse = self
                 .glimpse_out
                 .forward(merge_heads(softmax(scores, 3).matmul(gv.clone())));
-            let last_edges = Tensor::<3, Int>::from_data(
-                TensorData::new(
-                    last.iter()
-                        .flat_map(|&l| std::iter::repeat_n(l as i32, n))
-                        .collect::<Vec<i32>>(),
-                    [b, 1, n],
-                ),
-                device,
-            );
+            let last_edges = repeated_index(&last, n, device);
             let bias = edge_logit.clone().gather(1, last_edges);
             let logits =
                 (glimpse.matmul(lk.clone()) / (d as f64).sqrt() + bias).tanh() * self.clip + mask;
@@ -287,27 +271,11 @@ impl Gat {
                 .unwrap_or_default();
             let chosen: Vec<usize> = (0..b)
                 .map(|row| {
-                    let p = &probs[row * n..(row + 1) * n];
-                    let allowed = |j: usize| !visited[row * n + j];
-                    match &mut decode {
-                        Decode::Greedy => (0..n)
-                            .filter(|&j| allowed(j))
-                            .max_by(|&x, &y| p[x].total_cmp(&p[y]))
-                            .unwrap_or(0),
-                        Decode::Sample(rng) => {
-                            let total: f32 = (0..n).filter(|&j| allowed(j)).map(|j| p[j]).sum();
-                            let mut u = rng.random::<f32>() * total;
-                            let mut pick = None;
-                            for j in (0..n).filter(|&j| allowed(j)) {
-                                pick = Some(j);
-                                u -= p[j];
-                                if u <= 0.0 {
-                                    break;
-                                }
-                            }
-                            pick.unwrap_or(0)
-                        }
-                    }
+                    choose_next(
+                        &probs[row * n..(row + 1) * n],
+                        &visited[row * n..(row + 1) * n],
+                        &mut decode,
+                    )
                 })
                 .collect();
             let index = Tensor::<2, Int>::from_data(
@@ -325,6 +293,46 @@ impl Gat {
             }
         }
         (tours, log_prob)
+    }
+}
+
+/// `[batch, 1, width]` indices, each row's `last` node repeated `width` times: what `gather`
+/// along dimension 1 takes to read each row's last node.
+fn repeated_index(last: &[usize], width: usize, device: &Device) -> Tensor<3, Int> {
+    Tensor::<3, Int>::from_data(
+        TensorData::new(
+            last.iter()
+                .flat_map(|&l| std::iter::repeat_n(l as i32, width))
+                .collect::<Vec<i32>>(),
+            [last.len(), 1, width],
+        ),
+        device,
+    )
+}
+
+/// The next node of one row from its probabilities `p`, never a `visited` one: the most
+/// likely, or a draw in proportion to `p` over the unvisited nodes.
+fn choose_next<R: Rng>(p: &[f32], visited: &[bool], decode: &mut Decode<'_, R>) -> usize {
+    let n = p.len();
+    let allowed = |j: usize| !visited[j];
+    match decode {
+        Decode::Greedy => (0..n)
+            .filter(|&j| allowed(j))
+            .max_by(|&x, &y| p[x].total_cmp(&p[y]))
+            .unwrap_or(0),
+        Decode::Sample(rng) => {
+            let total: f32 = (0..n).filter(|&j| allowed(j)).map(|j| p[j]).sum();
+            let mut u = rng.random::<f32>() * total;
+            let mut pick = None;
+            for j in (0..n).filter(|&j| allowed(j)) {
+                pick = Some(j);
+                u -= p[j];
+                if u <= 0.0 {
+                    break;
+                }
+            }
+            pick.unwrap_or(0)
+        }
     }
 }
 

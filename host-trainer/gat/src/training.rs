@@ -181,6 +181,98 @@ pub fn validation_set(
         .collect())
 }
 
+/// The weights, baseline and log files of a training folder.
+fn training_files(out: &Path) -> (std::path::PathBuf, std::path::PathBuf, std::path::PathBuf) {
+    (
+        out.join("model.safetensors"),
+        out.join("baseline.safetensors"),
+        out.join("training.json"),
+    )
+}
+
+/// The policy, its greedy-rollout baseline and the log: read back from `out` to resume (the
+/// saved network must match `config`'s), else freshly seeded.
+fn start_or_resume(
+    config: &GatTrainingConfig,
+    out: &Path,
+    resume: bool,
+    device: &Device,
+) -> anyhow::Result<(Gat, Gat, GatTrainingLog)> {
+    let (weights, baseline_path, log_path) = training_files(out);
+    Ok(if resume && weights.exists() {
+        let saved = GatTrainingConfig::load(out.join("config.json"))
+            .map_err(|e| anyhow::anyhow!("reading config.json: {e}"))?;
+        if saved.model.embed != config.model.embed
+            || saved.model.layers != config.model.layers
+            || saved.model.heads != config.model.heads
+        {
+            bail!(
+                "{} holds a different network; use another --out",
+                out.display()
+            );
+        }
+        let log: GatTrainingLog =
+            serde_json::from_slice(&std::fs::read(&log_path).context("reading training.json")?)
+                .context("parsing training.json")?;
+        let net = load_weights(&config.model, &weights, device)?;
+        let baseline = load_weights(&config.model, &baseline_path, &Device::flex())?;
+        (net, baseline, log)
+    } else {
+        let net = ckmfly_nn::seeded::init_seeded(device, config.seed, || config.model.init(device));
+        let baseline = net.valid();
+        (
+            net,
+            baseline,
+            GatTrainingLog {
+                step: 0,
+                elapsed_s: 0.0,
+                rollout_baseline: false,
+                curve: Vec::new(),
+            },
+        )
+    })
+}
+
+/// Step `step`'s instances and objectives, with the generator the step samples tours from.
+/// Seeded per step, so a resumed run draws what an uninterrupted one would have.
+fn training_batch(
+    config: &GatTrainingConfig,
+    pool: &[MissionGraph],
+    step: usize,
+) -> (Vec<MissionGraph>, Vec<Objective>, ChaCha8Rng) {
+    let mut rng = ChaCha8Rng::seed_from_u64(
+        config
+            .seed
+            .wrapping_mul(1_000_003)
+            .wrapping_add(step as u64),
+    );
+    let graphs: Vec<MissionGraph> = (0..config.batch)
+        .map(|_| sample_instance(pool, config.nodes, &mut rng))
+        .collect();
+    let objectives: Vec<Objective> = (0..config.batch)
+        .map(|_| sample_objective(&mut rng))
+        .collect();
+    (graphs, objectives, rng)
+}
+
+/// The greedy policy `current` against the `baseline` on the validation set: the mean costs of
+/// both and whether the baseline is replaced (the policy is better by the paired test, or, while
+/// the baseline is still the moving average, better on average).
+fn against_baseline(
+    current: &Gat,
+    baseline: &Gat,
+    validation: &[(MissionGraph, Objective)],
+    device: &Device,
+    rollout_baseline: bool,
+) -> (f64, f64, bool) {
+    let policy = greedy_costs(current, validation, device);
+    let base = greedy_costs(baseline, validation, device);
+    let (_, better) = paired_better(&policy, &base);
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let update = better || !rollout_baseline && mean(&policy) < mean(&base);
+    (mean(&policy), mean(&base), update)
+}
+
 /// Trains (or resumes) into `out`. `on_step(step, mean sampled cost)` reports progress.
 pub fn train(
     config: &GatTrainingConfig,
@@ -199,42 +291,8 @@ pub fn train(
     }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let device = Device::flex().autodiff();
-    let weights = out.join("model.safetensors");
-    let baseline_path = out.join("baseline.safetensors");
-    let log_path = out.join("training.json");
-    let (mut net, mut baseline, mut log) = if resume && weights.exists() {
-        let saved = GatTrainingConfig::load(out.join("config.json"))
-            .map_err(|e| anyhow::anyhow!("reading config.json: {e}"))?;
-        if saved.model.embed != config.model.embed
-            || saved.model.layers != config.model.layers
-            || saved.model.heads != config.model.heads
-        {
-            bail!(
-                "{} holds a different network; use another --out",
-                out.display()
-            );
-        }
-        let log: GatTrainingLog =
-            serde_json::from_slice(&std::fs::read(&log_path).context("reading training.json")?)
-                .context("parsing training.json")?;
-        let net = load_weights(&config.model, &weights, &device)?;
-        let baseline = load_weights(&config.model, &baseline_path, &Device::flex())?;
-        (net, baseline, log)
-    } else {
-        let net =
-            ckmfly_nn::seeded::init_seeded(&device, config.seed, || config.model.init(&device));
-        let baseline = net.valid();
-        (
-            net,
-            baseline,
-            GatTrainingLog {
-                step: 0,
-                elapsed_s: 0.0,
-                rollout_baseline: false,
-                curve: Vec::new(),
-            },
-        )
-    };
+    let (weights, baseline_path, log_path) = training_files(out);
+    let (mut net, mut baseline, mut log) = start_or_resume(config, out, resume, &device)?;
     let mut recorded = config.clone();
     if recorded.code_commit.is_none() {
         recorded.code_commit = code_commit(40);
@@ -255,19 +313,7 @@ pub fn train(
     let (mut epoch_sum, mut epoch_n) = (0.0, 0usize);
     let inference = Device::flex();
     while log.step < config.steps {
-        // Seeded per step, so a resumed run draws what an uninterrupted one would have.
-        let mut rng = ChaCha8Rng::seed_from_u64(
-            config
-                .seed
-                .wrapping_mul(1_000_003)
-                .wrapping_add(log.step as u64),
-        );
-        let graphs: Vec<MissionGraph> = (0..config.batch)
-            .map(|_| sample_instance(&pool, config.nodes, &mut rng))
-            .collect();
-        let objectives: Vec<Objective> = (0..config.batch)
-            .map(|_| sample_objective(&mut rng))
-            .collect();
+        let (graphs, objectives, mut rng) = training_batch(config, &pool, log.step);
         let features = feature_batch(&graphs, &objectives);
         let (tours, log_prob) = net.rollout(&features, Decode::Sample(&mut rng), &device);
         let costs = normalised_costs(&graphs, &objectives, &tours);
@@ -296,16 +342,18 @@ pub fn train(
         on_step(log.step, mean_cost);
         if log.step % config.epoch_steps == 0 || log.step == config.steps {
             let current = net.valid();
-            let policy = greedy_costs(&current, &validation, &inference);
-            let base = greedy_costs(&baseline, &validation, &inference);
-            let (_, better) = paired_better(&policy, &base);
-            let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
-            let update = better || !log.rollout_baseline && mean(&policy) < mean(&base);
+            let (validation_cost, baseline_cost, update) = against_baseline(
+                &current,
+                &baseline,
+                &validation,
+                &inference,
+                log.rollout_baseline,
+            );
             log.curve.push(CurvePoint {
                 step: log.step,
                 train_cost: epoch_sum / epoch_n.max(1) as f64,
-                validation_cost: mean(&policy),
-                baseline_cost: mean(&base),
+                validation_cost,
+                baseline_cost,
                 baseline_updated: update,
             });
             (epoch_sum, epoch_n) = (0.0, 0);

@@ -366,6 +366,15 @@ struct Scored {
     draw_minima_dbm: Vec<f64>,
 }
 
+impl Scored {
+    /// Whether a candidate of `score` and `length_m` beats this one: a higher quantile, or the
+    /// same (within 1e-9 dB) and shorter.
+    fn is_beaten_by(&self, score: f64, length_m: f64) -> bool {
+        score > self.score + 1e-9
+            || ((score - self.score).abs() <= 1e-9 && length_m < self.length_m - 1e-9)
+    }
+}
+
 /// Most thresholds tried per set of fronts: spread evenly over the feasible ones.
 const SCENARIO_THRESHOLDS: usize = 48;
 
@@ -427,17 +436,14 @@ pub fn lower_quantile(values: &[f64], quantile: f64) -> f64 {
         .unwrap_or(f64::NEG_INFINITY)
 }
 
-/// Scenario P0 over the fronts `sets` (each on its own planning map, all over the same nodes,
-/// node 0 the depot) with at most `max_detour` extra length over the shortest tour, judged on
-/// the `draws` grids under `rule`.
-pub fn solve_scenario(
-    sets: &[&NodeFronts],
+/// The first of `sets` once the scenario's inputs are checked: a valid rule, at least one draw,
+/// a finite detour ≥ 0, fronts over the same nodes.
+fn scenario_inputs<'f>(
+    sets: &[&'f NodeFronts],
     max_detour: f64,
     draws: &[LegGrid<'_>],
     rule: ScenarioRule,
-    time_limit: Option<Duration>,
-    seed: u64,
-) -> anyhow::Result<ScenarioTour> {
+) -> anyhow::Result<&'f NodeFronts> {
     rule.validate()?;
     anyhow::ensure!(
         !draws.is_empty(),
@@ -454,6 +460,33 @@ pub fn solve_scenario(
         sets.iter().all(|f| f.nodes_m == first.nodes_m),
         "the fronts were built over different nodes"
     );
+    Ok(first)
+}
+
+/// The no-regret rule: a candidate's tour minimum is at least the shortest tour's in at least
+/// 1 − `alpha` of the draws.
+fn no_regret(minima_dbm: &[f64], shortest_minima_dbm: &[f64], alpha: f64) -> bool {
+    let not_worse = minima_dbm
+        .iter()
+        .zip(shortest_minima_dbm)
+        .filter(|(a, b)| a >= b)
+        .count() as f64
+        / minima_dbm.len() as f64;
+    not_worse >= 1.0 - alpha - 1e-12
+}
+
+/// Scenario P0 over the fronts `sets` (each on its own planning map, all over the same nodes,
+/// node 0 the depot) with at most `max_detour` extra length over the shortest tour, judged on
+/// the `draws` grids under `rule`.
+pub fn solve_scenario(
+    sets: &[&NodeFronts],
+    max_detour: f64,
+    draws: &[LegGrid<'_>],
+    rule: ScenarioRule,
+    time_limit: Option<Duration>,
+    seed: u64,
+) -> anyhow::Result<ScenarioTour> {
+    let first = scenario_inputs(sets, max_detour, draws, rule)?;
     let shortest = solve(first, P0Form::Budget { max_detour: 0.0 }, time_limit, seed)?;
     let budget_m = shortest.length_m * (1.0 + max_detour);
     let nodes = &first.nodes_m;
@@ -477,21 +510,11 @@ pub fn solve_scenario(
             }
             seen.push(key);
             let m = minima(&order, &legs);
-            let not_worse = m
-                .iter()
-                .zip(&shortest_minima)
-                .filter(|(a, b)| a >= b)
-                .count() as f64
-                / m.len() as f64;
-            if not_worse < 1.0 - rule.regret_alpha - 1e-12 {
+            if !no_regret(&m, &shortest_minima, rule.regret_alpha) {
                 continue;
             }
             let score = lower_quantile(&m, rule.quantile);
-            let better = best.as_ref().is_none_or(|b| {
-                score > b.score + 1e-9
-                    || ((score - b.score).abs() <= 1e-9 && length < b.length_m - 1e-9)
-            });
-            if better {
+            if best.as_ref().is_none_or(|b| b.is_beaten_by(score, length)) {
                 best = Some(Scored {
                     score,
                     length_m: length,

@@ -115,70 +115,109 @@ pub fn parse_tsp(text: &str) -> anyhow::Result<TsplibInstance> {
         }
         let n = dimension.with_context(|| format!("line {line_no}: section before DIMENSION"))?;
         match line {
-            "NODE_COORD_SECTION" => {
-                coords = vec![None; n];
-                for _ in 0..n {
-                    let (index, raw) = lines
-                        .next()
-                        .with_context(|| format!("NODE_COORD_SECTION ends early ({n} nodes)"))?;
-                    let line_no = index + 1;
-                    let fields: Vec<&str> = raw.split_whitespace().collect();
-                    let [id, x, y] = fields[..] else {
-                        bail!("line {line_no}: expected `id x y`, found {raw:?}");
-                    };
-                    let id: usize = id
-                        .parse()
-                        .with_context(|| format!("line {line_no}: node id {id:?}"))?;
-                    let parse = |v: &str| -> anyhow::Result<f64> {
-                        let v: f64 = v
-                            .parse()
-                            .with_context(|| format!("line {line_no}: coordinate {v:?}"))?;
-                        if !v.is_finite() {
-                            bail!("line {line_no}: coordinate {v} is not finite");
-                        }
-                        Ok(v)
-                    };
-                    let slot = coords
-                        .get_mut(id.wrapping_sub(1))
-                        .with_context(|| format!("line {line_no}: node id {id} not in 1..={n}"))?;
-                    if slot.is_some() {
-                        bail!("line {line_no}: node {id} given twice");
-                    }
-                    *slot = Some([parse(x)?, parse(y)?]);
-                }
-            }
-            "EDGE_WEIGHT_SECTION" => {
-                while explicit.len() < n * n {
-                    let (index, raw) = lines.next().with_context(|| {
-                        format!(
-                            "EDGE_WEIGHT_SECTION ends early ({} of {} values)",
-                            explicit.len(),
-                            n * n
-                        )
-                    })?;
-                    for v in raw.split_whitespace() {
-                        let w: f64 = v
-                            .parse()
-                            .with_context(|| format!("line {}: weight {v:?}", index + 1))?;
-                        if !w.is_finite() || w < 0.0 {
-                            bail!("line {}: weight {w} must be finite and ≥ 0", index + 1);
-                        }
-                        explicit.push(w);
-                    }
-                }
-                if explicit.len() != n * n {
-                    bail!(
-                        "EDGE_WEIGHT_SECTION holds {} values, FULL_MATRIX needs {}",
-                        explicit.len(),
-                        n * n
-                    );
-                }
-            }
+            "NODE_COORD_SECTION" => coords = read_node_coords(&mut lines, n)?,
+            "EDGE_WEIGHT_SECTION" => explicit = read_edge_weights(&mut lines, n)?,
             other => bail!("line {line_no}: unexpected {other:?}"),
         }
     }
     let n = dimension.context("no DIMENSION")?;
-    let dist = match weight_type.as_deref() {
+    let dist = distances(
+        n,
+        weight_type.as_deref(),
+        weight_format.as_deref(),
+        &coords,
+        explicit,
+    )?;
+    Ok(TsplibInstance {
+        name,
+        comment: comment.join(" "),
+        coords: coords.into_iter().flatten().collect(),
+        dist,
+    })
+}
+
+/// The `n` lines of a NODE_COORD_SECTION: each node once, its id in 1..=n.
+fn read_node_coords<'a>(
+    lines: &mut impl Iterator<Item = (usize, &'a str)>,
+    n: usize,
+) -> anyhow::Result<Vec<Option<[f64; 2]>>> {
+    let mut coords = vec![None; n];
+    for _ in 0..n {
+        let (index, raw) = lines
+            .next()
+            .with_context(|| format!("NODE_COORD_SECTION ends early ({n} nodes)"))?;
+        let line_no = index + 1;
+        let fields: Vec<&str> = raw.split_whitespace().collect();
+        let [id, x, y] = fields[..] else {
+            bail!("line {line_no}: expected `id x y`, found {raw:?}");
+        };
+        let id: usize = id
+            .parse()
+            .with_context(|| format!("line {line_no}: node id {id:?}"))?;
+        let parse = |v: &str| -> anyhow::Result<f64> {
+            let v: f64 = v
+                .parse()
+                .with_context(|| format!("line {line_no}: coordinate {v:?}"))?;
+            if !v.is_finite() {
+                bail!("line {line_no}: coordinate {v} is not finite");
+            }
+            Ok(v)
+        };
+        let slot = coords
+            .get_mut(id.wrapping_sub(1))
+            .with_context(|| format!("line {line_no}: node id {id} not in 1..={n}"))?;
+        if slot.is_some() {
+            bail!("line {line_no}: node {id} given twice");
+        }
+        *slot = Some([parse(x)?, parse(y)?]);
+    }
+    Ok(coords)
+}
+
+/// An EDGE_WEIGHT_SECTION of a FULL_MATRIX: n² finite weights ≥ 0, over as many lines as
+/// they take.
+fn read_edge_weights<'a>(
+    lines: &mut impl Iterator<Item = (usize, &'a str)>,
+    n: usize,
+) -> anyhow::Result<Vec<f64>> {
+    let mut explicit = Vec::new();
+    while explicit.len() < n * n {
+        let (index, raw) = lines.next().with_context(|| {
+            format!(
+                "EDGE_WEIGHT_SECTION ends early ({} of {} values)",
+                explicit.len(),
+                n * n
+            )
+        })?;
+        for v in raw.split_whitespace() {
+            let w: f64 = v
+                .parse()
+                .with_context(|| format!("line {}: weight {v:?}", index + 1))?;
+            if !w.is_finite() || w < 0.0 {
+                bail!("line {}: weight {w} must be finite and ≥ 0", index + 1);
+            }
+            explicit.push(w);
+        }
+    }
+    if explicit.len() != n * n {
+        bail!(
+            "EDGE_WEIGHT_SECTION holds {} values, FULL_MATRIX needs {}",
+            explicit.len(),
+            n * n
+        );
+    }
+    Ok(explicit)
+}
+
+/// The distance matrix: EUC_2D rounded as TSPLIB's nint, or the symmetric explicit matrix.
+fn distances(
+    n: usize,
+    weight_type: Option<&str>,
+    weight_format: Option<&str>,
+    coords: &[Option<[f64; 2]>],
+    explicit: Vec<f64>,
+) -> anyhow::Result<Vec<f64>> {
+    Ok(match weight_type {
         Some("EUC_2D") => {
             if coords.len() != n || coords.iter().any(Option::is_none) {
                 bail!("EUC_2D needs a NODE_COORD_SECTION with all {n} nodes");
@@ -207,12 +246,6 @@ pub fn parse_tsp(text: &str) -> anyhow::Result<TsplibInstance> {
             explicit
         }
         None => bail!("no EDGE_WEIGHT_TYPE"),
-    };
-    Ok(TsplibInstance {
-        name,
-        comment: comment.join(" "),
-        coords: coords.into_iter().flatten().collect(),
-        dist,
     })
 }
 

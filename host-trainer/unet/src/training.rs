@@ -467,15 +467,10 @@ pub fn train(
     train_on(config, out, resume, Device::flex(), on_step)
 }
 
-/// [`train`] on `device` (the CPU's `Device::flex()`, or a GPU with the `gpu` feature, see
-/// [`ckmfly_nn::device::ComputeDevice`]).
-pub fn train_on(
-    config: &TrainingConfig,
-    out: &Path,
-    resume: bool,
-    device: Device,
-    mut on_step: impl FnMut(usize, f64),
-) -> anyhow::Result<TrainingLog> {
+/// Refuses a configuration training cannot honour: training seeds reaching the validation
+/// cities, channels that do not fit the objective, geometry-only settings on a sparse-only model,
+/// measurement noise out of range.
+fn check_config(config: &TrainingConfig) -> anyhow::Result<()> {
     if config.train_maps as u64 > VALIDATION_SEED_BASE {
         bail!(
             "train_maps {} would reach the validation cities (seeds from {VALIDATION_SEED_BASE})",
@@ -511,6 +506,19 @@ pub fn train_on(
         config.objective.is_geo() || config.train_fixtures.is_none(),
         "--train-fixtures is for the geometry model"
     );
+    Ok(())
+}
+
+/// [`train`] on `device` (the CPU's `Device::flex()`, or a GPU with the `gpu` feature, see
+/// [`ckmfly_nn::device::ComputeDevice`]).
+pub fn train_on(
+    config: &TrainingConfig,
+    out: &Path,
+    resume: bool,
+    device: Device,
+    mut on_step: impl FnMut(usize, f64),
+) -> anyhow::Result<TrainingLog> {
+    check_config(config)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let device = device.autodiff();
     let weights = out.join("model.safetensors");
