@@ -492,7 +492,6 @@ impl PlanConfig {
     /// Checks every field against what the pipeline and the aircraft accept; the error names
     /// the field.
     pub fn validate(&self) -> anyhow::Result<()> {
-        use ckmfly_firmware::bounds;
         if let Some(signing) = &self.signing {
             signing.validity().context("[signing]")?;
         }
@@ -514,85 +513,98 @@ impl PlanConfig {
         in_range("origin.lat_deg", self.origin.lat_deg, -89.0, 89.0, "°")?;
         in_range("origin.lon_deg", self.origin.lon_deg, -180.0, 180.0, "°")?;
         in_range("origin.alt_m", self.origin.alt_m, -500.0, 9000.0, "m")?;
-        let c = &self.ckm;
-        match (c.logs.is_empty(), &c.completed) {
-            (true, None) => bail!("ckm: give `logs` (measurement logs) or `completed` (a .npy)"),
-            (false, Some(_)) => bail!("ckm: give `logs` or `completed`, not both"),
-            _ => {}
-        }
-        if matches!(
-            c.method,
-            CompletionMethod::TrendKriging | CompletionMethod::GeoUnet
-        ) && (c.heights.is_none() || c.stations_m.is_empty())
-        {
-            bail!(
-                "ckm.method = {} needs ckm.heights and ckm.stations_m",
-                c.method
-            );
-        }
-        for (k, s) in c.stations_m.iter().enumerate() {
-            if !s.iter().all(|v| v.is_finite()) {
-                bail!("ckm.stations_m[{k}] = {s:?}: not finite");
-            }
-        }
-        in_range("ckm.cell_m", c.cell_m, 0.1, 100.0, "m")?;
-        if c.free_from.is_none() && (c.rows < 2 || c.cols < 2) {
-            bail!("ckm.rows / ckm.cols = {}×{}: at least 2×2", c.rows, c.cols);
-        }
-        if !(1..=64).contains(&c.samples) {
-            bail!("ckm.samples = {}: must lie in 1..=64", c.samples);
-        }
-        match c.z {
-            Some(z) => in_range("ckm.z", z as f64, 0.0, 5.0, "")?,
-            None => {
-                ckmfly_ckm::conformal::check_confidence(c.confidence).context("ckm.confidence")?
-            }
-        }
-        let r = &self.routing;
-        // Both forms' settings are checked, whichever is chosen: a budget below the shortest
-        // tour cannot be flown, and is refused, not relaxed.
-        P0Form::lambda(r.lambda_m_per_db).map_err(|e| anyhow::anyhow!("routing.{e}"))?;
-        P0Form::budget(r.max_detour).map_err(|e| anyhow::anyhow!("routing.{e}"))?;
-        if r.method.needs_gat() {
-            bail!(
-                "routing.method = {}: needs the GAT weights; the planner takes ils, exact, greedy, distance-only or random",
-                r.method
-            );
-        }
-        if !(1..=600_000).contains(&r.time_limit_ms) {
-            bail!(
-                "routing.time_limit_ms = {}: must lie in 1..=600000",
-                r.time_limit_ms
-            );
-        }
-        let l = &self.limits;
-        let mm = |(lo, hi): (i32, i32)| (lo as f64 / 1000.0, hi as f64 / 1000.0);
-        let (lo, hi) = mm(bounds::ALTITUDE_MM);
-        in_range("limits.altitude_m", l.altitude_m, lo, hi, "m")?;
-        let (lo, hi) = mm(bounds::CAPTURE_RADIUS_MM);
-        in_range("limits.capture_radius_m", l.capture_radius_m, lo, hi, "m")?;
-        let (lo, hi) = mm(bounds::SPEED_MAX_MM_S);
-        in_range("limits.speed_max_m_s", l.speed_max_m_s, lo, hi, "m/s")?;
-        let (lo, hi) = mm(bounds::ACCEL_MAX_MM_S2);
-        in_range("limits.accel_max_m_s2", l.accel_max_m_s2, lo, hi, "m/s²")?;
-        let (lo, hi) = bounds::CONTROL_PERIOD_US;
-        in_range(
-            "limits.control_period_s",
-            l.control_period_s,
-            lo as f64 * 1e-6,
-            hi as f64 * 1e-6,
-            "s",
-        )?;
-        // Above the reserve, and no more than a large multirotor carries.
-        in_range(
-            "limits.battery_wh",
-            l.battery_wh,
-            LimitsConfig::reserve_wh() + 1.0,
-            5_000.0,
-            "Wh",
-        )?;
-        Ok(())
+        validate_ckm(&self.ckm)?;
+        validate_routing(&self.routing)?;
+        validate_limits(&self.limits)
     }
+}
+
+/// The `[ckm]` section: one source of the map, the geometry a method needs, grid and bound.
+fn validate_ckm(c: &CkmSource) -> anyhow::Result<()> {
+    match (c.logs.is_empty(), &c.completed) {
+        (true, None) => bail!("ckm: give `logs` (measurement logs) or `completed` (a .npy)"),
+        (false, Some(_)) => bail!("ckm: give `logs` or `completed`, not both"),
+        _ => {}
+    }
+    if matches!(
+        c.method,
+        CompletionMethod::TrendKriging | CompletionMethod::GeoUnet
+    ) && (c.heights.is_none() || c.stations_m.is_empty())
+    {
+        bail!(
+            "ckm.method = {} needs ckm.heights and ckm.stations_m",
+            c.method
+        );
+    }
+    for (k, s) in c.stations_m.iter().enumerate() {
+        if !s.iter().all(|v| v.is_finite()) {
+            bail!("ckm.stations_m[{k}] = {s:?}: not finite");
+        }
+    }
+    in_range("ckm.cell_m", c.cell_m, 0.1, 100.0, "m")?;
+    if c.free_from.is_none() && (c.rows < 2 || c.cols < 2) {
+        bail!("ckm.rows / ckm.cols = {}×{}: at least 2×2", c.rows, c.cols);
+    }
+    if !(1..=64).contains(&c.samples) {
+        bail!("ckm.samples = {}: must lie in 1..=64", c.samples);
+    }
+    match c.z {
+        Some(z) => in_range("ckm.z", z as f64, 0.0, 5.0, "")?,
+        None => ckmfly_ckm::conformal::check_confidence(c.confidence).context("ckm.confidence")?,
+    }
+    Ok(())
+}
+
+/// The `[routing]` section: P0's settings, a method the planner runs, the time limit.
+fn validate_routing(r: &RoutingConfig) -> anyhow::Result<()> {
+    // Both forms' settings are checked, whichever is chosen: a budget below the shortest
+    // tour cannot be flown, and is refused, not relaxed.
+    P0Form::lambda(r.lambda_m_per_db).map_err(|e| anyhow::anyhow!("routing.{e}"))?;
+    P0Form::budget(r.max_detour).map_err(|e| anyhow::anyhow!("routing.{e}"))?;
+    if r.method.needs_gat() {
+        bail!(
+            "routing.method = {}: needs the GAT weights; the planner takes ils, exact, greedy, distance-only or random",
+            r.method
+        );
+    }
+    if !(1..=600_000).contains(&r.time_limit_ms) {
+        bail!(
+            "routing.time_limit_ms = {}: must lie in 1..=600000",
+            r.time_limit_ms
+        );
+    }
+    Ok(())
+}
+
+/// The `[limits]` section, within the bounds the firmware's parser enforces.
+fn validate_limits(l: &LimitsConfig) -> anyhow::Result<()> {
+    use ckmfly_firmware::bounds;
+    let mm = |(lo, hi): (i32, i32)| (lo as f64 / 1000.0, hi as f64 / 1000.0);
+    let (lo, hi) = mm(bounds::ALTITUDE_MM);
+    in_range("limits.altitude_m", l.altitude_m, lo, hi, "m")?;
+    let (lo, hi) = mm(bounds::CAPTURE_RADIUS_MM);
+    in_range("limits.capture_radius_m", l.capture_radius_m, lo, hi, "m")?;
+    let (lo, hi) = mm(bounds::SPEED_MAX_MM_S);
+    in_range("limits.speed_max_m_s", l.speed_max_m_s, lo, hi, "m/s")?;
+    let (lo, hi) = mm(bounds::ACCEL_MAX_MM_S2);
+    in_range("limits.accel_max_m_s2", l.accel_max_m_s2, lo, hi, "m/s²")?;
+    let (lo, hi) = bounds::CONTROL_PERIOD_US;
+    in_range(
+        "limits.control_period_s",
+        l.control_period_s,
+        lo as f64 * 1e-6,
+        hi as f64 * 1e-6,
+        "s",
+    )?;
+    // Above the reserve, and no more than a large multirotor carries.
+    in_range(
+        "limits.battery_wh",
+        l.battery_wh,
+        LimitsConfig::reserve_wh() + 1.0,
+        5_000.0,
+        "Wh",
+    )?;
+    Ok(())
 }
 
 /// `p`'s components with `.` dropped and `name/..` folded (lexically, as `absolute` leaves them).

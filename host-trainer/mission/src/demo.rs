@@ -674,13 +674,50 @@ fn output_files(
     Ok(files)
 }
 
-fn run_in(
+/// `config` with the flown RSS `logs` (one per UAV) written into `folder` and added to its
+/// measurement logs: the next mission's input.
+fn with_flight_logs(
+    config: &PlanConfig,
+    logs: &[Vec<u8>],
+    folder: &Path,
+) -> anyhow::Result<PlanConfig> {
+    let mut next = config.clone();
+    for (k, bytes) in logs.iter().enumerate() {
+        let path = folder.join(format!("uav{k}.ckrl"));
+        write_atomic(&path, bytes)?;
+        next.ckm.logs.push(path);
+    }
+    Ok(next)
+}
+
+/// One active survey flight per UAV (`survey-plan`), flown at the nominal disturbance level,
+/// its RSS logs folded in and the mission planned again: the survey and the plan after it.
+fn survey_first(
+    settings: &DemoSettings,
+    config: &PlanConfig,
+    truth: &RadioMap,
+    work: &Path,
+) -> anyhow::Result<(PlannedSurvey, Planned)> {
+    let survey = survey_plan(config, &SurveyRequest::active(settings.survey_budget_m))?;
+    let survey_run = RunConfig {
+        seed: 1_000,
+        disturbances: Disturbances::at_level(1.0),
+        outage_threshold_dbm: settings.q_min_dbm as f32,
+        ..RunConfig::default()
+    };
+    let surveyed = fly_mission(&survey.packages, truth, &survey_run, settings.rss_noise_db)?;
+    let next = with_flight_logs(config, &surveyed.rss_logs, &work.join("survey_flights"))?;
+    let after_survey = plan(&next, None)?;
+    Ok((survey, after_survey))
+}
+
+/// The demo's city with its survey logs, its mission file and targets, and the plans the
+/// table compares.
+fn city_and_plans(
     settings: &DemoSettings,
     work: &Path,
-    started: std::time::Instant,
-) -> anyhow::Result<DemoReport> {
-    let quiet = settings.quiet;
-    let step = bar(6, "city and survey", quiet)?;
+) -> anyhow::Result<(City, PlanConfig, Vec<[f64; 2]>, Plans)> {
+    let step = bar(6, "city and survey", settings.quiet)?;
     let city = survey_city(settings, work)?;
     step.inc(3);
     let (config, targets) = write_mission(settings, &city, work)?;
@@ -693,49 +730,43 @@ fn run_in(
     let plans = plan_all(&config, &actor, work)?;
     step.inc(1);
     step.finish_with_message("planned");
+    Ok((city, config, targets, plans))
+}
 
+fn run_in(
+    settings: &DemoSettings,
+    work: &Path,
+    started: std::time::Instant,
+) -> anyhow::Result<DemoReport> {
+    let (city, config, targets, plans) = city_and_plans(settings, work)?;
     let truth = &city.truth;
     let flights_per_plan = (settings.levels.len() * settings.runs) as u64;
-    let hil = bar(6 * flights_per_plan, "HIL Monte-Carlo", quiet)?;
-    let (row_base, fly_base) = campaign(
+    let hil = bar(6 * flights_per_plan, "HIL Monte-Carlo", settings.quiet)?;
+    let fly = |name: &str, packages: &[Vec<u8>]| campaign(name, packages, truth, settings, &hil);
+    let (row_base, fly_base) = fly(
         "distance-only order, P-controller (baseline)",
         &plans.baseline.packages,
-        truth,
-        settings,
-        &hil,
     )?;
-    let (row_prop, fly_prop) = campaign(
+    let (row_prop, fly_prop) = fly(
         "P0 over leg fronts on the CKM, P-controller (proposed)",
         &plans.proposed.packages,
-        truth,
-        settings,
-        &hil,
     )?;
-    let (row_sac, _) = campaign(
+    let (row_sac, _) = fly(
         "the proposed corridors flown by SAC",
         &plans.proposed_sac.packages,
-        truth,
-        settings,
-        &hil,
     )?;
-    let (row_perfect, _) = campaign(
+    let (row_perfect, _) = fly(
         "P0 over leg fronts on the true map, P-controller (reference)",
         &plans.perfect.packages,
-        truth,
-        settings,
-        &hil,
     )?;
 
     // Learn from the flight: the aircraft's RSS logs join the survey logs as the next
     // mission's input, and the planner runs again.
     hil.set_message("learning from the flight");
-    let mut learned_config = config.clone();
-    for (k, bytes) in fly_prop.rss_logs.iter().enumerate() {
-        let path = work.join(format!("flights/uav{k}.ckrl"));
-        write_atomic(&path, bytes)?;
-        learned_config.ckm.logs.push(path);
-    }
-    let learned = plan(&learned_config, None)?;
+    let learned = plan(
+        &with_flight_logs(&config, &fly_prop.rss_logs, &work.join("flights"))?,
+        None,
+    )?;
     let before = plans
         .proposed
         .built
@@ -746,40 +777,20 @@ fn run_in(
         .as_ref()
         .context("the re-plan was built from logs")?;
     let flight_log_samples = after.samples - before.samples;
-    let (row_learned, fly_learned) = campaign(
+    let (row_learned, fly_learned) = fly(
         "proposed, re-planned after one flight's RSS logs",
         &learned.packages,
-        truth,
-        settings,
-        &hil,
     )?;
     // Or survey first where it matters: one active survey flight per UAV (`survey-plan`), its
     // RSS logs folded in, the mission planned again.
     hil.set_message("survey where it matters");
-    let survey = survey_plan(&config, &SurveyRequest::active(settings.survey_budget_m))?;
-    let survey_run = RunConfig {
-        seed: 1_000,
-        disturbances: Disturbances::at_level(1.0),
-        outage_threshold_dbm: settings.q_min_dbm as f32,
-        ..RunConfig::default()
-    };
-    let surveyed = fly_mission(&survey.packages, truth, &survey_run, settings.rss_noise_db)?;
-    let mut surveyed_config = config.clone();
-    for (k, bytes) in surveyed.rss_logs.iter().enumerate() {
-        let path = work.join(format!("survey_flights/uav{k}.ckrl"));
-        write_atomic(&path, bytes)?;
-        surveyed_config.ckm.logs.push(path);
-    }
-    let after_survey = plan(&surveyed_config, None)?;
-    let (row_surveyed, _) = campaign(
+    let (survey, after_survey) = survey_first(settings, &config, truth, work)?;
+    let (row_surveyed, _) = fly(
         &format!(
             "proposed, after one {:.0} m active survey flight per UAV",
             settings.survey_budget_m
         ),
         &after_survey.packages,
-        truth,
-        settings,
-        &hil,
     )?;
     hil.finish_with_message("done");
 

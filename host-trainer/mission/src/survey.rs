@@ -151,16 +151,7 @@ pub fn plan_survey_reporting(
     options: &SolveOptions<'_>,
     progress: &indicatif::ProgressBar,
 ) -> anyhow::Result<Vec<SurveyFlight>> {
-    if !(request.budget_m.is_finite() && request.budget_m > 0.0) {
-        bail!(
-            "survey budget {} m: expected a positive length",
-            request.budget_m
-        );
-    }
-    let (rows, cols) = (ckm.lower.rows(), ckm.lower.cols());
-    if ckm.mean.rss_dbm.len() != rows * cols || ckm.observed.len() != rows * cols {
-        bail!("the CKM's mean, lower bound and measured cells are not on one grid");
-    }
+    let (rows, cols) = survey_grid(&ckm, request)?;
     let plan = |map: &RadioMap, what: &str| -> anyhow::Result<FrontMissionPlan> {
         route_mission_fronts(
             map,
@@ -188,18 +179,8 @@ pub fn plan_survey_reporting(
         .collect();
     let mut first_values: Vec<Vec<f64>> = Vec::new();
     let mut areas = Vec::new();
-    let rounds = if request.pattern == SurveyPattern::Active {
-        ACTIVE_ROUNDS
-    } else {
-        1
-    };
     let uavs = mission.depots_m.len() as u64;
-    let leftover_steps = if request.pattern == SurveyPattern::Active {
-        2 * uavs
-    } else {
-        0
-    };
-    progress.inc_length(rounds as u64 * (2 + uavs) + leftover_steps);
+    let rounds = survey_rounds(request.pattern, uavs, progress);
     for round in 0..rounds {
         progress.set_message(format!("round {}: the mission's corridors", round + 1));
         let pessimistic = plan(&lower, "lower bound")?;
@@ -223,22 +204,14 @@ pub fn plan_survey_reporting(
             if round == 0 {
                 areas.push(mission_area(&nodes_of(&pessimistic, k), cell_m, rows, cols));
             }
-            let sites_before = tour.sites.len();
-            match request.pattern {
-                SurveyPattern::Active => tour.orienteer(
-                    &value,
-                    first_values.get(k).map(Vec::as_slice),
-                    request.block_cells.max(1),
-                    request.budget_m,
-                ),
-                SurveyPattern::LawnMower => tour.lawn_mower(areas[k], request.budget_m),
-                SurveyPattern::RandomLegs => tour.random_legs(
-                    areas[k],
-                    request.budget_m,
-                    request.seed.wrapping_add(k as u64),
-                ),
-            }
-            added |= tour.sites.len() > sites_before;
+            added |= add_sites(
+                tour,
+                request,
+                &value,
+                first_values.get(k).map(Vec::as_slice),
+                areas[k],
+                k,
+            );
             if round == 0 {
                 first_values.push(value);
             }
@@ -256,51 +229,160 @@ pub fn plan_survey_reporting(
             );
             break;
         }
-        for tour in &tours {
-            for i in tour.cells_flown()? {
-                // Closed at the lower bound instead (so the next round seeks another corridor
-                // rather than trusting the mean): no better on validation (+1.2 dB either way).
-                let m = ckm.mean.rss_dbm[i];
-                if m.is_finite() {
-                    (lower.rss_dbm[i], upper.rss_dbm[i], observed[i]) = (m, m, true);
-                }
-            }
-        }
+        close_flown_cells(&tours, ckm.mean, &mut lower, &mut upper, &mut observed)?;
     }
     if request.pattern == SurveyPattern::Active {
-        // What the budget leaves once no corridor is open: the widest intervals of the UAV's
-        // mission area, then of the whole map (a UAV whose corridors are all proven still
-        // learns the map its next mission flies).
-        let whole_map = (0, rows - 1, 0, cols - 1);
-        progress.set_message("the budget left: the widest intervals");
-        for (k, tour) in tours.iter_mut().enumerate() {
-            for (r0, r1, c0, c1) in [areas[k], whole_map] {
-                let width: Vec<f64> = (0..rows * cols)
-                    .map(|i| {
-                        let (r, c) = (i / cols, i % cols);
-                        let inside = (r0..=r1).contains(&r) && (c0..=c1).contains(&c);
-                        let (l, u) = (lower.rss_dbm[i] as f64, upper.rss_dbm[i] as f64);
-                        if inside && !observed[i] && l.is_finite() && u.is_finite() {
-                            (u - l).max(0.0)
-                        } else {
-                            0.0
-                        }
-                    })
-                    .collect();
-                tour.orienteer(
-                    &width,
-                    Some(&first_values[k]),
-                    request.block_cells.max(1),
-                    request.budget_m,
-                );
-                progress.inc(1);
+        spend_left_budget(
+            &mut tours,
+            &areas,
+            &first_values,
+            (&lower, &upper, &observed),
+            request,
+            progress,
+        );
+    }
+    flights_of(tours, first_values, request.budget_m, cell_m, (rows, cols))
+}
+
+/// The CKM's grid (rows, columns) once the budget is a positive length and the mean, bound
+/// and measured cells lie on one grid.
+fn survey_grid(ckm: &CkmView<'_>, request: &SurveyRequest) -> anyhow::Result<(usize, usize)> {
+    if !(request.budget_m.is_finite() && request.budget_m > 0.0) {
+        bail!(
+            "survey budget {} m: expected a positive length",
+            request.budget_m
+        );
+    }
+    let (rows, cols) = (ckm.lower.rows(), ckm.lower.cols());
+    if ckm.mean.rss_dbm.len() != rows * cols || ckm.observed.len() != rows * cols {
+        bail!("the CKM's mean, lower bound and measured cells are not on one grid");
+    }
+    Ok((rows, cols))
+}
+
+/// Rounds `pattern` plans (the active survey several, the others one), with the progress
+/// bar's length grown by the steps they and the active survey's last phase take.
+fn survey_rounds(pattern: SurveyPattern, uavs: u64, progress: &indicatif::ProgressBar) -> usize {
+    let (rounds, leftover_steps) = if pattern == SurveyPattern::Active {
+        (ACTIVE_ROUNDS, 2 * uavs)
+    } else {
+        (1, 0)
+    };
+    progress.inc_length(rounds as u64 * (2 + uavs) + leftover_steps);
+    rounds
+}
+
+/// One UAV's sites for one round by the request's pattern; whether any was added.
+fn add_sites(
+    tour: &mut Tour<'_>,
+    request: &SurveyRequest,
+    value: &[f64],
+    first_value: Option<&[f64]>,
+    area: (usize, usize, usize, usize),
+    k: usize,
+) -> bool {
+    let sites_before = tour.sites.len();
+    match request.pattern {
+        SurveyPattern::Active => tour.orienteer(
+            value,
+            first_value,
+            request.block_cells.max(1),
+            request.budget_m,
+        ),
+        SurveyPattern::LawnMower => tour.lawn_mower(area, request.budget_m),
+        SurveyPattern::RandomLegs => {
+            tour.random_legs(area, request.budget_m, request.seed.wrapping_add(k as u64))
+        }
+    }
+    tour.sites.len() > sites_before
+}
+
+/// The active survey's last phase, on the (lower, upper, measured) map the rounds left.
+fn spend_left_budget(
+    tours: &mut [Tour<'_>],
+    areas: &[(usize, usize, usize, usize)],
+    first_values: &[Vec<f64>],
+    (lower, upper, observed): (&RadioMap, &RadioMap, &[bool]),
+    request: &SurveyRequest,
+    progress: &indicatif::ProgressBar,
+) {
+    let (rows, cols) = (lower.rows(), lower.cols());
+    // What the budget leaves once no corridor is open: the widest intervals of the UAV's
+    // mission area, then of the whole map (a UAV whose corridors are all proven still
+    // learns the map its next mission flies).
+    let whole_map = (0, rows - 1, 0, cols - 1);
+    progress.set_message("the budget left: the widest intervals");
+    for (k, tour) in tours.iter_mut().enumerate() {
+        for (r0, r1, c0, c1) in [areas[k], whole_map] {
+            let width = open_interval_widths(lower, upper, observed, (r0, r1, c0, c1));
+            tour.orienteer(
+                &width,
+                Some(&first_values[k]),
+                request.block_cells.max(1),
+                request.budget_m,
+            );
+            progress.inc(1);
+        }
+    }
+}
+
+/// After a round: the cells the tours fly count as measured at the mean, their interval closed.
+fn close_flown_cells(
+    tours: &[Tour<'_>],
+    mean: &RadioMap,
+    lower: &mut RadioMap,
+    upper: &mut RadioMap,
+    observed: &mut [bool],
+) -> anyhow::Result<()> {
+    for tour in tours {
+        for i in tour.cells_flown()? {
+            // Closed at the lower bound instead (so the next round seeks another corridor
+            // rather than trusting the mean): no better on validation (+1.2 dB either way).
+            let m = mean.rss_dbm[i];
+            if m.is_finite() {
+                (lower.rss_dbm[i], upper.rss_dbm[i], observed[i]) = (m, m, true);
             }
         }
     }
+    Ok(())
+}
+
+/// Each cell's open interval width (dB) inside `area` (rows r0..=r1, columns c0..=c1): upper −
+/// lower on unmeasured cells with both bounds, 0 elsewhere.
+fn open_interval_widths(
+    lower: &RadioMap,
+    upper: &RadioMap,
+    observed: &[bool],
+    (r0, r1, c0, c1): (usize, usize, usize, usize),
+) -> Vec<f64> {
+    let cols = lower.cols();
+    (0..lower.rss_dbm.len())
+        .map(|i| {
+            let (r, c) = (i / cols, i % cols);
+            let inside = (r0..=r1).contains(&r) && (c0..=c1).contains(&c);
+            let (l, u) = (lower.rss_dbm[i] as f64, upper.rss_dbm[i] as f64);
+            if inside && !observed[i] && l.is_finite() && u.is_finite() {
+                (u - l).max(0.0)
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+/// The flights of the planned tours, with what each passes of its first round's corridor
+/// value; a UAV with no site is a [`SurveyError`].
+fn flights_of(
+    tours: Vec<Tour<'_>>,
+    first_values: Vec<Vec<f64>>,
+    budget_m: f64,
+    cell_m: f64,
+    (rows, cols): (usize, usize),
+) -> anyhow::Result<Vec<SurveyFlight>> {
     let mut flights = Vec::with_capacity(tours.len());
     for (k, (mut tour, value)) in tours.into_iter().zip(first_values).enumerate() {
         if tour.sites.is_empty() {
-            return Err(tour.no_flight_error(k + 1, request.budget_m).into());
+            return Err(tour.no_flight_error(k + 1, budget_m).into());
         }
         let route = tour.route()?;
         flights.push(SurveyFlight {
@@ -1010,14 +1092,13 @@ pub fn survey_plan(
     survey_plan_reporting(config, request, &indicatif::ProgressBar::hidden())
 }
 
-/// [`survey_plan`] with its progress on `progress`: the completion, then the survey's steps.
-pub fn survey_plan_reporting(
+/// What survey-plan refuses before the (slow) completion: an invalid mission file, a budget
+/// that is no positive length or beyond the battery's endurance, a CKM given without its logs.
+fn check_survey_request(
     config: &crate::config::PlanConfig,
     request: &SurveyRequest,
-    progress: &indicatif::ProgressBar,
-) -> anyhow::Result<PlannedSurvey> {
+) -> anyhow::Result<()> {
     config.validate()?;
-    // Checked again by plan_survey, but here before the (slow) completion.
     if !(request.budget_m.is_finite() && request.budget_m > 0.0) {
         bail!(
             "survey budget {} m: expected a positive length",
@@ -1040,6 +1121,16 @@ pub fn survey_plan_reporting(
              bound to find the cells that decide the mission"
         );
     }
+    Ok(())
+}
+
+/// [`survey_plan`] with its progress on `progress`: the completion, then the survey's steps.
+pub fn survey_plan_reporting(
+    config: &crate::config::PlanConfig,
+    request: &SurveyRequest,
+    progress: &indicatif::ProgressBar,
+) -> anyhow::Result<PlannedSurvey> {
+    check_survey_request(config, request)?;
     let targets =
         ckmfly_route::targets::read_targets_located(&config.targets).context("targets")?;
     let area = crate::plan::flyable_area(&config.ckm)?;
