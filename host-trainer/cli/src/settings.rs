@@ -52,7 +52,7 @@ pub struct CkmEvalArgs {
     #[arg(long, value_parser = choice::<Split>(), default_value_t = Split::Test)]
     pub split: Split,
     /// The fixture scene that design choices are made on; the others only report.
-    #[arg(long, default_value = "etoile")]
+    #[arg(long, default_value = ckmfly_ckm::calibrate::SELECTION_SCENE)]
     pub selection_scene: String,
     /// Range of the per-map measurement noise σ, LOW,HIGH dB (`0,0` with `--gnss-sigma-m 0`
     /// for exact measurements, the earlier tables' setting).

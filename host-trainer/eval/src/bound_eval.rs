@@ -183,7 +183,7 @@ fn pearson(pairs: &[(f64, f64)]) -> f64 {
 /// calibration cities that start at the validation base.
 pub const VALIDATION_EVAL_SEED_BASE: u64 = ckmfly_ckm::data::VALIDATION_SEED_BASE + 1_000;
 
-/// The held-out maps: `cities` test cities and the fixtures' scenes other than `etoile`.
+/// The held-out maps: `cities` test cities and the fixtures' scenes other than the selection scene.
 pub fn held_out_cases(
     cities: usize,
     fixtures: Option<&Path>,
@@ -203,6 +203,52 @@ pub fn held_out_cases(
         );
     }
     Ok(cases)
+}
+
+/// `method`'s rows, one per map family and observation kind, from its per-map `scores`.
+fn rows_of(
+    method: CompletionMethod,
+    scores: &[(String, ObservationKind, MapScore)],
+) -> Vec<BoundRow> {
+    let mut rows = Vec::new();
+    for family in ["procedural", "raytraced"] {
+        for &kind in ObservationKind::VARIANTS {
+            let group: Vec<&MapScore> = scores
+                .iter()
+                .filter(|(f, k, _)| f == family && *k == kind)
+                .map(|(_, _, s)| s)
+                .collect();
+            if group.is_empty() {
+                continue;
+            }
+            let column = |f: &dyn Fn(&MapScore) -> f64| -> OverMaps {
+                over_maps(&group.iter().map(|s| f(s)).collect::<Vec<_>>())
+            };
+            let coverage_per_bin = (0..DISTANCE_BINS_CELLS.len())
+                .map(|b| {
+                    let shares: Vec<f64> = group
+                        .iter()
+                        .filter(|s| s.per_bin[b].1 > 0)
+                        .map(|s| s.per_bin[b].0 as f64 / s.per_bin[b].1 as f64)
+                        .collect();
+                    let cells = group.iter().map(|s| s.per_bin[b].1).sum();
+                    (over_maps(&shares), cells)
+                })
+                .collect();
+            rows.push(BoundRow {
+                method,
+                family: family.into(),
+                kind,
+                maps: group.len(),
+                coverage: column(&|s| s.coverage),
+                coverage_per_bin,
+                width_db: column(&|s| s.width_db),
+                corr_abs_error_spread: column(&|s| s.corr),
+                rmse_db: column(&|s| s.rmse_db),
+            });
+        }
+    }
+    rows
 }
 
 /// Evaluates every method of `settings` on [`held_out_cases`]; writes the report.
@@ -250,43 +296,7 @@ pub fn run(settings: &BoundEvalSettings) -> anyhow::Result<Vec<BoundRow>> {
                 scores.push((case.family().to_string(), kind, s));
             }
         }
-        for family in ["procedural", "raytraced"] {
-            for &kind in ObservationKind::VARIANTS {
-                let group: Vec<&MapScore> = scores
-                    .iter()
-                    .filter(|(f, k, _)| f == family && *k == kind)
-                    .map(|(_, _, s)| s)
-                    .collect();
-                if group.is_empty() {
-                    continue;
-                }
-                let column = |f: &dyn Fn(&MapScore) -> f64| -> OverMaps {
-                    over_maps(&group.iter().map(|s| f(s)).collect::<Vec<_>>())
-                };
-                let coverage_per_bin = (0..DISTANCE_BINS_CELLS.len())
-                    .map(|b| {
-                        let shares: Vec<f64> = group
-                            .iter()
-                            .filter(|s| s.per_bin[b].1 > 0)
-                            .map(|s| s.per_bin[b].0 as f64 / s.per_bin[b].1 as f64)
-                            .collect();
-                        let cells = group.iter().map(|s| s.per_bin[b].1).sum();
-                        (over_maps(&shares), cells)
-                    })
-                    .collect();
-                rows.push(BoundRow {
-                    method,
-                    family: family.into(),
-                    kind,
-                    maps: group.len(),
-                    coverage: column(&|s| s.coverage),
-                    coverage_per_bin,
-                    width_db: column(&|s| s.width_db),
-                    corr_abs_error_spread: column(&|s| s.corr),
-                    rmse_db: column(&|s| s.rmse_db),
-                });
-            }
-        }
+        rows.extend(rows_of(method, &scores));
         eprintln!(
             "eval-bound: {method} done ({:.0} s)",
             started.elapsed().as_secs_f64()
@@ -295,9 +305,10 @@ pub fn run(settings: &BoundEvalSettings) -> anyhow::Result<Vec<BoundRow>> {
     std::fs::create_dir_all(&settings.out)
         .with_context(|| format!("creating {}", settings.out.display()))?;
     let md = format!(
-        "# Calibrated lower bound at {:.0} % on held-out maps\n\n{} test cities (seeds from 1,000,000) and the ray-traced scenes other than etoile; intervals 95 % over maps.\n\n{}",
+        "# Calibrated lower bound at {:.0} % on held-out maps\n\n{} test cities (seeds from 1,000,000) and the ray-traced scenes other than {}; intervals 95 % over maps.\n\n{}",
         100.0 * settings.confidence,
         settings.cities,
+        settings.selection_scene,
         table(&rows)
     );
     std::fs::write(settings.out.join("eval_bound.md"), md)?;

@@ -71,7 +71,7 @@ impl Default for CkmEvalSettings {
             out: "out".into(),
             geo: "models/ckm-geo".into(),
             split: Split::Test,
-            selection_scene: "etoile".into(),
+            selection_scene: ckmfly_ckm::calibrate::SELECTION_SCENE.into(),
             noise_db: vec![1.0, 3.0],
             gnss_sigma_m: 1.5,
             truth: ckmfly_radio::speckle::Truth::Despeckled,
@@ -98,6 +98,90 @@ pub enum Split {
     Test,
     /// Where choices are made.
     Validation,
+}
+
+/// The sparse-only methods: the classical ones, and the networks that load (a note for each
+/// that does not).
+fn sparse_methods(
+    regression: &std::path::Path,
+    diffusion: &std::path::Path,
+    samples: usize,
+    notes: &mut Vec<String>,
+) -> Vec<Box<dyn Completion>> {
+    let mut methods: Vec<Box<dyn Completion>> = vec![
+        Box::new(NearestNeighbour),
+        Box::new(InverseDistance { power: 2.0 }),
+        Box::new(OrdinaryKriging { max_points: 600 }),
+    ];
+    match CkmNet::load(regression) {
+        Ok(net) => methods.push(Box::new(LearnedCompletion {
+            net,
+            sampler: Sampler::Ddim(1),
+            samples: 1,
+            label: "unet-regression",
+        })),
+        Err(e) => notes.push(format!("regression UNet skipped: {e:#}")),
+    }
+    if let Ok(net) = CkmNet::load(regression) {
+        methods.push(Box::new(ResidualKriging {
+            net,
+            kriging: OrdinaryKriging { max_points: 600 },
+        }));
+    }
+    match CkmNet::load(diffusion) {
+        Ok(net) => methods.push(Box::new(LearnedCompletion {
+            net,
+            sampler: Sampler::Ddim(20),
+            samples,
+            label: "diffusion-ddim20",
+        })),
+        Err(e) => notes.push(format!("diffusion skipped: {e:#}")),
+    }
+    methods
+}
+
+/// The geometry methods: trend+kriging, and the geometry model if it loads (under both view
+/// settings on the validation split, where the choice between them is made).
+fn geo_methods(
+    geo: &std::path::Path,
+    split: Split,
+    notes: &mut Vec<String>,
+) -> Vec<Box<dyn GeoCompletion>> {
+    let mut geo_methods: Vec<Box<dyn GeoCompletion>> =
+        vec![Box::new(ckmfly_ckm::geo_pool::inner_trend_kriging())];
+    match CkmNet::load(geo) {
+        Ok(net) => {
+            // The other views beside the shipped ones where the choice between them is made.
+            if split == Split::Validation {
+                let views = match GEO_VIEWS {
+                    GeoViews::One => GeoViews::Dihedral,
+                    GeoViews::Dihedral => GeoViews::One,
+                };
+                geo_methods.push(Box::new(GeoUnet {
+                    net: net.clone(),
+                    views,
+                }));
+            }
+            geo_methods.push(Box::new(GeoUnet::shipped(net)));
+        }
+        Err(e) => notes.push(format!("geometry model skipped: {e:#}")),
+    }
+    geo_methods
+}
+
+/// What the split's maps are for, for the report.
+fn split_roles(split: Split, selection_scene: &str) -> String {
+    match split {
+        Split::Test => format!(
+            "Held-out split: procedural seeds from {EVAL_SEED_BASE} and every fixture scene; \
+             `{selection_scene}` is the scene design choices were made on (with the \
+             validation seeds), the others only report."
+        ),
+        Split::Validation => format!(
+            "Validation split (where choices are made): procedural seeds from \
+             {VALIDATION_SEED_BASE} and the fixture scene `{selection_scene}`."
+        ),
+    }
 }
 
 /// Runs the evaluation, prints the report and writes ckm_eval.{md,json} and ckm_figure.png.
@@ -142,59 +226,13 @@ pub fn run(settings: &CkmEvalSettings) -> anyhow::Result<()> {
     if *split == Split::Validation {
         cases.retain(|c| c.source == "procedural" || &c.source == selection_scene);
     }
-    let mut methods: Vec<Box<dyn Completion>> = vec![
-        Box::new(NearestNeighbour),
-        Box::new(InverseDistance { power: 2.0 }),
-        Box::new(OrdinaryKriging { max_points: 600 }),
-    ];
     let mut notes = Vec::new();
-    match CkmNet::load(regression) {
-        Ok(net) => methods.push(Box::new(LearnedCompletion {
-            net,
-            sampler: Sampler::Ddim(1),
-            samples: 1,
-            label: "unet-regression",
-        })),
-        Err(e) => notes.push(format!("regression UNet skipped: {e:#}")),
-    }
-    if let Ok(net) = CkmNet::load(regression) {
-        methods.push(Box::new(ResidualKriging {
-            net,
-            kriging: OrdinaryKriging { max_points: 600 },
-        }));
-    }
-    match CkmNet::load(diffusion) {
-        Ok(net) => methods.push(Box::new(LearnedCompletion {
-            net,
-            sampler: Sampler::Ddim(20),
-            samples,
-            label: "diffusion-ddim20",
-        })),
-        Err(e) => notes.push(format!("diffusion skipped: {e:#}")),
-    }
+    let methods = sparse_methods(regression, diffusion, samples, &mut notes);
     for n in &notes {
         eprintln!("note: {n}");
     }
     let refs: Vec<&dyn Completion> = methods.iter().map(|m| m.as_ref()).collect();
-    let mut geo_methods: Vec<Box<dyn GeoCompletion>> =
-        vec![Box::new(ckmfly_ckm::geo_pool::inner_trend_kriging())];
-    match CkmNet::load(geo) {
-        Ok(net) => {
-            // The other views beside the shipped ones where the choice between them is made.
-            if *split == Split::Validation {
-                let views = match GEO_VIEWS {
-                    GeoViews::One => GeoViews::Dihedral,
-                    GeoViews::Dihedral => GeoViews::One,
-                };
-                geo_methods.push(Box::new(GeoUnet {
-                    net: net.clone(),
-                    views,
-                }));
-            }
-            geo_methods.push(Box::new(GeoUnet::shipped(net)));
-        }
-        Err(e) => notes.push(format!("geometry model skipped: {e:#}")),
-    }
+    let geo_methods = geo_methods(geo, *split, &mut notes);
     let geo_refs: Vec<&dyn GeoCompletion> = geo_methods.iter().map(|m| m.as_ref()).collect();
     let rows = evaluate(
         &cases,
@@ -213,17 +251,7 @@ pub fn run(settings: &CkmEvalSettings) -> anyhow::Result<()> {
             noise.noise_db[0], noise.noise_db[1], noise.gnss_sigma_m
         )
     };
-    let roles = match split {
-        Split::Test => format!(
-            "Held-out split: procedural seeds from {EVAL_SEED_BASE} and every fixture scene; \
-             `{selection_scene}` is the scene design choices were made on (with the \
-             validation seeds), the others only report."
-        ),
-        Split::Validation => format!(
-            "Validation split (where choices are made): procedural seeds from \
-             {VALIDATION_SEED_BASE} and the fixture scene `{selection_scene}`."
-        ),
-    };
+    let roles = split_roles(*split, selection_scene);
     let mut report = format!(
         "{roles} {measured}; masks and measurements the same for every method. Intervals: 95 %, \
          over maps (t quantile); `vs kriging` is paired per map.\n\n{}\n{}",

@@ -781,6 +781,54 @@ fn random_site(region: &RadioMap, rng: &mut ChaCha8Rng) -> [f64; 2] {
     nearest_free(region, 30.0, 30.0)
 }
 
+/// The HIL settings every flight of the mission of `mission_seed` is flown under: the
+/// disturbances at `level`, outage counted below `q_min_dbm`.
+pub(crate) fn mission_run(mission_seed: u64, level: f64, q_min_dbm: f64) -> RunConfig {
+    RunConfig {
+        seed: mission_seed,
+        disturbances: Disturbances::at_level(level),
+        outage_threshold_dbm: q_min_dbm as f32,
+        ..RunConfig::default()
+    }
+}
+
+/// The router's options for every plan of the mission of `mission_seed`: no time limit, 20
+/// kicks per node, so the plans depend on the seed alone.
+pub(crate) fn mission_options(mission_seed: u64) -> SolveOptions<'static> {
+    SolveOptions {
+        time_limit: None,
+        kicks_per_node: 20,
+        seed: mission_seed,
+        ..SolveOptions::default()
+    }
+}
+
+/// The two depots on the flyable `region`: random sites at least 100 m apart (given 100
+/// tries), or the free cells nearest two opposite corners, 30 m in, of a map `size_m` wide.
+fn draw_depots(
+    region: &RadioMap,
+    random_depots: bool,
+    size_m: f64,
+    rng: &mut ChaCha8Rng,
+) -> [[f64; 2]; 2] {
+    if random_depots {
+        let first = random_site(region, rng);
+        let mut second = random_site(region, rng);
+        for _ in 0..100 {
+            if (second[0] - first[0]).hypot(second[1] - first[1]) >= 100.0 {
+                break;
+            }
+            second = random_site(region, rng);
+        }
+        [first, second]
+    } else {
+        [
+            nearest_free(region, 30.0, 30.0),
+            nearest_free(region, size_m - 30.0, size_m - 30.0),
+        ]
+    }
+}
+
 /// Draws the mission of `mission_seed` on `map`: the planning CKM, depots, and targets every
 /// planner can route (a draw with a target in a pocket no depot reaches is drawn again, the same
 /// for every method).
@@ -808,28 +856,8 @@ pub(crate) fn draw_mission(
     for i in largest_clear_region(&fly) {
         drawable.rss_dbm[i] = ckm.rss_dbm[i];
     }
-    let depots = if random_depots {
-        let first = random_site(&drawable, rng);
-        let mut second = random_site(&drawable, rng);
-        for _ in 0..100 {
-            if (second[0] - first[0]).hypot(second[1] - first[1]) >= 100.0 {
-                break;
-            }
-            second = random_site(&drawable, rng);
-        }
-        [first, second]
-    } else {
-        [
-            nearest_free(&drawable, 30.0, 30.0),
-            nearest_free(&drawable, size_m - 30.0, size_m - 30.0),
-        ]
-    };
-    let options = SolveOptions {
-        time_limit: None,
-        kicks_per_node: 20,
-        seed: mission_seed,
-        ..SolveOptions::default()
-    };
+    let depots = draw_depots(&drawable, random_depots, size_m, rng);
+    let options = mission_options(mission_seed);
     let capture_m = FlightLimits::default().capture_radius_m;
     let route = |targets: &[[f64; 2]], objective, method| {
         route_mission(
@@ -911,6 +939,14 @@ pub(crate) fn routes_of(plan: &MissionPlan) -> Vec<Route> {
 }
 
 impl PlanMethod {
+    /// Where `self` sits in [`PlanMethod::ALL`] (every method is there).
+    fn index(self) -> usize {
+        PlanMethod::ALL
+            .iter()
+            .position(|m| *m == self)
+            .unwrap_or_else(|| unreachable!("PlanMethod::ALL holds every method"))
+    }
+
     /// The routes `self` flies on `mission` (via-points included); `rng` shuffles the random
     /// order.
     fn routes(
@@ -1252,12 +1288,7 @@ fn replan(
     }
     let ckm = complete(map, settings, models, &accumulator)?;
     let targets: Vec<[f64; 2]> = mission.targets.clone();
-    let options = SolveOptions {
-        time_limit: None,
-        kicks_per_node: 20,
-        seed: mission_seed,
-        ..SolveOptions::default()
-    };
+    let options = mission_options(mission_seed);
     let plan = route_mission_fronts(
         &ckm,
         &mission.depots,
@@ -1291,6 +1322,14 @@ impl MissionOutcome {
     }
 }
 
+/// The plan's planned mission minimum: the least worst link over its UAVs (dBm).
+pub(crate) fn planned_minimum_dbm(plan: &FrontMissionPlan) -> f64 {
+    plan.uavs
+        .iter()
+        .map(|u| u.route.score.worst_link_dbm)
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// Plans `map`'s mission of `mission_seed` with every method, flies each, and scores the
 /// oracle; `figure` draws every method's trajectories.
 fn evaluate_mission(
@@ -1322,12 +1361,7 @@ fn evaluate_mission(
             mission_seed,
         )
     };
-    let run = RunConfig {
-        seed: mission_seed,
-        disturbances: Disturbances::at_level(settings.level),
-        outage_threshold_dbm: settings.q_min_dbm as f32,
-        ..RunConfig::default()
-    };
+    let run = mission_run(mission_seed, settings.level, settings.q_min_dbm);
     let lambda = match settings.form {
         P0Form::Lambda { lambda_m_per_db } => lambda_m_per_db,
         P0Form::Budget { .. } => 10.0,
@@ -1337,10 +1371,7 @@ fn evaluate_mission(
     let mut float_proposed = None;
     for (k, method) in PlanMethod::ALL.iter().enumerate() {
         if *method == PlanMethod::Replanned {
-            let proposed = PlanMethod::ALL
-                .iter()
-                .position(|m| *m == PlanMethod::Proposed)
-                .context("the proposed method is flown")?;
+            let proposed = PlanMethod::Proposed.index();
             routes[k] = replan(
                 map,
                 settings,
@@ -1353,46 +1384,24 @@ fn evaluate_mission(
         }
         let routes = &routes[k];
         let bytes = package(routes, method.law())?;
-        let (mut metrics, paths) = flights(
-            &bytes,
-            &map.truth,
-            routes,
-            &run,
-            Pilot::Onboard,
-            settings.q_min_dbm,
-        )?;
+        let fly = |pilot| flights(&bytes, &map.truth, routes, &run, pilot, settings.q_min_dbm);
+        let (mut metrics, paths) = fly(Pilot::Onboard)?;
         metrics.p0_value_m = p0_value(routes, &mission.ckm, lambda);
         if *method == PlanMethod::ProposedSac {
-            let (f, _) = flights(
-                &bytes,
-                &map.truth,
-                routes,
-                &run,
-                Pilot::Float(mlp),
-                settings.q_min_dbm,
-            )?;
-            float_proposed = Some(f.result);
+            // The same package with the float actor: the int8 export's parity.
+            float_proposed = Some(fly(Pilot::Float(mlp))?.0.result);
         }
         methods.push((*method, metrics));
         trajectories.push(paths);
     }
     if let Some(path) = figure {
         let names: Vec<String> = methods.iter().map(|(m, _)| m.label().to_string()).collect();
-        ckmfly_report::plan_figure::trajectories(
-            path,
-            &map.truth,
-            &names,
-            &trajectories,
-            &mission.targets,
-        )?;
+        let (truth, targets) = (&map.truth, &mission.targets);
+        ckmfly_report::plan_figure::trajectories(path, truth, &names, &trajectories, targets)?;
     }
-    let proposed_sac = PlanMethod::ALL
-        .iter()
-        .position(|m| *m == PlanMethod::ProposedSac)
-        .context("the proposed plan is flown by SAC")?;
     let proposed_sac_package = build_package(
         &mission.ckm,
-        &routes[proposed_sac],
+        &routes[PlanMethod::ProposedSac.index()],
         &limits,
         &QualityRange::default(),
         Some(actor.clone()),
@@ -1400,12 +1409,7 @@ fn evaluate_mission(
         mission_seed,
     );
     let bounds = oracle(&map.truth, &mission.front_plan, limits.capture_radius_m)?;
-    let proposed_planned_dbm = mission
-        .front_plan
-        .uavs
-        .iter()
-        .map(|u| u.route.score.worst_link_dbm)
-        .fold(f64::INFINITY, f64::min);
+    let proposed_planned_dbm = planned_minimum_dbm(&mission.front_plan);
     Ok(MissionOutcome {
         record: MissionRecord {
             map_set: map_set.into(),
@@ -1742,11 +1746,11 @@ pub(crate) fn map_sets(
     Ok(sets)
 }
 
-pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
-    let started = std::time::Instant::now();
+/// Settings `run` refuses before any mission: checked here, not per mission, because a failed
+/// plan inside the mission loop is taken for an unplannable draw of targets and redrawn, which
+/// would hide the reason.
+fn check_settings(settings: &PlanEvalSettings) -> anyhow::Result<()> {
     settings.scenario.rule.validate()?;
-    // Checked here, not per mission: a failed plan inside the mission loop is taken for an
-    // unplannable draw of targets and redrawn, which would hide the reason.
     anyhow::ensure!(
         settings.planner_map == PlannerMap::TruthNoise
             || settings.scenario.draws == 0
@@ -1758,12 +1762,12 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
         "--draw-range-cells must be a positive number of cells, not {}",
         settings.scenario.range_cells
     );
-    std::fs::create_dir_all(&settings.out)
-        .with_context(|| format!("creating {}", settings.out.display()))?;
-    let actor_dir = ckmfly_sac::policy::actor_dir(settings.actor.as_deref())?;
-    let (mlp, actor) = load_actor(&actor_dir, settings.seed)?;
-    let models = Models::load(settings)?;
-    // The demo mission with the trained int8 actor, for `ckmfly-hil campaign`.
+    Ok(())
+}
+
+/// The demo mission with the trained int8 actor, for `ckmfly-hil campaign`, as
+/// `out/demo_sac.ckmf`.
+fn write_demo_package(actor: &OwnedActor, out: &Path) -> anyhow::Result<()> {
     let demo = ckmfly_mission::assets::build()?;
     let demo_package = build_package(
         &demo.truth,
@@ -1776,7 +1780,34 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
     )
     .to_bytes()
     .map_err(|e| anyhow::anyhow!("encoding the demo package: {e}"))?;
-    write_atomic(&settings.out.join("demo_sac.ckmf"), &demo_package)?;
+    write_atomic(&out.join("demo_sac.ckmf"), &demo_package)
+}
+
+/// The rows' distance and flown minimum as bars, the proposed method highlighted.
+fn draw_bars(report: &PlanEvalReport, settings: &PlanEvalSettings) -> anyhow::Result<()> {
+    let bars: Vec<Bar> = report
+        .rows
+        .iter()
+        .map(|r| Bar {
+            map_set: &r.map_set,
+            method: &r.method,
+            distance_m: r.distance_m,
+            min_rss_dbm: r.min_rss_dbm,
+            highlight: r.method == PlanMethod::Proposed.label(),
+        })
+        .collect();
+    ckmfly_report::plan_figure::bars(&settings.figure_format.file(&settings.out, "bars"), &bars)
+}
+
+pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
+    let started = std::time::Instant::now();
+    check_settings(settings)?;
+    std::fs::create_dir_all(&settings.out)
+        .with_context(|| format!("creating {}", settings.out.display()))?;
+    let actor_dir = ckmfly_sac::policy::actor_dir(settings.actor.as_deref())?;
+    let (mlp, actor) = load_actor(&actor_dir, settings.seed)?;
+    let models = Models::load(settings)?;
+    write_demo_package(&actor, &settings.out)?;
     let sets = map_sets(
         settings,
         (TEST_SEED_BASE, VALIDATION_SEED_BASE + 1_000),
@@ -1845,18 +1876,7 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
         &settings.out.join("eval_plan.md"),
         markdown(&report).as_bytes(),
     )?;
-    let bars: Vec<Bar> = report
-        .rows
-        .iter()
-        .map(|r| Bar {
-            map_set: &r.map_set,
-            method: &r.method,
-            distance_m: r.distance_m,
-            min_rss_dbm: r.min_rss_dbm,
-            highlight: r.method == PlanMethod::Proposed.label(),
-        })
-        .collect();
-    ckmfly_report::plan_figure::bars(&settings.figure_format.file(&settings.out, "bars"), &bars)?;
+    draw_bars(&report, settings)?;
     let curve = actor_dir.join("learning_curve.png");
     if curve.exists() {
         std::fs::copy(&curve, settings.out.join("learning_curve.png"))

@@ -15,7 +15,6 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use ckmfly_hil::disturbance::Disturbances;
 use ckmfly_hil::score::RunConfig;
 use ckmfly_mission::survey::{CkmView, SurveyMission, SurveyPattern, SurveyRequest, plan_survey};
 use ckmfly_package::build::FlightLimits;
@@ -33,7 +32,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::plan_eval::{
     EvalMap, Models, PlanEvalSettings, PlanSplit, complete_with_mean, draw_mission, flights,
-    map_sets, package_bytes, routes_of,
+    map_sets, mission_options, mission_run, package_bytes, planned_minimum_dbm, routes_of,
 };
 
 /// Settings of `ckmfly eval-survey`.
@@ -257,6 +256,175 @@ fn survey_refusal(e: &anyhow::Error) -> Option<&ckmfly_mission::survey::SurveyEr
     e.chain().find_map(|c| c.downcast_ref())
 }
 
+/// Flies each of `uavs` UAVs of a survey `package` over `truth` (2 dB of receiver noise) and
+/// folds its RSS log into `folded`: the metres flown and the safety events, summed over UAVs.
+fn fly_and_fold(
+    package: &[u8],
+    truth: &RadioMap,
+    uavs: usize,
+    run: &RunConfig,
+    folded: &mut ckmfly_ckm::accumulate::Accumulator,
+) -> anyhow::Result<(f64, u32)> {
+    let (mut flown_m, mut safety_events) = (0.0, 0);
+    for uav in 0..uavs {
+        let flown =
+            ckmfly_hil::runner::run_logged(package, truth, &RunConfig { uav, ..*run }, 2.0)?;
+        flown_m += flown.score.path_length_m;
+        safety_events += flown.score.geofence_exits + flown.score.no_fly_entries;
+        let log = ckmfly_shared::rsslog::RssLog::parse(&flown.rss_log)
+            .map_err(|e| anyhow::anyhow!("the survey flight's RSS log: {e}"))?;
+        for r in log.records() {
+            folded.add_mean(r.cell as usize, r.rss_cdbm as f64 / 100.0, r.samples as u32);
+        }
+    }
+    Ok((flown_m, safety_events))
+}
+
+/// Cells measured in `after` that were not in `before`.
+fn newly_measured(
+    before: &ckmfly_ckm::accumulate::Accumulator,
+    after: &ckmfly_ckm::accumulate::Accumulator,
+) -> usize {
+    after
+        .mask()
+        .iter()
+        .zip(&before.mask())
+        .filter(|(now, before)| **now && !**before)
+        .count()
+}
+
+/// What every survey layout of one mission is flown and scored with.
+struct LayoutScoring<'a> {
+    map: &'a EvalMap,
+    settings: &'a SurveyEvalSettings,
+    plan_settings: &'a PlanEvalSettings,
+    models: &'a Models,
+    mission: &'a crate::plan_eval::Mission,
+    run: RunConfig,
+    options: SolveOptions<'a>,
+    seed: u64,
+}
+
+impl LayoutScoring<'_> {
+    /// The mission flown on `routes`, packaged over `ckm`, with the onboard pilot.
+    fn fly(
+        &self,
+        ckm: &RadioMap,
+        routes: &[Route],
+    ) -> anyhow::Result<ckmfly_mission::score::MissionResult> {
+        let bytes = package_bytes(ckm, routes, None, "eval-survey mission", self.seed)?;
+        let (metrics, _) = flights(
+            &bytes,
+            &self.map.truth,
+            routes,
+            &self.run,
+            Pilot::Onboard,
+            self.plan_settings.q_min_dbm,
+        )?;
+        Ok(metrics.result)
+    }
+
+    /// `layout`'s survey flights from the two survey days' state (`accumulator`, its completed
+    /// `mean` and `lower` bound, the `observed` cells), each planned on what the last left,
+    /// then the mission planned on what they measured and flown.
+    fn layout(
+        &self,
+        layout: Layout,
+        accumulator: &ckmfly_ckm::accumulate::Accumulator,
+        mean: &RadioMap,
+        lower: &RadioMap,
+        observed: &[bool],
+    ) -> anyhow::Result<PatternOutcome> {
+        let limits = FlightLimits::default();
+        let pattern = layout.pattern;
+        let mut folded = accumulator.clone();
+        let (mut mean, mut lower, mut observed) = (mean.clone(), lower.clone(), observed.to_vec());
+        let (mut survey_m, mut survey_flown_m, mut value_db, mut safety_events) =
+            (0.0, 0.0, 0.0, 0);
+        for flight in 0..layout.flights {
+            if flight > 0 {
+                // The next survey flight is planned on the state the last one left.
+                (mean, lower) =
+                    complete_with_mean(self.map, self.plan_settings, self.models, &folded)?;
+                observed = folded.mask();
+            }
+            let request = SurveyRequest {
+                budget_m: self.settings.budget_m / layout.flights as f64,
+                pattern,
+                block_cells: self.settings.block_cells,
+                seed: self.seed + flight as u64,
+            };
+            let surveys = plan_survey(
+                CkmView {
+                    mean: &mean,
+                    lower: &lower,
+                    observed: &observed,
+                },
+                SurveyMission {
+                    depots_m: &self.mission.depots,
+                    targets_m: &self.mission.targets,
+                    partition: Partition::Kmeans,
+                    form: self.settings.form,
+                    capture_radius_m: limits.capture_radius_m,
+                },
+                &request,
+                &self.options,
+            )
+            .with_context(|| format!("the {} survey", layout.label()))?;
+            survey_m += surveys.iter().map(|s| s.length_m).sum::<f64>();
+            value_db += surveys.iter().map(|s| s.value_db).sum::<f64>();
+            let survey_routes: Vec<Route> = surveys.iter().map(|s| s.route.clone()).collect();
+            let survey_package = package_bytes(
+                &lower,
+                &survey_routes,
+                None,
+                "eval-survey survey flight",
+                self.seed,
+            )?;
+            let (flown_m, events) = fly_and_fold(
+                &survey_package,
+                &self.map.truth,
+                survey_routes.len(),
+                &RunConfig {
+                    seed: (self.seed ^ 0x5eed) + flight as u64,
+                    ..self.run
+                },
+                &mut folded,
+            )?;
+            survey_flown_m += flown_m;
+            safety_events += events;
+        }
+        let new_cells = newly_measured(accumulator, &folded);
+        let (_, new_lower) =
+            complete_with_mean(self.map, self.plan_settings, self.models, &folded)?;
+        let plan = route_mission_fronts(
+            &new_lower,
+            &self.mission.depots,
+            &self.mission.targets,
+            Partition::Kmeans,
+            self.settings.form,
+            limits.capture_radius_m,
+            &self.options,
+        )
+        .with_context(|| format!("planning after the {} survey", layout.label()))?;
+        let result = self.fly(&new_lower, &plan.routes())?;
+        Ok(PatternOutcome {
+            pattern,
+            flights: layout.flights,
+            survey_m,
+            survey_flown_m,
+            value_db,
+            new_cells,
+            min_rss_dbm: result.min_rss_dbm,
+            min_rss_1s_dbm: result.min_rss_1s_dbm,
+            planned_dbm: planned_minimum_dbm(&plan),
+            distance_m: result.distance_m,
+            success: result.success,
+            safety_events: safety_events + result.safety_events,
+        })
+    }
+}
+
 fn evaluate_mission(
     map: &EvalMap,
     settings: &SurveyEvalSettings,
@@ -282,141 +450,28 @@ fn evaluate_mission(
         .context("the survey setting keeps its completed mean")?;
     let lower = &mission.ckm;
     let observed = accumulator.mask();
-    let limits = FlightLimits::default();
-    let run = RunConfig {
+    let run = mission_run(mission_seed, settings.level, plan_settings.q_min_dbm);
+    let options = mission_options(mission_seed);
+    let scoring = LayoutScoring {
+        map,
+        settings,
+        plan_settings,
+        models,
+        mission: &mission,
+        run,
+        options,
         seed: mission_seed,
-        disturbances: Disturbances::at_level(settings.level),
-        outage_threshold_dbm: plan_settings.q_min_dbm as f32,
-        ..RunConfig::default()
     };
-    let options = SolveOptions {
-        time_limit: None,
-        kicks_per_node: 20,
-        seed: mission_seed,
-        ..SolveOptions::default()
-    };
-    let fly_mission = |ckm: &RadioMap, routes: &[Route]| {
-        let bytes = package_bytes(ckm, routes, None, "eval-survey mission", mission_seed)?;
-        let (metrics, _) = flights(
-            &bytes,
-            &map.truth,
-            routes,
-            &run,
-            Pilot::Onboard,
-            plan_settings.q_min_dbm,
-        )?;
-        anyhow::Ok(metrics.result)
-    };
+    let patterns = LAYOUTS
+        .iter()
+        .map(|&layout| scoring.layout(layout, accumulator, mean, lower, &observed))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let distance_routes = routes_of(&mission.distance_plan)
         .iter()
         .map(|r| expand_with_via_points(&mission.fly, r))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let distance_only = fly_mission(&mission.ckm, &distance_routes)?;
-    let no_survey = fly_mission(&mission.ckm, &mission.front_plan.routes())?;
-    let mut patterns = Vec::new();
-    for layout in LAYOUTS {
-        let pattern = layout.pattern;
-        let mut folded = accumulator.clone();
-        let (mut mean, mut lower, mut observed) = (mean.clone(), lower.clone(), observed.clone());
-        let (mut survey_m, mut survey_flown_m, mut value_db, mut safety_events) =
-            (0.0, 0.0, 0.0, 0);
-        for flight in 0..layout.flights {
-            if flight > 0 {
-                // The next survey flight is planned on the state the last one left.
-                (mean, lower) = complete_with_mean(map, plan_settings, models, &folded)?;
-                observed = folded.mask();
-            }
-            let request = SurveyRequest {
-                budget_m: settings.budget_m / layout.flights as f64,
-                pattern,
-                block_cells: settings.block_cells,
-                seed: mission_seed + flight as u64,
-            };
-            let surveys = plan_survey(
-                CkmView {
-                    mean: &mean,
-                    lower: &lower,
-                    observed: &observed,
-                },
-                SurveyMission {
-                    depots_m: &mission.depots,
-                    targets_m: &mission.targets,
-                    partition: Partition::Kmeans,
-                    form: settings.form,
-                    capture_radius_m: limits.capture_radius_m,
-                },
-                &request,
-                &options,
-            )
-            .with_context(|| format!("the {} survey", layout.label()))?;
-            survey_m += surveys.iter().map(|s| s.length_m).sum::<f64>();
-            value_db += surveys.iter().map(|s| s.value_db).sum::<f64>();
-            let survey_routes: Vec<Route> = surveys.iter().map(|s| s.route.clone()).collect();
-            let survey_package = package_bytes(
-                &lower,
-                &survey_routes,
-                None,
-                "eval-survey survey flight",
-                mission_seed,
-            )?;
-            for uav in 0..survey_routes.len() {
-                let flown = ckmfly_hil::runner::run_logged(
-                    &survey_package,
-                    &map.truth,
-                    &RunConfig {
-                        uav,
-                        seed: (mission_seed ^ 0x5eed) + flight as u64,
-                        ..run
-                    },
-                    2.0,
-                )?;
-                survey_flown_m += flown.score.path_length_m;
-                safety_events += flown.score.geofence_exits + flown.score.no_fly_entries;
-                let log = ckmfly_shared::rsslog::RssLog::parse(&flown.rss_log)
-                    .map_err(|e| anyhow::anyhow!("the survey flight's RSS log: {e}"))?;
-                for r in log.records() {
-                    folded.add_mean(r.cell as usize, r.rss_cdbm as f64 / 100.0, r.samples as u32);
-                }
-            }
-        }
-        let before = accumulator.mask();
-        let new_cells = folded
-            .mask()
-            .iter()
-            .zip(&before)
-            .filter(|(now, before)| **now && !**before)
-            .count();
-        let (_, new_lower) = complete_with_mean(map, plan_settings, models, &folded)?;
-        let plan = route_mission_fronts(
-            &new_lower,
-            &mission.depots,
-            &mission.targets,
-            Partition::Kmeans,
-            settings.form,
-            limits.capture_radius_m,
-            &options,
-        )
-        .with_context(|| format!("planning after the {} survey", layout.label()))?;
-        let result = fly_mission(&new_lower, &plan.routes())?;
-        patterns.push(PatternOutcome {
-            pattern,
-            flights: layout.flights,
-            survey_m,
-            survey_flown_m,
-            value_db,
-            new_cells,
-            min_rss_dbm: result.min_rss_dbm,
-            min_rss_1s_dbm: result.min_rss_1s_dbm,
-            planned_dbm: plan
-                .uavs
-                .iter()
-                .map(|u| u.route.score.worst_link_dbm)
-                .fold(f64::INFINITY, f64::min),
-            distance_m: result.distance_m,
-            success: result.success,
-            safety_events: safety_events + result.safety_events,
-        });
-    }
+    let distance_only = scoring.fly(&mission.ckm, &distance_routes)?;
+    let no_survey = scoring.fly(&mission.ckm, &mission.front_plan.routes())?;
     Ok(SurveyMissionRecord {
         map_set: map_set.into(),
         map: map.name.clone(),
