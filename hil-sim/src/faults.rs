@@ -270,24 +270,16 @@ pub fn with_walled_waypoint(package: &[u8], index: usize) -> anyhow::Result<Vec<
     reencode(&walled, package.len(), "walled")
 }
 
+/// A drill: package, name, failsafe it must raise, faults, plant.
+type Drill<'p> = (&'p [u8], &'static str, Failsafe, Disturbances, PlantParams);
+
 /// The drills: each pushes one failsafe past its threshold on UAV 0 of the package.
 fn drills(package: &[u8], truth: &RadioMap, run: &RunConfig) -> anyhow::Result<Vec<DrillResult>> {
     let parsed = parse_package(package)?;
     let plan = parsed
         .plan(0)
         .ok_or_else(|| anyhow::anyhow!("package has no UAV 0"))?;
-    // Wind along the line from the depot to the waypoints' centroid (or its opposite).
-    let n = plan.waypoint_count().max(1) as f64;
-    let centroid = (0..plan.waypoint_count())
-        .filter_map(|i| plan.waypoint_mm(i))
-        .fold([0.0, 0.0], |acc, w| {
-            [acc[0] + w[0] as f64 / n, acc[1] + w[1] as f64 / n]
-        });
-    let out = [
-        centroid[0] - plan.depot_mm[0] as f64,
-        centroid[1] - plan.depot_mm[1] as f64,
-    ];
-    let norm = out[0].hypot(out[1]).max(1.0);
+    let (out, norm) = outward(plan);
     let wind = |sign: f64| {
         [
             sign * DRILL_WIND_M_S * out[0] / norm,
@@ -295,8 +287,6 @@ fn drills(package: &[u8], truth: &RadioMap, run: &RunConfig) -> anyhow::Result<V
         ]
     };
     let calm = Disturbances::NONE;
-    // Package, name, failsafe it must raise, faults, plant.
-    type Drill<'p> = (&'p [u8], &'static str, Failsafe, Disturbances, PlantParams);
     let targets: Vec<usize> = (0..plan.waypoint_count())
         .filter(|&i| plan.waypoint_kind(i) == Some(ckmfly_shared::schema::WaypointKind::Target))
         .collect();
@@ -376,27 +366,48 @@ fn drills(package: &[u8], truth: &RadioMap, run: &RunConfig) -> anyhow::Result<V
             plant,
         ),
     ];
-    parallel_map(&cases, |(package, name, flag, disturbances, plant)| {
-        let config = RunConfig {
-            uav: 0,
-            seed: 1,
-            disturbances: *disturbances,
-            plant: *plant,
-            ..*run
-        };
-        let score = crate::runner::run(package, truth, &config)?.score;
-        let raised = score.failsafes.ticks_of(*flag) > 0;
-        let expects = flag.name().to_string();
-        let beyond_envelope = disturbances.wind_mean_m_s != [0.0, 0.0];
-        Ok(DrillResult {
-            name: name.to_string(),
-            expects,
-            raised,
-            beyond_envelope,
-            outcome: outcome(&score, run.max_time_s).into(),
-            score,
-        })
+    parallel_map(&cases, |drill| fly_drill(drill, truth, run))
+}
+
+/// One drill on UAV 0: whether it raised the failsafe it must.
+fn fly_drill(
+    &(package, name, flag, disturbances, plant): &Drill<'_>,
+    truth: &RadioMap,
+    run: &RunConfig,
+) -> anyhow::Result<DrillResult> {
+    let config = RunConfig {
+        uav: 0,
+        seed: 1,
+        disturbances,
+        plant,
+        ..*run
+    };
+    let score = crate::runner::run(package, truth, &config)?.score;
+    Ok(DrillResult {
+        name: name.to_string(),
+        expects: flag.name().to_string(),
+        raised: score.failsafes.ticks_of(flag) > 0,
+        beyond_envelope: disturbances.wind_mean_m_s != [0.0, 0.0],
+        outcome: outcome(&score, run.max_time_s).into(),
+        score,
     })
+}
+
+/// The vector from UAV `plan`'s depot to its waypoints' centroid (mm) and its length (at least
+/// 1): the drills' wind blows along it (or against it).
+fn outward(plan: &ckmfly_shared::schema::UavPlan<'_>) -> ([f64; 2], f64) {
+    let n = plan.waypoint_count().max(1) as f64;
+    let centroid = (0..plan.waypoint_count())
+        .filter_map(|i| plan.waypoint_mm(i))
+        .fold([0.0, 0.0], |acc, w| {
+            [acc[0] + w[0] as f64 / n, acc[1] + w[1] as f64 / n]
+        });
+    let out: [f64; 2] = [
+        centroid[0] - plan.depot_mm[0] as f64,
+        centroid[1] - plan.depot_mm[1] as f64,
+    ];
+    let norm = out[0].hypot(out[1]).max(1.0);
+    (out, norm)
 }
 
 /// Runs `runs` random fault draws on every UAV of the package (seed `seed + k` for run k),

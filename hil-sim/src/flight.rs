@@ -288,6 +288,29 @@ impl<'a> Flight<'a> {
         if let Some(trace) = &mut self.trace {
             trace.push(TraceTick { sensors, command });
         }
+        self.count_command(&command);
+        self.record_rss(&sensors);
+        self.tick += 1;
+        if self.mission_ended(&sensors, &command) {
+            self.finished = true;
+            return true;
+        }
+        let a = command.accel_mm_s2;
+        self.latency
+            .push_back(DVec2::new(a[0] as f64, a[1] as f64) / 1000.0);
+        let applied = self.latency.pop_front().unwrap_or(DVec2::ZERO);
+        self.step_plant(applied);
+        if self.plant.velocity_m_s.length() > self.plan.speed_max_mm_s as f64 / 1000.0 * 1.1 {
+            self.score.speed_violation_ticks += 1;
+        }
+        if self.tick >= self.max_ticks {
+            self.finished = true;
+        }
+        self.finished
+    }
+
+    /// The command's mode, its acceleration against the limit, and its failsafe, in the score.
+    fn count_command(&mut self, command: &Command) {
         let score = &mut self.score;
         match command.mode {
             Mode::Actor => score.actor_ticks += 1,
@@ -295,13 +318,17 @@ impl<'a> Flight<'a> {
             Mode::Hold => score.hold_ticks += 1,
             Mode::Brake => {}
         }
-        let a = command.accel_mm_s2;
-        let a_norm_mm = ckmfly_shared::fixed::norm2(a);
+        let a_norm_mm = ckmfly_shared::fixed::norm2(command.accel_mm_s2);
         if a_norm_mm > self.plan.accel_max_mm_s2 as i64 {
             score.accel_violations += 1;
         }
         score.max_command_accel_m_s2 = score.max_command_accel_m_s2.max(a_norm_mm as f64 / 1000.0);
         score.failsafes.count(command.failsafe);
+    }
+
+    /// The firmware's RSS ring, fed the true RSS at the aircraft plus receiver noise, where the
+    /// fix is valid.
+    fn record_rss(&mut self, sensors: &Sensors) {
         if let Some(logging) = &mut self.rss_log
             && sensors.fix_valid
         {
@@ -318,31 +345,35 @@ impl<'a> Flight<'a> {
                 );
             }
         }
-        self.tick += 1;
+    }
+
+    /// Whether the mission ended this tick: done (completed if every inspection target was
+    /// captured: a skipped via-point does not matter, a skipped target does), or landed away
+    /// (slow enough, or descending long enough).
+    fn mission_ended(&mut self, sensors: &Sensors, command: &Command) -> bool {
+        let now_s = sensors.now_us as f64 * 1e-6;
         if command.phase == Phase::Done {
-            // Done with every inspection target captured: a skipped via-point does not matter,
-            // a skipped target does.
-            score.completed =
+            self.score.completed =
                 self.controller.targets_captured() as usize >= self.plan.target_count();
-            score.mission_time_s = sensors.now_us as f64 * 1e-6;
-            self.finished = true;
+            self.score.mission_time_s = now_s;
             return true;
         }
         if command.phase == Phase::Land {
-            let since = *self
-                .landing_since_s
-                .get_or_insert(sensors.now_us as f64 * 1e-6);
-            let descended = sensors.now_us as f64 * 1e-6 - since >= LANDING_TIME_S;
+            let since = *self.landing_since_s.get_or_insert(now_s);
+            let descended = now_s - since >= LANDING_TIME_S;
             if self.plant.velocity_m_s.length() < LANDED_SPEED_M_S || descended {
-                score.landed_away = true;
-                score.mission_time_s = sensors.now_us as f64 * 1e-6;
-                self.finished = true;
+                self.score.landed_away = true;
+                self.score.mission_time_s = now_s;
                 return true;
             }
         }
-        self.latency
-            .push_back(DVec2::new(a[0] as f64, a[1] as f64) / 1000.0);
-        let applied = self.latency.pop_front().unwrap_or(DVec2::ZERO);
+        false
+    }
+
+    /// The plant's substeps under `applied` acceleration and the wind: path, speed, geofence,
+    /// the RSS along the way (minimum, 1 s window, outage) and no-fly entries.
+    fn step_plant(&mut self, applied: DVec2) {
+        let score = &mut self.score;
         let grid = self.truth.grid;
         let inside = |p: DVec2| {
             let mm = p * 1000.0;
@@ -382,13 +413,6 @@ impl<'a> Flight<'a> {
                 }
             }
         }
-        if self.plant.velocity_m_s.length() > self.plan.speed_max_mm_s as f64 / 1000.0 * 1.1 {
-            score.speed_violation_ticks += 1;
-        }
-        if self.tick >= self.max_ticks {
-            self.finished = true;
-        }
-        self.finished
     }
 
     /// Scores so far (final once [`Self::finished`]).

@@ -120,16 +120,15 @@ fn branches(code: &[u8], address: u64, data: &[(u64, u64)]) -> (Vec<u64>, bool) 
     (targets, indirect)
 }
 
-/// Checks `elf`: from `entry`, every path to the panic machinery passes through a function
-/// whose name starts with one of `allowed`, and every indirect branch sits in a function whose
-/// name starts with one of `hand_offs`.
-pub fn check(
-    elf: &[u8],
-    entry: &str,
-    allowed: &[&str],
-    hand_offs: &[&str],
-) -> anyhow::Result<PanicReport> {
-    let file = object::File::parse(elf).context("not an ELF image")?;
+/// Callees by caller, as indices into the function list.
+type Calls = BTreeMap<usize, BTreeSet<usize>>;
+
+/// Address ranges (start, end) of data inside code sections.
+type DataRanges = Vec<(u64, u64)>;
+
+/// The image's functions (demangled, sorted by address, one per start) and its data ranges
+/// (literal pools and jump tables, from the ARM mapping symbols).
+fn symbols(file: &object::File<'_>) -> anyhow::Result<(Vec<Function>, DataRanges)> {
     let mut functions: Vec<Function> = Vec::new();
     let mut data_ranges = Vec::new();
     let mut mapping: Vec<(u64, bool)> = Vec::new();
@@ -162,11 +161,18 @@ pub fn check(
     if functions.is_empty() {
         bail!("no function symbols: build the image with its symbol table");
     }
-    let function_at = |address: u64| {
-        let k = functions.partition_point(|f| f.start <= address);
-        k.checked_sub(1).filter(|&k| address < functions[k].end)
-    };
-    let mut calls: BTreeMap<usize, BTreeSet<usize>> = BTreeMap::new();
+    Ok((functions, data_ranges))
+}
+
+/// Who calls whom (by index into `functions`) through direct branches, and which functions
+/// hold an indirect branch.
+fn call_graph(
+    file: &object::File<'_>,
+    functions: &[Function],
+    data_ranges: &[(u64, u64)],
+    function_at: impl Fn(u64) -> Option<usize>,
+) -> anyhow::Result<(Calls, BTreeSet<usize>)> {
+    let mut calls = Calls::new();
     let mut indirect = BTreeSet::new();
     for section in file.sections() {
         if section.kind() != object::SectionKind::Text {
@@ -183,7 +189,7 @@ pub fn check(
             let Some(body) = code.get(from as usize..to as usize) else {
                 continue;
             };
-            let (targets, has_indirect) = branches(body, f.start, &data_ranges);
+            let (targets, has_indirect) = branches(body, f.start, data_ranges);
             if has_indirect {
                 indirect.insert(k);
             }
@@ -191,11 +197,30 @@ pub fn check(
             callees.extend(
                 targets
                     .into_iter()
-                    .filter_map(function_at)
+                    .filter_map(&function_at)
                     .filter(|&callee| callee != k),
             );
         }
     }
+    Ok((calls, indirect))
+}
+
+/// Checks `elf`: from `entry`, every path to the panic machinery passes through a function
+/// whose name starts with one of `allowed`, and every indirect branch sits in a function whose
+/// name starts with one of `hand_offs`.
+pub fn check(
+    elf: &[u8],
+    entry: &str,
+    allowed: &[&str],
+    hand_offs: &[&str],
+) -> anyhow::Result<PanicReport> {
+    let file = object::File::parse(elf).context("not an ELF image")?;
+    let (functions, data_ranges) = symbols(&file)?;
+    let function_at = |address: u64| {
+        let k = functions.partition_point(|f| f.start <= address);
+        k.checked_sub(1).filter(|&k| address < functions[k].end)
+    };
+    let (calls, indirect) = call_graph(&file, &functions, &data_ranges, function_at)?;
     let entry_index = functions
         .iter()
         .position(|f| f.name == entry)

@@ -356,6 +356,43 @@ fn parse_values(output: &str) -> BTreeMap<String, String> {
         .collect()
 }
 
+/// What the replay image reported against the host's recording: completion, tick count, no
+/// mismatched command, the commands' CRC.
+fn replay_failures(
+    values: &BTreeMap<String, String>,
+    output: &str,
+    host_ticks: usize,
+    host_crc32: u32,
+) -> Vec<String> {
+    let mut failures = Vec::new();
+    let get = |key: &str| values.get(key).and_then(|v| v.parse::<u64>().ok());
+    if values.get("done").map(String::as_str) != Some("1") {
+        failures.push(format!(
+            "image did not report completion; output:\n{output}"
+        ));
+    }
+    if get("ticks") != Some(host_ticks as u64) {
+        failures.push(format!(
+            "ticks: target {:?}, host {host_ticks}",
+            values.get("ticks")
+        ));
+    }
+    if get("mismatches") != Some(0) {
+        failures.push(format!(
+            "command mismatches: {:?} (first at tick {:?})",
+            values.get("mismatches"),
+            values.get("first_mismatch")
+        ));
+    }
+    if values.get("crc32").map(|v| v.to_lowercase()) != Some(format!("{host_crc32:08x}")) {
+        failures.push(format!(
+            "command CRC: target {:?}, host {host_crc32:08x}",
+            values.get("crc32")
+        ));
+    }
+    failures
+}
+
 /// Boots the machine (boot stage, then `machine.flight`, the replay image) and checks: every
 /// command identical to the host's (count, per-tick compare, CRC), the minimal flight image's
 /// `.text` and static RAM, the boot stage's `.text`, instructions and stack, instructions per
@@ -386,32 +423,8 @@ pub fn check(
     let console = boot(machine, Duration::from_secs(timeout_s))?;
     let output = &console.output;
     let values = console.values();
-    let mut failures = Vec::new();
+    let mut failures = replay_failures(&values, output, host_ticks, host_crc32);
     let get = |key: &str| values.get(key).and_then(|v| v.parse::<u64>().ok());
-    if values.get("done").map(String::as_str) != Some("1") {
-        failures.push(format!(
-            "image did not report completion; output:\n{output}"
-        ));
-    }
-    if get("ticks") != Some(host_ticks as u64) {
-        failures.push(format!(
-            "ticks: target {:?}, host {host_ticks}",
-            values.get("ticks")
-        ));
-    }
-    if get("mismatches") != Some(0) {
-        failures.push(format!(
-            "command mismatches: {:?} (first at tick {:?})",
-            values.get("mismatches"),
-            values.get("first_mismatch")
-        ));
-    }
-    if values.get("crc32").map(|v| v.to_lowercase()) != Some(format!("{host_crc32:08x}")) {
-        failures.push(format!(
-            "command CRC: target {:?}, host {host_crc32:08x}",
-            values.get("crc32")
-        ));
-    }
     let ram = flight_sections.get(".data").copied().unwrap_or(0)
         + flight_sections.get(".bss").copied().unwrap_or(0);
     // Every size and measurement against its budget: (value, budget, what, unit).
@@ -530,6 +543,50 @@ pub struct CutTrial {
     pub recovered: &'static str,
 }
 
+/// What a boot prints of the record it read: generation and highest number.
+type Printed = (Option<u64>, Option<u64>);
+
+/// One cut: `flash` copied to `trial`'s record flash, `trial` booted with power lost after
+/// `after_ops` byte operations, then booted again uncut; which record that boot read (the
+/// `old` or `new` of `printed`), or why the cut says nothing.
+fn cut_trial(
+    trial: &Machine<'_>,
+    flash: &Path,
+    after_ops: u32,
+    (old_printed, new_printed): (Printed, Printed),
+    timeout: Duration,
+) -> anyhow::Result<&'static str> {
+    let scratch = trial
+        .record_flash
+        .context("a cut trial boots on a copy of the record flash")?;
+    copy_flash(flash, scratch)?;
+    let cut = boot(
+        &Machine {
+            power_cut_after: Some(after_ops),
+            ..*trial
+        },
+        timeout,
+    )?;
+    let was_cut = cut.first("power_cut") == Some(1);
+    let again = boot(trial, timeout)?;
+    let read = (
+        again.first("record_generation"),
+        again.first("highest_sequence"),
+    );
+    let flew = again.values().get("boot").map(String::as_str) == Some("ok");
+    Ok(if !was_cut {
+        "not cut (the write has fewer byte operations)"
+    } else if !flew {
+        "refused after the cut"
+    } else if read == old_printed {
+        "old"
+    } else if read == new_printed {
+        "new"
+    } else {
+        "neither"
+    })
+}
+
 /// Power-cut trials of the security record's write, under QEMU on a file-backed flash kept
 /// across restarts. For each package in `packages` (each numbered above the last) one round:
 /// for every cut in `cuts`, a copy of the aircraft's flash is booted with `trial_boot` (a
@@ -581,50 +638,24 @@ pub fn power_cut_trials(
             (Some(s.state.generation()), Some(s.state.highest_sequence()))
         };
         let (old_printed, new_printed) = (printed(&old), printed(&new));
+        let trial = Machine {
+            boot: trial_boot,
+            package,
+            record_flash: Some(&scratch),
+            ..*machine
+        };
         for &after_ops in cuts {
-            copy_flash(flash, &scratch)?;
-            let cut = boot(
-                &Machine {
-                    boot: trial_boot,
-                    package,
-                    record_flash: Some(&scratch),
-                    power_cut_after: Some(after_ops),
-                    ..*machine
-                },
+            let recovered = cut_trial(
+                &trial,
+                flash,
+                after_ops,
+                (old_printed, new_printed),
                 timeout,
             )?;
-            let was_cut = cut.first("power_cut") == Some(1);
-            let again = boot(
-                &Machine {
-                    boot: trial_boot,
-                    package,
-                    record_flash: Some(&scratch),
-                    ..*machine
-                },
-                timeout,
-            )?;
-            let read = (
-                again.first("record_generation"),
-                again.first("highest_sequence"),
-            );
-            let recovered = if read == old_printed {
-                "old"
-            } else if read == new_printed {
-                "new"
-            } else {
-                "neither"
-            };
-            let flew = again.values().get("boot").map(String::as_str) == Some("ok");
             trials.push(CutTrial {
                 round,
                 after_ops,
-                recovered: if !was_cut {
-                    "not cut (the write has fewer byte operations)"
-                } else if !flew {
-                    "refused after the cut"
-                } else {
-                    recovered
-                },
+                recovered,
             });
         }
         // Advance the aircraft: the round's package boots uncut on the real flash.

@@ -435,3 +435,221 @@ fn every_declared_dependency_is_used() {
     assert!(!mentions("use ckmfly_shared_extra::x;", "ckmfly_shared"));
     assert!(mentions("ckmfly_shared::grid::GridSpec", "ckmfly_shared"));
 }
+
+/// Functions longer than `max_lines` (from the `fn` line to its closing brace) in Rust `source`,
+/// outside `#[cfg(test)]` modules: (line, name, lines). Strings, characters and comments are
+/// skipped, so braces inside them do not count.
+fn long_functions(source: &str, max_lines: usize) -> Vec<(usize, String, usize)> {
+    let text: Vec<char> = source.chars().collect();
+    // The code with strings, chars and comments blanked (newlines kept for line numbers).
+    let mut code = String::with_capacity(text.len());
+    let mut i = 0;
+    while i < text.len() {
+        let c = text[i];
+        let next = text.get(i + 1).copied();
+        let blank = |c: char| if c == '\n' { '\n' } else { ' ' };
+        if c == '/' && next == Some('/') {
+            while i < text.len() && text[i] != '\n' {
+                i += 1;
+            }
+        } else if c == '/' && next == Some('*') {
+            let mut depth = 0;
+            while i < text.len() {
+                if text[i] == '/' && text.get(i + 1) == Some(&'*') {
+                    depth += 1;
+                    i += 2;
+                } else if text[i] == '*' && text.get(i + 1) == Some(&'/') {
+                    depth -= 1;
+                    i += 2;
+                    if depth == 0 {
+                        break;
+                    }
+                } else {
+                    code.push(blank(text[i]));
+                    i += 1;
+                }
+            }
+        } else if c == 'r'
+            && matches!(next, Some('"') | Some('#'))
+            && !text[..i]
+                .last()
+                .is_some_and(|p| p.is_alphanumeric() || *p == '_')
+        {
+            // A raw string r#"…"#: ends at a quote followed by as many hashes.
+            let mut j = i + 1;
+            let mut hashes = 0;
+            while text.get(j) == Some(&'#') {
+                hashes += 1;
+                j += 1;
+            }
+            if text.get(j) != Some(&'"') {
+                code.push(c);
+                i += 1;
+                continue;
+            }
+            j += 1;
+            while j < text.len() {
+                if text[j] == '"' && (1..=hashes).all(|h| text.get(j + h) == Some(&'#')) {
+                    j += 1 + hashes;
+                    break;
+                }
+                code.push(blank(text[j]));
+                j += 1;
+            }
+            i = j;
+        } else if c == '"' {
+            i += 1;
+            while i < text.len() && text[i] != '"' {
+                if text[i] == '\\' {
+                    i += 1;
+                }
+                if let Some(&c) = text.get(i) {
+                    code.push(blank(c));
+                }
+                i += 1;
+            }
+            i += 1;
+        } else if c == '\'' && (next == Some('\\') || text.get(i + 2) == Some(&'\'')) {
+            // A character literal ('x', '\n', '\u{…}'); a lifetime has no closing quote.
+            i += 2;
+            while i < text.len() && text[i] != '\'' {
+                i += 1;
+            }
+            i += 1;
+        } else {
+            code.push(c);
+            i += 1;
+        }
+    }
+    let lines: Vec<&str> = code.lines().collect();
+    let mut found = Vec::new();
+    let (mut depth, mut skip_until) = (0i64, None::<i64>);
+    let mut open: Vec<(i64, usize, String)> = Vec::new();
+    let mut pending: Option<(usize, String)> = None;
+    let mut test_attribute = false;
+    for (n, line) in lines.iter().enumerate() {
+        let trimmed = line.trim();
+        if trimmed.starts_with("#[cfg(test)]") {
+            test_attribute = true;
+            continue;
+        }
+        let words: Vec<&str> = trimmed
+            .split(|c: char| !(c.is_alphanumeric() || c == '_'))
+            .filter(|w| !w.is_empty())
+            .collect();
+        if test_attribute && words.first() == Some(&"mod") && skip_until.is_none() {
+            skip_until = Some(depth);
+        }
+        test_attribute = false;
+        if skip_until.is_none()
+            && let Some(k) = words.iter().position(|w| *w == "fn")
+            && let Some(name) = words.get(k + 1)
+        {
+            pending = Some((n, (*name).to_owned()));
+        }
+        for c in line.chars() {
+            match c {
+                '{' => {
+                    if let Some((start, name)) = pending.take() {
+                        open.push((depth, start, name));
+                    }
+                    depth += 1;
+                }
+                '}' => {
+                    depth -= 1;
+                    if open.last().is_some_and(|(d, _, _)| *d == depth) {
+                        let (_, start, name) = open.pop().unwrap();
+                        let length = n - start + 1;
+                        if length > max_lines {
+                            found.push((start + 1, name, length));
+                        }
+                    }
+                    if skip_until == Some(depth) {
+                        skip_until = None;
+                    }
+                }
+                // A declaration without a body (trait method, extern fn).
+                ';' => pending = None,
+                _ => {}
+            }
+        }
+    }
+    found
+}
+
+/// No function of the workspace's crates is longer than 100 lines outside the tests (issue 34:
+/// each long function was split where its parts could be named).
+#[test]
+fn no_function_is_longer_than_100_lines() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut files = Vec::new();
+    for member in declared() {
+        let dir = root.join(match member.package.as_str() {
+            "ckmfly-tests" => continue,
+            _ => member_dir(&member.package),
+        });
+        collect_sources(&dir.join("src"), &mut files);
+    }
+    assert!(files.len() > 50, "{} source files", files.len());
+    let mut long = Vec::new();
+    for file in &files {
+        let source = std::fs::read_to_string(file).unwrap();
+        for (line, name, length) in long_functions(&source, 100) {
+            long.push(format!("{}:{line} {name}: {length} lines", file.display()));
+        }
+    }
+    assert!(
+        long.is_empty(),
+        "functions over 100 lines:\n{}",
+        long.join("\n")
+    );
+    // The check sees a long function, and only outside the tests.
+    let body = |n: usize| "    let x = 1;\n".repeat(n);
+    let long_one = format!("fn long() {{\n{}}}\n", body(99));
+    assert_eq!(long_functions(&long_one, 100), [(1, "long".into(), 101)]);
+    let just_fits = format!("fn fits() {{\n{}}}\n", body(98));
+    assert!(long_functions(&just_fits, 100).is_empty());
+    let in_tests = format!("#[cfg(test)]\nmod tests {{\n{long_one}}}\nfn after() {{}}\n");
+    assert!(long_functions(&in_tests, 100).is_empty());
+    // Braces in strings, characters and comments do not count.
+    let tricky = "fn a() {\n    let s = \"}}}\"; let c = '}'; // }\n    /* } */ let r = r#\"}\"#;\n}\nfn b<'a>(x: &'a str) -> &'a str {\n    x\n}\n";
+    assert!(long_functions(tricky, 4).is_empty());
+    assert_eq!(long_functions(tricky, 3), [(1, "a".into(), 4)]);
+}
+
+/// The folder of workspace member `package`, from `cargo metadata`.
+fn member_dir(package: &str) -> std::path::PathBuf {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = Command::new(cargo)
+        .args(["metadata", "--no-deps", "--format-version", "1"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("cargo metadata runs");
+    let meta: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let manifest = meta["packages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == package)
+        .and_then(|p| p["manifest_path"].as_str())
+        .unwrap()
+        .to_owned();
+    std::path::Path::new(&manifest)
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn collect_sources(dir: &std::path::Path, into: &mut Vec<std::path::PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        if path.is_dir() {
+            collect_sources(&path, into);
+        } else if path.extension().is_some_and(|e| e == "rs") {
+            into.push(path);
+        }
+    }
+}

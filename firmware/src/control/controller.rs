@@ -1020,31 +1020,11 @@ impl<'a> Controller<'a> {
         Ok(controller)
     }
 
-    /// First half of a step: sensors, failsafes, capture, phase and watchdogs. Returns the
-    /// command when no actor decision is needed, or the actor's observation otherwise.
-    pub fn begin_step(&mut self, sensors: &Sensors) -> StepRequest {
-        self.events = FailsafeFlags::NONE;
-        let now_us = sensors.now_us;
-        self.now_us = now_us;
-        let period_us = self.plan.control_period_us;
-        let fix = sensors
-            .validated(self.config.sensor_timeout_us)
-            .and_then(|fix| self.gate(fix, sensors.fix_time_us, now_us));
-        let Some(fix) = fix else {
-            return StepRequest::Ready(self.hold(now_us, period_us));
-        };
-        self.hold_since_us = None;
-        let (p, v) = (fix.position_mm, fix.velocity_mm_s);
-        self.velocity_estimate_mm_s = v;
-        self.observer.observe(sensors.fix_time_us, v);
-        self.check_wind(v, now_us);
-        let safe_p = self.filter_position(sensors.fix_time_us, p, v);
-        if let Some(energy_mwh) = sensors.battery_mwh {
-            self.check_battery(energy_mwh, p);
-        }
+    /// Capture and phase changes at position `p` and velocity `v` (one per tick: bounded
+    /// work).
+    fn capture_and_advance(&mut self, p: [i32; 2], v: [i32; 2]) {
         let distance = |goal: [i32; 2]| distance_mm(p, goal);
         let radius = self.plan.capture_radius_mm as i64;
-        // Capture and phase changes (one per tick: bounded work).
         match self.phase {
             // Back at the leg's start: fly the leg again on the proportional law, whose
             // straight line from here was planned clear.
@@ -1079,9 +1059,12 @@ impl<'a> Controller<'a> {
             }
             _ => {}
         }
-        let goal = self.goal_mm();
-        // Progress watchdog for the current leg, then the skip (or land) deadline.
-        let d = distance(goal);
+    }
+
+    /// The current leg's progress watchdog at distance `d` (mm) from its goal: the leg's
+    /// deadline set at its start; past it the proportional law, then the skip (or, returning,
+    /// the landing); no progress for too long, the proportional law.
+    fn watch_progress(&mut self, d: i64, now_us: u64) {
         if !self.leg_started {
             self.leg_started = true;
             self.best_distance_mm = d;
@@ -1117,6 +1100,34 @@ impl<'a> Controller<'a> {
         {
             self.leg_fallback = true;
         }
+    }
+
+    /// First half of a step: sensors, failsafes, capture, phase and watchdogs. Returns the
+    /// command when no actor decision is needed, or the actor's observation otherwise.
+    pub fn begin_step(&mut self, sensors: &Sensors) -> StepRequest {
+        self.events = FailsafeFlags::NONE;
+        let now_us = sensors.now_us;
+        self.now_us = now_us;
+        let period_us = self.plan.control_period_us;
+        let fix = sensors
+            .validated(self.config.sensor_timeout_us)
+            .and_then(|fix| self.gate(fix, sensors.fix_time_us, now_us));
+        let Some(fix) = fix else {
+            return StepRequest::Ready(self.hold(now_us, period_us));
+        };
+        self.hold_since_us = None;
+        let (p, v) = (fix.position_mm, fix.velocity_mm_s);
+        self.velocity_estimate_mm_s = v;
+        self.observer.observe(sensors.fix_time_us, v);
+        self.check_wind(v, now_us);
+        let safe_p = self.filter_position(sensors.fix_time_us, p, v);
+        if let Some(energy_mwh) = sensors.battery_mwh {
+            self.check_battery(energy_mwh, p);
+        }
+        self.capture_and_advance(p, v);
+        let goal = self.goal_mm();
+        // Progress watchdog for the current leg, then the skip (or land) deadline.
+        self.watch_progress(distance_mm(p, goal), now_us);
         if matches!(self.phase, Phase::Transit | Phase::Return) {
             self.check_rejoin(now_us);
         }

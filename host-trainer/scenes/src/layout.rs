@@ -290,6 +290,30 @@ fn lots_along(rng: &mut ChaCha8Rng, a: f64, b: f64, p: &StyleParams) -> Vec<(f64
     cuts.windows(2).map(|w| (w[0], w[1])).collect()
 }
 
+/// The facade materials a style's buildings draw from (repeats weight the draw).
+fn facade_materials(style: CityStyle) -> &'static [Material] {
+    match style {
+        CityStyle::HighRise => &[Material::Glass, Material::Concrete, Material::Glass],
+        CityStyle::OldTown => &[Material::Brick, Material::Marble, Material::Brick],
+        CityStyle::Suburb => &[Material::Brick, Material::Concrete],
+        _ => &[Material::Concrete, Material::Brick, Material::Glass],
+    }
+}
+
+/// The high-rise style's height factor of a block centred at `centre`: 0.35 far from the
+/// cluster, 2.25 at its centre, Gaussian in between.
+fn cluster_level(centre: [f64; 2], cluster: [f64; 2], cluster_radius_m: f64) -> f64 {
+    let d2 = (centre[0] - cluster[0]).powi(2) + (centre[1] - cluster[1]).powi(2);
+    0.35 + 1.9 * (-d2 / (2.0 * cluster_radius_m.powi(2))).exp()
+}
+
+/// The mixed style's height factor: the level of the district (3 × 3 over the map) holding
+/// `centre`.
+fn district_level(centre: [f64; 2], district_levels: &[f64], map_size_m: f64) -> f64 {
+    let cell = |v: f64| ((v / map_size_m * 3.0).floor().clamp(0.0, 2.0)) as usize;
+    district_levels[cell(centre[1]) * 3 + cell(centre[0])]
+}
+
 /// Generates a city of `style` from `seed`.
 pub fn generate(
     name: &str,
@@ -315,12 +339,7 @@ pub fn generate(
     let district_levels: Vec<f64> = (0..9)
         .map(|_| [0.55, 1.0, 2.2][rng.random_range(0..3)])
         .collect();
-    let materials: &[Material] = match style {
-        CityStyle::HighRise => &[Material::Glass, Material::Concrete, Material::Glass],
-        CityStyle::OldTown => &[Material::Brick, Material::Marble, Material::Brick],
-        CityStyle::Suburb => &[Material::Brick, Material::Concrete],
-        _ => &[Material::Concrete, Material::Brick, Material::Glass],
-    };
+    let materials = facade_materials(style);
     let mut buildings = Vec::new();
     let mut open_spaces_m = Vec::new();
     for &(x0, x1) in &xs {
@@ -333,14 +352,8 @@ pub fn generate(
             let turn = (rng.random_range(-1.0..=1.0) * p.turn_deg).to_radians();
             let (sin, cos) = turn.sin_cos();
             let level = match style {
-                CityStyle::HighRise => {
-                    let d2 = (centre[0] - cluster[0]).powi(2) + (centre[1] - cluster[1]).powi(2);
-                    0.35 + 1.9 * (-d2 / (2.0 * cluster_radius_m.powi(2))).exp()
-                }
-                CityStyle::Mixed => {
-                    let cell = |v: f64| ((v / map_size_m * 3.0).floor().clamp(0.0, 2.0)) as usize;
-                    district_levels[cell(centre[1]) * 3 + cell(centre[0])]
-                }
+                CityStyle::HighRise => cluster_level(centre, cluster, cluster_radius_m),
+                CityStyle::Mixed => district_level(centre, &district_levels, map_size_m),
                 _ => 1.0,
             };
             for (lx0, lx1) in lots_along(&mut rng, x0, x1, &p) {
