@@ -12,5 +12,5 @@ pub const DEMO_TRUTH_NPY: &[u8] = include_bytes!("../assets/demo_truth.npy");
 pub fn demo_truth() -> anyhow::Result<RadioMap> {
     let package = ckmfly_firmware::parse(DEMO_PACKAGE)
         .map_err(|e| anyhow::anyhow!("demo package rejected: {e}"))?;
-    RadioMap::from_npy_bytes(DEMO_TRUTH_NPY, package.grid())
+    Ok(RadioMap::from_npy_bytes(DEMO_TRUTH_NPY, package.grid())?)
 }

@@ -73,6 +73,11 @@ const MUST_NOT_LINK: &[(&str, &str, &str)] = &[
         "the types the stages meet at depend on no stage",
     ),
     (
+        "ckmfly-types",
+        "anyhow",
+        "the leaf the stages meet at returns typed errors (MapFileError, NpyProblem)",
+    ),
+    (
         "ckmfly-radio",
         "ckmfly-hil",
         "the radio stage uses no flight crate (its RadioMap is ckmfly-types')",
