@@ -256,28 +256,32 @@ fn survey_refusal(e: &anyhow::Error) -> Option<&ckmfly_mission::survey::SurveyEr
     e.chain().find_map(|c| c.downcast_ref())
 }
 
-/// Flies each of `uavs` UAVs of a survey `package` over `truth` (2 dB of receiver noise) and
-/// folds its RSS log into `folded`: the metres flown and the safety events, summed over UAVs.
+/// Flies each of `uavs` UAVs of a survey `package` over `truth` (2 dB of receiver noise),
+/// folds its RSS log into `folded` and adds its metres and safety events to the running totals
+/// (in flight order, as the totals were always summed).
 fn fly_and_fold(
     package: &[u8],
     truth: &RadioMap,
     uavs: usize,
     run: &RunConfig,
-    folded: &mut ckmfly_ckm::accumulate::Accumulator,
-) -> anyhow::Result<(f64, u32)> {
-    let (mut flown_m, mut safety_events) = (0.0, 0);
+    (folded, flown_m, safety_events): (
+        &mut ckmfly_ckm::accumulate::Accumulator,
+        &mut f64,
+        &mut u32,
+    ),
+) -> anyhow::Result<()> {
     for uav in 0..uavs {
         let flown =
             ckmfly_hil::runner::run_logged(package, truth, &RunConfig { uav, ..*run }, 2.0)?;
-        flown_m += flown.score.path_length_m;
-        safety_events += flown.score.geofence_exits + flown.score.no_fly_entries;
+        *flown_m += flown.score.path_length_m;
+        *safety_events += flown.score.geofence_exits + flown.score.no_fly_entries;
         let log = ckmfly_shared::rsslog::RssLog::parse(&flown.rss_log)
             .map_err(|e| anyhow::anyhow!("the survey flight's RSS log: {e}"))?;
         for r in log.records() {
             folded.add_mean(r.cell as usize, r.rss_cdbm as f64 / 100.0, r.samples as u32);
         }
     }
-    Ok((flown_m, safety_events))
+    Ok(())
 }
 
 /// Cells measured in `after` that were not in `before`.
@@ -381,7 +385,7 @@ impl LayoutScoring<'_> {
                 "eval-survey survey flight",
                 self.seed,
             )?;
-            let (flown_m, events) = fly_and_fold(
+            fly_and_fold(
                 &survey_package,
                 &self.map.truth,
                 survey_routes.len(),
@@ -389,10 +393,8 @@ impl LayoutScoring<'_> {
                     seed: (self.seed ^ 0x5eed) + flight as u64,
                     ..self.run
                 },
-                &mut folded,
+                (&mut folded, &mut survey_flown_m, &mut safety_events),
             )?;
-            survey_flown_m += flown_m;
-            safety_events += events;
         }
         let new_cells = newly_measured(accumulator, &folded);
         let (_, new_lower) =
