@@ -367,11 +367,17 @@ mod tests {
     #[test]
     fn rollouts_are_tours_from_the_depot_with_finite_log_probabilities() {
         let device = Device::flex();
-        let net = GatConfig::new()
-            .with_embed(16)
-            .with_heads(2)
-            .with_layers(1)
-            .init(&device);
+        // Seeded and drawn under the generator's lock: an unseeded network draws its lazy
+        // parameters from burn's global generator at first use, which can fall between another
+        // test's seed and its draws (tiny_training_beats_random_order then starts from other
+        // weights).
+        let net = ckmfly_nn::seeded::init_seeded(&device, 4, || {
+            GatConfig::new()
+                .with_embed(16)
+                .with_heads(2)
+                .with_layers(1)
+                .init(&device)
+        });
         let features = batch(3, 6, 1);
         let (tours, logp) = net.rollout::<ChaCha8Rng>(&features, Decode::Greedy, &device);
         let mut rng = ChaCha8Rng::seed_from_u64(2);
