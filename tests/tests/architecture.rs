@@ -334,6 +334,8 @@ fn the_check_fails_when_a_forbidden_edge_is_added() {
 /// the Rust sources of the crate (its folder, nested crates excluded).
 struct Declared {
     package: String,
+    /// The crate's folder.
+    dir: std::path::PathBuf,
     dependencies: Vec<(String, String)>,
     sources: String,
 }
@@ -353,10 +355,17 @@ fn declared() -> Vec<Declared> {
         .iter()
         .map(|p| {
             let manifest = std::path::Path::new(p["manifest_path"].as_str().unwrap());
-            let mut sources = String::new();
-            read_sources(manifest.parent().unwrap(), true, &mut sources);
+            let dir = manifest.parent().unwrap().to_path_buf();
+            let mut files = Vec::new();
+            collect_sources(&dir, true, &mut files);
+            let sources = files
+                .iter()
+                .map(|f| std::fs::read_to_string(f).unwrap())
+                .collect::<Vec<_>>()
+                .join("\n");
             Declared {
                 package: p["name"].as_str().unwrap().to_owned(),
+                dir,
                 dependencies: p["dependencies"]
                     .as_array()
                     .unwrap()
@@ -371,21 +380,6 @@ fn declared() -> Vec<Declared> {
             }
         })
         .collect()
-}
-
-fn read_sources(dir: &std::path::Path, top: bool, into: &mut String) {
-    if !top && dir.join("Cargo.toml").exists() || dir.ends_with("target") {
-        return;
-    }
-    for entry in std::fs::read_dir(dir).unwrap().flatten() {
-        let path = entry.path();
-        if path.is_dir() {
-            read_sources(&path, false, into);
-        } else if path.extension().is_some_and(|e| e == "rs") {
-            into.push_str(&std::fs::read_to_string(&path).unwrap());
-            into.push('\n');
-        }
-    }
 }
 
 /// Whether `ident` occurs in `text` as a whole identifier.
@@ -586,14 +580,9 @@ fn long_functions(source: &str, max_lines: usize) -> Vec<(usize, String, usize)>
 /// each long function was split where its parts could be named).
 #[test]
 fn no_function_is_longer_than_100_lines() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let mut files = Vec::new();
-    for member in declared() {
-        let dir = root.join(match member.package.as_str() {
-            "ckmfly-tests" => continue,
-            _ => member_dir(&member.package),
-        });
-        collect_sources(&dir.join("src"), &mut files);
+    for member in declared().iter().filter(|m| m.package != "ckmfly-tests") {
+        collect_sources(&member.dir.join("src"), true, &mut files);
     }
     assert!(files.len() > 50, "{} source files", files.len());
     let mut long = Vec::new();
@@ -622,37 +611,19 @@ fn no_function_is_longer_than_100_lines() {
     assert_eq!(long_functions(tricky, 3), [(1, "a".into(), 4)]);
 }
 
-/// The folder of workspace member `package`, from `cargo metadata`.
-fn member_dir(package: &str) -> std::path::PathBuf {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let out = Command::new(cargo)
-        .args(["metadata", "--no-deps", "--format-version", "1"])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("cargo metadata runs");
-    let meta: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let manifest = meta["packages"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|p| p["name"] == package)
-        .and_then(|p| p["manifest_path"].as_str())
-        .unwrap()
-        .to_owned();
-    std::path::Path::new(&manifest)
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
-
-fn collect_sources(dir: &std::path::Path, into: &mut Vec<std::path::PathBuf>) {
+/// The Rust files under `dir`, leaving out `target/` and nested crates (a folder with its own
+/// `Cargo.toml` below the top one).
+fn collect_sources(dir: &std::path::Path, top: bool, into: &mut Vec<std::path::PathBuf>) {
+    if !top && dir.join("Cargo.toml").exists() || dir.ends_with("target") {
+        return;
+    }
     let Ok(entries) = std::fs::read_dir(dir) else {
         return;
     };
     for entry in entries.flatten() {
         let path = entry.path();
         if path.is_dir() {
-            collect_sources(&path, into);
+            collect_sources(&path, false, into);
         } else if path.extension().is_some_and(|e| e == "rs") {
             into.push(path);
         }

@@ -113,20 +113,21 @@ fn sparse_methods(
         Box::new(InverseDistance { power: 2.0 }),
         Box::new(OrdinaryKriging { max_points: 600 }),
     ];
+    // Loaded once: the regression UNet alone and as the residual-kriging trend.
     match CkmNet::load(regression) {
-        Ok(net) => methods.push(Box::new(LearnedCompletion {
-            net,
-            sampler: Sampler::Ddim(1),
-            samples: 1,
-            label: "unet-regression",
-        })),
+        Ok(net) => {
+            methods.push(Box::new(LearnedCompletion {
+                net: net.clone(),
+                sampler: Sampler::Ddim(1),
+                samples: 1,
+                label: "unet-regression",
+            }));
+            methods.push(Box::new(ResidualKriging {
+                net,
+                kriging: OrdinaryKriging { max_points: 600 },
+            }));
+        }
         Err(e) => notes.push(format!("regression UNet skipped: {e:#}")),
-    }
-    if let Ok(net) = CkmNet::load(regression) {
-        methods.push(Box::new(ResidualKriging {
-            net,
-            kriging: OrdinaryKriging { max_points: 600 },
-        }));
     }
     match CkmNet::load(diffusion) {
         Ok(net) => methods.push(Box::new(LearnedCompletion {

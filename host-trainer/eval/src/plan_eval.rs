@@ -35,7 +35,7 @@ use ckmfly_ckm::survey::random_survey;
 use ckmfly_hil::disturbance::Disturbances;
 use ckmfly_hil::score::RunConfig;
 use ckmfly_shared::owned::{OwnedActor, OwnedPackage};
-use ckmfly_unet::inference::{CkmNet, Sampler};
+use ckmfly_unet::inference::CkmNet;
 use ckmfly_unet::{GeometryNetwork, SampledNetwork};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
@@ -614,14 +614,9 @@ impl Models {
                 net(&self.geo)?,
                 GeoInputs::new(geometry.context("geo-unet needs geometry")?),
             )?)),
-            CompletionMethod::Diffusion | CompletionMethod::Regression => {
-                Completer::Network(Box::new(SampledNetwork {
-                    net: net(&self.diffusion)?,
-                    sampler: Sampler::Ddim(20),
-                    samples: 8,
-                    seed: 0,
-                }))
-            }
+            CompletionMethod::Diffusion | CompletionMethod::Regression => Completer::Network(
+                Box::new(SampledNetwork::shipped(net(&self.diffusion)?, 8, 0)),
+            ),
             other => Completer::for_method(other, None, 8, 0, geometry, &NoNetworks)?,
         })
     }

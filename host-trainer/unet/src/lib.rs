@@ -40,21 +40,17 @@ impl CompletionNetworks for Networks {
         seed: u64,
         geometry: Option<&LinkGeometry>,
     ) -> anyhow::Result<Box<dyn NetworkCompletion>> {
-        let net = CkmNet::load(dir)?;
+        // The arguments are checked before the (slow) load.
         Ok(match (method, geometry) {
-            (CompletionMethod::GeoUnet, Some(geometry)) => {
-                Box::new(GeometryNetwork::new(net, GeoInputs::new(geometry))?)
-            }
+            (CompletionMethod::GeoUnet, Some(geometry)) => Box::new(GeometryNetwork::new(
+                CkmNet::load(dir)?,
+                GeoInputs::new(geometry),
+            )?),
             (CompletionMethod::GeoUnet, None) => {
                 anyhow::bail!("geo-unet needs the city's geometry")
             }
             (CompletionMethod::Regression | CompletionMethod::Diffusion, _) => {
-                Box::new(SampledNetwork {
-                    net,
-                    sampler: Sampler::Ddim(20),
-                    samples: samples.max(1),
-                    seed,
-                })
+                Box::new(SampledNetwork::shipped(CkmNet::load(dir)?, samples, seed))
             }
             (other, _) => anyhow::bail!("{other} is not a learned method"),
         })
@@ -103,6 +99,19 @@ pub struct SampledNetwork {
     pub samples: usize,
     /// Seed of the samples.
     pub seed: u64,
+}
+
+impl SampledNetwork {
+    /// `net` sampled as `build-ckm` and `plan` sample it: DDIM-20, `samples` draws (at least
+    /// one) from `seed`.
+    pub fn shipped(net: CkmNet, samples: usize, seed: u64) -> Self {
+        Self {
+            net,
+            sampler: Sampler::Ddim(20),
+            samples: samples.max(1),
+            seed,
+        }
+    }
 }
 
 impl NetworkCompletion for SampledNetwork {
