@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::disturbance::Disturbances;
+use crate::error::HilError;
 use crate::map::RadioMap;
 use crate::runner::run;
 use crate::score::{RunConfig, RunScore};
@@ -128,17 +129,19 @@ fn summarise(level: f64, records: &[RunRecord]) -> LevelSummary {
     }
 }
 
-/// `f` over `jobs`, split across the machine's cores (runs are independent), in job order.
-pub fn parallel_map<T: Sync, R: Send>(
+/// `f` over `jobs`, split across the machine's cores (runs are independent), in job order; the
+/// first error in job order is returned. A run that panics panics the caller (a bug, not an
+/// outcome).
+pub fn parallel_map<T: Sync, R: Send, E: Send>(
     jobs: &[T],
-    f: impl Fn(&T) -> anyhow::Result<R> + Sync,
-) -> anyhow::Result<Vec<R>> {
+    f: impl Fn(&T) -> Result<R, E> + Sync,
+) -> Result<Vec<R>, E> {
     let threads = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
         .min(jobs.len().max(1));
     let chunk = jobs.len().div_ceil(threads).max(1);
     let f = &f;
-    let results: Vec<anyhow::Result<Vec<R>>> = std::thread::scope(|scope| {
+    let results: Vec<Result<Vec<R>, E>> = std::thread::scope(|scope| {
         let handles: Vec<_> = jobs
             .chunks(chunk)
             .map(|part| scope.spawn(move || part.iter().map(f).collect()))
@@ -147,7 +150,7 @@ pub fn parallel_map<T: Sync, R: Send>(
             .into_iter()
             .map(|h| {
                 h.join()
-                    .unwrap_or_else(|_| Err(anyhow::anyhow!("run thread panicked")))
+                    .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
             })
             .collect()
     });
@@ -163,9 +166,9 @@ pub fn run_campaign(
     package: &[u8],
     truth: &RadioMap,
     config: &CampaignConfig,
-) -> anyhow::Result<CampaignReport> {
+) -> Result<CampaignReport, HilError> {
     let uavs = ckmfly_firmware::signature::parse_unverified(package)
-        .map_err(|e| anyhow::anyhow!("flight package rejected: {e}"))?
+        .map_err(HilError::package("flight"))?
         .uav_count();
     let jobs: Vec<(f64, usize, u64)> = config
         .levels

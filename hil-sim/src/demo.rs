@@ -1,6 +1,7 @@
 //! The shipped demo scenario: a procedural city planned by the host trainer
 //! (`cargo run --release -p ckmfly-cli -- export-demo`), stored in `hil-sim/assets/`.
 
+use crate::error::HilError;
 use crate::map::RadioMap;
 
 /// Flight package of the demo mission.
@@ -9,8 +10,7 @@ pub const DEMO_PACKAGE: &[u8] = include_bytes!("../assets/demo.ckmf");
 pub const DEMO_TRUTH_NPY: &[u8] = include_bytes!("../assets/demo_truth.npy");
 
 /// The demo truth map on the demo package's grid.
-pub fn demo_truth() -> anyhow::Result<RadioMap> {
-    let package = ckmfly_firmware::parse(DEMO_PACKAGE)
-        .map_err(|e| anyhow::anyhow!("demo package rejected: {e}"))?;
+pub fn demo_truth() -> Result<RadioMap, HilError> {
+    let package = ckmfly_firmware::parse(DEMO_PACKAGE).map_err(HilError::package("demo"))?;
     Ok(RadioMap::from_npy_bytes(DEMO_TRUTH_NPY, package.grid())?)
 }

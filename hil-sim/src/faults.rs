@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::campaign::parallel_map;
 use crate::disturbance::Disturbances;
+use crate::error::HilError;
 use crate::map::RadioMap;
 use crate::plant::PlantParams;
 use crate::runner::run;
@@ -95,9 +96,8 @@ impl FaultRanges {
     }
 }
 
-fn parse_package(package: &[u8]) -> anyhow::Result<ckmfly_firmware::FlightPackage<'_>> {
-    ckmfly_firmware::signature::parse_unverified(package)
-        .map_err(|e| anyhow::anyhow!("flight package rejected: {e}"))
+fn parse_package(package: &[u8]) -> Result<ckmfly_firmware::FlightPackage<'_>, HilError> {
+    ckmfly_firmware::signature::parse_unverified(package).map_err(HilError::package("flight"))
 }
 
 /// Encodes an edited payload (CRCs recomputed) and checks the firmware still accepts it.
@@ -105,18 +105,20 @@ fn reencode(
     payload: &ckmfly_shared::schema::Payload<'_>,
     capacity: usize,
     what: &str,
-) -> anyhow::Result<Vec<u8>> {
+) -> Result<Vec<u8>, HilError> {
     let mut slot = vec![0u8; capacity + 64];
-    let len = ckmfly_shared::encode::encode(payload, &mut slot)
-        .map_err(|e| anyhow::anyhow!("re-encoding the {what} package: {e}"))?;
+    let len = ckmfly_shared::encode::encode(payload, &mut slot).map_err(|e| HilError::Encode {
+        what: what.to_string(),
+        why: e.to_string(),
+    })?;
     slot.truncate(len);
-    ckmfly_firmware::parse(&slot).map_err(|e| anyhow::anyhow!("{what} package rejected: {e}"))?;
+    ckmfly_firmware::parse(&slot).map_err(HilError::package(what))?;
     Ok(slot)
 }
 
 /// The package with its CKM reading `bias_db` high (re-encoded, CRCs recomputed), as a CKM
 /// that is systematically off would be. The bias is clamped to the format's dBm bounds.
-pub fn with_ckm_bias(package: &[u8], bias_db: f64) -> anyhow::Result<Vec<u8>> {
+pub fn with_ckm_bias(package: &[u8], bias_db: f64) -> Result<Vec<u8>, HilError> {
     let parsed = parse_package(package)?;
     let mut payload = parsed.payload().clone();
     let bias_cdb = (bias_db * 100.0).round() as i64;
@@ -232,15 +234,13 @@ fn outcome(score: &RunScore, max_time_s: f64) -> &'static str {
 
 /// The package with waypoint `index` of UAV 0 walled in: its eight neighbour cells marked
 /// no-fly in the CKM, so the guard keeps the aircraft from ever capturing it.
-pub fn with_walled_waypoint(package: &[u8], index: usize) -> anyhow::Result<Vec<u8>> {
+pub fn with_walled_waypoint(package: &[u8], index: usize) -> Result<Vec<u8>, HilError> {
     let parsed = parse_package(package)?;
     let payload = parsed.payload();
-    let plan = parsed
-        .plan(0)
-        .ok_or_else(|| anyhow::anyhow!("package has no UAV 0"))?;
+    let plan = parsed.plan(0).ok_or(HilError::NoUav(0))?;
     let point = plan
         .waypoint_mm(index)
-        .ok_or_else(|| anyhow::anyhow!("UAV 0 has no waypoint {index}"))?;
+        .ok_or(HilError::NoWaypoint { uav: 0, index })?;
     let ckm = payload.ckm;
     let g = ckm.grid;
     let (row, col) = (g.row_of(point[1]) as i64, g.col_of(point[0]) as i64);
@@ -274,11 +274,9 @@ pub fn with_walled_waypoint(package: &[u8], index: usize) -> anyhow::Result<Vec<
 type Drill<'p> = (&'p [u8], &'static str, Failsafe, Disturbances, PlantParams);
 
 /// The drills: each pushes one failsafe past its threshold on UAV 0 of the package.
-fn drills(package: &[u8], truth: &RadioMap, run: &RunConfig) -> anyhow::Result<Vec<DrillResult>> {
+fn drills(package: &[u8], truth: &RadioMap, run: &RunConfig) -> Result<Vec<DrillResult>, HilError> {
     let parsed = parse_package(package)?;
-    let plan = parsed
-        .plan(0)
-        .ok_or_else(|| anyhow::anyhow!("package has no UAV 0"))?;
+    let plan = parsed.plan(0).ok_or(HilError::NoUav(0))?;
     let (out, norm) = outward(plan);
     let wind = |sign: f64| {
         [
@@ -374,7 +372,7 @@ fn fly_drill(
     &(package, name, flag, disturbances, plant): &Drill<'_>,
     truth: &RadioMap,
     run: &RunConfig,
-) -> anyhow::Result<DrillResult> {
+) -> Result<DrillResult, HilError> {
     let config = RunConfig {
         uav: 0,
         seed: 1,
@@ -419,7 +417,7 @@ pub fn run_faults(
     seed: u64,
     ranges: &FaultRanges,
     template: &RunConfig,
-) -> anyhow::Result<FaultReport> {
+) -> Result<FaultReport, HilError> {
     let parsed = parse_package(package)?;
     let uavs = parsed.uav_count();
     let period_s = parsed
@@ -439,7 +437,7 @@ pub fn run_faults(
             ..*template
         };
         let score = run(&biased, truth, &config)?.score;
-        Ok(FaultRun {
+        Ok::<_, HilError>(FaultRun {
             uav,
             seed,
             faults,

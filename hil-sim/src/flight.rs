@@ -7,7 +7,6 @@
 
 use std::collections::VecDeque;
 
-use anyhow::{Context, bail};
 use ckmfly_firmware::control::Phase;
 use ckmfly_firmware::rsslog::RssLogger;
 use ckmfly_firmware::{Command, Controller, ControllerConfig, FlightPackage, Mode, Sensors};
@@ -18,6 +17,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 use crate::disturbance::{Gnss, MULTIPATH_RANGE_M, Wind};
+use crate::error::HilError;
 use crate::plant::Plant;
 use crate::score::{FailsafeCounts, RunConfig, RunScore};
 
@@ -94,19 +94,22 @@ impl<'a> Flight<'a> {
         truth: &'a RadioMap,
         config: &RunConfig,
         options: FlightOptions,
-    ) -> anyhow::Result<Self> {
+    ) -> Result<Self, HilError> {
         if package.grid() != truth.grid {
-            bail!("truth map grid differs from the package's CKM grid");
+            return Err(HilError::GridMismatch);
         }
         let plan = *package
             .plan(config.uav)
-            .with_context(|| format!("package has no UAV {}", config.uav))?;
+            .ok_or(HilError::NoUav(config.uav))?;
         let controller = if options.actor == ActorSource::External {
             Controller::with_external_actor(package, config.uav, ControllerConfig::default())
         } else {
             Controller::new(package, config.uav, ControllerConfig::default())
         }
-        .map_err(|e| anyhow::anyhow!("controller for UAV {}: {e}", config.uav))?;
+        .map_err(|e| HilError::Controller {
+            uav: config.uav,
+            why: e.to_string(),
+        })?;
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let d = &config.disturbances;
         let wind = Wind::new(d, &mut rng);
@@ -175,10 +178,11 @@ impl<'a> Flight<'a> {
 
     /// Turns on the firmware's RSS ring: every tick with a valid fix, the radio reports the
     /// true RSS at the true position plus Gaussian noise of `noise_db` (dB), logged at the fix.
-    pub fn log_rss(&mut self, package: &FlightPackage<'_>, noise_db: f64) -> anyhow::Result<()> {
+    pub fn log_rss(&mut self, package: &FlightPackage<'_>, noise_db: f64) -> Result<(), HilError> {
         let noise = Normal::new(0.0, noise_db)
-            .map_err(|e| anyhow::anyhow!("RSS noise {noise_db} dB: {e}"))?;
-        let uav = u8::try_from(self.config.uav).context("UAV index beyond 255")?;
+            .map_err(|e| HilError::RssLog(format!("noise {noise_db} dB: {e}")))?;
+        let uav = u8::try_from(self.config.uav)
+            .map_err(|_| HilError::RssLog(format!("UAV index {} beyond 255", self.config.uav)))?;
         self.rss_log = Some(RssLogging {
             logger: Box::new(RssLogger::new(package, uav)),
             noise,
@@ -189,7 +193,7 @@ impl<'a> Flight<'a> {
 
     /// The flight's RSS log file (header, records, CRC), if logging is on; closes the open
     /// cell visit first.
-    pub fn rss_log_bytes(&mut self) -> Option<anyhow::Result<Vec<u8>>> {
+    pub fn rss_log_bytes(&mut self) -> Option<Result<Vec<u8>, HilError>> {
         let logging = self.rss_log.as_mut()?;
         logging.logger.flush();
         let mut out = vec![0u8; logging.logger.encoded_len()];
@@ -198,7 +202,7 @@ impl<'a> Flight<'a> {
                 .logger
                 .write(&mut out)
                 .map(|_| out)
-                .map_err(|e| anyhow::anyhow!("writing the RSS log: {e}")),
+                .map_err(|e| HilError::RssLog(format!("writing the log: {e}"))),
         )
     }
 

@@ -12,10 +12,12 @@
 //! - [`faults`]: the fault campaign (every fault drawn at once per run) and the failsafe drills.
 //! - [`trace`]: the binary sensor/command trace replayed on the Cortex-M4 image.
 //! - [`demo`]: the shipped demo scenario.
+//! - [`error`]: what the harness refuses ([`HilError`]), by variant.
 
 pub mod campaign;
 pub mod demo;
 pub mod disturbance;
+pub mod error;
 pub mod faults;
 pub mod flight;
 /// The RSS map flights are scored on: `ckmfly_types::map`, where every stage meets it.
@@ -26,3 +28,5 @@ pub mod qemu;
 pub mod runner;
 pub mod score;
 pub mod trace;
+
+pub use error::HilError;

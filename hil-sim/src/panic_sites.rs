@@ -11,9 +11,10 @@
 //! named hand-off functions (the boot stage's jump into the flight image, which is another
 //! image, checked on its own).
 
+use crate::error::HilError;
+
 use std::collections::{BTreeMap, BTreeSet};
 
-use anyhow::{Context, bail};
 use object::{Object, ObjectSection, ObjectSymbol, SymbolKind};
 
 /// What the check found.
@@ -128,7 +129,7 @@ type DataRanges = Vec<(u64, u64)>;
 
 /// The image's functions (demangled, sorted by address, one per start) and its data ranges
 /// (literal pools and jump tables, from the ARM mapping symbols).
-fn symbols(file: &object::File<'_>) -> anyhow::Result<(Vec<Function>, DataRanges)> {
+fn symbols(file: &object::File<'_>) -> Result<(Vec<Function>, DataRanges), HilError> {
     let mut functions: Vec<Function> = Vec::new();
     let mut data_ranges = Vec::new();
     let mut mapping: Vec<(u64, bool)> = Vec::new();
@@ -159,7 +160,8 @@ fn symbols(file: &object::File<'_>) -> anyhow::Result<(Vec<Function>, DataRanges
     functions.sort_by_key(|f| f.start);
     functions.dedup_by_key(|f| f.start);
     if functions.is_empty() {
-        bail!("no function symbols: build the image with its symbol table");
+        let why = "no function symbols: build the image with its symbol table";
+        return Err(elf_error(why));
     }
     Ok((functions, data_ranges))
 }
@@ -171,14 +173,16 @@ fn call_graph(
     functions: &[Function],
     data_ranges: &[(u64, u64)],
     function_at: impl Fn(u64) -> Option<usize>,
-) -> anyhow::Result<(Calls, BTreeSet<usize>)> {
+) -> Result<(Calls, BTreeSet<usize>), HilError> {
     let mut calls = Calls::new();
     let mut indirect = BTreeSet::new();
     for section in file.sections() {
         if section.kind() != object::SectionKind::Text {
             continue;
         }
-        let code = section.data().context("reading a code section")?;
+        let code = section
+            .data()
+            .map_err(|e| elf_error(format!("reading a code section: {e}")))?;
         for (k, f) in functions.iter().enumerate() {
             let (Some(from), Some(to)) = (
                 f.start.checked_sub(section.address()),
@@ -213,8 +217,8 @@ pub fn check(
     entry: &str,
     allowed: &[&str],
     hand_offs: &[&str],
-) -> anyhow::Result<PanicReport> {
-    let file = object::File::parse(elf).context("not an ELF image")?;
+) -> Result<PanicReport, HilError> {
+    let file = object::File::parse(elf).map_err(|e| elf_error(format!("not an ELF image: {e}")))?;
     let (functions, data_ranges) = symbols(&file)?;
     let function_at = |address: u64| {
         let k = functions.partition_point(|f| f.start <= address);
@@ -224,7 +228,7 @@ pub fn check(
     let entry_index = functions
         .iter()
         .position(|f| f.name == entry)
-        .with_context(|| format!("no function named {entry} in the image"))?;
+        .ok_or_else(|| elf_error(format!("no function named {entry} in the image")))?;
     let is_allowed = |k: usize| allowed.iter().any(|a| functions[k].name.starts_with(a));
     let is_hand_off = |k: usize| hand_offs.iter().any(|a| functions[k].name.starts_with(a));
     let mut seen = BTreeSet::from([entry_index]);
@@ -281,6 +285,14 @@ pub fn check(
                 .filter(|k| indirect.contains(k) && is_hand_off(*k)),
         ),
     })
+}
+
+/// [`HilError::Elf`] for an image given as bytes.
+fn elf_error(why: impl Into<String>) -> HilError {
+    HilError::Elf {
+        path: "image".into(),
+        why: why.into(),
+    }
 }
 
 #[cfg(test)]

@@ -18,11 +18,12 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, bail};
 use object::{Object, ObjectSection};
 use serde::{Deserialize, Serialize};
 
+use crate::error::HilError;
 use crate::trace::commands_crc32;
+use ckmfly_types::file::{FileAction, FileError, FileResult};
 
 /// Limits kept in the repository (`ci/budgets.json`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -96,7 +97,7 @@ impl Console {
 }
 
 /// Runs the machine until the images exit (or `timeout`).
-pub fn boot(machine: &Machine<'_>, timeout: Duration) -> anyhow::Result<Console> {
+pub fn boot(machine: &Machine<'_>, timeout: Duration) -> Result<Console, HilError> {
     let flight_flash = FlashImage::of_elf(machine.flight)?;
     let mut qemu = Command::new("qemu-system-arm");
     match machine.record_flash {
@@ -201,8 +202,11 @@ impl fmt::Display for TargetReport {
 }
 
 /// `.text`, `.rodata`, `.data`, `.bss` sizes of an ELF file.
-pub fn section_sizes(elf: &[u8]) -> anyhow::Result<BTreeMap<String, u64>> {
-    let file = object::File::parse(elf).context("not an ELF image")?;
+pub fn section_sizes(elf: &[u8]) -> Result<BTreeMap<String, u64>, HilError> {
+    let file = object::File::parse(elf).map_err(|e| HilError::Elf {
+        path: "image".into(),
+        why: format!("not an ELF image: {e}"),
+    })?;
     let mut out = BTreeMap::new();
     for section in file.sections() {
         let name = section.name().unwrap_or("");
@@ -226,15 +230,20 @@ struct FlashImage {
 }
 
 impl FlashImage {
-    fn of_elf(elf_path: &Path) -> anyhow::Result<FlashImage> {
+    fn of_elf(elf_path: &Path) -> Result<FlashImage, HilError> {
         use object::ObjectSegment;
-        let elf =
-            std::fs::read(elf_path).with_context(|| format!("reading {}", elf_path.display()))?;
-        let file = object::File::parse(&*elf)
-            .with_context(|| format!("{} is not an ELF image", elf_path.display()))?;
+        let elf = ckmfly_types::file::read(elf_path)?;
+        let refuse = |why: String| HilError::Elf {
+            path: elf_path.to_path_buf(),
+            why,
+        };
+        let file =
+            object::File::parse(&*elf).map_err(|e| refuse(format!("not an ELF image: {e}")))?;
         let mut runs = Vec::new();
         for segment in file.segments() {
-            let data = segment.data().context("segment data")?;
+            let data = segment
+                .data()
+                .map_err(|e| refuse(format!("segment data: {e}")))?;
             if !data.is_empty() && segment.address() < 0x2000_0000 {
                 runs.push((segment.address(), data));
             }
@@ -243,7 +252,7 @@ impl FlashImage {
             .iter()
             .map(|r| r.0)
             .min()
-            .with_context(|| format!("{}: nothing to flash", elf_path.display()))?;
+            .ok_or_else(|| refuse("nothing to flash".into()))?;
         let end = runs
             .iter()
             .map(|(a, d)| a + d.len() as u64)
@@ -259,7 +268,7 @@ impl FlashImage {
             std::process::id(),
             FLASH_IMAGES.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
         ));
-        std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(&path, bytes).file(FileAction::Writing, &path)?;
         Ok(FlashImage {
             path,
             address: start,
@@ -300,33 +309,43 @@ fn loader_arg(file: &Path, address: u32) -> String {
     }
 }
 
-fn run_qemu(mut qemu: Command, timeout: Duration) -> anyhow::Result<Console> {
+fn run_qemu(mut qemu: Command, timeout: Duration) -> Result<Console, HilError> {
     let mut child = qemu
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .context("starting qemu-system-arm (Debian package qemu-system-arm)")?;
+        .map_err(|e| {
+            HilError::Qemu(format!(
+                "starting qemu-system-arm (Debian package qemu-system-arm): {e}"
+            ))
+        })?;
+    let qemu_error = |what: &str, e: std::io::Error| HilError::Qemu(format!("{what}: {e}"));
     let start = Instant::now();
     loop {
-        if let Some(status) = child.try_wait()? {
+        if let Some(status) = child
+            .try_wait()
+            .map_err(|e| qemu_error("waiting for qemu", e))?
+        {
             let mut output = String::new();
-            child
-                .stdout
-                .take()
-                .context("qemu stdout")?
-                .read_to_string(&mut output)?;
+            if let Some(mut stdout) = child.stdout.take() {
+                stdout
+                    .read_to_string(&mut output)
+                    .map_err(|e| qemu_error("reading qemu's stdout", e))?;
+            }
             let mut err = String::new();
-            child
-                .stderr
-                .take()
-                .context("qemu stderr")?
-                .read_to_string(&mut err)?;
+            if let Some(mut stderr) = child.stderr.take() {
+                stderr
+                    .read_to_string(&mut err)
+                    .map_err(|e| qemu_error("reading qemu's stderr", e))?;
+            }
             // Semihosting's failure exit is 1, after the image printed why; anything else is
             // QEMU itself failing (it exits 1 too when it cannot start).
             let printed = output.contains("CKMFLY ");
             if !status.success() && (status.code() != Some(1) || !printed) {
-                bail!("qemu exited with {status}: {err}\n{output}");
+                return Err(HilError::Qemu(format!(
+                    "qemu exited with {status}: {err}\n{output}"
+                )));
             }
             return Ok(Console {
                 success: status.success(),
@@ -335,7 +354,10 @@ fn run_qemu(mut qemu: Command, timeout: Duration) -> anyhow::Result<Console> {
         }
         if start.elapsed() > timeout {
             child.kill().ok();
-            bail!("qemu did not finish within {} s", timeout.as_secs());
+            return Err(HilError::Qemu(format!(
+                "qemu did not finish within {} s",
+                timeout.as_secs()
+            )));
         }
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -403,21 +425,22 @@ pub fn check(
     scenario: &Path,
     budgets_path: &Path,
     timeout_s: u64,
-) -> anyhow::Result<TargetReport> {
-    let budgets: Budgets = serde_json::from_slice(
-        &std::fs::read(budgets_path)
-            .with_context(|| format!("reading {}", budgets_path.display()))?,
-    )
-    .with_context(|| format!("parsing {}", budgets_path.display()))?;
-    let sizes = |path: &Path| -> anyhow::Result<BTreeMap<String, u64>> {
-        let elf = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-        section_sizes(&elf).with_context(|| path.display().to_string())
+) -> Result<TargetReport, HilError> {
+    let budgets: Budgets = ckmfly_types::file::read_json(budgets_path, "target budgets")?;
+    let sizes = |path: &Path| -> Result<BTreeMap<String, u64>, HilError> {
+        let elf = ckmfly_types::file::read(path)?;
+        section_sizes(&elf).map_err(|e| match e {
+            HilError::Elf { why, .. } => HilError::Elf {
+                path: path.to_path_buf(),
+                why,
+            },
+            other => other,
+        })
     };
     let sections = sizes(machine.flight)?;
     let flight_sections = sizes(size_probe)?;
     let boot_sections = sizes(machine.boot)?;
-    let commands =
-        std::fs::read(scenario.join("commands.bin")).context("reading scenario commands.bin")?;
+    let commands = ckmfly_types::file::read(&scenario.join("commands.bin"))?;
     let host_crc32 = commands_crc32(&commands);
     let host_ticks = commands.len() / ckmfly_firmware::control::COMMAND_RECORD_LEN;
     let console = boot(machine, Duration::from_secs(timeout_s))?;
@@ -501,7 +524,7 @@ pub fn check(
 pub fn read_record_flash(
     file: &Path,
     built_in: &[[u8; 32]],
-) -> anyhow::Result<ckmfly_firmware::boot::Stored> {
+) -> Result<ckmfly_firmware::boot::Stored, HilError> {
     use ckmfly_firmware::boot::{RECORD_LEN, RecordFlash, Slot};
     struct FileFlash(Vec<u8>);
     impl RecordFlash for FileFlash {
@@ -523,7 +546,15 @@ pub fn read_record_flash(
     let bytes = match std::fs::read(file) {
         Ok(bytes) => bytes,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
-        Err(e) => return Err(e).with_context(|| format!("reading {}", file.display())),
+        Err(source) => {
+            let (action, path) = (FileAction::Reading, file.to_path_buf());
+            return Err(FileError::Io {
+                action,
+                path,
+                source,
+            }
+            .into());
+        }
     };
     Ok(ckmfly_firmware::boot::load(&FileFlash(bytes), built_in))
 }
@@ -555,10 +586,10 @@ fn cut_trial(
     after_ops: u32,
     (old_printed, new_printed): (Printed, Printed),
     timeout: Duration,
-) -> anyhow::Result<&'static str> {
+) -> Result<&'static str, HilError> {
     let scratch = trial
         .record_flash
-        .context("a cut trial boots on a copy of the record flash")?;
+        .ok_or_else(|| HilError::Trial("a cut trial boots on a copy of the record flash".into()))?;
     copy_flash(flash, scratch)?;
     let cut = boot(
         &Machine {
@@ -602,10 +633,10 @@ pub fn power_cut_trials(
     packages: &[std::path::PathBuf],
     cuts: &[u32],
     timeout: Duration,
-) -> anyhow::Result<Vec<CutTrial>> {
+) -> Result<Vec<CutTrial>, HilError> {
     let flash = machine
         .record_flash
-        .context("power-cut trials need a record flash file")?;
+        .ok_or_else(|| HilError::Trial("power-cut trials need a record flash file".into()))?;
     let scratch = flash.with_extension("trial");
     let mut trials = Vec::new();
     for (round, package) in packages.iter().enumerate() {
@@ -621,18 +652,20 @@ pub fn power_cut_trials(
             },
             timeout,
         )?;
-        anyhow::ensure!(
-            uncut.values().get("boot").map(String::as_str) == Some("ok"),
-            "round {round}: {} does not boot uncut:\n{}",
-            package.display(),
-            uncut.output
-        );
+        if uncut.values().get("boot").map(String::as_str) != Some("ok") {
+            return Err(HilError::Trial(format!(
+                "round {round}: {} does not boot uncut:\n{}",
+                package.display(),
+                uncut.output
+            )));
+        }
         let new = read_record_flash(&scratch, &[])?;
-        anyhow::ensure!(
-            new.state.generation() == old.state.generation() + 1,
-            "round {round}: the package's boot wrote no record (is its number above {}?)",
-            old.state.highest_sequence()
-        );
+        if new.state.generation() != old.state.generation() + 1 {
+            return Err(HilError::Trial(format!(
+                "round {round}: the package's boot wrote no record (is its number above {}?)",
+                old.state.highest_sequence()
+            )));
+        }
         // What a boot prints of the record it read: generation and highest number.
         let printed = |s: &ckmfly_firmware::boot::Stored| {
             (Some(s.state.generation()), Some(s.state.highest_sequence()))
@@ -666,16 +699,18 @@ pub fn power_cut_trials(
             },
             timeout,
         )?;
-        anyhow::ensure!(advanced.success, "round {round}: {}", advanced.output);
+        if !advanced.success {
+            let output = &advanced.output;
+            return Err(HilError::Trial(format!("round {round}: {output}")));
+        }
     }
     let _ = std::fs::remove_file(&scratch);
     Ok(trials)
 }
 
-fn copy_flash(from: &Path, to: &Path) -> anyhow::Result<()> {
+fn copy_flash(from: &Path, to: &Path) -> Result<(), HilError> {
     if from.exists() {
-        std::fs::copy(from, to)
-            .with_context(|| format!("copying {} to {}", from.display(), to.display()))?;
+        std::fs::copy(from, to).file(FileAction::Writing, to)?;
     } else {
         let _ = std::fs::remove_file(to);
     }

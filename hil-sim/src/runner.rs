@@ -2,6 +2,7 @@
 
 use ckmfly_firmware::signature::parse_unverified as parse;
 
+use crate::error::HilError;
 use crate::flight::{ActorSource, Flight, FlightOptions};
 use crate::map::RadioMap;
 use crate::score::{RunConfig, RunScore};
@@ -22,9 +23,8 @@ pub fn run(
     package_bytes: &[u8],
     truth: &RadioMap,
     config: &RunConfig,
-) -> anyhow::Result<RunOutput> {
-    let package =
-        parse(package_bytes).map_err(|e| anyhow::anyhow!("flight package rejected: {e}"))?;
+) -> Result<RunOutput, HilError> {
+    let package = parse(package_bytes).map_err(HilError::package("flight"))?;
     let mut flight = Flight::new(
         &package,
         truth,
@@ -65,9 +65,8 @@ pub fn run_logged(
     truth: &RadioMap,
     config: &RunConfig,
     rss_noise_db: f64,
-) -> anyhow::Result<LoggedRun> {
-    let package =
-        parse(package_bytes).map_err(|e| anyhow::anyhow!("flight package rejected: {e}"))?;
+) -> Result<LoggedRun, HilError> {
+    let package = parse(package_bytes).map_err(HilError::package("flight"))?;
     let mut flight = Flight::new(
         &package,
         truth,
@@ -90,7 +89,7 @@ pub fn run_logged(
     }
     let rss_log = flight
         .rss_log_bytes()
-        .unwrap_or_else(|| Err(anyhow::anyhow!("RSS logging was not on")))?;
+        .unwrap_or_else(|| Err(HilError::RssLog("logging was not on".into())))?;
     Ok(LoggedRun {
         score: flight.score(),
         trajectory_m,

@@ -1,1 +1,2 @@
-//! End-to-end tests live in `tests/tests/`; this library is empty.
+//! The cross-crate tests live in `tests/it/` (one test binary); this library is empty and has no
+//! tests of its own (`test = false` in Cargo.toml).

@@ -4,9 +4,9 @@
 
 use std::path::Path;
 
-use anyhow::{Context, bail};
 use ckmfly_shared::grid::GridSpec;
 use ckmfly_shared::rsslog::{self, RssLog};
+use ckmfly_types::file::FileError;
 use crc::{CRC_64_ECMA_182, Crc};
 use serde::{Deserialize, Serialize};
 
@@ -14,6 +14,7 @@ use crate::accumulate::Accumulator;
 use crate::complete::{
     Completed, Completion, InverseDistance, NearestNeighbour, OrdinaryKriging, Sparse,
 };
+use crate::error::CkmError;
 use crate::geometry::LinkGeometry;
 use crate::log::parse_log;
 use crate::trend::{GeometryTrend, TrendKriging};
@@ -58,45 +59,46 @@ impl CkmState {
 
     /// Loads a state file, or starts empty on `grid` if there is none. A file on another grid
     /// is refused.
-    pub fn open(path: &Path, grid: GridSpec) -> anyhow::Result<Self> {
+    pub fn open(path: &Path, grid: GridSpec) -> Result<Self, CkmError> {
         if !path.exists() {
             return Ok(Self::new(grid));
         }
-        let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+        let bytes = ckmfly_types::file::read(path)?;
         #[derive(Deserialize)]
         struct Versioned {
             version: Option<u32>,
         }
+        let not_state = |e: serde_json::Error| CkmError::NotState {
+            path: path.to_path_buf(),
+            why: e.to_string(),
+        };
         let version = serde_json::from_slice::<Versioned>(&bytes)
-            .with_context(|| format!("{} is not a CKM state file", path.display()))?
+            .map_err(not_state)?
             .version;
         if version != Some(STATE_VERSION) {
-            bail!(
-                "{} is a CKM state file of version {}, this build reads version {STATE_VERSION}; \
-                 rebuild it from its logs",
-                path.display(),
-                version.map_or("none (before versioning)".to_string(), |v| v.to_string())
-            );
+            return Err(CkmError::StateVersion {
+                path: path.to_path_buf(),
+                found: version,
+                expected: STATE_VERSION,
+            });
         }
-        let state: CkmState = serde_json::from_slice(&bytes)
-            .with_context(|| format!("{} is not a CKM state file", path.display()))?;
+        let state: CkmState = serde_json::from_slice(&bytes).map_err(not_state)?;
         let n = grid.rows as usize * grid.cols as usize;
         if state.accumulator.grid != grid
             || state.accumulator.sum_dbm.len() != n
             || state.accumulator.count.len() != n
         {
-            bail!(
-                "{} holds a {}×{} grid at ({}, {}) mm, this run asks for {}×{} at ({}, {}) mm",
-                path.display(),
-                state.accumulator.grid.rows,
-                state.accumulator.grid.cols,
-                state.accumulator.grid.x_min_mm,
-                state.accumulator.grid.y_min_mm,
-                grid.rows,
-                grid.cols,
-                grid.x_min_mm,
-                grid.y_min_mm
-            );
+            let at = |g: &GridSpec| {
+                format!(
+                    "a {}×{} grid at ({}, {}) mm",
+                    g.rows, g.cols, g.x_min_mm, g.y_min_mm
+                )
+            };
+            return Err(CkmError::GridMismatch {
+                path: path.to_path_buf(),
+                found: format!("holds {}", at(&state.accumulator.grid)),
+                expected: format!("asks for {}", at(&grid)),
+            });
         }
         Ok(state)
     }
@@ -105,22 +107,24 @@ impl CkmState {
     /// naming the line) or an aircraft's flight RSS log (`CKRL`, see
     /// [`ckmfly_shared::rsslog`]), which must be on this state's grid. A log whose bytes were
     /// folded in before is refused, so nothing is counted twice. Returns the samples added.
-    pub fn add_log(&mut self, path: &Path) -> anyhow::Result<usize> {
-        let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    pub fn add_log(&mut self, path: &Path) -> Result<usize, CkmError> {
+        let bytes = ckmfly_types::file::read(path)?;
         let crc64 = LOG_CRC.checksum(&bytes);
         if let Some(earlier) = self.logs.iter().find(|l| l.crc64 == crc64) {
-            bail!(
-                "{} was already folded in (as {}); remove it from the list",
-                path.display(),
-                earlier.path
-            );
+            return Err(CkmError::AlreadyFolded {
+                path: path.to_path_buf(),
+                earlier: earlier.path.clone(),
+            });
         }
         let samples = if bytes.starts_with(&rsslog::MAGIC) {
-            self.add_flight_log(&bytes)
-                .with_context(|| format!("in flight log {}", path.display()))?
+            self.add_flight_log(path, &bytes)?
         } else {
-            let samples = parse_log(bytes.as_slice(), Some(&self.accumulator.grid))
-                .with_context(|| format!("in {}", path.display()))?;
+            let samples = parse_log(&bytes, Some(&self.accumulator.grid)).map_err(|problem| {
+                CkmError::SurveyLog {
+                    path: path.to_path_buf(),
+                    problem,
+                }
+            })?;
             self.accumulator.add(&samples);
             samples.len()
         };
@@ -134,26 +138,27 @@ impl CkmState {
 
     /// Checks a flight RSS log against this state's grid, then adds each cell visit with the
     /// weight of its samples (so a visit counts as the samples it averages).
-    fn add_flight_log(&mut self, bytes: &[u8]) -> anyhow::Result<usize> {
-        let log = RssLog::parse(bytes).map_err(|e| anyhow::anyhow!("rejected: {e}"))?;
+    fn add_flight_log(&mut self, path: &Path, bytes: &[u8]) -> Result<usize, CkmError> {
+        let log = RssLog::parse(bytes).map_err(|e| CkmError::FlightLog {
+            path: path.to_path_buf(),
+            why: format!("rejected: {e}"),
+        })?;
         let (got, want) = (log.header.grid, self.accumulator.grid);
         if got != want {
-            bail!(
-                "logged on a {}×{} grid from ({}, {}) to ({}, {}) mm, the CKM state is {}×{} from \
-                 ({}, {}) to ({}, {}) mm: fly a package built from this CKM",
-                got.rows,
-                got.cols,
-                got.x_min_mm,
-                got.y_min_mm,
-                got.x_max_mm,
-                got.y_max_mm,
-                want.rows,
-                want.cols,
-                want.x_min_mm,
-                want.y_min_mm,
-                want.x_max_mm,
-                want.y_max_mm
-            );
+            let span = |g: &GridSpec| {
+                format!(
+                    "{}×{} grid from ({}, {}) to ({}, {}) mm",
+                    g.rows, g.cols, g.x_min_mm, g.y_min_mm, g.x_max_mm, g.y_max_mm
+                )
+            };
+            return Err(CkmError::FlightLog {
+                path: path.to_path_buf(),
+                why: format!(
+                    "logged on a {}, the CKM state is a {}: fly a package built from this CKM",
+                    span(&got),
+                    span(&want)
+                ),
+            });
         }
         let mut samples = 0;
         for r in log.records() {
@@ -166,8 +171,9 @@ impl CkmState {
     }
 
     /// Writes the state atomically.
-    pub fn save(&self, path: &Path) -> anyhow::Result<()> {
-        write_atomic(path, serde_json::to_string(self)?.as_bytes())
+    pub fn save(&self, path: &Path) -> Result<(), FileError> {
+        let json = serde_json::to_string(self).expect("a CKM state serialises to JSON");
+        write_atomic(path, json.as_bytes())
     }
 }
 
@@ -248,16 +254,18 @@ impl CompletionMethod {
 /// links no learning framework).
 pub trait NetworkCompletion: Send + Sync {
     /// Refuses a grid whose cells differ from the network's training maps'.
-    fn check_cell_m(&self, cell_m: f64) -> anyhow::Result<()>;
+    fn check_cell_m(&self, cell_m: f64) -> Result<(), CkmError>;
     /// Completes `sparse` with the network's mean and spread.
-    fn complete(&self, sparse: &Sparse<'_>) -> anyhow::Result<Completed>;
+    fn complete(&self, sparse: &Sparse<'_>) -> Result<Completed, CkmError>;
 }
 
 /// Loads the network a learned method names: `ckmfly_unet::Networks` in the product; a build
 /// without networks hands [`NoNetworks`].
 pub trait CompletionNetworks: Sync {
     /// The network of `method` (regression, diffusion or geo-unet) from training folder `dir`;
-    /// diffusion draws `samples` with `seed`; geo-unet completes on `geometry`'s grid.
+    /// diffusion draws `samples` with `seed`; geo-unet completes on `geometry`'s grid. The
+    /// backend's own error comes back boxed in [`CkmError::Network`], with the method and
+    /// folder.
     fn load(
         &self,
         method: CompletionMethod,
@@ -265,7 +273,7 @@ pub trait CompletionNetworks: Sync {
         samples: usize,
         seed: u64,
         geometry: Option<&LinkGeometry>,
-    ) -> anyhow::Result<Box<dyn NetworkCompletion>>;
+    ) -> Result<Box<dyn NetworkCompletion>, CkmError>;
 }
 
 /// No networks: the classical methods only; a learned method is refused by name.
@@ -279,11 +287,11 @@ impl CompletionNetworks for NoNetworks {
         _samples: usize,
         _seed: u64,
         _geometry: Option<&LinkGeometry>,
-    ) -> anyhow::Result<Box<dyn NetworkCompletion>> {
-        bail!(
-            "{method} is a learned method ({}), and this caller runs no networks",
-            dir.display()
-        )
+    ) -> Result<Box<dyn NetworkCompletion>, CkmError> {
+        Err(CkmError::NoNetworks {
+            method: method.to_string(),
+            dir: dir.to_path_buf(),
+        })
     }
 }
 
@@ -305,13 +313,11 @@ impl Completer {
         seed: u64,
         geometry: Option<&LinkGeometry>,
         networks: &dyn CompletionNetworks,
-    ) -> anyhow::Result<Completer> {
+    ) -> Result<Completer, CkmError> {
         let method = method.resolve(geometry.is_some());
         let needs_geometry = || {
-            geometry.with_context(|| {
-                format!(
-                    "{method} needs the city's geometry: a surface-height raster and the base stations"
-                )
+            geometry.ok_or_else(|| CkmError::NeedsGeometry {
+                method: method.to_string(),
             })
         };
         Ok(match method {
@@ -341,16 +347,14 @@ impl Completer {
                     model,
                     method.default_model_dir().unwrap_or_default(),
                 )?;
-                let net = networks
-                    .load(method, &dir, samples.max(1), seed, geometry)
-                    .with_context(|| format!("the {method} model in {}", dir.display()))?;
+                let net = networks.load(method, &dir, samples.max(1), seed, geometry)?;
                 Completer::Network(net)
             }
         })
     }
 
     /// Refuses a learned model on a grid whose cells differ from its training maps'.
-    pub fn check_cell_m(&self, cell_m: f64) -> anyhow::Result<()> {
+    pub fn check_cell_m(&self, cell_m: f64) -> Result<(), CkmError> {
         match self {
             Completer::Classical(_) => Ok(()),
             Completer::Network(net) => net.check_cell_m(cell_m),
@@ -358,7 +362,7 @@ impl Completer {
     }
 
     /// Completes `sparse`.
-    pub fn complete(&self, sparse: &Sparse<'_>) -> anyhow::Result<Completed> {
+    pub fn complete(&self, sparse: &Sparse<'_>) -> Result<Completed, CkmError> {
         match self {
             Completer::Classical(method) => {
                 let (mean_dbm, std_db) = method.complete_with_std(sparse);
@@ -418,6 +422,7 @@ mod tests {
         assert!("krigging".parse::<CompletionMethod>().is_err());
     }
     use crate::complete::InverseDistance;
+    use crate::error::LogProblem;
     use crate::log::{Measurement, write_log};
 
     #[test]
@@ -433,13 +438,17 @@ mod tests {
             serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
         value.as_object_mut().unwrap().remove("version");
         std::fs::write(&path, serde_json::to_vec(&value).unwrap()).unwrap();
-        let err = format!("{:#}", CkmState::open(&path, grid).unwrap_err());
-        assert!(err.contains("version none"), "{err}");
+        let err = CkmState::open(&path, grid).unwrap_err();
+        assert!(
+            matches!(err, CkmError::StateVersion { found: None, .. }),
+            "{err}"
+        );
+        assert!(err.to_string().contains("version none"), "{err}");
         value["version"] = serde_json::json!(STATE_VERSION + 1);
         std::fs::write(&path, serde_json::to_vec(&value).unwrap()).unwrap();
-        let err = format!("{:#}", CkmState::open(&path, grid).unwrap_err());
+        let err = CkmState::open(&path, grid).unwrap_err();
         assert!(
-            err.contains(&format!("version {}", STATE_VERSION + 1)),
+            matches!(err, CkmError::StateVersion { found: Some(v), .. } if v == STATE_VERSION + 1),
             "{err}"
         );
         let _ = std::fs::remove_dir_all(&dir);
@@ -475,21 +484,31 @@ mod tests {
         // A later session adds only the new log.
         let mut state = CkmState::open(&state_path, grid).unwrap();
         assert_eq!(state.add_log(&second).unwrap(), 2);
-        let again = state.add_log(&first).unwrap_err().to_string();
-        assert!(again.contains("already folded in"), "{again}");
+        let again = state.add_log(&first).unwrap_err();
+        assert!(
+            matches!(&again, CkmError::AlreadyFolded { path, .. } if *path == first),
+            "{again}"
+        );
         let k = state.accumulator.k_raw();
         assert_eq!((k[0], k[15]), (-70.0, -90.0)); // (−60 − 70 − 80) / 3 and −90
         assert_eq!(state.accumulator.count[0], 3);
         // The state belongs to its grid.
         let other = GridSpec::square_cells(0, 0, 8, 8, 10_000);
         state.save(&state_path).unwrap();
-        let err = CkmState::open(&state_path, other).unwrap_err().to_string();
-        assert!(err.contains("4×4") && err.contains("8×8"), "{err}");
+        let err = CkmState::open(&state_path, other).unwrap_err();
+        assert!(matches!(err, CkmError::GridMismatch { .. }), "{err}");
+        assert!(
+            err.to_string().contains("4×4") && err.to_string().contains("8×8"),
+            "{err}"
+        );
         // A row off the grid is named by line and nothing is folded in.
         let off = dir.join("off.csv");
         write_log(&off, &[sample(5.0, 5.0, -60.0), sample(500.0, 5.0, -60.0)]).unwrap();
-        let err = format!("{:#}", state.add_log(&off).unwrap_err());
-        assert!(err.contains("off.csv") && err.contains("line 3"), "{err}");
+        let err = state.add_log(&off).unwrap_err();
+        assert!(
+            matches!(&err, CkmError::SurveyLog { path, problem: LogProblem::OffMap { line: 3, .. } } if *path == off),
+            "{err}"
+        );
         assert_eq!((state.logs.len(), state.accumulator.count[0]), (2, 3));
         let done = Completer::Classical(Box::new(InverseDistance { power: 2.0 }))
             .complete(&Sparse {

@@ -9,7 +9,7 @@
 
 use std::path::Path;
 
-use anyhow::Context;
+use crate::error::CkmError;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -110,7 +110,7 @@ pub fn complete_case(
     case: &Case,
     k_raw: &[f32],
     completer: &Completer,
-) -> anyhow::Result<CaseCompletion> {
+) -> Result<CaseCompletion, CkmError> {
     let free = case.map.free_mask();
     let (rows, cols) = (case.map.rows(), case.map.cols());
     let done = completer.complete(&Sparse {
@@ -133,9 +133,9 @@ pub fn complete_case(
 pub fn scores(
     cases: &[Case],
     kinds: &[ObservationKind],
-    completer_for: impl Fn(&Case) -> anyhow::Result<Completer>,
+    completer_for: impl Fn(&Case) -> Result<Completer, CkmError>,
     seed: u64,
-) -> anyhow::Result<ScoreSet> {
+) -> Result<ScoreSet, CkmError> {
     let mut set = ScoreSet::new();
     for (k, case) in cases.iter().enumerate() {
         let completer = completer_for(case)?;
@@ -172,13 +172,16 @@ pub fn conformal_dir(
 
 /// CRC-64/ECMA-182 of a weights file, as a calibration records it (`Conformal::weights_crc64`, the
 /// networks' spread calibration).
-pub fn weights_crc64(path: &Path) -> anyhow::Result<u64> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+pub fn weights_crc64(path: &Path) -> Result<u64, CkmError> {
+    let bytes = ckmfly_types::file::read(path)?;
     Ok(crc::Crc::<u64>::new(&crc::CRC_64_ECMA_182).checksum(&bytes))
 }
 
 /// CRC-64 of the weights a learned method loads from `dir` (None for the others).
-pub fn weights_crc(method: CompletionMethod, dir: &std::path::Path) -> anyhow::Result<Option<u64>> {
+pub fn weights_crc(
+    method: CompletionMethod,
+    dir: &std::path::Path,
+) -> Result<Option<u64>, CkmError> {
     match method.default_model_dir() {
         Some(_) => Ok(Some(weights_crc64(&dir.join("model.safetensors"))?)),
         None => Ok(None),
@@ -196,7 +199,7 @@ pub fn calibration_cases(
     maps: usize,
     fixtures: Option<&std::path::Path>,
     selection_scene: &str,
-) -> anyhow::Result<Vec<Case>> {
+) -> Result<Vec<Case>, CkmError> {
     let mut cases = crate::cases::cases_from(crate::data::VALIDATION_SEED_BASE, maps, None)?;
     if let Some(dir) = fixtures.filter(|d| d.is_dir()) {
         cases.extend(
@@ -219,15 +222,17 @@ pub fn fit_conformal(
     selection_scene: &str,
     seed: u64,
     networks: &dyn CompletionNetworks,
-) -> anyhow::Result<(crate::conformal::Conformal, std::path::PathBuf)> {
-    anyhow::ensure!(
-        method != CompletionMethod::Auto,
-        "name the method to calibrate (auto stands for geo-unet or diffusion)"
-    );
+) -> Result<(crate::conformal::Conformal, std::path::PathBuf), CkmError> {
+    if method == CompletionMethod::Auto {
+        let rule = "name the method to calibrate (auto stands for geo-unet or diffusion)";
+        return Err(CkmError::setting("--method", method, rule));
+    }
     let dir = conformal_dir(method, model);
     let crc = weights_crc(method, &dir)?;
     let cases = calibration_cases(maps, fixtures, selection_scene)?;
-    anyhow::ensure!(!cases.is_empty(), "no calibration maps");
+    if cases.is_empty() {
+        return Err(CkmError::setting("--maps", maps, "no calibration maps"));
+    }
     let grid = &cases[0].map.grid;
     let grid = (grid.rows, grid.cols, grid.cell_x_mm() as f64 / 1000.0);
     let model_dir = method.default_model_dir().map(|_| dir.clone());

@@ -3,7 +3,9 @@
 
 use std::path::Path;
 
-use anyhow::Context;
+use ckmfly_types::file::{FileAction, FileResult};
+
+use crate::error::CkmError;
 use ckmfly_radio::map::RadioMap;
 use ckmfly_radio::npy::load_rss_npy;
 use ckmfly_radio::procedural::procedural_city;
@@ -52,9 +54,9 @@ pub struct FixtureMap {
 /// Every `.npy` map of a fixtures folder (8 m cells), in file-name order, its truth taken as
 /// `truth` says: de-speckled by `ckmfly_radio::speckle` (cells inside buildings at the flight
 /// altitude, where the heights are known, never filled), or raw.
-pub fn load_fixtures(dir: &Path, truth: Truth) -> anyhow::Result<Vec<FixtureMap>> {
+pub fn load_fixtures(dir: &Path, truth: Truth) -> Result<Vec<FixtureMap>, CkmError> {
     let mut files: Vec<_> = std::fs::read_dir(dir)
-        .with_context(|| format!("reading {}", dir.display()))?
+        .file(FileAction::Listing, dir)?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "npy"))
         .collect();
@@ -105,7 +107,7 @@ pub fn sources(cases: &[Case]) -> Vec<&str> {
 }
 
 /// Held-out procedural maps and every `.npy` in `fixtures` (8 m cells).
-pub fn cases(procedural: usize, fixtures: Option<&Path>) -> anyhow::Result<Vec<Case>> {
+pub fn cases(procedural: usize, fixtures: Option<&Path>) -> Result<Vec<Case>, CkmError> {
     cases_from(EVAL_SEED_BASE, procedural, fixtures)
 }
 
@@ -114,7 +116,7 @@ pub fn cases_from(
     seed_base: u64,
     procedural: usize,
     fixtures: Option<&Path>,
-) -> anyhow::Result<Vec<Case>> {
+) -> Result<Vec<Case>, CkmError> {
     cases_with_truth(seed_base, procedural, fixtures, Truth::default())
 }
 
@@ -124,7 +126,7 @@ pub fn cases_with_truth(
     procedural: usize,
     fixtures: Option<&Path>,
     truth: Truth,
-) -> anyhow::Result<Vec<Case>> {
+) -> Result<Vec<Case>, CkmError> {
     let mut out: Vec<Case> = (0..procedural as u64)
         .map(|k| {
             let seed = seed_base + k;

@@ -15,10 +15,10 @@
 
 use std::path::Path;
 
-use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
 
 use crate::build::CompletionMethod;
+use crate::error::CkmError;
 
 /// Upper edges of the distance bins of the unobserved cells (cells, chamfer distance to the
 /// nearest measured cell, ≥ 1): [1, 2) the neighbours, [2, 4), [4, 8), [8, 16), [16, ∞).
@@ -192,10 +192,14 @@ pub(crate) fn effective_spread(spread: f64) -> f64 {
 }
 
 /// Checks a confidence level, naming what is wrong.
-pub fn check_confidence(confidence: f64) -> anyhow::Result<()> {
+pub fn check_confidence(confidence: f64) -> Result<(), CkmError> {
     let (lo, hi) = CONFIDENCE_RANGE;
     if !(confidence > lo && confidence < hi) {
-        bail!("confidence {confidence}: must lie in ({lo}, {hi})");
+        return Err(CkmError::setting(
+            "confidence",
+            confidence,
+            format!("must lie in ({lo}, {hi})"),
+        ));
     }
     Ok(())
 }
@@ -209,14 +213,16 @@ impl Conformal {
         spread: &[f32],
         distance_cells: &[f32],
         confidence: f64,
-    ) -> anyhow::Result<Vec<f32>> {
+    ) -> Result<Vec<f32>, CkmError> {
         check_confidence(confidence)?;
         let q: Vec<f64> = self.bins.iter().map(|b| b.quantile(confidence)).collect();
-        if let Some(b) = q.iter().position(|v| !v.is_finite()) {
-            bail!(
-                "the calibration has {} scores in distance bin {b}: too few for confidence {confidence}",
-                self.bins[b].count
-            );
+        if let Some(bin) = q.iter().position(|v| !v.is_finite()) {
+            let count = self.bins[bin].count;
+            return Err(CkmError::TooFewScores {
+                bin,
+                count,
+                confidence,
+            });
         }
         Ok(mean
             .iter()
@@ -238,35 +244,36 @@ impl Conformal {
         method: CompletionMethod,
         weights_crc64: Option<u64>,
         grid: (u16, u16, f64),
-    ) -> anyhow::Result<Self> {
+    ) -> Result<Self, CkmError> {
         let path = dir.join(CONFORMAL_FILE);
-        let bytes = std::fs::read(&path).with_context(|| {
-            format!(
-                "reading {} (fit it with `ckmfly calibrate-bound --method {method}`)",
-                path.display()
-            )
-        })?;
-        let c: Conformal = serde_json::from_slice(&bytes)
-            .with_context(|| format!("parsing {}", path.display()))?;
+        if !path.exists() {
+            let method = method.to_string();
+            return Err(CkmError::NoCalibration { path, method });
+        }
+        let c: Conformal = ckmfly_types::file::read_json(&path, "conformal calibration")?;
+        let again = format!("run `ckmfly calibrate-bound --method {method}` again");
+        let mismatch =
+            |what, found: String, expected: String, fix: &str| CkmError::CalibrationMismatch {
+                path: path.clone(),
+                what,
+                found,
+                expected,
+                fix: fix.to_string(),
+            };
         if c.method != method {
-            bail!("{} calibrates {}, not {method}", path.display(), c.method);
+            let (found, expected) = (c.method.to_string(), method.to_string());
+            return Err(mismatch("method", found, expected, &again));
         }
         if c.weights_crc64 != weights_crc64 {
-            bail!(
-                "{} was fitted for other weights (CRC-64 {:?}, these are {:?}): run `ckmfly calibrate-bound --method {method}` again",
-                path.display(),
-                c.weights_crc64,
-                weights_crc64
-            );
+            let crc = |v: Option<u64>| format!("{v:?}");
+            let (found, expected) = (crc(c.weights_crc64), crc(weights_crc64));
+            return Err(mismatch("weights (CRC-64)", found, expected, &again));
         }
         // The bins count cells, so the cell size must match; the map's extent need not.
         if (c.grid.2 - grid.2).abs() > 1e-9 {
-            bail!(
-                "{} was fitted on cells of {} m, the CKM's are {} m: calibrate on maps of this cell size",
-                path.display(),
-                c.grid.2,
-                grid.2
-            );
+            let (found, expected) = (format!("{} m", c.grid.2), format!("{} m", grid.2));
+            let fix = "calibrate on maps of this cell size";
+            return Err(mismatch("cells of", found, expected, fix));
         }
         Ok(c)
     }
@@ -294,7 +301,7 @@ impl BoundRule {
         dir: &Path,
         grid: (u16, u16, f64),
         confidence: f64,
-    ) -> anyhow::Result<Self> {
+    ) -> Result<Self, CkmError> {
         check_confidence(confidence)?;
         let crc = crate::calibrate::weights_crc(method, dir)?;
         Ok(BoundRule::Calibrated {
@@ -311,7 +318,7 @@ impl BoundRule {
         spread: &[f32],
         observed: &[bool],
         (rows, cols): (usize, usize),
-    ) -> anyhow::Result<Vec<f32>> {
+    ) -> Result<Vec<f32>, CkmError> {
         match self {
             BoundRule::Sigma(z) => Ok(mean.iter().zip(spread).map(|(m, s)| m - z * s).collect()),
             BoundRule::Calibrated {
@@ -407,7 +414,15 @@ mod tests {
         // ⌈10001·0.95⌉ = 9501 → value 9500; stored rounding may only raise it, by < n/S.
         let q = many.quantile(0.95);
         assert!((9500.0..9505.0).contains(&q), "{q}");
-        assert!(check_confidence(0.5).is_err() && check_confidence(0.999).is_err());
+        for refused in [0.5, 0.999, f64::NAN] {
+            assert!(matches!(
+                check_confidence(refused),
+                Err(CkmError::Setting {
+                    name: "confidence",
+                    ..
+                })
+            ));
+        }
         assert!(check_confidence(0.95).is_ok());
     }
 
@@ -425,20 +440,24 @@ mod tests {
         );
         std::fs::write(dir.join(CONFORMAL_FILE), serde_json::to_string(&c).unwrap()).unwrap();
         assert!(Conformal::load(&dir, CompletionMethod::GeoUnet, Some(7), (64, 64, 8.0)).is_ok());
-        let err = Conformal::load(&dir, CompletionMethod::GeoUnet, Some(8), (64, 64, 8.0))
-            .unwrap_err()
-            .to_string();
-        assert!(err.contains("other weights"), "{err}");
+        let refused = |method, crc, grid| match Conformal::load(&dir, method, crc, grid) {
+            Err(CkmError::CalibrationMismatch { what, .. }) => what,
+            other => panic!("{other:?}"),
+        };
+        let geo = CompletionMethod::GeoUnet;
+        assert_eq!(refused(geo, Some(8), (64, 64, 8.0)), "weights (CRC-64)");
         // Another extent is fine, another cell size is not.
         assert!(Conformal::load(&dir, CompletionMethod::GeoUnet, Some(7), (32, 80, 8.0)).is_ok());
-        let err = Conformal::load(&dir, CompletionMethod::GeoUnet, Some(7), (64, 64, 5.0))
-            .unwrap_err()
-            .to_string();
-        assert!(err.contains("cells of 8 m"), "{err}");
-        let err = Conformal::load(&dir, CompletionMethod::Kriging, Some(7), (64, 64, 8.0))
-            .unwrap_err()
-            .to_string();
-        assert!(err.contains("not kriging"), "{err}");
+        assert_eq!(refused(geo, Some(7), (64, 64, 5.0)), "cells of");
+        assert_eq!(
+            refused(CompletionMethod::Kriging, Some(7), (64, 64, 8.0)),
+            "method"
+        );
+        std::fs::remove_file(dir.join(CONFORMAL_FILE)).unwrap();
+        assert!(matches!(
+            Conformal::load(&dir, geo, Some(7), (64, 64, 8.0)),
+            Err(CkmError::NoCalibration { .. })
+        ));
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

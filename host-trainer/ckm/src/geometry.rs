@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use anyhow::Context;
+use crate::error::CkmError;
 use ckmfly_radio::city::{BaseStation, City};
 use ckmfly_radio::diffraction::{fresnel_nu, knife_edge_loss_db};
 use ckmfly_radio::los::march;
@@ -40,21 +40,21 @@ const DEFAULT_FREQUENCY_GHZ: f64 = 3.5;
 impl LinkGeometry {
     /// A ray-traced fixture's geometry: `heights/<file>` and `tx_local_m` from `meta.json` in
     /// the fixtures folder.
-    pub fn load_fixture(dir: &Path, file: &str) -> anyhow::Result<Self> {
+    pub fn load_fixture(dir: &Path, file: &str) -> Result<Self, CkmError> {
         let meta_path = dir.join("meta.json");
-        let meta: Vec<serde_json::Value> = serde_json::from_slice(
-            &std::fs::read(&meta_path)
-                .with_context(|| format!("reading {}", meta_path.display()))?,
-        )
-        .with_context(|| format!("parsing {}", meta_path.display()))?;
+        let meta: Vec<serde_json::Value> =
+            ckmfly_types::file::read_json(&meta_path, "fixtures' metadata")?;
+        let fixture = |what: String| CkmError::Fixture {
+            path: meta_path.clone(),
+            what,
+        };
         let entry = meta
             .iter()
             .find(|m| m["file"] == file)
-            .with_context(|| format!("{} has no entry for {file}", meta_path.display()))?;
+            .ok_or_else(|| fixture(format!("no entry for {file}")))?;
         let number = |v: &serde_json::Value, what: &str| {
-            v.as_f64().with_context(|| {
-                format!("{}: {file}: `{what}` is not a number", meta_path.display())
-            })
+            v.as_f64()
+                .ok_or_else(|| fixture(format!("{file}: `{what}` is not a number")))
         };
         let tx = &entry["tx_local_m"];
         let station = [
@@ -66,13 +66,15 @@ impl LinkGeometry {
         let cell_m = number(&entry["cell"], "cell")?;
         let heights_file = entry["heights_file"]
             .as_str()
-            .with_context(|| format!("{}: {file}: no `heights_file`", meta_path.display()))?;
-        let heights = ckmfly_radio::npy::load_rss_npy(&dir.join(heights_file), cell_m)
-            .with_context(|| format!("heights of {file}"))?;
-        anyhow::ensure!(
-            heights.rss_dbm.iter().all(|h| h.is_finite()),
-            "{heights_file}: heights must be finite"
-        );
+            .ok_or_else(|| fixture(format!("{file}: no `heights_file`")))?;
+        let heights_path = dir.join(heights_file);
+        let heights = ckmfly_radio::npy::load_rss_npy(&heights_path, cell_m)?;
+        if !heights.rss_dbm.iter().all(|h| h.is_finite()) {
+            return Err(CkmError::Fixture {
+                path: heights_path,
+                what: "heights must be finite".into(),
+            });
+        }
         Ok(LinkGeometry {
             city: City {
                 rows: heights.grid.rows,
@@ -147,17 +149,15 @@ impl LinkGeometry {
         cell_m: f64,
         stations_m: &[[f64; 3]],
         altitude_m: f64,
-    ) -> anyhow::Result<Self> {
+    ) -> Result<Self, CkmError> {
         let heights = ckmfly_radio::npy::load_rss_npy(heights_path, cell_m)?;
-        anyhow::ensure!(
-            heights.grid == grid,
-            "{} is a {}×{} raster, the CKM grid is {}×{}",
-            heights_path.display(),
-            heights.grid.rows,
-            heights.grid.cols,
-            grid.rows,
-            grid.cols
-        );
+        if heights.grid != grid {
+            return Err(CkmError::GridMismatch {
+                path: heights_path.to_path_buf(),
+                found: format!("is a {}×{} raster", heights.grid.rows, heights.grid.cols),
+                expected: format!("has a {}×{} CKM grid", grid.rows, grid.cols),
+            });
+        }
         Self::from_heights(&heights, stations_m, altitude_m)
     }
 
@@ -167,12 +167,15 @@ impl LinkGeometry {
         heights: &ckmfly_radio::map::RadioMap,
         stations_m: &[[f64; 3]],
         altitude_m: f64,
-    ) -> anyhow::Result<Self> {
-        anyhow::ensure!(!stations_m.is_empty(), "no base station given");
-        anyhow::ensure!(
-            heights.rss_dbm.iter().all(|h| h.is_finite()),
-            "the height raster must be finite everywhere"
-        );
+    ) -> Result<Self, CkmError> {
+        if stations_m.is_empty() {
+            return Err(CkmError::Geometry("no base station given"));
+        }
+        if !heights.rss_dbm.iter().all(|h| h.is_finite()) {
+            return Err(CkmError::Geometry(
+                "the height raster must be finite everywhere",
+            ));
+        }
         Ok(LinkGeometry {
             city: City {
                 rows: heights.grid.rows,

@@ -7,7 +7,7 @@
 //! networks' data (masks and normalisation in [`data`], the geometry model's inputs and
 //! training pool in [`geo_pool`]), calibration ([`conformal`], [`calibrate`]), joint draws
 //! ([`draws`]), measurement noise ([`measure`]), map statistics ([`stats`]), the evaluation
-//! maps ([`cases`]) and scores ([`evaluate`]).
+//! maps ([`cases`]) and scores ([`evaluate`]); its errors are [`error::CkmError`].
 //!
 //! May depend on: `ckmfly-radio`, `ckmfly-types` and `ckmfly-shared`. Not on burn (the
 //! networks are `ckmfly-unet`'s) nor `ckmfly-report` (the CLI draws the figures).
@@ -20,6 +20,7 @@ pub mod complete;
 pub mod conformal;
 pub mod data;
 pub mod draws;
+pub mod error;
 pub mod evaluate;
 pub mod geo_pool;
 pub mod geometry;
@@ -30,4 +31,5 @@ pub mod survey;
 pub mod trend;
 
 pub use accumulate::Accumulator;
+pub use error::CkmError;
 pub use log::{Measurement, read_log, write_log};

@@ -8,9 +8,11 @@
 
 use std::path::Path;
 
-use anyhow::{Context, bail};
 use ckmfly_shared::grid::GridSpec;
+use ckmfly_types::file::FileError;
 use serde::{Deserialize, Serialize};
+
+use crate::error::{CkmError, LogProblem};
 
 /// RSS a receiver can report (dBm), inclusive: anything else is a logging fault.
 pub const RSS_RANGE_DBM: (f64, f64) = (-200.0, 50.0);
@@ -31,21 +33,19 @@ pub struct Measurement {
 }
 
 /// Reads a log; an error names the file and the line of the first bad row.
-pub fn read_log(path: &Path, area: Option<&GridSpec>) -> anyhow::Result<Vec<Measurement>> {
-    let file = std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
-    parse_log(file, area).with_context(|| format!("in {}", path.display()))
+pub fn read_log(path: &Path, area: Option<&GridSpec>) -> Result<Vec<Measurement>, CkmError> {
+    let text = ckmfly_types::file::read(path)?;
+    parse_log(&text, area).map_err(|problem| CkmError::SurveyLog {
+        path: path.to_path_buf(),
+        problem,
+    })
 }
 
-/// Parses a log from any reader (see [`read_log`]).
-pub fn parse_log<R: std::io::Read>(
-    mut reader: R,
-    area: Option<&GridSpec>,
-) -> anyhow::Result<Vec<Measurement>> {
-    // Read whole: the csv reader's line numbers skip blank lines, so the file's own line is
-    // recomputed from the record's byte offset.
-    let mut text = Vec::new();
-    reader.read_to_end(&mut text).context("reading the log")?;
-    // A record's offset is where the reader started on it, before the blank lines it skipped.
+/// Parses a log's bytes (see [`read_log`]).
+pub fn parse_log(text: &[u8], area: Option<&GridSpec>) -> Result<Vec<Measurement>, LogProblem> {
+    // The csv reader's line numbers skip blank lines, so the file's own line is recomputed from
+    // the record's byte offset. A record's offset is where the reader started on it, before the
+    // blank lines it skipped.
     let line_at = |byte: u64| {
         let start = text.get(byte as usize..).map_or(0, |tail| {
             tail.iter()
@@ -58,53 +58,32 @@ pub fn parse_log<R: std::io::Read>(
     };
     let mut csv = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
-        .from_reader(text.as_slice());
-    let headers = csv.headers().context("reading the header line")?.clone();
+        .from_reader(text);
+    let header_error = |e: csv::Error| LogProblem::Row {
+        line: 1,
+        what: e.to_string(),
+    };
+    let headers = csv.headers().map_err(header_error)?.clone();
     if headers.iter().collect::<Vec<_>>() != ["time_s", "receiver", "x_m", "y_m", "rss_dbm"] {
-        bail!(
-            "line 1: header must be `time_s,receiver,x_m,y_m,rss_dbm`, found `{}`",
-            headers.iter().collect::<Vec<_>>().join(",")
-        );
+        return Err(LogProblem::Header(
+            headers.iter().collect::<Vec<_>>().join(","),
+        ));
     }
     let mut out = Vec::new();
     let mut seen = std::collections::HashSet::new();
     for record in csv.records() {
-        let record = record.map_err(|e| {
-            let line = e.position().map_or(0, |p| line_at(p.byte()));
-            anyhow::anyhow!("line {line}: {e}")
+        let record = record.map_err(|e| LogProblem::Row {
+            line: e.position().map_or(0, |p| line_at(p.byte())),
+            what: e.to_string(),
         })?;
         let line = record.position().map_or(0, |p| line_at(p.byte()));
         let m: Measurement = record
             .deserialize(Some(&headers))
-            .map_err(|e| anyhow::anyhow!("line {line}: {e}"))?;
-        for (name, value) in [
-            ("time_s", m.time_s),
-            ("x_m", m.x_m),
-            ("y_m", m.y_m),
-            ("rss_dbm", m.rss_dbm),
-        ] {
-            if !value.is_finite() {
-                bail!("line {line}: {name} is not a finite number ({value})");
-            }
-        }
-        let (lo, hi) = RSS_RANGE_DBM;
-        if !(lo..=hi).contains(&m.rss_dbm) {
-            bail!(
-                "line {line}: rss_dbm {} is outside the {lo}..={hi} dBm a receiver reports",
-                m.rss_dbm
-            );
-        }
-        if let Some(g) = area {
-            // floor(v) < n ⇔ v < n for an integer edge n: the same test as on the reals.
-            let (x_mm, y_mm) = ((m.x_m * 1000.0).floor(), (m.y_m * 1000.0).floor());
-            if !g.contains_mm(x_mm as i64, y_mm as i64) {
-                bail!(
-                    "line {line}: position ({}, {}) m is outside the map area",
-                    m.x_m,
-                    m.y_m
-                );
-            }
-        }
+            .map_err(|e| LogProblem::Row {
+                line,
+                what: e.to_string(),
+            })?;
+        check_row(&m, line, area)?;
         let key = [m.time_s, m.receiver as f64, m.x_m, m.y_m, m.rss_dbm].map(f64::to_bits);
         if !seen.insert(key) {
             continue;
@@ -114,15 +93,50 @@ pub fn parse_log<R: std::io::Read>(
     Ok(out)
 }
 
+/// Refuses a row whose values are not finite, whose RSS no receiver reports, or whose position
+/// lies outside `area`.
+fn check_row(m: &Measurement, line: usize, area: Option<&GridSpec>) -> Result<(), LogProblem> {
+    for (field, value) in [
+        ("time_s", m.time_s),
+        ("x_m", m.x_m),
+        ("y_m", m.y_m),
+        ("rss_dbm", m.rss_dbm),
+    ] {
+        if !value.is_finite() {
+            return Err(LogProblem::NotFinite { line, field, value });
+        }
+    }
+    let (lo, hi) = RSS_RANGE_DBM;
+    if !(lo..=hi).contains(&m.rss_dbm) {
+        let rss_dbm = m.rss_dbm;
+        return Err(LogProblem::RssRange {
+            line,
+            rss_dbm,
+            lo,
+            hi,
+        });
+    }
+    if let Some(g) = area {
+        // floor(v) < n ⇔ v < n for an integer edge n: the same test as on the reals.
+        let (x_mm, y_mm) = ((m.x_m * 1000.0).floor(), (m.y_m * 1000.0).floor());
+        if !g.contains_mm(x_mm as i64, y_mm as i64) {
+            let at_m = [m.x_m, m.y_m];
+            return Err(LogProblem::OffMap { line, at_m });
+        }
+    }
+    Ok(())
+}
+
 /// Writes a log atomically (temp file, then rename).
-pub fn write_log(path: &Path, measurements: &[Measurement]) -> anyhow::Result<()> {
+pub fn write_log(path: &Path, measurements: &[Measurement]) -> Result<(), FileError> {
     let mut csv = csv::Writer::from_writer(Vec::new());
     for m in measurements {
-        csv.serialize(m)?;
+        // Plain numbers into memory: the writer fails only when its sink does.
+        csv.serialize(m).expect("a measurement serialises to CSV");
     }
     let bytes = csv
         .into_inner()
-        .map_err(|e| anyhow::anyhow!("encoding the log: {e}"))?;
+        .expect("writing CSV into memory cannot fail");
     ckmfly_radio::files::write_atomic(path, &bytes)
 }
 
@@ -166,44 +180,82 @@ mod tests {
 
     #[test]
     fn errors_name_the_line() {
-        let cases = [
+        let header = "time_s,receiver,x_m,y_m,rss_dbm\n";
+        let row = |line: usize| move |p: &LogProblem| matches!(p, LogProblem::Row { line: l, .. } if *l == line);
+        type Expected<'a> = &'a dyn Fn(&LogProblem) -> bool;
+        let cases: [(String, Expected<'_>); 8] = [
+            (format!("{header}0,1,2,3,-70\n1,1,abc,3,-70\n"), &row(3)),
+            (format!("{header}0,1,2,3,NaN\n"), &|p| {
+                matches!(
+                    p,
+                    LogProblem::NotFinite {
+                        line: 2,
+                        field: "rss_dbm",
+                        ..
+                    }
+                )
+            }),
+            (format!("{header}0,1,2,3,-70\n0,1,200,3,-70\n"), &|p| {
+                matches!(
+                    p,
+                    LogProblem::OffMap {
+                        line: 3,
+                        at_m: [200.0, 3.0]
+                    }
+                )
+            }),
             (
-                "time_s,receiver,x_m,y_m,rss_dbm\n0,1,2,3,-70\n1,1,abc,3,-70\n",
-                "line 3",
+                "t,r,x,y,v\n".to_string(),
+                &|p| matches!(p, LogProblem::Header(h) if h == "t,r,x,y,v"),
             ),
-            (
-                "time_s,receiver,x_m,y_m,rss_dbm\n0,1,2,3,NaN\n",
-                "line 2: rss_dbm is not a finite",
-            ),
-            (
-                "time_s,receiver,x_m,y_m,rss_dbm\n0,1,2,3,-70\n0,1,200,3,-70\n",
-                "line 3: position (200, 3) m is outside",
-            ),
-            ("t,r,x,y,v\n", "line 1: header"),
             // Blank lines do not shift the reported line.
             (
-                "time_s,receiver,x_m,y_m,rss_dbm\n\n0,1,2,3,-70\n\n\n1,1,abc,3,-70\n",
-                "line 6",
+                format!("{header}\n0,1,2,3,-70\n\n\n1,1,abc,3,-70\n"),
+                &row(6),
             ),
-            (
-                "time_s,receiver,x_m,y_m,rss_dbm\n\n0,1,2,3,-70\n\n0,1,2,3,-700\n",
-                "line 5: rss_dbm -700 is outside",
-            ),
-            (
-                "time_s,receiver,x_m,y_m,rss_dbm\n0,1,2,3,75\n",
-                "line 2: rss_dbm 75 is outside",
-            ),
-            ("time_s,receiver,x_m,y_m,rss_dbm\n0,1,2\n", "line 2"),
+            (format!("{header}\n0,1,2,3,-70\n\n0,1,2,3,-700\n"), &|p| {
+                matches!(
+                    p,
+                    LogProblem::RssRange {
+                        line: 5,
+                        rss_dbm: -700.0,
+                        ..
+                    }
+                )
+            }),
+            (format!("{header}0,1,2,3,75\n"), &|p| {
+                matches!(
+                    p,
+                    LogProblem::RssRange {
+                        line: 2,
+                        rss_dbm: 75.0,
+                        ..
+                    }
+                )
+            }),
+            (format!("{header}0,1,2\n"), &row(2)),
         ];
         for (text, expected) in cases {
-            let err = format!("{:#}", parse_log(text.as_bytes(), Some(&AREA)).unwrap_err());
-            assert!(err.contains(expected), "{err:?} lacks {expected:?}");
+            let err = parse_log(text.as_bytes(), Some(&AREA)).unwrap_err();
+            assert!(expected(&err), "{text:?}: {err}");
         }
-        let missing = format!(
-            "{:#}",
-            read_log(Path::new("/nonexistent/log.csv"), None).unwrap_err()
+        let missing = Path::new("/nonexistent/log.csv");
+        match read_log(missing, None).unwrap_err() {
+            CkmError::File(e) => assert!(e.is_not_found() && e.path() == missing, "{e}"),
+            other => panic!("{other}"),
+        }
+        // The file's name comes with the line.
+        let dir = std::env::temp_dir().join(format!("ckmfly-log-err-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let bad = dir.join("survey.csv");
+        std::fs::write(&bad, format!("{header}0,1,2,3,NaN\n")).unwrap();
+        let err = read_log(&bad, None).unwrap_err();
+        assert!(
+            matches!(&err, CkmError::SurveyLog { path, .. } if *path == bad),
+            "{err}"
         );
-        assert!(missing.contains("/nonexistent/log.csv"));
+        assert!(err.to_string().contains("survey.csv: line 2"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

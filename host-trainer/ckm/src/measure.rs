@@ -7,6 +7,7 @@
 //!   the cell, plus a Gaussian error of `gnss_sigma_m` per axis; the value is the true map's at
 //!   that position (the reported cell's own where that position is no-fly or off the grid).
 
+use crate::error::CkmError;
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
@@ -42,17 +43,24 @@ impl MeasurementNoise {
     }
 
     /// Checks the ranges, naming the bad one.
-    pub fn validate(&self) -> anyhow::Result<()> {
+    pub fn validate(&self) -> Result<(), CkmError> {
         let [lo, hi] = self.noise_db;
-        anyhow::ensure!(
-            lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi && hi <= 20.0,
-            "measurement noise {lo}..{hi} dB: need 0 ≤ low ≤ high ≤ 20"
-        );
-        anyhow::ensure!(
-            self.gnss_sigma_m.is_finite() && (0.0..=50.0).contains(&self.gnss_sigma_m),
-            "GNSS error {} m: need 0..=50 m",
-            self.gnss_sigma_m
-        );
+        if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi && hi <= 20.0) {
+            let value = format!("{lo}..{hi} dB");
+            return Err(CkmError::setting(
+                "measurement noise",
+                value,
+                "need 0 ≤ low ≤ high ≤ 20",
+            ));
+        }
+        let gnss = self.gnss_sigma_m;
+        if !(gnss.is_finite() && (0.0..=50.0).contains(&gnss)) {
+            return Err(CkmError::setting(
+                "GNSS error",
+                format!("{gnss} m"),
+                "need 0..=50 m",
+            ));
+        }
         Ok(())
     }
 
@@ -180,9 +188,11 @@ mod tests {
             gnss_sigma_m: 0.0,
         }
         .validate()
-        .unwrap_err()
-        .to_string();
-        assert!(e.contains("3..1 dB"), "{e}");
+        .unwrap_err();
+        assert!(
+            matches!(&e, CkmError::Setting { name: "measurement noise", value, .. } if value == "3..1 dB"),
+            "{e}"
+        );
         assert!(MeasurementNoise::UAV.validate().is_ok());
     }
 }

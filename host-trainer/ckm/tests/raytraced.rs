@@ -5,7 +5,8 @@ use std::path::Path;
 use ckmfly_ckm::complete::{
     Completion, InverseDistance, NearestNeighbour, Sparse, rmse_unobserved,
 };
-use ckmfly_radio::npy::{load_rss_npy, rss_from_npy_bytes};
+use ckmfly_radio::npy::{NpyError, load_rss_npy, rss_from_npy_bytes};
+use ckmfly_types::map::NpyProblem;
 
 fn fixture(name: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -36,9 +37,12 @@ fn fixtures_load_with_no_ray_cells_as_unknown() {
 #[test]
 fn malformed_npy_is_refused_with_a_reason() {
     let err = rss_from_npy_bytes(b"not numpy", 8.0).unwrap_err();
-    assert!(format!("{err:#}").contains("not an .npy file"));
-    let err = load_rss_npy(Path::new("/nonexistent/map.npy"), 8.0).unwrap_err();
-    assert!(format!("{err:#}").contains("/nonexistent/map.npy"));
+    assert!(matches!(err, NpyProblem::NotNpy(_)), "{err}");
+    let missing = Path::new("/nonexistent/map.npy");
+    match load_rss_npy(missing, 8.0).unwrap_err() {
+        NpyError::File(e) => assert!(e.is_not_found() && e.path() == missing, "{e}"),
+        other => panic!("{other}"),
+    }
 }
 
 #[test]

@@ -927,8 +927,7 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
     if let Some(z) = args.z {
         anyhow::ensure!(z.is_finite() && z >= 0.0, "--z must be ≥ 0");
     } else {
-        ckmfly_ckm::conformal::check_confidence(args.confidence)
-            .map_err(|e| e.context("--confidence"))?;
+        ckmfly_ckm::conformal::check_confidence(args.confidence).context("--confidence")?;
     }
     let (grid, fill) = build_ckm_grid(&args)?;
     let (rows, cols) = (grid.rows, grid.cols);
@@ -959,7 +958,7 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
                 &args.station,
                 args.altitude_m,
             )
-            .map_err(|e| e.context("--heights / --station"))
+            .context("--heights / --station")
         })
         .transpose()?;
     let completer = Completer::for_method(

@@ -219,7 +219,10 @@ pub struct VerifyArgs {
 /// stay on the ground.
 pub fn verify(args: VerifyArgs) -> anyhow::Result<()> {
     let read_keys = |paths: &[PathBuf]| -> anyhow::Result<Vec<[u8; 32]>> {
-        paths.iter().map(|p| signing::read_public_key(p)).collect()
+        Ok(paths
+            .iter()
+            .map(|p| signing::read_public_key(p))
+            .collect::<Result<_, _>>()?)
     };
     let built_in = read_keys(&args.trusted_keys)?;
     let mut state = match &args.record_flash {

@@ -954,7 +954,7 @@ impl PlanMethod {
         let with_via = |routes: Vec<Route>| -> anyhow::Result<Vec<Route>> {
             routes
                 .iter()
-                .map(|r| expand_with_via_points(&mission.fly, r))
+                .map(|r| Ok(expand_with_via_points(&mission.fly, r)?))
                 .collect()
         };
         match self {
@@ -1701,7 +1701,10 @@ fn write_mission_packages(
         .to_bytes()
         .map_err(|e| anyhow::anyhow!("encoding the SAC package: {e}"))?;
     write_atomic(&folder.join("sac.ckmf"), &bytes)?;
-    ckmfly_radio::npy::save_rss_npy(&folder.join("truth.npy"), &map.truth)
+    Ok(ckmfly_radio::npy::save_rss_npy(
+        &folder.join("truth.npy"),
+        &map.truth,
+    )?)
 }
 
 /// Runs the comparison and writes `eval_plan.json`, `eval_plan.md`, `missions.json` and the
@@ -1775,7 +1778,7 @@ fn write_demo_package(actor: &OwnedActor, out: &Path) -> anyhow::Result<()> {
     )
     .to_bytes()
     .map_err(|e| anyhow::anyhow!("encoding the demo package: {e}"))?;
-    write_atomic(&out.join("demo_sac.ckmf"), &demo_package)
+    Ok(write_atomic(&out.join("demo_sac.ckmf"), &demo_package)?)
 }
 
 /// The rows' distance and flown minimum as bars, the proposed method highlighted.
@@ -1791,7 +1794,8 @@ fn draw_bars(report: &PlanEvalReport, settings: &PlanEvalSettings) -> anyhow::Re
             highlight: r.method == PlanMethod::Proposed.label(),
         })
         .collect();
-    ckmfly_report::plan_figure::bars(&settings.figure_format.file(&settings.out, "bars"), &bars)
+    let path = settings.figure_format.file(&settings.out, "bars");
+    Ok(ckmfly_report::plan_figure::bars(&path, &bars)?)
 }
 
 pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {

@@ -20,6 +20,7 @@ use ckmfly_gat::inference::GatSolver;
 use ckmfly_radio::files::write_atomic;
 use ckmfly_radio::map::RadioMap;
 use ckmfly_report::route_figure::DrawnTour;
+use ckmfly_route::RouteError;
 use ckmfly_route::exact;
 use ckmfly_route::graph::{MissionGraph, fly_grid};
 use ckmfly_route::instances::{draw_points, uniform_instance};
@@ -209,7 +210,7 @@ fn exact_values(
     let values = instances
         .iter()
         .map(|g| exact::solve(&TourCost::new(g, objective)).map(|(v, _)| v))
-        .collect::<anyhow::Result<Vec<f64>>>()?;
+        .collect::<Result<Vec<f64>, _>>()?;
     Ok((
         values,
         started.elapsed().as_secs_f64() * 1e3 / instances.len().max(1) as f64,
@@ -236,7 +237,7 @@ fn long_ils_values(
             let tour = solve(g, objective, Method::Ils, &options)?;
             Ok(TourCost::new(g, objective).value(&tour))
         })
-        .collect::<anyhow::Result<Vec<f64>>>()?;
+        .collect::<Result<Vec<f64>, RouteError>>()?;
     Ok((
         values,
         started.elapsed().as_secs_f64() * 1e3 / instances.len().max(1) as f64,
@@ -295,7 +296,12 @@ fn ckm_missions(
         .map(|_| {
             let points = draw_points(map, nodes, 24.0, &mut rng);
             anyhow::ensure!(points.len() == nodes, "no room for {nodes} points");
-            MissionGraph::over_ckm_with(map, &fly, points[0], &points[1..])
+            Ok(MissionGraph::over_ckm_with(
+                map,
+                &fly,
+                points[0],
+                &points[1..],
+            )?)
         })
         .collect()
 }
@@ -319,7 +325,7 @@ pub fn run(settings: &RouteEvalSettings) -> anyhow::Result<()> {
         ckmfly_gat::inference::DEFAULT_MODEL_DIR,
     )
     .map_err(anyhow::Error::from)
-    .and_then(|dir| GatSolver::load(&dir))
+    .and_then(|dir| Ok(GatSolver::load(&dir)?))
     {
         Ok(g) => Some(g),
         Err(e) => {
@@ -684,12 +690,12 @@ fn mission_figure(map: &RadioMap, path: &Path, lambda: f64) -> anyhow::Result<()
             }
         })
         .collect();
-    ckmfly_report::route_figure::mission(
+    Ok(ckmfly_report::route_figure::mission(
         path,
         "Partition and ordered tours over the CKM (balanced K-means, default method, P0)",
         map,
         &tours,
-    )
+    )?)
 }
 
 #[cfg(test)]

@@ -253,7 +253,13 @@ pub struct SkippedMission {
 
 /// The survey planner's named refusal inside `e`, if that is what stopped the mission.
 fn survey_refusal(e: &anyhow::Error) -> Option<&ckmfly_mission::survey::SurveyError> {
-    e.chain().find_map(|c| c.downcast_ref())
+    use ckmfly_mission::MissionError;
+    // The planner returns it inside a MissionError (under the steps it arose in).
+    e.chain()
+        .find_map(|c| match c.downcast_ref::<MissionError>()?.root() {
+            MissionError::Survey(refusal) => Some(refusal),
+            _ => None,
+        })
 }
 
 /// Flies each of `uavs` UAVs of a survey `package` over `truth` (2 dB of receiver noise),
@@ -471,7 +477,7 @@ fn evaluate_mission(
     let distance_routes = routes_of(&mission.distance_plan)
         .iter()
         .map(|r| expand_with_via_points(&mission.fly, r))
-        .collect::<anyhow::Result<Vec<_>>>()?;
+        .collect::<Result<Vec<_>, _>>()?;
     let distance_only = scoring.fly(&mission.ckm, &distance_routes)?;
     let no_survey = scoring.fly(&mission.ckm, &mission.front_plan.routes())?;
     Ok(SurveyMissionRecord {
@@ -807,11 +813,14 @@ mod tests {
 
     #[test]
     fn only_the_survey_planner_s_named_refusals_skip_a_mission() {
+        use ckmfly_mission::MissionError;
+        use ckmfly_mission::error::Within;
         use ckmfly_mission::survey::SurveyError;
-        let refusal: anyhow::Error = SurveyError::NothingToSurvey { uav: 1 }.into();
-        let wrapped = refusal
-            .context("the lawn-mower survey")
-            .context("mission 20");
+        // As survey_plan returns it: inside the step it arose in, then the driver's context.
+        let refusal = Err::<(), _>(MissionError::from(SurveyError::NothingToSurvey { uav: 1 }))
+            .within("the lawn-mower survey")
+            .unwrap_err();
+        let wrapped = anyhow::Error::from(refusal).context("mission 20");
         assert_eq!(
             survey_refusal(&wrapped),
             Some(&SurveyError::NothingToSurvey { uav: 1 })

@@ -1,6 +1,7 @@
 //! Loading a trained GAT and ordering graphs with it: greedy decoding, or the best of several
 //! sampled tours under the objective.
 
+use ckmfly_nn::ModelError;
 use std::path::Path;
 
 use burn::config::Config;
@@ -29,13 +30,11 @@ pub struct GatSolver {
 
 impl GatSolver {
     /// Loads `dir/config.json` and `dir/model.safetensors`.
-    pub fn load(dir: &Path) -> anyhow::Result<Self> {
-        let config = GatTrainingConfig::load(dir.join("config.json")).map_err(|e| {
-            anyhow::anyhow!(
-                "reading {}: {e} (train with `ckmfly train-route --out {}`)",
-                dir.join("config.json").display(),
-                dir.display()
-            )
+    pub fn load(dir: &Path) -> Result<Self, ModelError> {
+        let config_path = dir.join("config.json");
+        let config = GatTrainingConfig::load(&config_path).map_err(|e| {
+            let hint = format!("train with `ckmfly train-route --out {}`", dir.display());
+            ModelError::config(config_path.clone(), e, Some(hint))
         })?;
         let device = Device::flex();
         let net = load_weights(&config.model, &dir.join("model.safetensors"), &device)?;

@@ -11,7 +11,10 @@
 //! `route` and `train-route`, `eval-route`), so the router and everything that plans links no
 //! learning framework through it.
 
+pub mod error;
 pub mod features;
 pub mod inference;
 pub mod model;
 pub mod training;
+
+pub use error::GatError;

@@ -18,7 +18,6 @@
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{Context, bail};
 use burn::config::Config;
 use burn::module::Module;
 use burn::optim::grad_clipping::GradientClippingConfig;
@@ -27,6 +26,13 @@ use burn::tensor::{Device, Tensor, TensorData};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+
+use ckmfly_nn::ModelError;
+use ckmfly_nn::weights::WeightsError;
+use ckmfly_route::RouteError;
+use ckmfly_types::file::{FileAction, FileResult};
+
+use crate::error::GatError;
 
 use crate::features::{feature_batch, node_side_m};
 use crate::model::{Decode, Gat, GatConfig};
@@ -108,12 +114,12 @@ pub struct GatTrainingLog {
 }
 
 /// Saves weights atomically.
-pub fn save_weights(net: &Gat, path: &Path) -> anyhow::Result<()> {
+pub fn save_weights(net: &Gat, path: &Path) -> Result<(), WeightsError> {
     save_safetensors(net, path)
 }
 
 /// Loads weights saved by [`save_weights`] into a fresh network of `config` on `device`.
-pub fn load_weights(config: &GatConfig, path: &Path, device: &Device) -> anyhow::Result<Gat> {
+pub fn load_weights(config: &GatConfig, path: &Path, device: &Device) -> Result<Gat, WeightsError> {
     load_safetensors(config.init(device), path, "ckmfly train-route")
 }
 
@@ -163,7 +169,7 @@ pub fn validation_set(
     nodes: usize,
     count: usize,
     seed: u64,
-) -> anyhow::Result<Vec<(MissionGraph, Objective)>> {
+) -> Result<Vec<(MissionGraph, Objective)>, RouteError> {
     let maps = 8u64;
     let pool = graph_pool(
         VALIDATION_SEED_BASE..VALIDATION_SEED_BASE + maps,
@@ -197,23 +203,19 @@ fn start_or_resume(
     out: &Path,
     resume: bool,
     device: &Device,
-) -> anyhow::Result<(Gat, Gat, GatTrainingLog)> {
+) -> Result<(Gat, Gat, GatTrainingLog), GatError> {
     let (weights, baseline_path, log_path) = training_files(out);
     Ok(if resume && weights.exists() {
-        let saved = GatTrainingConfig::load(out.join("config.json"))
-            .map_err(|e| anyhow::anyhow!("reading config.json: {e}"))?;
+        let config_path = out.join("config.json");
+        let saved = GatTrainingConfig::load(&config_path)
+            .map_err(|e| ModelError::config(config_path.clone(), e, None))?;
         if saved.model.embed != config.model.embed
             || saved.model.layers != config.model.layers
             || saved.model.heads != config.model.heads
         {
-            bail!(
-                "{} holds a different network; use another --out",
-                out.display()
-            );
+            return Err(ModelError::DifferentNetwork(out.to_path_buf()).into());
         }
-        let log: GatTrainingLog =
-            serde_json::from_slice(&std::fs::read(&log_path).context("reading training.json")?)
-                .context("parsing training.json")?;
+        let log: GatTrainingLog = ckmfly_types::file::read_json(&log_path, "training log")?;
         let net = load_weights(&config.model, &weights, device)?;
         let baseline = load_weights(&config.model, &baseline_path, &Device::flex())?;
         (net, baseline, log)
@@ -273,23 +275,39 @@ fn against_baseline(
     (mean(&policy), mean(&base), update)
 }
 
+/// Refuses settings training cannot honour: training cities reaching the validation ones, too
+/// few nodes, an empty batch or epoch.
+fn check_config(config: &GatTrainingConfig) -> Result<(), ModelError> {
+    if config.train_maps as u64 > VALIDATION_SEED_BASE {
+        let rule = "would reach the validation cities";
+        return Err(ModelError::setting("train_maps", config.train_maps, rule));
+    }
+    for (name, value, least) in [
+        ("nodes", config.nodes, 3),
+        ("batch", config.batch, 1),
+        ("epoch_steps", config.epoch_steps, 1),
+    ] {
+        if value < least {
+            let rule = if least == 3 {
+                "must be ≥ 3"
+            } else {
+                "must be ≥ 1"
+            };
+            return Err(ModelError::setting(name, value, rule));
+        }
+    }
+    Ok(())
+}
+
 /// Trains (or resumes) into `out`. `on_step(step, mean sampled cost)` reports progress.
 pub fn train(
     config: &GatTrainingConfig,
     out: &Path,
     resume: bool,
     mut on_step: impl FnMut(usize, f64),
-) -> anyhow::Result<GatTrainingLog> {
-    if config.train_maps as u64 > VALIDATION_SEED_BASE {
-        bail!(
-            "train_maps {} would reach the validation cities",
-            config.train_maps
-        );
-    }
-    if config.nodes < 3 || config.batch == 0 || config.epoch_steps == 0 {
-        bail!("nodes must be ≥ 3, batch and epoch_steps ≥ 1");
-    }
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+) -> Result<GatTrainingLog, GatError> {
+    check_config(config)?;
+    std::fs::create_dir_all(out).file(FileAction::CreatingFolder, out)?;
     let device = Device::flex().autodiff();
     let (weights, baseline_path, log_path) = training_files(out);
     let (mut net, mut baseline, mut log) = start_or_resume(config, out, resume, &device)?;
@@ -364,7 +382,7 @@ pub fn train(
             log.elapsed_s = elapsed_before + started.elapsed().as_secs_f64();
             save_weights(&net, &weights)?;
             save_weights(&baseline, &baseline_path)?;
-            write_atomic(&log_path, serde_json::to_string_pretty(&log)?.as_bytes())?;
+            write_atomic(&log_path, ckmfly_types::file::json_pretty(&log).as_bytes())?;
         }
     }
     Ok(log)

@@ -9,13 +9,15 @@
 //! low RSS with no-fly cells charged at −150 dBm) joins them from its folder.
 //! `ckmfly export-adversaries` writes them; `ckmfly-hil faults` flies them side by side.
 
+use crate::error::MissionError;
+use ckmfly_package::quantise::QuantiseError;
 use std::path::Path;
 
-use anyhow::Context;
 use ckmfly_package::quantise::{FloatLayer, FloatMlp, quantise_actor};
 use ckmfly_shared::observation::OBS_LEN;
 use ckmfly_shared::owned::{OwnedActor, OwnedPackage};
 use ckmfly_shared::schema::WeightFormat;
+use ckmfly_types::file::{FileAction, FileResult};
 
 /// Index of ξ̃x, ξ̃y (velocity over ξ_max) and ûx, ûy (unit vector to the goal) in the
 /// observation (`shared/src/observation.rs`).
@@ -88,7 +90,7 @@ impl Adversary {
     }
 
     /// The int8 actor, quantised on `calibration_q12` like every shipped actor.
-    pub fn actor(&self, calibration_q12: &[[i16; OBS_LEN]]) -> anyhow::Result<OwnedActor> {
+    pub fn actor(&self, calibration_q12: &[[i16; OBS_LEN]]) -> Result<OwnedActor, QuantiseError> {
         let format = match self {
             // The crafted laws are 12-4-4-2: row-major int8 (the row-pair kernel wants
             // 64-wide layers to pay off).
@@ -148,7 +150,7 @@ pub const ADVERSARIAL_SAC_DIR: &str = "models/adversarial";
 /// Writes the demo mission flown by every adversary of [`Adversary::campaign_set`] (and the SAC
 /// actor in `sac`, as `adversarial_sac`) to `out`, one `<name>.ckmf` each, every one parsed
 /// by the firmware first. Returns (name, bytes) per package.
-pub fn export(out: &Path, sac: Option<&Path>) -> anyhow::Result<Vec<(String, usize)>> {
+pub fn export(out: &Path, sac: Option<&Path>) -> Result<Vec<(String, usize)>, MissionError> {
     export_with_base(&crate::assets::build()?.package, out, sac)
 }
 
@@ -157,28 +159,35 @@ pub fn export_with_base(
     mission: &OwnedPackage,
     out: &Path,
     sac: Option<&Path>,
-) -> anyhow::Result<Vec<(String, usize)>> {
-    let base = mission
-        .to_bytes()
-        .map_err(|e| anyhow::anyhow!("encoding the mission package: {e}"))?;
+) -> Result<Vec<(String, usize)>, MissionError> {
+    let base = mission.to_bytes().map_err(|e| MissionError::Package {
+        what: "encoding the mission package".into(),
+        why: e.to_string(),
+    })?;
     let calibration = crate::assets::calibration_observations(&base, 4096, 1)?;
     let mut actors = Vec::new();
     for adversary in Adversary::campaign_set() {
         actors.push((adversary.name(), adversary.actor(&calibration)?));
     }
     if let Some(dir) = sac {
-        let (_, actor) = ckmfly_sac::policy::load_actor(dir, 0)
-            .with_context(|| format!("adversarial SAC actor {}", dir.display()))?;
+        let (_, actor) = ckmfly_sac::policy::load_actor(dir, 0)?;
         actors.push(("adversarial_sac".to_string(), actor));
     }
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::create_dir_all(out).file(FileAction::CreatingFolder, out)?;
     let mut written = Vec::new();
     for (name, actor) in actors {
-        let bytes = with_actor(mission, actor, &name)
-            .to_bytes()
-            .map_err(|e| anyhow::anyhow!("encoding the {name} package: {e}"))?;
+        let bytes =
+            with_actor(mission, actor, &name)
+                .to_bytes()
+                .map_err(|e| MissionError::Package {
+                    what: format!("encoding the {name} package"),
+                    why: e.to_string(),
+                })?;
         // The aircraft must accept what the HIL will fly.
-        ckmfly_firmware::parse(&bytes).map_err(|e| anyhow::anyhow!("{name} package: {e}"))?;
+        ckmfly_firmware::parse(&bytes).map_err(|e| MissionError::Package {
+            what: format!("the {name} package"),
+            why: e.to_string(),
+        })?;
         ckmfly_radio::files::write_atomic(&out.join(format!("{name}.ckmf")), &bytes)?;
         written.push((name, bytes.len()));
     }

@@ -2,7 +2,7 @@
 //! `ckmfly export-demo` writes its package, its true map and a bench package to
 //! `hil-sim/assets/`; the HIL harness flies them by default.
 
-use anyhow::Context;
+use crate::error::MissionError;
 use ckmfly_shared::observation::{self, OBS_LEN, ObservationInputs};
 use ckmfly_shared::owned::OwnedPackage;
 use ckmfly_shared::schema::WeightFormat;
@@ -42,12 +42,17 @@ pub fn calibration_observations(
     package_bytes: &[u8],
     count: usize,
     seed: u64,
-) -> anyhow::Result<Vec<[i16; OBS_LEN]>> {
-    let package = ckmfly_firmware::parse(package_bytes)
-        .map_err(|e| anyhow::anyhow!("package rejected: {e}"))?;
+) -> Result<Vec<[i16; OBS_LEN]>, MissionError> {
+    let package = ckmfly_firmware::parse(package_bytes).map_err(|e| MissionError::Package {
+        what: "package rejected".into(),
+        why: e.to_string(),
+    })?;
     let map = package.ckm();
     let g = package.grid();
-    let plan = package.plan(0).context("package has no UAV")?;
+    let plan = package.plan(0).ok_or_else(|| MissionError::Package {
+        what: "calibration observations".into(),
+        why: "the package has no UAV".into(),
+    })?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     Ok((0..count)
         .map(|_| {
@@ -74,7 +79,7 @@ pub fn calibration_observations(
 }
 
 /// Builds the demo (deterministic: the same bytes every time).
-pub fn build() -> anyhow::Result<Demo> {
+pub fn build() -> Result<Demo, MissionError> {
     let city = City::generate(&CityConfig::default(), DEMO_CITY_SEED);
     let truth = ckmfly_radio::map::compute(&city, &RadioConfig::default(), DEMO_CITY_SEED);
     let targets = draw_targets(&truth, DEMO_TARGETS, DEMO_CITY_SEED + 1);
@@ -102,7 +107,7 @@ pub fn build() -> anyhow::Result<Demo> {
     let routes = routes
         .iter()
         .map(|r| expand_with_via_points(&fly, r))
-        .collect::<anyhow::Result<Vec<_>>>()?;
+        .collect::<Result<Vec<_>, _>>()?;
     let limits = FlightLimits::default();
     let quality = QualityRange::default();
     let notes = format!(
@@ -117,9 +122,10 @@ pub fn build() -> anyhow::Result<Demo> {
         &notes,
         DEMO_CITY_SEED,
     );
-    let bytes = package
-        .to_bytes()
-        .map_err(|e| anyhow::anyhow!("encoding demo package: {e}"))?;
+    let bytes = package.to_bytes().map_err(|e| MissionError::Package {
+        what: "encoding the demo package".into(),
+        why: e.to_string(),
+    })?;
     let calibration = calibration_observations(&bytes, 4096, 1)?;
     let mlp = FloatMlp::random(&[OBS_LEN, 64, 64, 2], 1);
     let actor = quantise_actor(&mlp, &calibration, WeightFormat::I16RowPairs)?;

@@ -37,14 +37,16 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
 
 use ckmfly_ckm::build::CompletionMethod;
 use ckmfly_package::build::FlightLimits;
+use ckmfly_package::signing::SigningError;
 use ckmfly_route::objective::ObjectiveKind;
-use ckmfly_route::p0::P0Form;
+use ckmfly_route::p0::{P0Form, P0FormError};
 use ckmfly_route::plan::{Method, Partition, Planner};
+
+use crate::error::{FieldError, MissionError};
 
 /// Where the planning CKM comes from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -385,7 +387,7 @@ impl SigningConfig {
     }
 
     /// The validity window the packages get (refused by name if it cannot be read).
-    pub fn validity(&self) -> anyhow::Result<ckmfly_shared::signature::Validity> {
+    pub fn validity(&self) -> Result<ckmfly_shared::signature::Validity, SigningError> {
         use ckmfly_package::signing;
         let valid_for = match &self.valid_for {
             Some(text) => signing::parse_valid_for(text)?,
@@ -396,11 +398,11 @@ impl SigningConfig {
             .as_deref()
             .map(signing::parse_valid_from)
             .transpose()?;
-        Ok(signing::window(from, valid_for)?)
+        signing::window(from, valid_for)
     }
 
     /// The key, its counter checked, ready to sign with this window.
-    pub fn signer(&self) -> anyhow::Result<ckmfly_package::signing::Signer> {
+    pub fn signer(&self) -> Result<ckmfly_package::signing::Signer, SigningError> {
         ckmfly_package::signing::Signer::open(&self.key, self.validity()?)
     }
 }
@@ -414,9 +416,10 @@ pub fn default_flash_address() -> u32 {
     0x0808_0000
 }
 
-fn in_range(field: &str, value: f64, lo: f64, hi: f64, unit: &str) -> anyhow::Result<()> {
+fn in_range(field: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Result<(), FieldError> {
     if !(value.is_finite() && (lo..=hi).contains(&value)) {
-        bail!("{field} = {value}: must lie in {lo}..={hi} {unit}");
+        let problem = format!("must lie in {lo}..={hi} {unit}");
+        return Err(FieldError::with_value(field, value, problem.trim_end()));
     }
     Ok(())
 }
@@ -424,19 +427,25 @@ fn in_range(field: &str, value: f64, lo: f64, hi: f64, unit: &str) -> anyhow::Re
 impl PlanConfig {
     /// Reads a mission file (`.json` as JSON, anything else as TOML); relative paths are made
     /// relative to the file's folder.
-    pub fn load(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("reading mission file {}", path.display()))?;
+    pub fn load(path: &Path) -> Result<Self, MissionError> {
+        let text = ckmfly_types::file::read_to_string(path)?;
+        let syntax = |why: String| MissionError::MissionSyntax {
+            path: path.to_path_buf(),
+            why,
+        };
         let mut config: PlanConfig = if path.extension().is_some_and(|e| e == "json") {
-            serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+            serde_json::from_str(&text).map_err(|e| syntax(e.to_string()))?
         } else {
-            toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+            toml::from_str(&text).map_err(|e| syntax(e.to_string()))?
         };
         let base = path.parent().unwrap_or(Path::new(""));
         config.rebase(base);
         config
             .validate()
-            .with_context(|| format!("in mission file {}", path.display()))?;
+            .map_err(|source| MissionError::MissionField {
+                path: path.to_path_buf(),
+                source,
+            })?;
         Ok(config)
     }
 
@@ -491,23 +500,34 @@ impl PlanConfig {
 
     /// Checks every field against what the pipeline and the aircraft accept; the error names
     /// the field.
-    pub fn validate(&self) -> anyhow::Result<()> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         if let Some(signing) = &self.signing {
-            signing.validity().context("[signing]")?;
+            signing
+                .validity()
+                .map_err(|e| FieldError::new("[signing]", e.to_string()))?;
         }
         if self.starts_m.is_empty() {
-            bail!("starts_m: give one start per UAV, none given");
+            return Err(FieldError::new(
+                "starts_m",
+                "give one start per UAV, none given",
+            ));
         }
         if self.starts_m.len() > ckmfly_shared::schema::MAX_UAVS {
-            bail!(
-                "starts_m: {} UAVs, at most {}",
+            let problem = format!(
+                "{} UAVs, at most {}",
                 self.starts_m.len(),
                 ckmfly_shared::schema::MAX_UAVS
             );
+            return Err(FieldError::new("starts_m", problem));
         }
         for (k, s) in self.starts_m.iter().enumerate() {
             if !s.iter().all(|v| v.is_finite()) {
-                bail!("starts_m[{k}] = {s:?}: not finite");
+                let field = format!("starts_m[{k}]");
+                return Err(FieldError::with_value(
+                    field,
+                    format!("{s:?}"),
+                    "not finite",
+                ));
             }
         }
         in_range("origin.lat_deg", self.origin.lat_deg, -89.0, 89.0, "°")?;
@@ -520,10 +540,18 @@ impl PlanConfig {
 }
 
 /// The `[ckm]` section: one source of the map, the geometry a method needs, grid and bound.
-fn validate_ckm(c: &CkmSource) -> anyhow::Result<()> {
+fn validate_ckm(c: &CkmSource) -> Result<(), FieldError> {
     match (c.logs.is_empty(), &c.completed) {
-        (true, None) => bail!("ckm: give `logs` (measurement logs) or `completed` (a .npy)"),
-        (false, Some(_)) => bail!("ckm: give `logs` or `completed`, not both"),
+        (true, None) => {
+            let problem = "give `logs` (measurement logs) or `completed` (a .npy)";
+            return Err(FieldError::new("ckm", problem));
+        }
+        (false, Some(_)) => {
+            return Err(FieldError::new(
+                "ckm",
+                "give `logs` or `completed`, not both",
+            ));
+        }
         _ => {}
     }
     if matches!(
@@ -531,53 +559,70 @@ fn validate_ckm(c: &CkmSource) -> anyhow::Result<()> {
         CompletionMethod::TrendKriging | CompletionMethod::GeoUnet
     ) && (c.heights.is_none() || c.stations_m.is_empty())
     {
-        bail!(
-            "ckm.method = {} needs ckm.heights and ckm.stations_m",
-            c.method
-        );
+        let problem = "needs ckm.heights and ckm.stations_m";
+        return Err(FieldError::with_value("ckm.method", c.method, problem));
     }
     for (k, s) in c.stations_m.iter().enumerate() {
         if !s.iter().all(|v| v.is_finite()) {
-            bail!("ckm.stations_m[{k}] = {s:?}: not finite");
+            let field = format!("ckm.stations_m[{k}]");
+            return Err(FieldError::with_value(
+                field,
+                format!("{s:?}"),
+                "not finite",
+            ));
         }
     }
     in_range("ckm.cell_m", c.cell_m, 0.1, 100.0, "m")?;
     if c.free_from.is_none() && (c.rows < 2 || c.cols < 2) {
-        bail!("ckm.rows / ckm.cols = {}×{}: at least 2×2", c.rows, c.cols);
+        let value = format!("{}×{}", c.rows, c.cols);
+        return Err(FieldError::with_value(
+            "ckm.rows / ckm.cols",
+            value,
+            "at least 2×2",
+        ));
     }
     if !(1..=64).contains(&c.samples) {
-        bail!("ckm.samples = {}: must lie in 1..=64", c.samples);
+        return Err(FieldError::with_value(
+            "ckm.samples",
+            c.samples,
+            "must lie in 1..=64",
+        ));
     }
     match c.z {
         Some(z) => in_range("ckm.z", z as f64, 0.0, 5.0, "")?,
-        None => ckmfly_ckm::conformal::check_confidence(c.confidence).context("ckm.confidence")?,
+        None => ckmfly_ckm::conformal::check_confidence(c.confidence)
+            .map_err(|e| FieldError::new("ckm.confidence", e.to_string()))?,
     }
     Ok(())
 }
 
 /// The `[routing]` section: P0's settings, a method the planner runs, the time limit.
-fn validate_routing(r: &RoutingConfig) -> anyhow::Result<()> {
+fn validate_routing(r: &RoutingConfig) -> Result<(), FieldError> {
     // Both forms' settings are checked, whichever is chosen: a budget below the shortest
     // tour cannot be flown, and is refused, not relaxed.
-    P0Form::lambda(r.lambda_m_per_db).map_err(|e| anyhow::anyhow!("routing.{e}"))?;
-    P0Form::budget(r.max_detour).map_err(|e| anyhow::anyhow!("routing.{e}"))?;
+    let p0 = |e: P0FormError| {
+        FieldError::with_value(format!("routing.{}", e.setting()), e.value(), e.rule())
+    };
+    P0Form::lambda(r.lambda_m_per_db).map_err(p0)?;
+    P0Form::budget(r.max_detour).map_err(p0)?;
     if r.method.needs_gat() {
-        bail!(
-            "routing.method = {}: needs the GAT weights; the planner takes ils, exact, greedy, distance-only or random",
-            r.method
-        );
+        let problem =
+            "needs the GAT weights; the planner takes ils, exact, greedy, distance-only or random";
+        return Err(FieldError::with_value("routing.method", r.method, problem));
     }
     if !(1..=600_000).contains(&r.time_limit_ms) {
-        bail!(
-            "routing.time_limit_ms = {}: must lie in 1..=600000",
-            r.time_limit_ms
-        );
+        let (field, value) = ("routing.time_limit_ms", r.time_limit_ms);
+        return Err(FieldError::with_value(
+            field,
+            value,
+            "must lie in 1..=600000",
+        ));
     }
     Ok(())
 }
 
 /// The `[limits]` section, within the bounds the firmware's parser enforces.
-fn validate_limits(l: &LimitsConfig) -> anyhow::Result<()> {
+fn validate_limits(l: &LimitsConfig) -> Result<(), FieldError> {
     use ckmfly_firmware::bounds;
     let mm = |(lo, hi): (i32, i32)| (lo as f64 / 1000.0, hi as f64 / 1000.0);
     let (lo, hi) = mm(bounds::ALTITUDE_MM);

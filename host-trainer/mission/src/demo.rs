@@ -13,7 +13,6 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
 use ckmfly_hil::campaign::parallel_map;
 use ckmfly_hil::disturbance::Disturbances;
 use ckmfly_hil::faults::wilson95;
@@ -27,6 +26,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::assets::DEMO_CITY_SEED;
 use crate::config::{CkmSource, LimitsConfig, OriginConfig, PlanConfig, RoutingConfig};
+use crate::error::{FieldError, MissionError};
 use crate::plan::{Planned, plan, plan_over};
 use crate::score::MissionResult;
 use crate::survey::{PlannedSurvey, SurveyRequest, survey_plan};
@@ -45,6 +45,7 @@ use ckmfly_route::objective::ObjectiveKind;
 use ckmfly_route::plan::{Method, Planner};
 use ckmfly_route::targets::{draw_targets, nearest_free};
 use ckmfly_sac::policy::load_actor;
+use ckmfly_types::file::{FileAction, FileResult};
 
 /// Settings of `ckmfly demo`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -203,14 +204,14 @@ fn map_error(built: &crate::plan::BuiltCkm, truth: &RadioMap) -> MapError {
     }
 }
 
-fn bar(len: u64, what: &str, quiet: bool) -> anyhow::Result<ProgressBar> {
+fn bar(len: u64, what: &str, quiet: bool) -> Result<ProgressBar, MissionError> {
     let bar = ProgressBar::new(len);
     if quiet {
         bar.set_draw_target(ProgressDrawTarget::hidden());
     }
     bar.set_style(
         ProgressStyle::with_template("{prefix:>24} [{bar:30}] {pos}/{len} {elapsed:>4} {msg}")
-            .map_err(|e| anyhow::anyhow!("progress style: {e}"))?,
+            .map_err(|e| MissionError::Demo(format!("progress style: {e}")))?,
     );
     bar.set_prefix(what.to_string());
     Ok(bar)
@@ -229,7 +230,7 @@ fn fly_mission(
     truth: &RadioMap,
     run: &RunConfig,
     rss_noise_db: f64,
-) -> anyhow::Result<Mission> {
+) -> Result<Mission, MissionError> {
     let (mut scores, mut trajectories, mut rss_logs) = (Vec::new(), Vec::new(), Vec::new());
     for package in packages {
         // One UAV per package: each aircraft is flashed with its own.
@@ -253,7 +254,7 @@ fn campaign(
     truth: &RadioMap,
     settings: &DemoSettings,
     progress: &ProgressBar,
-) -> anyhow::Result<(DemoRow, Mission)> {
+) -> Result<(DemoRow, Mission), MissionError> {
     let jobs: Vec<(f64, u64)> = settings
         .levels
         .iter()
@@ -292,7 +293,7 @@ fn campaign(
     let keep = missions
         .into_iter()
         .nth(nominal)
-        .context("the campaign flew no mission")?;
+        .ok_or_else(|| MissionError::Demo("the campaign flew no mission".into()))?;
     Ok((row, keep))
 }
 
@@ -354,23 +355,27 @@ fn is_demo_output(dir: &Path) -> bool {
 }
 
 /// Runs the main job and writes everything into `settings.out` (whole or not at all).
-pub fn run(settings: &DemoSettings) -> anyhow::Result<DemoReport> {
+pub fn run(settings: &DemoSettings) -> Result<DemoReport, MissionError> {
     let started = std::time::Instant::now();
-    anyhow::ensure!(settings.runs >= 1, "--runs must be ≥ 1");
-    anyhow::ensure!(
-        settings.targets >= 2 && settings.survey_legs >= 1,
-        "--targets must be ≥ 2 and --survey-legs ≥ 1"
-    );
-    anyhow::ensure!(
-        settings.levels.iter().all(|l| l.is_finite() && *l >= 0.0) && !settings.levels.is_empty(),
-        "--levels must be ≥ 0"
-    );
+    let refuse = |field: &str, problem: &str| Err(FieldError::new(field, problem).into());
+    if settings.runs < 1 {
+        return refuse("--runs", "must be ≥ 1");
+    }
+    if settings.targets < 2 {
+        return refuse("--targets", "must be ≥ 2");
+    }
+    if settings.survey_legs < 1 {
+        return refuse("--survey-legs", "must be ≥ 1");
+    }
+    if settings.levels.is_empty() || !settings.levels.iter().all(|l| l.is_finite() && *l >= 0.0) {
+        return refuse("--levels", "must be ≥ 0");
+    }
     // A previous demo's output is replaced; any other existing folder only with --force.
     if settings.out.exists() && !settings.force && !is_demo_output(&settings.out) {
-        anyhow::bail!(
+        return Err(MissionError::Demo(format!(
             "{} exists and is not a demo output; pass --force to replace it",
             settings.out.display()
-        );
+        )));
     }
     // Work in a staging folder: the mission file and logs are real files the planner reads.
     let work = std::env::temp_dir().join(format!(
@@ -393,7 +398,7 @@ struct City {
     stations_m: Vec<[f64; 3]>,
 }
 
-fn survey_city(settings: &DemoSettings, work: &Path) -> anyhow::Result<City> {
+fn survey_city(settings: &DemoSettings, work: &Path) -> Result<City, MissionError> {
     let city = ckmfly_radio::city::City::generate(&CityConfig::default(), settings.city_seed);
     let truth = ckmfly_radio::map::compute(&city, &RadioConfig::default(), settings.city_seed);
     // What the planner knows of the city without measuring: where the buildings are (a
@@ -439,7 +444,7 @@ fn write_mission(
     settings: &DemoSettings,
     city: &City,
     work: &Path,
-) -> anyhow::Result<(PlanConfig, Vec<[f64; 2]>)> {
+) -> Result<(PlanConfig, Vec<[f64; 2]>), MissionError> {
     let (truth, buildings) = (&city.truth, &city.buildings);
     let mut drawable = buildings.clone();
     drawable.rss_dbm.fill(f32::NAN);
@@ -452,11 +457,12 @@ fn write_mission(
         nearest_free(&drawable, size_m - 30.0, size_m - 30.0),
     ];
     let targets = draw_targets(&drawable, settings.targets, settings.city_seed + 1);
-    anyhow::ensure!(
-        targets.len() == settings.targets,
-        "the city has room for only {} targets 40 m apart",
-        targets.len()
-    );
+    if targets.len() != settings.targets {
+        return Err(MissionError::Demo(format!(
+            "the city has room for only {} targets 40 m apart",
+            targets.len()
+        )));
+    }
     let mut csv = String::from("x_m,y_m\n");
     for t in &targets {
         csv += &format!("{},{}\n", t[0], t[1]);
@@ -484,7 +490,7 @@ fn write_mission(
             model: settings
                 .model
                 .as_ref()
-                .map(std::path::absolute)
+                .map(|m| std::path::absolute(m).file(FileAction::Reading, m))
                 .transpose()?,
             samples: settings.samples,
             seed: 0,
@@ -506,16 +512,17 @@ fn write_mission(
         signing: settings
             .sign_key
             .as_ref()
-            .map(|key| -> anyhow::Result<_> {
-                Ok(crate::config::SigningConfig::with_key(std::path::absolute(
-                    key,
-                )?))
+            .map(|key| -> Result<_, MissionError> {
+                let absolute = std::path::absolute(key).file(FileAction::Reading, key)?;
+                Ok(crate::config::SigningConfig::with_key(absolute))
             })
             .transpose()?,
     };
     write_atomic(
         &work.join("mission.toml"),
-        toml::to_string(&mission)?.as_bytes(),
+        toml::to_string(&mission)
+            .expect("a mission file serialises to TOML")
+            .as_bytes(),
     )?;
     // The planner reads the mission file as a user's would.
     Ok((PlanConfig::load(&work.join("mission.toml"))?, targets))
@@ -534,7 +541,7 @@ struct Plans {
 /// The plans of the comparison: the proposed (P0 over the leg fronts, flown by the
 /// proportional law), the same corridors with the SAC actor on board, the distance-only
 /// baseline and the proposed planner on the true map.
-fn plan_all(config: &PlanConfig, actor: &OwnedActor, work: &Path) -> anyhow::Result<Plans> {
+fn plan_all(config: &PlanConfig, actor: &OwnedActor, work: &Path) -> Result<Plans, MissionError> {
     let proposed = plan(config, None)?;
     let proposed_sac = plan_over(
         config,
@@ -578,17 +585,17 @@ fn output_files(
     plans: &Plans,
     (learned, survey, after_survey): (&Planned, &PlannedSurvey, &Planned),
     flown: [&Mission; 3],
-) -> anyhow::Result<Vec<(PathBuf, Vec<u8>)>> {
+) -> Result<Vec<(PathBuf, Vec<u8>)>, MissionError> {
     let truth = &city.truth;
     let before = plans
         .proposed
         .built
         .as_ref()
-        .context("the proposed plan was built from logs")?;
+        .ok_or_else(|| MissionError::Demo("the proposed plan was built from logs".into()))?;
     let after = learned
         .built
         .as_ref()
-        .context("the re-plan was built from logs")?;
+        .ok_or_else(|| MissionError::Demo("the re-plan was built from logs".into()))?;
     let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
     for name in [
         "mission.toml",
@@ -605,7 +612,7 @@ fn output_files(
     ] {
         let path = work.join(name);
         if path.exists() {
-            files.push((name.into(), std::fs::read(&path)?));
+            files.push((name.into(), ckmfly_types::file::read(&path)?));
         }
     }
     for (dir, planned) in [
@@ -622,7 +629,7 @@ fn output_files(
         files.push((Path::new("survey").join(name), bytes));
     }
     let figures = work.join("figures");
-    std::fs::create_dir_all(&figures)?;
+    std::fs::create_dir_all(&figures).file(FileAction::CreatingFolder, &figures)?;
     let format = settings.figure_format;
     let [ckm_file, tours_file, flown_file] =
         ["ckm", "tours", "trajectories"].map(|stem| format!("{stem}.{}", format.extension()));
@@ -655,7 +662,7 @@ fn output_files(
     for name in [&ckm_file, &tours_file, &flown_file] {
         files.push((
             Path::new("figures").join(name),
-            std::fs::read(figures.join(name))?,
+            ckmfly_types::file::read(&figures.join(name))?,
         ));
     }
     let md = format!(
@@ -669,7 +676,7 @@ fn output_files(
     files.push(("demo.md".into(), md.into_bytes()));
     files.push((
         "demo.json".into(),
-        serde_json::to_string_pretty(report)?.into_bytes(),
+        ckmfly_types::file::json_pretty(report).into_bytes(),
     ));
     Ok(files)
 }
@@ -680,7 +687,7 @@ fn with_flight_logs(
     config: &PlanConfig,
     logs: &[Vec<u8>],
     folder: &Path,
-) -> anyhow::Result<PlanConfig> {
+) -> Result<PlanConfig, MissionError> {
     let mut next = config.clone();
     for (k, bytes) in logs.iter().enumerate() {
         let path = folder.join(format!("uav{k}.ckrl"));
@@ -697,7 +704,7 @@ fn survey_first(
     config: &PlanConfig,
     truth: &RadioMap,
     work: &Path,
-) -> anyhow::Result<(PlannedSurvey, Planned)> {
+) -> Result<(PlannedSurvey, Planned), MissionError> {
     let survey = survey_plan(config, &SurveyRequest::active(settings.survey_budget_m))?;
     let survey_run = RunConfig {
         seed: 1_000,
@@ -711,12 +718,12 @@ fn survey_first(
     Ok((survey, after_survey))
 }
 
+/// The demo's city, its mission file and targets (m), and the plans the table compares.
+type CityAndPlans = (City, PlanConfig, Vec<[f64; 2]>, Plans);
+
 /// The demo's city with its survey logs, its mission file and targets, and the plans the
 /// table compares.
-fn city_and_plans(
-    settings: &DemoSettings,
-    work: &Path,
-) -> anyhow::Result<(City, PlanConfig, Vec<[f64; 2]>, Plans)> {
+fn city_and_plans(settings: &DemoSettings, work: &Path) -> Result<CityAndPlans, MissionError> {
     let step = bar(6, "city and survey", settings.quiet)?;
     let city = survey_city(settings, work)?;
     step.inc(3);
@@ -737,7 +744,7 @@ fn run_in(
     settings: &DemoSettings,
     work: &Path,
     started: std::time::Instant,
-) -> anyhow::Result<DemoReport> {
+) -> Result<DemoReport, MissionError> {
     let (city, config, targets, plans) = city_and_plans(settings, work)?;
     let truth = &city.truth;
     let flights_per_plan = (settings.levels.len() * settings.runs) as u64;
@@ -771,11 +778,11 @@ fn run_in(
         .proposed
         .built
         .as_ref()
-        .context("the proposed plan was built from logs")?;
+        .ok_or_else(|| MissionError::Demo("the proposed plan was built from logs".into()))?;
     let after = learned
         .built
         .as_ref()
-        .context("the re-plan was built from logs")?;
+        .ok_or_else(|| MissionError::Demo("the re-plan was built from logs".into()))?;
     let flight_log_samples = after.samples - before.samples;
     let (row_learned, fly_learned) = fly(
         "proposed, re-planned after one flight's RSS logs",

@@ -4,7 +4,7 @@
 //! package per UAV ([`plan`]), operator files and flash images ([`operator`]), mission scores
 //! from HIL runs ([`score`]), the next survey flight for a mission ([`survey`]), the shipped HIL demo assets ([`assets`]), the actors built to
 //! break the flight envelope ([`adversaries`]) and the main job
-//! ([`demo`]).
+//! ([`demo`]); its errors are [`error::MissionError`], each earlier stage's its own variant.
 //!
 //! May depend on: every stage before it (`radio`, `report`, `ckm`, `route`, `package`, `sac`)
 //! and the flight crates (`shared`, `firmware`, `hil-sim`).
@@ -13,8 +13,11 @@ pub mod adversaries;
 pub mod assets;
 pub mod config;
 pub mod demo;
+pub mod error;
 pub mod flash;
 pub mod operator;
 pub mod plan;
 pub mod score;
 pub mod survey;
+
+pub use error::MissionError;

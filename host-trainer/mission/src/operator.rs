@@ -16,12 +16,13 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, bail};
 use ckmfly_firmware::FlightPackage;
 use ckmfly_shared::schema::GeoOrigin;
 use serde_json::json;
 
 use ckmfly_radio::files::write_folder_atomic;
+
+use crate::error::MissionError;
 use serde::{Deserialize, Serialize};
 
 use crate::flash::FlashTarget;
@@ -115,10 +116,11 @@ struct GeoRoute {
     speed_m_s: f64,
 }
 
-fn geo_route(package: &FlightPackage<'_>, uav: usize) -> anyhow::Result<GeoRoute> {
-    let plan = package
-        .plan(uav)
-        .with_context(|| format!("package has no UAV {uav}"))?;
+fn geo_route(package: &FlightPackage<'_>, uav: usize) -> Result<GeoRoute, MissionError> {
+    let plan = package.plan(uav).ok_or_else(|| MissionError::Package {
+        what: "exporting a route".into(),
+        why: format!("the package has no UAV {uav}"),
+    })?;
     let origin = package.payload().origin;
     let to_geo = |p: [i32; 2]| local_to_wgs84(&origin, p[0] as f64 / 1000.0, p[1] as f64 / 1000.0);
     let home = to_geo(plan.depot_mm);
@@ -140,7 +142,7 @@ pub fn qgc_plan(
     package: &FlightPackage<'_>,
     uav: usize,
     autopilot: Autopilot,
-) -> anyhow::Result<serde_json::Value> {
+) -> Result<serde_json::Value, MissionError> {
     let route = geo_route(package, uav)?;
     let item = |id: usize, command: u32, frame: u32, params: serde_json::Value| {
         json!({
@@ -214,7 +216,10 @@ pub fn qgc_plan(
 /// ArduPilot / MAVLink plain-text mission (`QGC WPL 110`, tab separated) of UAV `uav`'s route:
 /// line 0 is home (altitude above mean sea level), then take-off, the plan's speed, the
 /// waypoints and return to launch, at altitudes relative to home.
-pub fn ardupilot_waypoints(package: &FlightPackage<'_>, uav: usize) -> anyhow::Result<String> {
+pub fn ardupilot_waypoints(
+    package: &FlightPackage<'_>,
+    uav: usize,
+) -> Result<String, MissionError> {
     let route = geo_route(package, uav)?;
     let mut out = String::from("QGC WPL 110\n");
     let mut line = |index: usize,
@@ -298,13 +303,13 @@ const HEX_RECORD_BYTES: usize = 32;
 
 /// Intel HEX (I32HEX) of `bytes` placed at `address`: extended linear address records at every
 /// 64 KiB boundary, data records that never cross one, end of file.
-pub fn intel_hex(bytes: &[u8], address: u32) -> anyhow::Result<String> {
+pub fn intel_hex(bytes: &[u8], address: u32) -> Result<String, MissionError> {
     let end = address as u64 + bytes.len() as u64;
     if end > u32::MAX as u64 + 1 {
-        bail!(
+        return Err(MissionError::Export(format!(
             "{} bytes at {address:#010x} run past the 32-bit address space",
             bytes.len()
-        );
+        )));
     }
     let mut records = Vec::new();
     let mut upper: Option<u16> = None;
@@ -327,7 +332,7 @@ pub fn intel_hex(bytes: &[u8], address: u32) -> anyhow::Result<String> {
     }
     records.push(ihex::Record::EndOfFile);
     ihex::create_object_file_representation(&records)
-        .map_err(|e| anyhow::anyhow!("writing Intel HEX: {e}"))
+        .map_err(|e| MissionError::Export(format!("writing Intel HEX: {e}")))
 }
 
 /// The export of a package as (file name, bytes): `package.bin`, `package.hex` (at the flash
@@ -337,18 +342,20 @@ pub fn export_files(
     package_bytes: &[u8],
     options: &ExportOptions,
     uav_name: impl Fn(usize) -> String,
-) -> anyhow::Result<Vec<(PathBuf, Vec<u8>)>> {
-    let package = ckmfly_firmware::signature::parse_unverified(package_bytes)
-        .map_err(|e| anyhow::anyhow!("the firmware refuses this package: {e}"))?;
+) -> Result<Vec<(PathBuf, Vec<u8>)>, MissionError> {
+    let package = ckmfly_firmware::signature::parse_unverified(package_bytes).map_err(|e| {
+        MissionError::Package {
+            what: "the firmware refuses this package".into(),
+            why: e.to_string(),
+        }
+    })?;
     options
         .target
         .check_slot(options.flash_address, package_bytes.len())
-        .map_err(|e| {
-            anyhow::anyhow!(
-                "flash address {:#010x} on {}: {e}",
-                options.flash_address,
-                options.target
-            )
+        .map_err(|source| MissionError::Slot {
+            address: options.flash_address,
+            target: options.target.to_string(),
+            source,
         })?;
     let mut files: Vec<(PathBuf, Vec<u8>)> = vec![
         ("package.bin".into(), package_bytes.to_vec()),
@@ -360,7 +367,7 @@ pub fn export_files(
     for uav in 0..package.uav_count() {
         files.push((
             format!("{}.plan", uav_name(uav)).into(),
-            serde_json::to_string_pretty(&qgc_plan(&package, uav, options.autopilot)?)?
+            ckmfly_types::file::json_pretty(&qgc_plan(&package, uav, options.autopilot)?)
                 .into_bytes(),
         ));
         files.push((
@@ -395,7 +402,7 @@ pub fn export_all(
     out: &Path,
     options: &ExportOptions,
     force: bool,
-) -> anyhow::Result<Vec<PathBuf>> {
+) -> Result<Vec<PathBuf>, MissionError> {
     let first = mission_uav_index(package_bytes).unwrap_or(0);
     let files = export_files(package_bytes, options, |k| format!("uav{}", first + k))?;
     write_folder_atomic(out, &files, force)?;
@@ -405,6 +412,8 @@ pub fn export_all(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::flash::SlotError;
+    use ckmfly_radio::files::FolderWriteError;
 
     #[test]
     fn local_points_land_where_pymap3d_puts_them() {
@@ -491,7 +500,10 @@ mod tests {
             );
         }
         assert!(text.lines().any(|l| l == ":020000040802F0"), "{text}");
-        assert!(intel_hex(&bytes, u32::MAX - 10).is_err());
+        assert!(matches!(
+            intel_hex(&bytes, u32::MAX - 10),
+            Err(MissionError::Export(_))
+        ));
     }
 
     /// The demo package moved to an origin whose EGM96 geoid height NGA publishes (`outintpt.dat`
@@ -654,11 +666,9 @@ mod tests {
         let mut bytes = ckmfly_hil::demo::DEMO_PACKAGE.to_vec();
         let last = bytes.len() - 1;
         bytes[last] ^= 1;
-        let err = format!(
-            "{:#}",
-            export_all(&bytes, &dir, &options, false).unwrap_err()
-        );
-        assert!(err.contains("refuses"), "{err}");
+        let err = export_all(&bytes, &dir, &options, false).unwrap_err();
+        assert!(matches!(err, MissionError::Package { .. }), "{err}");
+        assert!(err.to_string().contains("refuses"), "{err}");
         assert!(!dir.exists());
         let files = export_all(ckmfly_hil::demo::DEMO_PACKAGE, &dir, &options, false).unwrap();
         assert_eq!(files.len(), 2 + 2 * 2);
@@ -677,32 +687,44 @@ mod tests {
         std::fs::write(dir.join("uav7.plan"), "stale").unwrap();
         let kept = before(&dir);
         // No --force: refused, nothing touched.
-        let err = format!(
-            "{:#}",
-            export_all(ckmfly_hil::demo::DEMO_PACKAGE, &dir, &options, false).unwrap_err()
+        let err = export_all(ckmfly_hil::demo::DEMO_PACKAGE, &dir, &options, false).unwrap_err();
+        assert!(
+            matches!(err, MissionError::Folder(FolderWriteError::Exists(_))),
+            "{err}"
         );
-        assert!(err.contains("--force"), "{err}");
         assert_eq!(before(&dir), kept);
         // Slots the target cannot hold: refused before anything is written.
+        // Each slot, and the refusal it must get.
+        type Expected = fn(&SlotError) -> bool;
+        let outside: Expected = |e| matches!(e, SlotError::OutsideFlash { .. });
+        let misaligned: Expected = |e| matches!(e, SlotError::Misaligned { .. });
+        let overlaps: Expected = |e| matches!(e, SlotError::OverlapsImage { .. });
         for (address, problem) in [
-            (0u32, "outside flash"),
-            (0x0808_0001, "sector boundary"),
-            (0x2000_0000, "outside flash"),
-            (0x0800_4000, "overlaps the flight image"),
+            (0u32, outside),
+            (0x0808_0001, misaligned),
+            (0x2000_0000, outside),
+            (0x0800_4000, overlaps),
         ] {
             let options = ExportOptions {
                 flash_address: address,
                 ..options
             };
             let result = export_all(ckmfly_hil::demo::DEMO_PACKAGE, &dir, &options, true);
-            let err = format!("{:#}", result.unwrap_err());
-            assert!(err.contains(problem), "{address:#x}: {err}");
+            let err = result.unwrap_err();
+            assert!(
+                matches!(&err, MissionError::Slot { source, .. } if problem(source)),
+                "{address:#x}: {err}"
+            );
             assert_eq!(before(&dir), kept);
         }
         // A write that fails midway (the staging folder cannot be made) keeps the old export.
         let staging = root.join(format!(".export.partial-{}", std::process::id()));
         std::fs::write(&staging, "in the way").unwrap();
-        assert!(export_all(ckmfly_hil::demo::DEMO_PACKAGE, &dir, &options, true).is_err());
+        let err = export_all(ckmfly_hil::demo::DEMO_PACKAGE, &dir, &options, true).unwrap_err();
+        assert!(
+            matches!(err, MissionError::Folder(FolderWriteError::File(_))),
+            "{err}"
+        );
         std::fs::remove_file(&staging).unwrap();
         // With --force the folder is replaced whole: the stale file is gone.
         export_all(ckmfly_hil::demo::DEMO_PACKAGE, &dir, &options, true).unwrap();

@@ -11,13 +11,13 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use anyhow::{Context, bail};
 use ckmfly_shared::grid::GridSpec;
 use ckmfly_shared::owned::OwnedActor;
 use ckmfly_shared::schema::GeoOrigin;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{CkmSource, PlanConfig};
+use crate::error::{FieldError, MissionError, Within};
 use crate::operator::{ExportOptions, export_files};
 use ckmfly_ckm::build::{CkmState, Completer};
 use ckmfly_ckm::calibrate::conformal_dir;
@@ -60,7 +60,7 @@ pub fn build_from_logs(
     free: &[bool],
     completer: &Completer,
     bound: &BoundRule,
-) -> anyhow::Result<BuiltCkm> {
+) -> Result<BuiltCkm, MissionError> {
     let mut state = CkmState::new(grid);
     let mut samples = 0;
     for log in logs {
@@ -76,7 +76,7 @@ pub fn complete_state(
     completer: &Completer,
     bound: &BoundRule,
     samples: usize,
-) -> anyhow::Result<BuiltCkm> {
+) -> Result<BuiltCkm, MissionError> {
     let grid = state.accumulator.grid;
     let k_raw = state.accumulator.k_raw();
     let done = completer.complete(&Sparse {
@@ -210,12 +210,12 @@ pub struct Planned {
 }
 
 /// The planning grid with its no-fly cells (NaN), read without completing anything.
-pub(crate) fn flyable_area(source: &CkmSource) -> anyhow::Result<RadioMap> {
+pub(crate) fn flyable_area(source: &CkmSource) -> Result<RadioMap, MissionError> {
     if let Some(path) = &source.completed {
-        return load_rss_npy(path, source.cell_m).context("ckm.completed");
+        return load_rss_npy(path, source.cell_m).within("ckm.completed");
     }
     if let Some(path) = &source.free_from {
-        return load_rss_npy(path, source.cell_m).context("ckm.free_from");
+        return load_rss_npy(path, source.cell_m).within("ckm.free_from");
     }
     let cell_mm = (source.cell_m * 1000.0).round() as i32;
     Ok(RadioMap {
@@ -230,7 +230,7 @@ pub(crate) fn check_points(
     config: &PlanConfig,
     located_targets: &[([f64; 2], String)],
     map: &RadioMap,
-) -> anyhow::Result<()> {
+) -> Result<(), MissionError> {
     for (k, s) in config.starts_m.iter().enumerate() {
         check_point(map, &format!("starts_m[{k}]"), *s)?;
     }
@@ -246,7 +246,7 @@ pub(crate) fn planning_ckm(
     source: &CkmSource,
     area: RadioMap,
     altitude_m: f64,
-) -> anyhow::Result<(RadioMap, Option<BuiltCkm>, String)> {
+) -> Result<(RadioMap, Option<BuiltCkm>, String), MissionError> {
     if let Some(path) = &source.completed {
         return Ok((area, None, path.display().to_string()));
     }
@@ -256,7 +256,7 @@ pub(crate) fn planning_ckm(
         .as_deref()
         .map(|path| {
             LinkGeometry::load(path, grid, source.cell_m, &source.stations_m, altitude_m)
-                .context("ckm.heights / ckm.stations_m")
+                .within("ckm.heights / ckm.stations_m")
         })
         .transpose()?;
     let completer = Completer::for_method(
@@ -267,10 +267,8 @@ pub(crate) fn planning_ckm(
         geometry.as_ref(),
         &ckmfly_unet::Networks,
     )
-    .context("ckm.method")?;
-    completer
-        .check_cell_m(source.cell_m)
-        .context("ckm.cell_m")?;
+    .within("ckm.method")?;
+    completer.check_cell_m(source.cell_m).within("ckm.cell_m")?;
     let bound = bound_rule(source, geometry.is_some(), grid)?;
     let built = build_from_logs(&source.logs, grid, &free, &completer, &bound)?;
     Ok((built.lower.clone(), Some(built), bound.label()))
@@ -282,7 +280,7 @@ pub fn bound_rule(
     source: &CkmSource,
     has_geometry: bool,
     grid: GridSpec,
-) -> anyhow::Result<BoundRule> {
+) -> Result<BoundRule, MissionError> {
     if let Some(z) = source.z {
         return Ok(BoundRule::Sigma(z));
     }
@@ -294,42 +292,45 @@ pub fn bound_rule(
         (grid.rows, grid.cols, grid.cell_x_mm() as f64 / 1000.0),
         source.confidence,
     )
-    .context("ckm.confidence: the calibrated bound")
+    .within("ckm.confidence: the calibrated bound")
 }
 
 /// A point of the mission must be inside the area and in a flyable cell of the planning map.
-fn check_point(map: &RadioMap, what: &str, p: [f64; 2]) -> anyhow::Result<()> {
+fn check_point(map: &RadioMap, what: &str, p: [f64; 2]) -> Result<(), MissionError> {
     let g = &map.grid;
     let (x, y) = ((p[0] * 1000.0).round(), (p[1] * 1000.0).round());
     // Rounded and clamped: a point beyond i64 millimetres is outside any area.
     if !g.contains_mm(x as i64, y as i64) {
-        bail!(
-            "{what} = ({}, {}) m is outside the CKM area ({}..{} m × {}..{} m)",
-            p[0],
-            p[1],
-            g.x_min_mm as f64 / 1000.0,
-            g.x_end_mm() as f64 / 1000.0,
-            g.y_min_mm as f64 / 1000.0,
-            g.y_end_mm() as f64 / 1000.0
-        );
+        return Err(FieldError::new(
+            what,
+            format!(
+                "({}, {}) m is outside the CKM area ({}..{} m × {}..{} m)",
+                p[0],
+                p[1],
+                g.x_min_mm as f64 / 1000.0,
+                g.x_end_mm() as f64 / 1000.0,
+                g.y_min_mm as f64 / 1000.0,
+                g.y_end_mm() as f64 / 1000.0
+            ),
+        )
+        .into());
     }
     let (r, c) = (g.row_of(y as i32) as usize, g.col_of(x as i32) as usize);
     if !map.at(r, c).is_finite() {
-        bail!(
-            "{what} = ({}, {}) m is in a no-fly cell of the CKM (row {r}, column {c})",
-            p[0],
-            p[1]
+        let problem = format!(
+            "({}, {}) m is in a no-fly cell of the CKM (row {r}, column {c})",
+            p[0], p[1]
         );
+        return Err(FieldError::new(what, problem).into());
     }
     Ok(())
 }
 
 /// Runs the pipeline (nothing is written). `actor` flies every package when given.
-pub fn plan(config: &PlanConfig, actor: Option<&OwnedActor>) -> anyhow::Result<Planned> {
+pub fn plan(config: &PlanConfig, actor: Option<&OwnedActor>) -> Result<Planned, MissionError> {
     config.validate()?;
     // The targets file is read before the (slow) completion, so its errors come first.
-    let targets =
-        ckmfly_route::targets::read_targets_located(&config.targets).context("targets")?;
+    let targets = ckmfly_route::targets::read_targets_located(&config.targets).within("targets")?;
     // Starts and targets against the grid and its no-fly cells before the (slow) completion.
     let area = flyable_area(&config.ckm)?;
     check_points(config, &targets, &area)?;
@@ -345,10 +346,9 @@ pub fn plan_over(
     built: Option<BuiltCkm>,
     label: String,
     actor: Option<&OwnedActor>,
-) -> anyhow::Result<Planned> {
+) -> Result<Planned, MissionError> {
     config.validate()?;
-    let targets =
-        ckmfly_route::targets::read_targets_located(&config.targets).context("targets")?;
+    let targets = ckmfly_route::targets::read_targets_located(&config.targets).within("targets")?;
     route_and_package(config, &targets, map, built, label, actor)
 }
 
@@ -369,7 +369,7 @@ fn route_with_planner(
     config: &PlanConfig,
     targets: &[[f64; 2]],
     map: &RadioMap,
-) -> anyhow::Result<(RoutedMission, Vec<Route>)> {
+) -> Result<(RoutedMission, Vec<Route>), MissionError> {
     let r = &config.routing;
     let options = SolveOptions {
         time_limit: Some(Duration::from_millis(r.time_limit_ms)),
@@ -387,8 +387,8 @@ fn route_with_planner(
             config.limits.capture_radius_m,
             &options,
         )
-        .map_err(|e| name_nodes(e, config))
-        .context(context)?;
+        .within_with(|| targets_of(config))
+        .within(context)?;
         let routes = plan.routes();
         return Ok((
             RoutedMission {
@@ -412,7 +412,7 @@ fn route_with_planner(
         method,
         &options,
     )
-    .context(context)?;
+    .within(context)?;
     let fly = fly_grid(map);
     let routes = plan
         .uavs
@@ -423,9 +423,9 @@ fn route_with_planner(
                 &fly,
                 &Route::through_targets(uav.depot_m, uav.targets_m.clone()),
             )
-            .with_context(|| format!("UAV {k}: legs between its targets"))
+            .within_with(|| format!("UAV {k}: legs between its targets"))
         })
-        .collect::<anyhow::Result<_>>()?;
+        .collect::<Result<_, MissionError>>()?;
     Ok((
         RoutedMission {
             uavs: plan.uavs,
@@ -437,8 +437,8 @@ fn route_with_planner(
 }
 
 /// The front planner names nodes by UAV and input index; the user's file numbers targets from 1.
-fn name_nodes(e: anyhow::Error, config: &PlanConfig) -> anyhow::Error {
-    e.context(format!("targets of {}", config.targets.display()))
+fn targets_of(config: &PlanConfig) -> String {
+    format!("targets of {}", config.targets.display())
 }
 
 fn route_and_package(
@@ -448,7 +448,7 @@ fn route_and_package(
     built: Option<BuiltCkm>,
     label: String,
     actor: Option<&OwnedActor>,
-) -> anyhow::Result<Planned> {
+) -> Result<Planned, MissionError> {
     check_points(config, located_targets, &map)?;
     let targets: Vec<[f64; 2]> = located_targets.iter().map(|(p, _)| *p).collect();
     let targets = targets.as_slice();
@@ -465,7 +465,7 @@ fn route_and_package(
         );
         let (bytes, package_crc, stamp) =
             package_route(config, &map, &route, actor, &notes, signer.as_ref())
-                .with_context(|| format!("UAV {k}"))?;
+                .within_with(|| format!("UAV {k}"))?;
         uavs.push(UavSummary {
             depot_m: uav.depot_m,
             target_order: uav.target_indices.clone(),
@@ -513,11 +513,11 @@ fn route_and_package(
 /// window checked before anything is planned or numbered.
 pub(crate) fn signer(
     config: &PlanConfig,
-) -> anyhow::Result<Option<ckmfly_package::signing::Signer>> {
+) -> Result<Option<ckmfly_package::signing::Signer>, MissionError> {
     config
         .signing
         .as_ref()
-        .map(|s| s.signer().context("[signing]"))
+        .map(|s| s.signer().within("[signing]"))
         .transpose()
 }
 
@@ -532,7 +532,7 @@ pub(crate) fn package_route(
     actor: Option<&OwnedActor>,
     notes: &str,
     signer: Option<&ckmfly_package::signing::Signer>,
-) -> anyhow::Result<(Vec<u8>, u32, Option<ckmfly_shared::signature::Stamp>)> {
+) -> Result<(Vec<u8>, u32, Option<ckmfly_shared::signature::Stamp>), MissionError> {
     let limits: FlightLimits = config.limits.into();
     let mut owned = build_package(
         map,
@@ -548,11 +548,15 @@ pub(crate) fn package_route(
         lon_e7: (config.origin.lon_deg * 1e7).round() as i32,
         alt_mm: (config.origin.ellipsoid_alt_m() * 1000.0).round() as i32,
     };
-    let bytes = owned
-        .to_bytes()
-        .map_err(|e| anyhow::anyhow!("encoding its package: {e}"))?;
+    let bytes = owned.to_bytes().map_err(|e| MissionError::Package {
+        what: "encoding its package".into(),
+        why: e.to_string(),
+    })?;
     let package_crc = ckmfly_firmware::parse(&bytes)
-        .map_err(|e| anyhow::anyhow!("the firmware refuses its package: {e}"))?
+        .map_err(|e| MissionError::Package {
+            what: "the firmware refuses its package".into(),
+            why: e.to_string(),
+        })?
         .header()
         .payload_crc;
     Ok(match signer {
@@ -569,12 +573,12 @@ impl Planned {
     /// from logs), and per UAV `uav{k}/` with package.bin, package.hex (at the mission's flash
     /// address), uav{k}.plan (QGroundControl) and uav{k}.waypoints (ArduPilot). `plan.json`
     /// names the mission's files relative to `out`, the folder they are written to.
-    pub fn files(&self, out: &Path) -> anyhow::Result<Vec<(PathBuf, Vec<u8>)>> {
+    pub fn files(&self, out: &Path) -> Result<Vec<(PathBuf, Vec<u8>)>, MissionError> {
         let mut summary = self.summary.clone();
         summary.config = summary.config.relative_to(out);
         let mut files = vec![(
             PathBuf::from("plan.json"),
-            serde_json::to_string_pretty(&summary)?.into_bytes(),
+            ckmfly_types::file::json_pretty(&summary).into_bytes(),
         )];
         if let Some(b) = &self.built {
             for (name, map) in [
@@ -583,7 +587,7 @@ impl Planned {
                 ("std.npy", &b.std),
                 ("lower.npy", &b.lower),
             ] {
-                files.push((Path::new("ckm").join(name), rss_npy_bytes(map)?));
+                files.push((Path::new("ckm").join(name), rss_npy_bytes(map)));
             }
         }
         for (k, bytes) in self.packages.iter().enumerate() {
@@ -603,12 +607,12 @@ impl Planned {
 }
 
 /// Loads the SAC actor named by the mission (`None` for `""`), quantised for the package.
-pub fn load_mission_actor(config: &PlanConfig) -> anyhow::Result<Option<OwnedActor>> {
+pub fn load_mission_actor(config: &PlanConfig) -> Result<Option<OwnedActor>, MissionError> {
     if config.actor.as_os_str().is_empty() {
         return Ok(None);
     }
     let (_, actor) = ckmfly_sac::policy::load_actor(&config.actor, 0)
-        .with_context(|| format!("actor {}", config.actor.display()))?;
+        .within_with(|| format!("actor {}", config.actor.display()))?;
     Ok(Some(actor))
 }
 

@@ -15,12 +15,14 @@
 
 use std::collections::HashMap;
 
-use anyhow::{Context, bail};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use ckmfly_radio::map::RadioMap;
+
+use crate::error::{MissionError, Within};
+use ckmfly_route::RouteError;
 use ckmfly_route::astar::FlyGrid;
 use ckmfly_route::fronts::target_radius_m;
 use ckmfly_route::graph::{distance, fly_grid};
@@ -132,7 +134,7 @@ pub fn plan_survey(
     mission: SurveyMission<'_>,
     request: &SurveyRequest,
     options: &SolveOptions<'_>,
-) -> anyhow::Result<Vec<SurveyFlight>> {
+) -> Result<Vec<SurveyFlight>, MissionError> {
     plan_survey_reporting(
         ckm,
         mission,
@@ -150,9 +152,9 @@ pub fn plan_survey_reporting(
     request: &SurveyRequest,
     options: &SolveOptions<'_>,
     progress: &indicatif::ProgressBar,
-) -> anyhow::Result<Vec<SurveyFlight>> {
+) -> Result<Vec<SurveyFlight>, MissionError> {
     let (rows, cols) = survey_grid(&ckm, request)?;
-    let plan = |map: &RadioMap, what: &str| -> anyhow::Result<FrontMissionPlan> {
+    let plan = |map: &RadioMap, what: &str| -> Result<FrontMissionPlan, MissionError> {
         route_mission_fronts(
             map,
             mission.depots_m,
@@ -162,7 +164,7 @@ pub fn plan_survey_reporting(
             mission.capture_radius_m,
             options,
         )
-        .with_context(|| format!("planning the mission on the {what}"))
+        .within_with(|| format!("planning the mission on the {what}"))
     };
     let fly = fly_grid(ckm.lower);
     let cell_m = fly.cell_m;
@@ -246,16 +248,14 @@ pub fn plan_survey_reporting(
 
 /// The CKM's grid (rows, columns) once the budget is a positive length and the mean, bound
 /// and measured cells lie on one grid.
-fn survey_grid(ckm: &CkmView<'_>, request: &SurveyRequest) -> anyhow::Result<(usize, usize)> {
+fn survey_grid(ckm: &CkmView<'_>, request: &SurveyRequest) -> Result<(usize, usize), MissionError> {
     if !(request.budget_m.is_finite() && request.budget_m > 0.0) {
-        bail!(
-            "survey budget {} m: expected a positive length",
-            request.budget_m
-        );
+        let budget_m = request.budget_m;
+        return Err(SurveyError::BadBudget { budget_m }.into());
     }
     let (rows, cols) = (ckm.lower.rows(), ckm.lower.cols());
     if ckm.mean.rss_dbm.len() != rows * cols || ckm.observed.len() != rows * cols {
-        bail!("the CKM's mean, lower bound and measured cells are not on one grid");
+        return Err(SurveyError::NotOneGrid.into());
     }
     Ok((rows, cols))
 }
@@ -333,7 +333,7 @@ fn close_flown_cells(
     lower: &mut RadioMap,
     upper: &mut RadioMap,
     observed: &mut [bool],
-) -> anyhow::Result<()> {
+) -> Result<(), MissionError> {
     for tour in tours {
         for i in tour.cells_flown()? {
             // Closed at the lower bound instead (so the next round seeks another corridor
@@ -378,7 +378,7 @@ fn flights_of(
     budget_m: f64,
     cell_m: f64,
     (rows, cols): (usize, usize),
-) -> anyhow::Result<Vec<SurveyFlight>> {
+) -> Result<Vec<SurveyFlight>, MissionError> {
     let mut flights = Vec::with_capacity(tours.len());
     for (k, (mut tour, value)) in tours.into_iter().zip(first_values).enumerate() {
         if tour.sites.is_empty() {
@@ -436,6 +436,21 @@ pub enum SurveyError {
         /// UAV, from 1.
         uav: usize,
     },
+    /// A budget that is no positive length.
+    #[error("survey budget {budget_m} m: expected a positive length")]
+    BadBudget {
+        /// The budget asked for (m).
+        budget_m: f64,
+    },
+    /// The CKM's mean, bound and measured cells on different grids.
+    #[error("the CKM's mean, lower bound and measured cells are not on one grid")]
+    NotOneGrid,
+    /// A mission whose CKM is given completed, without the logs the bound needs.
+    #[error(
+        "ckm: survey-plan needs the measurement logs (`logs`): a completed CKM carries no bound \
+         to find the cells that decide the mission"
+    )]
+    NeedsLogs,
     /// Longer than the aircraft's battery can fly.
     #[error(
         "survey budget {budget_m:.0} m: beyond the aircraft's endurance, {endurance_m:.0} m in \
@@ -982,7 +997,7 @@ impl<'g> Tour<'g> {
     }
 
     /// Cells the tour's planned legs pass over (row-major indices).
-    fn cells_flown(&self) -> anyhow::Result<Vec<usize>> {
+    fn cells_flown(&self) -> Result<Vec<usize>, MissionError> {
         let (rows, cols, cell_m) = (self.fly.rows, self.fly.cols, self.fly.cell_m);
         Ok(cells_of_polyline(
             &self.route()?.closed_polyline_m(),
@@ -1019,7 +1034,7 @@ impl<'g> Tour<'g> {
     }
 
     /// The flight as a route: sites required, the leg planner's via-points between them.
-    fn route(&self) -> anyhow::Result<Route> {
+    fn route(&self) -> Result<Route, RouteError> {
         expand_with_via_points(
             self.fly,
             &Route::through_targets(self.depot_m, self.sites.clone()),
@@ -1088,7 +1103,7 @@ pub struct PlannedSurvey {
 pub fn survey_plan(
     config: &crate::config::PlanConfig,
     request: &SurveyRequest,
-) -> anyhow::Result<PlannedSurvey> {
+) -> Result<PlannedSurvey, MissionError> {
     survey_plan_reporting(config, request, &indicatif::ProgressBar::hidden())
 }
 
@@ -1097,13 +1112,11 @@ pub fn survey_plan(
 fn check_survey_request(
     config: &crate::config::PlanConfig,
     request: &SurveyRequest,
-) -> anyhow::Result<()> {
+) -> Result<(), MissionError> {
     config.validate()?;
     if !(request.budget_m.is_finite() && request.budget_m > 0.0) {
-        bail!(
-            "survey budget {} m: expected a positive length",
-            request.budget_m
-        );
+        let budget_m = request.budget_m;
+        return Err(SurveyError::BadBudget { budget_m }.into());
     }
     let endurance_m = config.limits.endurance_m();
     if request.budget_m > endurance_m {
@@ -1116,10 +1129,7 @@ fn check_survey_request(
         .into());
     }
     if config.ckm.logs.is_empty() || config.ckm.completed.is_some() {
-        bail!(
-            "ckm: survey-plan needs the measurement logs (`logs`): a completed CKM carries no \
-             bound to find the cells that decide the mission"
-        );
+        return Err(SurveyError::NeedsLogs.into());
     }
     Ok(())
 }
@@ -1129,10 +1139,9 @@ pub fn survey_plan_reporting(
     config: &crate::config::PlanConfig,
     request: &SurveyRequest,
     progress: &indicatif::ProgressBar,
-) -> anyhow::Result<PlannedSurvey> {
+) -> Result<PlannedSurvey, MissionError> {
     check_survey_request(config, request)?;
-    let targets =
-        ckmfly_route::targets::read_targets_located(&config.targets).context("targets")?;
+    let targets = ckmfly_route::targets::read_targets_located(&config.targets).within("targets")?;
     let area = crate::plan::flyable_area(&config.ckm)?;
     crate::plan::check_points(config, &targets, &area)?;
     progress.inc_length(1);
@@ -1140,7 +1149,7 @@ pub fn survey_plan_reporting(
     let (lower, built, label) =
         crate::plan::planning_ckm(&config.ckm, area, config.limits.altitude_m)?;
     progress.inc(1);
-    let built = built.context("the logs were completed")?;
+    let built = built.ok_or(SurveyError::NeedsLogs)?;
     let observed: Vec<bool> = built.k_raw.rss_dbm.iter().map(|v| v.is_finite()).collect();
     let targets_m: Vec<[f64; 2]> = targets.iter().map(|(p, _)| *p).collect();
     let options = SolveOptions {
@@ -1167,7 +1176,7 @@ pub fn survey_plan_reporting(
         &options,
         progress,
     )
-    .with_context(|| format!("targets of {}", config.targets.display()))?;
+    .within_with(|| format!("targets of {}", config.targets.display()))?;
     let signer = crate::plan::signer(config)?;
     let mut packages = Vec::new();
     let mut uavs = Vec::new();
@@ -1186,7 +1195,7 @@ pub fn survey_plan_reporting(
             &notes,
             signer.as_ref(),
         )
-        .with_context(|| format!("UAV {k}"))?;
+        .within_with(|| format!("UAV {k}"))?;
         uavs.push(SurveyUavSummary {
             depot_m: flight.route.depot_m,
             length_m: flight.length_m,
@@ -1224,13 +1233,13 @@ impl PlannedSurvey {
     pub fn files(
         &self,
         out: &std::path::Path,
-    ) -> anyhow::Result<Vec<(std::path::PathBuf, Vec<u8>)>> {
+    ) -> Result<Vec<(std::path::PathBuf, Vec<u8>)>, MissionError> {
         use std::path::{Path, PathBuf};
         let mut summary = self.summary.clone();
         summary.config = summary.config.relative_to(out);
         let mut files = vec![(
             PathBuf::from("survey.json"),
-            serde_json::to_string_pretty(&summary)?.into_bytes(),
+            ckmfly_types::file::json_pretty(&summary).into_bytes(),
         )];
         let b = &self.built;
         for (name, map) in [
@@ -1241,7 +1250,7 @@ impl PlannedSurvey {
         ] {
             files.push((
                 Path::new("ckm").join(name),
-                ckmfly_radio::npy::rss_npy_bytes(map)?,
+                ckmfly_radio::npy::rss_npy_bytes(map),
             ));
         }
         let c = &self.summary.config;
@@ -1304,7 +1313,7 @@ mod tests {
         depots: &[[f64; 2]],
         targets: &[[f64; 2]],
         request: &SurveyRequest,
-    ) -> anyhow::Result<Vec<SurveyFlight>> {
+    ) -> Result<Vec<SurveyFlight>, MissionError> {
         plan_survey(
             CkmView {
                 mean,
@@ -1359,10 +1368,19 @@ mod tests {
         let depots = [[20.0, 20.0]];
         let targets = [[250.0, 60.0], [260.0, 250.0]];
         let e = survey(&maps, &depots, &targets, &SurveyRequest::active(3.0)).unwrap_err();
-        assert!(e.to_string().contains("shorter than the way out"), "{e}");
+        assert!(
+            matches!(
+                e,
+                MissionError::Survey(SurveyError::BudgetTooShort { uav: 1, .. })
+            ),
+            "{e}"
+        );
         for bad in [0.0, -5.0, f64::NAN] {
             let e = survey(&maps, &depots, &targets, &SurveyRequest::active(bad)).unwrap_err();
-            assert!(e.to_string().contains("positive length"), "{e}");
+            assert!(
+                matches!(e, MissionError::Survey(SurveyError::BadBudget { .. })),
+                "{e}"
+            );
         }
     }
 

@@ -28,15 +28,21 @@ pub enum ComputeDevice {
 
 impl ComputeDevice {
     /// The burn device, or an error naming the feature this build lacks.
-    pub fn device(self) -> anyhow::Result<Device> {
+    pub fn device(self) -> Result<Device, NoGpuBackend> {
         match self {
             ComputeDevice::Cpu => Ok(Device::flex()),
             #[cfg(feature = "gpu")]
             ComputeDevice::Gpu => Ok(Device::wgpu(burn::tensor::DeviceKind::DefaultDevice)),
             #[cfg(not(feature = "gpu"))]
-            ComputeDevice::Gpu => anyhow::bail!(
-                "this build has no GPU backend: build with the `gpu` feature (`cargo run --release -p ckmfly-cli --features gpu -- …`)"
-            ),
+            ComputeDevice::Gpu => Err(NoGpuBackend),
         }
     }
 }
+
+/// `--device gpu` in a build without the `gpu` feature.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "this build has no GPU backend: build with the `gpu` feature (`cargo run --release -p \
+     ckmfly-cli --features gpu -- …`)"
+)]
+pub struct NoGpuBackend;

@@ -162,23 +162,51 @@ fn max_abs(values: impl Iterator<Item = f32>) -> f32 {
     values.fold(0.0f32, |m, v| m.max(v.abs()))
 }
 
+/// Why an actor cannot be quantised.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum QuantiseError {
+    /// The network has no layers.
+    #[error("actor has no layers")]
+    NoLayers,
+    /// The first layer does not take the observation.
+    #[error("first layer takes {inputs} inputs, observation has {OBS_LEN}")]
+    InputWidth {
+        /// The first layer's inputs.
+        inputs: usize,
+    },
+    /// The last layer does not give the two actions.
+    #[error("last layer has {outputs} outputs; the actor gives 2 (velocity x, y)")]
+    OutputWidth {
+        /// The last layer's outputs.
+        outputs: usize,
+    },
+    /// No observations to calibrate the input scales on.
+    #[error("calibration set is empty")]
+    EmptyCalibration,
+}
+
 /// Quantises `mlp` using calibration observations (Q12). Fails on a width mismatch.
 pub fn quantise_actor(
     mlp: &FloatMlp,
     calibration_q12: &[[i16; OBS_LEN]],
     format: WeightFormat,
-) -> anyhow::Result<OwnedActor> {
-    anyhow::ensure!(!mlp.layers.is_empty(), "actor has no layers");
-    anyhow::ensure!(
-        mlp.layers[0].inputs == OBS_LEN,
-        "first layer takes {} inputs, observation has {OBS_LEN}",
-        mlp.layers[0].inputs
-    );
-    anyhow::ensure!(
-        mlp.layers.last().map(|l| l.outputs) == Some(2),
-        "last layer must have 2 outputs"
-    );
-    anyhow::ensure!(!calibration_q12.is_empty(), "calibration set is empty");
+) -> Result<OwnedActor, QuantiseError> {
+    let (Some(first), Some(last)) = (mlp.layers.first(), mlp.layers.last()) else {
+        return Err(QuantiseError::NoLayers);
+    };
+    if first.inputs != OBS_LEN {
+        return Err(QuantiseError::InputWidth {
+            inputs: first.inputs,
+        });
+    }
+    if last.outputs != 2 {
+        return Err(QuantiseError::OutputWidth {
+            outputs: last.outputs,
+        });
+    }
+    if calibration_q12.is_empty() {
+        return Err(QuantiseError::EmptyCalibration);
+    }
     let real: Vec<Vec<f32>> = calibration_q12
         .iter()
         .map(|o| o.iter().map(|&q| q as f32 / 4096.0).collect())

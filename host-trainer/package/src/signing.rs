@@ -16,9 +16,9 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
-use anyhow::{Context, bail};
 use ckmfly_shared::keyupdate::{KeyAction, KeyUpdate};
 use ckmfly_shared::signature::{SIGNED_TRAILER_LEN, Stamp, TRAILER_LEN, Trailer, Validity};
+use ckmfly_types::file::{FileAction, FileError, FileResult};
 pub use ed25519_dalek::SigningKey;
 use ed25519_dalek::pkcs8::{DecodePrivateKey, DecodePublicKey, EncodePrivateKey, EncodePublicKey};
 use ed25519_dalek::{Signer as _, VerifyingKey};
@@ -29,12 +29,12 @@ pub fn public_key_path(key: &Path) -> PathBuf {
 }
 
 /// A new operator key from the operating system's random source.
-pub fn generate() -> anyhow::Result<SigningKey> {
+pub fn generate() -> Result<SigningKey, SigningError> {
     use rand::TryRngCore;
     let mut seed = [0u8; 32];
     rand::rngs::OsRng
         .try_fill_bytes(&mut seed)
-        .context("reading the operating system's random source")?;
+        .map_err(|e| SigningError::RandomSource(e.to_string()))?;
     Ok(SigningKey::from_bytes(&seed))
 }
 
@@ -47,16 +47,12 @@ pub fn write_key_pair(
     path: &Path,
     force: bool,
     first_sequence: u64,
-) -> anyhow::Result<PathBuf> {
+) -> Result<PathBuf, SigningError> {
     let public = public_key_path(path);
     let counter = counter_path(path);
     for existing in [path, public.as_path(), counter.as_path()] {
         if existing.exists() && !force {
-            bail!(
-                "{} exists; pass --force to replace it (packages signed by the old key will \
-                 no longer fly on images built to trust the new one)",
-                existing.display()
-            );
+            return Err(SigningError::KeyExists(existing.display().to_string()));
         }
     }
     // PKCS#8 v1 (no embedded public key): the form OpenSSL 3.0 reads and writes.
@@ -65,19 +61,19 @@ pub fn write_key_pair(
         public_key: None,
     }
     .to_pkcs8_pem(Default::default())
-    .context("encoding the secret key as PKCS#8 PEM")?;
+    .map_err(|e| SigningError::Encoding(e.to_string()))?;
     let public_pem = key
         .verifying_key()
         .to_public_key_pem(Default::default())
-        .context("encoding the public key as PEM")?;
+        .map_err(|e| SigningError::Encoding(e.to_string()))?;
     write_secret(path, secret_pem.as_bytes())?;
     ckmfly_radio::files::write_atomic(&public, public_pem.as_bytes())?;
     write_counter(path, &key.verifying_key().to_bytes(), first_sequence)?;
     Ok(public)
 }
 
-fn write_secret(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    ckmfly_radio::files::write_secret_atomic(path, bytes)
+fn write_secret(path: &Path, bytes: &[u8]) -> Result<(), SigningError> {
+    Ok(ckmfly_radio::files::write_secret_atomic(path, bytes)?)
 }
 
 /// Why a key, its counter or a window cannot be used. Nothing is signed or written when one
@@ -141,6 +137,64 @@ pub enum SigningError {
         /// The counter file.
         path: String,
     },
+    /// A key file would be replaced without `--force`.
+    #[error(
+        "{0} exists; pass --force to replace it (packages signed by the old key will no longer \
+         fly on images built to trust the new one)"
+    )]
+    KeyExists(String),
+    /// A key-update record would be replaced without `--force`.
+    #[error("{0} exists; pass --force to replace it")]
+    RecordExists(String),
+    /// The secret key file is not an Ed25519 key.
+    #[error(
+        "{path} is not an Ed25519 private key in PKCS#8 PEM ({why}); make one with `ckmfly keygen`"
+    )]
+    NotASecretKey {
+        /// The file.
+        path: String,
+        /// What the PEM reader said.
+        why: String,
+    },
+    /// The public key file is not an Ed25519 key.
+    #[error(
+        "{path} is not an Ed25519 public key in PEM ({why}); `ckmfly keygen` writes one beside \
+         the secret key"
+    )]
+    NotAPublicKey {
+        /// The file.
+        path: String,
+        /// What the PEM reader said.
+        why: String,
+    },
+    /// What was to be signed is not a flight package.
+    #[error("package file: {0}")]
+    NotAPackage(String),
+    /// A window length that does not parse or is zero.
+    #[error("validity {text:?}: {why} (for example 6h, 90m, 2days)")]
+    BadValidFor {
+        /// What was given.
+        text: String,
+        /// Why it was refused.
+        why: String,
+    },
+    /// A window start that is not an RFC 3339 time.
+    #[error("--valid-from {text:?}: {why} (for example 2026-12-21T06:00:00Z)")]
+    BadValidFrom {
+        /// What was given.
+        text: String,
+        /// What the parser said.
+        why: String,
+    },
+    /// The operating system's random source failed.
+    #[error("reading the operating system's random source: {0}")]
+    RandomSource(String),
+    /// A key or counter could not be encoded (PEM, JSON).
+    #[error("encoding a key or counter: {0}")]
+    Encoding(String),
+    /// A key, counter, lock or record file could not be read or written.
+    #[error(transparent)]
+    File(#[from] FileError),
     /// A validity window that is empty or ends before it starts.
     #[error("validity window from {from_s} to {until_s} (Unix seconds) ends before it starts")]
     BadWindow {
@@ -172,7 +226,11 @@ fn hex(bytes: &[u8]) -> String {
 
 /// Writes a counter for `public_key` whose next number is `next` (keygen; refuses to replace
 /// one unless `force`).
-pub fn write_counter(key: &Path, public_key: &[u8; 32], next: u64) -> anyhow::Result<PathBuf> {
+pub fn write_counter(
+    key: &Path,
+    public_key: &[u8; 32],
+    next: u64,
+) -> Result<PathBuf, SigningError> {
     write_counter_file(key, public_key, next, None)
 }
 
@@ -181,13 +239,14 @@ fn write_counter_file(
     public_key: &[u8; 32],
     next: u64,
     replaced_by: Option<&[u8; 32]>,
-) -> anyhow::Result<PathBuf> {
+) -> Result<PathBuf, SigningError> {
     let path = counter_path(key);
     let text = serde_json::to_string_pretty(&CounterFile {
         public_key: hex(public_key),
         next_sequence: next.max(1),
         replaced_by: replaced_by.map(|k| hex(k)),
-    })?;
+    })
+    .map_err(|e| SigningError::Encoding(e.to_string()))?;
     ckmfly_radio::files::write_atomic(&path, text.as_bytes())?;
     Ok(path)
 }
@@ -239,7 +298,7 @@ pub fn reserve_sequences(
     key: &Path,
     public_key: &[u8; 32],
     count: u64,
-) -> anyhow::Result<Range<u64>> {
+) -> Result<Range<u64>, SigningError> {
     let path = counter_path(key);
     let lock = lock_counter(key)?;
     let first = peek_counter(key, public_key)?;
@@ -255,23 +314,22 @@ pub fn reserve_sequences(
 
 /// Holds the counter's lock file (`.NAME.counter.lock`, never replaced, so every writer locks
 /// the same inode) until dropped.
-fn lock_counter(key: &Path) -> anyhow::Result<std::fs::File> {
+fn lock_counter(key: &Path) -> Result<std::fs::File, FileError> {
     let path = counter_path(key);
     let lock_path = path.with_file_name(format!(
         ".{}.lock",
         path.file_name().unwrap_or_default().to_string_lossy()
     ));
     if let Some(dir) = lock_path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        std::fs::create_dir_all(dir).file(FileAction::CreatingFolder, dir)?;
     }
     let lock = std::fs::OpenOptions::new()
         .create(true)
         .truncate(false)
         .write(true)
         .open(&lock_path)
-        .with_context(|| format!("opening {}", lock_path.display()))?;
-    lock.lock()
-        .with_context(|| format!("locking {}", lock_path.display()))?;
+        .file(FileAction::Opening, &lock_path)?;
+    lock.lock().file(FileAction::Locking, &lock_path)?;
     Ok(lock)
 }
 
@@ -285,7 +343,7 @@ pub fn rotate(
     new: &Path,
     record: &Path,
     force: bool,
-) -> anyhow::Result<(SigningKey, KeyUpdate)> {
+) -> Result<(SigningKey, KeyUpdate), SigningError> {
     let old_key = read_signing_key(old)?;
     let old_public = old_key.verifying_key().to_bytes();
     let _lock = lock_counter(old)?;
@@ -296,7 +354,7 @@ pub fn rotate(
             path: counter_path(old).display().to_string(),
         })?;
     if record.exists() && !force {
-        bail!("{} exists; pass --force to replace it", record.display());
+        return Err(SigningError::RecordExists(record.display().to_string()));
     }
     let new_key = generate()?;
     let new_public = new_key.verifying_key().to_bytes();
@@ -320,19 +378,23 @@ pub fn window(from: Option<SystemTime>, valid_for: Duration) -> Result<Validity,
 }
 
 /// Parses a window length such as `6h`, `90m` or `1day 2h` (humantime's format).
-pub fn parse_valid_for(text: &str) -> anyhow::Result<Duration> {
-    let d = humantime::parse_duration(text)
-        .map_err(|e| anyhow::anyhow!("validity {text:?}: {e} (for example 6h, 90m, 2days)"))?;
+pub fn parse_valid_for(text: &str) -> Result<Duration, SigningError> {
+    let refuse = |why: String| SigningError::BadValidFor {
+        text: text.to_string(),
+        why,
+    };
+    let d = humantime::parse_duration(text).map_err(|e| refuse(e.to_string()))?;
     if d.as_secs() == 0 {
-        bail!("validity {text:?}: must be at least one second");
+        return Err(refuse("must be at least one second".into()));
     }
     Ok(d)
 }
 
 /// Parses a window start as an RFC 3339 UTC time (`2026-12-21T06:00:00Z`).
-pub fn parse_valid_from(text: &str) -> anyhow::Result<SystemTime> {
-    humantime::parse_rfc3339_weak(text).map_err(|e| {
-        anyhow::anyhow!("--valid-from {text:?}: {e} (for example 2026-12-21T06:00:00Z)")
+pub fn parse_valid_from(text: &str) -> Result<SystemTime, SigningError> {
+    humantime::parse_rfc3339_weak(text).map_err(|e| SigningError::BadValidFrom {
+        text: text.to_string(),
+        why: e.to_string(),
     })
 }
 
@@ -354,7 +416,7 @@ pub struct Signer {
 
 impl Signer {
     /// Reads the key at `key_path` (refused if others can read it) and checks its counter.
-    pub fn open(key_path: &Path, validity: Validity) -> anyhow::Result<Signer> {
+    pub fn open(key_path: &Path, validity: Validity) -> Result<Signer, SigningError> {
         let key = read_signing_key(key_path)?;
         peek_counter(key_path, &key.verifying_key().to_bytes())?;
         Ok(Signer {
@@ -375,7 +437,7 @@ impl Signer {
     }
 
     /// Signs `bytes` (a package, signed or not) with the next sequence number.
-    pub fn sign(&self, bytes: &[u8]) -> anyhow::Result<(Vec<u8>, Stamp)> {
+    pub fn sign(&self, bytes: &[u8]) -> Result<(Vec<u8>, Stamp), SigningError> {
         // A file that is not a package is refused before a number is taken for it.
         unsigned_part(bytes)?;
         let sequence = reserve_sequences(&self.key_path, &self.public_key(), 1)?.start;
@@ -387,7 +449,11 @@ impl Signer {
     }
 
     /// A key-update record: trust or retire `subject`, signed with the next sequence number.
-    pub fn key_update(&self, action: KeyAction, subject: &[u8; 32]) -> anyhow::Result<KeyUpdate> {
+    pub fn key_update(
+        &self,
+        action: KeyAction,
+        subject: &[u8; 32],
+    ) -> Result<KeyUpdate, SigningError> {
         let sequence = reserve_sequences(&self.key_path, &self.public_key(), 1)?.start;
         Ok(sign_key_update(&self.key, action, sequence, subject))
     }
@@ -412,55 +478,48 @@ pub fn sign_key_update(
 }
 
 /// Refuses a secret key file that users other than its owner can read or write.
-fn check_owner_only(path: &Path) -> anyhow::Result<()> {
+fn check_owner_only(path: &Path) -> Result<(), SigningError> {
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
         let mode = std::fs::metadata(path)
-            .with_context(|| format!("reading the signing key {}", path.display()))?
+            .file(FileAction::Reading, path)?
             .permissions()
             .mode();
         if mode & 0o077 != 0 {
             return Err(SigningError::KeyReadableByOthers {
                 path: path.display().to_string(),
                 mode: mode & 0o777,
-            }
-            .into());
+            });
         }
     }
     Ok(())
 }
 
 /// Reads an operator's secret key (PKCS#8 PEM); refused if others can read it.
-pub fn read_signing_key(path: &Path) -> anyhow::Result<SigningKey> {
+pub fn read_signing_key(path: &Path) -> Result<SigningKey, SigningError> {
     check_owner_only(path)?;
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading the signing key {}", path.display()))?;
-    SigningKey::from_pkcs8_pem(&text).map_err(|e| {
-        anyhow::anyhow!(
-            "{} is not an Ed25519 private key in PKCS#8 PEM ({e}); make one with `ckmfly keygen`",
-            path.display()
-        )
+    let text = ckmfly_types::file::read_to_string(path)?;
+    SigningKey::from_pkcs8_pem(&text).map_err(|e| SigningError::NotASecretKey {
+        path: path.display().to_string(),
+        why: e.to_string(),
     })
 }
 
 /// Reads a public key (SubjectPublicKeyInfo PEM, as `ckmfly keygen` writes beside the key).
-pub fn read_public_key(path: &Path) -> anyhow::Result<[u8; 32]> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading the public key {}", path.display()))?;
-    let key = VerifyingKey::from_public_key_pem(&text).map_err(|e| {
-        anyhow::anyhow!(
-            "{} is not an Ed25519 public key in PEM ({e}); `ckmfly keygen` writes one beside \
-             the secret key",
-            path.display()
-        )
-    })?;
+pub fn read_public_key(path: &Path) -> Result<[u8; 32], SigningError> {
+    let text = ckmfly_types::file::read_to_string(path)?;
+    let key =
+        VerifyingKey::from_public_key_pem(&text).map_err(|e| SigningError::NotAPublicKey {
+            path: path.display().to_string(),
+            why: e.to_string(),
+        })?;
     Ok(key.to_bytes())
 }
 
 /// The package part of a package file: the whole file, or the file without its trailer.
 /// Refuses anything else, so a truncated or padded file is not signed by mistake.
-pub fn unsigned_part(bytes: &[u8]) -> anyhow::Result<&[u8]> {
+pub fn unsigned_part(bytes: &[u8]) -> Result<&[u8], SigningError> {
     use ckmfly_firmware::PackageError;
     // The aircraft's own split (header length, trailer form), without the signature check.
     match ckmfly_firmware::signature::split_signed(bytes) {
@@ -469,23 +528,29 @@ pub fn unsigned_part(bytes: &[u8]) -> anyhow::Result<&[u8]> {
         // how it flies again, so its old 108-byte trailer is dropped like any other.
         Err(PackageError::SignatureVersion1) => {
             let header = ckmfly_shared::header::Header::decode(bytes)
-                .map_err(|e| anyhow::anyhow!("package file: {e}"))?;
+                .map_err(|e| SigningError::NotAPackage(e.to_string()))?;
             let package_len = ckmfly_shared::header::HEADER_LEN + header.payload_len as usize;
             match bytes.split_at_checked(package_len) {
                 Some((package, old)) if old.len() == ckmfly_shared::signature::TRAILER_V1_LEN => {
                     Ok(package)
                 }
-                _ => bail!("package file: a version 1 trailer of the wrong length"),
+                _ => Err(SigningError::NotAPackage(
+                    "a version 1 trailer of the wrong length".into(),
+                )),
             }
         }
-        Err(e) => bail!("package file: {e}"),
+        Err(e) => Err(SigningError::NotAPackage(e.to_string())),
     }
 }
 
 /// Signs a package with `stamp` (use [`Signer::sign`], which takes the number from the
 /// counter): returns the package followed by its trailer. An already signed package is
 /// re-signed (its old trailer dropped).
-pub fn sign_package(bytes: &[u8], key: &SigningKey, stamp: &Stamp) -> anyhow::Result<Vec<u8>> {
+pub fn sign_package(
+    bytes: &[u8],
+    key: &SigningKey,
+    stamp: &Stamp,
+) -> Result<Vec<u8>, SigningError> {
     let package = unsigned_part(bytes)?;
     let public_key = key.verifying_key().to_bytes();
     let mut signed = Vec::with_capacity(package.len() + TRAILER_LEN);
@@ -561,8 +626,8 @@ mod tests {
             let refused = read_signing_key(&secret).unwrap_err();
             assert!(
                 matches!(
-                    refused.downcast_ref::<SigningError>(),
-                    Some(SigningError::KeyReadableByOthers { mode: 0o644, .. })
+                    refused,
+                    SigningError::KeyReadableByOthers { mode: 0o644, .. }
                 ),
                 "{refused}"
             );
@@ -610,31 +675,35 @@ mod tests {
         assert_eq!(sorted, (42..62).collect::<Vec<_>>());
 
         let counter = counter_path(&path);
-        let kind = |e: anyhow::Error| format!("{:?}", e.downcast::<SigningError>().unwrap());
         std::fs::write(&counter, "{\"next_sequence\": ").unwrap();
-        assert!(
-            kind(Signer::open(&path, signer.validity()).err().unwrap())
-                .starts_with("CounterCorrupt")
-        );
+        assert!(matches!(
+            Signer::open(&path, signer.validity()),
+            Err(SigningError::CounterCorrupt { .. })
+        ));
         write_counter(&path, &[3; 32], 70).unwrap();
-        assert!(
-            kind(Signer::open(&path, signer.validity()).err().unwrap())
-                .starts_with("CounterForAnotherKey")
-        );
+        assert!(matches!(
+            Signer::open(&path, signer.validity()),
+            Err(SigningError::CounterForAnotherKey { .. })
+        ));
         std::fs::remove_file(&counter).unwrap();
         let missing = Signer::open(&path, signer.validity()).err().unwrap();
         assert!(
             missing.to_string().contains("never start one again from 1"),
             "{missing}"
         );
-        assert!(kind(missing).starts_with("CounterMissing"));
+        assert!(matches!(missing, SigningError::CounterMissing { .. }));
         // Refused before any number is taken or anything written.
         assert!(!counter.exists());
         assert!(matches!(
             window(Some(UNIX_EPOCH), Duration::ZERO),
             Err(SigningError::BadWindow { .. })
         ));
-        assert!(parse_valid_for("0s").is_err() && parse_valid_for("six hours").is_err());
+        for refused in ["0s", "six hours"] {
+            assert!(matches!(
+                parse_valid_for(refused),
+                Err(SigningError::BadValidFor { text, .. }) if text == refused
+            ));
+        }
         // Rotation: the old key's next number goes to the trust record, the new key goes on
         // from there, and the old key signs nothing more.
         write_counter(&path, &public, 90).unwrap();
@@ -649,16 +718,16 @@ mod tests {
             91
         );
         let closed = Signer::open(&path, signer.validity()).err().unwrap();
-        assert!(kind(closed).starts_with("CounterReplaced"));
-        assert!(
+        assert!(matches!(closed, SigningError::CounterReplaced { .. }));
+        assert!(matches!(
             rotate(
                 &path,
                 &dir.join("operator3.key"),
                 &dir.join("t3.bin"),
                 false
-            )
-            .is_err()
-        );
+            ),
+            Err(SigningError::CounterReplaced { .. })
+        ));
         assert!(!dir.join("operator3.key").exists() && !dir.join("t3.bin").exists());
         assert_eq!(parse_valid_for("6h").unwrap(), DEFAULT_VALID_FOR);
         std::fs::remove_dir_all(&dir).unwrap();

@@ -1,28 +1,45 @@
 //! Output files are written beside their destination and renamed into place, so an
 //! interrupted run never leaves a half-written file where a good one was.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use anyhow::Context;
+use ckmfly_types::file::{FileAction, FileError, FileResult};
+
+/// Why a folder write was refused or failed (the old folder is kept in every case).
+#[derive(Debug, thiserror::Error)]
+pub enum FolderWriteError {
+    /// The system refused a file operation.
+    #[error(transparent)]
+    File(#[from] FileError),
+    /// The output path ends in `..` or is a root.
+    #[error("{0} has no folder name")]
+    NoFolderName(PathBuf),
+    /// The output folder exists and replacing it was not asked for.
+    #[error("{0} exists; pass --force to replace it (it is kept if anything fails)")]
+    Exists(PathBuf),
+    /// A file to write lies outside the output folder.
+    #[error("output file {0} leaves the output folder")]
+    LeavesFolder(PathBuf),
+}
 
 /// Writes `bytes` to `path` atomically, creating the parent folder. The data is synced to
 /// disk before the rename and the folder after it, so a power cut leaves either the old file
 /// or the whole new one, never an empty or partial file under the final name.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
     write_atomic_with(path, bytes, false)
 }
 
 /// [`write_atomic`] for a secret: the file is created readable and writable by its owner only
 /// (mode 0600 on Unix) before any byte is written, so no other user can open it at any point.
-pub fn write_secret_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+pub fn write_secret_atomic(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
     write_atomic_with(path, bytes, true)
 }
 
-fn write_atomic_with(path: &Path, bytes: &[u8], owner_only: bool) -> anyhow::Result<()> {
+fn write_atomic_with(path: &Path, bytes: &[u8], owner_only: bool) -> Result<(), FileError> {
     use std::io::Write;
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
     if let Some(dir) = dir {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        std::fs::create_dir_all(dir).file(FileAction::CreatingFolder, dir)?;
     }
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".tmp");
@@ -38,14 +55,12 @@ fn write_atomic_with(path: &Path, bytes: &[u8], owner_only: bool) -> anyhow::Res
     }
     #[cfg(not(unix))]
     let _ = owner_only;
-    let mut file = options
-        .open(tmp)
-        .with_context(|| format!("creating {}", tmp.display()))?;
+    let mut file = options.open(tmp).file(FileAction::Creating, tmp)?;
     file.write_all(bytes)
         .and_then(|()| file.sync_all())
-        .with_context(|| format!("writing {}", tmp.display()))?;
+        .file(FileAction::Writing, tmp)?;
     drop(file);
-    std::fs::rename(tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
+    std::fs::rename(tmp, path).file(FileAction::Renaming, path)?;
     // The rename itself is durable once the folder is synced.
     sync_folder(dir.unwrap_or(Path::new(".")));
     Ok(())
@@ -66,12 +81,12 @@ fn write_atomic_with(path: &Path, bytes: &[u8], owner_only: bool) -> anyhow::Res
 /// replaced only with `replace`.
 pub fn write_folder_atomic(
     out: &Path,
-    files: &[(std::path::PathBuf, Vec<u8>)],
+    files: &[(PathBuf, Vec<u8>)],
     replace: bool,
-) -> anyhow::Result<()> {
+) -> Result<(), FolderWriteError> {
     let name = out
         .file_name()
-        .with_context(|| format!("{} has no folder name", out.display()))?
+        .ok_or_else(|| FolderWriteError::NoFolderName(out.to_path_buf()))?
         .to_string_lossy()
         .into_owned();
     let parent = out.parent().filter(|p| !p.as_os_str().is_empty());
@@ -80,12 +95,9 @@ pub fn write_folder_atomic(
         recover(parent, &name)?;
     }
     if out.exists() && !replace {
-        anyhow::bail!(
-            "{} exists; pass --force to replace it (it is kept if anything fails)",
-            out.display()
-        );
+        return Err(FolderWriteError::Exists(out.to_path_buf()));
     }
-    std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    std::fs::create_dir_all(parent).file(FileAction::CreatingFolder, parent)?;
     let pid = std::process::id();
     let staging = parent.join(Leftover::Partial.name(&name, pid));
     let _ = std::fs::remove_dir_all(&staging);
@@ -95,8 +107,7 @@ pub fn write_folder_atomic(
     }
     failpoint("staged");
     if !out.exists() {
-        std::fs::rename(&staging, out)
-            .with_context(|| format!("renaming into {}", out.display()))?;
+        std::fs::rename(&staging, out).file(FileAction::Renaming, out)?;
         sync_folder(parent);
         return Ok(());
     }
@@ -108,15 +119,21 @@ pub fn write_folder_atomic(
         return Ok(());
     }
     let old = parent.join(Leftover::Old.name(&name, pid));
-    std::fs::rename(out, &old)
-        .with_context(|| format!("moving the old {} aside", out.display()))?;
+    std::fs::rename(out, &old).file(FileAction::Renaming, &old)?;
     sync_folder(parent);
     failpoint("old-moved");
     if let Err(e) = std::fs::rename(&staging, out) {
         // Put the old folder back: the caller keeps what it had.
         let _ = std::fs::rename(&old, out);
         let _ = std::fs::remove_dir_all(&staging);
-        return Err(e).with_context(|| format!("renaming into {}", out.display()));
+        let path = out.to_path_buf();
+        let action = FileAction::Renaming;
+        return Err(FileError::Io {
+            action,
+            path,
+            source: e,
+        }
+        .into());
     }
     sync_folder(parent);
     failpoint("renamed");
@@ -125,28 +142,25 @@ pub fn write_folder_atomic(
 }
 
 /// Writes every file under `staging` and syncs them and their folders.
-fn stage(staging: &Path, files: &[(std::path::PathBuf, Vec<u8>)]) -> anyhow::Result<()> {
+fn stage(staging: &Path, files: &[(PathBuf, Vec<u8>)]) -> Result<(), FolderWriteError> {
     use std::io::Write;
-    std::fs::create_dir(staging).with_context(|| format!("creating {}", staging.display()))?;
+    std::fs::create_dir(staging).file(FileAction::CreatingFolder, staging)?;
     let mut folders = vec![staging.to_path_buf()];
     for (k, (rel, bytes)) in files.iter().enumerate() {
-        anyhow::ensure!(
-            rel.is_relative() && rel.components().all(|c| c.as_os_str() != ".."),
-            "output file {} leaves the output folder",
-            rel.display()
-        );
+        if !rel.is_relative() || rel.components().any(|c| c.as_os_str() == "..") {
+            return Err(FolderWriteError::LeavesFolder(rel.clone()));
+        }
         let path = staging.join(rel);
         if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+            std::fs::create_dir_all(dir).file(FileAction::CreatingFolder, dir)?;
             if !folders.iter().any(|f| f == dir) {
                 folders.push(dir.to_path_buf());
             }
         }
-        let mut file =
-            std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+        let mut file = std::fs::File::create(&path).file(FileAction::Creating, &path)?;
         file.write_all(bytes)
             .and_then(|()| file.sync_all())
-            .with_context(|| format!("writing {}", path.display()))?;
+            .file(FileAction::Writing, &path)?;
         if k == 0 {
             failpoint("staging");
         }
@@ -165,7 +179,7 @@ fn sync_folder(folder: &Path) {
 }
 
 /// Exchanges two folders atomically; `false` where the system or file system cannot.
-fn exchange(a: &Path, b: &Path) -> anyhow::Result<bool> {
+fn exchange(a: &Path, b: &Path) -> Result<bool, FileError> {
     #[cfg(test)]
     if std::env::var("CKMFLY_TEST_SWAP").is_ok_and(|v| v == "renames") {
         return Ok(false);
@@ -177,8 +191,7 @@ fn exchange(a: &Path, b: &Path) -> anyhow::Result<bool> {
         match renameat_with(CWD, a, CWD, b, RenameFlags::EXCHANGE) {
             Ok(()) => Ok(true),
             Err(e) if e == Errno::INVAL || e == Errno::NOSYS || e == Errno::OPNOTSUPP => Ok(false),
-            Err(e) => Err(std::io::Error::from(e))
-                .with_context(|| format!("exchanging {} with {}", a.display(), b.display())),
+            Err(e) => Err(std::io::Error::from(e)).file(FileAction::Renaming, b),
         }
     }
     #[cfg(not(target_os = "linux"))]
@@ -247,11 +260,10 @@ fn process_alive(pid: u32) -> bool {
 
 /// Clears what dead runs left beside `parent/name`: an old folder is put back when `name` is
 /// missing (a run killed between its two renames), every other leftover is removed.
-fn recover(parent: &Path, name: &str) -> anyhow::Result<()> {
+fn recover(parent: &Path, name: &str) -> Result<(), FileError> {
     let out = parent.join(name);
-    let entries =
-        std::fs::read_dir(parent).with_context(|| format!("listing {}", parent.display()))?;
-    let mut dead: Vec<(Leftover, std::path::PathBuf)> = Vec::new();
+    let entries = std::fs::read_dir(parent).file(FileAction::Listing, parent)?;
+    let mut dead: Vec<(Leftover, PathBuf)> = Vec::new();
     for entry in entries.flatten() {
         let file_name = entry.file_name();
         if let Some((kind, pid)) = Leftover::parse(&file_name.to_string_lossy(), name)
@@ -264,17 +276,12 @@ fn recover(parent: &Path, name: &str) -> anyhow::Result<()> {
     dead.sort_by_key(|(kind, _)| *kind != Leftover::Old);
     for (kind, path) in dead {
         if kind == Leftover::Old && !out.exists() {
-            std::fs::rename(&path, &out).with_context(|| {
-                format!(
-                    "restoring {} from {} (left by a killed run)",
-                    out.display(),
-                    path.display()
-                )
-            })?;
+            // Restoring the folder a killed run moved aside.
+            std::fs::rename(&path, &out).file(FileAction::Renaming, &out)?;
             sync_folder(parent);
         } else {
-            std::fs::remove_dir_all(&path)
-                .with_context(|| format!("removing {} (left by a killed run)", path.display()))?;
+            // A killed run's leftover.
+            std::fs::remove_dir_all(&path).file(FileAction::Removing, &path)?;
         }
     }
     Ok(())
@@ -310,10 +317,15 @@ mod tests {
         assert_eq!(std::fs::read(out.join("uav1/b.txt")).unwrap(), b"b");
         // Without replace, an existing folder is refused and kept.
         let err = write_folder_atomic(&out, &files[..1], false).unwrap_err();
+        assert!(
+            matches!(&err, FolderWriteError::Exists(p) if *p == out),
+            "{err}"
+        );
         assert!(err.to_string().contains("--force"), "{err}");
         // A bad file name fails before anything moves: the old folder stays whole.
         let bad = vec![("c.bin".into(), vec![3u8]), ("../escape".into(), vec![4u8])];
-        assert!(write_folder_atomic(&out, &bad, true).is_err());
+        let err = write_folder_atomic(&out, &bad, true).unwrap_err();
+        assert!(matches!(&err, FolderWriteError::LeavesFolder(p) if p.ends_with("escape")));
         assert!(out.join("uav1/b.txt").exists() && !out.join("c.bin").exists());
         assert!(!root.join("escape").exists());
         // With replace, the new content replaces the old entirely.
@@ -433,7 +445,7 @@ mod tests {
             // move aside was the last step is back, so a run without --force is refused.
             if after_kill.is_none() {
                 let err = write_folder_atomic(&out, &version(3), false).unwrap_err();
-                assert!(err.to_string().contains("--force"), "{err}");
+                assert!(matches!(err, FolderWriteError::Exists(_)), "{err}");
                 assert_eq!(
                     held(&out),
                     Some(1),

@@ -3,8 +3,9 @@
 
 use std::path::Path;
 
-use anyhow::{Context, bail};
 use ckmfly_shared::grid::GridSpec;
+use ckmfly_types::file::{FileAction, FileError, FileResult};
+use ckmfly_types::map::NpyProblem;
 use npyz::WriterBuilder;
 
 use crate::map::RadioMap;
@@ -12,53 +13,82 @@ use crate::map::RadioMap;
 /// Largest `.npy` read (bytes): a 4096 × 4096 float32 grid and its header.
 pub const NPY_MAX_BYTES: u64 = 4096 * 4096 * 4 + 4096;
 
+/// Why an RSS grid file was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum NpyError {
+    /// The file could not be read.
+    #[error(transparent)]
+    File(#[from] FileError),
+    /// Larger than any grid this reads.
+    #[error("{path} is {size} bytes; RSS grids are at most {cap} bytes (4096 × 4096 float32)")]
+    TooLarge {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Its size (bytes).
+        size: u64,
+        /// The most read (bytes).
+        cap: u64,
+    },
+    /// Read, but not an RSS grid.
+    #[error("{path}: {problem}")]
+    Contents {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong with it.
+        problem: NpyProblem,
+    },
+}
+
 /// Checks the file's size before reading it, so a wrong path to a huge file is an error, not an
 /// out-of-memory.
-pub fn read_capped(path: &Path) -> anyhow::Result<Vec<u8>> {
+pub fn read_capped(path: &Path) -> Result<Vec<u8>, NpyError> {
     read_capped_at(path, NPY_MAX_BYTES)
 }
 
-fn read_capped_at(path: &Path, cap: u64) -> anyhow::Result<Vec<u8>> {
+fn read_capped_at(path: &Path, cap: u64) -> Result<Vec<u8>, NpyError> {
     let size = std::fs::metadata(path)
-        .with_context(|| format!("reading {}", path.display()))?
+        .file(FileAction::Reading, path)?
         .len();
     if size > cap {
-        bail!(
-            "{} is {size} bytes; RSS grids are at most {cap} bytes (4096 × 4096 float32)",
-            path.display()
-        );
+        return Err(NpyError::TooLarge {
+            path: path.to_path_buf(),
+            size,
+            cap,
+        });
     }
-    std::fs::read(path).with_context(|| format!("reading {}", path.display()))
+    Ok(std::fs::read(path).file(FileAction::Reading, path)?)
 }
 
 /// Loads a `(rows, cols)` float32 C-order grid with square cells of `cell_m`; −∞ and NaN → NaN
 /// (no-fly), +∞ refused.
-pub fn load_rss_npy(path: &Path, cell_m: f64) -> anyhow::Result<RadioMap> {
+pub fn load_rss_npy(path: &Path, cell_m: f64) -> Result<RadioMap, NpyError> {
     let bytes = read_capped(path)?;
-    rss_from_npy_bytes(&bytes, cell_m).with_context(|| format!("in {}", path.display()))
+    rss_from_npy_bytes(&bytes, cell_m).map_err(|problem| NpyError::Contents {
+        path: path.to_path_buf(),
+        problem,
+    })
 }
 
 /// Parses `.npy` bytes as [`load_rss_npy`] does.
-pub fn rss_from_npy_bytes(bytes: &[u8], cell_m: f64) -> anyhow::Result<RadioMap> {
-    let npy = npyz::NpyFile::new(bytes).context("not an .npy file")?;
+pub fn rss_from_npy_bytes(bytes: &[u8], cell_m: f64) -> Result<RadioMap, NpyProblem> {
+    let npy = npyz::NpyFile::new(bytes).map_err(|e| NpyProblem::NotNpy(e.to_string()))?;
     let shape = npy.shape().to_vec();
+    let in_range = |n: u64| (2..=u16::MAX as u64).contains(&n);
     let [rows, cols] = shape[..] else {
-        bail!("expected a 2-D array, found shape {shape:?}")
+        return Err(NpyProblem::NotAGrid { shape });
     };
-    if rows < 2 || cols < 2 || rows > u16::MAX as u64 || cols > u16::MAX as u64 {
-        bail!("grid {rows}×{cols} out of range (2..=65535 per axis)");
+    if !in_range(rows) || !in_range(cols) {
+        return Err(NpyProblem::NotAGrid { shape });
     }
     if npy.order() != npyz::Order::C {
-        bail!("Fortran-order arrays are not supported");
+        return Err(NpyProblem::FortranOrder);
     }
     ckmfly_types::map::require_f32(&npy)?;
-    let values: Vec<f32> = npy.into_vec().context("expected float32 values")?;
+    let values: Vec<f32> = npy
+        .into_vec()
+        .map_err(|e| NpyProblem::Values(e.to_string()))?;
     if let Some(at) = values.iter().position(|v| *v == f32::INFINITY) {
-        bail!(
-            "cell (row {}, col {}) is +inf: no-fly cells are -inf or NaN; +inf is not an RSS",
-            at as u64 / cols,
-            at as u64 % cols
-        );
+        return Err(NpyProblem::PlusInfinity(at));
     }
     let rss_dbm = values
         .into_iter()
@@ -77,26 +107,26 @@ pub fn rss_from_npy_bytes(bytes: &[u8], cell_m: f64) -> anyhow::Result<RadioMap>
 }
 
 /// Writes a map as float32 `.npy` (NaN for no-fly), atomically (temp file, then rename).
-pub fn save_rss_npy(path: &Path, map: &RadioMap) -> anyhow::Result<()> {
-    crate::files::write_atomic(path, &rss_npy_bytes(map)?)
+pub fn save_rss_npy(path: &Path, map: &RadioMap) -> Result<(), FileError> {
+    crate::files::write_atomic(path, &rss_npy_bytes(map))
 }
 
 /// A map as float32 `.npy` bytes (rows × cols, NaN for no-fly).
-pub fn rss_npy_bytes(map: &RadioMap) -> anyhow::Result<Vec<u8>> {
+pub fn rss_npy_bytes(map: &RadioMap) -> Vec<u8> {
+    // npyz's writer fails only when its sink does; a Vec never does.
+    const INFALLIBLE: &str = "writing .npy into memory cannot fail";
     let mut bytes = Vec::new();
-    {
-        let mut writer = npyz::WriteOptions::<f32>::new()
-            .default_dtype()
-            .shape(&[map.grid.rows as u64, map.grid.cols as u64])
-            .writer(&mut bytes)
-            .begin_nd()
-            .context("npy header")?;
-        writer
-            .extend(map.rss_dbm.iter().copied())
-            .context("npy data")?;
-        writer.finish().context("npy finish")?;
-    }
-    Ok(bytes)
+    let mut writer = npyz::WriteOptions::<f32>::new()
+        .default_dtype()
+        .shape(&[map.grid.rows as u64, map.grid.cols as u64])
+        .writer(&mut bytes)
+        .begin_nd()
+        .expect(INFALLIBLE);
+    writer
+        .extend(map.rss_dbm.iter().copied())
+        .expect(INFALLIBLE);
+    writer.finish().expect(INFALLIBLE);
+    bytes
 }
 
 #[cfg(test)]
@@ -124,12 +154,9 @@ mod tests {
         )
         .unwrap();
         assert!(ok.rss_dbm[1].is_nan() && ok.rss_dbm[2].is_nan());
-        let err = format!(
-            "{:#}",
-            rss_from_npy_bytes(&npy_f32(2, 2, &[-70.0, -71.0, f32::INFINITY, -80.0]), 8.0)
-                .unwrap_err()
-        );
-        assert!(err.contains("(row 1, col 0) is +inf"), "{err}");
+        let err = rss_from_npy_bytes(&npy_f32(2, 2, &[-70.0, -71.0, f32::INFINITY, -80.0]), 8.0)
+            .unwrap_err();
+        assert_eq!(err, NpyProblem::PlusInfinity(2));
     }
 
     #[test]
@@ -143,10 +170,12 @@ mod tests {
             .unwrap();
         writer.extend([1.0f64, 2.0, 3.0, 4.0]).unwrap();
         writer.finish().unwrap();
-        let err = format!("{:#}", rss_from_npy_bytes(&bytes, 8.0).unwrap_err());
-        assert!(
-            err.contains("expected float32") && err.contains("<f8"),
-            "{err}"
+        let err = rss_from_npy_bytes(&bytes, 8.0).unwrap_err();
+        assert_eq!(err, NpyProblem::DType("'<f8'".into()));
+        let one_row = npy_f32(1, 4, &[0.0; 4]);
+        assert_eq!(
+            rss_from_npy_bytes(&one_row, 8.0).unwrap_err(),
+            NpyProblem::NotAGrid { shape: vec![1, 4] }
         );
     }
 
@@ -154,11 +183,10 @@ mod tests {
     fn oversized_files_are_refused_before_reading() {
         let path = std::env::temp_dir().join(format!("ckmfly-npy-cap-{}.npy", std::process::id()));
         std::fs::write(&path, npy_f32(2, 2, &[0.0; 4])).unwrap();
-        let err = format!("{:#}", read_capped_at(&path, 16).unwrap_err());
-        assert!(
-            err.contains("bytes; RSS grids are at most 16 bytes"),
-            "{err}"
-        );
+        let err = read_capped_at(&path, 16).unwrap_err();
+        assert!(matches!(err, NpyError::TooLarge { cap: 16, .. }), "{err}");
+        let missing = path.with_extension("missing");
+        assert!(matches!(read_capped_at(&missing, 16), Err(NpyError::File(e)) if e.is_not_found()));
         assert!(read_capped_at(&path, 1 << 20).is_ok());
         let _ = std::fs::remove_file(&path);
     }

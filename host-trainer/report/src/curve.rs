@@ -7,7 +7,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::render::{Figure, err, label_font, render};
+use crate::render::{DrawError, Figure, err, label_font, render};
 
 /// A learning curve's data.
 pub struct LearningCurve<'a> {
@@ -26,7 +26,7 @@ impl Figure for LearningCurve<'_> {
         (800, 500)
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), DrawError> {
         let points = self.points;
         let x_max = points.iter().map(|p| p.0).fold(1.0, f64::max);
         let values = points
@@ -97,7 +97,7 @@ pub fn draw_learning_curve(
     title: &str,
     (x, cost): (&str, &str),
     points: &[(f64, f64, f64)],
-) -> anyhow::Result<()> {
+) -> Result<(), DrawError> {
     if points.is_empty() {
         return Ok(());
     }

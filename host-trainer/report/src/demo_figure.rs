@@ -8,7 +8,7 @@ use plotters::prelude::*;
 use crate::figure::{
     Chart, LegendEntry, MapPanels, Marker, Panel, PanelContent, draw, finite_range, map_panels,
 };
-use crate::render::err;
+use crate::render::{DrawError, err};
 use ckmfly_radio::map::RadioMap;
 
 /// One colour per UAV.
@@ -26,7 +26,7 @@ pub fn ckm_panels(
     path: &Path,
     truth: &RadioMap,
     [observed_before, mean_before, observed_after, mean_after]: [&RadioMap; 4],
-) -> anyhow::Result<()> {
+) -> Result<(), DrawError> {
     let (lo, hi) = finite_range(&truth.rss_dbm);
     let error = |m: &RadioMap| -> Vec<f32> {
         m.rss_dbm
@@ -88,7 +88,7 @@ impl PanelContent for Tours<'_> {
         &self,
         k: usize,
         chart: &mut Chart<'_, DB>,
-    ) -> anyhow::Result<()> {
+    ) -> Result<(), DrawError> {
         for (u, route) in self.plans[k].iter().enumerate() {
             let c = UAV_COLOURS[u % UAV_COLOURS.len()];
             let mut line = vec![route.depot_m];
@@ -144,7 +144,7 @@ fn uav_entries(uavs: usize) -> Vec<LegendEntry> {
         .collect()
 }
 
-fn depot<DB: DrawingBackend>(chart: &mut Chart<'_, DB>, d: [f64; 2]) -> anyhow::Result<()> {
+fn depot<DB: DrawingBackend>(chart: &mut Chart<'_, DB>, d: [f64; 2]) -> Result<(), DrawError> {
     chart
         .draw_series([Rectangle::new(
             [(d[0] - 6.0, d[1] - 6.0), (d[0] + 6.0, d[1] + 6.0)],
@@ -157,7 +157,7 @@ fn depot<DB: DrawingBackend>(chart: &mut Chart<'_, DB>, d: [f64; 2]) -> anyhow::
 fn rings<DB: DrawingBackend>(
     chart: &mut Chart<'_, DB>,
     targets: &[[f64; 2]],
-) -> anyhow::Result<()> {
+) -> Result<(), DrawError> {
     chart
         .draw_series(
             targets
@@ -177,7 +177,7 @@ pub fn tours(
     titles: &[String],
     plans: &[Vec<DrawnRoute<'_>>],
     targets: &[[f64; 2]],
-) -> anyhow::Result<()> {
+) -> Result<(), DrawError> {
     let uavs = plans.iter().map(Vec::len).max().unwrap_or(0);
     map_panels(
         path,
@@ -207,7 +207,7 @@ impl PanelContent for Flown<'_> {
         &self,
         k: usize,
         chart: &mut Chart<'_, DB>,
-    ) -> anyhow::Result<()> {
+    ) -> Result<(), DrawError> {
         for (u, trajectory) in self.flights[k].iter().enumerate() {
             chart
                 .draw_series(LineSeries::new(
@@ -245,7 +245,7 @@ pub fn flown(
     titles: &[String],
     flights: &[&Vec<Vec<[f64; 2]>>],
     targets: &[[f64; 2]],
-) -> anyhow::Result<()> {
+) -> Result<(), DrawError> {
     let uavs = flights.iter().map(|f| f.len()).max().unwrap_or(0);
     map_panels(
         path,

@@ -9,7 +9,7 @@ use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
-use crate::render::{Figure, colour_bar, err, label_font, render, title_font};
+use crate::render::{DrawError, Figure, colour_bar, err, label_font, render, title_font};
 use ckmfly_radio::map::RadioMap;
 
 /// Colour of no-fly / unknown cells.
@@ -66,7 +66,7 @@ impl Figure for PanelGrid<'_> {
         (430 * self.layout.1 as u32, 400 * self.layout.0 as u32 + 40)
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), DrawError> {
         let root = root.titled(self.title, title_font(20)).map_err(err)?;
         let size_m = (
             self.cols as f64 * self.cell_m,
@@ -111,7 +111,7 @@ pub fn draw(
     title: &str,
     (rows, cols): (usize, usize),
     panels: &[Panel<'_>],
-) -> anyhow::Result<Vec<String>> {
+) -> Result<Vec<String>, DrawError> {
     render(
         path,
         &PanelGrid {
@@ -143,7 +143,7 @@ pub fn map_chart<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
     title: &str,
     size_m: (f64, f64),
-) -> anyhow::Result<Chart<'a, DB>> {
+) -> Result<Chart<'a, DB>, DrawError> {
     let mut chart = ChartBuilder::on(area)
         .caption(title, label_font(15))
         .margin(6)
@@ -172,7 +172,7 @@ pub fn background<DB: DrawingBackend>(
     chart: &mut Chart<'_, DB>,
     map: &RadioMap,
     (lo, hi): (f32, f32),
-) -> anyhow::Result<()> {
+) -> Result<(), DrawError> {
     let (rows, cols) = (map.rows(), map.cols());
     let cell_m = map.grid.cell_x_mm() as f64 / 1000.0;
     let span = (hi - lo).max(1e-6) as f64;
@@ -214,7 +214,7 @@ pub trait PanelContent {
         &self,
         k: usize,
         chart: &mut Chart<'_, DB>,
-    ) -> anyhow::Result<()>;
+    ) -> Result<(), DrawError>;
     /// The legend: (label, colour, marker) of each entry, drawn under the panels.
     fn legend(&self) -> Vec<LegendEntry>;
 }
@@ -267,7 +267,7 @@ impl<C: PanelContent> Figure for MapPanels<'_, C> {
         )
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), DrawError> {
         let root = root.titled(self.title, title_font(20)).map_err(err)?;
         let (w, h) = root.dim_in_pixel();
         let (top, legend_area) = root.split_vertically(h - 44);
@@ -298,7 +298,7 @@ impl<C: PanelContent> Figure for MapPanels<'_, C> {
 pub fn legend_row<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     entries: &[LegendEntry],
-) -> anyhow::Result<()> {
+) -> Result<(), DrawError> {
     let mut x = 20i32;
     let y = 20i32;
     for e in entries {
@@ -328,6 +328,9 @@ pub fn legend_row<DB: DrawingBackend>(
 }
 
 /// Renders [`MapPanels`] into `path`.
-pub fn map_panels<C: PanelContent>(path: &Path, figure: &MapPanels<'_, C>) -> anyhow::Result<()> {
+pub fn map_panels<C: PanelContent>(
+    path: &Path,
+    figure: &MapPanels<'_, C>,
+) -> Result<(), DrawError> {
     render(path, figure)
 }

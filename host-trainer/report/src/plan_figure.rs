@@ -8,7 +8,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::figure::{Chart, LegendEntry, MapPanels, Marker, PanelContent, map_panels};
-use crate::render::{Figure, err, label_font, render, title_font};
+use crate::render::{DrawError, Figure, err, label_font, render, title_font};
 use crate::stats::Interval;
 use ckmfly_radio::map::RadioMap;
 
@@ -39,7 +39,7 @@ impl PanelContent for Trajectories<'_> {
         &self,
         k: usize,
         chart: &mut Chart<'_, DB>,
-    ) -> anyhow::Result<()> {
+    ) -> Result<(), DrawError> {
         if let Some(uavs) = self.paths.get(k) {
             for uav in uavs {
                 chart
@@ -77,7 +77,7 @@ pub fn trajectories(
     methods: &[String],
     paths: &[Vec<Vec<[f64; 2]>>],
     targets: &[[f64; 2]],
-) -> anyhow::Result<()> {
+) -> Result<(), DrawError> {
     let columns = paths.len().clamp(1, 3);
     map_panels(
         path,
@@ -118,7 +118,7 @@ impl Figure for Bars<'_> {
         (720 * self.sets.len() as u32, 760)
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), DrawError> {
         let root = root
             .titled(
                 "Total distance and −MinRSS per method (means, 95 % intervals)",
@@ -230,7 +230,7 @@ fn shorten(s: &str, chars: usize) -> String {
 /// Two rows of bars per map set: mean distance (top) and mean −MinRSS (bottom), one bar per
 /// method in its colour (methods in order within each set, named on the axis), the 95 %
 /// interval as a black line, the proposed method outlined.
-pub fn bars(path: &Path, rows: &[Bar<'_>]) -> anyhow::Result<()> {
+pub fn bars(path: &Path, rows: &[Bar<'_>]) -> Result<(), DrawError> {
     if rows.is_empty() {
         return Ok(());
     }

@@ -67,14 +67,15 @@ pub trait Figure {
     /// Size in pixels.
     fn size_px(&self) -> (u32, u32);
     /// Draws on `root` (already filled white).
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()>;
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), DrawError>;
 }
 
 /// Writes `figure` to `path`: SVG when the extension is `svg`, else PNG.
-pub fn render(path: &Path, figure: &impl Figure) -> anyhow::Result<()> {
+pub fn render(path: &Path, figure: &impl Figure) -> Result<(), DrawError> {
     register_font();
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)?;
+        use ckmfly_types::file::{FileAction, FileResult};
+        std::fs::create_dir_all(dir).file(FileAction::CreatingFolder, dir)?;
     }
     let size = figure.size_px();
     let svg = path.extension().is_some_and(|e| e == "svg");
@@ -82,19 +83,23 @@ pub fn render(path: &Path, figure: &impl Figure) -> anyhow::Result<()> {
         let root = SVGBackend::new(path, size).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
         figure.draw(&root)?;
-        root.present()
-            .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))
+        root.present().map_err(|e| DrawError::Write {
+            path: path.to_path_buf(),
+            why: e.to_string(),
+        })
     } else {
         let root = BitMapBackend::new(path, size).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
         figure.draw(&root)?;
-        root.present()
-            .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))
+        root.present().map_err(|e| DrawError::Write {
+            path: path.to_path_buf(),
+            why: e.to_string(),
+        })
     }
 }
 
 /// Draws `figure` into an RGB buffer (tests: the pixels a PNG would hold).
-pub fn render_rgb(figure: &impl Figure) -> anyhow::Result<(Vec<u8>, (u32, u32))> {
+pub fn render_rgb(figure: &impl Figure) -> Result<(Vec<u8>, (u32, u32)), DrawError> {
     register_font();
     let size = figure.size_px();
     let mut buffer = vec![0u8; size.0 as usize * size.1 as usize * 3];
@@ -107,9 +112,28 @@ pub fn render_rgb(figure: &impl Figure) -> anyhow::Result<(Vec<u8>, (u32, u32))>
     Ok((buffer, size))
 }
 
-/// plotters' errors as anyhow's.
-pub fn err(e: impl std::fmt::Display) -> anyhow::Error {
-    anyhow::anyhow!("{e}")
+/// Why a figure could not be drawn or written.
+#[derive(Debug, thiserror::Error)]
+pub enum DrawError {
+    /// plotters refused to draw (a range, a font, a backend error).
+    #[error("drawing: {0}")]
+    Draw(String),
+    /// The finished figure could not be written.
+    #[error("writing {path}: {why}")]
+    Write {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What plotters said.
+        why: String,
+    },
+    /// The figure's folder could not be made.
+    #[error(transparent)]
+    File(#[from] ckmfly_types::file::FileError),
+}
+
+/// plotters' errors as [`DrawError::Draw`].
+pub fn err(e: impl std::fmt::Display) -> DrawError {
+    DrawError::Draw(e.to_string())
 }
 
 /// Text style of a title.
@@ -130,7 +154,7 @@ pub fn colour_bar<DB: DrawingBackend>(
     hi: f64,
     caption: &str,
     colour: impl Fn(f64) -> RGBColor,
-) -> anyhow::Result<()> {
+) -> Result<(), DrawError> {
     let (lo, hi) = if hi > lo { (lo, hi) } else { (lo, lo + 1.0) };
     let mut chart = ChartBuilder::on(area)
         .margin_top(30)
@@ -211,7 +235,10 @@ mod tests {
             fn size_px(&self) -> (u32, u32) {
                 (400, 300)
             }
-            fn draw<DB: DrawingBackend>(&self, _: &DrawingArea<DB, Shift>) -> anyhow::Result<()> {
+            fn draw<DB: DrawingBackend>(
+                &self,
+                _: &DrawingArea<DB, Shift>,
+            ) -> Result<(), DrawError> {
                 Ok(())
             }
         }
@@ -265,7 +292,7 @@ mod tests {
                 &self,
                 _k: usize,
                 chart: &mut crate::figure::Chart<'_, DB>,
-            ) -> anyhow::Result<()> {
+            ) -> Result<(), DrawError> {
                 chart
                     .draw_series([Circle::new((40.0, 40.0), 5, BLACK.filled())])
                     .map_err(err)?;

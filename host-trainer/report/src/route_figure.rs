@@ -8,7 +8,7 @@ use ckmfly_radio::map::RadioMap;
 use plotters::prelude::*;
 
 use crate::figure::{Chart, LegendEntry, MapPanels, Marker, PanelContent, map_panels};
-use crate::render::err;
+use crate::render::{DrawError, err};
 
 /// One UAV's tour as drawn.
 #[derive(Debug, Clone, PartialEq)]
@@ -34,7 +34,7 @@ impl PanelContent for Tours<'_> {
         &self,
         _k: usize,
         chart: &mut Chart<'_, DB>,
-    ) -> anyhow::Result<()> {
+    ) -> Result<(), DrawError> {
         for (uav, colour) in self.0.iter().zip(COLOURS.iter().cycle()) {
             let line: Vec<(f64, f64)> = uav.line_m.iter().map(|p| (p[0], p[1])).collect();
             chart
@@ -84,7 +84,7 @@ pub fn mission(
     title: &str,
     map: &RadioMap,
     tours: &[DrawnTour],
-) -> anyhow::Result<()> {
+) -> Result<(), DrawError> {
     map_panels(
         path,
         &MapPanels {

@@ -66,7 +66,7 @@ pub fn expand_tour(
     cost: LinkCost,
     depot_m: [f64; 2],
     targets_m: &[[f64; 2]],
-) -> anyhow::Result<(Vec<[f64; 2]>, Vec<bool>)> {
+) -> Result<(Vec<[f64; 2]>, Vec<bool>), crate::error::RouteError> {
     let mut stops = vec![depot_m];
     stops.extend_from_slice(targets_m);
     stops.push(depot_m);
@@ -74,7 +74,7 @@ pub fn expand_tour(
     let mut is_target = Vec::new();
     for leg in stops.windows(2) {
         let via = plan_leg(fly, ckm, cost, leg[0], leg[1])
-            .ok_or_else(|| anyhow::anyhow!("no clear path from {:?} to {:?}", leg[0], leg[1]))?;
+            .ok_or_else(|| crate::legs::no_path_between(leg[0], leg[1]))?;
         // Each leg ends at its stop (the target); the points before it are via-points.
         is_target.extend((0..via.len()).map(|k| k + 1 == via.len()));
         waypoints.extend(via);

@@ -7,7 +7,7 @@
 //!   thresholded graph); the optimum is min_q L*(q) − λ·q. Thresholds are visited from the
 //!   highest down and the scan stops once the unconstrained length bounds every lower q.
 
-use anyhow::bail;
+use crate::error::RouteError;
 
 use crate::objective::TourCost;
 
@@ -84,17 +84,20 @@ fn held_karp(
 }
 
 /// The optimal tour of `cost` (starting at node 0) and its value.
-pub fn solve(cost: &TourCost) -> anyhow::Result<(f64, Vec<usize>)> {
+pub fn solve(cost: &TourCost) -> Result<(f64, Vec<usize>), RouteError> {
     let n = cost.n;
     if n > MAX_EXACT_NODES {
-        bail!("exact solver takes at most {MAX_EXACT_NODES} nodes, got {n}");
+        return Err(RouteError::TooManyForExact {
+            max: MAX_EXACT_NODES - 1,
+            targets: n - 1,
+        });
     }
     if n < 2 {
         return Ok((0.0, (0..n).collect()));
     }
     let w = |i: usize, j: usize| cost.w(i, j);
     let Some((free_length, free_tour)) = held_karp(n, w, |_, _| true) else {
-        bail!("no tour exists");
+        return Err(RouteError::NoNodes);
     };
     if !cost.has_bottleneck() {
         return Ok((free_length, free_tour));

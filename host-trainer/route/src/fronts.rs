@@ -25,6 +25,7 @@ use std::collections::BinaryHeap;
 
 use ckmfly_radio::map::RadioMap;
 
+use crate::error::RouteError;
 use crate::supercover::supercover;
 
 /// How far inside its capture disk an aircraft flying the proportional law at ξ_max gets
@@ -492,23 +493,21 @@ impl NodeFronts {
     /// Fronts between every pair of `nodes_m` over `grid` (node 0 the depot, flown to its
     /// centre; the others targets); fails naming the pair when two nodes have no clear path
     /// between them.
-    pub fn build(grid: &LegGrid<'_>, nodes_m: &[[f64; 2]]) -> anyhow::Result<Self> {
+    pub fn build(grid: &LegGrid<'_>, nodes_m: &[[f64; 2]]) -> Result<Self, RouteError> {
         let n = nodes_m.len();
         let end = |i: usize| grid.node_end(nodes_m, i);
-        let mut fronts = vec![Vec::new(); n];
-        for i in 0..n {
-            fronts[i] = vec![Vec::new(); n];
-            for j in i + 1..n {
+        let at = |k: usize| format!("node {k} at ({:.1}, {:.1}) m", nodes_m[k][0], nodes_m[k][1]);
+        let mut fronts = vec![vec![Vec::new(); n]; n];
+        for (i, row) in fronts.iter_mut().enumerate() {
+            for (j, slot) in row.iter_mut().enumerate().skip(i + 1) {
                 let front = grid.front_between([end(i), end(j)]);
-                anyhow::ensure!(
-                    !front.is_empty(),
-                    "no clear path between node {i} at ({:.1}, {:.1}) m and node {j} at ({:.1}, {:.1}) m",
-                    nodes_m[i][0],
-                    nodes_m[i][1],
-                    nodes_m[j][0],
-                    nodes_m[j][1]
-                );
-                fronts[i][j] = front;
+                if front.is_empty() {
+                    return Err(RouteError::NoPath {
+                        from: at(i),
+                        to: at(j),
+                    });
+                }
+                *slot = front;
             }
         }
         Ok(NodeFronts {

@@ -10,7 +10,7 @@
 //!
 //! Both matrices are symmetric (i→j is computed once and mirrored).
 
-use anyhow::{Context, bail};
+use crate::error::RouteError;
 
 use crate::astar::FlyGrid;
 use crate::supercover::supercover;
@@ -51,17 +51,20 @@ impl MissionGraph {
     }
 
     /// A graph with the given symmetric distance matrix and no radio information (TSPLIB).
-    pub fn from_distances(points_m: Vec<[f64; 2]>, dist_m: Vec<f64>) -> anyhow::Result<Self> {
+    pub fn from_distances(points_m: Vec<[f64; 2]>, dist_m: Vec<f64>) -> Result<Self, RouteError> {
         let n = points_m.len();
         if dist_m.len() != n * n {
-            bail!(
-                "distance matrix has {} entries, {n} nodes need {}",
-                dist_m.len(),
-                n * n
-            );
+            return Err(RouteError::MatrixSize {
+                entries: dist_m.len(),
+                nodes: n,
+            });
         }
         if let Some(bad) = dist_m.iter().position(|d| !d.is_finite() || *d < 0.0) {
-            bail!("distance {} → {} is {}", bad / n, bad % n, dist_m[bad]);
+            return Err(RouteError::BadDistance {
+                from: bad / n,
+                to: bad % n,
+                value: dist_m[bad],
+            });
         }
         Ok(MissionGraph {
             node_rss_dbm: vec![0.0; n],
@@ -92,7 +95,7 @@ impl MissionGraph {
         map: &RadioMap,
         depot_m: [f64; 2],
         targets_m: &[[f64; 2]],
-    ) -> anyhow::Result<Self> {
+    ) -> Result<Self, RouteError> {
         let fly = fly_grid(map);
         Self::over_ckm_with(map, &fly, depot_m, targets_m)
     }
@@ -103,7 +106,7 @@ impl MissionGraph {
         fly: &FlyGrid,
         depot_m: [f64; 2],
         targets_m: &[[f64; 2]],
-    ) -> anyhow::Result<Self> {
+    ) -> Result<Self, RouteError> {
         let mut points_m = vec![depot_m];
         points_m.extend_from_slice(targets_m);
         Self::over_ckm_nodes(map, fly, points_m, |i| {
@@ -121,7 +124,7 @@ impl MissionGraph {
         fly: &FlyGrid,
         points_m: Vec<[f64; 2]>,
         name: impl Fn(usize) -> String,
-    ) -> anyhow::Result<Self> {
+    ) -> Result<Self, RouteError> {
         let n = points_m.len();
         let cell_m = fly.cell_m;
         let mut node_rss_dbm = Vec::with_capacity(n);
@@ -133,21 +136,17 @@ impl MissionGraph {
                 || r >= map.rows() as f64
                 || c >= map.cols() as f64
             {
-                bail!(
-                    "{} at ({:.1}, {:.1}) m lies off the map",
-                    name(i),
-                    p[0],
-                    p[1]
-                );
+                return Err(RouteError::OffMap {
+                    node: name(i),
+                    at_m: *p,
+                });
             }
             let rss = map.at(r as usize, c as usize);
             if !rss.is_finite() {
-                bail!(
-                    "{} at ({:.1}, {:.1}) m is in a no-fly cell",
-                    name(i),
-                    p[0],
-                    p[1]
-                );
+                return Err(RouteError::NoFlyNode {
+                    node: name(i),
+                    at_m: *p,
+                });
             }
             node_rss_dbm.push(rss as f64);
         }
@@ -156,8 +155,13 @@ impl MissionGraph {
         for i in 0..n {
             link_dbm[i * n + i] = node_rss_dbm[i];
             for j in i + 1..n {
-                let (length, worst) = flown_edge(map, fly, points_m[i], points_m[j])
-                    .with_context(|| format!("no clear path from {} to {}", name(i), name(j)))?;
+                let (length, worst) =
+                    flown_edge(map, fly, points_m[i], points_m[j]).ok_or_else(|| {
+                        RouteError::NoPath {
+                            from: name(i),
+                            to: name(j),
+                        }
+                    })?;
                 dist_m[i * n + j] = length;
                 dist_m[j * n + i] = length;
                 link_dbm[i * n + j] = worst;
@@ -305,15 +309,14 @@ mod tests {
     #[test]
     fn bad_nodes_are_named() {
         let map = walled_map();
-        let err = MissionGraph::over_ckm(&map, [5.0, 5.0], &[[55.0, 5.0]])
-            .unwrap_err()
-            .to_string();
-        assert!(err.contains("target 1") && err.contains("no-fly"), "{err}");
-        let err = MissionGraph::over_ckm(&map, [-5.0, 5.0], &[])
-            .unwrap_err()
-            .to_string();
+        let err = MissionGraph::over_ckm(&map, [5.0, 5.0], &[[55.0, 5.0]]).unwrap_err();
         assert!(
-            err.contains("depot") && err.contains("off the map"),
+            matches!(&err, RouteError::NoFlyNode { node, at_m: [55.0, 5.0] } if node == "target 1"),
+            "{err}"
+        );
+        let err = MissionGraph::over_ckm(&map, [-5.0, 5.0], &[]).unwrap_err();
+        assert!(
+            matches!(&err, RouteError::OffMap { node, .. } if node == "the depot"),
             "{err}"
         );
     }

@@ -7,12 +7,12 @@
 //! targets (the sub-graph keeps the flown lengths and links) and a random symmetry of the square.
 //! The GAT's features of a graph are `ckmfly_gat::features`.
 
-use anyhow::Context;
 use rand::seq::index::sample;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::astar::FlyGrid;
+use crate::error::RouteError;
 use crate::graph::{MissionGraph, fly_grid};
 use crate::objective::Objective;
 use ckmfly_radio::map::RadioMap;
@@ -106,20 +106,18 @@ pub fn random_ckm_graph(
     map: &RadioMap,
     count: usize,
     rng: &mut impl Rng,
-) -> anyhow::Result<MissionGraph> {
+) -> Result<MissionGraph, RouteError> {
     let fly = fly_grid(map);
-    let mut last_error = None;
     for _ in 0..20 {
         let points = draw_points(map, count, 16.0, rng);
         if points.len() < count {
-            anyhow::bail!("the map has no room for {count} points 16 m apart");
+            break;
         }
-        match MissionGraph::over_ckm_with(map, &fly, points[0], &points[1..]) {
-            Ok(g) => return Ok(g),
-            Err(e) => last_error = Some(e),
+        if let Ok(g) = MissionGraph::over_ckm_with(map, &fly, points[0], &points[1..]) {
+            return Ok(g);
         }
     }
-    Err(last_error.context("no graph")?).context("20 draws without a connected graph")
+    Err(RouteError::NoRoom { count })
 }
 
 /// Pool of training graphs over procedural cities `seeds`.
@@ -127,7 +125,7 @@ pub fn graph_pool(
     seeds: std::ops::Range<u64>,
     per_map: usize,
     seed: u64,
-) -> anyhow::Result<Vec<MissionGraph>> {
+) -> Result<Vec<MissionGraph>, RouteError> {
     let mut pool = Vec::new();
     for city in seeds {
         let map = procedural_map(city);

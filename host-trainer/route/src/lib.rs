@@ -13,6 +13,7 @@
 
 pub mod astar;
 pub mod comm_astar;
+pub mod error;
 pub mod exact;
 pub mod fronts;
 pub mod graph;
@@ -29,3 +30,5 @@ pub mod targets;
 pub mod three_opt;
 pub mod tsp;
 pub mod tsplib;
+
+pub use error::RouteError;

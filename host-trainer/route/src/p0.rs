@@ -14,6 +14,7 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::RouteError;
 use crate::exact::{self, MAX_EXACT_NODES};
 use crate::fronts::{LegGrid, LegPath, NodeFronts};
 use crate::graph::MissionGraph;
@@ -92,17 +93,48 @@ impl P0Form {
 }
 
 /// A P0 setting outside its range (NaN included).
-#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum P0FormError {
     /// `max_detour` outside [`P0Form::MAX_DETOUR_RANGE`].
-    #[error(
-        "max_detour = {0}: must lie in 0..=2 (a budget below the shortest tour cannot be flown)"
-    )]
     MaxDetour(f64),
     /// λ outside [`P0Form::LAMBDA_RANGE_M_PER_DB`].
-    #[error("lambda_m_per_db = {0}: must lie in 0..=10000 m/dB")]
     Lambda(f64),
 }
+
+impl P0FormError {
+    /// The setting's name.
+    pub fn setting(&self) -> &'static str {
+        match self {
+            P0FormError::MaxDetour(_) => "max_detour",
+            P0FormError::Lambda(_) => "lambda_m_per_db",
+        }
+    }
+
+    /// The value refused.
+    pub fn value(&self) -> f64 {
+        match *self {
+            P0FormError::MaxDetour(v) | P0FormError::Lambda(v) => v,
+        }
+    }
+
+    /// The range it must lie in.
+    pub fn rule(&self) -> &'static str {
+        match self {
+            P0FormError::MaxDetour(_) => {
+                "must lie in 0..=2 (a budget below the shortest tour cannot be flown)"
+            }
+            P0FormError::Lambda(_) => "must lie in 0..=10000 m/dB",
+        }
+    }
+}
+
+impl std::fmt::Display for P0FormError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} = {}: {}", self.setting(), self.value(), self.rule())
+    }
+}
+
+impl std::error::Error for P0FormError {}
 
 /// One UAV's tour from the solve.
 #[derive(Debug, Clone, PartialEq)]
@@ -207,15 +239,20 @@ pub fn solve(
     form: P0Form,
     time_limit: Option<Duration>,
     seed: u64,
-) -> anyhow::Result<P0Tour> {
-    anyhow::ensure!(!fronts.is_empty(), "no nodes to tour");
+) -> Result<P0Tour, RouteError> {
+    if fronts.is_empty() {
+        return Err(RouteError::NoNodes);
+    }
     let (shortest_order, shortest_length_m) = tour_at(fronts, f64::NEG_INFINITY, time_limit, seed);
-    anyhow::ensure!(
-        shortest_length_m.is_finite(),
-        "the nodes cannot be joined by clear paths"
-    );
-    let (_, shortest_bottleneck_dbm) = legs_of(fronts, &shortest_order, f64::NEG_INFINITY)
-        .ok_or_else(|| anyhow::anyhow!("the shortest tour has a leg with no path"))?;
+    let no_path = || RouteError::NoPath {
+        from: "a node of the tour".into(),
+        to: "another".into(),
+    };
+    if !shortest_length_m.is_finite() {
+        return Err(no_path());
+    }
+    let (_, shortest_bottleneck_dbm) =
+        legs_of(fronts, &shortest_order, f64::NEG_INFINITY).ok_or_else(no_path)?;
     let mut thresholds = vec![f64::NEG_INFINITY];
     thresholds.extend(fronts.thresholds().into_iter().filter(|q| q.is_finite()));
     let lambda = match form {
@@ -278,10 +315,8 @@ pub fn solve(
             }
         }
     }
-    let (_, order, threshold_dbm, length_m, _) =
-        best.ok_or_else(|| anyhow::anyhow!("no tour within the length budget"))?;
-    let (legs, bottleneck_dbm) = legs_of(fronts, &order, threshold_dbm)
-        .ok_or_else(|| anyhow::anyhow!("the chosen tour lost a leg"))?;
+    let (_, order, threshold_dbm, length_m, _) = best.ok_or(RouteError::NoTourInBudget)?;
+    let (legs, bottleneck_dbm) = legs_of(fronts, &order, threshold_dbm).ok_or_else(no_path)?;
     let b_term = if bottleneck_dbm.is_finite() {
         bottleneck_dbm
     } else {
@@ -325,17 +360,21 @@ impl ScenarioRule {
     };
 
     /// Refuses a rule out of range, by name.
-    pub fn validate(&self) -> anyhow::Result<()> {
-        anyhow::ensure!(
-            self.quantile > 0.0 && self.quantile < 1.0,
-            "the scenario quantile must lie in (0, 1), not {}",
-            self.quantile
-        );
-        anyhow::ensure!(
-            (0.0..1.0).contains(&self.regret_alpha),
-            "the no-regret α must lie in [0, 1), not {}",
-            self.regret_alpha
-        );
+    pub fn validate(&self) -> Result<(), RouteError> {
+        if !(self.quantile > 0.0 && self.quantile < 1.0) {
+            return Err(RouteError::Setting {
+                name: "scenario quantile",
+                value: self.quantile,
+                rule: "must lie in (0, 1)",
+            });
+        }
+        if !(0.0..1.0).contains(&self.regret_alpha) {
+            return Err(RouteError::Setting {
+                name: "no-regret α",
+                value: self.regret_alpha,
+                rule: "must lie in [0, 1)",
+            });
+        }
         Ok(())
     }
 }
@@ -443,23 +482,26 @@ fn scenario_inputs<'f>(
     max_detour: f64,
     draws: &[LegGrid<'_>],
     rule: ScenarioRule,
-) -> anyhow::Result<&'f NodeFronts> {
+) -> Result<&'f NodeFronts, RouteError> {
     rule.validate()?;
-    anyhow::ensure!(
-        !draws.is_empty(),
-        "scenario P0 needs at least one draw of the map"
-    );
-    anyhow::ensure!(
-        max_detour.is_finite() && max_detour >= 0.0,
-        "the allowed detour must be ≥ 0, not {max_detour}"
-    );
+    if draws.is_empty() {
+        return Err(RouteError::Scenario("needs at least one draw of the map"));
+    }
+    if !(max_detour.is_finite() && max_detour >= 0.0) {
+        return Err(RouteError::Setting {
+            name: "allowed detour",
+            value: max_detour,
+            rule: "must be ≥ 0",
+        });
+    }
     let first = *sets
         .first()
-        .ok_or_else(|| anyhow::anyhow!("no fronts to plan on"))?;
-    anyhow::ensure!(
-        sets.iter().all(|f| f.nodes_m == first.nodes_m),
-        "the fronts were built over different nodes"
-    );
+        .ok_or(RouteError::Scenario("no fronts to plan on"))?;
+    if !sets.iter().all(|f| f.nodes_m == first.nodes_m) {
+        return Err(RouteError::Scenario(
+            "the fronts were built over different nodes",
+        ));
+    }
     Ok(first)
 }
 
@@ -485,7 +527,7 @@ pub fn solve_scenario(
     rule: ScenarioRule,
     time_limit: Option<Duration>,
     seed: u64,
-) -> anyhow::Result<ScenarioTour> {
+) -> Result<ScenarioTour, RouteError> {
     let first = scenario_inputs(sets, max_detour, draws, rule)?;
     let shortest = solve(first, P0Form::Budget { max_detour: 0.0 }, time_limit, seed)?;
     let budget_m = shortest.length_m * (1.0 + max_detour);
@@ -814,7 +856,9 @@ mod tests {
         let bold = solve_scenario(&[&fronts], 1.5, &draws, tolerant, None, 0).unwrap();
         assert!(bold.tour.length_m > bold.tour.shortest_length_m);
         assert_eq!(lower_quantile(&bold.draw_minima_dbm, 0.9), -60.0);
-        for (quantile, regret_alpha, named) in [(0.0, 0.2, "quantile"), (0.5, 1.0, "α")] {
+        for (quantile, regret_alpha, named) in
+            [(0.0, 0.2, "scenario quantile"), (0.5, 1.0, "no-regret α")]
+        {
             let error = solve_scenario(
                 &[&fronts],
                 1.5,
@@ -826,9 +870,11 @@ mod tests {
                 None,
                 0,
             )
-            .unwrap_err()
-            .to_string();
-            assert!(error.contains(named), "{error}");
+            .unwrap_err();
+            assert!(
+                matches!(error, RouteError::Setting { name, .. } if name == named),
+                "{error}"
+            );
         }
     }
 

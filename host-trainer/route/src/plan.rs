@@ -3,13 +3,13 @@
 
 use std::time::Duration;
 
-use anyhow::{Context, bail};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::exact::{self, MAX_EXACT_NODES};
+use crate::error::RouteError;
+use crate::exact;
 use crate::fronts::{LegGrid, NodeFronts, target_radius_m};
 use crate::graph::{MissionGraph, fly_grid};
 use crate::ils::{Budget, iterated_local_search};
@@ -126,34 +126,21 @@ pub fn solve(
     objective: Objective,
     method: Method,
     options: &SolveOptions<'_>,
-) -> anyhow::Result<Vec<usize>> {
+) -> Result<Vec<usize>, RouteError> {
     let n = graph.len();
     if n <= 3 {
         // Every order of ≤ 2 targets is the same cycle.
         return Ok((0..n).collect());
     }
     let cost = TourCost::new(graph, objective);
-    let gat = || {
-        options
-            .gat
-            .context("this method needs GAT weights (train with `ckmfly train-route`)")
-    };
+    let gat = || options.gat.ok_or(RouteError::NeedsGat);
     let refine = |mut tour: Vec<usize>, cost: &TourCost| {
         let lists = neighbour_lists(cost, list_length(n));
         improve(cost, &lists, &mut tour, None);
         tour
     };
     let tour = match method {
-        Method::Exact => {
-            if n > MAX_EXACT_NODES {
-                bail!(
-                    "--method exact takes at most {} targets, this graph has {}",
-                    MAX_EXACT_NODES - 1,
-                    n - 1
-                );
-            }
-            exact::solve(&cost)?.1
-        }
+        Method::Exact => exact::solve(&cost)?.1,
         Method::Ils => {
             let lists = neighbour_lists(&cost, list_length(n));
             let budget = Budget {
@@ -251,9 +238,9 @@ pub fn route_mission(
     objective: Objective,
     method: Method,
     options: &SolveOptions<'_>,
-) -> anyhow::Result<MissionPlan> {
+) -> Result<MissionPlan, RouteError> {
     if starts_m.is_empty() {
-        bail!("no UAV start given");
+        return Err(RouteError::NoStart);
     }
     let mut assignment = match partition {
         Partition::Kmeans | Partition::Makespan => kmeans::cluster(targets_m, starts_m),
@@ -283,7 +270,7 @@ pub fn route_mission(
         nodes.extend(indices.iter().map(|&i| uav_count + i));
         let graph = full.subgraph(&nodes);
         let tour = solve(&graph, objective, method, options)
-            .with_context(|| format!("ordering UAV {}'s {} targets", k + 1, indices.len()))?;
+            .map_err(|e| e.for_uav(k + 1, indices.len()))?;
         let score = TourCost::new(&graph, objective).score(&tour);
         let order: Vec<usize> = tour[1..].iter().map(|&v| indices[v - 1]).collect();
         uavs.push(UavRoute {
@@ -417,9 +404,9 @@ fn assign(
     starts_m: &[[f64; 2]],
     targets_m: &[[f64; 2]],
     partition: Partition,
-) -> anyhow::Result<Vec<usize>> {
+) -> Result<Vec<usize>, RouteError> {
     if starts_m.is_empty() {
-        bail!("no UAV start given");
+        return Err(RouteError::NoStart);
     }
     let mut assignment = match partition {
         Partition::Kmeans | Partition::Makespan => kmeans::cluster(targets_m, starts_m),
@@ -447,7 +434,7 @@ pub fn route_mission_fronts(
     form: P0Form,
     capture_radius_m: f64,
     options: &SolveOptions<'_>,
-) -> anyhow::Result<FrontMissionPlan> {
+) -> Result<FrontMissionPlan, RouteError> {
     route_each_uav(
         map,
         starts_m,
@@ -486,13 +473,14 @@ pub fn route_mission_scenario(
     max_detour: f64,
     capture_radius_m: f64,
     options: &SolveOptions<'_>,
-) -> anyhow::Result<FrontMissionPlan> {
+) -> Result<FrontMissionPlan, RouteError> {
     scenario.rule.validate()?;
     let same_grid = |m: &RadioMap| m.grid == bound.grid && m.rss_dbm.len() == bound.rss_dbm.len();
-    anyhow::ensure!(
-        same_grid(scenario.mean) && scenario.draws.iter().all(same_grid),
-        "the mean and every draw must lie on the bound's grid"
-    );
+    if !(same_grid(scenario.mean) && scenario.draws.iter().all(same_grid)) {
+        return Err(RouteError::Scenario(
+            "the mean and every draw must lie on the bound's grid",
+        ));
+    }
     let radius = target_radius_m(capture_radius_m);
     let mean_grid = LegGrid::new(scenario.mean, radius);
     let draw_grids: Vec<LegGrid<'_>> = scenario
@@ -527,6 +515,9 @@ pub fn route_mission_scenario(
     )
 }
 
+/// One UAV's P0 tour, the size of the fronts it used and its worst link on each draw (dBm).
+type UavTour = (p0::P0Tour, usize, Vec<f64>);
+
 /// Assigns the targets, checks every node, and routes each UAV's nodes (depot first) with
 /// `solve_uav`, which returns the tour, the size of the fronts it used and the tour's worst link
 /// on each draw (scenario P0).
@@ -537,8 +528,8 @@ fn route_each_uav(
     partition: Partition,
     form: P0Form,
     capture_radius_m: f64,
-    solve_uav: impl Fn(&LegGrid<'_>, &[[f64; 2]]) -> anyhow::Result<(p0::P0Tour, usize, Vec<f64>)>,
-) -> anyhow::Result<FrontMissionPlan> {
+    solve_uav: impl Fn(&LegGrid<'_>, &[[f64; 2]]) -> Result<UavTour, RouteError>,
+) -> Result<FrontMissionPlan, RouteError> {
     let assignment = assign(map, starts_m, targets_m, partition)?;
     // Every node in a flyable cell, named for the error.
     let fly = fly_grid(map);
@@ -550,13 +541,23 @@ fn route_each_uav(
         } else {
             format!("target {} (input order)", i - starts_m.len() + 1)
         };
+        let extent_m = [
+            map.cols() as f64 * fly.cell_m,
+            map.rows() as f64 * fly.cell_m,
+        ];
+        let on_map = (0..2).all(|a| p[a].is_finite() && p[a] >= 0.0 && p[a] < extent_m[a]);
+        if !on_map {
+            return Err(RouteError::OffMap {
+                node: name,
+                at_m: *p,
+            });
+        }
         let (r, c) = fly.cell_of(*p);
-        if !(p[0].is_finite() && p[1].is_finite() && map.at(r, c).is_finite()) {
-            bail!(
-                "{name} at ({:.1}, {:.1}) m is off the map or in a no-fly cell",
-                p[0],
-                p[1]
-            );
+        if !map.at(r, c).is_finite() {
+            return Err(RouteError::NoFlyNode {
+                node: name,
+                at_m: *p,
+            });
         }
     }
     let grid = LegGrid::new(map, target_radius_m(capture_radius_m));
@@ -568,13 +569,7 @@ fn route_each_uav(
         let mut nodes = vec![depot];
         nodes.extend(indices.iter().map(|&i| targets_m[i]));
         let (tour, front_points, draw_minima_dbm) =
-            solve_uav(&grid, &nodes).with_context(|| {
-                format!(
-                    "UAV {}'s legs and order of its {} targets",
-                    k + 1,
-                    indices.len()
-                )
-            })?;
+            solve_uav(&grid, &nodes).map_err(|e| e.for_uav(k + 1, indices.len()))?;
         let order: Vec<usize> = tour.order[1..].iter().map(|&v| indices[v - 1]).collect();
         let mut waypoints_m = Vec::new();
         let mut is_target = Vec::new();
@@ -672,6 +667,7 @@ mod tests {
             }
         }
         let err = solve(&graph, Objective::DEFAULT, Method::Gat, &options).unwrap_err();
+        assert!(matches!(err, RouteError::NeedsGat), "{err}");
         assert!(err.to_string().contains("train-route"), "{err}");
     }
 

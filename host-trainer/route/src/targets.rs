@@ -4,10 +4,11 @@
 
 use std::path::Path;
 
-use anyhow::{Context, bail};
 use ckmfly_radio::map::RadioMap;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+
+use crate::error::{RouteError, TargetsProblem};
 
 /// Centre of the free cell nearest to (x, y) m.
 pub fn nearest_free(map: &RadioMap, x_m: f64, y_m: f64) -> [f64; 2] {
@@ -55,7 +56,7 @@ pub fn draw_targets(map: &RadioMap, count: usize, seed: u64) -> Vec<[f64; 2]> {
 }
 
 /// Reads targets from `path` (JSON when it ends in `.json`, CSV otherwise).
-pub fn read_targets(path: &Path) -> anyhow::Result<Vec<[f64; 2]>> {
+pub fn read_targets(path: &Path) -> Result<Vec<[f64; 2]>, RouteError> {
     Ok(read_targets_located(path)?
         .into_iter()
         .map(|(p, _)| p)
@@ -65,74 +66,84 @@ pub fn read_targets(path: &Path) -> anyhow::Result<Vec<[f64; 2]>> {
 /// [`read_targets`], each target with where it is in the file, as a user would look for it:
 /// "line 14 of targets.csv" (the file's own line, header and comments counted) or "entry 3 of
 /// targets.json" (from 0, as the JSON errors count).
-pub fn read_targets_located(path: &Path) -> anyhow::Result<Vec<([f64; 2], String)>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+pub fn read_targets_located(path: &Path) -> Result<Vec<([f64; 2], String)>, RouteError> {
+    let text = ckmfly_types::file::read_to_string(path)?;
+    let in_file = |problem| RouteError::Targets {
+        path: path.to_path_buf(),
+        problem,
+    };
     let is_json = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("json"));
     let located: Vec<([f64; 2], String)> = if is_json {
         parse_json(&text)
-            .with_context(|| format!("in {}", path.display()))?
+            .map_err(in_file)?
             .into_iter()
             .enumerate()
             .map(|(i, p)| (p, format!("entry {i} of {}", path.display())))
             .collect()
     } else {
         parse_csv_lines(&text)
-            .with_context(|| format!("in {}", path.display()))?
+            .map_err(in_file)?
             .into_iter()
             .map(|(p, line)| (p, format!("line {line} of {}", path.display())))
             .collect()
     };
     if located.is_empty() {
-        bail!("{} holds no targets", path.display());
+        return Err(in_file(TargetsProblem::Empty));
     }
     Ok(located)
 }
 
-fn checked(value: f64, what: &str) -> anyhow::Result<f64> {
+fn checked(value: f64, field: &'static str, at: &str) -> Result<f64, TargetsProblem> {
     if !value.is_finite() || value.abs() > 1.0e7 {
-        bail!("{what} = {value} is not a finite position within ±10,000 km");
+        return Err(TargetsProblem::OutOfRange {
+            at: at.to_string(),
+            field,
+            value,
+        });
     }
     Ok(value)
 }
 
 /// Parses CSV text with an `x_m,y_m` header.
-pub fn parse_csv(text: &str) -> anyhow::Result<Vec<[f64; 2]>> {
+pub fn parse_csv(text: &str) -> Result<Vec<[f64; 2]>, TargetsProblem> {
     Ok(parse_csv_lines(text)?.into_iter().map(|(p, _)| p).collect())
 }
 
 /// [`parse_csv`], each target with its 1-based line in the text.
-pub fn parse_csv_lines(text: &str) -> anyhow::Result<Vec<([f64; 2], usize)>> {
+pub fn parse_csv_lines(text: &str) -> Result<Vec<([f64; 2], usize)>, TargetsProblem> {
     let mut reader = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .comment(Some(b'#'))
         .from_reader(text.as_bytes());
-    let header = reader.headers().context("reading the header")?.clone();
-    let column = |name: &str| {
-        header.iter().position(|h| h == name).with_context(|| {
-            format!(
-                "the header has no `{name}` column (found {:?})",
-                header.iter().collect::<Vec<_>>()
-            )
-        })
+    let csv_error = |e: csv::Error| TargetsProblem::Csv(e.to_string());
+    let header = reader.headers().map_err(csv_error)?.clone();
+    let column = |column: &'static str| {
+        header
+            .iter()
+            .position(|h| h == column)
+            .ok_or_else(|| TargetsProblem::NoColumn {
+                column,
+                found: header.iter().map(str::to_string).collect(),
+            })
     };
     let (x, y) = (column("x_m")?, column("y_m")?);
     let mut out = Vec::new();
     for record in reader.records() {
-        let record = record.context("malformed CSV")?;
+        let record = record.map_err(csv_error)?;
         let line = record
             .position()
             .map_or(0, |p| file_line(text, p.byte() as usize));
-        let field = |k: usize, name: &str| -> anyhow::Result<f64> {
-            let raw = record
-                .get(k)
-                .with_context(|| format!("line {line}: no `{name}` field"))?;
-            let v: f64 = raw
-                .parse()
-                .with_context(|| format!("line {line}: `{name}` = {raw:?} is not a number"))?;
-            checked(v, name).with_context(|| format!("line {line}"))
+        let at = format!("line {line}");
+        let field = |k: usize, field: &'static str| -> Result<f64, TargetsProblem> {
+            let raw = record.get(k).unwrap_or_default();
+            let v: f64 = raw.parse().map_err(|_| TargetsProblem::NotANumber {
+                at: at.clone(),
+                field,
+                raw: raw.to_string(),
+            })?;
+            checked(v, field, &at)
         };
         out.push(([field(x, "x_m")?, field(y, "y_m")?], line));
     }
@@ -160,24 +171,33 @@ fn file_line(text: &str, byte: usize) -> usize {
 }
 
 /// Parses JSON targets.
-pub fn parse_json(text: &str) -> anyhow::Result<Vec<[f64; 2]>> {
-    let value: serde_json::Value = serde_json::from_str(text).context("not valid JSON")?;
+pub fn parse_json(text: &str) -> Result<Vec<[f64; 2]>, TargetsProblem> {
+    let value: serde_json::Value = serde_json::from_str(text)
+        .map_err(|e| TargetsProblem::Json(format!("not valid JSON: {e}")))?;
     let entries = value
         .as_array()
-        .context("expected a JSON array of targets")?;
+        .ok_or_else(|| TargetsProblem::Json("expected a JSON array of targets".into()))?;
     entries
         .iter()
         .enumerate()
         .map(|(i, entry)| {
-            let get = |name: &str, k: usize| -> anyhow::Result<f64> {
+            let at = format!("entry {i}");
+            let get = |field: &'static str, k: usize| -> Result<f64, TargetsProblem> {
                 let v = match entry {
                     serde_json::Value::Array(a) if a.len() == 2 => a[k].as_f64(),
-                    serde_json::Value::Object(o) => o.get(name).and_then(|v| v.as_f64()),
-                    _ => bail!("entry {i}: expected [x, y] or {{\"x_m\": …, \"y_m\": …}}"),
+                    serde_json::Value::Object(o) => o.get(field).and_then(|v| v.as_f64()),
+                    _ => {
+                        return Err(TargetsProblem::Json(format!(
+                            "{at}: expected [x, y] or {{\"x_m\": …, \"y_m\": …}}"
+                        )));
+                    }
                 };
-                let v =
-                    v.with_context(|| format!("entry {i}: `{name}` missing or not a number"))?;
-                checked(v, name).with_context(|| format!("entry {i}"))
+                let v = v.ok_or_else(|| TargetsProblem::NotANumber {
+                    at: at.clone(),
+                    field,
+                    raw: entry.to_string(),
+                })?;
+                checked(v, field, &at)
             };
             Ok([get("x_m", 0)?, get("y_m", 1)?])
         })
@@ -209,29 +229,34 @@ mod tests {
 
     #[test]
     fn errors_name_line_and_field() {
-        let err = format!("{:#}", parse_csv("x_m,y_m\n1,2\n\n3,abc\n").unwrap_err());
+        let not_a_number = |err: TargetsProblem, line: &str| {
+            assert!(
+                matches!(&err, TargetsProblem::NotANumber { at, field: "y_m", raw } if at == line && raw == "abc"),
+                "{err}"
+            );
+        };
+        not_a_number(parse_csv("x_m,y_m\n1,2\n\n3,abc\n").unwrap_err(), "line 4");
+        // Comment and blank lines count: the line is the file's own.
+        let commented = "x_m,y_m\n# note\n\n1,2\n# more\n3,abc\n";
+        not_a_number(parse_csv(commented).unwrap_err(), "line 6");
+        not_a_number(
+            parse_csv("x_m,y_m\r\n1,2\r\n\r\n3,abc\r\n").unwrap_err(),
+            "line 4",
+        );
+        let err = parse_csv("x,y\n1,2\n").unwrap_err();
         assert!(
-            err.contains("line 4") && err.contains("y_m") && err.contains("abc"),
+            matches!(&err, TargetsProblem::NoColumn { column: "x_m", found } if found == &["x", "y"]),
             "{err}"
         );
-        let err = format!(
-            "{:#}",
-            parse_csv("x_m,y_m\n# note\n\n1,2\n# more\n3,abc\n").unwrap_err()
-        );
-        assert!(err.contains("line 6"), "{err}");
-        let err = format!(
-            "{:#}",
-            parse_csv("x_m,y_m\r\n1,2\r\n\r\n3,abc\r\n").unwrap_err()
-        );
+        let err = parse_json(r#"[[1, 2], {"x_m": 1}]"#).unwrap_err();
         assert!(
-            err.contains("line 4") && err.contains("y_m") && err.contains("abc"),
+            matches!(&err, TargetsProblem::NotANumber { at, field: "y_m", .. } if at == "entry 1"),
             "{err}"
         );
-        let err = format!("{:#}", parse_csv("x,y\n1,2\n").unwrap_err());
-        assert!(err.contains("x_m"), "{err}");
-        let err = format!("{:#}", parse_json(r#"[[1, 2], {"x_m": 1}]"#).unwrap_err());
-        assert!(err.contains("entry 1") && err.contains("y_m"), "{err}");
-        let err = format!("{:#}", parse_csv("x_m,y_m\n1e300,2\n").unwrap_err());
-        assert!(err.contains("line 2") && err.contains("x_m"), "{err}");
+        let err = parse_csv("x_m,y_m\n1e300,2\n").unwrap_err();
+        assert!(
+            matches!(&err, TargetsProblem::OutOfRange { at, field: "x_m", .. } if at == "line 2"),
+            "{err}"
+        );
     }
 }

@@ -4,8 +4,9 @@
 
 use std::path::Path;
 
-use anyhow::{Context, bail};
+use ckmfly_types::file;
 
+use crate::error::{RouteError, TsplibProblem};
 use crate::graph::MissionGraph;
 
 /// A parsed instance.
@@ -31,7 +32,7 @@ impl TsplibInstance {
 
     /// The routing graph (node i = TSPLIB node i + 1). EXPLICIT instances get their nodes placed
     /// on a circle, for the learned solver's coordinate features only.
-    pub fn graph(&self) -> anyhow::Result<MissionGraph> {
+    pub fn graph(&self) -> Result<MissionGraph, RouteError> {
         let n = self.dimension();
         let points = if self.coords.len() == n {
             self.coords.clone()
@@ -48,14 +49,24 @@ impl TsplibInstance {
 }
 
 /// Reads a `.tsp` file.
-pub fn read_tsp(path: &Path) -> anyhow::Result<TsplibInstance> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    parse_tsp(&text).with_context(|| format!("in {}", path.display()))
+pub fn read_tsp(path: &Path) -> Result<TsplibInstance, RouteError> {
+    let text = file::read_to_string(path)?;
+    parse_tsp(&text).map_err(|problem| RouteError::Tsplib {
+        path: path.to_path_buf(),
+        problem,
+    })
+}
+
+fn syntax(line: usize, what: String) -> TsplibProblem {
+    TsplibProblem::Syntax { line, what }
+}
+
+fn incomplete(what: String) -> TsplibProblem {
+    TsplibProblem::Incomplete(what)
 }
 
 /// Parses TSPLIB text; errors name the line.
-pub fn parse_tsp(text: &str) -> anyhow::Result<TsplibInstance> {
+pub fn parse_tsp(text: &str) -> Result<TsplibInstance, TsplibProblem> {
     let mut name = String::new();
     let mut comment = Vec::new();
     let mut dimension = None::<usize>;
@@ -80,47 +91,59 @@ pub fn parse_tsp(text: &str) -> anyhow::Result<TsplibInstance> {
                 "COMMENT" => comment.push(value.to_string()),
                 "TYPE" => {
                     if value != "TSP" {
-                        bail!("line {line_no}: TYPE {value} is not supported (only TSP)");
+                        return Err(TsplibProblem::Unsupported {
+                            line: line_no,
+                            key: "TYPE",
+                            value: value.to_string(),
+                            supported: "only TSP",
+                        });
                     }
                 }
                 "DIMENSION" => {
                     let d: usize = value
                         .parse()
-                        .with_context(|| format!("line {line_no}: DIMENSION {value:?}"))?;
+                        .map_err(|e| syntax(line_no, format!("DIMENSION {value:?}: {e}")))?;
                     if !(3..=100_000).contains(&d) {
-                        bail!("line {line_no}: DIMENSION {d} out of range (3..=100000)");
+                        let what = format!("DIMENSION {d} out of range (3..=100000)");
+                        return Err(syntax(line_no, what));
                     }
                     dimension = Some(d);
                 }
                 "EDGE_WEIGHT_TYPE" => {
                     if value != "EUC_2D" && value != "EXPLICIT" {
-                        bail!(
-                            "line {line_no}: EDGE_WEIGHT_TYPE {value} is not supported (EUC_2D, EXPLICIT)"
-                        );
+                        return Err(TsplibProblem::Unsupported {
+                            line: line_no,
+                            key: "EDGE_WEIGHT_TYPE",
+                            value: value.to_string(),
+                            supported: "EUC_2D, EXPLICIT",
+                        });
                     }
                     weight_type = Some(value.to_string());
                 }
                 "EDGE_WEIGHT_FORMAT" => {
                     if value != "FULL_MATRIX" {
-                        bail!(
-                            "line {line_no}: EDGE_WEIGHT_FORMAT {value} is not supported (FULL_MATRIX)"
-                        );
+                        return Err(TsplibProblem::Unsupported {
+                            line: line_no,
+                            key: "EDGE_WEIGHT_FORMAT",
+                            value: value.to_string(),
+                            supported: "FULL_MATRIX",
+                        });
                     }
                     weight_format = Some(value.to_string());
                 }
                 "DISPLAY_DATA_TYPE" | "NODE_COORD_TYPE" => {}
-                other => bail!("line {line_no}: unknown keyword {other}"),
+                other => return Err(syntax(line_no, format!("unknown keyword {other}"))),
             }
             continue;
         }
-        let n = dimension.with_context(|| format!("line {line_no}: section before DIMENSION"))?;
+        let n = dimension.ok_or_else(|| syntax(line_no, "section before DIMENSION".into()))?;
         match line {
             "NODE_COORD_SECTION" => coords = read_node_coords(&mut lines, n)?,
             "EDGE_WEIGHT_SECTION" => explicit = read_edge_weights(&mut lines, n)?,
-            other => bail!("line {line_no}: unexpected {other:?}"),
+            other => return Err(syntax(line_no, format!("unexpected {other:?}"))),
         }
     }
-    let n = dimension.context("no DIMENSION")?;
+    let n = dimension.ok_or_else(|| incomplete("no DIMENSION".into()))?;
     let dist = distances(
         n,
         weight_type.as_deref(),
@@ -140,34 +163,34 @@ pub fn parse_tsp(text: &str) -> anyhow::Result<TsplibInstance> {
 fn read_node_coords<'a>(
     lines: &mut impl Iterator<Item = (usize, &'a str)>,
     n: usize,
-) -> anyhow::Result<Vec<Option<[f64; 2]>>> {
+) -> Result<Vec<Option<[f64; 2]>>, TsplibProblem> {
     let mut coords = vec![None; n];
     for _ in 0..n {
         let (index, raw) = lines
             .next()
-            .with_context(|| format!("NODE_COORD_SECTION ends early ({n} nodes)"))?;
+            .ok_or_else(|| incomplete(format!("NODE_COORD_SECTION ends early ({n} nodes)")))?;
         let line_no = index + 1;
         let fields: Vec<&str> = raw.split_whitespace().collect();
         let [id, x, y] = fields[..] else {
-            bail!("line {line_no}: expected `id x y`, found {raw:?}");
+            return Err(syntax(line_no, format!("expected `id x y`, found {raw:?}")));
         };
         let id: usize = id
             .parse()
-            .with_context(|| format!("line {line_no}: node id {id:?}"))?;
-        let parse = |v: &str| -> anyhow::Result<f64> {
+            .map_err(|e| syntax(line_no, format!("node id {id:?}: {e}")))?;
+        let parse = |v: &str| -> Result<f64, TsplibProblem> {
             let v: f64 = v
                 .parse()
-                .with_context(|| format!("line {line_no}: coordinate {v:?}"))?;
+                .map_err(|e| syntax(line_no, format!("coordinate {v:?}: {e}")))?;
             if !v.is_finite() {
-                bail!("line {line_no}: coordinate {v} is not finite");
+                return Err(syntax(line_no, format!("coordinate {v} is not finite")));
             }
             Ok(v)
         };
         let slot = coords
             .get_mut(id.wrapping_sub(1))
-            .with_context(|| format!("line {line_no}: node id {id} not in 1..={n}"))?;
+            .ok_or_else(|| syntax(line_no, format!("node id {id} not in 1..={n}")))?;
         if slot.is_some() {
-            bail!("line {line_no}: node {id} given twice");
+            return Err(syntax(line_no, format!("node {id} given twice")));
         }
         *slot = Some([parse(x)?, parse(y)?]);
     }
@@ -179,32 +202,35 @@ fn read_node_coords<'a>(
 fn read_edge_weights<'a>(
     lines: &mut impl Iterator<Item = (usize, &'a str)>,
     n: usize,
-) -> anyhow::Result<Vec<f64>> {
+) -> Result<Vec<f64>, TsplibProblem> {
     let mut explicit = Vec::new();
     while explicit.len() < n * n {
-        let (index, raw) = lines.next().with_context(|| {
-            format!(
+        let (index, raw) = lines.next().ok_or_else(|| {
+            incomplete(format!(
                 "EDGE_WEIGHT_SECTION ends early ({} of {} values)",
                 explicit.len(),
                 n * n
-            )
+            ))
         })?;
         for v in raw.split_whitespace() {
             let w: f64 = v
                 .parse()
-                .with_context(|| format!("line {}: weight {v:?}", index + 1))?;
+                .map_err(|e| syntax(index + 1, format!("weight {v:?}: {e}")))?;
             if !w.is_finite() || w < 0.0 {
-                bail!("line {}: weight {w} must be finite and ≥ 0", index + 1);
+                return Err(syntax(
+                    index + 1,
+                    format!("weight {w} must be finite and ≥ 0"),
+                ));
             }
             explicit.push(w);
         }
     }
     if explicit.len() != n * n {
-        bail!(
+        return Err(incomplete(format!(
             "EDGE_WEIGHT_SECTION holds {} values, FULL_MATRIX needs {}",
             explicit.len(),
             n * n
-        );
+        )));
     }
     Ok(explicit)
 }
@@ -216,11 +242,12 @@ fn distances(
     weight_format: Option<&str>,
     coords: &[Option<[f64; 2]>],
     explicit: Vec<f64>,
-) -> anyhow::Result<Vec<f64>> {
+) -> Result<Vec<f64>, TsplibProblem> {
     Ok(match weight_type {
         Some("EUC_2D") => {
             if coords.len() != n || coords.iter().any(Option::is_none) {
-                bail!("EUC_2D needs a NODE_COORD_SECTION with all {n} nodes");
+                let what = format!("EUC_2D needs a NODE_COORD_SECTION with all {n} nodes");
+                return Err(incomplete(what));
             }
             let c: Vec<[f64; 2]> = coords.iter().flatten().copied().collect();
             (0..n * n)
@@ -234,18 +261,22 @@ fn distances(
         }
         Some(_) => {
             if weight_format.is_none() || explicit.len() != n * n {
-                bail!("EXPLICIT needs EDGE_WEIGHT_FORMAT FULL_MATRIX and an EDGE_WEIGHT_SECTION");
+                return Err(incomplete(
+                    "EXPLICIT needs EDGE_WEIGHT_FORMAT FULL_MATRIX and an EDGE_WEIGHT_SECTION"
+                        .into(),
+                ));
             }
             for i in 0..n {
                 for j in 0..i {
                     if explicit[i * n + j] != explicit[j * n + i] {
-                        bail!("the matrix is not symmetric at ({}, {})", i + 1, j + 1);
+                        let (row, col) = (i + 1, j + 1);
+                        return Err(TsplibProblem::Asymmetric { row, col });
                     }
                 }
             }
             explicit
         }
-        None => bail!("no EDGE_WEIGHT_TYPE"),
+        None => return Err(incomplete("no EDGE_WEIGHT_TYPE".into())),
     })
 }
 
@@ -263,7 +294,7 @@ pub fn tour_text(name: &str, comment: &str, tour: &[usize]) -> String {
 }
 
 /// Parses a `.tour` file back into 0-based indices.
-pub fn parse_tour(text: &str) -> anyhow::Result<Vec<usize>> {
+pub fn parse_tour(text: &str) -> Result<Vec<usize>, TsplibProblem> {
     let mut in_section = false;
     let mut tour = Vec::new();
     for (index, raw) in text.lines().enumerate() {
@@ -275,17 +306,17 @@ pub fn parse_tour(text: &str) -> anyhow::Result<Vec<usize>> {
         for v in line.split_whitespace() {
             let id: i64 = v
                 .parse()
-                .with_context(|| format!("line {}: node {v:?}", index + 1))?;
+                .map_err(|e| syntax(index + 1, format!("node {v:?}: {e}")))?;
             if id == -1 {
                 return Ok(tour);
             }
             if id < 1 {
-                bail!("line {}: node {id} < 1", index + 1);
+                return Err(syntax(index + 1, format!("node {id} < 1")));
             }
             tour.push(id as usize - 1);
         }
     }
-    bail!("no TOUR_SECTION ending in -1")
+    Err(incomplete("no TOUR_SECTION ending in -1".into()))
 }
 
 #[cfg(test)]
@@ -318,23 +349,30 @@ EDGE_WEIGHT_FORMAT: FULL_MATRIX\nEDGE_WEIGHT_SECTION\n0 1 2\n1 0\n3\n2 3 0\nEOF\
         let inst = parse_tsp(text).unwrap();
         assert_eq!(inst.dist, vec![0.0, 1.0, 2.0, 1.0, 0.0, 3.0, 2.0, 3.0, 0.0]);
         let bad = text.replace("2 3 0", "5 3 0");
-        assert!(
-            parse_tsp(&bad)
-                .unwrap_err()
-                .to_string()
-                .contains("not symmetric")
+        assert_eq!(
+            parse_tsp(&bad).unwrap_err(),
+            TsplibProblem::Asymmetric { row: 3, col: 1 }
         );
     }
 
     #[test]
     fn errors_name_the_line() {
         let bad = SQUARE.replace("3 10 10", "3 10 ten");
-        let err = format!("{:#}", parse_tsp(&bad).unwrap_err());
-        assert!(err.contains("line 9") && err.contains("ten"), "{err}");
+        let err = parse_tsp(&bad).unwrap_err();
+        assert!(
+            matches!(&err, TsplibProblem::Syntax { line: 9, what } if what.contains("ten")),
+            "{err}"
+        );
         let bad = SQUARE.replace("EUC_2D", "GEO");
-        assert!(parse_tsp(&bad).unwrap_err().to_string().contains("GEO"));
+        assert!(matches!(
+            parse_tsp(&bad).unwrap_err(),
+            TsplibProblem::Unsupported { line: 5, key: "EDGE_WEIGHT_TYPE", value, .. } if value == "GEO"
+        ));
         let bad = SQUARE.replace("5 5 -3.2", "2 5 -3.2");
-        assert!(parse_tsp(&bad).unwrap_err().to_string().contains("twice"));
+        assert!(matches!(
+            parse_tsp(&bad).unwrap_err(),
+            TsplibProblem::Syntax { line: 11, what } if what.contains("twice")
+        ));
     }
 
     #[test]

@@ -1,5 +1,6 @@
 //! Uniform replay buffer (ring, flat f32 storage).
 
+use crate::error::SacError;
 use ckmfly_shared::observation::OBS_LEN;
 use rand::Rng;
 
@@ -91,11 +92,10 @@ impl ReplayBuffer {
     }
 
     /// The buffer [`Self::to_bytes`] wrote; a wrong length or layout is an error.
-    pub fn from_bytes(bytes: &[u8]) -> anyhow::Result<Self> {
-        anyhow::ensure!(
-            bytes.len() >= 28 && &bytes[..4] == BUFFER_MAGIC,
-            "not a replay buffer file"
-        );
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, SacError> {
+        if !(bytes.len() >= 28 && &bytes[..4] == BUFFER_MAGIC) {
+            return Err(SacError::Buffer("not a replay buffer file".into()));
+        }
         let word = |k: usize| -> usize {
             let mut b = [0u8; 8];
             b.copy_from_slice(&bytes[4 + 8 * k..12 + 8 * k]);
@@ -103,15 +103,17 @@ impl ReplayBuffer {
         };
         let (capacity, next, len) = (word(0), word(1), word(2));
         let row = TRANSITION_FLOATS * 4;
-        anyhow::ensure!(
-            capacity >= 1
-                && len <= capacity
-                && next < capacity
-                && Some(bytes.len() - 28) == len.checked_mul(row),
-            "replay buffer file holds {} bytes of rows for {len} transitions of {row} bytes \
-             (capacity {capacity}, next {next})",
-            bytes.len() - 28
-        );
+        if !(capacity >= 1
+            && len <= capacity
+            && next < capacity
+            && Some(bytes.len() - 28) == len.checked_mul(row))
+        {
+            return Err(SacError::Buffer(format!(
+                "the file holds {} bytes of rows for {len} transitions of {row} bytes \
+                 (capacity {capacity}, next {next})",
+                bytes.len() - 28
+            )));
+        }
         let items = bytes[28..]
             .chunks_exact(row)
             .map(|chunk| {
@@ -215,7 +217,11 @@ mod tests {
         assert_eq!(back.items, buffer.items);
         assert_eq!((back.capacity, back.next), (buffer.capacity, buffer.next));
         assert_eq!(back.to_bytes(), bytes);
-        assert!(ReplayBuffer::from_bytes(&bytes[..bytes.len() - 1]).is_err());
-        assert!(ReplayBuffer::from_bytes(b"nope").is_err());
+        for bad in [&bytes[..bytes.len() - 1], b"nope"] {
+            assert!(matches!(
+                ReplayBuffer::from_bytes(bad),
+                Err(SacError::Buffer(_))
+            ));
+        }
     }
 }

@@ -15,6 +15,7 @@
 //!   fallback (the actor's part ends; losing the rest of the progress reward is the cost);
 //! - truncated (bootstrapped): the episode time limit.
 
+use crate::error::SacError;
 use ckmfly_firmware::control::Phase;
 use ckmfly_firmware::{ActionRequest, Mode, Sensors, StepRequest};
 use ckmfly_hil::disturbance::Disturbances;
@@ -132,9 +133,13 @@ pub struct VecEnv<'a> {
 
 impl<'a> VecEnv<'a> {
     /// `config.envs` slots, each on a random scenario.
-    pub fn new(pool: &'a ScenarioPool, config: EnvConfig, seed: u64) -> anyhow::Result<Self> {
-        anyhow::ensure!(!pool.scenarios.is_empty(), "scenario pool is empty");
-        anyhow::ensure!(config.envs > 0, "at least one environment");
+    pub fn new(pool: &'a ScenarioPool, config: EnvConfig, seed: u64) -> Result<Self, SacError> {
+        if pool.scenarios.is_empty() {
+            return Err(SacError::Env("the scenario pool is empty".into()));
+        }
+        if config.envs == 0 {
+            return Err(SacError::setting("envs", 0, "must be ≥ 1"));
+        }
         let mut env = VecEnv {
             pool,
             config,
@@ -149,12 +154,11 @@ impl<'a> VecEnv<'a> {
         Ok(env)
     }
 
-    fn fresh_slot(&mut self) -> anyhow::Result<Slot<'a>> {
+    fn fresh_slot(&mut self) -> Result<Slot<'a>, SacError> {
         loop {
             let index = self.rng.random_range(0..self.pool.scenarios.len());
             let scenario = &self.pool.scenarios[index];
-            let package = ckmfly_firmware::parse(&scenario.package)
-                .map_err(|e| anyhow::anyhow!("scenario package rejected: {e}"))?;
+            let package = ckmfly_firmware::parse(&scenario.package).map_err(SacError::Package)?;
             let run = RunConfig {
                 // The env enforces its own limit; the flight's is only a backstop.
                 max_time_s: self.config.episode_time_s * 4.0,
@@ -220,13 +224,18 @@ impl<'a> VecEnv<'a> {
     }
 
     /// Applies one action per slot; returns one transition per slot (finished slots restart).
-    pub fn step(&mut self, actions: &[[f32; 2]]) -> anyhow::Result<Vec<Transition>> {
-        anyhow::ensure!(actions.len() == self.slots.len(), "one action per slot");
+    pub fn step(&mut self, actions: &[[f32; 2]]) -> Result<Vec<Transition>, SacError> {
+        if actions.len() != self.slots.len() {
+            let what = format!("{} actions for {} slots", actions.len(), self.slots.len());
+            return Err(SacError::Env(what));
+        }
         let mut out = Vec::with_capacity(self.slots.len());
         for (k, &action) in actions.iter().enumerate() {
             let slot = &mut self.slots[k];
             let Some((sensors, request)) = slot.pending.take() else {
-                anyhow::bail!("slot {k} has no pending observation");
+                return Err(SacError::Env(format!(
+                    "slot {k} has no pending observation"
+                )));
             };
             let obs = obs_to_f32(&request.observation_q12);
             let reward_config = self.config.reward;

@@ -17,11 +17,14 @@
 
 pub mod buffer;
 pub mod env;
+pub mod error;
 pub mod model;
 pub mod policy;
 pub mod reward;
 pub mod scenario;
 pub mod training;
+
+pub use error::SacError;
 
 /// First seed of the SAC training cities.
 pub const TRAIN_SEED_BASE: u64 = 2_000_000;

@@ -9,6 +9,7 @@
 //! - Critic: [obs, action] (14) → ReLU 256 → ReLU 256 → Q; two of them, each with a target copy
 //!   moved by Polyak averaging θ' ← τθ + (1 − τ)θ'.
 
+use crate::error::SacError;
 use burn::config::Config;
 use burn::module::{Module, Param};
 use burn::nn::{Linear, LinearConfig};
@@ -132,30 +133,30 @@ impl Actor {
     }
 
     /// The mean path as a float MLP (12-h-h-2), the network the int8 export quantises.
-    pub fn to_float_mlp(&self) -> anyhow::Result<FloatMlp> {
+    pub fn to_float_mlp(&self) -> Result<FloatMlp, SacError> {
         let layers = [&self.hidden1, &self.hidden2, &self.mean]
             .into_iter()
             .map(float_layer)
-            .collect::<anyhow::Result<Vec<_>>>()?;
+            .collect::<Result<Vec<_>, SacError>>()?;
         Ok(FloatMlp { layers })
     }
 }
 
 /// burn's `[inputs, outputs]` weight → row-major `outputs × inputs`.
-fn float_layer(linear: &Linear) -> anyhow::Result<FloatLayer> {
+fn float_layer(linear: &Linear) -> Result<FloatLayer, SacError> {
     let [inputs, outputs] = linear.weight.val().dims();
     let w: Vec<f32> = linear
         .weight
         .val()
         .into_data()
         .try_into_vec()
-        .map_err(|e| anyhow::anyhow!("reading weights: {e:?}"))?;
+        .map_err(|e| SacError::burn("reading weights", e))?;
     let biases: Vec<f32> = match &linear.bias {
         Some(b) => b
             .val()
             .into_data()
             .try_into_vec()
-            .map_err(|e| anyhow::anyhow!("reading biases: {e:?}"))?,
+            .map_err(|e| SacError::burn("reading biases", e))?,
         None => vec![0.0; outputs],
     };
     let mut weights = vec![0.0; inputs * outputs];

@@ -1,9 +1,10 @@
 //! Flying a package with a chosen pilot, and turning the trained actor into the package's
 //! int8 actor (calibrated on states from the policy's own flights).
 
+use crate::error::SacError;
+use ckmfly_nn::ModelError;
 use std::path::Path;
 
-use anyhow::Context;
 use ckmfly_firmware::StepRequest;
 use ckmfly_hil::disturbance::Disturbances;
 use ckmfly_hil::flight::{ActorSource, Flight, FlightOptions};
@@ -46,9 +47,8 @@ pub fn fly(
     run: &RunConfig,
     pilot: Pilot<'_>,
     record_observations: bool,
-) -> anyhow::Result<Flown> {
-    let parsed =
-        ckmfly_firmware::parse(package).map_err(|e| anyhow::anyhow!("package rejected: {e}"))?;
+) -> Result<Flown, SacError> {
+    let parsed = ckmfly_firmware::parse(package).map_err(SacError::Package)?;
     let actor = match pilot {
         Pilot::Onboard => ActorSource::Onboard,
         Pilot::Float(_) => ActorSource::External,
@@ -101,31 +101,31 @@ pub fn fly(
 pub fn quantise_from_rollouts(
     mlp: &FloatMlp,
     rollout_observations: &[[i16; OBS_LEN]],
-) -> anyhow::Result<OwnedActor> {
-    anyhow::ensure!(
-        !rollout_observations.is_empty(),
-        "no rollout observations to calibrate on"
-    );
-    quantise_actor(mlp, rollout_observations, WeightFormat::I16RowPairs)
+) -> Result<OwnedActor, SacError> {
+    Ok(quantise_actor(
+        mlp,
+        rollout_observations,
+        WeightFormat::I16RowPairs,
+    )?)
 }
 
 /// Where the shipped actor is named in the repository (found by [`ckmfly_radio::shipped`]).
 pub const DEFAULT_ACTOR_DIR: &str = "models/sac";
 
 /// The actor folder `explicit` names, else the shipped one.
-pub fn actor_dir(explicit: Option<&Path>) -> anyhow::Result<std::path::PathBuf> {
+pub fn actor_dir(explicit: Option<&Path>) -> Result<std::path::PathBuf, SacError> {
     Ok(ckmfly_radio::shipped::resolve(explicit, DEFAULT_ACTOR_DIR)?)
 }
 
 /// The trained float actor and its int8 export, calibrated on its own flights over
 /// validation cities (never the test maps).
-pub fn load_actor(dir: &Path, seed: u64) -> anyhow::Result<(FloatMlp, OwnedActor)> {
+pub fn load_actor(dir: &Path, seed: u64) -> Result<(FloatMlp, OwnedActor), SacError> {
     let path = dir.join("actor_float.json");
-    let mlp: FloatMlp =
-        serde_json::from_slice(&std::fs::read(&path).with_context(|| {
-            format!("reading {} (train with `ckmfly train-sac`)", path.display())
-        })?)
-        .with_context(|| format!("parsing {}", path.display()))?;
+    if !path.exists() {
+        let hint = Some("train with `ckmfly train-sac`".to_string());
+        return Err(ModelError::config(path, "no such file", hint).into());
+    }
+    let mlp: FloatMlp = ckmfly_types::file::read_json(&path, "float actor")?;
     let pool = ScenarioPool::build(
         VALIDATION_SEED_BASE..VALIDATION_SEED_BASE + 2,
         &ScenarioConfig {

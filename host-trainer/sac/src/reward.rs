@@ -4,6 +4,7 @@
 //! true position (dBm; a no-fly or unknown cell counts as [`NO_FLY_RSS_DBM`]) and a the
 //! normalised action the actor asked for.
 
+use crate::error::SacError;
 use serde::{Deserialize, Serialize};
 
 /// RSS charged in a no-fly or unknown cell (dBm).
@@ -59,12 +60,8 @@ impl RewardTerms {
 
 impl RewardConfig {
     /// Loads a JSON reward file; unknown fields and non-finite weights are errors.
-    pub fn load(path: &std::path::Path) -> anyhow::Result<Self> {
-        use anyhow::Context;
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("reading reward config {}", path.display()))?;
-        let config: RewardConfig = serde_json::from_str(&text)
-            .with_context(|| format!("reward config {}", path.display()))?;
+    pub fn load(path: &std::path::Path) -> Result<Self, SacError> {
+        let config: RewardConfig = ckmfly_types::file::read_json(path, "reward config")?;
         let fields = [
             ("progress_per_m", config.progress_per_m),
             ("link_penalty_per_db", config.link_penalty_per_db),
@@ -72,12 +69,11 @@ impl RewardConfig {
             ("effort_penalty", config.effort_penalty),
             ("capture_bonus", config.capture_bonus),
         ];
-        for (name, value) in fields {
-            anyhow::ensure!(
-                value.is_finite(),
-                "{}: {name} is not finite",
-                path.display()
-            );
+        for (field, value) in fields {
+            if !value.is_finite() {
+                let path = path.to_path_buf();
+                return Err(SacError::Reward { path, field });
+            }
         }
         Ok(config)
     }
@@ -116,6 +112,8 @@ impl RewardConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ckmfly_nn::ModelError;
+    use ckmfly_types::file::FileError;
 
     #[test]
     fn each_term_by_hand() {
@@ -153,13 +151,16 @@ mod tests {
         .unwrap();
         assert_eq!(RewardConfig::load(&path).unwrap(), RewardConfig::default());
         std::fs::write(&path, r#"{"progress_per_m":1,"link_penalty_per_db":0.05,"q_min_dbm":-95,"effort_penalty":0.02,"capture_bonus":5,"extra":1}"#).unwrap();
+        let err = RewardConfig::load(&path).unwrap_err();
         assert!(
-            RewardConfig::load(&path)
-                .unwrap_err()
-                .to_string()
-                .contains("r.json")
+            matches!(&err, SacError::Model(ModelError::File(FileError::Json { path: p, .. })) if *p == path),
+            "{err}"
         );
         std::fs::write(&path, r#"{"progress_per_m":1e999,"link_penalty_per_db":0.05,"q_min_dbm":-95,"effort_penalty":0.02,"capture_bonus":5}"#).unwrap();
-        assert!(RewardConfig::load(&path).is_err());
+        let err = RewardConfig::load(&path).unwrap_err();
+        assert!(
+            matches!(&err, SacError::Model(ModelError::File(_))),
+            "{err}"
+        );
     }
 }

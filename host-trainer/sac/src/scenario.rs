@@ -5,6 +5,7 @@
 //! `ckm_noise_db` (stand-in for completion error, so the actor learns not to trust the map to
 //! the last dB), quantised as in flight.
 
+use crate::error::SacError;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -103,17 +104,17 @@ pub fn noisy_ckm(truth: &RadioMap, noise_db: f64, rng: &mut ChaCha8Rng) -> Radio
 }
 
 /// A free depot at least 24 m from the edges.
-fn draw_depot(map: &RadioMap, rng: &mut ChaCha8Rng) -> anyhow::Result<[f64; 2]> {
+fn draw_depot(map: &RadioMap, rng: &mut ChaCha8Rng) -> Option<[f64; 2]> {
     let cell = map.grid.cell_x_mm() as f64 / 1000.0;
     let margin = (24.0 / cell).ceil() as usize;
     for _ in 0..10_000 {
         let r = rng.random_range(margin..map.rows() - margin);
         let c = rng.random_range(margin..map.cols() - margin);
         if map.at(r, c).is_finite() {
-            return Ok([(c as f64 + 0.5) * cell, (r as f64 + 0.5) * cell]);
+            return Some([(c as f64 + 0.5) * cell, (r as f64 + 0.5) * cell]);
         }
     }
-    anyhow::bail!("no free depot cell")
+    None
 }
 
 /// Builds a one-UAV package flying `targets_m` in the given order from `depot_m`.
@@ -124,7 +125,7 @@ pub fn mission_package(
     config: &ScenarioConfig,
     ckm: &RadioMap,
     notes: &str,
-) -> anyhow::Result<(Route, Vec<u8>)> {
+) -> Result<(Route, Vec<u8>), SacError> {
     let route = expand_with_via_points(
         &city.fly,
         &Route::through_targets(depot_m, targets_m.to_vec()),
@@ -140,7 +141,7 @@ pub fn mission_package(
     );
     let bytes = package
         .to_bytes()
-        .map_err(|e| anyhow::anyhow!("encoding package: {e}"))?;
+        .map_err(|e| SacError::Encode(e.to_string()))?;
     Ok((route, bytes))
 }
 
@@ -159,7 +160,7 @@ impl ScenarioPool {
         seeds: impl Iterator<Item = u64>,
         config: &ScenarioConfig,
         seed: u64,
-    ) -> anyhow::Result<Self> {
+    ) -> Result<Self, SacError> {
         let mut cities = Vec::new();
         let mut scenarios = Vec::new();
         for (index, city_seed) in seeds.enumerate() {
@@ -172,7 +173,11 @@ impl ScenarioPool {
                     break;
                 }
                 let count = rng.random_range(1..=config.max_targets.max(1));
-                let depot = draw_depot(&city.truth, &mut rng)?;
+                let depot =
+                    draw_depot(&city.truth, &mut rng).ok_or_else(|| SacError::Scenario {
+                        city: city_seed,
+                        what: "no free depot cell".into(),
+                    })?;
                 let mut targets = draw_targets(&city.truth, count, rng.random());
                 targets.shuffle(&mut rng);
                 let ckm = noisy_ckm(&city.truth, config.ckm_noise_db, &mut rng);
@@ -191,11 +196,15 @@ impl ScenarioPool {
                 });
                 made += 1;
             }
-            anyhow::ensure!(
-                made == config.missions_per_city,
-                "city {city_seed}: only {made} of {} missions could be planned",
-                config.missions_per_city
-            );
+            if made != config.missions_per_city {
+                return Err(SacError::Scenario {
+                    city: city_seed,
+                    what: format!(
+                        "only {made} of {} missions could be planned",
+                        config.missions_per_city
+                    ),
+                });
+            }
             cities.push(city);
         }
         Ok(ScenarioPool { cities, scenarios })

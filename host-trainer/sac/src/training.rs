@@ -18,14 +18,15 @@
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{Context, bail};
 use burn::config::Config;
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::{Device, Tensor, TensorData};
 use ckmfly_hil::score::RunConfig;
+use ckmfly_nn::ModelError;
 use ckmfly_shared::observation::OBS_LEN;
+use ckmfly_types::file::{FileAction, FileResult};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -33,6 +34,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::buffer::{Batch, ReplayBuffer};
 use crate::env::{EnvConfig, EpisodeStats, VecEnv, random_disturbances};
+use crate::error::SacError;
 use crate::model::{ACTION_LEN, Actor, SacModelConfig, TwinCritic};
 use crate::policy::{Pilot, fly};
 use crate::scenario::{ScenarioConfig, ScenarioPool};
@@ -226,7 +228,7 @@ pub fn validate(
     mlp: &FloatMlp,
     pool: &ScenarioPool,
     seed: u64,
-) -> anyhow::Result<(f64, f64, f64, f64)> {
+) -> Result<(f64, f64, f64, f64), SacError> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (mut done, mut length, mut rss, mut share) = (0.0, 0.0, 0.0, 0.0);
     for scenario in &pool.scenarios {
@@ -280,18 +282,18 @@ struct ResumeScalars {
     rng_word_pos: u128,
 }
 
-fn save_module<M: Module>(module: &M, path: &Path) -> anyhow::Result<()> {
+fn save_module<M: Module>(module: &M, path: &Path) -> Result<(), SacError> {
     let mut store = BurnpackStore::from_file(path);
     module
         .save_into(&mut store)
-        .map_err(|e| anyhow::anyhow!("saving {}: {e:?}", path.display()))
+        .map_err(|e| SacError::burn(format!("saving {}", path.display()), e))
 }
 
-fn load_module<M: Module>(mut module: M, path: &Path) -> anyhow::Result<M> {
+fn load_module<M: Module>(mut module: M, path: &Path) -> Result<M, SacError> {
     let mut store = BurnpackStore::from_file(path);
     module
         .load_from(&mut store)
-        .map_err(|e| anyhow::anyhow!("loading {}: {e:?}", path.display()))?;
+        .map_err(|e| SacError::burn(format!("loading {}", path.display()), e))?;
     Ok(module)
 }
 
@@ -302,11 +304,11 @@ fn save_resume_state(
     buffer: &ReplayBuffer,
     rng: &ChaCha8Rng,
     out: &Path,
-) -> anyhow::Result<()> {
+) -> Result<(), SacError> {
     let dir = out.join(RESUME_DIR);
     let staging = out.join(format!("{RESUME_DIR}.tmp"));
     let _ = std::fs::remove_dir_all(&staging);
-    std::fs::create_dir_all(&staging).with_context(|| format!("creating {}", staging.display()))?;
+    std::fs::create_dir_all(&staging).file(FileAction::CreatingFolder, &staging)?;
     save_module(&learner.actor, &staging.join("actor.bpk"))?;
     save_module(&learner.critic, &staging.join("critic.bpk"))?;
     save_module(&learner.target, &staging.join("target.bpk"))?;
@@ -317,7 +319,7 @@ fn save_resume_state(
         optim
             .to_record()
             .save(staging.join(name))
-            .map_err(|e| anyhow::anyhow!("saving the optimiser state {name}: {e:?}"))?;
+            .map_err(|e| SacError::burn(format!("saving the optimiser state {name}"), e))?;
     }
     let scalars = ResumeScalars {
         log_alpha_bits: learner.log_alpha.to_bits(),
@@ -327,13 +329,13 @@ fn save_resume_state(
         rng_seed: rng.get_seed(),
         rng_word_pos: rng.get_word_pos(),
     };
-    std::fs::write(
-        staging.join("state.json"),
-        serde_json::to_string_pretty(&scalars)?,
-    )?;
-    std::fs::write(staging.join("buffer.bin"), buffer.to_bytes())?;
+    let state_path = staging.join("state.json");
+    let state = ckmfly_types::file::json_pretty(&scalars);
+    std::fs::write(&state_path, state).file(FileAction::Writing, &state_path)?;
+    let buffer_path = staging.join("buffer.bin");
+    std::fs::write(&buffer_path, buffer.to_bytes()).file(FileAction::Writing, &buffer_path)?;
     let _ = std::fs::remove_dir_all(&dir);
-    std::fs::rename(&staging, &dir).with_context(|| format!("renaming to {}", dir.display()))
+    Ok(std::fs::rename(&staging, &dir).file(FileAction::Renaming, &dir)?)
 }
 
 /// The learner, buffer and random stream [`save_resume_state`] wrote.
@@ -341,22 +343,17 @@ fn load_resume_state(
     model: &SacModelConfig,
     out: &Path,
     (device, inference): (&Device, &Device),
-) -> anyhow::Result<(Learner, ReplayBuffer, ChaCha8Rng)> {
+) -> Result<(Learner, ReplayBuffer, ChaCha8Rng), SacError> {
     let dir = out.join(RESUME_DIR);
-    let optim = |name: &str| -> anyhow::Result<ModuleOptimizer> {
+    let optim = |name: &str| -> Result<ModuleOptimizer, SacError> {
         let record = burn::optim::OptimizerRecord::load(dir.join(name))
-            .map_err(|e| anyhow::anyhow!("loading {}: {e:?}", dir.join(name).display()))?;
+            .map_err(|e| SacError::burn(format!("loading {}", dir.join(name).display()), e))?;
         let fresh: ModuleOptimizer = AdamConfig::new().init();
         Ok(fresh.load_record(record))
     };
-    let scalars: ResumeScalars = serde_json::from_slice(
-        &std::fs::read(dir.join("state.json")).context("reading resume/state.json")?,
-    )
-    .context("parsing resume/state.json")?;
-    let buffer = ReplayBuffer::from_bytes(
-        &std::fs::read(dir.join("buffer.bin")).context("reading resume/buffer.bin")?,
-    )
-    .context("resume/buffer.bin")?;
+    let scalars: ResumeScalars =
+        ckmfly_types::file::read_json(&dir.join("state.json"), "resume state")?;
+    let buffer = ReplayBuffer::from_bytes(&ckmfly_types::file::read(&dir.join("buffer.bin"))?)?;
     let mut rng = ChaCha8Rng::from_seed(scalars.rng_seed);
     rng.set_word_pos(scalars.rng_word_pos);
     let learner = Learner {
@@ -383,15 +380,13 @@ pub fn train(
     out: &Path,
     resume: bool,
     on_progress: impl FnMut(usize, Option<&SacCurvePoint>),
-) -> anyhow::Result<SacLog> {
+) -> Result<SacLog, SacError> {
     if config.train_cities == 0 {
-        bail!("train_cities must be ≥ 1");
+        return Err(SacError::setting("train_cities", 0, "must be ≥ 1"));
     }
     if TRAIN_SEED_BASE + config.train_cities as u64 > VALIDATION_SEED_BASE {
-        bail!(
-            "train_cities {} would reach the validation cities",
-            config.train_cities
-        );
+        let rule = "would reach the validation cities";
+        return Err(SacError::setting("train_cities", config.train_cities, rule));
     }
     let train_pool = ScenarioPool::build(
         TRAIN_SEED_BASE..TRAIN_SEED_BASE + config.train_cities as u64,
@@ -433,24 +428,20 @@ fn open_run(
     out: &Path,
     resume: bool,
     (device, inference): (&Device, &Device),
-) -> anyhow::Result<(Learner, ReplayBuffer, ChaCha8Rng, SacLog)> {
+) -> Result<(Learner, ReplayBuffer, ChaCha8Rng, SacLog), SacError> {
     let model = SacModelConfig::new()
         .with_actor_hidden(config.actor_hidden)
         .with_critic_hidden(config.critic_hidden);
     if resume && out.join(RESUME_DIR).join("state.json").exists() {
-        let saved = SacConfig::load(out.join("config.json"))
-            .map_err(|e| anyhow::anyhow!("reading {}: {e}", out.join("config.json").display()))?;
+        let config_path = out.join("config.json");
+        let saved = SacConfig::load(&config_path)
+            .map_err(|e| ModelError::config(config_path.clone(), e, None))?;
         if saved.actor_hidden != config.actor_hidden || saved.critic_hidden != config.critic_hidden
         {
-            bail!(
-                "{} holds different network widths; use another --out",
-                out.display()
-            );
+            return Err(ModelError::DifferentNetwork(out.to_path_buf()).into());
         }
-        let log: SacLog = serde_json::from_slice(
-            &std::fs::read(out.join("training.json")).context("reading training.json")?,
-        )
-        .context("parsing training.json")?;
+        let log: SacLog =
+            ckmfly_types::file::read_json(&out.join("training.json"), "training log")?;
         let (learner, buffer, rng) = load_resume_state(&model, out, (device, inference))?;
         return Ok((learner, buffer, rng, log));
     }
@@ -528,7 +519,7 @@ fn checkpoint(
     log: &mut SacLog,
     since: &mut Since,
     elapsed_s: f64,
-) -> anyhow::Result<SacCurvePoint> {
+) -> Result<SacCurvePoint, SacError> {
     let mlp = learner.actor.valid().to_float_mlp()?;
     let (completion, length, min_rss, share) =
         validate(&mlp, validation_pool, config.seed ^ 0x5EED)?;
@@ -560,13 +551,13 @@ fn checkpoint(
         save_safetensors(&learner.actor, &out.join("actor.safetensors"))?;
         write_atomic(
             &out.join("actor_float.json"),
-            serde_json::to_string(&mlp)?.as_bytes(),
+            ckmfly_types::file::json_compact(&mlp).as_bytes(),
         )?;
     }
     save_resume_state(learner, buffer, rng, out)?;
     write_atomic(
         &out.join("training.json"),
-        serde_json::to_string_pretty(log)?.as_bytes(),
+        ckmfly_types::file::json_pretty(log).as_bytes(),
     )?;
     let curve: Vec<(f64, f64, f64)> = log
         .curve
@@ -595,18 +586,24 @@ pub fn train_on(
     resume: bool,
     (train_pool, validation_pool): (&ScenarioPool, &ScenarioPool),
     mut on_progress: impl FnMut(usize, Option<&SacCurvePoint>),
-) -> anyhow::Result<SacLog> {
-    if config.env.envs == 0 || config.batch == 0 || config.eval_every == 0 {
-        bail!("envs, batch and eval_every must be ≥ 1");
+) -> Result<SacLog, SacError> {
+    for (name, value) in [
+        ("envs", config.env.envs),
+        ("batch", config.batch),
+        ("eval_every", config.eval_every),
+    ] {
+        if value == 0 {
+            return Err(SacError::setting(name, value, "must be ≥ 1"));
+        }
     }
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::create_dir_all(out).file(FileAction::CreatingFolder, out)?;
     let device = Device::flex().autodiff();
     let inference = Device::flex();
     let (mut learner, mut buffer, mut rng, mut log) =
         open_run(config, out, resume, (&device, &inference))?;
     config
         .save(out.join("config.json"))
-        .map_err(|e| anyhow::anyhow!("writing config.json: {e}"))?;
+        .map_err(|e| SacError::burn("writing config.json", e))?;
     let mut env = VecEnv::new(
         train_pool,
         config.env,

@@ -58,6 +58,12 @@ pub enum NpyProblem {
         /// The grid's columns.
         cols: u16,
     },
+    /// Not a 2-D grid of 2 to 65535 cells per axis.
+    #[error("expected a 2-D grid of 2..=65535 cells per axis, found shape {shape:?}")]
+    NotAGrid {
+        /// The array's shape.
+        shape: Vec<u64>,
+    },
     /// Fortran order.
     #[error("Fortran-order arrays are not supported; save with C order")]
     FortranOrder,

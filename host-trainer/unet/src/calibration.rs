@@ -4,6 +4,7 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::error::UnetError;
 use crate::inference::{CkmNet, Sampler, SpreadCalibration};
 use ckmfly_ckm::data::{MaskKind, VALIDATION_SEED_BASE};
 use ckmfly_ckm::evaluate::{Observation, calibration};
@@ -17,7 +18,7 @@ pub fn fit_spread_scale(
     maps: usize,
     samples: usize,
     coverages: &[f64],
-) -> anyhow::Result<SpreadCalibration> {
+) -> Result<SpreadCalibration, UnetError> {
     let seeds: Vec<u64> = (0..maps as u64).map(|k| VALIDATION_SEED_BASE + k).collect();
     let (mut err2, mut spread2, mut cells) = (0.0f64, 0.0f64, 0usize);
     for &seed in &seeds {
@@ -35,10 +36,9 @@ pub fn fit_spread_scale(
             }
         }
     }
-    anyhow::ensure!(
-        cells > 0 && spread2 > 0.0,
-        "no spread to calibrate (regression model, or a single sample?)"
-    );
+    if !(cells > 0 && spread2 > 0.0) {
+        return Err(UnetError::NoSpread);
+    }
     Ok(SpreadCalibration {
         spread_scale: (err2 / spread2).sqrt() as f32,
         seeds,

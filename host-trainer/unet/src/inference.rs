@@ -6,13 +6,14 @@
 
 use std::path::Path;
 
-use anyhow::Context;
 use burn::config::Config;
 use burn::tensor::{Device, Tensor, TensorData};
+use ckmfly_nn::ModelError;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
+use crate::error::UnetError;
 use crate::model::Unet;
 use crate::schedule::Schedule;
 use crate::spread::spread_db;
@@ -92,7 +93,7 @@ pub struct CkmNet {
 impl CkmNet {
     /// Loads `config.json` and `model.safetensors` from a training folder, without its
     /// calibration (spread scale 1): what `calibrate-ckm` fits a new calibration on.
-    pub fn load_uncalibrated(dir: &Path) -> anyhow::Result<Self> {
+    pub fn load_uncalibrated(dir: &Path) -> Result<Self, UnetError> {
         let mut net = Self::load_with(dir, false)?;
         net.spread_scale = 1.0;
         Ok(net)
@@ -100,53 +101,31 @@ impl CkmNet {
 
     /// Loads `config.json` and `model.safetensors` from a training folder, with the spread
     /// scale of `calibration.json` beside them when there is one.
-    pub fn load(dir: &Path) -> anyhow::Result<Self> {
+    pub fn load(dir: &Path) -> Result<Self, UnetError> {
         Self::load_with(dir, true)
     }
 
-    fn load_with(dir: &Path, calibrated: bool) -> anyhow::Result<Self> {
-        let config = TrainingConfig::load(dir.join("config.json")).map_err(|e| {
-            anyhow::anyhow!(
-                "reading {}: {e} (train with `ckmfly train-ckm`)",
-                dir.join("config.json").display()
-            )
+    fn load_with(dir: &Path, calibrated: bool) -> Result<Self, UnetError> {
+        let config_path = dir.join("config.json");
+        let config = TrainingConfig::load(&config_path).map_err(|e| {
+            let hint = Some("train with `ckmfly train-ckm`".to_string());
+            ModelError::config(config_path.clone(), e, hint)
         })?;
-        anyhow::ensure!(
-            config.rss_centre_dbm == f64::from(RSS_CENTRE_DBM)
-                && config.rss_scale_db == f64::from(RSS_SCALE_DB),
-            "{}: trained with normalisation (dBm − {}) / {}, this code uses (dBm − {}) / {}",
-            dir.join("config.json").display(),
-            config.rss_centre_dbm,
-            config.rss_scale_db,
-            RSS_CENTRE_DBM,
-            RSS_SCALE_DB
-        );
+        let (code_centre, code_scale) = (f64::from(RSS_CENTRE_DBM), f64::from(RSS_SCALE_DB));
+        if config.rss_centre_dbm != code_centre || config.rss_scale_db != code_scale {
+            return Err(UnetError::Normalisation {
+                path: config_path,
+                centre: config.rss_centre_dbm,
+                scale: config.rss_scale_db,
+                code_centre,
+                code_scale,
+            });
+        }
         let device = Device::flex();
-        let net = load_weights(&config.model, &dir.join("model.safetensors"), &device)
-            .with_context(|| format!("model in {}", dir.display()))?;
+        let net = load_weights(&config.model, &dir.join("model.safetensors"), &device)?;
         let calibration_path = dir.join(CALIBRATION_FILE);
         let spread_scale = if calibrated && calibration_path.exists() {
-            let calibration: SpreadCalibration = serde_json::from_slice(
-                &std::fs::read(&calibration_path)
-                    .with_context(|| format!("reading {}", calibration_path.display()))?,
-            )
-            .with_context(|| format!("parsing {}", calibration_path.display()))?;
-            anyhow::ensure!(
-                calibration.spread_scale.is_finite() && calibration.spread_scale > 0.0,
-                "{}: spread_scale must be a positive number",
-                calibration_path.display()
-            );
-            if let Some(want) = calibration.weights_crc64 {
-                let got = weights_crc64(&dir.join("model.safetensors"))?;
-                anyhow::ensure!(
-                    got == want,
-                    "{} was fitted for weights with CRC-64 {want:016x}, model.safetensors has \
-                     {got:016x}: run `ckmfly calibrate-ckm --model {}` again",
-                    calibration_path.display(),
-                    dir.display()
-                );
-            }
-            calibration.spread_scale
+            Self::spread_scale(dir, &calibration_path)?
         } else {
             1.0
         };
@@ -160,48 +139,74 @@ impl CkmNet {
         })
     }
 
+    /// The spread scale of `calibration_path`, refused unless positive and fitted for the
+    /// weights in `dir`.
+    fn spread_scale(dir: &Path, calibration_path: &Path) -> Result<f32, UnetError> {
+        let calibration: SpreadCalibration =
+            ckmfly_types::file::read_json(calibration_path, "spread calibration")?;
+        let refuse = |what: String| UnetError::Calibration {
+            path: calibration_path.to_path_buf(),
+            what,
+        };
+        if !(calibration.spread_scale.is_finite() && calibration.spread_scale > 0.0) {
+            return Err(refuse("spread_scale must be a positive number".into()));
+        }
+        if let Some(want) = calibration.weights_crc64 {
+            let got = weights_crc64(&dir.join("model.safetensors"))?;
+            if got != want {
+                return Err(refuse(format!(
+                    "fitted for weights with CRC-64 {want:016x}, model.safetensors has \
+                     {got:016x}: run `ckmfly calibrate-ckm --model {}` again",
+                    dir.display()
+                )));
+            }
+        }
+        Ok(calibration.spread_scale)
+    }
+
     fn tensor(&self, values: Vec<f32>, shape: [usize; 4]) -> Tensor<4> {
         Tensor::from_data(TensorData::new(values, shape), &self.device)
     }
 
     /// Grid check shared by both entry points: the grid the network was trained on.
-    fn grid_of(&self, sparse: &Sparse<'_>) -> anyhow::Result<(usize, usize)> {
+    fn grid_of(&self, sparse: &Sparse<'_>) -> Result<(usize, usize), UnetError> {
         let (h, w) = (sparse.rows, sparse.cols);
-        let (rows, cols, _) = self.trained_grid;
-        anyhow::ensure!(
-            (h, w) == (rows, cols),
-            "grid {h}×{w}: this network was trained on {rows}×{cols} maps"
-        );
+        let (trained_rows, trained_cols, _) = self.trained_grid;
+        if (h, w) != (trained_rows, trained_cols) {
+            return Err(UnetError::Grid {
+                rows: h,
+                cols: w,
+                trained_rows,
+                trained_cols,
+            });
+        }
         Ok((h, w))
     }
 
     /// Refuses a grid of another cell size than the training maps' (the network's filters are
     /// in cells, its physics in metres).
-    pub fn check_cell_m(&self, cell_m: f64) -> anyhow::Result<()> {
-        let trained = self.trained_grid.2;
-        anyhow::ensure!(
-            (cell_m - trained).abs() < 1e-6,
-            "cells of {cell_m} m: this network was trained on {trained} m cells"
-        );
+    pub fn check_cell_m(&self, cell_m: f64) -> Result<(), UnetError> {
+        let trained_m = self.trained_grid.2;
+        if (cell_m - trained_m).abs() >= 1e-6 {
+            return Err(UnetError::CellSize { cell_m, trained_m });
+        }
         Ok(())
     }
 
     /// A network output tensor as dBm values.
-    fn to_dbm(x: Tensor<4>) -> anyhow::Result<Vec<f32>> {
-        let values: Vec<f32> = x
-            .into_data()
-            .try_to_vec::<f32>()
-            .map_err(|e| anyhow::anyhow!("reading the output: {e:?}"))?;
+    fn to_dbm(x: Tensor<4>) -> Result<Vec<f32>, UnetError> {
+        let values: Vec<f32> = x.into_data().try_to_vec::<f32>().map_err(output_error)?;
         Ok(values.into_iter().map(denormalise).collect())
     }
 
     /// The regression network's own estimate on every cell (dBm), measured cells not re-imposed.
-    pub fn regression_output_dbm(&self, sparse: &Sparse<'_>) -> anyhow::Result<Vec<f32>> {
-        anyhow::ensure!(
-            self.objective == Objective::Regression,
-            "regression_output_dbm needs a regression model, this is {:?}",
-            self.objective
-        );
+    pub fn regression_output_dbm(&self, sparse: &Sparse<'_>) -> Result<Vec<f32>, UnetError> {
+        if self.objective != Objective::Regression {
+            return Err(UnetError::Objective {
+                found: format!("{:?}", self.objective),
+                needs: "regression_output_dbm needs a regression model",
+            });
+        }
         let (h, w) = self.grid_of(sparse)?;
         let observed: Vec<bool> = sparse.observed_dbm.iter().map(|v| v.is_finite()).collect();
         let cond = self.tensor(
@@ -222,15 +227,18 @@ impl CkmNet {
         sampler: Sampler,
         samples: usize,
         seed: u64,
-    ) -> anyhow::Result<Completed> {
+    ) -> Result<Completed, UnetError> {
         let (h, w) = self.grid_of(sparse)?;
         let observed: Vec<bool> = sparse.observed_dbm.iter().map(|v| v.is_finite()).collect();
         // `b` draws of every cell, draw-major, in dBm.
         let (draws_dbm, b) = match self.objective {
-            Objective::GeoResidual | Objective::GeoSpread => anyhow::bail!(
-                "this is a geometry model: it needs the surface heights and the stations \
-                 (`complete_geo`, `--method geo-unet --heights … --station …`)"
-            ),
+            Objective::GeoResidual | Objective::GeoSpread => {
+                return Err(UnetError::Objective {
+                    found: format!("{:?}", self.objective),
+                    needs: "a geometry model needs the surface heights and the stations \
+                            (`complete_geo`, `--method geo-unet --heights … --station …`)",
+                });
+            }
             Objective::Regression => (self.regression_output_dbm(sparse)?, 1),
             Objective::Diffusion | Objective::VDiffusion => {
                 let b = samples.max(1);
@@ -268,7 +276,7 @@ impl CkmNet {
         &self,
         sparse: &Sparse<'_>,
         inputs: &GeoInputs,
-    ) -> anyhow::Result<Vec<f32>> {
+    ) -> Result<Vec<f32>, UnetError> {
         self.complete_geo_views(sparse, inputs, GEO_VIEWS)
     }
 
@@ -280,7 +288,7 @@ impl CkmNet {
         sparse: &Sparse<'_>,
         inputs: &GeoInputs,
         views: GeoViews,
-    ) -> anyhow::Result<Vec<f32>> {
+    ) -> Result<Vec<f32>, UnetError> {
         Ok(self.complete_geo_with_std(sparse, inputs, views)?.0)
     }
 
@@ -293,19 +301,23 @@ impl CkmNet {
         sparse: &Sparse<'_>,
         inputs: &GeoInputs,
         views: GeoViews,
-    ) -> anyhow::Result<(Vec<f32>, Vec<f32>)> {
-        anyhow::ensure!(
-            self.objective.is_geo(),
-            "complete_geo needs a geometry model, this is {:?}",
-            self.objective
-        );
+    ) -> Result<(Vec<f32>, Vec<f32>), UnetError> {
+        if !self.objective.is_geo() {
+            return Err(UnetError::Objective {
+                found: format!("{:?}", self.objective),
+                needs: "complete_geo needs a geometry model",
+            });
+        }
         let (h, w) = self.grid_of(sparse)?;
         let n = h * w;
-        anyhow::ensure!(
-            inputs.links.len() == n,
-            "the geometry has {} cells, the map {h}×{w}",
-            inputs.links.len()
-        );
+        if inputs.links.len() != n {
+            let cells = inputs.links.len();
+            return Err(UnetError::GeometryGrid {
+                cells,
+                rows: h,
+                cols: w,
+            });
+        }
         let obs = GeoObservation::new(sparse, inputs);
         let channels = obs.channels(inputs, sparse.fill, h, w);
         // Rotations and the transpose need a square grid; a rectangular one runs as given.
@@ -326,7 +338,7 @@ impl CkmNet {
             .forward(x, Tensor::zeros([batch], &self.device))
             .into_data()
             .try_to_vec::<f32>()
-            .map_err(|e| anyhow::anyhow!("reading the output: {e:?}"))?;
+            .map_err(output_error)?;
         let outputs = self.objective.output_channels();
         // The identity view also serves rectangular grids, which the dihedral maps cannot turn.
         let add_back = |view: &[f32], k: u8, sum: &mut [f32]| {
@@ -562,6 +574,14 @@ impl Completion for LearnedCompletion {
             Ok(done) => done.mean_dbm,
             Err(_) => vec![f32::NAN; sparse.rows * sparse.cols],
         }
+    }
+}
+
+/// burn's refusal to give a tensor's values.
+fn output_error(e: impl std::fmt::Debug) -> UnetError {
+    UnetError::Burn {
+        what: "reading the network's output".into(),
+        why: format!("{e:?}"),
     }
 }
 

@@ -14,14 +14,18 @@
 //! `ckmfly-nn`, `ckmfly-radio`. It is where the CKM links burn; nothing below it does.
 
 pub mod calibration;
+pub mod error;
 pub mod inference;
 pub mod model;
 pub mod schedule;
 pub mod spread;
 pub mod training;
 
+pub use error::UnetError;
+
 use std::path::Path;
 
+use ckmfly_ckm::CkmError;
 use ckmfly_ckm::build::{CompletionMethod, CompletionNetworks, NetworkCompletion};
 use ckmfly_ckm::complete::{Completed, Sparse};
 use ckmfly_ckm::geometry::{GeoInputs, LinkGeometry};
@@ -39,20 +43,34 @@ impl CompletionNetworks for Networks {
         samples: usize,
         seed: u64,
         geometry: Option<&LinkGeometry>,
-    ) -> anyhow::Result<Box<dyn NetworkCompletion>> {
+    ) -> Result<Box<dyn NetworkCompletion>, CkmError> {
+        let in_dir = |e: UnetError| CkmError::Network {
+            method: method.to_string(),
+            dir: dir.to_path_buf(),
+            source: Box::new(e),
+        };
         // The arguments are checked before the (slow) load.
         Ok(match (method, geometry) {
-            (CompletionMethod::GeoUnet, Some(geometry)) => Box::new(GeometryNetwork::new(
-                CkmNet::load(dir)?,
-                GeoInputs::new(geometry),
-            )?),
+            (CompletionMethod::GeoUnet, Some(geometry)) => {
+                let net = CkmNet::load(dir).map_err(in_dir)?;
+                Box::new(GeometryNetwork::new(net, GeoInputs::new(geometry)).map_err(in_dir)?)
+            }
             (CompletionMethod::GeoUnet, None) => {
-                anyhow::bail!("geo-unet needs the city's geometry")
+                return Err(CkmError::NeedsGeometry {
+                    method: method.to_string(),
+                });
             }
             (CompletionMethod::Regression | CompletionMethod::Diffusion, _) => {
-                Box::new(SampledNetwork::shipped(CkmNet::load(dir)?, samples, seed))
+                let net = CkmNet::load(dir).map_err(in_dir)?;
+                Box::new(SampledNetwork::shipped(net, samples, seed))
             }
-            (other, _) => anyhow::bail!("{other} is not a learned method"),
+            (other, _) => {
+                return Err(CkmError::setting(
+                    "--method",
+                    other,
+                    "is not a learned method",
+                ));
+            }
         })
     }
 }
@@ -66,24 +84,26 @@ pub struct GeometryNetwork {
 
 impl GeometryNetwork {
     /// `net` on the grid of `inputs`; refuses a network that is not a geometry model.
-    pub fn new(net: CkmNet, inputs: GeoInputs) -> anyhow::Result<Self> {
-        anyhow::ensure!(
-            net.objective.is_geo(),
-            "a {:?} model, geo-unet needs a geometry model (train-ckm --objective geo)",
-            net.objective
-        );
+    pub fn new(net: CkmNet, inputs: GeoInputs) -> Result<Self, UnetError> {
+        if !net.objective.is_geo() {
+            return Err(UnetError::Objective {
+                found: format!("{:?}", net.objective),
+                needs: "geo-unet needs a geometry model (train-ckm --objective geo)",
+            });
+        }
         Ok(Self { net, inputs })
     }
 }
 
 impl NetworkCompletion for GeometryNetwork {
-    fn check_cell_m(&self, cell_m: f64) -> anyhow::Result<()> {
-        self.net.check_cell_m(cell_m)
+    fn check_cell_m(&self, cell_m: f64) -> Result<(), CkmError> {
+        self.net.check_cell_m(cell_m).map_err(backend)
     }
-    fn complete(&self, sparse: &Sparse<'_>) -> anyhow::Result<Completed> {
+    fn complete(&self, sparse: &Sparse<'_>) -> Result<Completed, CkmError> {
         let (mean_dbm, std_db) = self
             .net
-            .complete_geo_with_std(sparse, &self.inputs, GEO_VIEWS)?;
+            .complete_geo_with_std(sparse, &self.inputs, GEO_VIEWS)
+            .map_err(backend)?;
         Ok(Completed { mean_dbm, std_db })
     }
 }
@@ -115,13 +135,19 @@ impl SampledNetwork {
 }
 
 impl NetworkCompletion for SampledNetwork {
-    fn check_cell_m(&self, cell_m: f64) -> anyhow::Result<()> {
-        self.net.check_cell_m(cell_m)
+    fn check_cell_m(&self, cell_m: f64) -> Result<(), CkmError> {
+        self.net.check_cell_m(cell_m).map_err(backend)
     }
-    fn complete(&self, sparse: &Sparse<'_>) -> anyhow::Result<Completed> {
+    fn complete(&self, sparse: &Sparse<'_>) -> Result<Completed, CkmError> {
         self.net
             .complete(sparse, self.sampler, self.samples, self.seed)
+            .map_err(backend)
     }
+}
+
+/// A network's error as the CKM stage carries it.
+fn backend(e: UnetError) -> CkmError {
+    CkmError::Backend(Box::new(e))
 }
 
 #[cfg(test)]
@@ -142,9 +168,11 @@ mod tests {
         let regression = CkmNet::load(&shipped("ckm-regression")).unwrap();
         let err = GeometryNetwork::new(regression, inputs.clone())
             .err()
-            .unwrap()
-            .to_string();
-        assert!(err.contains("needs a geometry model"), "{err}");
+            .unwrap();
+        assert!(
+            matches!(&err, UnetError::Objective { found, .. } if found == "Regression"),
+            "{err}"
+        );
         // The shipped geometry model completes the map it is given, with a spread.
         let geo = GeometryNetwork::new(CkmNet::load(&shipped("ckm-geo")).unwrap(), inputs).unwrap();
         let (rows, cols) = (usize::from(map.grid.rows), usize::from(map.grid.cols));
@@ -169,8 +197,10 @@ mod tests {
         let err = Networks
             .load(CompletionMethod::GeoUnet, &shipped("ckm-geo"), 1, 0, None)
             .err()
-            .unwrap()
-            .to_string();
-        assert!(err.contains("needs the city's geometry"), "{err}");
+            .unwrap();
+        assert!(
+            matches!(&err, CkmError::NeedsGeometry { method } if method == "geo-unet"),
+            "{err}"
+        );
     }
 }

@@ -9,15 +9,18 @@
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{Context, bail};
 use burn::config::Config;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::{Device, Tensor, TensorData};
+use ckmfly_nn::ModelError;
+use ckmfly_nn::weights::WeightsError;
+use ckmfly_types::file::{FileAction, FileResult};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::error::UnetError;
 use crate::model::{Unet, UnetConfig};
 use crate::schedule::{Schedule, T};
 use ckmfly_ckm::data::{Batch, RSS_SCALE_DB, VALIDATION_SEED_BASE, draw_batch};
@@ -274,12 +277,16 @@ pub fn batch_loss(
 }
 
 /// Saves weights atomically.
-pub fn save_weights(net: &Unet, path: &Path) -> anyhow::Result<()> {
+pub fn save_weights(net: &Unet, path: &Path) -> Result<(), WeightsError> {
     save_safetensors(net, path)
 }
 
 /// Loads weights saved by [`save_weights`] into a fresh network of `config` on `device`.
-pub fn load_weights(config: &UnetConfig, path: &Path, device: &Device) -> anyhow::Result<Unet> {
+pub fn load_weights(
+    config: &UnetConfig,
+    path: &Path,
+    device: &Device,
+) -> Result<Unet, WeightsError> {
     load_safetensors(config.init(device), path, "ckmfly train-ckm")
 }
 
@@ -294,7 +301,7 @@ pub fn learning_rate_at(config: &TrainingConfig, step: usize) -> f64 {
 /// Random weights, or those of `config.init_from` (same width). Starting a v-prediction model from
 /// a regression model negates the output layer: at high noise v ≈ −x₀, so the regressor's
 /// features carry over with the sign the new target needs.
-fn initial_network(config: &TrainingConfig, device: &Device) -> anyhow::Result<Unet> {
+fn initial_network(config: &TrainingConfig, device: &Device) -> Result<Unet, UnetError> {
     let Some(source) = &config.init_from else {
         let net = ckmfly_nn::seeded::init_seeded(device, config.seed, || config.model.init(device));
         return Ok(if config.objective.is_geo() {
@@ -304,33 +311,36 @@ fn initial_network(config: &TrainingConfig, device: &Device) -> anyhow::Result<U
         });
     };
     let source = Path::new(source);
-    let saved = TrainingConfig::load(source.join("config.json"))
-        .map_err(|e| anyhow::anyhow!("reading {}: {e}", source.join("config.json").display()))?;
+    let source_config = source.join("config.json");
+    let saved = TrainingConfig::load(&source_config)
+        .map_err(|e| ModelError::config(source_config.clone(), e, None))?;
+    let init_from = |why: String| UnetError::InitFrom {
+        path: source.to_path_buf(),
+        why,
+    };
     if saved.model.base_channels != config.model.base_channels
         || saved.model.time_features != config.model.time_features
     {
-        bail!(
-            "--init-from {}: width {} / time features {}, this run wants {} / {}",
-            source.display(),
+        return Err(init_from(format!(
+            "width {} / time features {}, this run wants {} / {}",
             saved.model.base_channels,
             saved.model.time_features,
             config.model.base_channels,
             config.model.time_features
-        );
+        )));
     }
     let net = load_weights(&saved.model, &source.join("model.safetensors"), device)?;
     let grows_a_spread_head =
         saved.objective == Objective::GeoResidual && config.objective == Objective::GeoSpread;
-    anyhow::ensure!(
-        saved.objective == config.objective
-            || grows_a_spread_head
-            || (saved.objective == Objective::Regression
-                && config.objective == Objective::VDiffusion),
-        "--init-from {}: a {} model cannot start a {} run",
-        source.display(),
-        saved.objective,
-        config.objective
-    );
+    if !(saved.objective == config.objective
+        || grows_a_spread_head
+        || (saved.objective == Objective::Regression && config.objective == Objective::VDiffusion))
+    {
+        return Err(init_from(format!(
+            "a {} model cannot start a {} run",
+            saved.objective, config.objective
+        )));
+    }
     Ok(
         if saved.objective == Objective::Regression && config.objective == Objective::VDiffusion {
             net.with_negated_output()
@@ -355,20 +365,20 @@ pub fn training_maps_with_geometry(count: usize, cities: Cities) -> Vec<(RadioMa
 }
 
 /// The maps of a fixtures folder with their geometry, none without a folder.
-fn fixture_maps(dir: Option<&str>) -> anyhow::Result<Vec<(RadioMap, GeoInputs)>> {
+fn fixture_maps(dir: Option<&str>) -> Result<Vec<(RadioMap, GeoInputs)>, UnetError> {
     let Some(dir) = dir else {
         return Ok(Vec::new());
     };
     let cases = ckmfly_ckm::cases::cases_from(0, 0, Some(Path::new(dir)))?;
-    anyhow::ensure!(!cases.is_empty(), "--train-fixtures {dir}: no .npy maps");
+    if cases.is_empty() {
+        return Err(UnetError::setting("--train-fixtures", dir, "no .npy maps"));
+    }
     cases
         .into_iter()
         .map(|c| {
-            let geometry = c.geometry.with_context(|| {
-                format!(
-                    "--train-fixtures {dir}: {} has no heights/ or tx_local_m",
-                    c.name
-                )
+            let geometry = c.geometry.ok_or_else(|| {
+                let rule = format!("{} has no heights/ or tx_local_m", c.name);
+                UnetError::setting("--train-fixtures", dir, rule)
             })?;
             Ok((c.map, GeoInputs::new(&geometry)))
         })
@@ -384,7 +394,7 @@ enum Data {
 }
 
 impl Data {
-    fn for_config(config: &TrainingConfig) -> anyhow::Result<Self> {
+    fn for_config(config: &TrainingConfig) -> Result<Self, UnetError> {
         Ok(match config.objective {
             Objective::GeoResidual | Objective::GeoSpread => Data::Pool(GeoPool::build(
                 {
@@ -421,20 +431,28 @@ const RESUME_DIR: &str = "resume";
 
 /// Saves the network with its parameter ids and the optimiser's state (atomically: a
 /// temporary folder renamed over the old one).
-fn save_resume_state(net: &Unet, optimizer: &ModuleOptimizer, out: &Path) -> anyhow::Result<()> {
+fn save_resume_state(net: &Unet, optimizer: &ModuleOptimizer, out: &Path) -> Result<(), UnetError> {
     let dir = out.join(RESUME_DIR);
     let staging = out.join(format!("{RESUME_DIR}.tmp"));
     let _ = std::fs::remove_dir_all(&staging);
-    std::fs::create_dir_all(&staging).with_context(|| format!("creating {}", staging.display()))?;
+    std::fs::create_dir_all(&staging).file(FileAction::CreatingFolder, &staging)?;
     let mut store = BurnpackStore::from_file(staging.join("model.bpk"));
     net.save_into(&mut store)
-        .map_err(|e| anyhow::anyhow!("saving the resume weights: {e:?}"))?;
+        .map_err(|e| burn_error("saving the resume weights", e))?;
     optimizer
         .to_record()
         .save(staging.join("optimizer.bpk"))
-        .map_err(|e| anyhow::anyhow!("saving the optimiser state: {e:?}"))?;
+        .map_err(|e| burn_error("saving the optimiser state", e))?;
     let _ = std::fs::remove_dir_all(&dir);
-    std::fs::rename(&staging, &dir).with_context(|| format!("renaming to {}", dir.display()))
+    Ok(std::fs::rename(&staging, &dir).file(FileAction::Renaming, &dir)?)
+}
+
+/// burn's refusal to save or load, with what was being done.
+fn burn_error(what: impl Into<String>, e: impl std::fmt::Debug) -> UnetError {
+    UnetError::Burn {
+        what: what.into(),
+        why: format!("{e:?}"),
+    }
 }
 
 /// The network and optimiser of [`save_resume_state`], when `out` has them.
@@ -442,17 +460,18 @@ fn load_resume_state(
     config: &TrainingConfig,
     out: &Path,
     device: &Device,
-) -> anyhow::Result<Option<(Unet, ModuleOptimizer)>> {
+) -> Result<Option<(Unet, ModuleOptimizer)>, UnetError> {
     let dir = out.join(RESUME_DIR);
     if !dir.join("model.bpk").exists() || !dir.join("optimizer.bpk").exists() {
         return Ok(None);
     }
     let mut net = config.model.init(device);
     let mut store = BurnpackStore::from_file(dir.join("model.bpk"));
+    let loading = |file: &str| format!("loading {}", dir.join(file).display());
     net.load_from(&mut store)
-        .map_err(|e| anyhow::anyhow!("loading {}: {e:?}", dir.join("model.bpk").display()))?;
+        .map_err(|e| burn_error(loading("model.bpk"), e))?;
     let record = burn::optim::OptimizerRecord::load(dir.join("optimizer.bpk"))
-        .map_err(|e| anyhow::anyhow!("loading {}: {e:?}", dir.join("optimizer.bpk").display()))?;
+        .map_err(|e| burn_error(loading("optimizer.bpk"), e))?;
     let optimizer: ModuleOptimizer = AdamConfig::new().init();
     Ok(Some((net, optimizer.load_record(record))))
 }
@@ -463,49 +482,62 @@ pub fn train(
     out: &Path,
     resume: bool,
     on_step: impl FnMut(usize, f64),
-) -> anyhow::Result<TrainingLog> {
+) -> Result<TrainingLog, UnetError> {
     train_on(config, out, resume, Device::flex(), on_step)
 }
 
 /// Refuses a configuration training cannot honour: training seeds reaching the validation
 /// cities, channels that do not fit the objective, geometry-only settings on a sparse-only model,
 /// measurement noise out of range.
-fn check_config(config: &TrainingConfig) -> anyhow::Result<()> {
+fn check_config(config: &TrainingConfig) -> Result<(), UnetError> {
     if config.train_maps as u64 > VALIDATION_SEED_BASE {
-        bail!(
-            "train_maps {} would reach the validation cities (seeds from {VALIDATION_SEED_BASE})",
-            config.train_maps
-        );
+        let rule = format!("would reach the validation cities (seeds from {VALIDATION_SEED_BASE})");
+        return Err(UnetError::setting("train_maps", config.train_maps, rule));
     }
-    anyhow::ensure!(
-        config.model.in_channels == config.objective.input_channels(),
-        "a {:?} model takes {} input channels, the config says {}",
-        config.objective,
-        config.objective.input_channels(),
-        config.model.in_channels
-    );
-    anyhow::ensure!(
-        config.model.outputs() == config.objective.output_channels(),
-        "a {:?} model has {} output channels, the config says {}",
-        config.objective,
-        config.objective.output_channels(),
-        config.model.outputs()
-    );
-    if let Some(share) = config.procedural_share {
-        anyhow::ensure!(
-            config.objective.is_geo() && (0.0..=1.0).contains(&share),
-            "--procedural-share is for the geometry models and lies in [0, 1], not {share}"
-        );
+    let objective = config.objective;
+    if config.model.in_channels != objective.input_channels() {
+        let rule = format!("a {objective:?} model takes {}", objective.input_channels());
+        return Err(UnetError::setting(
+            "in_channels",
+            config.model.in_channels,
+            rule,
+        ));
+    }
+    if config.model.outputs() != objective.output_channels() {
+        let rule = format!("a {objective:?} model has {}", objective.output_channels());
+        return Err(UnetError::setting(
+            "output channels",
+            config.model.outputs(),
+            rule,
+        ));
+    }
+    if let Some(share) = config.procedural_share
+        && !(objective.is_geo() && (0.0..=1.0).contains(&share))
+    {
+        let rule = "is for the geometry models and lies in [0, 1]";
+        return Err(UnetError::setting("--procedural-share", share, rule));
     }
     config.measurement_noise().validate()?;
-    anyhow::ensure!(
-        config.objective.is_geo() || config.cities == Cities::Classic,
-        "the sparse-only models train on the classic cities; --cities varied is for the geometry model"
-    );
-    anyhow::ensure!(
-        config.objective.is_geo() || config.train_fixtures.is_none(),
-        "--train-fixtures is for the geometry model"
-    );
+    if !objective.is_geo() && config.cities != Cities::Classic {
+        let rule =
+            "the sparse-only models train on the classic cities; varied is for the geometry model";
+        return Err(UnetError::setting(
+            "--cities",
+            format!("{:?}", config.cities),
+            rule,
+        ));
+    }
+    if let Some(dir) = config
+        .train_fixtures
+        .as_deref()
+        .filter(|_| !objective.is_geo())
+    {
+        return Err(UnetError::setting(
+            "--train-fixtures",
+            dir,
+            "is for the geometry model",
+        ));
+    }
     Ok(())
 }
 
@@ -517,9 +549,9 @@ pub fn train_on(
     resume: bool,
     device: Device,
     mut on_step: impl FnMut(usize, f64),
-) -> anyhow::Result<TrainingLog> {
+) -> Result<TrainingLog, UnetError> {
     check_config(config)?;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::create_dir_all(out).file(FileAction::CreatingFolder, out)?;
     let device = device.autodiff();
     let weights = out.join("model.safetensors");
     let log_path = out.join("training.json");
@@ -530,23 +562,17 @@ pub fn train_on(
     }
     let mut resumed_optimizer = None;
     let (mut net, mut log) = if resume && weights.exists() {
-        let saved: TrainingConfig = TrainingConfig::load(out.join("config.json"))
-            .map_err(|e| anyhow::anyhow!("reading config.json: {e}"))?;
+        let config_path = out.join("config.json");
+        let saved: TrainingConfig = TrainingConfig::load(&config_path)
+            .map_err(|e| ModelError::config(config_path.clone(), e, None))?;
         if saved.objective != config.objective
             || saved.model.base_channels != config.model.base_channels
         {
-            bail!(
-                "{} holds a different model ({:?}, width {}); use another --out",
-                out.display(),
-                saved.objective,
-                saved.model.base_channels
-            );
+            return Err(ModelError::DifferentNetwork(out.to_path_buf()).into());
         }
         recorded.init_from = recorded.init_from.or(saved.init_from);
         recorded.code_commit = saved.code_commit.or(recorded.code_commit);
-        let log: TrainingLog =
-            serde_json::from_slice(&std::fs::read(&log_path).context("reading training.json")?)
-                .context("parsing training.json")?;
+        let log: TrainingLog = ckmfly_types::file::read_json(&log_path, "training log")?;
         let net = match load_resume_state(config, out, &device)? {
             Some((net, optimizer)) => {
                 resumed_optimizer = Some(optimizer);
@@ -600,7 +626,7 @@ pub fn train_on(
             save_weights(&net, &weights)?;
             save_resume_state(&net, &optimizer, out)?;
             // The curve is in training.json; the CLI draws it (this crate links no plotting).
-            write_atomic(&log_path, serde_json::to_string_pretty(&log)?.as_bytes())?;
+            write_atomic(&log_path, ckmfly_types::file::json_pretty(&log).as_bytes())?;
         }
     }
     Ok(log)
@@ -609,6 +635,7 @@ pub fn train_on(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ckmfly_ckm::CkmError;
 
     /// `net`'s output on one 64 × 64 geometry example (time 0), all its channels flattened.
     fn forward_one(net: &Unet, batch: &Batch, device: &Device) -> Vec<f32> {
@@ -864,11 +891,11 @@ mod tests {
             init_from: Some(source_dir.display().to_string()),
             ..tiny_config(Objective::Regression)
         };
-        let error = initial_network(&refused, &device)
-            .err()
-            .unwrap()
-            .to_string();
-        assert!(error.contains("cannot start"), "{error}");
+        let error = initial_network(&refused, &device).err().unwrap();
+        assert!(
+            matches!(&error, UnetError::InitFrom { why, .. } if why.contains("cannot start")),
+            "{error}"
+        );
         for d in [source_dir, dir] {
             let _ = std::fs::remove_dir_all(d);
         }
@@ -881,19 +908,27 @@ mod tests {
         assert_eq!(maps.len(), 12);
         assert!(maps.iter().all(|(m, g)| g.links.len() == m.rss_dbm.len()));
         assert!(fixture_maps(None).unwrap().is_empty());
-        let err = fixture_maps(Some("/nonexistent"))
-            .err()
-            .unwrap()
-            .to_string();
-        assert!(err.contains("/nonexistent"), "{err}");
+        let err = fixture_maps(Some("/nonexistent")).err().unwrap();
+        assert!(
+            matches!(&err, UnetError::Ckm(CkmError::File(e)) if e.is_not_found()),
+            "{err}"
+        );
         // The sparse-only models refuse them.
         let config = TrainingConfig::new(Objective::Regression, UnetConfig::new())
             .with_train_fixtures(Some(dir.into()));
         let err = train(&config, &scratch_dir("fixtures"), false, |_, _| {})
             .err()
-            .unwrap()
-            .to_string();
-        assert!(err.contains("--train-fixtures"), "{err}");
+            .unwrap();
+        assert!(
+            matches!(
+                &err,
+                UnetError::Model(ModelError::Setting {
+                    name: "--train-fixtures",
+                    ..
+                })
+            ),
+            "{err}"
+        );
     }
 
     #[test]
@@ -951,8 +986,11 @@ mod tests {
             UnetConfig::new().with_base_channels(8),
         )
         .with_init_from(Some(dir.display().to_string()));
-        let err = initial_network(&wider, &device).err().unwrap().to_string();
-        assert!(err.contains("width 4") && err.contains("wants 8"), "{err}");
+        let err = initial_network(&wider, &device).err().unwrap();
+        assert!(
+            matches!(&err, UnetError::InitFrom { why, .. } if why.contains("width 4") && why.contains("wants 8")),
+            "{err}"
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 

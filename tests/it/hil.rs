@@ -104,14 +104,14 @@ fn mismatched_truth_map_is_refused_with_a_reason() {
     let mut truth = demo_truth().unwrap();
     truth.grid.rows = 32;
     let err = run(DEMO_PACKAGE, &truth, &RunConfig::default()).unwrap_err();
-    assert!(err.to_string().contains("grid differs"), "{err}");
+    assert!(matches!(err, ckmfly_hil::HilError::GridMismatch), "{err}");
     let err = run(
         &DEMO_PACKAGE[..100],
         &demo_truth().unwrap(),
         &RunConfig::default(),
     )
     .unwrap_err();
-    assert!(err.to_string().contains("rejected"), "{err}");
+    assert!(matches!(err, ckmfly_hil::HilError::Package { .. }), "{err}");
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! The onboard RSS ring: cell visits become records, the ring keeps the newest, and the
 //! written log parses back to the same records on the host's reader.
 
-mod common;
+use crate::common;
 
 use ckmfly_firmware::rsslog::{Logged, RssLogger};
 use ckmfly_shared::rsslog::{LogError, RssLog};

@@ -49,8 +49,8 @@ fn quantised_actor_tracks_the_float_reference() {
 fn quantiser_rejects_a_wrong_input_width() {
     let mlp = FloatMlp::random(&[10, 8, 2], 0);
     let err = quantise_actor(&mlp, &[[0; OBS_LEN]], WeightFormat::I8).unwrap_err();
-    assert!(
-        err.to_string().contains("first layer takes 10 inputs"),
-        "{err}"
+    assert_eq!(
+        err,
+        ckmfly_package::quantise::QuantiseError::InputWidth { inputs: 10 }
     );
 }

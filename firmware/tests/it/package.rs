@@ -1,6 +1,6 @@
 //! Flight-package parsing: round trip, exact bytes, and every rejection.
 
-mod common;
+use crate::common;
 
 use ckmfly_firmware::{GridProblem, PackageError, PlanProblem, PointProblem, parse, parse_slot};
 use ckmfly_shared::header::{HEADER_LEN, HeaderError, SCHEMA_HASH};

@@ -105,8 +105,13 @@ fn spread_scale_fit_matches_its_definition_and_is_applied() {
 
 #[test]
 fn missing_weights_name_the_command_to_run() {
+    use ckmfly_nn::ModelError;
+    use ckmfly_unet::UnetError;
     let err = CkmNet::load(Path::new("/nonexistent/model")).err().unwrap();
-    assert!(format!("{err:#}").contains("train-ckm"), "{err:#}");
+    assert!(
+        matches!(&err, UnetError::Model(ModelError::Config { hint: Some(h), .. }) if h.contains("train-ckm")),
+        "{err}"
+    );
 }
 
 /// The physical trend (distance and line of sight from the surface heights and the station)
@@ -174,9 +179,10 @@ fn a_calibration_of_other_weights_is_refused() {
         serde_json::to_vec(&other).unwrap(),
     )
     .unwrap();
-    let err = format!("{:#}", CkmNet::load(&dir).err().unwrap());
+    let err = CkmNet::load(&dir).err().unwrap();
     assert!(
-        err.contains("calibrate-ckm") && err.contains("CRC-64"),
+        matches!(&err, ckmfly_unet::UnetError::Calibration { what, .. }
+            if what.contains("calibrate-ckm") && what.contains("CRC-64")),
         "{err}"
     );
     // What calibrate-ckm loads to fit a new one.
@@ -191,12 +197,24 @@ fn a_calibration_of_other_weights_is_refused() {
         observed_dbm: &observed,
         fill: &fill,
     };
-    let err = format!(
-        "{:#}",
-        net.complete(&small, Sampler::Ddim(2), 1, 0).err().unwrap()
+    let err = net.complete(&small, Sampler::Ddim(2), 1, 0).err().unwrap();
+    assert!(
+        matches!(
+            err,
+            ckmfly_unet::UnetError::Grid {
+                rows: 32,
+                cols: 32,
+                trained_rows: 64,
+                trained_cols: 64
+            }
+        ),
+        "{err}"
     );
-    assert!(err.contains("trained on 64×64"), "{err}");
-    assert!(net.check_cell_m(25.0).is_err() && net.check_cell_m(8.0).is_ok());
+    assert!(matches!(
+        net.check_cell_m(25.0),
+        Err(ckmfly_unet::UnetError::CellSize { trained_m: 8.0, .. })
+    ));
+    assert!(net.check_cell_m(8.0).is_ok());
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -225,9 +243,10 @@ fn with_random_weights(name: &str, tag: &str) -> std::path::PathBuf {
     std::fs::copy(model(name).join("config.json"), dir.join("config.json")).unwrap();
     let config = TrainingConfig::load(dir.join("config.json")).unwrap();
     let device = burn::tensor::Device::flex();
-    // A fixed draw, so the gate's numbers repeat.
-    device.seed(7);
-    save_weights(&config.model.init(&device), &dir.join("model.safetensors")).unwrap();
+    // A fixed draw, so the gate's numbers repeat; under the generator's lock, since the other
+    // tests of this binary draw from the same global generator.
+    let random = ckmfly_nn::seeded::init_seeded(&device, 7, || config.model.init(&device));
+    save_weights(&random, &dir.join("model.safetensors")).unwrap();
     dir
 }
 

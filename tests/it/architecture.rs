@@ -629,3 +629,52 @@ fn collect_sources(dir: &std::path::Path, top: bool, into: &mut Vec<std::path::P
         }
     }
 }
+
+/// The crates that may return `anyhow::Error`: the command lines and the evaluation drivers
+/// (issue 34). Every stage returns its own typed error, so a caller matches a variant.
+const ANYHOW_ALLOWED: &[&str] = &["ckmfly-cli", "ckmfly-eval", "ckmfly-hil"];
+
+/// Where a crate uses anyhow outside what it may: a dependency declared by a stage, or (in
+/// `ckmfly-hil`, whose `ckmfly-hil` command may) a library source that names it.
+fn anyhow_outside_the_drivers(crates: &[Declared]) -> Vec<String> {
+    let mut found = Vec::new();
+    for c in crates {
+        let declares = c.dependencies.iter().any(|(name, _)| name == "anyhow");
+        if declares && !ANYHOW_ALLOWED.contains(&c.package.as_str()) {
+            found.push(format!("{} declares anyhow", c.package));
+        }
+    }
+    let hil = crates.iter().find(|c| c.package == "ckmfly-hil").unwrap();
+    let mut files = Vec::new();
+    collect_sources(&hil.dir.join("src"), true, &mut files);
+    for file in files.iter().filter(|f| !f.ends_with("main.rs")) {
+        if mentions(&std::fs::read_to_string(file).unwrap(), "anyhow") {
+            found.push(format!("{} names anyhow", file.display()));
+        }
+    }
+    found
+}
+
+#[test]
+fn only_the_command_lines_and_drivers_use_anyhow() {
+    let crates = declared();
+    let found = anyhow_outside_the_drivers(&crates);
+    assert!(
+        found.is_empty(),
+        "anyhow outside the drivers:\n{}",
+        found.join("\n")
+    );
+    // The check fails on a stage that declares it.
+    let mut planted = declared();
+    let mission = planted
+        .iter_mut()
+        .find(|c| c.package == "ckmfly-mission")
+        .unwrap();
+    mission
+        .dependencies
+        .push(("anyhow".into(), "normal".into()));
+    assert_eq!(
+        anyhow_outside_the_drivers(&planted),
+        ["ckmfly-mission declares anyhow"]
+    );
+}

@@ -1,6 +1,6 @@
 //! Known-answer actor inference and controller behaviour.
 
-mod common;
+use crate::common;
 
 use ckmfly_firmware::{Controller, ControllerConfig, Mode, Sensors, control::Phase, parse};
 use ckmfly_shared::schema::WeightFormat;

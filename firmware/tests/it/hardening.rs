@@ -2,7 +2,7 @@
 //! arithmetic at the corners of the bounds, the no-fly guard under adversarial commands, and
 //! every failsafe. Each case here was accepted, overflowed or misflew before the hardening.
 
-mod common;
+use crate::common;
 
 use ckmfly_firmware::bounds;
 use ckmfly_firmware::control::Phase;

@@ -11,6 +11,7 @@ use ckmfly_hil::disturbance::Disturbances;
 use ckmfly_hil::map::RadioMap;
 use ckmfly_hil::runner::run;
 use ckmfly_hil::score::RunConfig;
+use ckmfly_mission::MissionError;
 use ckmfly_mission::config::PlanConfig;
 use ckmfly_mission::demo::{DemoSettings, run as run_demo};
 use ckmfly_mission::plan::plan;
@@ -160,8 +161,11 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
     let mut other = CkmState::new(ckmfly_shared::grid::GridSpec::square_cells(
         0, 0, 32, 32, 8_000,
     ));
-    let err = format!("{:#}", other.add_log(&log_path).unwrap_err());
-    assert!(err.contains("uav0.ckrl") && err.contains("32×32"), "{err}");
+    let err = other.add_log(&log_path).unwrap_err();
+    assert!(
+        matches!(&err, ckmfly_ckm::CkmError::FlightLog { path, why } if path.ends_with("uav0.ckrl") && why.contains("32×32")),
+        "{err}"
+    );
 
     // The mission file the demo wrote is the demo: read back as `ckmfly plan --config` reads
     // it, it plans `plan/` again byte for byte (packages, exports, CKM grids, plan.json), with
@@ -199,9 +203,11 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
         out: other.clone(),
         ..settings.clone()
     })
-    .unwrap_err()
-    .to_string();
-    assert!(err.contains("--force"), "{err}");
+    .unwrap_err();
+    assert!(
+        matches!(&err, MissionError::Demo(why) if why.contains("--force")),
+        "{err}"
+    );
     assert_eq!(std::fs::read(other.join("notes.txt")).unwrap(), b"keep");
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -282,44 +288,57 @@ fn plan_refuses_bad_input_by_name_and_writes_nothing() {
             .any(|(p, _)| p == Path::new("uav1/package.hex"))
     );
 
-    let refusal = |text: &str| -> String {
+    let refusal = |text: &str| -> MissionError {
         std::fs::write(&mission, text).unwrap();
         match PlanConfig::load(&mission).and_then(|c| plan(&c, None).map(|_| ())) {
             Ok(()) => panic!("accepted:\n{text}"),
-            Err(e) => format!("{e:#}"),
+            Err(e) => e,
         }
+    };
+    // The field a refusal names, wherever it arose.
+    let field_of = |e: &MissionError| match e.root() {
+        MissionError::MissionField { source, .. } | MissionError::Field(source) => {
+            Some(source.field.clone())
+        }
+        _ => None,
     };
     // An unknown field: the file and the line.
     let err = refusal(&good.replace("actor = \"\"", "actor = \"\"\nspeed = 3"));
     assert!(
-        err.contains("mission.toml") && err.contains("line 4") && err.contains("speed"),
+        matches!(&err, MissionError::MissionSyntax { path, why } if *path == mission && why.contains("line 4") && why.contains("speed")),
         "{err}"
     );
-    // A limit beyond what the aircraft accepts: the field.
+    // A limit beyond what the aircraft accepts: the field and its value.
     let err = refusal(&format!("{good}\n[limits]\nspeed_max_m_s = 55.0\n"));
-    assert!(err.contains("limits.speed_max_m_s = 55"), "{err}");
+    assert_eq!(
+        field_of(&err).as_deref(),
+        Some("limits.speed_max_m_s"),
+        "{err}"
+    );
+    assert!(
+        err.to_string().contains("limits.speed_max_m_s = 55"),
+        "{err}"
+    );
     // A start inside the building: which start, and the cell.
     let err = refusal(&good.replace("[116, 116]", "[60, 60]"));
-    assert!(
-        err.contains("starts_m[1]") && err.contains("no-fly"),
-        "{err}"
-    );
+    assert_eq!(field_of(&err).as_deref(), Some("starts_m[1]"), "{err}");
+    assert!(err.to_string().contains("no-fly"), "{err}");
     // A bad targets row: the file and its line.
     std::fs::write(dir.join("targets.csv"), "x_m,y_m\n20,100\n100,north\n").unwrap();
     let err = refusal(&good);
     assert!(
-        err.contains("targets.csv") && err.contains("line 3"),
+        matches!(err.root(), MissionError::Route(ckmfly_route::RouteError::Targets { path, problem: ckmfly_route::error::TargetsProblem::NotANumber { at, .. } })
+            if path.ends_with("targets.csv") && at == "line 3"),
         "{err}"
     );
     std::fs::write(dir.join("targets.csv"), "x_m,y_m\n20,100\n500,20\n").unwrap();
     let err = refusal(&good);
-    assert!(
-        err.contains("target 2 (line 3 of") && err.contains("outside the CKM area"),
-        "{err}"
-    );
+    let field = field_of(&err).unwrap_or_default();
+    assert!(field.starts_with("target 2 (line 3 of"), "{err}");
+    assert!(err.to_string().contains("outside the CKM area"), "{err}");
     // The CKM and logs together, or neither.
     let err = refusal(&good.replace("completed = \"ckm.npy\"", ""));
-    assert!(err.contains("ckm: give `logs`"), "{err}");
+    assert_eq!(field_of(&err).as_deref(), Some("ckm"), "{err}");
     // None of it wrote an output folder.
     let entries: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()
@@ -405,8 +424,11 @@ stations_m = [[4, 4, 30]]
     assert_eq!(planned.packages.len(), 2);
     // Without the stations the method is refused by name.
     std::fs::write(&path, mission.replace("stations_m = [[4, 4, 30]]\n", "")).unwrap();
-    let err = format!("{:#}", PlanConfig::load(&path).unwrap_err());
-    assert!(err.contains("ckm.stations_m"), "{err}");
+    let err = PlanConfig::load(&path).unwrap_err();
+    assert!(
+        matches!(&err, MissionError::MissionField { source, .. } if source.field == "ckm.method" && source.problem.contains("ckm.stations_m")),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -429,7 +451,7 @@ fn survey_plan_packages_fly_and_their_logs_fold_into_the_next_plan() {
     let budget_m = 300.0;
     let planned = survey_plan(&config, &SurveyRequest::active(budget_m)).unwrap();
     assert_eq!(planned.packages.len(), 2);
-    let truth_bytes = ckmfly_radio::npy::rss_npy_bytes(&map).unwrap();
+    let truth_bytes = ckmfly_radio::npy::rss_npy_bytes(&map);
     let mut state = CkmState::new(map.grid);
     let before = state.add_log(&dir.join("survey.csv")).unwrap();
     let mut logs = vec!["survey.csv".to_string()];
@@ -492,18 +514,22 @@ fn survey_plan_packages_fly_and_their_logs_fold_into_the_next_plan() {
         built.samples
     );
     // Bad input, by name.
+    use ckmfly_mission::survey::SurveyError;
     let refused = |request: SurveyRequest| match survey_plan(&config, &request) {
         Ok(_) => panic!("accepted {request:?}"),
-        Err(e) => format!("{e:#}"),
+        Err(e) => match e.root() {
+            MissionError::Survey(refusal) => refusal.clone(),
+            _ => panic!("{e}"),
+        },
     };
     let err = refused(SurveyRequest::active(10.0));
-    assert!(err.contains("shorter than the way out"), "{err}");
+    assert!(matches!(err, SurveyError::BudgetTooShort { .. }), "{err}");
     let err = refused(SurveyRequest::active(-1.0));
-    assert!(err.contains("positive length"), "{err}");
+    assert!(matches!(err, SurveyError::BadBudget { .. }), "{err}");
     // Longer than one battery flies: refused before anything is completed, with the numbers.
     let err = refused(SurveyRequest::active(100_000.0));
     assert!(
-        err.contains("beyond the aircraft's endurance, 18667 m") && err.contains("150 Wh"),
+        matches!(err, SurveyError::BeyondEndurance { endurance_m, battery_wh, .. } if endurance_m.round() == 18667.0 && battery_wh == 150.0),
         "{err}"
     );
     let completed = PlanConfig::load(&{
@@ -519,8 +545,14 @@ fn survey_plan_packages_fly_and_their_logs_fold_into_the_next_plan() {
         },
     ) {
         Ok(_) => panic!("planned a survey over a completed CKM"),
-        Err(e) => format!("{e:#}"),
+        Err(e) => e,
     };
-    assert!(err.contains("needs the measurement logs"), "{err}");
+    assert!(
+        matches!(
+            err.root(),
+            MissionError::Survey(ckmfly_mission::survey::SurveyError::NeedsLogs)
+        ),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

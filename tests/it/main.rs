@@ -1,0 +1,12 @@
+//! The workspace's cross-crate tests, as one test binary: each module was its own binary, and
+//! every binary here links most of the workspace (burn included), so one link instead of eight
+//! is most of what a one-line change costs to rebuild (BENCHMARKS.md, "Build times").
+
+mod architecture;
+mod ckm_models;
+mod end_to_end;
+mod fronts_flight;
+mod hil;
+mod quantisation;
+mod shipped_assets;
+mod signature;
