@@ -269,7 +269,7 @@ fn the_shipped_learned_models_beat_kriging_where_random_weights_do_not() {
     let fixtures =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-trainer/tests/fixtures/raytraced");
     let mut maps = cases(6, Some(&fixtures)).unwrap();
-    maps.retain(|c| c.source == "procedural" || c.source == "florence");
+    maps.retain(|c| c.source.is_procedural() || c.source.is_scene("florence"));
     assert_eq!(maps.len(), 12);
     let regression = |dir: &Path, label| LearnedCompletion {
         net: CkmNet::load(dir).unwrap(),
@@ -440,8 +440,13 @@ fn every_method_ships_a_calibration_for_its_weights() {
             continue;
         }
         let dir = root.join(conformal_dir(method, None));
-        let rule = BoundRule::calibrated(method, &dir, (64, 64, 8.0), 0.95)
-            .unwrap_or_else(|e| panic!("{method}: {e:#}"));
+        let rule = BoundRule::calibrated(
+            method,
+            &dir,
+            (64, 64, 8.0),
+            ckmfly_types::Confidence::new(0.95).unwrap(),
+        )
+        .unwrap_or_else(|e| panic!("{method}: {e:#}"));
         let BoundRule::Calibrated { conformal, .. } = &rule else {
             unreachable!()
         };
@@ -476,7 +481,13 @@ fn the_spread_head_model_gives_a_spread_that_grows_away_from_the_data() {
     let dir = model("ckm-geo-spread");
     let net = CkmNet::load(&dir).unwrap();
     assert_eq!(net.objective, Objective::GeoSpread);
-    let rule = BoundRule::calibrated(CompletionMethod::GeoUnet, &dir, (64, 64, 8.0), 0.95).unwrap();
+    let rule = BoundRule::calibrated(
+        CompletionMethod::GeoUnet,
+        &dir,
+        (64, 64, 8.0),
+        ckmfly_types::Confidence::new(0.95).unwrap(),
+    )
+    .unwrap();
     let (map, inputs) = procedural_map_with_geometry(Cities::Varied, EVAL_SEED_BASE + 7);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
     let obs = Observation::draw(&map, 0.03, MaskKind::Path, &mut rng);

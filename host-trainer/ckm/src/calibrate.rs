@@ -205,7 +205,7 @@ pub fn calibration_cases(
         cases.extend(
             crate::cases::cases_from(0, 0, Some(dir))?
                 .into_iter()
-                .filter(|c| c.source == selection_scene),
+                .filter(|c| c.source.is_scene(selection_scene)),
         );
     }
     Ok(cases)
@@ -258,9 +258,9 @@ pub fn fit_conformal(
     )?;
     let fitted_on = format!(
         "{} validation cities (seeds from {}) and {} maps of the selection scene {selection_scene}; masks {}",
-        cases.iter().filter(|c| c.source == "procedural").count(),
+        cases.iter().filter(|c| c.source.is_procedural()).count(),
         crate::data::VALIDATION_SEED_BASE,
-        cases.iter().filter(|c| c.source != "procedural").count(),
+        cases.iter().filter(|c| !c.source.is_procedural()).count(),
         kinds.map(|k| k.to_string()).join(", ")
     );
     Ok((set.fit(method, crc, grid, fitted_on), dir))

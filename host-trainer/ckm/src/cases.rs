@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use ckmfly_types::SceneId;
 use ckmfly_types::file::{FileAction, FileResult};
 
 use crate::error::CkmError;
@@ -18,9 +19,9 @@ use crate::geometry::LinkGeometry;
 pub struct Case {
     /// Name (seed or file).
     pub name: String,
-    /// "procedural", or the ray-traced fixture's scene (`etoile`, `florence`: the part of the
-    /// file name before its first `_`).
-    pub source: String,
+    /// A procedural city, or the ray-traced fixture's scene (`etoile`, `florence`: the part of
+    /// the file name before its first `_`).
+    pub source: SceneId,
     /// True map.
     pub map: RadioMap,
     /// Surface heights and base stations, where known (every procedural city; fixtures with
@@ -31,11 +32,7 @@ pub struct Case {
 impl Case {
     /// "procedural" or "raytraced", whatever the scene.
     pub fn family(&self) -> &'static str {
-        if self.source == "procedural" {
-            "procedural"
-        } else {
-            "raytraced"
-        }
+        self.source.family()
     }
 }
 
@@ -95,11 +92,11 @@ pub fn load_fixtures(dir: &Path, truth: Truth) -> Result<Vec<FixtureMap>, CkmErr
         .collect()
 }
 
-/// The cases' sources ("procedural", each fixture scene) in order of first appearance.
-pub fn sources(cases: &[Case]) -> Vec<&str> {
-    let mut sources: Vec<&str> = Vec::new();
+/// The cases' sources (procedural, each fixture scene) in order of first appearance.
+pub fn sources(cases: &[Case]) -> Vec<&SceneId> {
+    let mut sources: Vec<&SceneId> = Vec::new();
     for c in cases {
-        if !sources.contains(&c.source.as_str()) {
+        if !sources.contains(&&c.source) {
             sources.push(&c.source);
         }
     }
@@ -133,7 +130,7 @@ pub fn cases_with_truth(
             let (city, radio) = procedural_city(seed);
             Case {
                 name: format!("seed {seed}"),
-                source: "procedural".into(),
+                source: SceneId::Procedural,
                 map: ckmfly_radio::map::compute(&city, &radio, seed),
                 geometry: Some(LinkGeometry {
                     city,
@@ -146,7 +143,7 @@ pub fn cases_with_truth(
         for f in load_fixtures(dir, truth)? {
             out.push(Case {
                 name: f.name,
-                source: f.scene,
+                source: SceneId::RayTraced(f.scene),
                 map: f.map,
                 geometry: f.geometry,
             });

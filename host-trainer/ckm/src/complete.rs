@@ -39,6 +39,11 @@ impl Completed {
 pub trait Completion {
     /// Short name for tables.
     fn name(&self) -> &'static str;
+    /// Whether the evaluation tables pair every other method against this one (ordinary
+    /// kriging, the classical baseline).
+    fn is_baseline(&self) -> bool {
+        false
+    }
     /// Dense map: observed cells keep their values, `fill` cells get estimates, others NaN.
     fn complete(&self, sparse: &Sparse<'_>) -> Vec<f32>;
     /// The map and a per-cell spread (dB) of its error: 0 where the method has none (nearest,
@@ -325,6 +330,9 @@ impl Variogram {
 impl Completion for OrdinaryKriging {
     fn name(&self) -> &'static str {
         "kriging"
+    }
+    fn is_baseline(&self) -> bool {
+        true
     }
     fn complete(&self, s: &Sparse<'_>) -> Vec<f32> {
         self.kriging_with_std(s).0

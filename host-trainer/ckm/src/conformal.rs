@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::build::CompletionMethod;
 use crate::error::CkmError;
+use ckmfly_types::Confidence;
 
 /// Upper edges of the distance bins of the unobserved cells (cells, chamfer distance to the
 /// nearest measured cell, ≥ 1): [1, 2) the neighbours, [2, 4), [4, 8), [8, 16), [16, ∞).
@@ -36,9 +37,6 @@ pub const CONFORMAL_FILE: &str = "conformal.json";
 /// Levels a file stores the scores at: the empirical quantile function of each bin on a grid of
 /// `STORED_LEVELS` points, with the exact count, so the file stays small.
 const STORED_LEVELS: usize = 2000;
-
-/// The confidence levels a bound may be asked for.
-pub const CONFIDENCE_RANGE: (f64, f64) = (0.5, 0.999);
 
 /// One distance bin's scores.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -191,19 +189,6 @@ pub(crate) fn effective_spread(spread: f64) -> f64 {
     }
 }
 
-/// Checks a confidence level, naming what is wrong.
-pub fn check_confidence(confidence: f64) -> Result<(), CkmError> {
-    let (lo, hi) = CONFIDENCE_RANGE;
-    if !(confidence > lo && confidence < hi) {
-        return Err(CkmError::setting(
-            "confidence",
-            confidence,
-            format!("must lie in ({lo}, {hi})"),
-        ));
-    }
-    Ok(())
-}
-
 impl Conformal {
     /// The lower bound at `confidence` of every cell: mean − q_b·max(spread, floor) with q_b of
     /// the cell's distance bin; observed cells (distance 0) and NaN cells as the mean.
@@ -212,16 +197,19 @@ impl Conformal {
         mean: &[f32],
         spread: &[f32],
         distance_cells: &[f32],
-        confidence: f64,
+        confidence: Confidence,
     ) -> Result<Vec<f32>, CkmError> {
-        check_confidence(confidence)?;
-        let q: Vec<f64> = self.bins.iter().map(|b| b.quantile(confidence)).collect();
+        let q: Vec<f64> = self
+            .bins
+            .iter()
+            .map(|b| b.quantile(confidence.get()))
+            .collect();
         if let Some(bin) = q.iter().position(|v| !v.is_finite()) {
             let count = self.bins[bin].count;
             return Err(CkmError::TooFewScores {
                 bin,
                 count,
-                confidence,
+                confidence: confidence.get(),
             });
         }
         Ok(mean
@@ -286,8 +274,8 @@ pub enum BoundRule {
     Calibrated {
         /// The method's calibration.
         conformal: Box<Conformal>,
-        /// Confidence level in (0.5, 0.999).
-        confidence: f64,
+        /// Confidence level.
+        confidence: Confidence,
     },
     /// mean − z·spread, uncalibrated (z = 0: the mean).
     Sigma(f32),
@@ -300,9 +288,8 @@ impl BoundRule {
         method: CompletionMethod,
         dir: &Path,
         grid: (u16, u16, f64),
-        confidence: f64,
+        confidence: Confidence,
     ) -> Result<Self, CkmError> {
-        check_confidence(confidence)?;
         let crc = crate::calibrate::weights_crc(method, dir)?;
         Ok(BoundRule::Calibrated {
             conformal: Box::new(Conformal::load(dir, method, crc, grid)?),
@@ -335,7 +322,7 @@ impl BoundRule {
     pub fn label(&self) -> String {
         match self {
             BoundRule::Calibrated { confidence, .. } => {
-                format!("calibrated lower bound ({:.1} %)", 100.0 * confidence)
+                format!("calibrated lower bound ({:.1} %)", 100.0 * confidence.get())
             }
             BoundRule::Sigma(z) if *z > 0.0 => format!("lower bound (z = {z})"),
             BoundRule::Sigma(_) => "mean".into(),
@@ -384,7 +371,8 @@ mod tests {
         );
         let (m2, s2, t2, d2) = draw(&mut rng, 40_000);
         for confidence in [0.8, 0.95, 0.99] {
-            let lower = c.lower_bound(&m2, &s2, &d2, confidence).unwrap();
+            let level = Confidence::new(confidence).unwrap();
+            let lower = c.lower_bound(&m2, &s2, &d2, level).unwrap();
             for b in 0..DISTANCE_BINS_CELLS.len() {
                 let cells: Vec<usize> = (0..m2.len())
                     .filter(|&i| bin_of(d2[i] as f64) == b)
@@ -414,16 +402,6 @@ mod tests {
         // ⌈10001·0.95⌉ = 9501 → value 9500; stored rounding may only raise it, by < n/S.
         let q = many.quantile(0.95);
         assert!((9500.0..9505.0).contains(&q), "{q}");
-        for refused in [0.5, 0.999, f64::NAN] {
-            assert!(matches!(
-                check_confidence(refused),
-                Err(CkmError::Setting {
-                    name: "confidence",
-                    ..
-                })
-            ));
-        }
-        assert!(check_confidence(0.95).is_ok());
     }
 
     #[test]

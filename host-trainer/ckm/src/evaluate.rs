@@ -190,6 +190,9 @@ pub fn ssim(estimate: &[f32], truth: &RadioMap) -> f64 {
 pub struct Row {
     /// Method.
     pub method: String,
+    /// Whether it is the baseline the `vs_kriging` columns pair against.
+    #[serde(default)]
+    pub baseline: bool,
     /// "procedural" or the fixture scene.
     pub source: String,
     /// Fraction of free cells observed.
@@ -245,6 +248,36 @@ impl Scores {
     }
 }
 
+/// A method of the table: one that completes the measurements alone, or one that also reads
+/// the city's geometry.
+#[derive(Clone, Copy)]
+enum Entry<'a> {
+    Sparse(&'a dyn Completion),
+    Geo(&'a dyn GeoCompletion),
+}
+
+impl Entry<'_> {
+    fn name(&self) -> &'static str {
+        match self {
+            Entry::Sparse(m) => m.name(),
+            Entry::Geo(m) => m.name(),
+        }
+    }
+
+    fn is_baseline(&self) -> bool {
+        matches!(self, Entry::Sparse(m) if m.is_baseline())
+    }
+
+    /// The estimate; a geometry method is only listed where `geo` is given.
+    fn complete(&self, sparse: &Sparse<'_>, geo: Option<&GeoInputs>) -> Vec<f32> {
+        match (self, geo) {
+            (Entry::Sparse(m), _) => m.complete(sparse),
+            (Entry::Geo(m), Some(inputs)) => m.complete(sparse, inputs),
+            (Entry::Geo(_), None) => vec![f32::NAN; sparse.rows * sparse.cols],
+        }
+    }
+}
+
 /// Runs every method on every case, coverage and mask (masks and measurements seeded per case
 /// and setting, the same for every method), measured as `noise` says. The geometry methods run
 /// on a source only where every map of it carries its geometry. Sources in order of first
@@ -260,7 +293,7 @@ pub fn evaluate(
 ) -> Vec<Row> {
     let mut rows = Vec::new();
     for source in sources(cases) {
-        let subset: Vec<&Case> = cases.iter().filter(|c| c.source == source).collect();
+        let subset: Vec<&Case> = cases.iter().filter(|c| &c.source == source).collect();
         let inputs: Option<Vec<GeoInputs>> = (!geo_methods.is_empty())
             .then(|| {
                 subset
@@ -269,16 +302,19 @@ pub fn evaluate(
                     .collect()
             })
             .flatten();
-        let geo_count = if inputs.is_some() {
-            geo_methods.len()
-        } else {
-            0
-        };
-        let mut names: Vec<&str> = methods.iter().map(|m| m.name()).collect();
-        names.extend(geo_methods.iter().take(geo_count).map(|m| m.name()));
+        let entries: Vec<Entry<'_>> = methods
+            .iter()
+            .map(|&m| Entry::Sparse(m))
+            .chain(
+                geo_methods
+                    .iter()
+                    .filter(|_| inputs.is_some())
+                    .map(|&m| Entry::Geo(m)),
+            )
+            .collect();
         for &coverage in coverages {
             for &mask in masks {
-                let mut scores = vec![Scores::default(); names.len()];
+                let mut scores = vec![Scores::default(); entries.len()];
                 for (k, case) in subset.iter().enumerate() {
                     let mut rng = ChaCha8Rng::seed_from_u64(
                         seed ^ (k as u64 * 7919) ^ (coverage * 1e4) as u64 ^ (mask as u64) << 40,
@@ -286,23 +322,16 @@ pub fn evaluate(
                     let obs =
                         Observation::draw_measured(&case.map, coverage, mask, noise, &mut rng);
                     let sparse = obs.sparse();
-                    for (m, method) in methods.iter().enumerate() {
+                    let geo = inputs.as_ref().map(|inputs| &inputs[k]);
+                    for (entry, score) in entries.iter().zip(&mut scores) {
                         let start = Instant::now();
-                        let estimate = method.complete(&sparse);
+                        let estimate = entry.complete(&sparse, geo);
                         let ms = start.elapsed().as_secs_f64() * 1e3;
-                        scores[m].add(&estimate, case, &obs, ms);
-                    }
-                    if let Some(inputs) = &inputs {
-                        for (g, method) in geo_methods.iter().enumerate() {
-                            let start = Instant::now();
-                            let estimate = method.complete(&sparse, &inputs[k]);
-                            let ms = start.elapsed().as_secs_f64() * 1e3;
-                            scores[methods.len() + g].add(&estimate, case, &obs, ms);
-                        }
+                        score.add(&estimate, case, &obs, ms);
                     }
                 }
-                let kriging = names.iter().position(|n| *n == "kriging");
-                for (name, s) in names.iter().zip(&scores) {
+                let kriging = entries.iter().position(Entry::is_baseline);
+                for (entry, s) in entries.iter().zip(&scores) {
                     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
                     let (rmse, ci) = mean_ci95(&s.rmse);
                     let paired = kriging.map(|kr| {
@@ -315,8 +344,9 @@ pub fn evaluate(
                         mean_ci95(&diffs)
                     });
                     rows.push(Row {
-                        method: (*name).into(),
-                        source: source.into(),
+                        method: entry.name().into(),
+                        baseline: entry.is_baseline(),
+                        source: source.to_string(),
                         coverage,
                         mask,
                         maps: subset.len(),
@@ -343,7 +373,7 @@ pub fn table(rows: &[Row]) -> String {
     );
     for r in rows {
         let vs = match (r.vs_kriging_db, r.vs_kriging_ci95_db) {
-            (Some(d), Some(ci)) if r.method != "kriging" => format!("{d:+.2} ± {ci:.2}"),
+            (Some(d), Some(ci)) if !r.baseline => format!("{d:+.2} ± {ci:.2}"),
             _ => "–".into(),
         };
         out.push_str(&format!(

@@ -924,10 +924,12 @@ fn build_ckm_grid(
 
 fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
     use ckmfly_ckm::build::{CkmState, Completer};
+    // Checked before the (slow) completion; the bound takes it below.
+    let confidence = ckmfly_types::Confidence::new(args.confidence);
     if let Some(z) = args.z {
         anyhow::ensure!(z.is_finite() && z >= 0.0, "--z must be ≥ 0");
     } else {
-        ckmfly_ckm::conformal::check_confidence(args.confidence).context("--confidence")?;
+        confidence.context("--confidence")?;
     }
     let (grid, fill) = build_ckm_grid(&args)?;
     let (rows, cols) = (grid.rows, grid.cols);
@@ -978,7 +980,7 @@ fn build_ckm(args: BuildCkmArgs) -> anyhow::Result<()> {
                 method,
                 &ckmfly_ckm::calibrate::conformal_dir(method, args.model.as_deref()),
                 (rows, cols, args.cell_m),
-                args.confidence,
+                confidence?,
             )?
         }
     };

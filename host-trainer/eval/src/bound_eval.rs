@@ -199,7 +199,7 @@ pub fn held_out_cases(
         cases.extend(
             ckmfly_ckm::cases::cases_from(0, 0, Some(dir))?
                 .into_iter()
-                .filter(|c| c.source != selection_scene),
+                .filter(|c| !c.source.is_scene(selection_scene)),
         );
     }
     Ok(cases)
@@ -253,7 +253,7 @@ fn rows_of(
 
 /// Evaluates every method of `settings` on [`held_out_cases`]; writes the report.
 pub fn run(settings: &BoundEvalSettings) -> anyhow::Result<Vec<BoundRow>> {
-    ckmfly_ckm::conformal::check_confidence(settings.confidence)?;
+    let confidence = ckmfly_types::Confidence::new(settings.confidence)?;
     let cases = held_out_cases(
         settings.cities,
         settings.fixtures.as_deref(),
@@ -271,7 +271,7 @@ pub fn run(settings: &BoundEvalSettings) -> anyhow::Result<Vec<BoundRow>> {
             .as_deref()
             .filter(|_| method.default_model_dir().is_some());
         let dir = conformal_dir(method, learned_model);
-        let bound = BoundRule::calibrated(method, &dir, grid, settings.confidence)
+        let bound = BoundRule::calibrated(method, &dir, grid, confidence)
             .with_context(|| format!("{method}'s calibration"))?;
         // A learned method's calibration sits beside its weights: the same folder.
         let model = method.default_model_dir().map(|_| dir.clone());

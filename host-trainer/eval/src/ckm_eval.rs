@@ -225,7 +225,7 @@ pub fn run(settings: &CkmEvalSettings) -> anyhow::Result<()> {
         *truth,
     )?;
     if *split == Split::Validation {
-        cases.retain(|c| c.source == "procedural" || &c.source == selection_scene);
+        cases.retain(|c| c.source.is_procedural() || c.source.is_scene(selection_scene));
     }
     let mut notes = Vec::new();
     let methods = sparse_methods(regression, diffusion, samples, &mut notes);
@@ -263,7 +263,7 @@ pub fn run(settings: &CkmEvalSettings) -> anyhow::Result<()> {
         report.push('\n');
         report.push_str(&sampler_comparison(&net, &cases, ddpm_maps)?);
         report.push_str(&spread_calibration(&net, &cases, samples, &noise)?);
-        if let Some(case) = cases.iter().find(|c| c.source == "procedural") {
+        if let Some(case) = cases.iter().find(|c| c.source.is_procedural()) {
             write_figure(&net, case, samples, out)?;
         }
     }
@@ -291,7 +291,7 @@ fn map_statistics(cases: &[Case]) -> String {
     for source in sources(cases) {
         let stats: Vec<_> = cases
             .iter()
-            .filter(|c| c.source == source)
+            .filter(|c| &c.source == source)
             .filter_map(|c| {
                 let geometry = c.geometry.as_ref()?;
                 Some(map_stats(&c.map, &GeoInputs::new(geometry)))
@@ -300,11 +300,11 @@ fn map_statistics(cases: &[Case]) -> String {
         if stats.is_empty() {
             continue;
         }
-        lines.push(stats_row(source, &stats));
+        lines.push(stats_row(source.name(), &stats));
     }
     // The geometry model's training distribution, on as many held-out seeds as there are
     // procedural cases.
-    let procedural = cases.iter().filter(|c| c.source == "procedural").count();
+    let procedural = cases.iter().filter(|c| c.source.is_procedural()).count();
     if procedural > 0 {
         let stats: Vec<_> = (0..procedural as u64)
             .map(|k| {
@@ -344,7 +344,7 @@ fn sampler_comparison(net: &CkmNet, cases: &[Case], ddpm_maps: usize) -> anyhow:
         let (mut rmse, mut secs, mut n) = (0.0, 0.0, 0);
         for case in cases
             .iter()
-            .filter(|c| c.source == "procedural")
+            .filter(|c| c.source.is_procedural())
             .take(ddpm_maps)
         {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
@@ -388,7 +388,7 @@ fn spread_calibration(
         "| --- | --- | --- | --- | --- | --- |".to_string(),
     ];
     for source in sources(cases) {
-        let subset: Vec<_> = cases.iter().filter(|c| c.source == source).collect();
+        let subset: Vec<_> = cases.iter().filter(|c| &c.source == source).collect();
         let mut sums = [0.0f64; 4];
         for (k, case) in subset.iter().enumerate() {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17 + k as u64);

@@ -570,7 +570,7 @@ impl Models {
                         m,
                         &conformal_dir(m, None),
                         (64, 64, 8.0),
-                        settings.confidence,
+                        ckmfly_types::Confidence::new(settings.confidence)?,
                     )?,
                 };
                 Ok((m, rule))
@@ -1709,8 +1709,15 @@ fn write_mission_packages(
 
 /// Runs the comparison and writes `eval_plan.json`, `eval_plan.md`, `missions.json` and the
 /// figures.
-/// A map set: its name, its maps and its missions (map index, mission seed).
-pub(crate) type MapSet = (String, Vec<EvalMap>, Vec<(usize, u64)>);
+/// A map set of an evaluation: its maps and the missions flown over them.
+pub(crate) struct MapSet {
+    /// The set's name in the reports ("test", "validation", the fixtures').
+    pub(crate) name: String,
+    /// Its maps.
+    pub(crate) maps: Vec<EvalMap>,
+    /// Its missions: (index into `maps`, mission seed).
+    pub(crate) missions: Vec<(usize, u64)>,
+}
 
 /// The map sets of `settings.split`: one mission per procedural city (seeds from the split's
 /// base in `city_bases`, test then validation), and on the test split `missions_per_fixture`
@@ -1730,7 +1737,11 @@ pub(crate) fn map_sets(
     let missions = (0..procedural.len())
         .map(|i| (i, settings.seed * seed_multipliers.0 + i as u64))
         .collect();
-    sets.push((set_name.into(), procedural, missions));
+    sets.push(MapSet {
+        name: set_name.into(),
+        maps: procedural,
+        missions,
+    });
     if settings.split == PlanSplit::Test && settings.fixtures.exists() {
         let maps = fixture_maps(&settings.fixtures, settings.truth)?;
         let missions = (0..maps.len())
@@ -1739,7 +1750,11 @@ pub(crate) fn map_sets(
                     .map(move |k| (i, settings.seed * seed_multipliers.1 + (i * 100 + k) as u64))
             })
             .collect();
-        sets.push((FIXTURE_SET.into(), maps, missions));
+        sets.push(MapSet {
+            name: FIXTURE_SET.into(),
+            maps,
+            missions,
+        });
     }
     Ok(sets)
 }
@@ -1812,7 +1827,7 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
         (TEST_SEED_BASE, VALIDATION_SEED_BASE + 1_000),
         (1_000_003, 7_000_003),
     )?;
-    let total: usize = sets.iter().map(|s| s.2.len()).sum();
+    let total: usize = sets.iter().map(|s| s.missions.len()).sum();
     let bar = indicatif::ProgressBar::new(total as u64);
     let mut report = PlanEvalReport {
         settings: settings.clone(),
@@ -1823,7 +1838,15 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
         elapsed_s: 0.0,
     };
     let mut records = Vec::new();
-    for (set_index, (name, maps, missions)) in sets.iter().enumerate() {
+    for (
+        set_index,
+        MapSet {
+            name,
+            maps,
+            missions,
+        },
+    ) in sets.iter().enumerate()
+    {
         if missions.is_empty() {
             continue;
         }

@@ -601,7 +601,7 @@ fn partitions(
     let mut stats = Vec::new();
     for partition in [Partition::Kmeans, Partition::Balanced, Partition::Makespan] {
         let (mut makespan, mut total, mut largest, mut worst) = (vec![], vec![], vec![], vec![]);
-        for (k, case) in maps.iter().filter(|c| c.source == "procedural").enumerate() {
+        for (k, case) in maps.iter().filter(|c| c.source.is_procedural()).enumerate() {
             let (starts, targets) = mission_targets(&case.map, 0xBA + k as u64)?;
             let plan = route_mission(
                 &case.map,

@@ -20,19 +20,19 @@ use ckmfly_mission::survey::{CkmView, SurveyMission, SurveyPattern, SurveyReques
 use ckmfly_package::build::FlightLimits;
 use ckmfly_radio::files::write_atomic;
 use ckmfly_radio::map::RadioMap;
-use ckmfly_report::stats::mean_ci95;
 use ckmfly_route::legs::{Route, expand_with_via_points};
 use ckmfly_route::p0::P0Form;
 use ckmfly_route::plan::{Partition, SolveOptions, route_mission_fronts};
 use ckmfly_sac::policy::Pilot;
 use ckmfly_sac::{TEST_SEED_BASE, VALIDATION_SEED_BASE};
+use ckmfly_types::stats::{Interval, t_interval};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::plan_eval::{
-    EvalMap, Models, PlanEvalSettings, PlanSplit, complete_with_mean, draw_mission, flights,
-    map_sets, mission_options, mission_run, package_bytes, planned_minimum_dbm, routes_of,
+    EvalMap, MapSet, Models, PlanEvalSettings, PlanSplit, complete_with_mean, draw_mission,
+    flights, map_sets, mission_options, mission_run, package_bytes, planned_minimum_dbm, routes_of,
 };
 
 /// Settings of `ckmfly eval-survey`.
@@ -198,21 +198,23 @@ pub struct SurveyRow {
     pub survey: String,
     /// Missions.
     pub missions: usize,
-    /// Mean survey length per mission (m), planned and flown.
-    pub survey_m: (f64, f64),
+    /// Mean survey length per mission (m), planned.
+    pub survey_planned_m: f64,
+    /// Mean survey length per mission (m), flown.
+    pub survey_flown_m: f64,
     /// Mean open interval flown over (dB·cells).
     pub value_db: f64,
     /// Whole-flight minimum RSS (dBm): mean, 95 % t half-width.
-    pub min_rss_dbm: (f64, f64),
+    pub min_rss_dbm: Interval,
     /// Minimum over 1 s windows of the flown RSS (dBm): mean, 95 % t half-width.
     #[serde(default)]
-    pub min_rss_1s_dbm: (f64, f64),
-    /// Paired gain over method 1 (dB).
-    pub gain_vs_distance: (f64, f64),
-    /// Paired gain over the proposed plan without another survey (dB).
-    pub gain_vs_no_survey: (f64, f64),
-    /// Paired gain over the lawn-mower survey (dB).
-    pub gain_vs_lawn_mower: (f64, f64),
+    pub min_rss_1s_dbm: Interval,
+    /// Paired gain over method 1 (dB), 95 % t half-width.
+    pub gain_vs_distance: Interval,
+    /// Paired gain over the proposed plan without another survey (dB), 95 % t half-width.
+    pub gain_vs_no_survey: Interval,
+    /// Paired gain over the lawn-mower survey (dB), 95 % t half-width.
+    pub gain_vs_lawn_mower: Interval,
     /// Worst paired gain over the lawn-mower survey (dB).
     pub worst_vs_lawn_mower: f64,
     /// Distance over method 1's (ratio of means).
@@ -513,23 +515,24 @@ fn summarise(map_set: &str, records: &[SurveyMissionRecord]) -> Vec<SurveyRow> {
         .map(|r| outcome(r, lawn_mower).min_rss_dbm)
         .collect();
     let diff = |a: &[f64], b: &[f64]| -> Vec<f64> { a.iter().zip(b).map(|(x, y)| x - y).collect() };
-    let zero = (0.0, 0.0);
+    let zero = Interval::default();
     rows.push(SurveyRow {
         map_set: map_set.into(),
         survey: "no further survey".into(),
         missions: n,
-        survey_m: (0.0, 0.0),
+        survey_planned_m: 0.0,
+        survey_flown_m: 0.0,
         value_db: 0.0,
-        min_rss_dbm: mean_ci95(&none),
-        min_rss_1s_dbm: mean_ci95(
+        min_rss_dbm: t_interval(&none),
+        min_rss_1s_dbm: t_interval(
             &records
                 .iter()
                 .map(|r| r.no_survey_1s_dbm)
                 .collect::<Vec<_>>(),
         ),
-        gain_vs_distance: mean_ci95(&diff(&none, &base)),
+        gain_vs_distance: t_interval(&diff(&none, &base)),
         gain_vs_no_survey: zero,
-        gain_vs_lawn_mower: mean_ci95(&diff(&none, &lawn)),
+        gain_vs_lawn_mower: t_interval(&diff(&none, &lawn)),
         worst_vs_lawn_mower: diff(&none, &lawn).into_iter().fold(f64::INFINITY, f64::min),
         distance_ratio: f64::NAN,
         success: f64::NAN,
@@ -553,13 +556,14 @@ fn summarise(map_set: &str, records: &[SurveyMissionRecord]) -> Vec<SurveyRow> {
             map_set: map_set.into(),
             survey: layout.label(),
             missions: n,
-            survey_m: (mean(&|o| o.survey_m), mean(&|o| o.survey_flown_m)),
+            survey_planned_m: mean(&|o| o.survey_m),
+            survey_flown_m: mean(&|o| o.survey_flown_m),
             value_db: mean(&|o| o.value_db),
-            min_rss_dbm: mean_ci95(&rss),
-            min_rss_1s_dbm: mean_ci95(&o.iter().map(|o| o.min_rss_1s_dbm).collect::<Vec<_>>()),
-            gain_vs_distance: mean_ci95(&diff(&rss, &base)),
-            gain_vs_no_survey: mean_ci95(&diff(&rss, &none)),
-            gain_vs_lawn_mower: mean_ci95(&vs_lawn),
+            min_rss_dbm: t_interval(&rss),
+            min_rss_1s_dbm: t_interval(&o.iter().map(|o| o.min_rss_1s_dbm).collect::<Vec<_>>()),
+            gain_vs_distance: t_interval(&diff(&rss, &base)),
+            gain_vs_no_survey: t_interval(&diff(&rss, &none)),
+            gain_vs_lawn_mower: t_interval(&vs_lawn),
             worst_vs_lawn_mower: vs_lawn.into_iter().fold(f64::INFINITY, f64::min),
             distance_ratio: mean(&|o| o.distance_m)
                 / (records.iter().map(|r| r.no_survey_distance_m).sum::<f64>() / n.max(1) as f64),
@@ -588,20 +592,20 @@ fn markdown(report: &SurveyEvalReport) -> String {
     out.push_str(
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
-    let pm = |(m, h): (f64, f64)| format!("{m:+.1} ± {h:.1}");
+    let pm = |i: Interval| format!("{:+.1} ± {:.1}", i.mean, i.ci95);
     for r in &report.rows {
         out.push_str(&format!(
             "| {} | {} | {} | {:.0} / {:.0} | {:.0} | {:.1} ± {:.1} | {:.1} ± {:.1} | {} | {} | {} | {:+.1} | {:.3} | {:.2} | {} |\n",
             r.map_set,
             r.survey,
             r.missions,
-            r.survey_m.0,
-            r.survey_m.1,
+            r.survey_planned_m,
+            r.survey_flown_m,
             r.value_db,
-            r.min_rss_dbm.0,
-            r.min_rss_dbm.1,
-            r.min_rss_1s_dbm.0,
-            r.min_rss_1s_dbm.1,
+            r.min_rss_dbm.mean,
+            r.min_rss_dbm.ci95,
+            r.min_rss_1s_dbm.mean,
+            r.min_rss_1s_dbm.ci95,
             pm(r.gain_vs_distance),
             pm(r.gain_vs_no_survey),
             pm(r.gain_vs_lawn_mower),
@@ -657,12 +661,17 @@ pub fn run(settings: &SurveyEvalSettings) -> anyhow::Result<SurveyEvalReport> {
         (TEST_SEED_BASE + 500, VALIDATION_SEED_BASE + 1_500),
         (1_000_033, 7_000_033),
     )?;
-    let total: usize = sets.iter().map(|s| s.2.len()).sum();
+    let total: usize = sets.iter().map(|s| s.missions.len()).sum();
     let bar = indicatif::ProgressBar::new(total as u64);
     let mut rows = Vec::new();
     let mut records = Vec::new();
     let mut skipped = Vec::new();
-    for (name, maps, missions) in &sets {
+    for MapSet {
+        name,
+        maps,
+        missions,
+    } in &sets
+    {
         if missions.is_empty() {
             continue;
         }
@@ -770,27 +779,31 @@ mod tests {
         let rows = summarise("set", &records);
         let row = |name: &str| rows.iter().find(|r| r.survey == name).unwrap();
         let active = row("active");
-        assert!((active.gain_vs_lawn_mower.0 - (3.0 - 1.0 + 3.0) / 3.0).abs() < 1e-9);
+        assert!((active.gain_vs_lawn_mower.mean - (3.0 - 1.0 + 3.0) / 3.0).abs() < 1e-9);
         assert!((active.worst_vs_lawn_mower - -1.0).abs() < 1e-9);
-        assert!((active.gain_vs_no_survey.0 - (4.0 - 1.0 + 4.0) / 3.0).abs() < 1e-9);
-        assert!((active.gain_vs_distance.0 - (5.0 - 1.0 + 6.0) / 3.0).abs() < 1e-9);
-        assert!((active.min_rss_dbm.0 - -275.0 / 3.0).abs() < 1e-9);
+        assert!((active.gain_vs_no_survey.mean - (4.0 - 1.0 + 4.0) / 3.0).abs() < 1e-9);
+        assert!((active.gain_vs_distance.mean - (5.0 - 1.0 + 6.0) / 3.0).abs() < 1e-9);
+        assert!((active.min_rss_dbm.mean - -275.0 / 3.0).abs() < 1e-9);
         // The 1 s window minimum is averaged over the same missions (0.5 dB above each here).
-        assert!((active.min_rss_1s_dbm.0 - (-275.0 / 3.0 + 0.5)).abs() < 1e-9);
-        assert!((row("no further survey").min_rss_1s_dbm.0 - (-282.0 / 3.0 + 0.5)).abs() < 1e-9);
+        assert!((active.min_rss_1s_dbm.mean - (-275.0 / 3.0 + 0.5)).abs() < 1e-9);
+        assert!((row("no further survey").min_rss_1s_dbm.mean - (-282.0 / 3.0 + 0.5)).abs() < 1e-9);
         assert!(
-            active.min_rss_dbm.1 > 0.0,
+            active.min_rss_dbm.ci95 > 0.0,
             "a t interval over three missions"
         );
         let lawn = row("lawn-mower");
         assert_eq!(
             (lawn.gain_vs_lawn_mower, lawn.worst_vs_lawn_mower),
-            ((0.0, 0.0), 0.0)
+            (Interval::default(), 0.0)
         );
         assert!(
-            (row("no further survey").gain_vs_lawn_mower.0 - (-1.0 + 0.0 - 1.0) / 3.0).abs() < 1e-9
+            (row("no further survey").gain_vs_lawn_mower.mean - (-1.0 + 0.0 - 1.0) / 3.0).abs()
+                < 1e-9
         );
-        assert_eq!(active.survey_m, (1_000.0, 950.0));
+        assert_eq!(
+            (active.survey_planned_m, active.survey_flown_m),
+            (1_000.0, 950.0)
+        );
         assert_eq!(active.missions, 3);
         let md = markdown(&SurveyEvalReport {
             settings: SurveyEvalSettings::default(),

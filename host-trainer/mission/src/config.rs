@@ -590,8 +590,11 @@ fn validate_ckm(c: &CkmSource) -> Result<(), FieldError> {
     }
     match c.z {
         Some(z) => in_range("ckm.z", z as f64, 0.0, 5.0, "")?,
-        None => ckmfly_ckm::conformal::check_confidence(c.confidence)
-            .map_err(|e| FieldError::new("ckm.confidence", e.to_string()))?,
+        None => {
+            ckmfly_types::Confidence::new(c.confidence).map_err(|_| {
+                FieldError::with_value("ckm.confidence", c.confidence, "must lie in (0.5, 0.999)")
+            })?;
+        }
     }
     Ok(())
 }

@@ -78,6 +78,9 @@ pub enum MissionError {
         /// The field.
         source: FieldError,
     },
+    /// A confidence level out of range.
+    #[error(transparent)]
+    Confidence(#[from] ckmfly_types::ConfidenceError),
     /// A setting out of range (given on the command line or built in code).
     #[error(transparent)]
     Field(#[from] FieldError),

@@ -34,6 +34,7 @@ use ckmfly_route::objective::Objective;
 use ckmfly_route::plan::{
     FrontMissionPlan, Method, Planner, SolveOptions, UavRoute, route_mission, route_mission_fronts,
 };
+use ckmfly_types::Confidence;
 
 /// A CKM completed from accumulated logs.
 #[derive(Debug, Clone)]
@@ -286,11 +287,12 @@ pub fn bound_rule(
     }
     let method = source.method.resolve(has_geometry);
     let dir = conformal_dir(method, source.model.as_deref());
+    let confidence = Confidence::new(source.confidence).within("ckm.confidence")?;
     BoundRule::calibrated(
         method,
         &dir,
         (grid.rows, grid.cols, grid.cell_x_mm() as f64 / 1000.0),
-        source.confidence,
+        confidence,
     )
     .within("ckm.confidence: the calibrated bound")
 }

@@ -36,13 +36,20 @@ pub fn mean_ci95(values: &[f64]) -> (f64, f64) {
     (mean, t95(values.len().saturating_sub(1)) * standard_error)
 }
 
-/// Mean with a normal 95 % interval half-width.
+/// Mean with a 95 % interval half-width: normal ([`interval`], 1.96 · s / √n) or Student-t
+/// ([`t_interval`], for the few-mission tables).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Interval {
     /// Mean.
     pub mean: f64,
-    /// 1.96 · s / √n.
+    /// The 95 % half-width.
     pub ci95: f64,
+}
+
+/// Mean and Student-t 95 % half-width of `values` ([`mean_ci95`] as an [`Interval`]).
+pub fn t_interval(values: &[f64]) -> Interval {
+    let (mean, ci95) = mean_ci95(values);
+    Interval { mean, ci95 }
 }
 
 /// Mean and normal 95 % half-width of the finite values.
