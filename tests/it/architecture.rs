@@ -15,7 +15,13 @@ const STAGES: &[&[&str]] = &[
     &["ckmfly-report"],
     &["ckmfly-nn"],
     &["ckmfly-ckm", "ckmfly-route"],
-    &["ckmfly-package", "ckmfly-gat", "ckmfly-unet"],
+    &[
+        "ckmfly-package",
+        "ckmfly-operator",
+        "ckmfly-fronts",
+        "ckmfly-gat",
+        "ckmfly-unet",
+    ],
     &["ckmfly-sac"],
     &["ckmfly-mission"],
     &["ckmfly-eval"],
@@ -131,6 +137,26 @@ const MUST_NOT_LINK: &[(&str, &str, &str)] = &[
         "ckmfly-route",
         "plotters",
         "the routing stage links no plotting",
+    ),
+    (
+        "ckmfly-fronts",
+        "burn",
+        "the front planner links no learning framework",
+    ),
+    (
+        "ckmfly-fronts",
+        "plotters",
+        "the front planner links no plotting",
+    ),
+    (
+        "ckmfly-operator",
+        "burn",
+        "operator files are made from a package, with no learning framework",
+    ),
+    (
+        "ckmfly-operator",
+        "ckmfly-route",
+        "operator files are made from a package, not by planning",
     ),
 ];
 
@@ -677,4 +703,40 @@ fn only_the_command_lines_and_drivers_use_anyhow() {
         anyhow_outside_the_drivers(&planted),
         ["ckmfly-mission declares anyhow"]
     );
+}
+
+/// No host crate holds more than 5,000 lines of source, tests included (issue 34: `ckm` and
+/// `route` held over 6,000 each; the front planner and the operator files became crates of
+/// their own).
+#[test]
+fn no_host_crate_is_over_5000_lines() {
+    let mut large = Vec::new();
+    for member in declared().iter().filter(|m| m.package != "ckmfly-tests") {
+        let mut files = Vec::new();
+        collect_sources(&member.dir.join("src"), true, &mut files);
+        let lines: usize = files
+            .iter()
+            .map(|f| std::fs::read_to_string(f).unwrap().lines().count())
+            .sum();
+        let host = member
+            .dir
+            .starts_with(workspace_root().join("host-trainer"))
+            || member.package == "ckmfly-hil";
+        if host && lines > 5_000 {
+            large.push(format!("{}: {lines} lines", member.package));
+        }
+    }
+    assert!(
+        large.is_empty(),
+        "host crates over 5,000 lines:\n{}",
+        large.join("\n")
+    );
+}
+
+/// The workspace's root folder.
+fn workspace_root() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
 }

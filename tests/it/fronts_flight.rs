@@ -4,6 +4,8 @@
 //! is captured, nothing unsafe happens, and the flown worst link stays close to the planned one
 //! (the plan is made on the truth here, so what is left is the flight's own deviation).
 
+use ckmfly_fronts::mission::route_mission_fronts;
+use ckmfly_fronts::p0::P0Form;
 use ckmfly_hil::disturbance::Disturbances;
 use ckmfly_hil::runner::run;
 use ckmfly_hil::score::RunConfig;
@@ -11,8 +13,7 @@ use ckmfly_package::build::{FlightLimits, QualityRange, build_package};
 use ckmfly_radio::procedural::procedural_map;
 use ckmfly_route::instances::draw_points;
 use ckmfly_route::legs::Route;
-use ckmfly_route::p0::P0Form;
-use ckmfly_route::plan::{Partition, SolveOptions, route_mission_fronts};
+use ckmfly_route::plan::{Partition, SolveOptions};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 

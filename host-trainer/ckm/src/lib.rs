@@ -6,7 +6,7 @@
 //! networks behind [`build::CompletionNetworks`], which `ckmfly-unet` implements), the
 //! networks' data (masks and normalisation in [`data`], the geometry model's inputs and
 //! training pool in [`geo_pool`]), calibration ([`conformal`], [`calibrate`]), joint draws
-//! ([`draws`]), measurement noise ([`measure`]), map statistics ([`stats`]), the evaluation
+//! ([`draws`]), measurement noise ([`measure`]), the evaluation
 //! maps ([`cases`]) and scores ([`evaluate`]); its errors are [`error::CkmError`].
 //!
 //! May depend on: `ckmfly-radio`, `ckmfly-types` and `ckmfly-shared`. Not on burn (the
@@ -26,7 +26,6 @@ pub mod geo_pool;
 pub mod geometry;
 pub mod log;
 pub mod measure;
-pub mod stats;
 pub mod survey;
 pub mod trend;
 

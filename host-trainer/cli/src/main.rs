@@ -6,8 +6,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use ckmfly_mission::flash::FlashTarget;
-use ckmfly_mission::operator::Autopilot;
+use ckmfly_operator::export::Autopilot;
+use ckmfly_operator::flash::FlashTarget;
 
 use ckmfly_ckm::build::CompletionMethod;
 use ckmfly_mission::assets as demo;
@@ -768,12 +768,12 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
         }
         None => bytes,
     };
-    let options = ckmfly_mission::operator::ExportOptions {
+    let options = ckmfly_operator::export::ExportOptions {
         flash_address: args.flash_address,
         target: args.target,
         autopilot: args.autopilot,
     };
-    let files = ckmfly_mission::operator::export_all(&bytes, &args.out, &options, args.force)
+    let files = ckmfly_operator::export::export_all(&bytes, &args.out, &options, args.force)
         .map_err(|e| anyhow::anyhow!("exporting {}: {e:#}", args.package.display()))?;
     for file in files {
         println!("wrote {}", file.display());

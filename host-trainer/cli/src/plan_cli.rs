@@ -6,10 +6,10 @@ use anyhow::Context;
 use ckmfly_mission::config::{
     CkmSource, LimitsConfig, OriginConfig, PlanConfig, RoutingConfig, default_flash_address,
 };
-use ckmfly_mission::flash::FlashTarget;
-use ckmfly_mission::operator::Autopilot;
 use ckmfly_mission::plan::{load_mission_actor, plan};
 use ckmfly_mission::survey::{SurveyPattern, SurveyRequest};
+use ckmfly_operator::export::Autopilot;
+use ckmfly_operator::flash::FlashTarget;
 
 use crate::choice::choice;
 use ckmfly_ckm::build::CompletionMethod;

@@ -4,16 +4,16 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, bail};
+use ckmfly_fronts::mission::route_mission_fronts;
+use ckmfly_fronts::p0::P0Form;
 use ckmfly_gat::inference::{DEFAULT_MODEL_DIR, GatSolver};
 use ckmfly_gat::model::GatConfig;
 use ckmfly_gat::training::{GatTrainingConfig, train};
 use ckmfly_radio::files::write_atomic;
 use ckmfly_radio::npy::load_rss_npy;
 use ckmfly_route::objective::{Objective, ObjectiveKind, TourCost};
-use ckmfly_route::p0::P0Form;
 use ckmfly_route::plan::{
-    Method, Partition, Planner, SolveOptions, default_time_limit, route_mission,
-    route_mission_fronts, solve,
+    Method, Partition, Planner, SolveOptions, default_time_limit, route_mission, solve,
 };
 use ckmfly_route::targets::read_targets;
 use ckmfly_route::tsplib::{read_tsp, tour_text};

@@ -7,9 +7,9 @@ use ckmfly_ckm::build::CompletionMethod;
 use ckmfly_eval::ckm_eval::{CkmEvalSettings, Split};
 use ckmfly_eval::plan_eval::{PlanEvalSettings, PlanSplit, PlannerMap};
 use ckmfly_eval::route_eval::RouteEvalSettings;
+use ckmfly_fronts::p0::P0Form;
 use ckmfly_mission::demo::DemoSettings;
 use ckmfly_route::objective::ObjectiveKind;
-use ckmfly_route::p0::P0Form;
 
 use crate::choice::choice;
 
@@ -203,11 +203,11 @@ pub struct PlanEvalArgs {
     pub lambda: Option<f64>,
     /// Scenario P0 (the robust row): the quantile of a tour's worst link over the draws that
     /// ranks the candidates, in (0, 1).
-    #[arg(long, default_value_t = ckmfly_route::p0::ScenarioRule::DEFAULT.quantile)]
+    #[arg(long, default_value_t = ckmfly_fronts::p0::ScenarioRule::DEFAULT.quantile)]
     pub scenario_quantile: f64,
     /// Scenario P0's no-regret α: a detour must not lose to the shortest tour on more than
     /// this share of the draws, in [0, 1).
-    #[arg(long, default_value_t = ckmfly_route::p0::ScenarioRule::DEFAULT.regret_alpha)]
+    #[arg(long, default_value_t = ckmfly_fronts::p0::ScenarioRule::DEFAULT.regret_alpha)]
     pub scenario_alpha: f64,
     /// Joint draws of the map per mission (0: no robust plan, the row repeats the proposed).
     #[arg(long, default_value_t = 32)]
@@ -269,7 +269,7 @@ impl TryFrom<PlanEvalArgs> for PlanEvalSettings {
             z: a.z,
             form,
             scenario: ckmfly_eval::plan_eval::ScenarioSettings {
-                rule: ckmfly_route::p0::ScenarioRule {
+                rule: ckmfly_fronts::p0::ScenarioRule {
                     quantile: a.scenario_quantile,
                     regret_alpha: a.scenario_alpha,
                 },
@@ -428,7 +428,7 @@ impl From<SurveyEvalArgs> for ckmfly_eval::survey_eval::SurveyEvalSettings {
             block_cells: a.block_cells,
             level: a.level,
             confidence: a.confidence,
-            form: ckmfly_route::p0::P0Form::DEFAULT,
+            form: ckmfly_fronts::p0::P0Form::DEFAULT,
             split: a.split,
             seed: a.seed,
             out: a.out,

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use rand::SeedableRng;
 
+use crate::map_stats::{map_stats, mean_stats};
 use ckmfly_ckm::cases::{Case, sources};
 use ckmfly_ckm::complete::{
     Completion, GeoCompletion, InverseDistance, NearestNeighbour, OrdinaryKriging, rmse_unobserved,
@@ -15,7 +16,6 @@ use ckmfly_ckm::evaluate::{Observation, calibration, evaluate, table};
 use ckmfly_ckm::geo_pool::procedural_map_with_geometry;
 use ckmfly_ckm::geometry::GeoInputs;
 use ckmfly_ckm::measure::MeasurementNoise;
-use ckmfly_ckm::stats::{map_stats, mean_stats};
 use ckmfly_radio::files::write_atomic;
 use ckmfly_radio::procedural::Cities;
 use ckmfly_report::figure::{Panel, draw, finite_range};
@@ -318,7 +318,7 @@ fn map_statistics(cases: &[Case]) -> String {
     lines.join("\n") + "\n"
 }
 
-fn stats_row(label: &str, stats: &[ckmfly_ckm::stats::MapStats]) -> String {
+fn stats_row(label: &str, stats: &[crate::map_stats::MapStats]) -> String {
     let m = mean_stats(stats);
     format!(
         "| {label} ×{} | {:.1} % | {:.1} % | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",

@@ -42,6 +42,11 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use ckmfly_fronts::fronts::{LegGrid, NodeFronts, target_radius_m};
+use ckmfly_fronts::mission::{
+    FrontMissionPlan, ScenarioMaps, route_mission_fronts, route_mission_scenario,
+};
+use ckmfly_fronts::p0::{self, P0Form, ScenarioRule};
 use ckmfly_mission::score::MissionResult;
 use ckmfly_package::build::{FlightLimits, QualityRange, build_package};
 use ckmfly_package::quantise::FloatMlp;
@@ -52,16 +57,11 @@ use ckmfly_report::plan_figure::Bar;
 use ckmfly_report::stats::{Interval, interval, mean_ci95};
 use ckmfly_route::astar::FlyGrid;
 use ckmfly_route::comm_astar::{LinkCost, expand_tour};
-use ckmfly_route::fronts::{LegGrid, NodeFronts, target_radius_m};
 use ckmfly_route::graph::{MissionGraph, fly_grid};
 use ckmfly_route::instances::largest_clear_region;
 use ckmfly_route::legs::{Route, expand_with_via_points};
 use ckmfly_route::objective::{Objective, TourCost};
-use ckmfly_route::p0::{self, P0Form, ScenarioRule};
-use ckmfly_route::plan::{
-    FrontMissionPlan, Method, MissionPlan, Partition, ScenarioMaps, SolveOptions, route_mission,
-    route_mission_fronts, route_mission_scenario,
-};
+use ckmfly_route::plan::{Method, MissionPlan, Partition, SolveOptions, route_mission};
 use ckmfly_route::targets::{draw_targets, nearest_free};
 use ckmfly_route::three_opt::nearest_neighbour;
 use ckmfly_sac::policy::{Pilot, fly, load_actor};

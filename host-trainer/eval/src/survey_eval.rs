@@ -15,14 +15,15 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
+use ckmfly_fronts::mission::route_mission_fronts;
+use ckmfly_fronts::p0::P0Form;
 use ckmfly_hil::score::RunConfig;
 use ckmfly_mission::survey::{CkmView, SurveyMission, SurveyPattern, SurveyRequest, plan_survey};
 use ckmfly_package::build::FlightLimits;
 use ckmfly_radio::files::write_atomic;
 use ckmfly_radio::map::RadioMap;
 use ckmfly_route::legs::{Route, expand_with_via_points};
-use ckmfly_route::p0::P0Form;
-use ckmfly_route::plan::{Partition, SolveOptions, route_mission_fronts};
+use ckmfly_route::plan::{Partition, SolveOptions};
 use ckmfly_sac::policy::Pilot;
 use ckmfly_sac::{TEST_SEED_BASE, VALIDATION_SEED_BASE};
 use ckmfly_types::stats::{Interval, t_interval};

@@ -40,10 +40,10 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use ckmfly_ckm::build::CompletionMethod;
+use ckmfly_fronts::p0::{P0Form, P0FormError};
 use ckmfly_package::build::FlightLimits;
 use ckmfly_package::signing::SigningError;
 use ckmfly_route::objective::ObjectiveKind;
-use ckmfly_route::p0::{P0Form, P0FormError};
 use ckmfly_route::plan::{Method, Partition, Planner};
 
 use crate::error::{FieldError, MissionError};
@@ -150,7 +150,7 @@ impl OriginConfig {
         match self.alt_datum {
             AltitudeDatum::Ellipsoid => self.alt_m,
             AltitudeDatum::Msl => {
-                self.alt_m + crate::operator::geoid_height_m(self.lat_deg, self.lon_deg)
+                self.alt_m + ckmfly_operator::export::geoid_height_m(self.lat_deg, self.lon_deg)
             }
         }
     }
@@ -351,10 +351,10 @@ pub struct PlanConfig {
     pub flash_address: u32,
     /// The flight controller whose flash the slot is checked against.
     #[serde(default)]
-    pub flash_target: crate::flash::FlashTarget,
+    pub flash_target: ckmfly_operator::flash::FlashTarget,
     /// The autopilot the `.plan` files are for.
     #[serde(default)]
-    pub autopilot: crate::operator::Autopilot,
+    pub autopilot: ckmfly_operator::export::Autopilot,
     /// Signs every package with the operator's key (`[signing] key = "operator.key"`); an
     /// image built to trust only signed packages flies nothing else.
     #[serde(default, skip_serializing_if = "Option::is_none")]

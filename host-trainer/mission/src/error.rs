@@ -87,19 +87,9 @@ pub enum MissionError {
     /// The survey planner's refusal (a budget, a depot, a site no flight can reach).
     #[error(transparent)]
     Survey(#[from] crate::survey::SurveyError),
-    /// An export the operator's tools refuse (address space, Intel HEX).
-    #[error("{0}")]
-    Export(String),
-    /// A package slot the target's flash cannot hold.
-    #[error("flash address {address:#010x} on {target}: {source}")]
-    Slot {
-        /// The slot's first byte.
-        address: u32,
-        /// The target.
-        target: String,
-        /// Why it does not fit.
-        source: crate::flash::SlotError,
-    },
+    /// An export the operator's tools or the flash layout refuse.
+    #[error(transparent)]
+    Export(#[from] ckmfly_operator::ExportError),
     /// The demo's own refusals (its settings, a city with no room) and invariants.
     #[error("demo: {0}")]
     Demo(String),

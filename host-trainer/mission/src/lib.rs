@@ -1,7 +1,7 @@
 //! `ckmfly-mission`: missions an operator flies.
 //!
 //! Owns: the mission file ([`config`]), planning from logs or a completed CKM to one validated
-//! package per UAV ([`plan`]), operator files and flash images ([`operator`]), mission scores
+//! package per UAV ([`plan`]), operator files and flash images (through `ckmfly-operator`), mission scores
 //! from HIL runs ([`score`]), the next survey flight for a mission ([`survey`]), the shipped HIL demo assets ([`assets`]), the actors built to
 //! break the flight envelope ([`adversaries`]) and the main job
 //! ([`demo`]); its errors are [`error::MissionError`], each earlier stage's its own variant.
@@ -14,8 +14,6 @@ pub mod assets;
 pub mod config;
 pub mod demo;
 pub mod error;
-pub mod flash;
-pub mod operator;
 pub mod plan;
 pub mod score;
 pub mod survey;

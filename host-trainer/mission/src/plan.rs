@@ -18,12 +18,13 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{CkmSource, PlanConfig};
 use crate::error::{FieldError, MissionError, Within};
-use crate::operator::{ExportOptions, export_files};
 use ckmfly_ckm::build::{CkmState, Completer};
 use ckmfly_ckm::calibrate::conformal_dir;
 use ckmfly_ckm::complete::Sparse;
 use ckmfly_ckm::conformal::BoundRule;
 use ckmfly_ckm::geometry::LinkGeometry;
+use ckmfly_fronts::mission::{FrontMissionPlan, route_mission_fronts};
+use ckmfly_operator::export::{ExportOptions, export_files};
 use ckmfly_package::build::{FlightLimits, QualityRange, build_package};
 use ckmfly_radio::map::RadioMap;
 use ckmfly_radio::npy::{load_rss_npy, rss_npy_bytes};
@@ -31,9 +32,7 @@ use ckmfly_route::graph::fly_grid;
 use ckmfly_route::legs::Route;
 use ckmfly_route::legs::expand_with_via_points;
 use ckmfly_route::objective::Objective;
-use ckmfly_route::plan::{
-    FrontMissionPlan, Method, Planner, SolveOptions, UavRoute, route_mission, route_mission_fronts,
-};
+use ckmfly_route::plan::{Method, Planner, SolveOptions, UavRoute, route_mission};
 use ckmfly_types::Confidence;
 
 /// A CKM completed from accumulated logs.

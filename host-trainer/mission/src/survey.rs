@@ -22,15 +22,14 @@ use serde::{Deserialize, Serialize};
 use ckmfly_radio::map::RadioMap;
 
 use crate::error::{MissionError, Within};
+use ckmfly_fronts::fronts::target_radius_m;
+use ckmfly_fronts::mission::{FrontMissionPlan, UavFrontRoute, route_mission_fronts};
+use ckmfly_fronts::p0::P0Form;
 use ckmfly_route::RouteError;
 use ckmfly_route::astar::FlyGrid;
-use ckmfly_route::fronts::target_radius_m;
 use ckmfly_route::graph::{distance, fly_grid};
 use ckmfly_route::legs::{Route, expand_with_via_points};
-use ckmfly_route::p0::P0Form;
-use ckmfly_route::plan::{
-    FrontMissionPlan, Partition, SolveOptions, UavFrontRoute, route_mission_fronts,
-};
+use ckmfly_route::plan::{Partition, SolveOptions};
 use ckmfly_route::supercover::supercover;
 
 /// How a survey flight is laid out.
@@ -1254,7 +1253,7 @@ impl PlannedSurvey {
             ));
         }
         let c = &self.summary.config;
-        let options = crate::operator::ExportOptions {
+        let options = ckmfly_operator::export::ExportOptions {
             flash_address: c.flash_address,
             target: c.flash_target,
             autopilot: c.autopilot,
@@ -1262,7 +1261,7 @@ impl PlannedSurvey {
         for (k, bytes) in self.packages.iter().enumerate() {
             let dir = PathBuf::from(format!("uav{k}"));
             for (name, data) in
-                crate::operator::export_files(bytes, &options, |_| format!("uav{k}"))?
+                ckmfly_operator::export::export_files(bytes, &options, |_| format!("uav{k}"))?
             {
                 files.push((dir.join(name), data));
             }

@@ -1,7 +1,7 @@
 //! Routing solver timings: the default method (ILS, 20·N kicks) on a 25-node cluster, against
 //! the 10 ms planning budget per cluster; Or-3opt from nearest neighbour; Held-Karp at 12
-//! nodes; the graph over a CKM; the leg fronts and P0 over them for a 2-UAV, 12-target mission
-//! on the planning map (aim: ≤ 0.5 s). `cargo bench -p ckmfly-route --bench route`.
+//! nodes; the graph over a CKM (the leg fronts and P0 are `ckmfly-fronts`' bench).
+//! `cargo bench -p ckmfly-route --bench route`.
 
 use std::hint::black_box;
 
@@ -10,8 +10,7 @@ use ckmfly_route::exact;
 use ckmfly_route::graph::MissionGraph;
 use ckmfly_route::instances::{draw_points, uniform_instance};
 use ckmfly_route::objective::{Objective, TourCost};
-use ckmfly_route::p0::P0Form;
-use ckmfly_route::plan::{Method, Partition, SolveOptions, route_mission_fronts, solve};
+use ckmfly_route::plan::{Method, SolveOptions, solve};
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -56,36 +55,6 @@ fn benches(c: &mut Criterion) {
     c.bench_function("graph/ckm_25_nodes", |b| {
         b.iter(|| MissionGraph::over_ckm(black_box(&map), points[0], &points[1..]))
     });
-    // The demo's mission shape: 2 UAVs from opposite corners, 12 targets.
-    let mission = draw_points(&map, 14, 40.0, &mut rng);
-    let (starts, targets) = (&mission[..2], &mission[2..]);
-    let mut fronts = c.benchmark_group("fronts_p0");
-    fronts.sample_size(10);
-    for (name, form) in [
-        ("budget_10pct", P0Form::Budget { max_detour: 0.10 }),
-        (
-            "lambda_10",
-            P0Form::Lambda {
-                lambda_m_per_db: 10.0,
-            },
-        ),
-    ] {
-        fronts.bench_function(format!("2uav_12targets/{name}"), |b| {
-            b.iter(|| {
-                route_mission_fronts(
-                    black_box(&map),
-                    starts,
-                    targets,
-                    Partition::Kmeans,
-                    form,
-                    6.0,
-                    &options,
-                )
-                .expect("front plan")
-            })
-        });
-    }
-    fronts.finish();
 }
 
 criterion_group!(route, benches);

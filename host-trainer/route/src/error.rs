@@ -6,8 +6,6 @@ use std::path::PathBuf;
 
 use ckmfly_types::file::FileError;
 
-use crate::p0::P0FormError;
-
 /// Why a mission, a tour or a routing input was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum RouteError {
@@ -101,10 +99,7 @@ pub enum RouteError {
         /// Targets given.
         targets: usize,
     },
-    /// A P0 setting out of range.
-    #[error(transparent)]
-    P0Form(#[from] P0FormError),
-    /// A scenario-P0 rule or input out of range.
+    /// A scenario-P0 rule or input out of range (`ckmfly-fronts`).
     #[error("scenario P0: {0}")]
     Scenario(&'static str),
     /// A setting out of range (named, with its value).

@@ -25,8 +25,8 @@ use std::collections::BinaryHeap;
 
 use ckmfly_radio::map::RadioMap;
 
-use crate::error::RouteError;
-use crate::supercover::supercover;
+use ckmfly_route::RouteError;
+use ckmfly_route::supercover::supercover;
 
 /// How far inside its capture disk an aircraft flying the proportional law at ξ_max gets
 /// before it turns for the next waypoint (m): the capture is tested at the disk's edge, then

@@ -14,13 +14,13 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::RouteError;
-use crate::exact::{self, MAX_EXACT_NODES};
 use crate::fronts::{LegGrid, LegPath, NodeFronts};
-use crate::graph::MissionGraph;
-use crate::ils::{Budget, iterated_local_search};
-use crate::objective::{Objective, TourCost, rotate_to};
-use crate::three_opt::{nearest_neighbour, neighbour_lists};
+use ckmfly_route::RouteError;
+use ckmfly_route::exact::{self, MAX_EXACT_NODES};
+use ckmfly_route::graph::MissionGraph;
+use ckmfly_route::ils::{Budget, iterated_local_search};
+use ckmfly_route::objective::{Objective, TourCost, rotate_to};
+use ckmfly_route::three_opt::{nearest_neighbour, neighbour_lists};
 
 /// What the solve trades.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

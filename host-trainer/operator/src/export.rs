@@ -22,7 +22,7 @@ use serde_json::json;
 
 use ckmfly_radio::files::write_folder_atomic;
 
-use crate::error::MissionError;
+use crate::ExportError;
 use serde::{Deserialize, Serialize};
 
 use crate::flash::FlashTarget;
@@ -116,8 +116,8 @@ struct GeoRoute {
     speed_m_s: f64,
 }
 
-fn geo_route(package: &FlightPackage<'_>, uav: usize) -> Result<GeoRoute, MissionError> {
-    let plan = package.plan(uav).ok_or_else(|| MissionError::Package {
+fn geo_route(package: &FlightPackage<'_>, uav: usize) -> Result<GeoRoute, ExportError> {
+    let plan = package.plan(uav).ok_or_else(|| ExportError::Package {
         what: "exporting a route".into(),
         why: format!("the package has no UAV {uav}"),
     })?;
@@ -142,7 +142,7 @@ pub fn qgc_plan(
     package: &FlightPackage<'_>,
     uav: usize,
     autopilot: Autopilot,
-) -> Result<serde_json::Value, MissionError> {
+) -> Result<serde_json::Value, ExportError> {
     let route = geo_route(package, uav)?;
     let item = |id: usize, command: u32, frame: u32, params: serde_json::Value| {
         json!({
@@ -216,10 +216,7 @@ pub fn qgc_plan(
 /// ArduPilot / MAVLink plain-text mission (`QGC WPL 110`, tab separated) of UAV `uav`'s route:
 /// line 0 is home (altitude above mean sea level), then take-off, the plan's speed, the
 /// waypoints and return to launch, at altitudes relative to home.
-pub fn ardupilot_waypoints(
-    package: &FlightPackage<'_>,
-    uav: usize,
-) -> Result<String, MissionError> {
+pub fn ardupilot_waypoints(package: &FlightPackage<'_>, uav: usize) -> Result<String, ExportError> {
     let route = geo_route(package, uav)?;
     let mut out = String::from("QGC WPL 110\n");
     let mut line = |index: usize,
@@ -303,10 +300,10 @@ const HEX_RECORD_BYTES: usize = 32;
 
 /// Intel HEX (I32HEX) of `bytes` placed at `address`: extended linear address records at every
 /// 64 KiB boundary, data records that never cross one, end of file.
-pub fn intel_hex(bytes: &[u8], address: u32) -> Result<String, MissionError> {
+pub fn intel_hex(bytes: &[u8], address: u32) -> Result<String, ExportError> {
     let end = address as u64 + bytes.len() as u64;
     if end > u32::MAX as u64 + 1 {
-        return Err(MissionError::Export(format!(
+        return Err(ExportError::Image(format!(
             "{} bytes at {address:#010x} run past the 32-bit address space",
             bytes.len()
         )));
@@ -332,7 +329,7 @@ pub fn intel_hex(bytes: &[u8], address: u32) -> Result<String, MissionError> {
     }
     records.push(ihex::Record::EndOfFile);
     ihex::create_object_file_representation(&records)
-        .map_err(|e| MissionError::Export(format!("writing Intel HEX: {e}")))
+        .map_err(|e| ExportError::Image(format!("writing Intel HEX: {e}")))
 }
 
 /// The export of a package as (file name, bytes): `package.bin`, `package.hex` (at the flash
@@ -342,9 +339,9 @@ pub fn export_files(
     package_bytes: &[u8],
     options: &ExportOptions,
     uav_name: impl Fn(usize) -> String,
-) -> Result<Vec<(PathBuf, Vec<u8>)>, MissionError> {
+) -> Result<Vec<(PathBuf, Vec<u8>)>, ExportError> {
     let package = ckmfly_firmware::signature::parse_unverified(package_bytes).map_err(|e| {
-        MissionError::Package {
+        ExportError::Package {
             what: "the firmware refuses this package".into(),
             why: e.to_string(),
         }
@@ -352,7 +349,7 @@ pub fn export_files(
     options
         .target
         .check_slot(options.flash_address, package_bytes.len())
-        .map_err(|source| MissionError::Slot {
+        .map_err(|source| ExportError::Slot {
             address: options.flash_address,
             target: options.target.to_string(),
             source,
@@ -402,7 +399,7 @@ pub fn export_all(
     out: &Path,
     options: &ExportOptions,
     force: bool,
-) -> Result<Vec<PathBuf>, MissionError> {
+) -> Result<Vec<PathBuf>, ExportError> {
     let first = mission_uav_index(package_bytes).unwrap_or(0);
     let files = export_files(package_bytes, options, |k| format!("uav{}", first + k))?;
     write_folder_atomic(out, &files, force)?;
@@ -502,7 +499,7 @@ mod tests {
         assert!(text.lines().any(|l| l == ":020000040802F0"), "{text}");
         assert!(matches!(
             intel_hex(&bytes, u32::MAX - 10),
-            Err(MissionError::Export(_))
+            Err(ExportError::Image(_))
         ));
     }
 
@@ -667,7 +664,7 @@ mod tests {
         let last = bytes.len() - 1;
         bytes[last] ^= 1;
         let err = export_all(&bytes, &dir, &options, false).unwrap_err();
-        assert!(matches!(err, MissionError::Package { .. }), "{err}");
+        assert!(matches!(err, ExportError::Package { .. }), "{err}");
         assert!(err.to_string().contains("refuses"), "{err}");
         assert!(!dir.exists());
         let files = export_all(ckmfly_hil::demo::DEMO_PACKAGE, &dir, &options, false).unwrap();
@@ -689,7 +686,7 @@ mod tests {
         // No --force: refused, nothing touched.
         let err = export_all(ckmfly_hil::demo::DEMO_PACKAGE, &dir, &options, false).unwrap_err();
         assert!(
-            matches!(err, MissionError::Folder(FolderWriteError::Exists(_))),
+            matches!(err, ExportError::Folder(FolderWriteError::Exists(_))),
             "{err}"
         );
         assert_eq!(before(&dir), kept);
@@ -712,7 +709,7 @@ mod tests {
             let result = export_all(ckmfly_hil::demo::DEMO_PACKAGE, &dir, &options, true);
             let err = result.unwrap_err();
             assert!(
-                matches!(&err, MissionError::Slot { source, .. } if problem(source)),
+                matches!(&err, ExportError::Slot { source, .. } if problem(source)),
                 "{address:#x}: {err}"
             );
             assert_eq!(before(&dir), kept);
@@ -722,7 +719,7 @@ mod tests {
         std::fs::write(&staging, "in the way").unwrap();
         let err = export_all(ckmfly_hil::demo::DEMO_PACKAGE, &dir, &options, true).unwrap_err();
         assert!(
-            matches!(err, MissionError::Folder(FolderWriteError::File(_))),
+            matches!(err, ExportError::Folder(FolderWriteError::File(_))),
             "{err}"
         );
         std::fs::remove_file(&staging).unwrap();

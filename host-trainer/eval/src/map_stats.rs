@@ -4,9 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::geometry::CellLink;
-use crate::geometry::GeoInputs;
-use crate::trend::Trend;
+use ckmfly_ckm::geometry::{CellLink, GeoInputs};
+use ckmfly_ckm::trend::Trend;
 use ckmfly_radio::map::RadioMap;
 
 /// Statistics of one map with its geometry.
