@@ -387,9 +387,11 @@ mod tests {
         for method in [GeoUnet, TrendKriging] {
             let err = Completer::for_method(method, None, 1, 0, None, &NoNetworks)
                 .err()
-                .unwrap()
-                .to_string();
-            assert!(err.contains("surface-height raster"), "{err}");
+                .unwrap();
+            assert!(
+                matches!(&err, CkmError::NeedsGeometry { method: m } if *m == method.to_string()),
+                "{err}"
+            );
         }
         // A learned method without the networks is refused by name, not completed otherwise.
         for method in [Regression, Diffusion] {
@@ -403,9 +405,8 @@ mod tests {
             )
             .err()
             .unwrap();
-            let err = format!("{err:#}");
             assert!(
-                err.contains(&format!("{method} is a learned method")) && err.contains("some-net"),
+                matches!(&err, CkmError::NoNetworks { method: m, dir } if *m == method.to_string() && dir.ends_with("some-net")),
                 "{err}"
             );
         }
