@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::HilError;
 use crate::trace::commands_crc32;
-use ckmfly_types::file::{FileAction, FileError, FileResult};
+use ckmfly_types::file::{FileAction, FileResult};
 
 /// Limits kept in the repository (`ci/budgets.json`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -201,10 +201,11 @@ impl fmt::Display for TargetReport {
     }
 }
 
-/// `.text`, `.rodata`, `.data`, `.bss` sizes of an ELF file.
-pub fn section_sizes(elf: &[u8]) -> Result<BTreeMap<String, u64>, HilError> {
-    let file = object::File::parse(elf).map_err(|e| HilError::Elf {
-        path: "image".into(),
+/// `.text`, `.rodata`, `.data`, `.bss` sizes of the ELF file at `elf_path`.
+pub fn section_sizes(elf_path: &Path) -> Result<BTreeMap<String, u64>, HilError> {
+    let elf = ckmfly_types::file::read(elf_path)?;
+    let file = object::File::parse(&*elf).map_err(|e| HilError::Elf {
+        path: elf_path.to_path_buf(),
         why: format!("not an ELF image: {e}"),
     })?;
     let mut out = BTreeMap::new();
@@ -427,19 +428,9 @@ pub fn check(
     timeout_s: u64,
 ) -> Result<TargetReport, HilError> {
     let budgets: Budgets = ckmfly_types::file::read_json(budgets_path, "target budgets")?;
-    let sizes = |path: &Path| -> Result<BTreeMap<String, u64>, HilError> {
-        let elf = ckmfly_types::file::read(path)?;
-        section_sizes(&elf).map_err(|e| match e {
-            HilError::Elf { why, .. } => HilError::Elf {
-                path: path.to_path_buf(),
-                why,
-            },
-            other => other,
-        })
-    };
-    let sections = sizes(machine.flight)?;
-    let flight_sections = sizes(size_probe)?;
-    let boot_sections = sizes(machine.boot)?;
+    let sections = section_sizes(machine.flight)?;
+    let flight_sections = section_sizes(size_probe)?;
+    let boot_sections = section_sizes(machine.boot)?;
     let commands = ckmfly_types::file::read(&scenario.join("commands.bin"))?;
     let host_crc32 = commands_crc32(&commands);
     let host_ticks = commands.len() / ckmfly_firmware::control::COMMAND_RECORD_LEN;
@@ -543,18 +534,10 @@ pub fn read_record_flash(
         fn erase(&mut self, _: Slot) {}
         fn program(&mut self, _: Slot, _: &[u8; RECORD_LEN]) {}
     }
-    let bytes = match std::fs::read(file) {
+    let bytes = match std::fs::read(file).file(FileAction::Reading, file) {
         Ok(bytes) => bytes,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
-        Err(source) => {
-            let (action, path) = (FileAction::Reading, file.to_path_buf());
-            return Err(FileError::Io {
-                action,
-                path,
-                source,
-            }
-            .into());
-        }
+        Err(e) if e.is_not_found() => Vec::new(),
+        Err(e) => return Err(e.into()),
     };
     Ok(ckmfly_firmware::boot::load(&FileFlash(bytes), built_in))
 }

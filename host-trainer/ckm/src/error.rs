@@ -152,9 +152,6 @@ pub enum CkmError {
         /// The confidence asked.
         confidence: f64,
     },
-    /// A confidence level out of range.
-    #[error(transparent)]
-    Confidence(#[from] ckmfly_types::ConfidenceError),
     /// A setting out of range.
     #[error("{name} {value}: {rule}")]
     Setting {

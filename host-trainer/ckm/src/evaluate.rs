@@ -253,14 +253,15 @@ impl Scores {
 #[derive(Clone, Copy)]
 enum Entry<'a> {
     Sparse(&'a dyn Completion),
-    Geo(&'a dyn GeoCompletion),
+    /// With the geometry of every map of the source, in case order.
+    Geo(&'a dyn GeoCompletion, &'a [GeoInputs]),
 }
 
 impl Entry<'_> {
     fn name(&self) -> &'static str {
         match self {
             Entry::Sparse(m) => m.name(),
-            Entry::Geo(m) => m.name(),
+            Entry::Geo(m, _) => m.name(),
         }
     }
 
@@ -268,12 +269,11 @@ impl Entry<'_> {
         matches!(self, Entry::Sparse(m) if m.is_baseline())
     }
 
-    /// The estimate; a geometry method is only listed where `geo` is given.
-    fn complete(&self, sparse: &Sparse<'_>, geo: Option<&GeoInputs>) -> Vec<f32> {
-        match (self, geo) {
-            (Entry::Sparse(m), _) => m.complete(sparse),
-            (Entry::Geo(m), Some(inputs)) => m.complete(sparse, inputs),
-            (Entry::Geo(_), None) => vec![f32::NAN; sparse.rows * sparse.cols],
+    /// The estimate on the source's map `k`.
+    fn complete(&self, sparse: &Sparse<'_>, k: usize) -> Vec<f32> {
+        match self {
+            Entry::Sparse(m) => m.complete(sparse),
+            Entry::Geo(m, inputs) => m.complete(sparse, &inputs[k]),
         }
     }
 }
@@ -306,10 +306,9 @@ pub fn evaluate(
             .iter()
             .map(|&m| Entry::Sparse(m))
             .chain(
-                geo_methods
+                inputs
                     .iter()
-                    .filter(|_| inputs.is_some())
-                    .map(|&m| Entry::Geo(m)),
+                    .flat_map(|inputs| geo_methods.iter().map(move |&m| Entry::Geo(m, inputs))),
             )
             .collect();
         for &coverage in coverages {
@@ -322,10 +321,9 @@ pub fn evaluate(
                     let obs =
                         Observation::draw_measured(&case.map, coverage, mask, noise, &mut rng);
                     let sparse = obs.sparse();
-                    let geo = inputs.as_ref().map(|inputs| &inputs[k]);
                     for (entry, score) in entries.iter().zip(&mut scores) {
                         let start = Instant::now();
-                        let estimate = entry.complete(&sparse, geo);
+                        let estimate = entry.complete(&sparse, k);
                         let ms = start.elapsed().as_secs_f64() * 1e3;
                         score.add(&estimate, case, &obs, ms);
                     }

@@ -592,7 +592,9 @@ fn validate_ckm(c: &CkmSource) -> Result<(), FieldError> {
         Some(z) => in_range("ckm.z", z as f64, 0.0, 5.0, "")?,
         None => {
             ckmfly_types::Confidence::new(c.confidence).map_err(|_| {
-                FieldError::with_value("ckm.confidence", c.confidence, "must lie in (0.5, 0.999)")
+                let (lo, hi) = ckmfly_types::Confidence::RANGE;
+                let rule = format!("must lie in ({lo}, {hi})");
+                FieldError::with_value("ckm.confidence", c.confidence, rule)
             })?;
         }
     }

@@ -41,6 +41,14 @@ pub enum ModelError {
         /// The rule it breaks.
         rule: String,
     },
+    /// burn could not give a tensor's values, or save or load a checkpoint.
+    #[error("{what}: {why}")]
+    Burn {
+        /// What was being done.
+        what: String,
+        /// What burn said.
+        why: String,
+    },
     /// The device asked for is not in this build.
     #[error(transparent)]
     Device(#[from] NoGpuBackend),
@@ -57,6 +65,14 @@ impl ModelError {
             name,
             value: value.to_string(),
             rule: rule.into(),
+        }
+    }
+
+    /// burn's refusal, with what was being done.
+    pub fn burn(what: impl Into<String>, why: impl std::fmt::Debug) -> Self {
+        ModelError::Burn {
+            what: what.into(),
+            why: format!("{why:?}"),
         }
     }
 

@@ -122,18 +122,11 @@ pub fn write_folder_atomic(
     std::fs::rename(out, &old).file(FileAction::Renaming, &old)?;
     sync_folder(parent);
     failpoint("old-moved");
-    if let Err(e) = std::fs::rename(&staging, out) {
+    if let Err(e) = std::fs::rename(&staging, out).file(FileAction::Renaming, out) {
         // Put the old folder back: the caller keeps what it had.
         let _ = std::fs::rename(&old, out);
         let _ = std::fs::remove_dir_all(&staging);
-        let path = out.to_path_buf();
-        let action = FileAction::Renaming;
-        return Err(FileError::Io {
-            action,
-            path,
-            source: e,
-        }
-        .into());
+        return Err(e.into());
     }
     sync_folder(parent);
     failpoint("renamed");

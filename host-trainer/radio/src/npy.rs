@@ -56,7 +56,7 @@ fn read_capped_at(path: &Path, cap: u64) -> Result<Vec<u8>, NpyError> {
             cap,
         });
     }
-    Ok(std::fs::read(path).file(FileAction::Reading, path)?)
+    Ok(ckmfly_types::file::read(path)?)
 }
 
 /// Loads a `(rows, cols)` float32 C-order grid with square cells of `cell_m`; −∞ and NaN → NaN

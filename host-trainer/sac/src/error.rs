@@ -59,14 +59,6 @@ pub enum SacError {
     /// The shipped actor folder is not where it is looked for.
     #[error(transparent)]
     NotShipped(#[from] ckmfly_radio::shipped::NotShipped),
-    /// burn could not give a tensor's values or save or load a checkpoint.
-    #[error("{what}: {why}")]
-    Burn {
-        /// What was being done.
-        what: String,
-        /// What burn said.
-        why: String,
-    },
 }
 
 impl From<WeightsError> for SacError {
@@ -89,13 +81,5 @@ impl SacError {
         rule: impl Into<String>,
     ) -> Self {
         SacError::Model(ModelError::setting(name, value, rule))
-    }
-
-    /// burn's refusal, with what was being done.
-    pub fn burn(what: impl Into<String>, why: impl std::fmt::Debug) -> Self {
-        SacError::Burn {
-            what: what.into(),
-            why: format!("{why:?}"),
-        }
     }
 }

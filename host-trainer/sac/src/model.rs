@@ -15,6 +15,7 @@ use burn::module::{Module, Param};
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::activation::{relu, softplus, tanh};
 use burn::tensor::{Device, Tensor};
+use ckmfly_nn::ModelError;
 use ckmfly_shared::observation::OBS_LEN;
 
 use ckmfly_package::quantise::{FloatLayer, FloatMlp};
@@ -150,13 +151,13 @@ fn float_layer(linear: &Linear) -> Result<FloatLayer, SacError> {
         .val()
         .into_data()
         .try_into_vec()
-        .map_err(|e| SacError::burn("reading weights", e))?;
+        .map_err(|e| ModelError::burn("reading weights", e))?;
     let biases: Vec<f32> = match &linear.bias {
         Some(b) => b
             .val()
             .into_data()
             .try_into_vec()
-            .map_err(|e| SacError::burn("reading biases", e))?,
+            .map_err(|e| ModelError::burn("reading biases", e))?,
         None => vec![0.0; outputs],
     };
     let mut weights = vec![0.0; inputs * outputs];

@@ -286,14 +286,14 @@ fn save_module<M: Module>(module: &M, path: &Path) -> Result<(), SacError> {
     let mut store = BurnpackStore::from_file(path);
     module
         .save_into(&mut store)
-        .map_err(|e| SacError::burn(format!("saving {}", path.display()), e))
+        .map_err(|e| ModelError::burn(format!("saving {}", path.display()), e).into())
 }
 
 fn load_module<M: Module>(mut module: M, path: &Path) -> Result<M, SacError> {
     let mut store = BurnpackStore::from_file(path);
     module
         .load_from(&mut store)
-        .map_err(|e| SacError::burn(format!("loading {}", path.display()), e))?;
+        .map_err(|e| ModelError::burn(format!("loading {}", path.display()), e))?;
     Ok(module)
 }
 
@@ -319,7 +319,7 @@ fn save_resume_state(
         optim
             .to_record()
             .save(staging.join(name))
-            .map_err(|e| SacError::burn(format!("saving the optimiser state {name}"), e))?;
+            .map_err(|e| ModelError::burn(format!("saving the optimiser state {name}"), e))?;
     }
     let scalars = ResumeScalars {
         log_alpha_bits: learner.log_alpha.to_bits(),
@@ -347,7 +347,7 @@ fn load_resume_state(
     let dir = out.join(RESUME_DIR);
     let optim = |name: &str| -> Result<ModuleOptimizer, SacError> {
         let record = burn::optim::OptimizerRecord::load(dir.join(name))
-            .map_err(|e| SacError::burn(format!("loading {}", dir.join(name).display()), e))?;
+            .map_err(|e| ModelError::burn(format!("loading {}", dir.join(name).display()), e))?;
         let fresh: ModuleOptimizer = AdamConfig::new().init();
         Ok(fresh.load_record(record))
     };
@@ -603,7 +603,7 @@ pub fn train_on(
         open_run(config, out, resume, (&device, &inference))?;
     config
         .save(out.join("config.json"))
-        .map_err(|e| SacError::burn("writing config.json", e))?;
+        .map_err(|e| ModelError::burn("writing config.json", e))?;
     let mut env = VecEnv::new(
         train_pool,
         config.env,

@@ -81,14 +81,6 @@ pub enum UnetError {
         /// Map columns.
         cols: usize,
     },
-    /// burn could not give a tensor's values or save or load a checkpoint.
-    #[error("{what}: {why}")]
-    Burn {
-        /// What was being done.
-        what: String,
-        /// What burn said.
-        why: String,
-    },
     /// `--init-from` a model that cannot start this run.
     #[error("--init-from {path}: {why}")]
     InitFrom {

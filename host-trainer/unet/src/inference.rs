@@ -195,7 +195,10 @@ impl CkmNet {
 
     /// A network output tensor as dBm values.
     fn to_dbm(x: Tensor<4>) -> Result<Vec<f32>, UnetError> {
-        let values: Vec<f32> = x.into_data().try_to_vec::<f32>().map_err(output_error)?;
+        let values: Vec<f32> = x
+            .into_data()
+            .try_to_vec::<f32>()
+            .map_err(|e| ModelError::burn("reading the network's output", e))?;
         Ok(values.into_iter().map(denormalise).collect())
     }
 
@@ -338,7 +341,7 @@ impl CkmNet {
             .forward(x, Tensor::zeros([batch], &self.device))
             .into_data()
             .try_to_vec::<f32>()
-            .map_err(output_error)?;
+            .map_err(|e| ModelError::burn("reading the network's output", e))?;
         let outputs = self.objective.output_channels();
         // The identity view also serves rectangular grids, which the dihedral maps cannot turn.
         let add_back = |view: &[f32], k: u8, sum: &mut [f32]| {
@@ -574,14 +577,6 @@ impl Completion for LearnedCompletion {
             Ok(done) => done.mean_dbm,
             Err(_) => vec![f32::NAN; sparse.rows * sparse.cols],
         }
-    }
-}
-
-/// burn's refusal to give a tensor's values.
-fn output_error(e: impl std::fmt::Debug) -> UnetError {
-    UnetError::Burn {
-        what: "reading the network's output".into(),
-        why: format!("{e:?}"),
     }
 }
 

@@ -438,21 +438,13 @@ fn save_resume_state(net: &Unet, optimizer: &ModuleOptimizer, out: &Path) -> Res
     std::fs::create_dir_all(&staging).file(FileAction::CreatingFolder, &staging)?;
     let mut store = BurnpackStore::from_file(staging.join("model.bpk"));
     net.save_into(&mut store)
-        .map_err(|e| burn_error("saving the resume weights", e))?;
+        .map_err(|e| ModelError::burn("saving the resume weights", e))?;
     optimizer
         .to_record()
         .save(staging.join("optimizer.bpk"))
-        .map_err(|e| burn_error("saving the optimiser state", e))?;
+        .map_err(|e| ModelError::burn("saving the optimiser state", e))?;
     let _ = std::fs::remove_dir_all(&dir);
     Ok(std::fs::rename(&staging, &dir).file(FileAction::Renaming, &dir)?)
-}
-
-/// burn's refusal to save or load, with what was being done.
-fn burn_error(what: impl Into<String>, e: impl std::fmt::Debug) -> UnetError {
-    UnetError::Burn {
-        what: what.into(),
-        why: format!("{e:?}"),
-    }
 }
 
 /// The network and optimiser of [`save_resume_state`], when `out` has them.
@@ -469,9 +461,9 @@ fn load_resume_state(
     let mut store = BurnpackStore::from_file(dir.join("model.bpk"));
     let loading = |file: &str| format!("loading {}", dir.join(file).display());
     net.load_from(&mut store)
-        .map_err(|e| burn_error(loading("model.bpk"), e))?;
+        .map_err(|e| ModelError::burn(loading("model.bpk"), e))?;
     let record = burn::optim::OptimizerRecord::load(dir.join("optimizer.bpk"))
-        .map_err(|e| burn_error(loading("optimizer.bpk"), e))?;
+        .map_err(|e| ModelError::burn(loading("optimizer.bpk"), e))?;
     let optimizer: ModuleOptimizer = AdamConfig::new().init();
     Ok(Some((net, optimizer.load_record(record))))
 }
