@@ -24,7 +24,7 @@ const STAGES: &[&[&str]] = &[
     ],
     &["ckmfly-sac"],
     &["ckmfly-mission"],
-    &["ckmfly-eval"],
+    &["ckmfly-eval", "ckmfly-eval-maps"],
     &["ckmfly-cli"],
 ];
 
@@ -658,7 +658,12 @@ fn collect_sources(dir: &std::path::Path, top: bool, into: &mut Vec<std::path::P
 
 /// The crates that may return `anyhow::Error`: the command lines and the evaluation drivers
 /// (issue 34). Every stage returns its own typed error, so a caller matches a variant.
-const ANYHOW_ALLOWED: &[&str] = &["ckmfly-cli", "ckmfly-eval", "ckmfly-hil"];
+const ANYHOW_ALLOWED: &[&str] = &[
+    "ckmfly-cli",
+    "ckmfly-eval",
+    "ckmfly-eval-maps",
+    "ckmfly-hil",
+];
 
 /// Where a crate uses anyhow outside what it may: a dependency declared by a stage, or (in
 /// `ckmfly-hil`, whose `ckmfly-hil` command may) a library source that names it.

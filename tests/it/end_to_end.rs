@@ -13,7 +13,7 @@ use ckmfly_hil::runner::run;
 use ckmfly_hil::score::RunConfig;
 use ckmfly_mission::MissionError;
 use ckmfly_mission::config::PlanConfig;
-use ckmfly_mission::demo::{DemoSettings, run as run_demo};
+use ckmfly_mission::demo::{DemoSettings, run as run_demo, table};
 use ckmfly_mission::plan::plan;
 use ckmfly_shared::rsslog::RssLog;
 
@@ -70,6 +70,18 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
     assert!(report.flight_log_samples > 100, "{report:?}");
     assert!(report.map_after.coverage > report.map_before.coverage);
     assert!(report.map_before.rmse_db.is_finite() && report.map_before.rmse_db < 20.0);
+    // Every plan from logs states each UAV's worst link beside what it flew; the shipped
+    // geometry model has a path-level calibration, so each has a bound under its prediction.
+    assert_eq!(report.promises.len(), 4 * 2, "{:?}", report.promises);
+    for p in &report.promises {
+        let bound = p.stated_dbm.expect("the shipped model's path calibration");
+        assert!(bound <= p.predicted_min_dbm, "{p:?}");
+        assert_eq!(p.confidence, Some(0.95));
+        assert_eq!(p.flights, 1);
+        assert!(p.flights_holding <= p.flights);
+        assert_eq!(p.lowest_flown_dbm, p.flown_min_dbm.mean);
+    }
+    assert!(table(&report).contains("stated bound (dBm)"));
 
     let truth_bytes = std::fs::read(out.join("truth.npy")).unwrap();
     let mut flown = 0;
@@ -422,6 +434,30 @@ stations_m = [[4, 4, 30]]
         (se / n as f64).sqrt()
     );
     assert_eq!(planned.packages.len(), 2);
+    // Each tour states its predicted worst link and where; trend+kriging has no path-level
+    // calibration, so there is no bound and plan.json says what was relaxed.
+    for (u, route) in planned.summary.uavs.iter().zip(&planned.routes) {
+        let p = u
+            .promise
+            .as_ref()
+            .expect("a plan from logs states its tours");
+        let link = &p.predicted;
+        assert!(link.cells > 0 && link.predicted_min_dbm >= link.bound_min_dbm);
+        assert!(link.predicted_at.leg <= route.waypoints_m.len());
+        let tour_m: f64 = route
+            .closed_polyline_m()
+            .windows(2)
+            .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+            .sum();
+        assert!((0.0..=tour_m).contains(&link.predicted_at.along_m));
+        assert_eq!((p.bound_dbm, p.confidence), (None, None));
+        assert!(
+            p.relaxed
+                .as_deref()
+                .unwrap()
+                .contains("calibrate-path-bound")
+        );
+    }
     // Without the stations the method is refused by name.
     std::fs::write(&path, mission.replace("stations_m = [[4, 4, 30]]\n", "")).unwrap();
     let err = PlanConfig::load(&path).unwrap_err();

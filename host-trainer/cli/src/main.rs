@@ -68,6 +68,10 @@ enum Cmd {
     /// distance to the nearest measurement) and writes conformal.json beside its weights
     /// (models/conformal-<method>/ for the methods without weights).
     CalibrateBound(CalibrateBoundArgs),
+    /// Calibrates the plan's path-level statement of each UAV tour's worst link from
+    /// `eval-plan --split validation` runs (split-conformal on the tours' flown minima); writes
+    /// path_conformal.json beside the completion method's conformal.json.
+    CalibratePathBound(CalibratePathBoundArgs),
     /// How far each method's calibrated lower bound holds on held-out maps (test cities and the
     /// ray-traced scenes but etoile) under survey, survey + flight and random masks: coverage
     /// per mask and distance bin, width, corr(|error|, spread), RMSE; writes
@@ -239,6 +243,23 @@ struct CalibrateBoundArgs {
 }
 
 #[derive(clap::Args)]
+struct CalibratePathBoundArgs {
+    /// `eval-plan --split validation` output folders (eval_plan.json and missions.json).
+    #[arg(required = true)]
+    runs: Vec<PathBuf>,
+    /// Share of UAV tours the statement is to hold on.
+    #[arg(long, default_value_t = 0.95)]
+    confidence: f64,
+    /// Least per-cell half-width a tour's score is divided by (dB): keeps a tour over
+    /// observed cells, whose bound is the measurement itself, from setting the widening.
+    #[arg(long, default_value_t = ckmfly_fronts::promise::DEFAULT_FLOOR_DB)]
+    floor_db: f64,
+    /// Write here instead of beside the method's shipped calibration.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
 struct LearningCurvesArgs {
     /// Training folders [default: every shipped model].
     folders: Vec<PathBuf>,
@@ -384,11 +405,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::Demo(args) => demo_cmd(args.into()),
         Cmd::GenCorpus(args) => corpus_cli::gen_corpus(args),
         Cmd::CorpusCheck(args) => corpus_cli::corpus_check(args),
-        Cmd::EvalCkm(args) => ckmfly_eval::ckm_eval::run(&args.into()),
+        Cmd::EvalCkm(args) => ckmfly_eval_maps::ckm_eval::run(&args.into()),
         Cmd::TrainCkm(args) => train_ckm(args),
         Cmd::BuildCkm(args) => build_ckm(args),
         Cmd::CalibrateCkm(args) => calibrate_ckm(args),
         Cmd::CalibrateBound(args) => calibrate_bound(args),
+        Cmd::CalibratePathBound(args) => calibrate_path_bound(args),
         Cmd::EvalBound(args) => eval_bound(args),
         Cmd::LearningCurves(args) => learning_curves(args),
         Cmd::SimulateSurvey(args) => simulate_survey(args),
@@ -644,7 +666,7 @@ pub(crate) fn draw_training_curve(
 }
 
 fn eval_bound(args: EvalBoundArgs) -> anyhow::Result<()> {
-    use ckmfly_eval::bound_eval::{BoundEvalSettings, run, table};
+    use ckmfly_eval_maps::bound_eval::{BoundEvalSettings, run, table};
     let defaults = BoundEvalSettings::default();
     let settings = BoundEvalSettings {
         methods: if args.methods.is_empty() {
@@ -699,6 +721,34 @@ fn calibrate_bound(args: CalibrateBoundArgs) -> anyhow::Result<()> {
         dir.join(CONFORMAL_FILE).display(),
         started.elapsed().as_secs_f64()
     );
+    Ok(())
+}
+
+fn calibrate_path_bound(args: CalibratePathBoundArgs) -> anyhow::Result<()> {
+    use ckmfly_fronts::promise::PATH_CONFORMAL_FILE;
+    let confidence = ckmfly_types::Confidence::new(args.confidence).context("--confidence")?;
+    let cal = ckmfly_eval::path_bound::calibrate(&args.runs, confidence, args.floor_db)?;
+    let dir = args
+        .out
+        .unwrap_or_else(|| ckmfly_ckm::calibrate::conformal_dir(cal.method, None));
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
+    let path = dir.join(PATH_CONFORMAL_FILE);
+    write_atomic(&path, ckmfly_types::file::json_pretty(&cal.fits).as_bytes())?;
+    for world in <ckmfly_fronts::promise::CalibrationWorld as strum::VariantArray>::VARIANTS {
+        if let Some(fit) = cal.fits.get(*world) {
+            println!(
+                "{} on {world} cities: the per-cell half-width widened {:.3}× (floor {} dB) \
+                 holds on {} % of {} UAV tours",
+                cal.method,
+                fit.widening,
+                fit.floor_db,
+                args.confidence * 100.0,
+                fit.tours
+            );
+        }
+    }
+    println!("→ {}", path.display());
     Ok(())
 }
 

@@ -70,6 +70,10 @@ pub struct PlanArgs {
     /// shortest tour (the budget form of P0, 0..=2; overrides the mission file's routing).
     #[arg(long)]
     max_detour: Option<f64>,
+    /// Which calibration states each tour's worst link: ray-traced cities (the default, the
+    /// closest to a real city) or procedural ones (overrides `ckm.path_calibration`).
+    #[arg(long, value_parser = choice::<ckmfly_fronts::promise::CalibrationWorld>())]
+    path_calibration: Option<ckmfly_fronts::promise::CalibrationWorld>,
     /// Flash address of the package slot (decimal or 0x hex) [default: 0x08080000].
     #[arg(long, value_parser = crate::parse_address, allow_hyphen_values = true)]
     flash_address: Option<u32>,
@@ -167,6 +171,7 @@ fn config_of(args: &PlanArgs) -> anyhow::Result<PlanConfig> {
                 seed: 0,
                 confidence: 0.95,
                 z: None,
+                path_calibration: Default::default(),
             },
             routing: RoutingConfig::default(),
             limits: LimitsConfig::default(),
@@ -201,6 +206,9 @@ fn config_of(args: &PlanArgs) -> anyhow::Result<PlanConfig> {
     }
     if let Some(a) = args.flash_address {
         config.flash_address = a;
+    }
+    if let Some(world) = args.path_calibration {
+        config.ckm.path_calibration = world;
     }
     if let Some(max_detour) = args.max_detour {
         config.routing.p0 = ckmfly_mission::config::P0FormName::Budget;
@@ -237,6 +245,9 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
             u.package_bytes,
             u.package_crc
         );
+        if let Some(p) = &u.promise {
+            println!("       {}", promise_line(p));
+        }
         if let Some(signed) = &u.signed {
             println!(
                 "       signed: sequence {}, valid {} to {}",
@@ -255,6 +266,34 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
         }
     );
     Ok(())
+}
+
+/// One line of what a UAV's plan promises: the predicted minimum and the path-level bound,
+/// each with where along the tour it sits.
+pub fn promise_line(p: &ckmfly_mission::plan::UavPromise) -> String {
+    let c = &p.predicted.predicted_at;
+    let predicted = format!(
+        "mean map's minimum {:.1} dBm at ({:.0}, {:.0}) m, {:.0} m along (leg {})",
+        p.predicted.predicted_min_dbm, c.at_m[0], c.at_m[1], c.along_m, c.leg
+    );
+    match (p.median_dbm, p.bound_dbm, &p.bound_at, p.confidence) {
+        (Some(median), Some(bound), Some(at), Some(level)) => format!(
+            "mean map's minimum {:.1} dBm at ({:.0}, {:.0}) m, {:.0} m along (leg {}); expected \
+             {median:.1} dBm, stated to fly above {bound:.1} dBm ({:.0} % of validation tours \
+             did), binding {:.0} m along",
+            p.predicted.predicted_min_dbm,
+            c.at_m[0],
+            c.at_m[1],
+            c.along_m,
+            c.leg,
+            100.0 * level,
+            at.along_m
+        ),
+        _ => format!(
+            "{predicted}; no path-level bound: {}",
+            p.relaxed.as_deref().unwrap_or("not calibrated")
+        ),
+    }
 }
 
 /// `ckmfly survey-plan`.

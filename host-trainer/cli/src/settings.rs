@@ -4,9 +4,9 @@
 use std::path::PathBuf;
 
 use ckmfly_ckm::build::CompletionMethod;
-use ckmfly_eval::ckm_eval::{CkmEvalSettings, Split};
 use ckmfly_eval::plan_eval::{PlanEvalSettings, PlanSplit, PlannerMap};
 use ckmfly_eval::route_eval::RouteEvalSettings;
+use ckmfly_eval_maps::ckm_eval::{CkmEvalSettings, Split};
 use ckmfly_fronts::p0::P0Form;
 use ckmfly_mission::demo::DemoSettings;
 use ckmfly_route::objective::ObjectiveKind;
@@ -159,6 +159,11 @@ pub struct PlanEvalArgs {
     /// the de-speckled truth (to measure what de-speckling changes).
     #[arg(long)]
     pub raw_truth: bool,
+    /// Ray-traced maps flown on the validation split beside its cities (the corpus's
+    /// validation split, `corpus/raytraced/validation`, for choices and calibrations that
+    /// must see ray-traced cities); refused on the test split.
+    #[arg(long)]
+    pub validation_fixtures: Option<PathBuf>,
     /// Missions per fixture map.
     #[arg(long, default_value_t = 5)]
     pub missions_per_fixture: usize,
@@ -256,6 +261,7 @@ impl TryFrom<PlanEvalArgs> for PlanEvalSettings {
             missions: a.missions,
             fixtures: a.fixtures,
             truth: truth_of(a.raw_truth),
+            validation_fixtures: a.validation_fixtures,
             missions_per_fixture: a.missions_per_fixture,
             targets: a.targets,
             actor: a.actor,

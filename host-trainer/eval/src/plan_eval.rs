@@ -47,6 +47,7 @@ use ckmfly_fronts::mission::{
     FrontMissionPlan, ScenarioMaps, route_mission_fronts, route_mission_scenario,
 };
 use ckmfly_fronts::p0::{self, P0Form, ScenarioRule};
+use ckmfly_fronts::promise::{PathCalibrations, PathConformal, TourCells, TourLink};
 use ckmfly_mission::score::MissionResult;
 use ckmfly_package::build::{FlightLimits, QualityRange, build_package};
 use ckmfly_package::quantise::FloatMlp;
@@ -156,6 +157,10 @@ pub struct PlanEvalSettings {
     /// How the ray-traced maps' truth is taken (de-speckled unless measuring the raw one).
     #[serde(default)]
     pub truth: Truth,
+    /// Ray-traced maps flown on the validation split beside its cities (refused on the test
+    /// split, whose fixtures are `fixtures`).
+    #[serde(default)]
+    pub validation_fixtures: Option<PathBuf>,
     /// Missions per fixture map.
     pub missions_per_fixture: usize,
     /// Targets per mission.
@@ -204,6 +209,7 @@ impl Default for PlanEvalSettings {
             missions: 50,
             fixtures: "host-trainer/tests/fixtures/raytraced".into(),
             truth: Truth::Despeckled,
+            validation_fixtures: None,
             missions_per_fixture: 5,
             targets: 10,
             actor: None,
@@ -317,7 +323,7 @@ impl PlanMethod {
 }
 
 /// Flight figures a user judges a plan by (one mission, all UAVs).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FlightMetrics {
     /// The mission's outcome as the HIL scores it (success, distance, whole-flight minimum…).
     pub result: MissionResult,
@@ -338,6 +344,9 @@ pub struct FlightMetrics {
     pub worst_off_plan_m: f64,
     /// Its distance from the nearest mission node (depot or target) (m).
     pub worst_from_node_m: f64,
+    /// Each UAV's whole-flight minimum of the true RSS (dBm), in the order of the routes.
+    #[serde(default)]
+    pub uav_min_rss_dbm: Vec<f64>,
 }
 
 /// The thresholds of [`FlightMetrics::time_below_s`] (dBm).
@@ -414,6 +423,17 @@ pub struct BoundRow {
     /// without draws).
     #[serde(default)]
     pub robust_promise_held: f64,
+    /// The proposed plan's path-level statement minus each UAV tour's flown minimum (dB; NaN
+    /// without a path calibration).
+    #[serde(default)]
+    pub path_stated_minus_flown_db: Interval,
+    /// Share of the proposed plan's UAV tours whose flown minimum holds their path-level
+    /// statement (NaN without a path calibration).
+    #[serde(default)]
+    pub path_statement_held: f64,
+    /// The proposed plan's UAV tours with a statement.
+    #[serde(default)]
+    pub path_tours: usize,
 }
 
 /// Per-mission gains over method 1 as a distribution: the tails a mean hides.
@@ -471,7 +491,39 @@ pub struct MissionRecord {
     pub robust_promised_dbm: Option<f64>,
     /// Per method, in [`PlanMethod::ALL`] order.
     pub methods: Vec<(PlanMethod, FlightMetrics)>,
+    /// What the planning maps said of each UAV tour's worst link, beside what it flew
+    /// ([`TOUR_METHODS`]; survey setting only): the path-level calibration's data.
+    #[serde(default)]
+    pub tours: Vec<TourRecord>,
 }
+
+/// One UAV tour's predicted worst link on the survey's mean and bound, and its flown minimum.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TourRecord {
+    /// Method.
+    pub method: PlanMethod,
+    /// UAV.
+    pub uav: usize,
+    /// The planning maps' view of the tour.
+    pub link: TourLink,
+    /// The completed mean on each cell the tour crosses, in flying order (dBm).
+    pub cells_mean_dbm: Vec<f32>,
+    /// The per-cell bound's half-width there (dB).
+    pub cells_half_width_db: Vec<f32>,
+    /// Flown whole-flight minimum on the truth (dBm).
+    pub flown_min_dbm: f64,
+    /// The tour's path-level statement of its worst link (dBm; None without a path
+    /// calibration for the completion method).
+    #[serde(default)]
+    pub stated_dbm: Option<f64>,
+}
+
+/// The methods whose tours are recorded for the path-level statement.
+pub const TOUR_METHODS: [PlanMethod; 3] = [
+    PlanMethod::DistanceP,
+    PlanMethod::Proposed,
+    PlanMethod::Robust,
+];
 
 /// Everything `eval-plan` writes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -546,15 +598,34 @@ pub(crate) struct Models {
     geo: Option<CkmNet>,
     /// The bound rule of each method the survey setting resolves to.
     bounds: Vec<(CompletionMethod, BoundRule)>,
+    /// The path-level calibrations beside each of those methods' bounds, where they exist.
+    paths: Vec<(CompletionMethod, PathCalibrations)>,
 }
 
 impl Models {
+    /// The path-level calibration of the method `settings` resolves to on `map`, for the
+    /// world of `map_set`, if any.
+    fn path_for(
+        &self,
+        settings: &PlanEvalSettings,
+        map: &EvalMap,
+        map_set: &str,
+    ) -> Option<&PathConformal> {
+        let method = settings.completion.resolve(map.geometry.is_some());
+        let world = crate::path_bound::world_of(map_set);
+        self.paths
+            .iter()
+            .find(|(m, _)| *m == method)
+            .and_then(|(_, p)| p.get(world))
+    }
+
     pub(crate) fn load(settings: &PlanEvalSettings) -> anyhow::Result<Self> {
         if settings.planner_map == PlannerMap::TruthNoise {
             return Ok(Models {
                 diffusion: None,
                 geo: None,
                 bounds: Vec::new(),
+                paths: Vec::new(),
             });
         }
         let resolved: Vec<CompletionMethod> = match settings.completion {
@@ -575,7 +646,13 @@ impl Models {
                 };
                 Ok((m, rule))
             })
-            .collect::<anyhow::Result<_>>()?;
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        let mut paths = Vec::new();
+        for (m, _) in &bounds {
+            if let Some(p) = PathCalibrations::load(&conformal_dir(*m, None))? {
+                paths.push((*m, p));
+            }
+        }
         let load = |m: CompletionMethod| -> anyhow::Result<Option<CkmNet>> {
             match m.default_model_dir() {
                 Some(dir) => Ok(Some(CkmNet::load(&ckmfly_radio::shipped::find(dir)?)?)),
@@ -587,16 +664,19 @@ impl Models {
                 diffusion: load(CompletionMethod::Diffusion)?,
                 geo: load(CompletionMethod::GeoUnet)?,
                 bounds,
+                paths,
             },
             CompletionMethod::GeoUnet => Models {
                 diffusion: None,
                 geo: load(CompletionMethod::GeoUnet)?,
                 bounds,
+                paths,
             },
             m => Models {
                 diffusion: load(m)?,
                 geo: None,
                 bounds,
+                paths,
             },
         })
     }
@@ -1138,6 +1218,7 @@ pub(crate) fn flights(
         worst_at_m: [f64::NAN; 2],
         worst_off_plan_m: f64::NAN,
         worst_from_node_m: f64::NAN,
+        uav_min_rss_dbm: Vec::with_capacity(routes.len()),
     };
     let mut worst = f64::INFINITY;
     for (uav, route) in routes.iter().enumerate() {
@@ -1160,6 +1241,7 @@ pub(crate) fn flights(
             m.worst_off_plan_m = t.worst_off_plan_m;
             m.worst_from_node_m = t.worst_from_node_m;
         }
+        m.uav_min_rss_dbm.push(flown.score.min_rss_dbm);
         scores.push(flown.score);
         paths.push(flown.trajectory_m);
     }
@@ -1394,13 +1476,10 @@ fn evaluate_mission(
         let (truth, targets) = (&map.truth, &mission.targets);
         ckmfly_report::plan_figure::trajectories(path, truth, &names, &trajectories, targets)?;
     }
-    let proposed_sac_package = build_package(
+    let proposed_sac_package = sac_package(
         &mission.ckm,
         &routes[PlanMethod::ProposedSac.index()],
-        &limits,
-        &QualityRange::default(),
-        Some(actor.clone()),
-        "eval-plan",
+        actor,
         mission_seed,
     );
     let bounds = oracle(&map.truth, &mission.front_plan, limits.capture_radius_m)?;
@@ -1416,11 +1495,62 @@ fn evaluate_mission(
             bound_at_length_dbm: bounds.at_length,
             proposed_planned_dbm,
             robust_promised_dbm: mission.robust_plan.promised_minimum_dbm(0.95),
+            tours: tour_records(
+                &mission,
+                &routes,
+                &methods,
+                models.path_for(settings, map, map_set),
+            )?,
             methods,
         },
         float_proposed: float_proposed.context("the proposed plan was flown by SAC")?,
         proposed_sac_package,
     })
+}
+
+/// The package of `routes` over `ckm` at the default limits, flown by `actor`.
+fn sac_package(ckm: &RadioMap, routes: &[Route], actor: &OwnedActor, seed: u64) -> OwnedPackage {
+    let limits = FlightLimits::default();
+    let quality = QualityRange::default();
+    build_package(
+        ckm,
+        routes,
+        &limits,
+        &quality,
+        Some(actor.clone()),
+        "eval-plan",
+        seed,
+    )
+}
+
+/// Each [`TOUR_METHODS`] UAV tour's predicted worst link on the survey's mean and bound,
+/// beside its flown minimum (none on the truth-noise setting, which has no mean).
+fn tour_records(
+    mission: &Mission,
+    routes: &[Vec<Route>],
+    methods: &[(PlanMethod, FlightMetrics)],
+    path: Option<&PathConformal>,
+) -> anyhow::Result<Vec<TourRecord>> {
+    let Some(mean) = &mission.survey_mean else {
+        return Ok(Vec::new());
+    };
+    let mut records = Vec::new();
+    for method in TOUR_METHODS {
+        let flown = &methods[method.index()].1.uav_min_rss_dbm;
+        for (uav, route) in routes[method.index()].iter().enumerate() {
+            let tour = TourCells::along(mean, &mission.ckm, route)?;
+            records.push(TourRecord {
+                method,
+                uav,
+                link: tour.link(),
+                cells_mean_dbm: tour.cells.iter().map(|c| c.mean_dbm as f32).collect(),
+                cells_half_width_db: tour.cells.iter().map(|c| c.half_width_db as f32).collect(),
+                flown_min_dbm: flown[uav],
+                stated_dbm: path.map(|p| p.promise(&tour).bound_dbm),
+            });
+        }
+    }
+    Ok(records)
 }
 
 /// The encoded package of `routes` over `ckm` at the default limits, flown by `actor` (else the
@@ -1548,6 +1678,12 @@ fn summarise(set: &str, outcomes: &[MissionOutcome]) -> (Vec<MethodRow>, BoundRo
         })
         .collect();
     let proposed = |o: &MissionOutcome| o.metrics(PlanMethod::Proposed).result;
+    let stated_minus_flown: Vec<f64> = outcomes
+        .iter()
+        .flat_map(|o| &o.record.tours)
+        .filter(|t| t.method == PlanMethod::Proposed)
+        .filter_map(|t| t.stated_dbm.map(|s| s - t.flown_min_dbm))
+        .collect();
     let bounds = BoundRow {
         map_set: set.into(),
         forced_floor_dbm: interval(&per_mission(&|o| o.record.forced_floor_dbm)),
@@ -1576,9 +1712,21 @@ fn summarise(set: &str, outcomes: &[MissionOutcome]) -> (Vec<MethodRow>, BoundRo
                 .collect();
             promised.iter().filter(|h| **h).count() as f64 / promised.len() as f64
         },
+        path_stated_minus_flown_db: interval(&stated_minus_flown),
+        path_statement_held: stated_minus_flown.iter().filter(|d| **d <= 0.0).count() as f64
+            / stated_minus_flown.len() as f64,
+        path_tours: stated_minus_flown.len(),
     };
+    let parity = parity_row(set, outcomes);
+    (rows, bounds, parity)
+}
+
+/// int8 against the float actor on the proposed plan, over a map set's missions.
+fn parity_row(set: &str, outcomes: &[MissionOutcome]) -> ParityRow {
+    let per_mission =
+        |f: &dyn Fn(&MissionOutcome) -> f64| -> Vec<f64> { outcomes.iter().map(f).collect() };
     let sac = |o: &MissionOutcome| o.metrics(PlanMethod::ProposedSac).result;
-    let parity = ParityRow {
+    ParityRow {
         map_set: set.into(),
         distance_rel_diff: interval(&per_mission(&|o| {
             (sac(o).distance_m - o.float_proposed.distance_m).abs() / o.float_proposed.distance_m
@@ -1587,8 +1735,7 @@ fn summarise(set: &str, outcomes: &[MissionOutcome]) -> (Vec<MethodRow>, BoundRo
             (sac(o).min_rss_dbm - o.float_proposed.min_rss_dbm).abs()
         })),
         float_success_rate: interval(&per_mission(&|o| o.float_proposed.success as u8 as f64)),
-    };
-    (rows, bounds, parity)
+    }
 }
 
 fn markdown(report: &PlanEvalReport) -> String {
@@ -1641,13 +1788,16 @@ fn markdown(report: &PlanEvalReport) -> String {
             f(&b.planned_minus_flown_db, 1)
         ));
     }
-    s.push_str("\n| map set | scenario P0's stated 95 % bound − flown (dB) | missions holding it |\n| --- | --- | --- |\n");
+    s.push_str("\n| map set | scenario P0's stated 95 % bound − flown (dB) | missions holding it | proposed plan's path-level statement − flown, per UAV tour (dB) | UAV tours holding it |\n| --- | --- | --- | --- | --- |\n");
     for b in &report.bounds {
         s.push_str(&format!(
-            "| {} | {} | {:.2} |\n",
+            "| {} | {} | {:.2} | {} | {:.3} of {} |\n",
             b.map_set,
             f(&b.robust_promised_minus_flown_db, 1),
-            b.robust_promise_held
+            b.robust_promise_held,
+            f(&b.path_stated_minus_flown_db, 1),
+            b.path_statement_held,
+            b.path_tours
         ));
     }
     s.push_str("\n| map set | method | gain vs 1, quantiles 5 / 25 / 50 / 75 / 95 % (dB) | below −1 dB | below −3 dB | worst mission (dB, map, seed) |\n| --- | --- | --- | --- | --- | --- |\n");
@@ -1673,6 +1823,8 @@ fn markdown(report: &PlanEvalReport) -> String {
 
 /// Name of the map set of the ray-traced fixtures.
 const FIXTURE_SET: &str = "ray-traced fixtures";
+/// Name of the map set of the ray-traced validation maps.
+const VALIDATION_FIXTURE_SET: &str = "ray-traced (validation)";
 
 /// Writes the mission's proposed plan flown by the trained SAC actor (`sac.ckmf`) and by every
 /// adversary of the fault campaign (`ckmfly_mission::adversaries`, with `models/adversarial`
@@ -1742,8 +1894,18 @@ pub(crate) fn map_sets(
         maps: procedural,
         missions,
     });
-    if settings.split == PlanSplit::Test && settings.fixtures.exists() {
-        let maps = fixture_maps(&settings.fixtures, settings.truth)?;
+    let fixtures = match (settings.split, &settings.validation_fixtures) {
+        (PlanSplit::Test, None) => Some((&settings.fixtures, FIXTURE_SET)),
+        (PlanSplit::Validation, Some(dir)) => Some((dir, VALIDATION_FIXTURE_SET)),
+        (PlanSplit::Test, Some(dir)) => anyhow::bail!(
+            "--validation-fixtures {}: ray-traced validation maps are flown on the validation \
+             split only (the test split flies --fixtures)",
+            dir.display()
+        ),
+        (PlanSplit::Validation, None) => None,
+    };
+    if let Some((dir, name)) = fixtures.filter(|(dir, _)| dir.exists()) {
+        let maps = fixture_maps(dir, settings.truth)?;
         let missions = (0..maps.len())
             .flat_map(|i| {
                 (0..settings.missions_per_fixture)
@@ -1751,7 +1913,7 @@ pub(crate) fn map_sets(
             })
             .collect();
         sets.push(MapSet {
-            name: FIXTURE_SET.into(),
+            name: name.into(),
             maps,
             missions,
         });

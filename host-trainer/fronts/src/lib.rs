@@ -10,3 +10,4 @@
 pub mod fronts;
 pub mod mission;
 pub mod p0;
+pub mod promise;

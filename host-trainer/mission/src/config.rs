@@ -41,6 +41,7 @@ use serde::{Deserialize, Serialize};
 
 use ckmfly_ckm::build::CompletionMethod;
 use ckmfly_fronts::p0::{P0Form, P0FormError};
+use ckmfly_fronts::promise::CalibrationWorld;
 use ckmfly_package::build::FlightLimits;
 use ckmfly_package::signing::SigningError;
 use ckmfly_route::objective::ObjectiveKind;
@@ -100,6 +101,11 @@ pub struct CkmSource {
     /// Plan on mean − z·spread instead, uncalibrated (0: the mean).
     #[serde(default)]
     pub z: Option<f32>,
+    /// Which calibration states each tour's worst link in `plan.json`: `"ray-traced"` (the
+    /// default: ray-traced cities, the physics closest to a real one) or `"procedural"` (the
+    /// project's procedural cities, the demo's world).
+    #[serde(default)]
+    pub path_calibration: CalibrationWorld,
 }
 
 fn default_cells() -> u16 {

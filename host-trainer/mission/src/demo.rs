@@ -11,6 +11,7 @@
 //! packages are files in the output folder, planned by [`crate::plan::plan`], flown by the
 //! firmware in the HIL harness.
 
+use ckmfly_fronts::promise::CalibrationWorld;
 use std::path::{Path, PathBuf};
 
 use ckmfly_hil::campaign::parallel_map;
@@ -175,6 +176,9 @@ pub struct DemoReport {
     pub map_after: MapError,
     /// Samples the flight logs added.
     pub flight_log_samples: usize,
+    /// What each plan from logs stated of each UAV's worst link, beside what it flew.
+    #[serde(default)]
+    pub promises: Vec<PromiseRow>,
     /// Wall time (s).
     pub elapsed_s: f64,
 }
@@ -221,6 +225,8 @@ fn bar(len: u64, what: &str, quiet: bool) -> Result<ProgressBar, MissionError> {
 #[derive(Debug, Clone)]
 struct Mission {
     result: MissionResult,
+    /// Each UAV's whole-flight minimum of the true RSS (dBm).
+    uav_min_rss_dbm: Vec<f64>,
     trajectories: Vec<Vec<[f64; 2]>>,
     rss_logs: Vec<Vec<u8>>,
 }
@@ -241,20 +247,28 @@ fn fly_mission(
     }
     Ok(Mission {
         result: MissionResult::from_scores(&scores),
+        uav_min_rss_dbm: scores.iter().map(|s| s.min_rss_dbm).collect(),
         trajectories,
         rss_logs,
     })
 }
 
-/// Flies `packages` at every level × seed; returns the row and the nominal-level seed-0
-/// mission (its trajectories and RSS logs).
+/// A plan's flights at every level × seed: the row, the nominal-level seed-0 mission (its
+/// trajectories and RSS logs) and each UAV's flown minimum on every flight.
+struct Campaign {
+    row: DemoRow,
+    nominal: Mission,
+    uav_min_rss_dbm: Vec<Vec<f64>>,
+}
+
+/// Flies `packages` at every level × seed.
 fn campaign(
     name: &str,
     packages: &[Vec<u8>],
     truth: &RadioMap,
     settings: &DemoSettings,
     progress: &ProgressBar,
-) -> Result<(DemoRow, Mission), MissionError> {
+) -> Result<Campaign, MissionError> {
     let jobs: Vec<(f64, u64)> = settings
         .levels
         .iter()
@@ -290,11 +304,71 @@ fn campaign(
         mission_time_s: pick(|m| m.mission_time_s),
         safety_events: missions.iter().map(|m| m.result.safety_events).sum(),
     };
-    let keep = missions
+    let uav_min_rss_dbm = (0..packages.len())
+        .map(|k| missions.iter().map(|m| m.uav_min_rss_dbm[k]).collect())
+        .collect();
+    let nominal = missions
         .into_iter()
         .nth(nominal)
         .ok_or_else(|| MissionError::Demo("the campaign flew no mission".into()))?;
-    Ok((row, keep))
+    Ok(Campaign {
+        row,
+        nominal,
+        uav_min_rss_dbm,
+    })
+}
+
+/// What a plan stated of one UAV's worst link, beside what it flew.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PromiseRow {
+    /// The plan.
+    pub plan: String,
+    /// UAV.
+    pub uav: usize,
+    /// Predicted minimum on the completed mean (dBm).
+    pub predicted_min_dbm: f64,
+    /// The expected (median) worst link (dBm; None without a path calibration).
+    pub median_dbm: Option<f64>,
+    /// The path-level bound (dBm; None without a path calibration).
+    pub stated_dbm: Option<f64>,
+    /// Its level.
+    pub confidence: Option<f64>,
+    /// Flown whole-flight minimum over the flights (dBm).
+    pub flown_min_dbm: Interval,
+    /// The lowest of them (dBm).
+    pub lowest_flown_dbm: f64,
+    /// Flights whose minimum stayed at or above the bound.
+    pub flights_holding: usize,
+    /// Flights.
+    pub flights: usize,
+}
+
+/// The promise rows of a plan from logs, one per UAV, beside its campaign.
+fn promise_rows(plan: &str, planned: &Planned, flown: &Campaign) -> Vec<PromiseRow> {
+    planned
+        .summary
+        .uavs
+        .iter()
+        .enumerate()
+        .filter_map(|(k, u)| {
+            let p = u.promise.as_ref()?;
+            let minima = flown.uav_min_rss_dbm.get(k)?;
+            Some(PromiseRow {
+                plan: plan.into(),
+                uav: k,
+                predicted_min_dbm: p.predicted.predicted_min_dbm,
+                median_dbm: p.median_dbm,
+                stated_dbm: p.bound_dbm,
+                confidence: p.confidence,
+                flown_min_dbm: interval(minima),
+                lowest_flown_dbm: minima.iter().copied().fold(f64::INFINITY, f64::min),
+                flights_holding: p
+                    .bound_dbm
+                    .map_or(0, |b| minima.iter().filter(|&&m| m >= b).count()),
+                flights: minima.len(),
+            })
+        })
+        .collect()
 }
 
 /// The comparison table as Markdown.
@@ -331,6 +405,30 @@ pub fn table(report: &DemoReport) -> String {
         a.rmse_db,
         100.0 * a.lower_above_truth_fraction
     );
+    if !report.promises.is_empty() {
+        s += "\nWhat each plan stated of each UAV's worst link, beside what it flew (every level and seed):\n\n\
+              | plan | UAV | mean map's minimum (dBm) | expected (dBm) | stated bound (dBm) | flown minimum (dBm) | lowest flown (dBm) | flights at or above the bound |\n\
+              | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+        for p in &report.promises {
+            let (median, stated, holding) = match (p.median_dbm, p.stated_dbm, p.confidence) {
+                (Some(m), Some(b), Some(c)) => (
+                    format!("{m:.1}"),
+                    format!("{b:.1} ({:.0} %)", 100.0 * c),
+                    format!("{} of {}", p.flights_holding, p.flights),
+                ),
+                _ => ("–".into(), "not calibrated".into(), "–".into()),
+            };
+            s += &format!(
+                "| {} | {} | {:.1} | {median} | {stated} | {:.1} ± {:.1} | {:.1} | {holding} |\n",
+                p.plan,
+                p.uav,
+                p.predicted_min_dbm,
+                p.flown_min_dbm.mean,
+                p.flown_min_dbm.ci95,
+                p.lowest_flown_dbm
+            );
+        }
+    }
     s
 }
 
@@ -496,6 +594,9 @@ fn write_mission(
             seed: 0,
             confidence: 0.95,
             z: None,
+            // The demo's city is procedural: its tours are stated by the procedural cities'
+            // calibration, the world it is exchangeable with.
+            path_calibration: CalibrationWorld::Procedural,
         },
         routing: RoutingConfig {
             objective: settings.objective,
@@ -750,19 +851,19 @@ fn run_in(
     let flights_per_plan = (settings.levels.len() * settings.runs) as u64;
     let hil = bar(6 * flights_per_plan, "HIL Monte-Carlo", settings.quiet)?;
     let fly = |name: &str, packages: &[Vec<u8>]| campaign(name, packages, truth, settings, &hil);
-    let (row_base, fly_base) = fly(
+    let base = fly(
         "distance-only order, P-controller (baseline)",
         &plans.baseline.packages,
     )?;
-    let (row_prop, fly_prop) = fly(
+    let prop = fly(
         "P0 over leg fronts on the CKM, P-controller (proposed)",
         &plans.proposed.packages,
     )?;
-    let (row_sac, _) = fly(
+    let sac = fly(
         "the proposed corridors flown by SAC",
         &plans.proposed_sac.packages,
     )?;
-    let (row_perfect, _) = fly(
+    let perfect = fly(
         "P0 over leg fronts on the true map, P-controller (reference)",
         &plans.perfect.packages,
     )?;
@@ -771,7 +872,7 @@ fn run_in(
     // mission's input, and the planner runs again.
     hil.set_message("learning from the flight");
     let learned = plan(
-        &with_flight_logs(&config, &fly_prop.rss_logs, &work.join("flights"))?,
+        &with_flight_logs(&config, &prop.nominal.rss_logs, &work.join("flights"))?,
         None,
     )?;
     let before = plans
@@ -784,7 +885,7 @@ fn run_in(
         .as_ref()
         .ok_or_else(|| MissionError::Demo("the re-plan was built from logs".into()))?;
     let flight_log_samples = after.samples - before.samples;
-    let (row_learned, fly_learned) = fly(
+    let relearned = fly(
         "proposed, re-planned after one flight's RSS logs",
         &learned.packages,
     )?;
@@ -792,7 +893,7 @@ fn run_in(
     // RSS logs folded in, the mission planned again.
     hil.set_message("survey where it matters");
     let (survey, after_survey) = survey_first(settings, &config, truth, work)?;
-    let (row_surveyed, _) = fly(
+    let surveyed = fly(
         &format!(
             "proposed, after one {:.0} m active survey flight per UAV",
             settings.survey_budget_m
@@ -801,19 +902,25 @@ fn run_in(
     )?;
     hil.finish_with_message("done");
 
+    let promises = [
+        ("baseline", &plans.baseline, &base),
+        ("proposed", &plans.proposed, &prop),
+        ("re-planned after the flight", &learned, &relearned),
+        ("after the active survey", &after_survey, &surveyed),
+    ]
+    .iter()
+    .flat_map(|(name, planned, flown)| promise_rows(name, planned, flown))
+    .collect();
     let report = DemoReport {
         settings: settings.clone(),
-        rows: vec![
-            row_base,
-            row_prop,
-            row_sac,
-            row_learned,
-            row_surveyed,
-            row_perfect,
-        ],
+        rows: [&base, &prop, &sac, &relearned, &surveyed, &perfect]
+            .iter()
+            .map(|c| c.row.clone())
+            .collect(),
         map_before: map_error(before, truth),
         map_after: map_error(after, truth),
         flight_log_samples,
+        promises,
         elapsed_s: started.elapsed().as_secs_f64(),
     };
     let files = output_files(
@@ -824,7 +931,7 @@ fn run_in(
         &targets,
         &plans,
         (&learned, &survey, &after_survey),
-        [&fly_base, &fly_prop, &fly_learned],
+        [&base.nominal, &prop.nominal, &relearned.nominal],
     )?;
     let replace = settings.force || is_demo_output(&settings.out);
     write_folder_atomic(&settings.out, &files, replace)?;

@@ -110,6 +110,9 @@ pub enum MissionError {
     /// Routing.
     #[error(transparent)]
     Route(#[from] RouteError),
+    /// A tour with no statement of its worst link.
+    #[error(transparent)]
+    TourLink(#[from] ckmfly_fronts::promise::TourLinkError),
     /// Signing.
     #[error(transparent)]
     Signing(#[from] SigningError),

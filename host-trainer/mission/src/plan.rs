@@ -24,6 +24,9 @@ use ckmfly_ckm::complete::Sparse;
 use ckmfly_ckm::conformal::BoundRule;
 use ckmfly_ckm::geometry::LinkGeometry;
 use ckmfly_fronts::mission::{FrontMissionPlan, route_mission_fronts};
+use ckmfly_fronts::promise::{
+    PathCalibrations, PathConformal, TourCell, TourCells, TourLink, TourLinkError,
+};
 use ckmfly_operator::export::{ExportOptions, export_files};
 use ckmfly_package::build::{FlightLimits, QualityRange, build_package};
 use ckmfly_radio::map::RadioMap;
@@ -50,6 +53,9 @@ pub struct BuiltCkm {
     pub coverage: f64,
     /// Samples folded in.
     pub samples: usize,
+    /// The path-level calibration beside the bound's, which turns a tour's cells into its
+    /// statement (None: the method has none, and `plan.json` says so).
+    pub path_calibration: Option<PathConformal>,
 }
 
 /// Accumulates `logs` (CSV or flight RSS logs) on a fresh state over `grid` and completes the
@@ -107,6 +113,7 @@ pub fn complete_state(
         lower: map(lower),
         coverage: state.accumulator.coverage(),
         samples,
+        path_calibration: None,
     })
 }
 
@@ -139,6 +146,10 @@ pub struct UavSummary {
     /// The front planner's choice (absent for the other planners).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fronts: Option<FrontSummary>,
+    /// What the plan states of the tour's worst link (planned from logs only, where the
+    /// completion's mean and bound are known).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub promise: Option<UavPromise>,
     /// Package size (bytes).
     pub package_bytes: usize,
     /// Payload CRC-32 of the package (what its flight logs name).
@@ -149,6 +160,61 @@ pub struct UavSummary {
     /// The signed package's sequence number and validity window, if signed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub signed: Option<SignedSummary>,
+}
+
+/// A UAV tour's statement of its worst link: the predicted minimum on the completed mean,
+/// and the path-level bound the flown minimum is stated to stay above, each with where it
+/// sits along the tour.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UavPromise {
+    /// Predicted minimum (dBm), its cell, the distance along the tour and the leg.
+    pub predicted: TourLink,
+    /// The expected (median) worst link (dBm): half the calibration tours flew above their
+    /// own; None without a path calibration.
+    pub median_dbm: Option<f64>,
+    /// The path-level bound (dBm) at `confidence`; None without a path calibration.
+    pub bound_dbm: Option<f64>,
+    /// Where along the tour the bound binds.
+    pub bound_at: Option<TourCell>,
+    /// Share of validation tours the bound held on.
+    pub confidence: Option<f64>,
+    /// What was relaxed, when there is no bound.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relaxed: Option<String>,
+}
+
+impl UavPromise {
+    /// The statement of `route` over `built`'s mean and bound.
+    pub fn of(built: &BuiltCkm, route: &Route) -> Result<Self, TourLinkError> {
+        let tour = TourCells::along(&built.mean, &built.lower, route)?;
+        Ok(match &built.path_calibration {
+            Some(calibration) => {
+                let p = calibration.promise(&tour);
+                UavPromise {
+                    predicted: p.link,
+                    median_dbm: Some(p.median_dbm),
+                    bound_dbm: Some(p.bound_dbm),
+                    bound_at: Some(p.bound_at),
+                    confidence: Some(p.confidence),
+                    relaxed: None,
+                }
+            }
+            None => UavPromise {
+                predicted: tour.link(),
+                median_dbm: None,
+                bound_dbm: None,
+                bound_at: None,
+                confidence: None,
+                relaxed: Some(
+                    "no path-level calibration for this completion method and \
+                     ckm.path_calibration (ckmfly calibrate-path-bound): the per-cell bound's \
+                     minimum along the tour (predicted.bound_min_dbm) is not a bound on the \
+                     tour's minimum"
+                        .into(),
+                ),
+            },
+        })
+    }
 }
 
 /// What a package's signature vouches for beside its bytes.
@@ -270,7 +336,14 @@ pub(crate) fn planning_ckm(
     .within("ckm.method")?;
     completer.check_cell_m(source.cell_m).within("ckm.cell_m")?;
     let bound = bound_rule(source, geometry.is_some(), grid)?;
-    let built = build_from_logs(&source.logs, grid, &free, &completer, &bound)?;
+    let mut built = build_from_logs(&source.logs, grid, &free, &completer, &bound)?;
+    if source.z.is_none() {
+        let method = source.method.resolve(geometry.is_some());
+        let dir = conformal_dir(method, source.model.as_deref());
+        built.path_calibration = PathCalibrations::load(&dir)
+            .within("ckm.method: the path-level calibration")?
+            .and_then(|fits| fits.get(source.path_calibration).cloned());
+    }
     Ok((built.lower.clone(), Some(built), bound.label()))
 }
 
@@ -483,6 +556,11 @@ fn route_and_package(
                     threshold_dbm: f.threshold_dbm,
                     leg_worst_links_dbm: f.legs.iter().map(|l| l.1).collect(),
                 }),
+            promise: built
+                .as_ref()
+                .map(|b| UavPromise::of(b, &route))
+                .transpose()
+                .within_with(|| format!("UAV {k}: its tour's statement"))?,
             package_bytes: bytes.len(),
             package_crc: format!("{package_crc:08x}"),
             signer: signer.as_ref().map(|s| hex(&s.public_key())),

@@ -304,10 +304,25 @@ pub fn run(settings: &BoundEvalSettings) -> anyhow::Result<Vec<BoundRow>> {
     }
     std::fs::create_dir_all(&settings.out)
         .with_context(|| format!("creating {}", settings.out.display()))?;
+    let (split, cities) = if settings.validation {
+        (
+            "validation maps",
+            format!("validation cities (seeds from {VALIDATION_EVAL_SEED_BASE})"),
+        )
+    } else {
+        (
+            "held-out maps",
+            "test cities (seeds from 1,000,000)".to_string(),
+        )
+    };
     let md = format!(
-        "# Calibrated lower bound at {:.0} % on held-out maps\n\n{} test cities (seeds from 1,000,000) and the ray-traced scenes other than {}; intervals 95 % over maps.\n\n{}",
+        "# Calibrated lower bound at {:.0} % on {split}\n\n{} {cities} and the ray-traced maps of {} other than scene {}; intervals 95 % over maps.\n\n{}",
         100.0 * settings.confidence,
         settings.cities,
+        settings
+            .fixtures
+            .as_deref()
+            .map_or("no fixtures".into(), |d| d.display().to_string()),
         settings.selection_scene,
         table(&rows)
     );

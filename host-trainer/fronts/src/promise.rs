@@ -1,0 +1,581 @@
+//! What a planned tour promises about its worst link, and how far that promise can be trusted.
+//!
+//! A per-cell bound is not a path bound: the minimum over a tour of ~200 cells is a joint
+//! question, and the tour the planner picked is by construction one whose errors looked kind.
+//! So the tour's statement is calibrated on tours, not cells: split-conformal on the gap
+//! between the tour's predicted minimum (on the completed mean) and the minimum the aircraft
+//! flew on the truth, scaled by the per-cell bound's half-width at the predicted bottleneck, so
+//! a tour through cells the data has not seen gets a wider statement than one along the survey.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use ckmfly_radio::map::RadioMap;
+use ckmfly_route::legs::Route;
+use ckmfly_route::supercover::supercover;
+use ckmfly_types::Confidence;
+use ckmfly_types::file::FileError;
+
+/// One cell a planned tour crosses, in flying order.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TourCell {
+    /// Cell centre (m).
+    pub at_m: [f64; 2],
+    /// Distance flown along the planned tour to it (m).
+    pub along_m: f64,
+    /// The leg it lies on (0 = depot to the first target).
+    pub leg: usize,
+    /// Completed mean (dBm).
+    pub mean_dbm: f64,
+    /// Mean minus the per-cell lower bound (dB): the map's uncertainty there.
+    pub half_width_db: f64,
+}
+
+/// Every valued cell a planned tour crosses on its planning maps, each once.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TourCells {
+    /// In flying order.
+    pub cells: Vec<TourCell>,
+}
+
+/// Where a tour's statement sits and what it says.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TourLink {
+    /// Least completed-mean RSS over the tour's cells (dBm): the predicted minimum.
+    pub predicted_min_dbm: f64,
+    /// Its cell.
+    pub predicted_at: TourCell,
+    /// Least per-cell lower bound over the tour's cells (dBm), the per-cell bound's view.
+    pub bound_min_dbm: f64,
+    /// Cells the tour crosses.
+    pub cells: usize,
+}
+
+/// Why a tour has no statement.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TourLinkError {
+    /// The mean and the bound are on different grids.
+    #[error("the mean map is {mean:?} cells and the bound {lower:?}: one grid is needed")]
+    GridsDiffer {
+        /// Mean's rows and columns.
+        mean: (usize, usize),
+        /// Bound's rows and columns.
+        lower: (usize, usize),
+    },
+    /// No cell of the tour has a finite mean and bound.
+    #[error("the tour crosses no cell with a value on the planning map")]
+    NoValuedCell,
+}
+
+impl TourCells {
+    /// The tour `route` (depot → waypoints → depot) over the completed `mean` and its per-cell
+    /// `lower` bound: every cell its segments touch, capture disks included, since the flown
+    /// minimum is over the whole flight.
+    pub fn along(mean: &RadioMap, lower: &RadioMap, route: &Route) -> Result<Self, TourLinkError> {
+        let (rows, cols) = (mean.rows(), mean.cols());
+        if (lower.rows(), lower.cols()) != (rows, cols) {
+            return Err(TourLinkError::GridsDiffer {
+                mean: (rows, cols),
+                lower: (lower.rows(), lower.cols()),
+            });
+        }
+        let cell_m = mean.grid.cell_x_mm() as f64 / 1000.0;
+        let points = route.closed_polyline_m();
+        let mut seen = vec![false; rows * cols];
+        let mut cells = Vec::new();
+        let (mut along_start_m, mut leg) = (0.0, 0usize);
+        for (k, w) in points.windows(2).enumerate() {
+            let (p, q) = (w[0], w[1]);
+            let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+            let length_m = dx.hypot(dy);
+            let touched = supercover(
+                [p[0] / cell_m, p[1] / cell_m],
+                [q[0] / cell_m, q[1] / cell_m],
+                rows,
+                cols,
+            );
+            for (r, c) in touched {
+                let i = r * cols + c;
+                let (m, l) = (mean.rss_dbm[i] as f64, lower.rss_dbm[i] as f64);
+                if !m.is_finite() || !l.is_finite() || seen[i] {
+                    continue;
+                }
+                seen[i] = true;
+                let at_m = [(c as f64 + 0.5) * cell_m, (r as f64 + 0.5) * cell_m];
+                // Projected onto the segment: where along the tour the aircraft meets it.
+                let t = if length_m > 0.0 {
+                    (((at_m[0] - p[0]) * dx + (at_m[1] - p[1]) * dy) / (length_m * length_m))
+                        .clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                cells.push(TourCell {
+                    at_m,
+                    along_m: along_start_m + t * length_m,
+                    leg,
+                    mean_dbm: m,
+                    half_width_db: (m - l).max(0.0),
+                });
+            }
+            along_start_m += length_m;
+            // The segment ends at a target (or back at the depot): the next one starts a leg.
+            if route.is_target.get(k).copied().unwrap_or(true) {
+                leg += 1;
+            }
+        }
+        if cells.is_empty() {
+            return Err(TourLinkError::NoValuedCell);
+        }
+        Ok(TourCells { cells })
+    }
+
+    /// The least of `mean − widening · max(half_width, floor)` over the tour, and its cell
+    /// (the cells are never empty).
+    pub fn band_minimum(&self, widening: f64, floor_db: f64) -> (f64, TourCell) {
+        self.cells
+            .iter()
+            .map(|c| (c.mean_dbm - widening * c.half_width_db.max(floor_db), *c))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .unwrap_or((f64::NAN, self.cells[0]))
+    }
+
+    /// The predicted minimum and the per-cell bound's minimum.
+    pub fn link(&self) -> TourLink {
+        let (predicted_min_dbm, predicted_at) = self.band_minimum(0.0, 1.0);
+        TourLink {
+            predicted_min_dbm,
+            predicted_at,
+            bound_min_dbm: self
+                .cells
+                .iter()
+                .map(|c| c.mean_dbm - c.half_width_db)
+                .fold(f64::INFINITY, f64::min),
+            cells: self.cells.len(),
+        }
+    }
+
+    /// A calibration tour's score: the least widening of the per-cell half-width (floored at
+    /// `floor_db`) whose band minimum over the tour reaches down to the flown minimum,
+    /// min over cells of `(mean − flown) / max(half_width, floor)`. The statement at widening
+    /// q holds on the tour exactly when q ≥ its score.
+    pub fn score(&self, flown_min_dbm: f64, floor_db: f64) -> f64 {
+        let cells = self.cells.iter().map(|c| (c.mean_dbm, c.half_width_db));
+        tour_score(cells, flown_min_dbm, floor_db)
+    }
+}
+
+/// [`TourCells::score`] over a tour's (mean dBm, half-width dB) pairs, as evaluation records
+/// keep them.
+pub fn tour_score(
+    cells: impl Iterator<Item = (f64, f64)>,
+    flown_min_dbm: f64,
+    floor_db: f64,
+) -> f64 {
+    cells
+        .map(|(mean, half_width)| (mean - flown_min_dbm) / half_width.max(floor_db))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The shipped floor of a tour score's scale (dB), chosen on validation tours (BENCHMARKS,
+/// "A plan that says what it promises").
+pub const DEFAULT_FLOOR_DB: f64 = 2.0;
+
+/// The file a path-level calibration is kept in, beside the completion's `conformal.json`.
+pub const PATH_CONFORMAL_FILE: &str = "path_conformal.json";
+
+/// Split-conformal calibration of a tour's worst link: the tour's statement at `confidence` is
+/// the least over its cells of `mean − q · max(half_width, floor)`, where q is the conformal
+/// quantile of the calibration tours' scores ([`TourCells::score`]): the per-cell bound,
+/// widened (or narrowed) by one factor until it holds for whole tours.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PathConformal {
+    /// Share of tours the statement is to hold on.
+    pub confidence: Confidence,
+    /// The scores' conformal quantile: the ⌈(n + 1)·confidence⌉-th smallest.
+    pub widening: f64,
+    /// The scores' median: the widening half the calibration tours flew above, which makes
+    /// the tour's expected minimum (the mean map's minimum is optimistic: a minimum over
+    /// many uncertain cells sits below the minimum of their means).
+    pub median_widening: f64,
+    /// Least scale a score is divided by (dB).
+    pub floor_db: f64,
+    /// Calibration tours.
+    pub tours: usize,
+    /// What they were: planner, map sets, masks, seeds.
+    pub calibrated_on: String,
+}
+
+/// A calibration that cannot be fitted.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PathConformalError {
+    /// Too few tours to support the level: the conformal quantile would be +∞.
+    #[error("{tours} calibration tours cannot support {confidence}: at least {needed} are needed")]
+    TooFewTours {
+        /// Tours given.
+        tours: usize,
+        /// Level asked.
+        confidence: f64,
+        /// Least count that supports it.
+        needed: usize,
+    },
+    /// A floor that is not a positive number of dB.
+    #[error("floor {0} dB: must be a positive number")]
+    BadFloor(f64),
+    /// A score that is not a number.
+    #[error("calibration tour {0} has a score that is not a number")]
+    NotANumber(usize),
+}
+
+/// A tour's statement of its worst link.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TourPromise {
+    /// The planning maps' view of the tour.
+    pub link: TourLink,
+    /// The worst link the tour is stated to fly above at `confidence` (dBm).
+    pub bound_dbm: f64,
+    /// Where along the tour the statement is tightest.
+    pub bound_at: TourCell,
+    /// The expected (median) worst link: half the calibration tours flew above their own
+    /// (dBm).
+    pub median_dbm: f64,
+    /// The statement's level.
+    pub confidence: f64,
+}
+
+impl PathConformal {
+    /// Fits the conformal quantile of `scores` ([`TourCells::score`] of each calibration tour,
+    /// at `floor_db`).
+    pub fn fit(
+        scores: &[f64],
+        confidence: Confidence,
+        floor_db: f64,
+        calibrated_on: String,
+    ) -> Result<Self, PathConformalError> {
+        if !(floor_db > 0.0 && floor_db.is_finite()) {
+            return Err(PathConformalError::BadFloor(floor_db));
+        }
+        if let Some(i) = scores.iter().position(|s| s.is_nan()) {
+            return Err(PathConformalError::NotANumber(i));
+        }
+        let n = scores.len();
+        let c = confidence.get();
+        let rank = ((n + 1) as f64 * c).ceil() as usize;
+        if rank > n {
+            return Err(PathConformalError::TooFewTours {
+                tours: n,
+                confidence: c,
+                needed: (c / (1.0 - c)).ceil() as usize,
+            });
+        }
+        let mut sorted = scores.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        let median_widening = if n % 2 == 1 {
+            sorted[n / 2]
+        } else {
+            0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
+        };
+        Ok(PathConformal {
+            confidence,
+            widening: sorted[rank - 1],
+            median_widening,
+            floor_db,
+            tours: n,
+            calibrated_on,
+        })
+    }
+
+    /// The tour's statement.
+    pub fn promise(&self, tour: &TourCells) -> TourPromise {
+        let (bound_dbm, bound_at) = tour.band_minimum(self.widening, self.floor_db);
+        TourPromise {
+            link: tour.link(),
+            bound_dbm,
+            bound_at,
+            median_dbm: tour.band_minimum(self.median_widening, self.floor_db).0,
+            confidence: self.confidence.get(),
+        }
+    }
+}
+
+/// Which cities a tour statement is calibrated on. A statement holds at its level only on
+/// maps like its calibration's, and the two worlds' errors differ in their tails: the
+/// procedural cities' per-cell bound needs widening about 1.5×, the ray-traced ones' about
+/// 2.2× (BENCHMARKS, "A plan that says what it promises").
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Default,
+    PartialEq,
+    Eq,
+    Serialize,
+    Deserialize,
+    strum::Display,
+    strum::EnumString,
+    strum::VariantArray,
+    strum::EnumMessage,
+    strum::AsRefStr,
+)]
+#[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
+pub enum CalibrationWorld {
+    /// Ray-traced cities (the corpus's validation split): the physics closest to a real
+    /// city, so the default for a mission over real data.
+    #[default]
+    RayTraced,
+    /// The project's procedural cities (the demo's world).
+    Procedural,
+}
+
+/// The path-level calibrations of one completion method, per world (`path_conformal.json`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PathCalibrations {
+    /// Calibrated on ray-traced cities.
+    #[serde(default)]
+    pub ray_traced: Option<PathConformal>,
+    /// Calibrated on procedural cities.
+    #[serde(default)]
+    pub procedural: Option<PathConformal>,
+}
+
+impl PathCalibrations {
+    /// The calibration for `world`, if fitted.
+    pub fn get(&self, world: CalibrationWorld) -> Option<&PathConformal> {
+        match world {
+            CalibrationWorld::RayTraced => self.ray_traced.as_ref(),
+            CalibrationWorld::Procedural => self.procedural.as_ref(),
+        }
+    }
+
+    /// The calibrations in `dir` ([`PATH_CONFORMAL_FILE`]), or None when the folder has none.
+    pub fn load(dir: &Path) -> Result<Option<Self>, FileError> {
+        match ckmfly_types::file::read_json(&dir.join(PATH_CONFORMAL_FILE), "path calibration") {
+            Ok(c) => Ok(Some(c)),
+            Err(e) if e.is_not_found() => Ok(None),
+            Err(e) => Err(e),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ckmfly_shared::grid::GridSpec;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    const CELL_M: f64 = 8.0;
+
+    /// A 10 × 10 map of 8 m cells at `value` everywhere.
+    fn flat(value: f32) -> RadioMap {
+        RadioMap {
+            grid: GridSpec::square_cells(0, 0, 10, 10, 8_000),
+            rss_dbm: vec![value; 100],
+        }
+    }
+
+    /// Mean −80 dBm with a −100 dBm cell at row 2, column 5, and a −120 dBm cell off the
+    /// tour; bound 4 dB below, 3 dB at the weak cell.
+    fn planted() -> (RadioMap, RadioMap) {
+        let (mut mean, mut lower) = (flat(-80.0), flat(-84.0));
+        mean.rss_dbm[2 * 10 + 5] = -100.0;
+        lower.rss_dbm[2 * 10 + 5] = -103.0;
+        mean.rss_dbm[8 * 10 + 5] = -120.0;
+        lower.rss_dbm[8 * 10 + 5] = -125.0;
+        (mean, lower)
+    }
+
+    /// Depot in row 2, column 0; one target in row 2, column 9; the tour flies along row 2.
+    fn along_row_2() -> Route {
+        Route::through_targets([4.0, 20.0], vec![[76.0, 20.0]])
+    }
+
+    #[test]
+    fn a_tour_names_its_weakest_cell_and_where_it_sits() {
+        let (mean, lower) = planted();
+        let tour = TourCells::along(&mean, &lower, &along_row_2()).unwrap();
+        // Out along row 2 and back over the same cells: each counted once.
+        assert_eq!(tour.cells.len(), 10);
+        let link = tour.link();
+        assert_eq!(
+            link.predicted_min_dbm, -100.0,
+            "the −120 dBm cell is off the tour"
+        );
+        assert_eq!(link.predicted_at.at_m, [5.5 * CELL_M, 2.5 * CELL_M]);
+        assert!((link.predicted_at.along_m - 40.0).abs() < 1e-9);
+        assert_eq!(link.predicted_at.leg, 0);
+        assert_eq!(link.predicted_at.half_width_db, 3.0);
+        assert_eq!(link.bound_min_dbm, -103.0);
+        // On the way back the same cell would be met on leg 1: the first passage counts.
+        let back = Route::through_targets([76.0, 20.0], vec![[4.0, 20.0]]);
+        let tour = TourCells::along(&mean, &lower, &back).unwrap();
+        assert!((tour.link().predicted_at.along_m - 32.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_score_is_the_least_widening_that_reaches_the_flown_minimum() {
+        let (mean, lower) = planted();
+        let tour = TourCells::along(&mean, &lower, &along_row_2()).unwrap();
+        // The weak cell needs (−100 + 106) / 3 = 2; every other (−80 + 106) / 4 = 6.5.
+        let score = tour.score(-106.0, 1.0);
+        assert!((score - 2.0).abs() < 1e-12);
+        let (at_score, cell) = tour.band_minimum(score, 1.0);
+        assert!((at_score + 106.0).abs() < 1e-9);
+        assert_eq!(cell.mean_dbm, -100.0);
+        // Just below the score the statement sits above the flown minimum: it does not hold.
+        assert!(tour.band_minimum(score - 1e-6, 1.0).0 > -106.0);
+        // The floor caps how narrow a cell's band can be: 3 dB floored to 5 gives (6 / 5).
+        assert!((tour.score(-106.0, 5.0) - 1.2).abs() < 1e-12);
+        // A flight above the mean everywhere scores below zero.
+        assert!(tour.score(-70.0, 1.0) < 0.0);
+    }
+
+    #[test]
+    fn a_tour_over_two_grids_or_no_valued_cell_is_refused() {
+        let (mean, _) = planted();
+        let small = RadioMap {
+            grid: GridSpec::square_cells(0, 0, 5, 5, 8_000),
+            rss_dbm: vec![-80.0; 25],
+        };
+        assert!(matches!(
+            TourCells::along(&mean, &small, &along_row_2()),
+            Err(TourLinkError::GridsDiffer {
+                mean: (10, 10),
+                lower: (5, 5)
+            })
+        ));
+        let nothing = flat(f32::NAN);
+        assert_eq!(
+            TourCells::along(&nothing, &nothing, &along_row_2()),
+            Err(TourLinkError::NoValuedCell)
+        );
+    }
+
+    #[test]
+    fn the_conformal_quantile_is_the_rank_the_level_needs() {
+        let level = Confidence::new(0.95).unwrap();
+        let scores: Vec<f64> = (1..=19).rev().map(f64::from).collect();
+        let fit = PathConformal::fit(&scores, level, 1.0, "test".into()).unwrap();
+        // ⌈(19 + 1) · 0.95⌉ = 19: the largest of 19; the median the 10th.
+        assert_eq!(fit.widening, 19.0);
+        assert_eq!(fit.median_widening, 10.0);
+        let scores: Vec<f64> = (1..=39).map(f64::from).collect();
+        let fit = PathConformal::fit(&scores, level, 1.0, "test".into()).unwrap();
+        assert_eq!(fit.widening, 38.0);
+        assert_eq!(fit.median_widening, 20.0);
+        assert_eq!(
+            PathConformal::fit(&scores[..18], level, 1.0, "test".into()),
+            Err(PathConformalError::TooFewTours {
+                tours: 18,
+                confidence: 0.95,
+                needed: 19
+            })
+        );
+        assert_eq!(
+            PathConformal::fit(&scores, level, 0.0, "test".into()),
+            Err(PathConformalError::BadFloor(0.0))
+        );
+        let mut bad = scores.clone();
+        bad[7] = f64::NAN;
+        assert_eq!(
+            PathConformal::fit(&bad, level, 1.0, "test".into()),
+            Err(PathConformalError::NotANumber(7))
+        );
+    }
+
+    /// A standard normal draw (Box–Muller).
+    fn normal(rng: &mut ChaCha8Rng) -> f64 {
+        let (u, v): (f64, f64) = (rng.random::<f64>().max(1e-300), rng.random());
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    }
+
+    /// A synthetic tour: 60 cells, half observed (half-width 0), the others with a half-width
+    /// of 2–10 dB; the truth is the mean plus an error whose spread follows the half-width
+    /// (1 dB where observed). Returns the tour and its true minimum.
+    fn synthetic_tour(rng: &mut ChaCha8Rng) -> (TourCells, f64) {
+        let mut flown = f64::INFINITY;
+        let cells = (0..60)
+            .map(|i| {
+                let half_width_db = if i % 2 == 0 {
+                    0.0
+                } else {
+                    rng.random_range(2.0..10.0)
+                };
+                let mean_dbm = -85.0 + 6.0 * normal(rng);
+                let sigma = (half_width_db / 1.645_f64).max(1.0);
+                flown = flown.min(mean_dbm + sigma * normal(rng));
+                TourCell {
+                    at_m: [i as f64 * CELL_M, 0.0],
+                    along_m: i as f64 * CELL_M,
+                    leg: 0,
+                    mean_dbm,
+                    half_width_db,
+                }
+            })
+            .collect();
+        (TourCells { cells }, flown)
+    }
+
+    #[test]
+    fn the_statement_holds_on_the_level_s_share_of_fresh_tours() {
+        let mut rng = ChaCha8Rng::seed_from_u64(31);
+        let level = Confidence::new(0.95).unwrap();
+        let floor = 1.0;
+        let scores: Vec<f64> = (0..1500)
+            .map(|_| {
+                let (tour, flown) = synthetic_tour(&mut rng);
+                tour.score(flown, floor)
+            })
+            .collect();
+        let fit = PathConformal::fit(&scores, level, floor, "synthetic".into()).unwrap();
+        // The per-cell 95 % band does not hold for a minimum over 60 cells: it widens.
+        assert!(fit.widening > 1.0, "widening {}", fit.widening);
+        let fresh = 4000;
+        let held = (0..fresh)
+            .filter(|_| {
+                let (tour, flown) = synthetic_tour(&mut rng);
+                flown >= fit.promise(&tour).bound_dbm
+            })
+            .count();
+        let share = held as f64 / fresh as f64;
+        assert!((0.935..=0.965).contains(&share), "held on {share}");
+        // Half the fresh tours fly above their median statement.
+        let above = (0..fresh)
+            .filter(|_| {
+                let (tour, flown) = synthetic_tour(&mut rng);
+                flown >= fit.promise(&tour).median_dbm
+            })
+            .count() as f64
+            / fresh as f64;
+        assert!(
+            (0.47..=0.53).contains(&above),
+            "above the median on {above}"
+        );
+    }
+
+    #[test]
+    fn a_missing_calibration_is_none_and_a_corrupt_one_an_error() {
+        let dir =
+            std::env::temp_dir().join(format!("ckmfly-fronts-promise-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        assert_eq!(PathCalibrations::load(&dir).unwrap(), None);
+        std::fs::write(dir.join(PATH_CONFORMAL_FILE), "{ not json").unwrap();
+        assert!(matches!(
+            PathCalibrations::load(&dir),
+            Err(FileError::Json { .. })
+        ));
+        let level = Confidence::new(0.9).unwrap();
+        let fit = PathConformal::fit(&[1.0; 40], level, 1.0, "t".into()).unwrap();
+        let fits = PathCalibrations {
+            ray_traced: None,
+            procedural: Some(fit.clone()),
+        };
+        let json = ckmfly_types::file::json_pretty(&fits);
+        std::fs::write(dir.join(PATH_CONFORMAL_FILE), json).unwrap();
+        let loaded = PathCalibrations::load(&dir).unwrap().unwrap();
+        assert_eq!(loaded.get(CalibrationWorld::Procedural), Some(&fit));
+        assert_eq!(loaded.get(CalibrationWorld::RayTraced), None);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
