@@ -329,10 +329,8 @@ pub struct FlightMetrics {
     pub result: MissionResult,
     /// Lowest true RSS outside the capture disks and the depot disk (dBm).
     pub transit_min_dbm: f64,
-    /// Time below −90, −95 and −100 dBm (s, all UAVs).
-    pub time_below_s: [f64; 3],
-    /// Distance flown below −90, −95 and −100 dBm (m, all UAVs).
-    pub distance_below_m: [f64; 3],
+    /// Time and distance flown below each of [`BELOW_DBM`] (all UAVs).
+    pub below: [Below; 3],
     /// Longest continuous stretch below q_min (s).
     pub longest_outage_s: f64,
     /// The planned tours' P0 value on the planning map, Σ L − λ·min B (m; λ of the lambda
@@ -349,8 +347,39 @@ pub struct FlightMetrics {
     pub uav_min_rss_dbm: Vec<f64>,
 }
 
-/// The thresholds of [`FlightMetrics::time_below_s`] (dBm).
+/// The thresholds of [`FlightMetrics::below`] (dBm).
 pub const BELOW_DBM: [f64; 3] = [-90.0, -95.0, -100.0];
+
+/// What a flight spent below one RSS threshold.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Below {
+    /// The threshold (dBm).
+    pub threshold_dbm: f64,
+    /// Time below it (s).
+    pub time_s: f64,
+    /// Distance flown below it (m).
+    pub distance_m: f64,
+}
+
+impl Below {
+    /// Nothing yet below each of [`BELOW_DBM`].
+    fn none() -> [Below; 3] {
+        BELOW_DBM.map(|threshold_dbm| Below {
+            threshold_dbm,
+            time_s: 0.0,
+            distance_m: 0.0,
+        })
+    }
+}
+
+/// A method's time below one threshold, over a map set's missions.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TimeBelow {
+    /// The threshold (dBm).
+    pub threshold_dbm: f64,
+    /// Time below it per mission (s).
+    pub time_s: Interval,
+}
 
 /// One method's row of `eval_plan.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -376,8 +405,8 @@ pub struct MethodRow {
     pub min_rss_1s_gain_db: Interval,
     /// Transit minimum (dBm).
     pub transit_min_dbm: Interval,
-    /// Time below −90 / −95 / −100 dBm (s).
-    pub time_below_s: [Interval; 3],
+    /// Time below each of [`BELOW_DBM`] (s).
+    pub time_below: [TimeBelow; 3],
     /// Longest outage below q_min (s).
     pub longest_outage_s: Interval,
     /// Distance over method 1's, per mission.
@@ -1111,8 +1140,7 @@ struct TrackFigures {
     worst_off_plan_m: f64,
     worst_from_node_m: f64,
     transit_min_dbm: f64,
-    time_below_s: [f64; 3],
-    distance_below_m: [f64; 3],
+    below: [Below; 3],
     longest_outage_s: f64,
 }
 
@@ -1146,8 +1174,7 @@ fn track_figures(
         worst_off_plan_m: f64::NAN,
         worst_from_node_m: f64::NAN,
         transit_min_dbm: f64::INFINITY,
-        time_below_s: [0.0; 3],
-        distance_below_m: [0.0; 3],
+        below: Below::none(),
         longest_outage_s: 0.0,
     };
     let mut outage_s: f64 = 0.0;
@@ -1163,11 +1190,9 @@ fn track_figures(
         let step_m = trajectory_m
             .get(k + 1)
             .map_or(0.0, |q| (q[0] - p[0]).hypot(q[1] - p[1]));
-        for (j, &q) in BELOW_DBM.iter().enumerate() {
-            if rss < q {
-                f.time_below_s[j] += tick_s;
-                f.distance_below_m[j] += step_m;
-            }
+        for b in f.below.iter_mut().filter(|b| rss < b.threshold_dbm) {
+            b.time_s += tick_s;
+            b.distance_m += step_m;
         }
         outage_s = if rss < q_min_dbm {
             outage_s + tick_s
@@ -1211,8 +1236,7 @@ pub(crate) fn flights(
     let mut m = FlightMetrics {
         result: MissionResult::from_scores(&[]),
         transit_min_dbm: f64::INFINITY,
-        time_below_s: [0.0; 3],
-        distance_below_m: [0.0; 3],
+        below: Below::none(),
         longest_outage_s: 0.0,
         p0_value_m: 0.0,
         worst_at_m: [f64::NAN; 2],
@@ -1230,9 +1254,9 @@ pub(crate) fn flights(
             (limits.capture_radius_m, limits.control_period_s, q_min_dbm),
         );
         m.transit_min_dbm = m.transit_min_dbm.min(t.transit_min_dbm);
-        for j in 0..3 {
-            m.time_below_s[j] += t.time_below_s[j];
-            m.distance_below_m[j] += t.distance_below_m[j];
+        for (total, uav) in m.below.iter_mut().zip(&t.below) {
+            total.time_s += uav.time_s;
+            total.distance_m += uav.distance_m;
         }
         m.longest_outage_s = m.longest_outage_s.max(t.longest_outage_s);
         if t.worst_dbm < worst {
@@ -1652,7 +1676,10 @@ fn summarise(set: &str, outcomes: &[MissionOutcome]) -> (Vec<MethodRow>, BoundRo
                         - o.metrics(PlanMethod::BASELINE).result.min_rss_1s_dbm
                 })),
                 transit_min_dbm: col(&|r| r.transit_min_dbm),
-                time_below_s: std::array::from_fn(|j| col(&|r| r.time_below_s[j])),
+                time_below: std::array::from_fn(|j| TimeBelow {
+                    threshold_dbm: BELOW_DBM[j],
+                    time_s: col(&|r| r.below[j].time_s),
+                }),
                 longest_outage_s: col(&|r| r.longest_outage_s),
                 distance_ratio_to_1: interval(&per_mission(&|o| {
                     o.metrics(m).result.distance_m
@@ -1749,7 +1776,7 @@ fn markdown(report: &PlanEvalReport) -> String {
         report.settings.level,
         report.settings.q_min_dbm
     ));
-    s.push_str("| map set | method | missions | success | distance (m) | ratio to 1 | min RSS (dBm) | gain vs 1 (dB, 95 % CI) | worst gain (dB) | headroom share | 1 s min RSS (dBm) | 1 s gain vs 1 (dB) | transit min (dBm) | time < −95 (s) | longest outage (s) | safety |\n");
+    s.push_str(&format!("| map set | method | missions | success | distance (m) | ratio to 1 | min RSS (dBm) | gain vs 1 (dB, 95 % CI) | worst gain (dB) | headroom share | 1 s min RSS (dBm) | 1 s gain vs 1 (dB) | transit min (dBm) | time < −{} (s) | longest outage (s) | safety |\n", -BELOW_DBM[1]));
     s.push_str(
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
@@ -1769,7 +1796,7 @@ fn markdown(report: &PlanEvalReport) -> String {
             f(&r.min_rss_1s_dbm, 1),
             f(&r.min_rss_1s_gain_db, 1),
             f(&r.transit_min_dbm, 1),
-            f(&r.time_below_s[1], 1),
+            f(&r.time_below[1].time_s, 1),
             f(&r.longest_outage_s, 1),
             r.safety_events
         ));
