@@ -285,7 +285,7 @@ fn the_shipped_learned_models_beat_kriging_where_random_weights_do_not() {
     let shipped_regression = regression(&model("ckm-regression"), "unet-regression");
     let untrained_regression = regression(&random_regression, "random-regression");
     let trend = inner_trend_kriging();
-    let shipped_geo = GeoUnet::shipped(CkmNet::load(&model("ckm-geo")).unwrap());
+    let shipped_geo = GeoUnet::shipped(CkmNet::load(&model("ckm-geo2")).unwrap());
     struct Renamed(GeoUnet);
     impl GeoCompletion for Renamed {
         fn name(&self) -> &'static str {

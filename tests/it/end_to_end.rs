@@ -82,6 +82,17 @@ fn the_demo_chain_writes_packages_the_firmware_flies_to_completion() {
         assert_eq!(p.lowest_flown_dbm, p.flown_min_dbm.mean);
     }
     assert!(table(&report).contains("stated bound (dBm)"));
+    // The plans after a flight's logs are stated by the after-flight calibration.
+    for (plan_dir, mask) in [
+        ("plan", "survey"),
+        ("plan_after_flight", "after-flight"),
+        ("plan_after_survey", "after-flight"),
+    ] {
+        let summary: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join(plan_dir).join("plan.json")).unwrap())
+                .unwrap();
+        assert_eq!(summary["uavs"][0]["promise"]["mask"], mask, "{plan_dir}");
+    }
 
     let truth_bytes = std::fs::read(out.join("truth.npy")).unwrap();
     let mut flown = 0;
@@ -451,6 +462,7 @@ stations_m = [[4, 4, 30]]
             .sum();
         assert!((0.0..=tour_m).contains(&link.predicted_at.along_m));
         assert_eq!((p.bound_dbm, p.confidence), (None, None));
+        assert_eq!(p.mask, ckmfly_fronts::promise::LogMask::Survey);
         assert!(
             p.relaxed
                 .as_deref()

@@ -31,6 +31,10 @@ pub struct FoldedLog {
     pub crc64: u64,
     /// Samples it held.
     pub samples: usize,
+    /// An aircraft's flight RSS log (else a measurement CSV). States written before this
+    /// field read as CSV.
+    #[serde(default)]
+    pub flight: bool,
 }
 
 /// Version of the state file layout; a file of another version is refused, not misread.
@@ -116,7 +120,8 @@ impl CkmState {
                 earlier: earlier.path.clone(),
             });
         }
-        let samples = if bytes.starts_with(&rsslog::MAGIC) {
+        let flight = bytes.starts_with(&rsslog::MAGIC);
+        let samples = if flight {
             self.add_flight_log(path, &bytes)?
         } else {
             let samples = parse_log(&bytes, Some(&self.accumulator.grid)).map_err(|problem| {
@@ -132,6 +137,7 @@ impl CkmState {
             path: path.display().to_string(),
             crc64,
             samples,
+            flight,
         });
         Ok(samples)
     }
@@ -211,7 +217,7 @@ pub enum CompletionMethod {
     Diffusion,
     /// Distance + line-of-sight trend from the heights and stations, plus kriged residuals.
     TrendKriging,
-    /// Trend+kriging corrected by the geometry UNet (heights, stations; models/ckm-geo).
+    /// Trend+kriging corrected by the geometry UNet (heights, stations; models/ckm-geo2).
     GeoUnet,
 }
 
@@ -244,7 +250,7 @@ impl CompletionMethod {
         match self {
             CompletionMethod::Regression => Some("models/ckm-regression"),
             CompletionMethod::Diffusion | CompletionMethod::Auto => Some("models/ckm-diffusion"),
-            CompletionMethod::GeoUnet => Some("models/ckm-geo"),
+            CompletionMethod::GeoUnet => Some("models/ckm-geo2"),
             _ => None,
         }
     }

@@ -254,7 +254,7 @@ struct CalibratePathBoundArgs {
     /// observed cells, whose bound is the measurement itself, from setting the widening.
     #[arg(long, default_value_t = ckmfly_fronts::promise::DEFAULT_FLOOR_DB)]
     floor_db: f64,
-    /// Write here instead of beside the method's shipped calibration.
+    /// Write here instead of beside the weights the runs completed with.
     #[arg(long)]
     out: Option<PathBuf>,
 }
@@ -576,6 +576,7 @@ fn learning_curves(args: LearningCurvesArgs) -> anyhow::Result<()> {
             "models/ckm-diffusion",
             "models/ckm-geo-procedural",
             "models/ckm-geo",
+            "models/ckm-geo2",
             ckmfly_gat::inference::DEFAULT_MODEL_DIR,
             ckmfly_sac::policy::DEFAULT_ACTOR_DIR,
         ]
@@ -728,25 +729,24 @@ fn calibrate_path_bound(args: CalibratePathBoundArgs) -> anyhow::Result<()> {
     use ckmfly_fronts::promise::PATH_CONFORMAL_FILE;
     let confidence = ckmfly_types::Confidence::new(args.confidence).context("--confidence")?;
     let cal = ckmfly_eval::path_bound::calibrate(&args.runs, confidence, args.floor_db)?;
-    let dir = args
-        .out
-        .unwrap_or_else(|| ckmfly_ckm::calibrate::conformal_dir(cal.method, None));
+    // Beside the weights the runs completed with, not whatever the method's default is now.
+    let dir = args.out.unwrap_or_else(|| cal.model_dir.clone());
     std::fs::create_dir_all(&dir)
         .map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
     let path = dir.join(PATH_CONFORMAL_FILE);
     write_atomic(&path, ckmfly_types::file::json_pretty(&cal.fits).as_bytes())?;
-    for world in <ckmfly_fronts::promise::CalibrationWorld as strum::VariantArray>::VARIANTS {
-        if let Some(fit) = cal.fits.get(*world) {
-            println!(
-                "{} on {world} cities: the per-cell half-width widened {:.3}× (floor {} dB) \
-                 holds on {} % of {} UAV tours",
-                cal.method,
-                fit.widening,
-                fit.floor_db,
-                args.confidence * 100.0,
-                fit.tours
-            );
-        }
+    for f in &cal.fits.fits {
+        println!(
+            "{} on {} cities, {} plans: the per-cell half-width widened {:.3}× (floor {} dB) \
+             holds on {} % of {} UAV tours",
+            cal.method,
+            f.world,
+            f.mask,
+            f.fit.widening,
+            f.fit.floor_db,
+            args.confidence * 100.0,
+            f.fit.tours
+        );
     }
     println!("→ {}", path.display());
     Ok(())

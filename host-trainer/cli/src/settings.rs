@@ -45,7 +45,7 @@ pub struct CkmEvalArgs {
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
     /// Geometry model folder (skipped when missing).
-    #[arg(long, default_value = "models/ckm-geo")]
+    #[arg(long, default_value = "models/ckm-geo2")]
     pub geo: PathBuf,
     /// Which maps: `test` (held-out seeds from 1,000,000 and every fixture scene) or
     /// `validation` (seeds from 500,000 and the selection scene only), where choices are made.

@@ -69,7 +69,7 @@ impl Default for CkmEvalSettings {
             samples: 8,
             ddpm_maps: 4,
             out: "out".into(),
-            geo: "models/ckm-geo".into(),
+            geo: "models/ckm-geo2".into(),
             split: Split::Test,
             selection_scene: ckmfly_ckm::calibrate::SELECTION_SCENE.into(),
             noise_db: vec![1.0, 3.0],

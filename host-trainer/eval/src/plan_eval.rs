@@ -47,7 +47,7 @@ use ckmfly_fronts::mission::{
     FrontMissionPlan, ScenarioMaps, route_mission_fronts, route_mission_scenario,
 };
 use ckmfly_fronts::p0::{self, P0Form, ScenarioRule};
-use ckmfly_fronts::promise::{PathCalibrations, PathConformal, TourCells, TourLink};
+use ckmfly_fronts::promise::{CalibrationWorld, PathCalibrations, TourCells, TourLink};
 use ckmfly_mission::score::MissionResult;
 use ckmfly_package::build::{FlightLimits, QualityRange, build_package};
 use ckmfly_package::quantise::FloatMlp;
@@ -463,6 +463,12 @@ pub struct BoundRow {
     /// The proposed plan's UAV tours with a statement.
     #[serde(default)]
     pub path_tours: usize,
+    /// Share of the re-planned plan's UAV tours (after one flight's logs) holding theirs.
+    #[serde(default)]
+    pub replanned_statement_held: f64,
+    /// The re-planned plan's UAV tours with a statement.
+    #[serde(default)]
+    pub replanned_tours: usize,
 }
 
 /// Per-mission gains over method 1 as a distribution: the tails a mean hides.
@@ -548,11 +554,16 @@ pub struct TourRecord {
 }
 
 /// The methods whose tours are recorded for the path-level statement.
-pub const TOUR_METHODS: [PlanMethod; 3] = [
+pub const TOUR_METHODS: [PlanMethod; 4] = [
     PlanMethod::DistanceP,
     PlanMethod::Proposed,
     PlanMethod::Robust,
+    PlanMethod::Replanned,
 ];
+
+/// The plans the product states: the front planner's on the two-day survey and on the survey
+/// with one flight's logs (the masks `plan` sees before and after a flight).
+pub const STATED_METHODS: [PlanMethod; 2] = [PlanMethod::Proposed, PlanMethod::Replanned];
 
 /// Everything `eval-plan` writes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -568,6 +579,10 @@ pub struct PlanEvalReport {
     /// The per-mission gains' tails, per map set and planner.
     #[serde(default)]
     pub tails: Vec<TailRow>,
+    /// The folder each completion method's weights and calibrations were read from (the
+    /// shipped ones): what a calibration from this run belongs to.
+    #[serde(default)]
+    pub completion_dirs: Vec<(CompletionMethod, PathBuf)>,
     /// Wall time (s).
     pub elapsed_s: f64,
 }
@@ -629,23 +644,18 @@ pub(crate) struct Models {
     bounds: Vec<(CompletionMethod, BoundRule)>,
     /// The path-level calibrations beside each of those methods' bounds, where they exist.
     paths: Vec<(CompletionMethod, PathCalibrations)>,
+    /// The folder each of those methods' calibrations were read from.
+    dirs: Vec<(CompletionMethod, PathBuf)>,
 }
 
 impl Models {
-    /// The path-level calibration of the method `settings` resolves to on `map`, for the
-    /// world of `map_set`, if any.
-    fn path_for(
-        &self,
-        settings: &PlanEvalSettings,
-        map: &EvalMap,
-        map_set: &str,
-    ) -> Option<&PathConformal> {
+    /// The path-level calibrations of the method `settings` resolves to on `map`, if any.
+    fn paths_for(&self, settings: &PlanEvalSettings, map: &EvalMap) -> Option<&PathCalibrations> {
         let method = settings.completion.resolve(map.geometry.is_some());
-        let world = crate::path_bound::world_of(map_set);
         self.paths
             .iter()
             .find(|(m, _)| *m == method)
-            .and_then(|(_, p)| p.get(world))
+            .map(|(_, p)| p)
     }
 
     pub(crate) fn load(settings: &PlanEvalSettings) -> anyhow::Result<Self> {
@@ -655,6 +665,7 @@ impl Models {
                 geo: None,
                 bounds: Vec::new(),
                 paths: Vec::new(),
+                dirs: Vec::new(),
             });
         }
         let resolved: Vec<CompletionMethod> = match settings.completion {
@@ -676,9 +687,13 @@ impl Models {
                 Ok((m, rule))
             })
             .collect::<anyhow::Result<Vec<_>>>()?;
+        let dirs: Vec<(CompletionMethod, PathBuf)> = bounds
+            .iter()
+            .map(|(m, _)| (*m, conformal_dir(*m, None)))
+            .collect();
         let mut paths = Vec::new();
-        for (m, _) in &bounds {
-            if let Some(p) = PathCalibrations::load(&conformal_dir(*m, None))? {
+        for (m, dir) in &dirs {
+            if let Some(p) = PathCalibrations::load(dir)? {
                 paths.push((*m, p));
             }
         }
@@ -688,25 +703,20 @@ impl Models {
                 None => Ok(None),
             }
         };
-        Ok(match settings.completion {
-            CompletionMethod::Auto => Models {
-                diffusion: load(CompletionMethod::Diffusion)?,
-                geo: load(CompletionMethod::GeoUnet)?,
-                bounds,
-                paths,
-            },
-            CompletionMethod::GeoUnet => Models {
-                diffusion: None,
-                geo: load(CompletionMethod::GeoUnet)?,
-                bounds,
-                paths,
-            },
-            m => Models {
-                diffusion: load(m)?,
-                geo: None,
-                bounds,
-                paths,
-            },
+        let (diffusion, geo) = match settings.completion {
+            CompletionMethod::Auto => (
+                load(CompletionMethod::Diffusion)?,
+                load(CompletionMethod::GeoUnet)?,
+            ),
+            CompletionMethod::GeoUnet => (None, load(CompletionMethod::GeoUnet)?),
+            m => (load(m)?, None),
+        };
+        Ok(Models {
+            diffusion,
+            geo,
+            bounds,
+            paths,
+            dirs,
         })
     }
 
@@ -768,16 +778,6 @@ fn planning_map(
         rng.random(),
     )?;
     Ok((lower, Some((accumulator, mean, draws))))
-}
-
-/// The lower bound of the CKM completed from `accumulator`.
-fn complete(
-    map: &EvalMap,
-    settings: &PlanEvalSettings,
-    models: &Models,
-    accumulator: &Accumulator,
-) -> anyhow::Result<RadioMap> {
-    Ok(complete_with_mean(map, settings, models, accumulator)?.1)
 }
 
 /// The CKM completed from `accumulator`: its mean and its lower bound (NaN = no-fly).
@@ -1373,9 +1373,9 @@ fn replan(
     package: &[u8],
     run: &RunConfig,
     mission_seed: u64,
-) -> anyhow::Result<Vec<Route>> {
+) -> anyhow::Result<(Vec<Route>, Option<PlanningMaps>)> {
     let Some(survey) = &mission.accumulator else {
-        return Ok(mission.front_plan.routes());
+        return Ok((mission.front_plan.routes(), None));
     };
     let mut accumulator = survey.clone();
     for uav in 0..mission.front_plan.uavs.len() {
@@ -1387,7 +1387,7 @@ fn replan(
             accumulator.add_mean(r.cell as usize, r.rss_cdbm as f64 / 100.0, r.samples as u32);
         }
     }
-    let ckm = complete(map, settings, models, &accumulator)?;
+    let (mean, ckm) = complete_with_mean(map, settings, models, &accumulator)?;
     let targets: Vec<[f64; 2]> = mission.targets.clone();
     let options = mission_options(mission_seed);
     let plan = route_mission_fronts(
@@ -1399,7 +1399,13 @@ fn replan(
         FlightLimits::default().capture_radius_m,
         &options,
     )?;
-    Ok(plan.routes())
+    Ok((plan.routes(), Some(PlanningMaps { mean, lower: ckm })))
+}
+
+/// The completed mean and the per-cell bound a plan was made on.
+struct PlanningMaps {
+    mean: RadioMap,
+    lower: RadioMap,
 }
 
 /// Per-mission outcome of every method, with the mission's bounds.
@@ -1452,7 +1458,6 @@ fn evaluate_mission(
         .iter()
         .map(|m| m.routes(&mission, settings, &mut rng))
         .collect::<anyhow::Result<_>>()?;
-    let limits = FlightLimits::default();
     let package = |routes: &[Route], law: FlightLaw| {
         package_bytes(
             &mission.ckm,
@@ -1463,17 +1468,15 @@ fn evaluate_mission(
         )
     };
     let run = mission_run(mission_seed, settings.level, settings.q_min_dbm);
-    let lambda = match settings.form {
-        P0Form::Lambda { lambda_m_per_db } => lambda_m_per_db,
-        P0Form::Budget { .. } => 10.0,
-    };
+    let lambda = reported_lambda(settings.form);
     let mut trajectories: Vec<Vec<Vec<[f64; 2]>>> = Vec::new();
     let mut methods = Vec::new();
     let mut float_proposed = None;
+    let mut replanned_maps = None;
     for (k, method) in PlanMethod::ALL.iter().enumerate() {
         if *method == PlanMethod::Replanned {
             let proposed = PlanMethod::Proposed.index();
-            routes[k] = replan(
+            (routes[k], replanned_maps) = replan(
                 map,
                 settings,
                 models,
@@ -1506,8 +1509,17 @@ fn evaluate_mission(
         actor,
         mission_seed,
     );
-    let bounds = oracle(&map.truth, &mission.front_plan, limits.capture_radius_m)?;
-    let proposed_planned_dbm = planned_minimum_dbm(&mission.front_plan);
+    let capture_m = FlightLimits::default().capture_radius_m;
+    let bounds = oracle(&map.truth, &mission.front_plan, capture_m)?;
+    let paths = models.paths_for(settings, map);
+    let stating = paths.map(|p| (p, crate::path_bound::world_of(map_set)));
+    let tours = tour_records(
+        &mission,
+        replanned_maps.as_ref(),
+        &routes,
+        &methods,
+        stating,
+    )?;
     Ok(MissionOutcome {
         record: MissionRecord {
             map_set: map_set.into(),
@@ -1517,19 +1529,22 @@ fn evaluate_mission(
             forced_floor_dbm: bounds.floor,
             bound_dbm: bounds.at_budget,
             bound_at_length_dbm: bounds.at_length,
-            proposed_planned_dbm,
+            proposed_planned_dbm: planned_minimum_dbm(&mission.front_plan),
             robust_promised_dbm: mission.robust_plan.promised_minimum_dbm(0.95),
-            tours: tour_records(
-                &mission,
-                &routes,
-                &methods,
-                models.path_for(settings, map, map_set),
-            )?,
+            tours,
             methods,
         },
         float_proposed: float_proposed.context("the proposed plan was flown by SAC")?,
         proposed_sac_package,
     })
+}
+
+/// The λ a plan's P0 value is reported at: the λ form's own, else 10 m/dB.
+fn reported_lambda(form: P0Form) -> f64 {
+    match form {
+        P0Form::Lambda { lambda_m_per_db } => lambda_m_per_db,
+        P0Form::Budget { .. } => 10.0,
+    }
 }
 
 /// The package of `routes` over `ckm` at the default limits, flown by `actor`.
@@ -1551,18 +1566,25 @@ fn sac_package(ckm: &RadioMap, routes: &[Route], actor: &OwnedActor, seed: u64) 
 /// beside its flown minimum (none on the truth-noise setting, which has no mean).
 fn tour_records(
     mission: &Mission,
+    replanned: Option<&PlanningMaps>,
     routes: &[Vec<Route>],
     methods: &[(PlanMethod, FlightMetrics)],
-    path: Option<&PathConformal>,
+    path: Option<(&PathCalibrations, CalibrationWorld)>,
 ) -> anyhow::Result<Vec<TourRecord>> {
     let Some(mean) = &mission.survey_mean else {
         return Ok(Vec::new());
     };
     let mut records = Vec::new();
     for method in TOUR_METHODS {
+        // The re-planned tours were planned on the survey's CKM with the flight's logs.
+        let (mean, lower) = match (method, replanned) {
+            (PlanMethod::Replanned, Some(maps)) => (&maps.mean, &maps.lower),
+            (PlanMethod::Replanned, None) => continue,
+            _ => (mean, &mission.ckm),
+        };
         let flown = &methods[method.index()].1.uav_min_rss_dbm;
         for (uav, route) in routes[method.index()].iter().enumerate() {
-            let tour = TourCells::along(mean, &mission.ckm, route)?;
+            let tour = TourCells::along(mean, lower, route)?;
             records.push(TourRecord {
                 method,
                 uav,
@@ -1570,7 +1592,9 @@ fn tour_records(
                 cells_mean_dbm: tour.cells.iter().map(|c| c.mean_dbm as f32).collect(),
                 cells_half_width_db: tour.cells.iter().map(|c| c.half_width_db as f32).collect(),
                 flown_min_dbm: flown[uav],
-                stated_dbm: path.map(|p| p.promise(&tour).bound_dbm),
+                stated_dbm: path
+                    .and_then(|(p, world)| p.get(world, crate::path_bound::mask_of(method)))
+                    .map(|p| p.promise(&tour).bound_dbm),
             });
         }
     }
@@ -1704,21 +1728,39 @@ fn summarise(set: &str, outcomes: &[MissionOutcome]) -> (Vec<MethodRow>, BoundRo
             }
         })
         .collect();
+    let bounds = bound_row(set, outcomes);
+    let parity = parity_row(set, outcomes);
+    (rows, bounds, parity)
+}
+
+/// What bounds a map set's missions, and how the plans' statements held on them.
+fn bound_row(set: &str, outcomes: &[MissionOutcome]) -> BoundRow {
+    let per_mission =
+        |f: &dyn Fn(&MissionOutcome) -> f64| -> Vec<f64> { outcomes.iter().map(f).collect() };
+    let base = |o: &MissionOutcome| o.metrics(PlanMethod::BASELINE).result.min_rss_dbm;
+    let headroom = |o: &MissionOutcome| o.record.bound_dbm - base(o);
+    let with_headroom = outcomes.iter().filter(|o| headroom(o) >= 1.0).count();
     let proposed = |o: &MissionOutcome| o.metrics(PlanMethod::Proposed).result;
-    let stated_minus_flown: Vec<f64> = outcomes
-        .iter()
-        .flat_map(|o| &o.record.tours)
-        .filter(|t| t.method == PlanMethod::Proposed)
-        .filter_map(|t| t.stated_dbm.map(|s| s - t.flown_min_dbm))
-        .collect();
-    let bounds = BoundRow {
+    let stated_minus_flown = |method: PlanMethod| -> Vec<f64> {
+        outcomes
+            .iter()
+            .flat_map(|o| &o.record.tours)
+            .filter(|t| t.method == method)
+            .filter_map(|t| t.stated_dbm.map(|s| s - t.flown_min_dbm))
+            .collect()
+    };
+    let held = |d: &[f64]| d.iter().filter(|d| **d <= 0.0).count() as f64 / d.len() as f64;
+    let (proposed_gaps, replanned_gaps) = (
+        stated_minus_flown(PlanMethod::Proposed),
+        stated_minus_flown(PlanMethod::Replanned),
+    );
+    BoundRow {
         map_set: set.into(),
         forced_floor_dbm: interval(&per_mission(&|o| o.record.forced_floor_dbm)),
         bound_dbm: interval(&per_mission(&|o| o.record.bound_dbm)),
         bound_at_length_dbm: interval(&per_mission(&|o| o.record.bound_at_length_dbm)),
         headroom_db: interval(&per_mission(&headroom)),
-        no_headroom_share: (outcomes.len() - with_headroom.len()) as f64
-            / outcomes.len().max(1) as f64,
+        no_headroom_share: (outcomes.len() - with_headroom) as f64 / outcomes.len().max(1) as f64,
         proposed_gap_to_bound_db: interval(&per_mission(&|o| {
             proposed(o).min_rss_dbm - o.record.bound_at_length_dbm
         })),
@@ -1739,13 +1781,12 @@ fn summarise(set: &str, outcomes: &[MissionOutcome]) -> (Vec<MethodRow>, BoundRo
                 .collect();
             promised.iter().filter(|h| **h).count() as f64 / promised.len() as f64
         },
-        path_stated_minus_flown_db: interval(&stated_minus_flown),
-        path_statement_held: stated_minus_flown.iter().filter(|d| **d <= 0.0).count() as f64
-            / stated_minus_flown.len() as f64,
-        path_tours: stated_minus_flown.len(),
-    };
-    let parity = parity_row(set, outcomes);
-    (rows, bounds, parity)
+        path_stated_minus_flown_db: interval(&proposed_gaps),
+        path_statement_held: held(&proposed_gaps),
+        path_tours: proposed_gaps.len(),
+        replanned_statement_held: held(&replanned_gaps),
+        replanned_tours: replanned_gaps.len(),
+    }
 }
 
 /// int8 against the float actor on the proposed plan, over a map set's missions.
@@ -1815,16 +1856,18 @@ fn markdown(report: &PlanEvalReport) -> String {
             f(&b.planned_minus_flown_db, 1)
         ));
     }
-    s.push_str("\n| map set | scenario P0's stated 95 % bound − flown (dB) | missions holding it | proposed plan's path-level statement − flown, per UAV tour (dB) | UAV tours holding it |\n| --- | --- | --- | --- | --- |\n");
+    s.push_str("\n| map set | scenario P0's stated 95 % bound − flown (dB) | missions holding it | proposed plan's path-level statement − flown, per UAV tour (dB) | UAV tours holding it | re-planned tours holding theirs |\n| --- | --- | --- | --- | --- | --- |\n");
     for b in &report.bounds {
         s.push_str(&format!(
-            "| {} | {} | {:.2} | {} | {:.3} of {} |\n",
+            "| {} | {} | {:.2} | {} | {:.3} of {} | {:.3} of {} |\n",
             b.map_set,
             f(&b.robust_promised_minus_flown_db, 1),
             b.robust_promise_held,
             f(&b.path_stated_minus_flown_db, 1),
             b.path_statement_held,
-            b.path_tours
+            b.path_tours,
+            b.replanned_statement_held,
+            b.replanned_tours
         ));
     }
     s.push_str("\n| map set | method | gain vs 1, quantiles 5 / 25 / 50 / 75 / 95 % (dB) | below −1 dB | below −3 dB | worst mission (dB, map, seed) |\n| --- | --- | --- | --- | --- | --- |\n");
@@ -2024,6 +2067,7 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
         bounds: Vec::new(),
         parity: Vec::new(),
         tails: Vec::new(),
+        completion_dirs: models.dirs.clone(),
         elapsed_s: 0.0,
     };
     let mut records = Vec::new();

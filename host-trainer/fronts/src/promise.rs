@@ -328,24 +328,47 @@ pub enum CalibrationWorld {
     Procedural,
 }
 
-/// The path-level calibrations of one completion method, per world (`path_conformal.json`).
+/// What the plan's CKM holds beside the survey: the two differ in how a tour's errors are
+/// spread (after a flight its own cells are measured, and what is left to miss is rarer but
+/// as deep), so each has its own fit.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, strum::Display, strum::VariantArray,
+)]
+#[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
+pub enum LogMask {
+    /// Survey logs only (measurement CSVs): the plan before any mission flight.
+    Survey,
+    /// An aircraft's flight RSS log (`.ckrl`) among them: the plan after a flight.
+    AfterFlight,
+}
+
+/// One fit of a completion method's path-level statement: the world and the mask it holds for.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PathFit {
+    /// The cities it was calibrated on.
+    pub world: CalibrationWorld,
+    /// The logs the calibration plans were made from.
+    pub mask: LogMask,
+    /// The fit.
+    pub fit: PathConformal,
+}
+
+/// The path-level calibrations of one completion method, one per world and mask
+/// (`path_conformal.json`; Mondrian split-conformal).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PathCalibrations {
-    /// Calibrated on ray-traced cities.
-    #[serde(default)]
-    pub ray_traced: Option<PathConformal>,
-    /// Calibrated on procedural cities.
-    #[serde(default)]
-    pub procedural: Option<PathConformal>,
+    /// The fits.
+    pub fits: Vec<PathFit>,
 }
 
 impl PathCalibrations {
-    /// The calibration for `world`, if fitted.
-    pub fn get(&self, world: CalibrationWorld) -> Option<&PathConformal> {
-        match world {
-            CalibrationWorld::RayTraced => self.ray_traced.as_ref(),
-            CalibrationWorld::Procedural => self.procedural.as_ref(),
-        }
+    /// The calibration for `world` and `mask`, if fitted.
+    pub fn get(&self, world: CalibrationWorld, mask: LogMask) -> Option<&PathConformal> {
+        self.fits
+            .iter()
+            .find(|f| f.world == world && f.mask == mask)
+            .map(|f| &f.fit)
     }
 
     /// The calibrations in `dir` ([`PATH_CONFORMAL_FILE`]), or None when the folder has none.
@@ -568,14 +591,22 @@ mod tests {
         let level = Confidence::new(0.9).unwrap();
         let fit = PathConformal::fit(&[1.0; 40], level, 1.0, "t".into()).unwrap();
         let fits = PathCalibrations {
-            ray_traced: None,
-            procedural: Some(fit.clone()),
+            fits: vec![PathFit {
+                world: CalibrationWorld::Procedural,
+                mask: LogMask::AfterFlight,
+                fit: fit.clone(),
+            }],
         };
         let json = ckmfly_types::file::json_pretty(&fits);
         std::fs::write(dir.join(PATH_CONFORMAL_FILE), json).unwrap();
         let loaded = PathCalibrations::load(&dir).unwrap().unwrap();
-        assert_eq!(loaded.get(CalibrationWorld::Procedural), Some(&fit));
-        assert_eq!(loaded.get(CalibrationWorld::RayTraced), None);
+        let procedural = CalibrationWorld::Procedural;
+        assert_eq!(loaded.get(procedural, LogMask::AfterFlight), Some(&fit));
+        assert_eq!(loaded.get(procedural, LogMask::Survey), None);
+        assert_eq!(
+            loaded.get(CalibrationWorld::RayTraced, LogMask::AfterFlight),
+            None
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -25,7 +25,7 @@ use ckmfly_ckm::conformal::BoundRule;
 use ckmfly_ckm::geometry::LinkGeometry;
 use ckmfly_fronts::mission::{FrontMissionPlan, route_mission_fronts};
 use ckmfly_fronts::promise::{
-    PathCalibrations, PathConformal, TourCell, TourCells, TourLink, TourLinkError,
+    LogMask, PathCalibrations, PathConformal, TourCell, TourCells, TourLink, TourLinkError,
 };
 use ckmfly_operator::export::{ExportOptions, export_files};
 use ckmfly_package::build::{FlightLimits, QualityRange, build_package};
@@ -53,6 +53,8 @@ pub struct BuiltCkm {
     pub coverage: f64,
     /// Samples folded in.
     pub samples: usize,
+    /// What the logs were: survey logs only, or an aircraft's flight log among them.
+    pub mask: LogMask,
     /// The path-level calibration beside the bound's, which turns a tour's cells into its
     /// statement (None: the method has none, and `plan.json` says so).
     pub path_calibration: Option<PathConformal>,
@@ -113,6 +115,11 @@ pub fn complete_state(
         lower: map(lower),
         coverage: state.accumulator.coverage(),
         samples,
+        mask: if state.logs.iter().any(|l| l.flight) {
+            LogMask::AfterFlight
+        } else {
+            LogMask::Survey
+        },
         path_calibration: None,
     })
 }
@@ -178,6 +185,9 @@ pub struct UavPromise {
     pub bound_at: Option<TourCell>,
     /// Share of validation tours the bound held on.
     pub confidence: Option<f64>,
+    /// The logs the plan was made from, which chose the calibration (with
+    /// `ckm.path_calibration`).
+    pub mask: LogMask,
     /// What was relaxed, when there is no bound.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub relaxed: Option<String>,
@@ -196,6 +206,7 @@ impl UavPromise {
                     bound_dbm: Some(p.bound_dbm),
                     bound_at: Some(p.bound_at),
                     confidence: Some(p.confidence),
+                    mask: built.mask,
                     relaxed: None,
                 }
             }
@@ -205,6 +216,7 @@ impl UavPromise {
                 bound_dbm: None,
                 bound_at: None,
                 confidence: None,
+                mask: built.mask,
                 relaxed: Some(
                     "no path-level calibration for this completion method and \
                      ckm.path_calibration (ckmfly calibrate-path-bound): the per-cell bound's \
@@ -342,7 +354,7 @@ pub(crate) fn planning_ckm(
         let dir = conformal_dir(method, source.model.as_deref());
         built.path_calibration = PathCalibrations::load(&dir)
             .within("ckm.method: the path-level calibration")?
-            .and_then(|fits| fits.get(source.path_calibration).cloned());
+            .and_then(|fits| fits.get(source.path_calibration, built.mask).cloned());
     }
     Ok((built.lower.clone(), Some(built), bound.label()))
 }
