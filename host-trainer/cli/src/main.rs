@@ -254,6 +254,11 @@ struct CalibratePathBoundArgs {
     /// observed cells, whose bound is the measurement itself, from setting the widening.
     #[arg(long, default_value_t = ckmfly_fronts::promise::DEFAULT_FLOOR_DB)]
     floor_db: f64,
+    /// The statement covers the cells within this distance of the planned tour (m), since
+    /// the aircraft flies the plan only to within its cross-track error; at most the
+    /// corridor the runs recorded.
+    #[arg(long, default_value_t = ckmfly_fronts::promise::DEFAULT_CORRIDOR_M)]
+    corridor_m: f64,
     /// Write here instead of beside the weights the runs completed with.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -728,7 +733,11 @@ fn calibrate_bound(args: CalibrateBoundArgs) -> anyhow::Result<()> {
 fn calibrate_path_bound(args: CalibratePathBoundArgs) -> anyhow::Result<()> {
     use ckmfly_fronts::promise::PATH_CONFORMAL_FILE;
     let confidence = ckmfly_types::Confidence::new(args.confidence).context("--confidence")?;
-    let cal = ckmfly_eval::path_bound::calibrate(&args.runs, confidence, args.floor_db)?;
+    let cal = ckmfly_eval::path_bound::calibrate(
+        &args.runs,
+        confidence,
+        (args.floor_db, args.corridor_m),
+    )?;
     // Beside the weights the runs completed with, not whatever the method's default is now.
     let dir = args.out.unwrap_or_else(|| cal.model_dir.clone());
     std::fs::create_dir_all(&dir)
@@ -737,15 +746,28 @@ fn calibrate_path_bound(args: CalibratePathBoundArgs) -> anyhow::Result<()> {
     write_atomic(&path, ckmfly_types::file::json_pretty(&cal.fits).as_bytes())?;
     for f in &cal.fits.fits {
         println!(
-            "{} on {} cities, {} plans: the per-cell half-width widened {:.3}× (floor {} dB) \
-             holds on {} % of {} UAV tours",
+            "{} on {} cities, {} plans: the per-cell half-width widened {:.3}× (floor {} dB, \
+             cells within {} m of the plan) holds on {} % of {} UAV tours",
             cal.method,
             f.world,
             f.mask,
             f.fit.widening,
             f.fit.floor_db,
+            f.fit.corridor_m,
             args.confidence * 100.0,
             f.fit.tours
+        );
+    }
+    for c in &cal.cross_city {
+        println!(
+            "  {} cities, {} plans, each city left out of its own fit: held on {:.1} % of the \
+             tours over {} cities; least on {} ({:.0} %)",
+            c.world,
+            c.mask,
+            100.0 * c.coverage,
+            c.cities,
+            c.worst.0,
+            100.0 * c.worst.1
         );
     }
     println!("→ {}", path.display());

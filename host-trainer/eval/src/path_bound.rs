@@ -27,6 +27,95 @@ pub struct PathCalibration {
     pub model_dir: PathBuf,
     /// Tours per map set.
     pub tours_per_set: Vec<(String, usize)>,
+    /// Per fit, how the statement held on cities its own fit did not see.
+    pub cross_city: Vec<CrossCity>,
+}
+
+/// Leave-one-city-out coverage of one fit: for each calibration city, the statement fitted
+/// on the other cities' tours, checked on its own. Split-conformal holds on average over
+/// exchangeable tours, and tours of one city share its errors, so this is what a new city
+/// can expect (and how far a bad one falls), which the in-sample fit cannot say.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CrossCity {
+    /// World.
+    pub world: CalibrationWorld,
+    /// Mask.
+    pub mask: LogMask,
+    /// Cities.
+    pub cities: usize,
+    /// Share of all tours whose held-out statement held.
+    pub coverage: f64,
+    /// The city it held least on, and its share.
+    pub worst: (String, f64),
+}
+
+/// The city a map belongs to: the corpus's maps of one scene (`city_0070_s2_h35.npy`: city
+/// 70, station 2, 35 m) share it; every procedural map is its own city.
+pub fn city_of(map: &str) -> &str {
+    match map.strip_prefix("city_") {
+        Some(rest) => {
+            let digits = rest
+                .find(|c: char| !c.is_ascii_digit())
+                .unwrap_or(rest.len());
+            &map[..5 + digits]
+        }
+        None => map,
+    }
+}
+
+/// One calibration tour's score and where it flew.
+struct ScoredTour {
+    key: (CalibrationWorld, LogMask),
+    city: String,
+    score: f64,
+}
+
+/// The conformal quantile's rank among `n` scores at `confidence` (None: too few).
+fn conformal_rank(n: usize, confidence: f64) -> Option<usize> {
+    let rank = ((n + 1) as f64 * confidence).ceil() as usize;
+    (rank >= 1 && rank <= n).then_some(rank)
+}
+
+/// [`CrossCity`] of the `tours` of one key.
+fn cross_city(
+    key: (CalibrationWorld, LogMask),
+    tours: &[&ScoredTour],
+    confidence: f64,
+) -> Option<CrossCity> {
+    let mut cities: Vec<&str> = tours.iter().map(|t| t.city.as_str()).collect();
+    cities.sort_unstable();
+    cities.dedup();
+    if cities.len() < 2 {
+        return None;
+    }
+    let (mut held, mut worst) = (0usize, (String::new(), f64::INFINITY));
+    for city in &cities {
+        let mut others: Vec<f64> = tours
+            .iter()
+            .filter(|t| t.city != *city)
+            .map(|t| t.score)
+            .collect();
+        others.sort_by(f64::total_cmp);
+        let q = conformal_rank(others.len(), confidence).map_or(f64::INFINITY, |r| others[r - 1]);
+        let own: Vec<f64> = tours
+            .iter()
+            .filter(|t| t.city == *city)
+            .map(|t| t.score)
+            .collect();
+        let held_here = own.iter().filter(|&&s| s <= q).count();
+        held += held_here;
+        let share = held_here as f64 / own.len() as f64;
+        if share < worst.1 {
+            worst = (city.to_string(), share);
+        }
+    }
+    Some(CrossCity {
+        world: key.0,
+        mask: key.1,
+        cities: cities.len(),
+        coverage: held as f64 / tours.len() as f64,
+        worst,
+    })
 }
 
 /// The logs an `eval-plan` method's plan was made from.
@@ -47,7 +136,8 @@ pub fn world_of(map_set: &str) -> CalibrationWorld {
     }
 }
 
-/// Fits the statement at `confidence` and `floor_db` on the stated plans' UAV tours
+/// Fits the statement at `confidence`, `floor_db` and over the cells within `corridor_m` of
+/// each planned tour, on the stated plans' UAV tours
 /// ([`STATED_METHODS`]: before and after one flight's logs) of the
 /// `eval-plan` output folders `runs`, one fit per world (Mondrian split-conformal: procedural
 /// cities and ray-traced maps apart). Every run must be on the validation split, plan on the
@@ -56,10 +146,14 @@ pub fn world_of(map_set: &str) -> CalibrationWorld {
 pub fn calibrate(
     runs: &[PathBuf],
     confidence: Confidence,
-    floor_db: f64,
+    (floor_db, corridor_m): (f64, f64),
 ) -> anyhow::Result<PathCalibration> {
     anyhow::ensure!(!runs.is_empty(), "no eval-plan run given");
-    let mut scores: Vec<((CalibrationWorld, LogMask), f64)> = Vec::new();
+    anyhow::ensure!(
+        corridor_m.is_finite() && corridor_m >= 0.0,
+        "corridor {corridor_m} m: must be a number of metres, 0 or more"
+    );
+    let mut scored: Vec<ScoredTour> = Vec::new();
     let mut tours_per_set: Vec<(String, usize)> = Vec::new();
     let mut agreed = RunsAgree::default();
     for run in runs {
@@ -74,13 +168,25 @@ pub fn calibrate(
                 .iter()
                 .filter(|t| STATED_METHODS.contains(&t.method))
             {
+                anyhow::ensure!(
+                    corridor_m <= t.corridor_m,
+                    "{}: its tours' cells were recorded within {} m of the plan, the fit asks                      for {corridor_m} m: run eval-plan again, or fit a narrower corridor",
+                    run.display(),
+                    t.corridor_m
+                );
+                let off_path = |k: usize| t.cells_off_path_m.get(k).map_or(0.0, |&d| d as f64);
                 let cells = t
                     .cells_mean_dbm
                     .iter()
                     .zip(&t.cells_half_width_db)
-                    .map(|(&m, &w)| (m as f64, w as f64));
-                let score = tour_score(cells, t.flown_min_dbm, floor_db);
-                scores.push(((world_of(&m.map_set), mask_of(t.method)), score));
+                    .enumerate()
+                    .filter(|(k, _)| off_path(*k) <= corridor_m)
+                    .map(|(_, (&m, &w))| (m as f64, w as f64));
+                scored.push(ScoredTour {
+                    key: (world_of(&m.map_set), mask_of(t.method)),
+                    city: city_of(&m.map).to_string(),
+                    score: tour_score(cells, t.flown_min_dbm, floor_db),
+                });
                 let set = format!("{}, {}", m.map_set, mask_of(t.method));
                 match tours_per_set.iter_mut().find(|(name, _)| *name == set) {
                     Some((_, n)) => *n += 1,
@@ -92,14 +198,12 @@ pub fn calibrate(
     let ((completion, bound_confidence), model_dir) = agreed.settled()?;
     // Runs on procedural cities resolve auto to the geometry model: every map set has geometry.
     let method = completion.resolve(true);
-    let mut fits = Vec::new();
+    let (mut fits, mut cross) = (Vec::new(), Vec::new());
     for &world in CalibrationWorld::VARIANTS {
         for &mask in LogMask::VARIANTS {
-            let of_key: Vec<f64> = scores
-                .iter()
-                .filter(|(k, _)| *k == (world, mask))
-                .map(|(_, s)| *s)
-                .collect();
+            let tours: Vec<&ScoredTour> =
+                scored.iter().filter(|t| t.key == (world, mask)).collect();
+            let of_key: Vec<f64> = tours.iter().map(|t| t.score).collect();
             if of_key.is_empty() {
                 continue;
             }
@@ -115,9 +219,11 @@ pub fn calibrate(
                  through the firmware and the HIL plant and scored on the (de-speckled) truth",
                 sets.join(", ")
             );
-            let fit = PathConformal::fit(&of_key, confidence, floor_db, calibrated_on)
-                .with_context(|| format!("the {world} tours, {mask}"))?;
+            let fit =
+                PathConformal::fit(&of_key, confidence, (floor_db, corridor_m), calibrated_on)
+                    .with_context(|| format!("the {world} tours, {mask}"))?;
             fits.push(PathFit { world, mask, fit });
+            cross.extend(cross_city((world, mask), &tours, confidence.get()));
         }
     }
     Ok(PathCalibration {
@@ -125,6 +231,7 @@ pub fn calibrate(
         method,
         model_dir,
         tours_per_set,
+        cross_city: cross,
     })
 }
 
@@ -213,6 +320,7 @@ struct RunSettings {
 #[derive(serde::Deserialize)]
 struct MissionTours {
     map_set: String,
+    map: String,
     #[serde(default)]
     tours: Vec<TourRecord>,
 }
@@ -252,6 +360,7 @@ mod tests {
             leg: 0,
             mean_dbm: -90.0,
             half_width_db: 0.0,
+            off_path_m: 0.0,
         };
         TourRecord {
             method,
@@ -262,8 +371,13 @@ mod tests {
                 bound_min_dbm: -90.0,
                 cells: 2,
             },
-            cells_mean_dbm: vec![-80.0, -90.0],
-            cells_half_width_db: vec![4.0, 0.0],
+            corridor_m: 4.0,
+            // A third cell 3 m off the plan, at −100 dBm: in the band only from a 3 m
+            // corridor on.
+            cells_off_path_m: vec![0.0, 0.0, 3.0],
+            cells_mean_dbm: vec![-80.0, -90.0, -100.0],
+            cells_half_width_db: vec![4.0, 0.0, 0.0],
+            cells_truth_dbm: Vec::new(),
             flown_min_dbm: flown,
             stated_dbm: None,
         }
@@ -324,7 +438,7 @@ mod tests {
         let flown: Vec<f64> = (0..19).map(|i| -90.0 - 0.1 * f64::from(i)).collect();
         let run = run_folder("fit", validation(), &flown);
         let level = Confidence::new(0.95).unwrap();
-        let cal = calibrate(std::slice::from_ref(&run), level, 1.0).unwrap();
+        let cal = calibrate(std::slice::from_ref(&run), level, (1.0, 0.0)).unwrap();
         // 19 proposed and 19 re-planned tours, each mask its own fit: ⌈20 · 0.95⌉ = 19, the
         // largest score, 1.8, and the median 0.9; the distance-only tours at −200 dBm are not a
         // stated plan's and do not count. Only procedural cities were flown: no ray-traced fit.
@@ -346,18 +460,83 @@ mod tests {
     }
 
     #[test]
+    fn the_corridor_takes_the_cells_near_the_plan_and_no_wider_than_recorded() {
+        let flown: Vec<f64> = (0..19).map(|i| -90.0 - 0.1 * f64::from(i)).collect();
+        let run = run_folder("corridor", validation(), &flown);
+        let level = Confidence::new(0.95).unwrap();
+        let fit = |corridor_m: f64| {
+            calibrate(std::slice::from_ref(&run), level, (1.0, corridor_m)).map(|c| {
+                let f = c
+                    .fits
+                    .get(CalibrationWorld::Procedural, LogMask::Survey)
+                    .unwrap();
+                (f.widening, f.corridor_m)
+            })
+        };
+        // Crossed cells only: the −90 dBm cell bounds the score, 1.8 at worst (above).
+        let (w, c) = fit(2.9).unwrap();
+        assert!((w - 1.8).abs() < 1e-9 && c == 2.9, "{w} {c}");
+        // With the cell 3 m off: (−100 − f)/1, negative for every flight above −100 dBm,
+        // −8.2 at worst.
+        let (w, c) = fit(3.0).unwrap();
+        assert!((w + 8.2).abs() < 1e-9 && c == 3.0, "{w} {c}");
+        // Wider than the 4 m the tours were recorded within, or not a distance: refused.
+        let err = fit(5.0).unwrap_err();
+        assert!(err.to_string().contains("recorded within 4 m"), "{err}");
+        assert!(fit(-1.0).is_err() && fit(f64::NAN).is_err());
+        std::fs::remove_dir_all(&run).unwrap();
+    }
+
+    #[test]
+    fn cities_are_scenes_and_each_is_left_out_in_turn() {
+        assert_eq!(city_of("city_0070_s2_h35.npy"), "city_0070");
+        assert_eq!(city_of("city_12"), "city_12");
+        assert_eq!(
+            city_of("validation city 2501005"),
+            "validation city 2501005"
+        );
+        let key = (CalibrationWorld::RayTraced, LogMask::Survey);
+        // Ten cities of 19 tours scoring 1..19; the eleventh's tours all score 30. With an
+        // ordinary city left out, the eleventh's 30s reach the quantile's rank (182nd of
+        // 190): the city holds on all its tours. With the eleventh left out the quantile is
+        // 19 (the 182nd of ten each of 1..19): none of its tours holds.
+        let mut tours = Vec::new();
+        for city in 0..11 {
+            for k in 1..=19 {
+                let score = if city == 10 { 30.0 } else { k as f64 };
+                tours.push(ScoredTour {
+                    key,
+                    city: format!("city_{city:04}"),
+                    score,
+                });
+            }
+        }
+        let refs: Vec<&ScoredTour> = tours.iter().collect();
+        let cross = cross_city(key, &refs, 0.95).unwrap();
+        assert_eq!(cross.cities, 11);
+        assert!(
+            (cross.coverage - 10.0 / 11.0).abs() < 1e-12,
+            "{}",
+            cross.coverage
+        );
+        assert_eq!(cross.worst, ("city_0010".to_string(), 0.0));
+        // One city cannot be left out.
+        assert!(cross_city(key, &refs[..19], 0.95).is_none());
+    }
+
+    #[test]
     fn a_test_run_a_truth_noise_run_or_a_mix_of_bounds_is_refused() {
         let flown = vec![-91.0; 30];
         let level = Confidence::new(0.95).unwrap();
         let test = run_folder("test", PlanEvalSettings::default(), &flown);
-        let err = calibrate(std::slice::from_ref(&test), level, 1.0).unwrap_err();
+        let err = calibrate(std::slice::from_ref(&test), level, (1.0, 0.0)).unwrap_err();
         assert!(err.to_string().contains("validation runs only"), "{err}");
         let noise = PlanEvalSettings {
             planner_map: PlannerMap::TruthNoise,
             ..validation()
         };
         let noise = run_folder("noise", noise, &flown);
-        let err = calibrate(std::slice::from_ref(&noise), level, 1.0).unwrap_err();
+        let err = calibrate(std::slice::from_ref(&noise), level, (1.0, 0.0)).unwrap_err();
         assert!(err.to_string().contains("truth-noise"), "{err}");
         let a = run_folder("a", validation(), &flown);
         let other = PlanEvalSettings {
@@ -365,7 +544,7 @@ mod tests {
             ..validation()
         };
         let b = run_folder("b", other, &flown);
-        let err = calibrate(&[a.clone(), b.clone()], level, 1.0).unwrap_err();
+        let err = calibrate(&[a.clone(), b.clone()], level, (1.0, 0.0)).unwrap_err();
         assert!(
             err.to_string().contains("one bound per calibration"),
             "{err}"
@@ -377,18 +556,18 @@ mod tests {
             serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
         report["completion_dirs"] = serde_json::json!([]);
         std::fs::write(&path, report.to_string()).unwrap();
-        let err = calibrate(std::slice::from_ref(&nodir), level, 1.0).unwrap_err();
+        let err = calibrate(std::slice::from_ref(&nodir), level, (1.0, 0.0)).unwrap_err();
         assert!(err.to_string().contains("completion_dirs"), "{err}");
         report["completion_dirs"] = serde_json::json!([["geo-unet", "models/ckm-geo"]]);
         std::fs::write(&path, report.to_string()).unwrap();
-        let err = calibrate(&[a.clone(), nodir.clone()], level, 1.0).unwrap_err();
+        let err = calibrate(&[a.clone(), nodir.clone()], level, (1.0, 0.0)).unwrap_err();
         assert!(
             err.to_string().contains("one model per calibration"),
             "{err}"
         );
         // Too few tours for the level (5 per mask): named by the fit.
         let few = run_folder("few", validation(), &flown[..5]);
-        let err = calibrate(std::slice::from_ref(&few), level, 1.0).unwrap_err();
+        let err = calibrate(std::slice::from_ref(&few), level, (1.0, 0.0)).unwrap_err();
         assert!(format!("{err:#}").contains("at least 19"), "{err:#}");
         for d in [test, noise, a, b, few, nodir] {
             std::fs::remove_dir_all(d).unwrap();

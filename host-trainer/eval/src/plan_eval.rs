@@ -539,12 +539,26 @@ pub struct TourRecord {
     pub method: PlanMethod,
     /// UAV.
     pub uav: usize,
-    /// The planning maps' view of the tour.
+    /// The planning maps' view of the tour (the cells it crosses).
     pub link: TourLink,
-    /// The completed mean on each cell the tour crosses, in flying order (dBm).
+    /// The corridor around the planned tour the cells below were taken within (m): the
+    /// crossed cells, then those a drift of up to this far off the plan would enter. Runs
+    /// written before it hold the crossed cells only (0).
+    #[serde(default)]
+    pub corridor_m: f64,
+    /// Each cell's distance from the planned tour (m; 0 where it crosses; empty in runs
+    /// written before the corridor).
+    #[serde(default)]
+    pub cells_off_path_m: Vec<f32>,
+    /// The completed mean on each of those cells, in flying order (dBm).
     pub cells_mean_dbm: Vec<f32>,
-    /// The per-cell bound's half-width there (dB).
+    /// The per-cell bound's half-width there (dB; 0 on measured cells).
     pub cells_half_width_db: Vec<f32>,
+    /// The truth the flight is scored on, there (dBm; None on a cell the truth has no value):
+    /// where a statement failed, which cells the map had wrong. Empty in runs written before
+    /// it was recorded.
+    #[serde(default)]
+    pub cells_truth_dbm: Vec<Option<f32>>,
     /// Flown whole-flight minimum on the truth (dBm).
     pub flown_min_dbm: f64,
     /// The tour's path-level statement of its worst link (dBm; None without a path
@@ -552,6 +566,11 @@ pub struct TourRecord {
     #[serde(default)]
     pub stated_dbm: Option<f64>,
 }
+
+/// How far around each planned tour its cells are recorded (m): half a cell of 8 m, past the
+/// cross-track error of 9 in 10 flights' worst points (1.2–1.4 m on the validation runs) and
+/// the 4 m the corridor is chosen among (`calibrate-path-bound --corridor-m`).
+pub const RECORDED_CORRIDOR_M: f64 = 4.0;
 
 /// The methods whose tours are recorded for the path-level statement.
 pub const TOUR_METHODS: [PlanMethod; 4] = [
@@ -1515,6 +1534,7 @@ fn evaluate_mission(
     let stating = paths.map(|p| (p, crate::path_bound::world_of(map_set)));
     let tours = tour_records(
         &mission,
+        &map.truth,
         replanned_maps.as_ref(),
         &routes,
         &methods,
@@ -1566,6 +1586,7 @@ fn sac_package(ckm: &RadioMap, routes: &[Route], actor: &OwnedActor, seed: u64) 
 /// beside its flown minimum (none on the truth-noise setting, which has no mean).
 fn tour_records(
     mission: &Mission,
+    truth: &RadioMap,
     replanned: Option<&PlanningMaps>,
     routes: &[Vec<Route>],
     methods: &[(PlanMethod, FlightMetrics)],
@@ -1584,13 +1605,16 @@ fn tour_records(
         };
         let flown = &methods[method.index()].1.uav_min_rss_dbm;
         for (uav, route) in routes[method.index()].iter().enumerate() {
-            let tour = TourCells::along(mean, lower, route)?;
+            let tour = TourCells::within(mean, lower, route, RECORDED_CORRIDOR_M)?;
             records.push(TourRecord {
                 method,
                 uav,
-                link: tour.link(),
+                link: tour.crossed().link(),
+                corridor_m: RECORDED_CORRIDOR_M,
+                cells_off_path_m: tour.cells.iter().map(|c| c.off_path_m as f32).collect(),
                 cells_mean_dbm: tour.cells.iter().map(|c| c.mean_dbm as f32).collect(),
                 cells_half_width_db: tour.cells.iter().map(|c| c.half_width_db as f32).collect(),
+                cells_truth_dbm: tour.cells.iter().map(|c| truth_at(truth, c.at_m)).collect(),
                 flown_min_dbm: flown[uav],
                 stated_dbm: path
                     .and_then(|(p, world)| p.get(world, crate::path_bound::mask_of(method)))
@@ -1599,6 +1623,14 @@ fn tour_records(
         }
     }
     Ok(records)
+}
+
+/// The truth at the cell whose centre is `at_m` (metres from the grid's low corner).
+fn truth_at(truth: &RadioMap, at_m: [f64; 2]) -> Option<f32> {
+    let cell_m = truth.grid.cell_x_mm() as f64 / 1000.0;
+    let (r, c) = ((at_m[1] / cell_m) as usize, (at_m[0] / cell_m) as usize);
+    let v = truth.at(r, c);
+    v.is_finite().then_some(v)
 }
 
 /// The encoded package of `routes` over `ckm` at the default limits, flown by `actor` (else the

@@ -30,6 +30,10 @@ pub struct TourCell {
     pub mean_dbm: f64,
     /// Mean minus the per-cell lower bound (dB): the map's uncertainty there.
     pub half_width_db: f64,
+    /// Distance from the cell to the planned tour (m): 0 where the tour crosses it, else how
+    /// far off the plan the aircraft must drift to enter it. Records written before it read 0.
+    #[serde(default)]
+    pub off_path_m: f64,
 }
 
 /// Every valued cell a planned tour crosses on its planning maps, each once.
@@ -70,9 +74,21 @@ pub enum TourLinkError {
 
 impl TourCells {
     /// The tour `route` (depot → waypoints → depot) over the completed `mean` and its per-cell
-    /// `lower` bound: every cell its segments touch, capture disks included, since the flown
-    /// minimum is over the whole flight.
+    /// `lower` bound: every cell its segments touch ([`TourCells::within`] at 0 m).
     pub fn along(mean: &RadioMap, lower: &RadioMap, route: &Route) -> Result<Self, TourLinkError> {
+        Self::within(mean, lower, route, 0.0)
+    }
+
+    /// Every cell within `corridor_m` of the tour `route`: the cells its segments touch
+    /// (`off_path_m` 0), and those a drift of up to `corridor_m` off the plan would enter
+    /// (the flown minimum is over the whole flight, and a cell edge is never more than a
+    /// few decimetres of cross-track error away).
+    pub fn within(
+        mean: &RadioMap,
+        lower: &RadioMap,
+        route: &Route,
+        corridor_m: f64,
+    ) -> Result<Self, TourLinkError> {
         let (rows, cols) = (mean.rows(), mean.cols());
         if (lower.rows(), lower.cols()) != (rows, cols) {
             return Err(TourLinkError::GridsDiffer {
@@ -80,28 +96,41 @@ impl TourCells {
                 lower: (lower.rows(), lower.cols()),
             });
         }
+        let corridor_m = if corridor_m.is_finite() {
+            corridor_m.max(0.0)
+        } else {
+            0.0
+        };
         let cell_m = mean.grid.cell_x_mm() as f64 / 1000.0;
         let points = route.closed_polyline_m();
-        let mut seen = vec![false; rows * cols];
-        let mut cells = Vec::new();
+        // Index into `cells` of each grid cell met so far.
+        let mut met: Vec<Option<usize>> = vec![None; rows * cols];
+        let mut cells: Vec<TourCell> = Vec::new();
         let (mut along_start_m, mut leg) = (0.0, 0usize);
         for (k, w) in points.windows(2).enumerate() {
             let (p, q) = (w[0], w[1]);
             let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
             let length_m = dx.hypot(dy);
-            let touched = supercover(
+            let crossed = supercover(
                 [p[0] / cell_m, p[1] / cell_m],
                 [q[0] / cell_m, q[1] / cell_m],
                 rows,
                 cols,
             );
-            for (r, c) in touched {
+            let near = near_cells(p, q, corridor_m, cell_m, rows, cols);
+            let candidates = crossed.into_iter().map(|rc| (rc, 0.0)).chain(near);
+            for ((r, c), off_path_m) in candidates {
                 let i = r * cols + c;
-                let (m, l) = (mean.rss_dbm[i] as f64, lower.rss_dbm[i] as f64);
-                if !m.is_finite() || !l.is_finite() || seen[i] {
+                if let Some(j) = met[i] {
+                    // Met before off the path, crossed now: it is on the tour.
+                    cells[j].off_path_m = cells[j].off_path_m.min(off_path_m);
                     continue;
                 }
-                seen[i] = true;
+                let (m, l) = (mean.rss_dbm[i] as f64, lower.rss_dbm[i] as f64);
+                if !m.is_finite() || !l.is_finite() {
+                    continue;
+                }
+                met[i] = Some(cells.len());
                 let at_m = [(c as f64 + 0.5) * cell_m, (r as f64 + 0.5) * cell_m];
                 // Projected onto the segment: where along the tour the aircraft meets it.
                 let t = if length_m > 0.0 {
@@ -116,6 +145,7 @@ impl TourCells {
                     leg,
                     mean_dbm: m,
                     half_width_db: (m - l).max(0.0),
+                    off_path_m,
                 });
             }
             along_start_m += length_m;
@@ -128,6 +158,29 @@ impl TourCells {
             return Err(TourLinkError::NoValuedCell);
         }
         Ok(TourCells { cells })
+    }
+
+    /// The cells the planned tour crosses: the plan's own view of its link (all of them when
+    /// none of the crossed cells has a value, so it is never empty).
+    pub fn crossed(&self) -> TourCells {
+        let crossed = self.within_corridor(0.0);
+        if crossed.cells.is_empty() {
+            self.clone()
+        } else {
+            crossed
+        }
+    }
+
+    /// The cells within `corridor_m` of the planned tour (0: the ones it crosses).
+    pub fn within_corridor(&self, corridor_m: f64) -> TourCells {
+        TourCells {
+            cells: self
+                .cells
+                .iter()
+                .filter(|c| c.off_path_m <= corridor_m)
+                .copied()
+                .collect(),
+        }
     }
 
     /// The least of `mean − widening · max(half_width, floor)` over the tour, and its cell
@@ -165,6 +218,100 @@ impl TourCells {
     }
 }
 
+/// The cells of a `rows × cols` grid of `cell_m` squares within `corridor_m` of the segment
+/// `p`–`q` (m) but not touching it, each with its distance to the segment (m).
+fn near_cells(
+    p: [f64; 2],
+    q: [f64; 2],
+    corridor_m: f64,
+    cell_m: f64,
+    rows: usize,
+    cols: usize,
+) -> Vec<((usize, usize), f64)> {
+    if corridor_m <= 0.0 {
+        return Vec::new();
+    }
+    let span = |a: f64, b: f64, n: usize| {
+        // The cell whose far edge lies exactly at the corridor's edge counts too.
+        let lo = (((a.min(b) - corridor_m) / cell_m).ceil() - 1.0).max(0.0) as usize;
+        let hi = ((a.max(b) + corridor_m) / cell_m).floor();
+        (lo, (hi.max(0.0) as usize).min(n.saturating_sub(1)))
+    };
+    let ((c0, c1), (r0, r1)) = (span(p[0], q[0], cols), span(p[1], q[1], rows));
+    let mut out = Vec::new();
+    for r in r0..=r1 {
+        for c in c0..=c1 {
+            let square = [c as f64 * cell_m, r as f64 * cell_m, cell_m];
+            let d = segment_square_distance(p, q, square);
+            if d > 0.0 && d <= corridor_m {
+                out.push(((r, c), d));
+            }
+        }
+    }
+    out
+}
+
+/// Distance (m) between the segment `p`–`q` and the square `[x0, y0, side]`; 0 when they
+/// meet. Two disjoint convex sets are nearest at a vertex of one of them, so the least of the
+/// endpoints' distances to the square and the corners' distances to the segment.
+fn segment_square_distance(p: [f64; 2], q: [f64; 2], [x0, y0, side]: [f64; 3]) -> f64 {
+    let to_square = |a: [f64; 2]| {
+        let dx = (x0 - a[0]).max(a[0] - (x0 + side)).max(0.0);
+        let dy = (y0 - a[1]).max(a[1] - (y0 + side)).max(0.0);
+        dx.hypot(dy)
+    };
+    let to_segment = |a: [f64; 2]| {
+        let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+        let length2 = dx * dx + dy * dy;
+        let t = if length2 > 0.0 {
+            (((a[0] - p[0]) * dx + (a[1] - p[1]) * dy) / length2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (a[0] - p[0] - t * dx).hypot(a[1] - p[1] - t * dy)
+    };
+    if crosses(p, q, [x0, y0, side]) {
+        return 0.0;
+    }
+    let corners = [
+        [x0, y0],
+        [x0 + side, y0],
+        [x0, y0 + side],
+        [x0 + side, y0 + side],
+    ];
+    corners
+        .into_iter()
+        .map(to_segment)
+        .chain([to_square(p), to_square(q)])
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Whether the segment `p`–`q` meets the closed square `[x0, y0, side]` (Liang–Barsky clip).
+fn crosses(p: [f64; 2], q: [f64; 2], [x0, y0, side]: [f64; 3]) -> bool {
+    let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (step, room) in [
+        (-dx, p[0] - x0),
+        (dx, x0 + side - p[0]),
+        (-dy, p[1] - y0),
+        (dy, y0 + side - p[1]),
+    ] {
+        if step == 0.0 {
+            if room < 0.0 {
+                return false;
+            }
+        } else {
+            let t = room / step;
+            if step < 0.0 {
+                t0 = t0.max(t);
+            } else {
+                t1 = t1.min(t);
+            }
+        }
+    }
+    t0 <= t1
+}
+
 /// [`TourCells::score`] over a tour's (mean dBm, half-width dB) pairs, as evaluation records
 /// keep them.
 pub fn tour_score(
@@ -180,6 +327,10 @@ pub fn tour_score(
 /// The shipped floor of a tour score's scale (dB), chosen on validation tours (BENCHMARKS,
 /// "A plan that says what it promises").
 pub const DEFAULT_FLOOR_DB: f64 = 2.0;
+
+/// The shipped corridor around a planned tour whose cells its statement covers (m), chosen on
+/// validation tours (BENCHMARKS, "A plan that says what it promises").
+pub const DEFAULT_CORRIDOR_M: f64 = 0.0;
 
 /// The file a path-level calibration is kept in, beside the completion's `conformal.json`.
 pub const PATH_CONFORMAL_FILE: &str = "path_conformal.json";
@@ -200,6 +351,12 @@ pub struct PathConformal {
     pub median_widening: f64,
     /// Least scale a score is divided by (dB).
     pub floor_db: f64,
+    /// The corridor around the planned tour whose cells the statement covers (m): the
+    /// aircraft flies the plan to within its cross-track error, and a drift of decimetres
+    /// across a cell edge meets the neighbouring cell. Files written before it read 0 (the
+    /// crossed cells only).
+    #[serde(default)]
+    pub corridor_m: f64,
     /// Calibration tours.
     pub tours: usize,
     /// What they were: planner, map sets, masks, seeds.
@@ -222,6 +379,9 @@ pub enum PathConformalError {
     /// A floor that is not a positive number of dB.
     #[error("floor {0} dB: must be a positive number")]
     BadFloor(f64),
+    /// A corridor that is not a distance.
+    #[error("corridor {0} m: must be a number of metres, 0 or more")]
+    BadCorridor(f64),
     /// A score that is not a number.
     #[error("calibration tour {0} has a score that is not a number")]
     NotANumber(usize),
@@ -244,16 +404,19 @@ pub struct TourPromise {
 }
 
 impl PathConformal {
-    /// Fits the conformal quantile of `scores` ([`TourCells::score`] of each calibration tour,
-    /// at `floor_db`).
+    /// Fits the conformal quantile of `scores` ([`TourCells::score`] of each calibration tour's
+    /// cells within `corridor_m`, at `floor_db`).
     pub fn fit(
         scores: &[f64],
         confidence: Confidence,
-        floor_db: f64,
+        (floor_db, corridor_m): (f64, f64),
         calibrated_on: String,
     ) -> Result<Self, PathConformalError> {
         if !(floor_db > 0.0 && floor_db.is_finite()) {
             return Err(PathConformalError::BadFloor(floor_db));
+        }
+        if !(corridor_m >= 0.0 && corridor_m.is_finite()) {
+            return Err(PathConformalError::BadCorridor(corridor_m));
         }
         if let Some(i) = scores.iter().position(|s| s.is_nan()) {
             return Err(PathConformalError::NotANumber(i));
@@ -280,19 +443,28 @@ impl PathConformal {
             widening: sorted[rank - 1],
             median_widening,
             floor_db,
+            corridor_m,
             tours: n,
             calibrated_on,
         })
     }
 
-    /// The tour's statement.
+    /// The tour's statement, over the cells of `tour` (built with [`TourCells::within`] at
+    /// this fit's corridor or wider) within the corridor; the predicted minimum is the crossed
+    /// cells'.
     pub fn promise(&self, tour: &TourCells) -> TourPromise {
-        let (bound_dbm, bound_at) = tour.band_minimum(self.widening, self.floor_db);
+        let band = match tour.within_corridor(self.corridor_m) {
+            // None crossed has a value: the cells near the tour are all it has.
+            b if b.cells.is_empty() => tour.clone(),
+            b => b,
+        };
+        let link = tour.crossed().link();
+        let (bound_dbm, bound_at) = band.band_minimum(self.widening, self.floor_db);
         TourPromise {
-            link: tour.link(),
+            link,
             bound_dbm,
             bound_at,
-            median_dbm: tour.band_minimum(self.median_widening, self.floor_db).0,
+            median_dbm: band.band_minimum(self.median_widening, self.floor_db).0,
             confidence: self.confidence.get(),
         }
     }
@@ -437,6 +609,91 @@ mod tests {
     }
 
     #[test]
+    fn a_corridor_adds_the_cells_a_drift_off_the_plan_would_enter() {
+        let (mean, lower) = planted();
+        // Along row 2's centre line (y = 20 m): rows 1 and 3 are 4 m away.
+        let centre = TourCells::within(&mean, &lower, &along_row_2(), 3.9).unwrap();
+        assert_eq!(centre.cells.len(), 10);
+        let wide = TourCells::within(&mean, &lower, &along_row_2(), 4.0).unwrap();
+        assert_eq!(wide.cells.len(), 30);
+        assert!(
+            wide.cells
+                .iter()
+                .all(|c| c.off_path_m == 0.0 || c.off_path_m == 4.0)
+        );
+        assert_eq!(wide.within_corridor(0.0), centre);
+        // 1 m from row 1's edge (y = 17 m): row 1 within 1.5 m, row 3 is 7 m away.
+        let low = Route::through_targets([4.0, 17.0], vec![[76.0, 17.0]]);
+        let near = TourCells::within(&mean, &lower, &low, 1.5).unwrap();
+        assert_eq!(near.cells.len(), 20);
+        let row_1: Vec<f64> = near
+            .cells
+            .iter()
+            .filter(|c| c.at_m[1] == 1.5 * CELL_M)
+            .map(|c| c.off_path_m)
+            .collect();
+        assert_eq!(row_1.len(), 10);
+        assert!(row_1.iter().all(|d| (d - 1.0).abs() < 1e-9), "{row_1:?}");
+        // Out along row 2, back along row 3 (y = 25 m): row 3, 4 m off on the way out, is
+        // crossed on the way back, and counts once, at 0 m.
+        let back = Route {
+            depot_m: [4.0, 20.0],
+            waypoints_m: vec![[76.0, 20.0], [76.0, 25.0], [4.0, 25.0]],
+            is_target: vec![true, false, false],
+        };
+        let tour = TourCells::within(&mean, &lower, &back, 4.0).unwrap();
+        let mut seen: Vec<[u64; 2]> = tour
+            .cells
+            .iter()
+            .map(|c| [c.at_m[0].to_bits(), c.at_m[1].to_bits()])
+            .collect();
+        let n = seen.len();
+        seen.sort_unstable();
+        seen.dedup();
+        assert_eq!(seen.len(), n, "each cell once");
+        let row_3: Vec<&TourCell> = tour
+            .cells
+            .iter()
+            .filter(|c| c.at_m[1] == 3.5 * CELL_M)
+            .collect();
+        assert_eq!(row_3.len(), 10);
+        assert!(row_3.iter().all(|c| c.off_path_m == 0.0));
+        // The statement over the corridor meets the −100 dBm cell only if it is within it.
+        let (mut mean, mut lower) = planted();
+        mean.rss_dbm[3 * 10 + 5] = -110.0;
+        lower.rss_dbm[3 * 10 + 5] = -112.0;
+        let tour = TourCells::within(&mean, &lower, &along_row_2(), 4.0).unwrap();
+        let fit = |corridor_m| PathConformal {
+            corridor_m,
+            ..PathConformal::fit(
+                &[1.0; 40],
+                Confidence::new(0.95).unwrap(),
+                (1.0, 0.0),
+                "t".into(),
+            )
+            .unwrap()
+        };
+        let on_path = fit(0.0).promise(&tour);
+        let wide = fit(4.0).promise(&tour);
+        assert_eq!(
+            on_path.link, wide.link,
+            "the predicted link is the crossed cells'"
+        );
+        assert_eq!(on_path.link.predicted_min_dbm, -100.0);
+        assert!(
+            (on_path.bound_dbm - (-103.0)).abs() < 1e-9,
+            "{}",
+            on_path.bound_dbm
+        );
+        assert!(
+            (wide.bound_dbm - (-112.0)).abs() < 1e-9,
+            "{}",
+            wide.bound_dbm
+        );
+        assert_eq!(wide.bound_at.off_path_m, 4.0);
+    }
+
+    #[test]
     fn the_score_is_the_least_widening_that_reaches_the_flown_minimum() {
         let (mean, lower) = planted();
         let tour = TourCells::along(&mean, &lower, &along_row_2()).unwrap();
@@ -479,16 +736,16 @@ mod tests {
     fn the_conformal_quantile_is_the_rank_the_level_needs() {
         let level = Confidence::new(0.95).unwrap();
         let scores: Vec<f64> = (1..=19).rev().map(f64::from).collect();
-        let fit = PathConformal::fit(&scores, level, 1.0, "test".into()).unwrap();
+        let fit = PathConformal::fit(&scores, level, (1.0, 0.0), "test".into()).unwrap();
         // ⌈(19 + 1) · 0.95⌉ = 19: the largest of 19; the median the 10th.
         assert_eq!(fit.widening, 19.0);
         assert_eq!(fit.median_widening, 10.0);
         let scores: Vec<f64> = (1..=39).map(f64::from).collect();
-        let fit = PathConformal::fit(&scores, level, 1.0, "test".into()).unwrap();
+        let fit = PathConformal::fit(&scores, level, (1.0, 0.0), "test".into()).unwrap();
         assert_eq!(fit.widening, 38.0);
         assert_eq!(fit.median_widening, 20.0);
         assert_eq!(
-            PathConformal::fit(&scores[..18], level, 1.0, "test".into()),
+            PathConformal::fit(&scores[..18], level, (1.0, 0.0), "test".into()),
             Err(PathConformalError::TooFewTours {
                 tours: 18,
                 confidence: 0.95,
@@ -496,13 +753,13 @@ mod tests {
             })
         );
         assert_eq!(
-            PathConformal::fit(&scores, level, 0.0, "test".into()),
+            PathConformal::fit(&scores, level, (0.0, 0.0), "test".into()),
             Err(PathConformalError::BadFloor(0.0))
         );
         let mut bad = scores.clone();
         bad[7] = f64::NAN;
         assert_eq!(
-            PathConformal::fit(&bad, level, 1.0, "test".into()),
+            PathConformal::fit(&bad, level, (1.0, 0.0), "test".into()),
             Err(PathConformalError::NotANumber(7))
         );
     }
@@ -534,6 +791,7 @@ mod tests {
                     leg: 0,
                     mean_dbm,
                     half_width_db,
+                    off_path_m: 0.0,
                 }
             })
             .collect();
@@ -551,7 +809,7 @@ mod tests {
                 tour.score(flown, floor)
             })
             .collect();
-        let fit = PathConformal::fit(&scores, level, floor, "synthetic".into()).unwrap();
+        let fit = PathConformal::fit(&scores, level, (floor, 0.0), "synthetic".into()).unwrap();
         // The per-cell 95 % band does not hold for a minimum over 60 cells: it widens.
         assert!(fit.widening > 1.0, "widening {}", fit.widening);
         let fresh = 4000;
@@ -589,7 +847,7 @@ mod tests {
             Err(FileError::Json { .. })
         ));
         let level = Confidence::new(0.9).unwrap();
-        let fit = PathConformal::fit(&[1.0; 40], level, 1.0, "t".into()).unwrap();
+        let fit = PathConformal::fit(&[1.0; 40], level, (1.0, 0.0), "t".into()).unwrap();
         let fits = PathCalibrations {
             fits: vec![PathFit {
                 world: CalibrationWorld::Procedural,

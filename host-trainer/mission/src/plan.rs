@@ -196,9 +196,10 @@ pub struct UavPromise {
 impl UavPromise {
     /// The statement of `route` over `built`'s mean and bound.
     pub fn of(built: &BuiltCkm, route: &Route) -> Result<Self, TourLinkError> {
-        let tour = TourCells::along(&built.mean, &built.lower, route)?;
         Ok(match &built.path_calibration {
             Some(calibration) => {
+                let corridor_m = calibration.corridor_m;
+                let tour = TourCells::within(&built.mean, &built.lower, route, corridor_m)?;
                 let p = calibration.promise(&tour);
                 UavPromise {
                     predicted: p.link,
@@ -211,7 +212,7 @@ impl UavPromise {
                 }
             }
             None => UavPromise {
-                predicted: tour.link(),
+                predicted: TourCells::along(&built.mean, &built.lower, route)?.link(),
                 median_dbm: None,
                 bound_dbm: None,
                 bound_at: None,
