@@ -70,17 +70,11 @@ struct ScoredTour {
     score: f64,
 }
 
-/// The conformal quantile's rank among `n` scores at `confidence` (None: too few).
-fn conformal_rank(n: usize, confidence: f64) -> Option<usize> {
-    let rank = ((n + 1) as f64 * confidence).ceil() as usize;
-    (rank >= 1 && rank <= n).then_some(rank)
-}
-
 /// [`CrossCity`] of the `tours` of one key.
 fn cross_city(
     key: (CalibrationWorld, LogMask),
     tours: &[&ScoredTour],
-    confidence: f64,
+    confidence: Confidence,
 ) -> Option<CrossCity> {
     let mut cities: Vec<&str> = tours.iter().map(|t| t.city.as_str()).collect();
     cities.sort_unstable();
@@ -90,13 +84,14 @@ fn cross_city(
     }
     let (mut held, mut worst) = (0usize, (String::new(), f64::INFINITY));
     for city in &cities {
-        let mut others: Vec<f64> = tours
+        let others: Vec<f64> = tours
             .iter()
             .filter(|t| t.city != *city)
             .map(|t| t.score)
             .collect();
-        others.sort_by(f64::total_cmp);
-        let q = conformal_rank(others.len(), confidence).map_or(f64::INFINITY, |r| others[r - 1]);
+        // The statement the other cities make (too few of them for the level: none, +∞).
+        let q = PathConformal::fit(&others, confidence, (1.0, 0.0), String::new())
+            .map_or(f64::INFINITY, |f| f.widening);
         let own: Vec<f64> = tours
             .iter()
             .filter(|t| t.city == *city)
@@ -223,7 +218,7 @@ pub fn calibrate(
                 PathConformal::fit(&of_key, confidence, (floor_db, corridor_m), calibrated_on)
                     .with_context(|| format!("the {world} tours, {mask}"))?;
             fits.push(PathFit { world, mask, fit });
-            cross.extend(cross_city((world, mask), &tours, confidence.get()));
+            cross.extend(cross_city((world, mask), &tours, confidence));
         }
     }
     Ok(PathCalibration {
@@ -512,7 +507,8 @@ mod tests {
             }
         }
         let refs: Vec<&ScoredTour> = tours.iter().collect();
-        let cross = cross_city(key, &refs, 0.95).unwrap();
+        let level = Confidence::new(0.95).unwrap();
+        let cross = cross_city(key, &refs, level).unwrap();
         assert_eq!(cross.cities, 11);
         assert!(
             (cross.coverage - 10.0 / 11.0).abs() < 1e-12,
@@ -521,7 +517,7 @@ mod tests {
         );
         assert_eq!(cross.worst, ("city_0010".to_string(), 0.0));
         // One city cannot be left out.
-        assert!(cross_city(key, &refs[..19], 0.95).is_none());
+        assert!(cross_city(key, &refs[..19], level).is_none());
     }
 
     #[test]

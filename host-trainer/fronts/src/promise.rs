@@ -133,12 +133,7 @@ impl TourCells {
                 met[i] = Some(cells.len());
                 let at_m = [(c as f64 + 0.5) * cell_m, (r as f64 + 0.5) * cell_m];
                 // Projected onto the segment: where along the tour the aircraft meets it.
-                let t = if length_m > 0.0 {
-                    (((at_m[0] - p[0]) * dx + (at_m[1] - p[1]) * dy) / (length_m * length_m))
-                        .clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
+                let t = projection(p, q, at_m);
                 cells.push(TourCell {
                     at_m,
                     along_m: along_start_m + t * length_m,
@@ -251,6 +246,18 @@ fn near_cells(
     out
 }
 
+/// Where `a` projects onto the segment `p`–`q`, as a share of its length in [0, 1] (0 for a
+/// segment of no length).
+fn projection(p: [f64; 2], q: [f64; 2], a: [f64; 2]) -> f64 {
+    let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+    let length2 = dx * dx + dy * dy;
+    if length2 > 0.0 {
+        (((a[0] - p[0]) * dx + (a[1] - p[1]) * dy) / length2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    }
+}
+
 /// Distance (m) between the segment `p`–`q` and the square `[x0, y0, side]`; 0 when they
 /// meet. Two disjoint convex sets are nearest at a vertex of one of them, so the least of the
 /// endpoints' distances to the square and the corners' distances to the segment.
@@ -261,14 +268,8 @@ fn segment_square_distance(p: [f64; 2], q: [f64; 2], [x0, y0, side]: [f64; 3]) -
         dx.hypot(dy)
     };
     let to_segment = |a: [f64; 2]| {
-        let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
-        let length2 = dx * dx + dy * dy;
-        let t = if length2 > 0.0 {
-            (((a[0] - p[0]) * dx + (a[1] - p[1]) * dy) / length2).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        (a[0] - p[0] - t * dx).hypot(a[1] - p[1] - t * dy)
+        let t = projection(p, q, a);
+        (a[0] - p[0] - t * (q[0] - p[0])).hypot(a[1] - p[1] - t * (q[1] - p[1]))
     };
     if crosses(p, q, [x0, y0, side]) {
         return 0.0;
