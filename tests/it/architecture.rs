@@ -663,6 +663,8 @@ const ANYHOW_ALLOWED: &[&str] = &[
     "ckmfly-eval",
     "ckmfly-eval-maps",
     "ckmfly-hil",
+    // The drivers' tests (tests/it/eval/) build the errors the drivers see.
+    "ckmfly-tests",
 ];
 
 /// Where a crate uses anyhow outside what it may: a dependency declared by a stage, or (in

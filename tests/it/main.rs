@@ -4,9 +4,17 @@
 
 mod architecture;
 mod ckm_models;
+mod ckm_raytraced;
 mod end_to_end;
+mod eval;
+mod eval_maps;
+mod fronts;
 mod fronts_flight;
+mod gat;
 mod hil;
+mod mission;
 mod quantisation;
+mod sac;
 mod shipped_assets;
 mod signature;
+mod unet;

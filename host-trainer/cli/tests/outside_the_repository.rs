@@ -388,3 +388,25 @@ fn signed_packages_are_numbered_windowed_and_verified_as_the_aircraft_would() {
     assert!(!String::from_utf8_lossy(&said.stdout).contains(body));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The library enums on the command line: kebab-case names parse, and a wrong one is refused
+/// with every variant listed (the binary has no unit-test target: BENCHMARKS.md, "Build times").
+#[test]
+fn enum_flags_take_kebab_names_and_list_every_variant() {
+    let dir = std::env::temp_dir();
+    let err = ckmfly_refused(&dir, &["route", "--method", "nope"]);
+    assert!(
+        err.contains("invalid value 'nope'")
+            && err.contains("gat-three-opt")
+            && err.contains("ils"),
+        "{err}"
+    );
+    let help = ckmfly(&dir, &["route", "--help"]);
+    let help = String::from_utf8_lossy(&help.stdout);
+    assert!(help.contains("distance-only"), "{help}");
+    let err = ckmfly_refused(&dir, &["plan", "--config", "x.toml", "--method", "Kriging"]);
+    assert!(
+        err.contains("invalid value 'Kriging'") && err.contains("kriging"),
+        "{err}"
+    );
+}

@@ -162,7 +162,7 @@ fn score_map(
 }
 
 /// Pearson correlation; NaN when either side is constant (a method without a spread).
-fn pearson(pairs: &[(f64, f64)]) -> f64 {
+pub fn pearson(pairs: &[(f64, f64)]) -> f64 {
     let n = pairs.len() as f64;
     let (ma, mb) = pairs
         .iter()
@@ -387,19 +387,4 @@ pub fn table(rows: &[BoundRow]) -> String {
         ));
     }
     out
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn pearson_by_hand() {
-        let pairs = [(1.0, 2.0), (2.0, 4.0), (3.0, 6.0)];
-        assert!((pearson(&pairs) - 1.0).abs() < 1e-12);
-        let anti = [(1.0, 3.0), (2.0, 2.0), (3.0, 1.0)];
-        assert!((pearson(&anti) + 1.0).abs() < 1e-12);
-        // A constant spread has no correlation to report.
-        assert!(pearson(&[(1.0, 1.0), (2.0, 1.0)]).is_nan());
-    }
 }

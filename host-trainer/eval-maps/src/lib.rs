@@ -8,6 +8,9 @@
 //!
 //! May depend on: the map stages (`ckmfly-radio`, `ckmfly-ckm`, the CKM networks of
 //! `ckmfly-unet`) and the figures; no flight crate. Only the CLI depends on it.
+//!
+//! Its tests are in `tests/it/eval_maps/` (the workspace's one test binary), against this
+//! public API: a unit-test binary here would relink everything below it on every change.
 
 pub mod bound_eval;
 pub mod ckm_eval;

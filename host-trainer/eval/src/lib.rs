@@ -8,6 +8,9 @@
 //!
 //! May depend on: every stage of the pipeline (it exercises the whole of it) and the flight
 //! crates. Only the CLI depends on it.
+//!
+//! Its tests are in `tests/it/eval/` (the workspace's one test binary), against this
+//! public API: a unit-test binary here would relink everything below it on every change.
 
 pub mod path_bound;
 pub mod plan_eval;

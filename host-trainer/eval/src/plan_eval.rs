@@ -607,10 +607,10 @@ pub struct PlanEvalReport {
 }
 
 /// A map to plan missions on, with what an operator knows of its geometry.
-pub(crate) struct EvalMap {
-    pub(crate) name: String,
-    pub(crate) truth: RadioMap,
-    pub(crate) geometry: Option<LinkGeometry>,
+pub struct EvalMap {
+    pub name: String,
+    pub truth: RadioMap,
+    pub geometry: Option<LinkGeometry>,
 }
 
 fn procedural_maps(seed_base: u64, count: usize) -> Vec<EvalMap> {
@@ -656,7 +656,7 @@ fn fixture_maps(dir: &Path, truth: Truth) -> anyhow::Result<Vec<EvalMap>> {
 }
 
 /// The completion models and their bounds, loaded once.
-pub(crate) struct Models {
+pub struct Models {
     diffusion: Option<CkmNet>,
     geo: Option<CkmNet>,
     /// The bound rule of each method the survey setting resolves to.
@@ -677,7 +677,7 @@ impl Models {
             .map(|(_, p)| p)
     }
 
-    pub(crate) fn load(settings: &PlanEvalSettings) -> anyhow::Result<Self> {
+    pub fn load(settings: &PlanEvalSettings) -> anyhow::Result<Self> {
         if settings.planner_map == PlannerMap::TruthNoise {
             return Ok(Models {
                 diffusion: None,
@@ -800,7 +800,7 @@ fn planning_map(
 }
 
 /// The CKM completed from `accumulator`: its mean and its lower bound (NaN = no-fly).
-pub(crate) fn complete_with_mean(
+pub fn complete_with_mean(
     map: &EvalMap,
     settings: &PlanEvalSettings,
     models: &Models,
@@ -812,7 +812,7 @@ pub(crate) fn complete_with_mean(
 
 /// [`complete_with_mean`] and `draws` joint draws of the map given the data
 /// ([`ckmfly_ckm::draws`], seeded `seed`; none when the bound is not calibrated).
-pub(crate) fn complete_with_draws(
+pub fn complete_with_draws(
     map: &EvalMap,
     settings: &PlanEvalSettings,
     models: &Models,
@@ -872,21 +872,21 @@ pub(crate) fn complete_with_draws(
 }
 
 /// One mission as the planners see it.
-pub(crate) struct Mission {
-    pub(crate) ckm: RadioMap,
+pub struct Mission {
+    pub ckm: RadioMap,
     /// The survey's accumulated measurements (survey setting).
-    pub(crate) accumulator: Option<Accumulator>,
+    pub accumulator: Option<Accumulator>,
     /// The mean of their completion, whose lower bound is `ckm` (survey setting).
-    pub(crate) survey_mean: Option<RadioMap>,
-    pub(crate) depots: [[f64; 2]; 2],
-    pub(crate) fly: FlyGrid,
+    pub survey_mean: Option<RadioMap>,
+    pub depots: [[f64; 2]; 2],
+    pub fly: FlyGrid,
     random_depots: bool,
-    pub(crate) targets: Vec<[f64; 2]>,
-    pub(crate) distance_plan: MissionPlan,
+    pub targets: Vec<[f64; 2]>,
+    pub distance_plan: MissionPlan,
     comm_plan: MissionPlan,
-    pub(crate) front_plan: FrontMissionPlan,
+    pub front_plan: FrontMissionPlan,
     /// Scenario P0's plan (the proposed plan where there are no draws).
-    pub(crate) robust_plan: FrontMissionPlan,
+    pub robust_plan: FrontMissionPlan,
 }
 
 /// A random free launch site of the region, at least 24 m from the edges.
@@ -906,7 +906,7 @@ fn random_site(region: &RadioMap, rng: &mut ChaCha8Rng) -> [f64; 2] {
 
 /// The HIL settings every flight of the mission of `mission_seed` is flown under: the
 /// disturbances at `level`, outage counted below `q_min_dbm`.
-pub(crate) fn mission_run(mission_seed: u64, level: f64, q_min_dbm: f64) -> RunConfig {
+pub fn mission_run(mission_seed: u64, level: f64, q_min_dbm: f64) -> RunConfig {
     RunConfig {
         seed: mission_seed,
         disturbances: Disturbances::at_level(level),
@@ -917,7 +917,7 @@ pub(crate) fn mission_run(mission_seed: u64, level: f64, q_min_dbm: f64) -> RunC
 
 /// The router's options for every plan of the mission of `mission_seed`: no time limit, 20
 /// kicks per node, so the plans depend on the seed alone.
-pub(crate) fn mission_options(mission_seed: u64) -> SolveOptions<'static> {
+pub fn mission_options(mission_seed: u64) -> SolveOptions<'static> {
     SolveOptions {
         time_limit: None,
         kicks_per_node: 20,
@@ -955,7 +955,7 @@ fn draw_depots(
 /// Draws the mission of `mission_seed` on `map`: the planning CKM, depots, and targets every
 /// planner can route (a draw with a target in a pocket no depot reaches is drawn again, the same
 /// for every method).
-pub(crate) fn draw_mission(
+pub fn draw_mission(
     map: &EvalMap,
     settings: &PlanEvalSettings,
     models: &Models,
@@ -1054,7 +1054,7 @@ pub(crate) fn draw_mission(
     )
 }
 
-pub(crate) fn routes_of(plan: &MissionPlan) -> Vec<Route> {
+pub fn routes_of(plan: &MissionPlan) -> Vec<Route> {
     plan.uavs
         .iter()
         .map(|u| Route::through_targets(u.depot_m, u.targets_m.clone()))
@@ -1241,7 +1241,7 @@ fn point_segment_m(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
 
 /// Flies every UAV of `package` on `truth` with `pilot` and returns the mission's figures and
 /// the trajectories.
-pub(crate) fn flights(
+pub fn flights(
     package: &[u8],
     truth: &RadioMap,
     routes: &[Route],
@@ -1449,7 +1449,7 @@ impl MissionOutcome {
 }
 
 /// The plan's planned mission minimum: the least worst link over its UAVs (dBm).
-pub(crate) fn planned_minimum_dbm(plan: &FrontMissionPlan) -> f64 {
+pub fn planned_minimum_dbm(plan: &FrontMissionPlan) -> f64 {
     plan.uavs
         .iter()
         .map(|u| u.route.score.worst_link_dbm)
@@ -1635,7 +1635,7 @@ fn truth_at(truth: &RadioMap, at_m: [f64; 2]) -> Option<f32> {
 
 /// The encoded package of `routes` over `ckm` at the default limits, flown by `actor` (else the
 /// proportional law).
-pub(crate) fn package_bytes(
+pub fn package_bytes(
     ckm: &RadioMap,
     routes: &[Route],
     actor: Option<&OwnedActor>,
@@ -1964,20 +1964,20 @@ fn write_mission_packages(
 /// Runs the comparison and writes `eval_plan.json`, `eval_plan.md`, `missions.json` and the
 /// figures.
 /// A map set of an evaluation: its maps and the missions flown over them.
-pub(crate) struct MapSet {
+pub struct MapSet {
     /// The set's name in the reports ("test", "validation", the fixtures').
-    pub(crate) name: String,
+    pub name: String,
     /// Its maps.
-    pub(crate) maps: Vec<EvalMap>,
+    pub maps: Vec<EvalMap>,
     /// Its missions: (index into `maps`, mission seed).
-    pub(crate) missions: Vec<(usize, u64)>,
+    pub missions: Vec<(usize, u64)>,
 }
 
 /// The map sets of `settings.split`: one mission per procedural city (seeds from the split's
 /// base in `city_bases`, test then validation), and on the test split `missions_per_fixture`
 /// per ray-traced map; mission seeds are `settings.seed` times the set's multiplier plus the
 /// mission's index.
-pub(crate) fn map_sets(
+pub fn map_sets(
     settings: &PlanEvalSettings,
     city_bases: (u64, u64),
     seed_multipliers: (u64, u64),
@@ -2170,66 +2170,4 @@ pub fn run(settings: &PlanEvalSettings) -> anyhow::Result<PlanEvalReport> {
             .context("copying the learning curve")?;
     }
     Ok(report)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use ckmfly_shared::observation::OBS_LEN;
-
-    /// The whole comparison at a tiny size, with an untrained actor, on truth + noise (no
-    /// model needed): every method flies, the proportional-law methods stay safe, the oracle
-    /// bounds the planned plans, every file is written.
-    #[test]
-    fn tiny_comparison_runs_end_to_end() {
-        let dir = std::env::temp_dir().join(format!("ckmfly-eval-plan-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(dir.join("actor")).unwrap();
-        let mlp = FloatMlp::random(&[OBS_LEN, 16, 16, 2], 2);
-        std::fs::write(
-            dir.join("actor/actor_float.json"),
-            serde_json::to_string(&mlp).unwrap(),
-        )
-        .unwrap();
-        let settings = PlanEvalSettings {
-            missions: 2,
-            fixtures: dir.join("no-fixtures"),
-            missions_per_fixture: 1,
-            targets: 4,
-            actor: Some(dir.join("actor")),
-            level: 0.5,
-            planner_map: PlannerMap::TruthNoise,
-            seed: 5,
-            out: dir.join("out"),
-            ..PlanEvalSettings::default()
-        };
-        let report = run(&settings).unwrap();
-        assert_eq!(report.rows.len(), PlanMethod::ALL.len());
-        for (row, method) in report.rows.iter().zip(PlanMethod::ALL) {
-            assert_eq!(row.missions, 2);
-            assert!(row.distance_m.mean > 100.0, "{row:?}");
-            if method.law() == FlightLaw::Proportional {
-                assert_eq!(row.success_rate.mean, 1.0, "{row:?}");
-                assert_eq!(row.safety_events, 0, "{row:?}");
-            }
-        }
-        assert!((report.rows[0].distance_ratio_to_1.mean - 1.0).abs() < 1e-12);
-        assert_eq!(report.rows[0].min_rss_gain_db.mean, 0.0);
-        let b = &report.bounds[0];
-        assert!(b.bound_dbm.mean.is_finite() && b.forced_floor_dbm.mean.is_finite());
-        // No plan keeps a better planned worst link than the bound... on the truth; the
-        // forced floor caps the bound.
-        assert!(b.bound_dbm.mean <= b.forced_floor_dbm.mean + 1e-9);
-        for file in [
-            "eval_plan.json",
-            "eval_plan.md",
-            "missions.json",
-            "bars.png",
-            "trajectories_0.png",
-            "demo_sac.ckmf",
-        ] {
-            assert!(settings.out.join(file).exists(), "{file} missing");
-        }
-        let _ = std::fs::remove_dir_all(&dir);
-    }
 }

@@ -6,6 +6,9 @@
 //!
 //! May depend on: `ckmfly-route` (partition, graphs, tour solvers, errors), `ckmfly-radio`
 //! (maps). No learning framework, no plotting, no flight crate.
+//!
+//! Its tests are in `tests/it/fronts/` (the workspace's one test binary), against this
+//! public API: a unit-test binary here would relink everything below it on every change.
 
 pub mod fronts;
 pub mod mission;

@@ -10,6 +10,9 @@
 //! `ckmfly-nn` and burn. Only the crates that train or run the GAT depend on it (the CLI's
 //! `route` and `train-route`, `eval-route`), so the router and everything that plans links no
 //! learning framework through it.
+//!
+//! Its tests are in `tests/it/gat/` (the workspace's one test binary), against this
+//! public API: a unit-test binary here would relink everything below it on every change.
 
 pub mod error;
 pub mod features;

@@ -682,7 +682,7 @@ fn normal_components(p: &Path) -> Vec<std::path::Component<'_>> {
 /// `path` relative to the absolute folder `base` (lexically: `..` steps up from `base` to the
 /// deepest common ancestor), or `None` when they share nothing below the filesystem root or
 /// `path` is empty.
-fn relative_path(path: &Path, base: &Path) -> Option<PathBuf> {
+pub fn relative_path(path: &Path, base: &Path) -> Option<PathBuf> {
     use std::path::Component;
     if path.as_os_str().is_empty() {
         return None;
@@ -706,27 +706,4 @@ fn relative_path(path: &Path, base: &Path) -> Option<PathBuf> {
         rel.push(c.as_os_str());
     }
     Some(rel)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn paths_are_written_relative_to_the_record_folder() {
-        let rel = |p: &str, base: &str| relative_path(Path::new(p), Path::new(base));
-        assert_eq!(
-            rel("/a/demo/targets.csv", "/a/demo/plan"),
-            Some("../targets.csv".into())
-        );
-        assert_eq!(
-            rel("/a/demo/logs/./day1.csv", "/a/demo/plan"),
-            Some("../logs/day1.csv".into())
-        );
-        assert_eq!(rel("/a/b/c", "/a/x/y"), Some("../../b/c".into()));
-        assert_eq!(rel("/a/demo/plan/k", "/a/demo/plan"), Some("k".into()));
-        // Nothing in common below the root: kept absolute.
-        assert_eq!(rel("/home/op/operator.key", "/tmp/out/plan"), None);
-        assert_eq!(rel("", "/tmp/out"), None);
-    }
 }

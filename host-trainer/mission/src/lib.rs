@@ -8,6 +8,9 @@
 //!
 //! May depend on: every stage before it (`radio`, `report`, `ckm`, `route`, `package`, `sac`)
 //! and the flight crates (`shared`, `firmware`, `hil-sim`).
+//!
+//! Its tests are in `tests/it/mission/` (the workspace's one test binary), against this
+//! public API: a unit-test binary here would relink everything below it on every change.
 
 pub mod adversaries;
 pub mod assets;

@@ -14,6 +14,9 @@
 //! - [`buffer`]: replay buffer.
 //! - [`training`]: SAC updates, automatic temperature, checkpoints, learning curve.
 //! - [`policy`]: trained actor → float mean network → int8 package actor.
+//!
+//! Its tests are in `tests/it/sac/` (the workspace's one test binary), against this
+//! public API: a unit-test binary here would relink everything below it on every change.
 
 pub mod buffer;
 pub mod env;

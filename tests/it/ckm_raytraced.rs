@@ -10,7 +10,7 @@ use ckmfly_types::map::NpyProblem;
 
 fn fixture(name: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../tests/fixtures/raytraced")
+        .join("../host-trainer/tests/fixtures/raytraced")
         .join(name)
 }
 

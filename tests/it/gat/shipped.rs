@@ -29,7 +29,7 @@ fn mean_greedy_gap(solver: &GatSolver) -> f64 {
 
 #[test]
 fn shipped_gat_is_within_a_few_percent_of_the_optimum() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/route-gat");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/route-gat");
     let shipped = GatSolver::load(&dir).unwrap();
     let trained = mean_greedy_gap(&shipped);
     let device = burn::tensor::Device::flex();

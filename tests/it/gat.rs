@@ -1,0 +1,7 @@
+//! `ckmfly-gat`'s own tests, one module per source file, against its public API (in this
+//! binary rather than a unit-test binary of their own: BENCHMARKS.md, "Build times").
+
+mod features;
+mod model;
+mod shipped;
+mod training;

@@ -1,0 +1,6 @@
+//! `ckmfly-mission`'s own tests, one module per source file, against its public API (in this
+//! binary rather than a unit-test binary of their own: BENCHMARKS.md, "Build times").
+
+mod adversaries;
+mod config;
+mod survey;

@@ -1,0 +1,8 @@
+//! `ckmfly-sac`'s own tests, one module per source file, against its public API (in this
+//! binary rather than a unit-test binary of their own: BENCHMARKS.md, "Build times").
+
+mod buffer;
+mod env;
+mod model;
+mod reward;
+mod training;
