@@ -13,11 +13,7 @@ use ckmfly_unet::inference::{
 use ckmfly_unet::training::Objective;
 use rand::SeedableRng;
 
-fn model(name: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../models")
-        .join(name)
-}
+use crate::repo::{model, raytraced_fixtures};
 
 #[test]
 fn shipped_models_complete_a_held_out_map() {
@@ -123,8 +119,7 @@ fn the_geometry_trend_beats_kriging_on_real_geometry_along_flights() {
     use ckmfly_ckm::evaluate::evaluate;
     use ckmfly_ckm::measure::MeasurementNoise;
     use ckmfly_ckm::trend::TrendKriging;
-    let fixtures =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-trainer/tests/fixtures/raytraced");
+    let fixtures = raytraced_fixtures();
     let cases = cases(0, Some(&fixtures)).unwrap();
     assert_eq!(cases.len(), 12);
     assert!(
@@ -266,8 +261,7 @@ fn the_shipped_learned_models_beat_kriging_where_random_weights_do_not() {
     use ckmfly_ckm::geo_pool::inner_trend_kriging;
     use ckmfly_ckm::measure::MeasurementNoise;
     use ckmfly_unet::inference::{GeoUnet, LearnedCompletion};
-    let fixtures =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-trainer/tests/fixtures/raytraced");
+    let fixtures = raytraced_fixtures();
     let mut maps = cases(6, Some(&fixtures)).unwrap();
     maps.retain(|c| c.source.is_procedural() || c.source.is_scene("florence"));
     assert_eq!(maps.len(), 12);
@@ -434,7 +428,7 @@ fn every_method_ships_a_calibration_for_its_weights() {
     use ckmfly_ckm::calibrate::conformal_dir;
     use ckmfly_ckm::conformal::BoundRule;
     use strum::VariantArray;
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = crate::repo::root();
     for &method in CompletionMethod::VARIANTS {
         if method == CompletionMethod::Auto {
             continue;

@@ -9,9 +9,7 @@ use ckmfly_radio::npy::{NpyError, load_rss_npy, rss_from_npy_bytes};
 use ckmfly_types::map::NpyProblem;
 
 fn fixture(name: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../host-trainer/tests/fixtures/raytraced")
-        .join(name)
+    crate::repo::raytraced_fixtures().join(name)
 }
 
 #[test]

@@ -14,6 +14,7 @@ mod gat;
 mod hil;
 mod mission;
 mod quantisation;
+mod repo;
 mod sac;
 mod shipped_assets;
 mod signature;

@@ -3,6 +3,7 @@ use ckmfly_eval::path_bound::*;
 use ckmfly_eval::plan_eval::{MissionRecord, PlanEvalReport};
 use ckmfly_eval::plan_eval::{PlanEvalSettings, PlanMethod, PlanSplit, PlannerMap, TourRecord};
 use ckmfly_fronts::promise::{CalibrationWorld, LogMask};
+use ckmfly_fronts::promise::{TourCell, TourLink};
 use ckmfly_types::Confidence;
 use std::path::PathBuf;
 
@@ -22,7 +23,6 @@ fn map_sets_name_their_world() {
         CalibrationWorld::RayTraced
     );
 }
-use ckmfly_fronts::promise::{TourCell, TourLink};
 
 /// A tour of two cells, (−80 dBm, 4 dB) and (−90 dBm, 0 dB), that flew `flown` dBm.
 fn tour(method: PlanMethod, flown: f64) -> TourRecord {

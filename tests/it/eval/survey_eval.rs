@@ -1,7 +1,6 @@
+use ckmfly_eval::survey_eval::*;
 use ckmfly_mission::survey::SurveyPattern;
 use ckmfly_types::stats::Interval;
-
-use ckmfly_eval::survey_eval::*;
 
 fn outcome(pattern: SurveyPattern, min_rss_dbm: f64) -> PatternOutcome {
     PatternOutcome {

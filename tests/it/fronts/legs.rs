@@ -1,13 +1,6 @@
+use super::map;
 use ckmfly_fronts::fronts::*;
 use ckmfly_radio::map::RadioMap;
-use ckmfly_shared::grid::GridSpec;
-
-fn map(rows: u16, cols: u16, cell_mm: i32, rss: Vec<f32>) -> RadioMap {
-    RadioMap {
-        grid: GridSpec::square_cells(0, 0, rows, cols, cell_mm),
-        rss_dbm: rss,
-    }
-}
 
 /// 12 × 12 cells of 1 m at −60 dBm with a weak band (−100) across rows 4..=7 except a
 /// strong gap far to the right: the straight leg crosses the band, the detour keeps −60.

@@ -1,6 +1,9 @@
+use super::map;
 use ckmfly_fronts::fronts::{LegGrid, NodeFronts};
 use ckmfly_fronts::p0::*;
+use ckmfly_radio::map::RadioMap;
 use ckmfly_route::RouteError;
+use rand::{Rng, SeedableRng};
 
 #[test]
 fn a_p0_form_out_of_range_is_refused_by_name() {
@@ -26,9 +29,6 @@ fn a_p0_form_out_of_range_is_refused_by_name() {
     }
     assert!(P0Form::budget(2.0).is_ok() && P0Form::budget(0.0).is_ok());
 }
-use ckmfly_radio::map::RadioMap;
-use ckmfly_shared::grid::GridSpec;
-use rand::{Rng, SeedableRng};
 
 /// A random map of 1 m cells with weak patches, and `n` nodes on it.
 fn instance(seed: u64, n: usize) -> (RadioMap, Vec<[f64; 2]>) {
@@ -37,10 +37,7 @@ fn instance(seed: u64, n: usize) -> (RadioMap, Vec<[f64; 2]>) {
     let rss: Vec<f32> = (0..rows * cols)
         .map(|_| -60.0 - rng.random_range(0..5) as f32 * 8.0)
         .collect();
-    let map = RadioMap {
-        grid: GridSpec::square_cells(0, 0, rows as u16, cols as u16, 1000),
-        rss_dbm: rss,
-    };
+    let map = map(rows as u16, cols as u16, 1000, rss);
     let mut nodes: Vec<[f64; 2]> = Vec::new();
     while nodes.len() < n {
         let p = [
@@ -218,10 +215,7 @@ fn the_no_regret_rule_refuses_a_detour_that_is_a_trap() {
                 }
             })
             .collect();
-        RadioMap {
-            grid: GridSpec::square_cells(0, 0, rows as u16, cols as u16, 1000),
-            rss_dbm: rss,
-        }
+        map(rows as u16, cols as u16, 1000, rss)
     };
     let bound = ring_far_dbm(-60.0);
     let nodes = [[0.5, 3.5], [8.5, 3.5]];
@@ -279,10 +273,7 @@ fn the_oracle_equals_brute_force_over_every_path_of_tiny_missions() {
         let rss: Vec<f32> = (0..rows * cols)
             .map(|_| -60.0 - rng.random_range(0..5) as f32 * 6.0)
             .collect();
-        let map = RadioMap {
-            grid: GridSpec::square_cells(0, 0, rows as u16, cols as u16, 1000),
-            rss_dbm: rss,
-        };
+        let map = map(rows as u16, cols as u16, 1000, rss);
         let nodes: Vec<[f64; 2]> = [[0.5, 0.5], [3.5, 0.5], [1.5, 2.5]].to_vec();
         let grid = LegGrid::new(&map, 0.0).with_shortening(false);
         // Every simple cell path between two nodes: (length, bottleneck).

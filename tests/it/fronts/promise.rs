@@ -1,7 +1,7 @@
+use super::map;
 use ckmfly_fronts::promise::*;
 use ckmfly_radio::map::RadioMap;
 use ckmfly_route::legs::Route;
-use ckmfly_shared::grid::GridSpec;
 use ckmfly_types::Confidence;
 use ckmfly_types::file::FileError;
 use rand::{Rng, SeedableRng};
@@ -11,10 +11,7 @@ const CELL_M: f64 = 8.0;
 
 /// A 10 × 10 map of 8 m cells at `value` everywhere.
 fn flat(value: f32) -> RadioMap {
-    RadioMap {
-        grid: GridSpec::square_cells(0, 0, 10, 10, 8_000),
-        rss_dbm: vec![value; 100],
-    }
+    map(10, 10, 8_000, vec![value; 100])
 }
 
 /// Mean −80 dBm with a −100 dBm cell at row 2, column 5, and a −120 dBm cell off the
@@ -161,10 +158,7 @@ fn the_score_is_the_least_widening_that_reaches_the_flown_minimum() {
 #[test]
 fn a_tour_over_two_grids_or_no_valued_cell_is_refused() {
     let (mean, _) = planted();
-    let small = RadioMap {
-        grid: GridSpec::square_cells(0, 0, 5, 5, 8_000),
-        rss_dbm: vec![-80.0; 25],
-    };
+    let small = map(5, 5, 8_000, vec![-80.0; 25]);
     assert!(matches!(
         TourCells::along(&mean, &small, &along_row_2()),
         Err(TourLinkError::GridsDiffer {

@@ -1,8 +1,6 @@
 //! The shipped routing GAT loads and orders unseen instances far better than fresh weights: a
 //! gate that random or stale weights fail.
 
-use std::path::Path;
-
 use ckmfly_gat::inference::GatSolver;
 use ckmfly_gat::model::GatConfig;
 use ckmfly_gat::training::GatTrainingConfig;
@@ -29,7 +27,7 @@ fn mean_greedy_gap(solver: &GatSolver) -> f64 {
 
 #[test]
 fn shipped_gat_is_within_a_few_percent_of_the_optimum() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/route-gat");
+    let dir = crate::repo::model("route-gat");
     let shipped = GatSolver::load(&dir).unwrap();
     let trained = mean_greedy_gap(&shipped);
     let device = burn::tensor::Device::flex();

@@ -1,14 +1,13 @@
 use burn::tensor::Device;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-
 use ckmfly_gat::features::node_side_m;
 use ckmfly_gat::model::GatConfig;
 use ckmfly_gat::training::*;
 use ckmfly_route::graph::MissionGraph;
 use ckmfly_route::instances::uniform_instance;
 use ckmfly_route::objective::{Objective, TourCost};
+use rand::SeedableRng;
 use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
 
 #[test]
 fn paired_test_by_hand() {

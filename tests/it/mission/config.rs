@@ -1,6 +1,5 @@
-use std::path::Path;
-
 use ckmfly_mission::config::*;
+use std::path::Path;
 
 #[test]
 fn paths_are_written_relative_to_the_record_folder() {

@@ -1,10 +1,9 @@
 use ckmfly_hil::score::RunConfig;
-use ckmfly_shared::observation::OBS_LEN;
-
 use ckmfly_sac::env::*;
 use ckmfly_sac::reward::RewardConfig;
 use ckmfly_sac::scenario::ScenarioConfig;
 use ckmfly_sac::scenario::ScenarioPool;
+use ckmfly_shared::observation::OBS_LEN;
 
 /// Cascaded P law on the observation alone (ṽ, û, d̃; ξ_max 10 m/s, a_max 3 m/s²): a
 /// stand-in pilot that flies every leg.

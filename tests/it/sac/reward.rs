@@ -1,6 +1,5 @@
-use ckmfly_sac::error::SacError;
-
 use ckmfly_nn::ModelError;
+use ckmfly_sac::error::SacError;
 use ckmfly_sac::reward::*;
 use ckmfly_types::file::FileError;
 

@@ -1,12 +1,11 @@
 use burn::tensor::Device;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-use std::path::Path;
-
 use ckmfly_package::quantise::FloatMlp;
 use ckmfly_sac::model::SacModelConfig;
 use ckmfly_sac::scenario::{ScenarioConfig, ScenarioPool};
 use ckmfly_sac::training::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
 
 #[test]
 fn scalar_adam_descends_a_quadratic() {

@@ -1,3 +1,4 @@
+use crate::repo::model as shipped;
 use ckmfly_ckm::CkmError;
 use ckmfly_ckm::build::{CompletionMethod, CompletionNetworks, NetworkCompletion};
 use ckmfly_ckm::complete::Sparse;
@@ -5,13 +6,6 @@ use ckmfly_ckm::geo_pool::procedural_map_with_geometry;
 use ckmfly_radio::procedural::Cities;
 use ckmfly_unet::*;
 use inference::CkmNet;
-use std::path::Path;
-
-fn shipped(name: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../models")
-        .join(name)
-}
 
 #[test]
 fn the_geometry_method_takes_only_a_geometry_model() {

@@ -1,16 +1,15 @@
 use burn::config::Config;
 use burn::tensor::{Device, Tensor};
-use ckmfly_nn::ModelError;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use std::path::Path;
-
 use ckmfly_ckm::CkmError;
 use ckmfly_ckm::data::{Batch, RSS_SCALE_DB, draw_batch};
+use ckmfly_nn::ModelError;
 use ckmfly_unet::error::UnetError;
 use ckmfly_unet::model::{Unet, UnetConfig};
 use ckmfly_unet::schedule::Schedule;
 use ckmfly_unet::training::*;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
 
 /// `net`'s output on one 64 × 64 geometry example (time 0), all its channels flattened.
 fn forward_one(net: &Unet, batch: &Batch, device: &Device) -> Vec<f32> {
@@ -278,10 +277,8 @@ fn a_spread_head_grows_from_a_geometry_model_and_learns_its_errors() {
 
 #[test]
 fn ray_traced_training_maps_come_with_their_geometry() {
-    let dir = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../host-trainer/tests/fixtures/raytraced"
-    );
+    let fixtures = crate::repo::raytraced_fixtures();
+    let dir = fixtures.to_str().unwrap();
     let maps = fixture_maps(Some(dir)).unwrap();
     assert_eq!(maps.len(), 12);
     assert!(maps.iter().all(|(m, g)| g.links.len() == m.rss_dbm.len()));
