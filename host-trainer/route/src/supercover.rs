@@ -6,12 +6,12 @@
 /// Cells outside `rows × cols` are left out.
 pub fn supercover(a: [f64; 2], b: [f64; 2], rows: usize, cols: usize) -> Vec<(usize, usize)> {
     let mut out = Vec::new();
+    // No cell comes twice: the walk only ever steps towards `b` on each axis, and a corner's
+    // two side cells are each one step ahead on one axis of every cell before them and behind
+    // on the other of every cell after (the proptest below checks it).
     let mut push = |x: i64, y: i64| {
         if x >= 0 && y >= 0 && (x as usize) < cols && (y as usize) < rows {
-            let cell = (y as usize, x as usize);
-            if out.last() != Some(&cell) && !out.contains(&cell) {
-                out.push(cell);
-            }
+            out.push((y as usize, x as usize));
         }
     };
     let (mut x, mut y) = (a[0].floor() as i64, a[1].floor() as i64);
@@ -85,6 +85,38 @@ pub fn supercover(a: [f64; 2], b: [f64; 2], rows: usize, cols: usize) -> Vec<(us
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Distinct cells, each a 4- or 8-neighbour of the one before, from `a`'s cell to `b`'s.
+        #[test]
+        fn cells_are_distinct_and_connected(
+            a in prop::array::uniform2(-2.0f64..34.0),
+            b in prop::array::uniform2(-2.0f64..34.0),
+            whole in any::<bool>(),
+        ) {
+            // Whole-cell coordinates hit corners exactly, the case that pushes side cells.
+            let (a, b) = if whole { (a.map(f64::round), b.map(f64::round)) } else { (a, b) };
+            let cells = supercover(a, b, 32, 32);
+            let mut seen = std::collections::HashSet::new();
+            for cell in &cells {
+                prop_assert!(seen.insert(*cell), "{cell:?} twice in {cells:?}");
+            }
+            let inside = |p: [f64; 2]| (0.0..32.0).contains(&p[0]) && (0.0..32.0).contains(&p[1]);
+            if inside(a) && inside(b) {
+                let cell = |p: [f64; 2]| (p[1].floor() as usize, p[0].floor() as usize);
+                prop_assert_eq!(cells.first(), Some(&cell(a)));
+                // An end on a cell edge may stop short of the cell beyond it (float steps).
+                if !whole {
+                    prop_assert_eq!(cells.last(), Some(&cell(b)));
+                }
+                for pair in cells.windows(2) {
+                    let (dr, dc) = (pair[0].0.abs_diff(pair[1].0), pair[0].1.abs_diff(pair[1].1));
+                    prop_assert!(dr <= 1 && dc <= 1, "{pair:?} not neighbours in {cells:?}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn horizontal_and_vertical() {
