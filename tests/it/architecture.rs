@@ -747,3 +747,98 @@ fn workspace_root() -> std::path::PathBuf {
         .unwrap()
         .to_path_buf()
 }
+
+/// `cargo tree`'s lines for `args` (prefix none), as it resolves them for this host (`cargo
+/// metadata` lists optional and other-platform packages the build never compiles).
+fn cargo_tree(args: &[&str]) -> String {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = Command::new(cargo)
+        .arg("tree")
+        .args(args)
+        .args(["--prefix", "none"])
+        .current_dir(workspace_root())
+        .output()
+        .expect("cargo tree runs");
+    assert!(
+        out.status.success(),
+        "cargo tree: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+/// The packages of the build, and which of them are proc macros.
+fn built_packages() -> (BTreeSet<String>, BTreeSet<String>) {
+    let (mut all, mut proc_macros) = (BTreeSet::new(), BTreeSet::new());
+    for line in cargo_tree(&["--workspace", "-e", "normal,dev,build"]).lines() {
+        let Some(name) = line.split_whitespace().next() else {
+            continue;
+        };
+        all.insert(name.to_owned());
+        if line.contains("(proc-macro)") {
+            proc_macros.insert(name.to_owned());
+        }
+    }
+    (all, proc_macros)
+}
+
+/// The packages a manifest compiles at `opt-level = 0` in the dev profile, by name.
+fn unoptimised_packages(manifest: &str) -> BTreeSet<String> {
+    let table: toml::Table = manifest.parse().expect("the manifest parses");
+    let packages = table
+        .get("profile")
+        .and_then(|p| p.get("dev"))
+        .and_then(|d| d.get("package"))
+        .and_then(|p| p.as_table());
+    packages
+        .into_iter()
+        .flatten()
+        .filter(|(_, settings)| settings.get("opt-level").and_then(|o| o.as_integer()) == Some(0))
+        .map(|(name, _)| name.clone())
+        .collect()
+}
+
+/// Proc macros do no arithmetic at test time; optimised (the dependencies' `opt-level = 2`,
+/// which outranks `build-override`) they cost a cold build 844 s of unit time against 120 s.
+/// Each one the build compiles is named at `opt-level = 0` in the root manifest, no name there
+/// is stale, and none of them is a library burn's kernels link.
+#[test]
+fn every_proc_macro_of_the_build_compiles_unoptimised() {
+    let (built, proc_macros) = built_packages();
+    assert!(
+        proc_macros.contains("serde_derive") && built.contains("serde"),
+        "cargo tree read: {proc_macros:?}"
+    );
+    let manifest = std::fs::read_to_string(workspace_root().join("Cargo.toml")).unwrap();
+    let unoptimised = unoptimised_packages(&manifest);
+    let missing: Vec<_> = proc_macros.difference(&unoptimised).collect();
+    assert!(
+        missing.is_empty(),
+        "proc macros compiled optimised; add `[profile.dev.package.NAME] opt-level = 0` to the \
+         root Cargo.toml for: {missing:?}"
+    );
+    // syn and its kin serve only the proc macros.
+    for host_library in ["syn", "proc-macro2", "quote"] {
+        assert!(unoptimised.contains(host_library), "{host_library}");
+    }
+    let stale: Vec<_> = unoptimised.difference(&built).collect();
+    assert!(
+        stale.is_empty(),
+        "`[profile.dev.package]` names no package of the build: {stale:?}"
+    );
+    // burn-flex (opt-level 1, so sharing generic code compiled upstream) links nothing
+    // unoptimised: that made the UNet tests 3× slower.
+    let kernels = cargo_tree(&["-p", "burn-flex", "-e", "normal,no-proc-macro"]);
+    let slow_upstream: Vec<_> = kernels
+        .lines()
+        .filter_map(|line| line.split_whitespace().next())
+        .filter(|name| unoptimised.contains(*name))
+        .collect();
+    assert!(
+        kernels.contains("burn-std") && slow_upstream.is_empty(),
+        "burn-flex links unoptimised {slow_upstream:?}"
+    );
+    // The check sees a manifest that leaves a proc macro optimised.
+    let without = manifest.replace("[profile.dev.package.serde_derive]", "[profile.x]");
+    assert!(!unoptimised_packages(&without).contains("serde_derive"));
+}
