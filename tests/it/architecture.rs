@@ -173,19 +173,26 @@ fn in_group(group: &str, name: &str) -> bool {
 /// The normal (non-dev, non-build) dependency graph by package name.
 type Graph = BTreeMap<String, BTreeSet<String>>;
 
-fn workspace_graph() -> Graph {
+/// The standard output of `cargo args…`, run at the workspace root (the cargo running the
+/// tests, when it says which).
+fn cargo(args: &[&str]) -> Vec<u8> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let out = Command::new(cargo)
-        .args(["metadata", "--format-version", "1"])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(args)
+        .current_dir(crate::repo::root())
         .output()
-        .expect("cargo metadata runs");
+        .unwrap_or_else(|e| panic!("cargo {args:?} runs: {e}"));
     assert!(
         out.status.success(),
-        "cargo metadata: {}",
+        "cargo {args:?}: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let meta: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    out.stdout
+}
+
+fn workspace_graph() -> Graph {
+    let meta: serde_json::Value =
+        serde_json::from_slice(&cargo(&["metadata", "--format-version", "1"])).unwrap();
     let names: BTreeMap<&str, &str> = meta["packages"]
         .as_array()
         .unwrap()
@@ -367,14 +374,9 @@ struct Declared {
 }
 
 fn declared() -> Vec<Declared> {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let out = Command::new(cargo)
-        .args(["metadata", "--no-deps", "--format-version", "1"])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("cargo metadata runs");
-    assert!(out.status.success());
-    let meta: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let meta: serde_json::Value =
+        serde_json::from_slice(&cargo(&["metadata", "--no-deps", "--format-version", "1"]))
+            .unwrap();
     meta["packages"]
         .as_array()
         .unwrap()
@@ -727,7 +729,7 @@ fn no_host_crate_is_over_5000_lines() {
             .sum();
         let host = member
             .dir
-            .starts_with(workspace_root().join("host-trainer"))
+            .starts_with(crate::repo::root().join("host-trainer"))
             || member.package == "ckmfly-hil";
         if host && lines > 5_000 {
             large.push(format!("{}: {lines} lines", member.package));
@@ -740,31 +742,16 @@ fn no_host_crate_is_over_5000_lines() {
     );
 }
 
-/// The workspace's root folder.
-fn workspace_root() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
-
 /// `cargo tree`'s lines for `args` (prefix none), as it resolves them for this host (`cargo
 /// metadata` lists optional and other-platform packages the build never compiles).
 fn cargo_tree(args: &[&str]) -> String {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let out = Command::new(cargo)
-        .arg("tree")
-        .args(args)
-        .args(["--prefix", "none"])
-        .current_dir(workspace_root())
-        .output()
-        .expect("cargo tree runs");
-    assert!(
-        out.status.success(),
-        "cargo tree: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
+    let args: Vec<&str> = ["tree"]
+        .iter()
+        .chain(args)
+        .chain(&["--prefix", "none"])
+        .copied()
+        .collect();
+    String::from_utf8(cargo(&args)).unwrap()
 }
 
 /// The packages of the build, and which of them are proc macros.
@@ -809,7 +796,7 @@ fn every_proc_macro_of_the_build_compiles_unoptimised() {
         proc_macros.contains("serde_derive") && built.contains("serde"),
         "cargo tree read: {proc_macros:?}"
     );
-    let manifest = std::fs::read_to_string(workspace_root().join("Cargo.toml")).unwrap();
+    let manifest = std::fs::read_to_string(crate::repo::root().join("Cargo.toml")).unwrap();
     let unoptimised = unoptimised_packages(&manifest);
     let missing: Vec<_> = proc_macros.difference(&unoptimised).collect();
     assert!(

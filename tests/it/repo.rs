@@ -6,8 +6,9 @@ use std::path::PathBuf;
 
 /// The workspace root.
 pub fn root() -> PathBuf {
-    // tests/ → the workspace root.
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+    // tests/ → the workspace root (its parent, not `tests/..`, so it prefixes cargo's paths).
+    let tests = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    tests.parent().expect("tests/ has a parent").to_path_buf()
 }
 
 /// A shipped model folder, `models/<name>`.
