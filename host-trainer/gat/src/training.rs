@@ -79,6 +79,9 @@ pub struct GatTrainingConfig {
     /// Validation instances for the baseline check.
     #[config(default = 256)]
     pub validation_instances: usize,
+    /// Procedural validation cities the instances are drawn from (4 pooled graphs each).
+    #[config(default = 8)]
+    pub validation_maps: usize,
     /// `git describe` of the code that trained the weights; filled in by [`train`] when not
     /// given.
     #[config(default = "None")]
@@ -164,15 +167,16 @@ pub fn paired_better(a: &[f64], b: &[f64]) -> (f64, bool) {
     (t, t < -1.645)
 }
 
-/// The validation set: `count` instances of `nodes` nodes over cities from seed 500,000.
+/// The validation set: `count` instances of `nodes` nodes over `maps` cities from seed
+/// 500,000.
 pub fn validation_set(
     nodes: usize,
     count: usize,
+    maps: usize,
     seed: u64,
 ) -> Result<Vec<(MissionGraph, Objective)>, RouteError> {
-    let maps = 8u64;
     let pool = graph_pool(
-        VALIDATION_SEED_BASE..VALIDATION_SEED_BASE + maps,
+        VALIDATION_SEED_BASE..VALIDATION_SEED_BASE + maps as u64,
         4,
         seed ^ 0x7A11,
     )?;
@@ -286,6 +290,7 @@ fn check_config(config: &GatTrainingConfig) -> Result<(), ModelError> {
         ("nodes", config.nodes, 3),
         ("batch", config.batch, 1),
         ("epoch_steps", config.epoch_steps, 1),
+        ("validation_maps", config.validation_maps, 1),
     ] {
         if value < least {
             let rule = if least == 3 {
@@ -321,7 +326,12 @@ pub fn train(
         config.graphs_per_map,
         config.seed,
     )?;
-    let validation = validation_set(config.nodes, config.validation_instances, 0)?;
+    let validation = validation_set(
+        config.nodes,
+        config.validation_instances,
+        config.validation_maps,
+        0,
+    )?;
     let mut optimizer = AdamConfig::new()
         .with_grad_clipping(Some(GradientClippingConfig::Norm(config.clip_norm)))
         .init();

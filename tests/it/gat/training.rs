@@ -37,6 +37,7 @@ fn tiny_training_beats_random_order() {
     .with_graphs_per_map(2)
     .with_epoch_steps(30)
     .with_validation_instances(32)
+    .with_validation_maps(1)
     .with_learning_rate(2e-3);
     let log = train(&config, &dir, false, |_, _| {}).unwrap();
     assert_eq!((log.step, log.curve.len()), (60, 2));
@@ -64,4 +65,26 @@ fn tiny_training_beats_random_order() {
     let log = train(&config.clone().with_steps(70), &dir, true, |_, _| {}).unwrap();
     assert_eq!((log.step, log.curve.len()), (70, 3));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Settings that leave training nothing to do are refused by name before any file is written.
+#[test]
+fn a_setting_out_of_range_is_refused_by_name() {
+    let dir = std::env::temp_dir().join(format!("ckmfly-gat-refused-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let base = GatTrainingConfig::new(GatConfig::new());
+    for (config, field) in [
+        (base.clone().with_validation_maps(0), "validation_maps"),
+        (base.clone().with_nodes(2), "nodes"),
+        (base.clone().with_batch(0), "batch"),
+    ] {
+        match train(&config, &dir, false, |_, _| {}) {
+            Err(ckmfly_gat::error::GatError::Model(ckmfly_nn::error::ModelError::Setting {
+                name,
+                ..
+            })) => assert_eq!(name, field),
+            other => panic!("{field}: expected a Setting error, got {other:?}"),
+        }
+    }
+    assert!(!dir.exists(), "a refused run wrote {}", dir.display());
 }
