@@ -801,8 +801,8 @@ fn every_proc_macro_of_the_build_compiles_unoptimised() {
     let missing: Vec<_> = proc_macros.difference(&unoptimised).collect();
     assert!(
         missing.is_empty(),
-        "proc macros compiled optimised; add `[profile.dev.package.NAME] opt-level = 0` to the \
-         root Cargo.toml for: {missing:?}"
+        "proc macros compiled optimised; add `NAME = {{ opt-level = 0 }}` under the root \
+         Cargo.toml's `[profile.dev.package]` for: {missing:?}"
     );
     // syn and its kin serve only the proc macros.
     for host_library in ["syn", "proc-macro2", "quote"] {
@@ -826,6 +826,8 @@ fn every_proc_macro_of_the_build_compiles_unoptimised() {
         "burn-flex links unoptimised {slow_upstream:?}"
     );
     // The check sees a manifest that leaves a proc macro optimised.
-    let without = manifest.replace("[profile.dev.package.serde_derive]", "[profile.x]");
+    let entry = "serde_derive = { opt-level = 0 }";
+    assert!(manifest.contains(entry), "the planted change needs {entry}");
+    let without = manifest.replace(entry, "serde_derive = { opt-level = 2 }");
     assert!(!unoptimised_packages(&without).contains("serde_derive"));
 }

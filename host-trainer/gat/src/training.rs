@@ -79,7 +79,8 @@ pub struct GatTrainingConfig {
     /// Validation instances for the baseline check.
     #[config(default = 256)]
     pub validation_instances: usize,
-    /// Procedural validation cities the instances are drawn from (4 pooled graphs each).
+    /// Procedural validation cities the instances are drawn from
+    /// ([`VALIDATION_GRAPHS_PER_MAP`] pooled graphs each).
     #[config(default = 8)]
     pub validation_maps: usize,
     /// `git describe` of the code that trained the weights; filled in by [`train`] when not
@@ -167,24 +168,22 @@ pub fn paired_better(a: &[f64], b: &[f64]) -> (f64, bool) {
     (t, t < -1.645)
 }
 
-/// The validation set: `count` instances of `nodes` nodes over `maps` cities from seed
-/// 500,000.
+/// Pooled graphs per validation city.
+pub const VALIDATION_GRAPHS_PER_MAP: usize = 4;
+
+/// The validation set of `config`: `validation_instances` instances of `nodes` nodes over
+/// `validation_maps` cities from seed 500,000.
 pub fn validation_set(
-    nodes: usize,
-    count: usize,
-    maps: usize,
+    config: &GatTrainingConfig,
     seed: u64,
 ) -> Result<Vec<(MissionGraph, Objective)>, RouteError> {
-    let pool = graph_pool(
-        VALIDATION_SEED_BASE..VALIDATION_SEED_BASE + maps as u64,
-        4,
-        seed ^ 0x7A11,
-    )?;
+    let cities = VALIDATION_SEED_BASE..VALIDATION_SEED_BASE + config.validation_maps as u64;
+    let pool = graph_pool(cities, VALIDATION_GRAPHS_PER_MAP, seed ^ 0x7A11)?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7A12);
-    Ok((0..count)
+    Ok((0..config.validation_instances)
         .map(|_| {
             (
-                sample_instance(&pool, nodes, &mut rng),
+                sample_instance(&pool, config.nodes, &mut rng),
                 sample_objective(&mut rng),
             )
         })
@@ -280,7 +279,7 @@ fn against_baseline(
 }
 
 /// Refuses settings training cannot honour: training cities reaching the validation ones, too
-/// few nodes, an empty batch or epoch.
+/// few nodes, an empty batch, epoch or validation pool.
 fn check_config(config: &GatTrainingConfig) -> Result<(), ModelError> {
     if config.train_maps as u64 > VALIDATION_SEED_BASE {
         let rule = "would reach the validation cities";
@@ -293,12 +292,11 @@ fn check_config(config: &GatTrainingConfig) -> Result<(), ModelError> {
         ("validation_maps", config.validation_maps, 1),
     ] {
         if value < least {
-            let rule = if least == 3 {
-                "must be ≥ 3"
-            } else {
-                "must be ≥ 1"
-            };
-            return Err(ModelError::setting(name, value, rule));
+            return Err(ModelError::setting(
+                name,
+                value,
+                format!("must be ≥ {least}"),
+            ));
         }
     }
     Ok(())
@@ -326,12 +324,7 @@ pub fn train(
         config.graphs_per_map,
         config.seed,
     )?;
-    let validation = validation_set(
-        config.nodes,
-        config.validation_instances,
-        config.validation_maps,
-        0,
-    )?;
+    let validation = validation_set(config, 0)?;
     let mut optimizer = AdamConfig::new()
         .with_grad_clipping(Some(GradientClippingConfig::Norm(config.clip_norm)))
         .init();
